@@ -1,0 +1,1 @@
+"""shadebench harness: the sweep, timing, statistics, metrics, results store, gates and the CLI."""

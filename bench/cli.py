@@ -1,0 +1,122 @@
+"""The shadebench command line. Bad input prints one line `shadebench: error: ...` and exits 2."""
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+EXIT_BAD_INPUT = 2
+
+
+class BenchError(ValueError):
+    """Bad input to the harness (arguments, results files, baselines); the message says the fix."""
+
+
+def _targets(text: str) -> list[float]:
+    try:
+        return [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--targets takes comma-separated fractions such as 0.02,0.1,1,4; "
+                                         f"got {text!r}") from None
+
+
+def cmd_fetch(args) -> int:
+    from meshes.fetch import fetch, print_progress
+    folder = fetch(args.name, args.dest, base_url=args.base_url, progress=print_progress)
+    print(f"{args.name}: {folder} (use --model {args.name})")
+    return 0
+
+
+def _progress_printer(what: str):
+    def report(i, n, label):
+        end = "\n" if (i == n or not sys.stderr.isatty()) else ""
+        sys.stderr.write(f"\r{what} {i}/{n}: {label:<12}{end}")
+        sys.stderr.flush()
+    return report
+
+
+def cmd_lod(args) -> int:
+    import pandas as pd
+
+    import meshes
+    model = meshes.load(args.model)
+    levels = meshes.lod_ladder(model, args.targets, method=args.method, subdivision=args.subdivision,
+                               use_cache=not args.no_cache, progress=_progress_printer("level"))
+    table = pd.DataFrame([{
+        "level": lv.label, "method": lv.method, "requested": lv.requested_triangles,
+        "triangles": lv.achieved_triangles, "vertices": lv.vertices,
+        "off": f"{100 * (lv.achieved_triangles / max(lv.requested_triangles, 1) - 1):+.1f}%",
+        "hausdorff_max": f"{lv.hausdorff_max:.2e}", "hausdorff_mean": f"{lv.hausdorff_mean:.2e}",
+        "seconds": f"{lv.seconds:.2f}"} for lv in levels])
+    print(f"{model.name}: {model.triangle_count} triangles, {model.vertex_count} vertices, {len(model.parts)} parts"
+          " (hausdorff as a fraction of the bounding-box diagonal)")
+    print(table.to_string(index=False))
+    for lv in levels:
+        if lv.note:
+            print(f"note {lv.label}: {lv.note}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from meshes.lod import DECIMATORS, DEFAULT_TARGETS, SUBDIVIDERS
+    parser = argparse.ArgumentParser(
+        prog="shadebench", description="What does shading accuracy cost? Per-vertex against per-fragment lighting "
+                                       "across a ladder of mesh resolutions.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("fetch", help="download a named model (nissan-gtr) and verify every file",
+                       description="Download a named model's files from their public source at a pinned commit, "
+                                   "verify the SHA-256 of each, and make --model NAME resolve to them.")
+    p.add_argument("name", help="model name: nissan-gtr")
+    p.add_argument("--dest", type=Path, help="folder to put the files in (default: ~/.local/share/shadebench/NAME)")
+    p.add_argument("--base-url", help="fetch from this mirror instead of the public source")
+    p.set_defaults(func=cmd_fetch)
+
+    p = sub.add_parser("lod", help="build and print the LOD ladder of a model",
+                       description="Decimate below and subdivide above the original; print each level's "
+                                   "requested and achieved triangles, vertices, geometric error and time.")
+    p.add_argument("--model", default="builtin:car",
+                   help="model: a .zip/folder/.json of parts, OBJ/PLY/STL/glTF, nissan-gtr, builtin:car (default)")
+    p.add_argument("--targets", type=_targets, default=list(DEFAULT_TARGETS),
+                   help="comma-separated fractions of the original triangle count; above 1 powers of 4 "
+                        f"(default {','.join(f'{t:g}' for t in DEFAULT_TARGETS)})")
+    p.add_argument("--method", choices=DECIMATORS, default=DECIMATORS[0], help="decimation backend")
+    p.add_argument("--subdivision", choices=SUBDIVIDERS, default=SUBDIVIDERS[0],
+                   help="subdivision above the original: midpoint keeps the geometry (default), loop smooths it")
+    p.add_argument("--no-cache", action="store_true", help="recompute levels instead of reading the cache")
+    p.set_defaults(func=cmd_lod)
+
+    _add_later_commands(sub)
+    return parser
+
+
+def _add_later_commands(sub) -> None:
+    """Commands whose code lives in other modules of bench/ register themselves here."""
+    from . import commands
+    commands.register(sub)
+
+
+def _one_line_warnings() -> None:
+    def show(message, category, filename, lineno, file=None, line=None):
+        sys.stderr.write(f"shadebench: warning: {message}\n")
+    warnings.showwarning = show
+
+
+def main(argv: list[str] | None = None) -> int:
+    _one_line_warnings()
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        sys.stderr.write("shadebench: interrupted; finished work is kept\n")
+        return 130
+    except (ValueError, OSError) as e:  # MeshError, ShadingError, BenchError are ValueErrors
+        message = " ".join(str(e).split())
+        sys.stderr.write(f"shadebench: error: {message}\n")
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,58 @@
+"""The on-disk cache: parsed models and LOD levels as .npz files keyed by content, written atomically."""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+#: Bump when what is cached changes meaning, so old entries are ignored rather than misread.
+CACHE_VERSION = 1
+
+
+def cache_dir() -> Path:
+    """$SHADEBENCH_CACHE, else $XDG_CACHE_HOME/shadebench, else ~/.cache/shadebench."""
+    root = os.environ.get("SHADEBENCH_CACHE")
+    if root:
+        return Path(root)
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "shadebench"
+
+
+def key(*parts) -> str:
+    """A hex digest of the JSON form of `parts` and the cache version."""
+    return hashlib.sha256(json.dumps([CACHE_VERSION, *parts], sort_keys=True, default=str).encode()).hexdigest()
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write bytes to path through a temporary file in the same folder, so a reader never sees half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def save_arrays(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> None:
+    """Store arrays and a JSON-able meta dict in one uncompressed .npz (fast to read back)."""
+    import io
+    buffer = io.BytesIO()
+    np.savez(buffer, __meta__=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **arrays)
+    write_atomic(path, buffer.getvalue())
+
+
+def load_arrays(path: Path) -> tuple[dict, dict[str, np.ndarray]] | None:
+    """Read what save_arrays wrote; None when absent or unreadable (a broken entry is recomputed)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError):
+        return None
+    meta = json.loads(arrays.pop("__meta__").tobytes().decode())
+    return meta, arrays

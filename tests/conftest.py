@@ -1,0 +1,31 @@
+"""Shared fixtures: a private cache and data folder per session, the car from ../shared, small meshes."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+NISSAN_ZIP = REPO.parent / "shared" / "meshes" / "nissan-gtr.zip"
+
+# Set before any test imports the packages, so no test reads or writes the user's own cache.
+if "SHADEBENCH_CACHE" not in os.environ or os.environ.get("CI") != "true":
+    import tempfile
+    _tmp = Path(tempfile.mkdtemp(prefix="shadebench-tests-"))
+    os.environ["SHADEBENCH_CACHE"] = str(_tmp / "cache")
+    os.environ["SHADEBENCH_DATA"] = str(_tmp / "data")
+
+
+@pytest.fixture(scope="session")
+def nissan_zip() -> Path:
+    """The lab's car; tests that need it are skipped, with the reason, where ../shared is absent."""
+    if not NISSAN_ZIP.exists():
+        pytest.skip(f"the car is not here: {NISSAN_ZIP} is absent (it ships in ../shared beside the repo)")
+    return NISSAN_ZIP
+
+
+@pytest.fixture(scope="session")
+def nissan(nissan_zip):
+    import meshes
+    return meshes.load(nissan_zip)

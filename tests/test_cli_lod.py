@@ -1,0 +1,45 @@
+"""The CLI's lod and fetch commands, and its one-line errors with exit code 2."""
+import json
+
+import pytest
+
+from bench.cli import main
+
+
+def test_lod_prints_the_ladder(capsys):
+    assert main(["lod", "--model", "builtin:sphere", "--targets", "0.25,1,4"]) == 0
+    out = capsys.readouterr().out
+    assert "builtin:sphere: 16128 triangles" in out
+    lines = [line.split() for line in out.splitlines()[2:5]]
+    assert [row[0] for row in lines] == ["25%", "original", "x4"]
+    assert lines[2][2:4] == ["64512", "64512"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["lod", "--model", "missing.zip"], "missing.zip: no such file or folder"),
+    (["lod", "--model", "builtin:sphere", "--targets", "3"], "give 4, 16 or 64"),
+    (["fetch", "no-such-model"], "unknown model 'no-such-model' to fetch"),
+])
+def test_bad_input_is_one_line_and_exit_2(capsys, argv, message):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("shadebench: error: ") and message in err
+    assert err.count("\n") == 1
+
+
+def test_bad_part_file_through_the_cli(tmp_path, capsys):
+    (tmp_path / "part1.json").write_text(json.dumps({"vertices": [0, 0, 0], "indices": [0, 0, 5]}))
+    assert main(["lod", "--model", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "part1.json: field 'indices' holds index 5 but there are only 1 vertices" in err
+
+
+@pytest.mark.slow
+def test_nissan_ladder_from_2_to_400_percent(nissan_zip, capsys):
+    assert main(["lod", "--model", str(nissan_zip), "--method", "pymeshlab",
+                 "--targets", "0.02,0.05,0.15,0.4,1,4"]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()[2:8]]
+    assert [r[0] for r in rows] == ["2%", "5%", "15%", "40%", "original", "x4"]
+    for r in rows:
+        requested, achieved = int(r[2]), int(r[3])
+        assert abs(achieved - requested) <= 0.10 * requested, r
