@@ -102,7 +102,7 @@ def torus_exact_normals(positions, major: float = 1.0, minor: float = 0.35) -> n
 
 
 def car(detail: int = 1) -> Model:
-    """A stylised car, about 4.4 x 1.3 x 1.8 units, length along X, up +Y, front at +X.
+    """A stylised car, about 1.8 x 1.3 x 4.4 units, length along Z, up +Y, front at +Z (as nissan-gtr).
 
     detail : int >= 1, tessellation multiplier; 1 gives about 100k triangles.
     Parts: body (painted, Ns 60), glass (opacity 0.35), two headlights (Ns 800), two tail lights, four tyres
@@ -135,6 +135,10 @@ def car(detail: int = 1) -> Model:
             parts.append(_part(f"rim_{name}_{side}", *sphere_grid(
                 superellipsoid((x, 0.34, z + np.sign(z) * 0.02), (0.22, 0.22, 0.06), 1.0, 1.0), 24 * k, 64 * k),
                 chrome))
+    # Built along X; turn it so that, like nissan-gtr, its length runs along Z with the front at +Z
+    # (a rotation about +Y: x' = -z, z' = x).
+    turn = np.array([[0, 0, -1], [0, 1, 0], [1, 0, 0]], dtype=np.float64)
+    parts = [Part(p.name, p.positions @ turn.T, p.triangles, p.normals @ turn.T, p.material) for p in parts]
     return Model("builtin:car", tuple(parts))
 
 

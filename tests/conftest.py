@@ -29,3 +29,25 @@ def nissan_zip() -> Path:
 def nissan(nissan_zip):
     import meshes
     return meshes.load(nissan_zip)
+
+
+@pytest.fixture(scope="session")
+def gl():
+    """The one GL context of the test session (llvmpipe here)."""
+    from shading import GLContext
+    with GLContext() as context:
+        yield context
+
+
+@pytest.fixture
+def ctx_gl(gl):
+    """The session's context with GL state reset for this test."""
+    gl.reset_state()
+    return gl
+
+
+def save_png(path, image):
+    """Write a (h, w, 3) float picture as PNG (for looking at what a test saw)."""
+    import numpy as np
+    from PIL import Image
+    Image.fromarray((np.clip(image, 0, 1) * 255).round().astype("uint8")).save(path)

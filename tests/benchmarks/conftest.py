@@ -16,10 +16,12 @@ def pytest_terminal_summary(terminalreporter, config):
             groups.setdefault(bench.group, []).append(bench)
     lines = []
     for group, members in sorted(groups.items()):
-        ours = [b for b in members if "[ours" in b.name or b.name.endswith("_ours")]
+        ours = [b for b in members if "_ours" in b.name]
         others = [b for b in members if b not in ours]
         for a in ours:
-            for b in others:
+            # Pair by parameter where both are parametrized: test_x_ours[fragment] with test_x_raw[fragment].
+            param = a.name[a.name.find("["):] if "[" in a.name else ""
+            for b in (o for o in others if not param or o.name.endswith(param)):
                 lines.append(f"{group}: {b.name} / {a.name} = {b.stats.median / a.stats.median:.2f}x "
                              f"(medians {b.stats.median * 1e3:.2f} ms / {a.stats.median * 1e3:.2f} ms)")
     if lines:

@@ -1,0 +1,339 @@
+"""The renderer: a model on the GPU, drawn per vertex, per fragment, or into a G-buffer, one draw per material."""
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from meshes import Material, Model
+
+from .context import GLContext
+from .effects import Effects, effects_for
+from .errors import ShadingError
+from .programs import ProgramCache
+from .scene import Camera, Scene, camera_for
+
+MODES = ("vertex", "fragment")
+_PROGRAM_FILES = {"vertex": ("vertex_lit.vert", "vertex_lit.frag"),
+                  "fragment": ("fragment_lit.vert", "fragment_lit.frag"),
+                  "gbuffer": ("fragment_lit.vert", "gbuffer.frag")}
+
+
+def apply_overrides(material: Material, scene: Scene) -> Material:
+    """The material with the scene's [materials.NAME] override applied."""
+    override = scene.materials.get(material.name)
+    if not override:
+        return material
+    try:
+        return replace(material, **override)
+    except (TypeError, ValueError) as e:
+        raise ShadingError(f"{scene.source}: materials.{material.name}: {e}") from None
+
+
+@dataclass
+class _Group:
+    material: Material
+    index: int
+    ibo: object
+    count: int
+    centroids: np.ndarray | None  # (m, 3) model space, translucent groups only (for sorting)
+    triangles: np.ndarray | None  # (m, 3) uint32, translucent groups only
+
+
+class GPUMesh:
+    """A model uploaded once: one vertex buffer for all parts, one index buffer per material."""
+
+    def __init__(self, ctx, model: Model, scene: Scene):
+        self.model = model
+        positions, triangles, normals = model.merged()
+        self.vbo = ctx.buffer(np.hstack([positions, normals]).astype("f4").tobytes())
+        offsets = np.cumsum([0] + [p.triangle_count for p in model.parts])
+        by_material: dict[tuple, list[int]] = {}
+        for i, part in enumerate(model.parts):
+            by_material.setdefault(part.material.key, []).append(i)
+        self.groups: list[_Group] = []
+        for index, part_ids in enumerate(by_material.values()):
+            tris = np.concatenate([triangles[offsets[i]:offsets[i + 1]] for i in part_ids])
+            material = apply_overrides(model.parts[part_ids[0]].material, scene)
+            translucent = material.opacity < 1.0
+            centroids = positions[tris].astype(np.float64).mean(axis=1) if translucent else None
+            self.groups.append(_Group(material, index, ctx.buffer(tris.astype("u4").tobytes()), tris.size,
+                                      centroids, tris if translucent else None))
+        self.materials = [g.material for g in self.groups]
+        self.triangle_count = model.triangle_count
+        self.vertex_count = model.vertex_count
+        self.center = model.bounds.mean(axis=0)
+        self.radius = 0.5 * model.diagonal
+        self._ctx = ctx
+        self._vaos: dict[tuple, object] = {}
+        self._sorted: dict[tuple, object] = {}
+
+    def vao(self, program, group: _Group, ibo=None):
+        key = (id(program), group.index, id(ibo))
+        vao = self._vaos.get(key)
+        if vao is None:
+            vao = self._vaos[key] = self._ctx.vertex_array(
+                program, [(self.vbo, "3f 3f", "in_position", "in_normal")], index_buffer=ibo or group.ibo,
+                index_element_size=4)
+        return vao
+
+    def sorted_ibo(self, group: _Group, modelview: np.ndarray, key: tuple):
+        """The group's triangles back to front for this model-view (made once per view)."""
+        ibo = self._sorted.get((group.index, key))
+        if ibo is None:
+            depth = group.centroids @ modelview[2, :3] + modelview[2, 3]  # view-space z, more negative = farther
+            order = np.argsort(depth, kind="stable")
+            ibo = self._sorted[(group.index, key)] = self._ctx.buffer(group.triangles[order].astype("u4").tobytes())
+        return ibo
+
+    def release(self) -> None:
+        for vao in self._vaos.values():
+            vao.release()
+        for buf in [self.vbo, *(g.ibo for g in self.groups), *self._sorted.values()]:
+            buf.release()
+        self._vaos.clear()
+        self._sorted.clear()
+
+
+@dataclass(frozen=True)
+class FrameSetup:
+    """Matrices for one view of one mesh, composed in float64 and cast to float32 once."""
+
+    camera: Camera
+    modelview: np.ndarray      # (4, 4) float64
+    normal_matrix: np.ndarray  # (3, 3) float64, inverse-transpose of the model-view's upper 3x3
+    mirrored: bool
+    uniforms: dict             # name -> bytes, shared by every program
+
+
+def _check_model_matrix(model_matrix) -> np.ndarray:
+    m = np.asarray(model_matrix if model_matrix is not None else np.eye(4), dtype=np.float64)
+    if m.shape != (4, 4) or not np.isfinite(m).all():
+        raise ShadingError(f"model matrix must be a finite (4, 4) array, got shape {m.shape}")
+    if np.any(m[3] != (0, 0, 0, 1)):
+        raise ShadingError("model matrix must be affine: its last row must be (0, 0, 0, 1)")
+    linear = m[:3, :3]
+    scale = np.abs(linear).max()
+    det = np.linalg.det(linear)
+    if scale == 0 or abs(det) <= 1e-9 * scale ** 3:
+        raise ShadingError(f"model matrix is singular (det {det:.3g}): it flattens the model, so normals are "
+                           "undefined; give an invertible matrix")
+    return m
+
+
+class Renderer:
+    """Draws GPUMeshes of a scene into an offscreen RGBA8 framebuffer of `size` (width, height)."""
+
+    def __init__(self, gl: GLContext, scene: Scene, size: tuple[int, int] | None = None):
+        self.gl, self.scene = gl, scene
+        self.ctx = gl.ctx
+        self.size = tuple(int(v) for v in (size or scene.resolution))
+        if min(self.size) < 1 or max(self.size) > 16384:
+            raise ShadingError(f"render size must be 1..16384 pixels a side, got {self.size[0]}x{self.size[1]}")
+        self.programs = ProgramCache(self.ctx)
+        self.fbo = self.ctx.framebuffer(color_attachments=[self.ctx.renderbuffer(self.size, 4)],
+                                        depth_attachment=self.ctx.depth_renderbuffer(self.size))
+        self._gbuffer = None
+        self.last_draw_calls = 0
+        self.last_submit_s = 0.0
+        self._setups: dict[tuple, FrameSetup] = {}
+
+    # Setup -------------------------------------------------------------------------------------------------
+    def upload(self, model: Model) -> GPUMesh:
+        return GPUMesh(self.ctx, model, self.scene)
+
+    def effects(self, mesh: GPUMesh) -> Effects:
+        """The terms this scene calls for on this mesh's materials."""
+        return effects_for(self.scene, mesh.materials)
+
+    def setup(self, mesh: GPUMesh, view: int = 0, model_matrix=None) -> FrameSetup:
+        """Matrices and light uniforms for a view; cached per (mesh, view, model matrix)."""
+        if not 0 <= view < len(self.scene.views):
+            raise ShadingError(f"view {view} does not exist; the scene has views 0..{len(self.scene.views) - 1}")
+        m = _check_model_matrix(model_matrix)
+        key = (id(mesh), view, m.tobytes())
+        cached = self._setups.get(key)
+        if cached is not None:
+            return cached
+        linear = m[:3, :3]
+        center = m[:3, :3] @ mesh.center + m[:3, 3]
+        radius = mesh.radius * np.linalg.svd(linear, compute_uv=False).max()
+        camera = camera_for(self.scene.views[view], center, radius, self.size[0] / self.size[1])
+        modelview = camera.view @ m  # float64: a model far from the origin meets a camera just as far
+        normal_matrix = np.linalg.inv(modelview[:3, :3]).T
+        eye_distance = np.linalg.norm(camera.eye - center)
+        positions, colors = [], []
+        for light in self.scene.lights:
+            p = np.asarray(light.position, dtype=np.float64)
+            positions.append(p if light.space == "view" else (camera.view @ np.append(p, 1.0))[:3])
+            li = light.radiance
+            if self.scene.attenuation:  # Li at the model's centre is the light's own radiance
+                li = li * (self.scene.attenuation_distance * eye_distance) ** 2
+            colors.append(li)
+        uniforms = {
+            "u_modelview": modelview.T.astype("f4").tobytes(),
+            "u_projection": camera.projection.T.astype("f4").tobytes(),
+            "u_normal_matrix": normal_matrix.T.astype("f4").tobytes(),
+            "u_light_position": np.asarray(positions, "f4").tobytes(),
+            "u_light_color": np.asarray(colors, "f4").tobytes(),
+            "u_ambient": np.asarray(self.scene.ambient, "f4").tobytes(),
+            "u_coefficients": np.asarray(self.scene.coefficients, "f4").tobytes(),
+        }
+        setup = FrameSetup(camera, modelview, normal_matrix, bool(np.linalg.det(linear) < 0), uniforms)
+        self._setups[key] = setup
+        return setup
+
+    def program(self, mode: str, effects: Effects, extra_defines: dict | None = None):
+        if mode not in _PROGRAM_FILES:
+            raise ShadingError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
+        defines = effects.defines() | dict(extra_defines or {})
+        return self.programs.get(*_PROGRAM_FILES[mode], defines)
+
+    # Drawing -----------------------------------------------------------------------------------------------
+    def draw(self, mesh: GPUMesh, mode: str, view: int = 0, *, effects: Effects | None = None,
+             model_matrix=None, extra_defines: dict | None = None, fbo=None) -> None:
+        """Clear and draw one frame (not waiting for the GPU). Opaque groups first, then translucent ones back
+        to front with their triangles sorted, blended and without depth writes. Sets last_draw_calls and
+        last_submit_s (CPU time to issue the frame)."""
+        import moderngl
+        start = time.perf_counter()
+        fx = effects or self.effects(mesh)
+        setup = self.setup(mesh, view, model_matrix)
+        program = self.program(mode, fx, extra_defines)
+        for name, data in setup.uniforms.items():
+            if name in program:
+                program[name].write(data)
+        target = fbo or self.fbo
+        target.use()
+        target.depth_mask = True
+        if mode == "gbuffer":  # coverage is the position's w: clear everything to 0
+            target.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        else:
+            bg = self.scene.background
+            target.clear(bg[0], bg[1], bg[2], 1.0, depth=1.0)
+        ctx = self.ctx
+        ctx.enable_only(moderngl.DEPTH_TEST)
+        ctx.front_face = "cw" if setup.mirrored else "ccw"
+        opaque = [g for g in mesh.groups if g.material.opacity >= 1.0 or mode == "gbuffer"]
+        translucent = [g for g in mesh.groups if g.material.opacity < 1.0 and mode != "gbuffer"]
+        calls = 0
+        for group in opaque:
+            self._material_uniforms(program, group)
+            mesh.vao(program, group).render(moderngl.TRIANGLES, vertices=group.count)
+            calls += 1
+        if translucent and fx.blend:
+            key = (view, setup.modelview.tobytes())
+            mv = setup.modelview
+            depth = {g.index: float(np.mean(g.centroids @ mv[2, :3] + mv[2, 3])) for g in translucent}
+            ctx.enable(moderngl.BLEND)
+            ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+            target.depth_mask = False
+            for group in sorted(translucent, key=lambda g: depth[g.index]):
+                self._material_uniforms(program, group)
+                mesh.vao(program, group, mesh.sorted_ibo(group, mv, key)).render(moderngl.TRIANGLES,
+                                                                                  vertices=group.count)
+                calls += 1
+            target.depth_mask = True
+            ctx.disable(moderngl.BLEND)
+        elif translucent:  # a variant without blending draws them as opaque
+            for group in translucent:
+                self._material_uniforms(program, group)
+                mesh.vao(program, group).render(moderngl.TRIANGLES, vertices=group.count)
+                calls += 1
+        ctx.front_face = "ccw"
+        self.last_draw_calls = calls
+        self.last_submit_s = time.perf_counter() - start
+
+    @staticmethod
+    def _material_uniforms(program, group: _Group) -> None:
+        m = group.material
+        for name, value in (("u_ka", m.ka), ("u_kd", m.kd), ("u_ks", m.ks), ("u_ns", m.ns),
+                            ("u_opacity", m.opacity), ("u_material_index", float(group.index))):
+            if name in program:
+                program[name].value = value
+
+    def finish(self) -> None:
+        self.ctx.finish()
+
+    @contextmanager
+    def gpu_timer(self):
+        """Time the GL work issued inside the block with a timer query; yields a dict whose 'ns' is filled on
+        exit (None where the driver has no timer queries)."""
+        result = {"ns": None}
+        try:
+            query = self.ctx.query(time=True)
+        except Exception:
+            query = None
+        if query is None:
+            yield result
+            return
+        with query:
+            yield result
+        result["ns"] = int(query.elapsed)
+
+    def read(self) -> np.ndarray:
+        """The framebuffer as (height, width, 3) float32 in [0, 1], top row first."""
+        w, h = self.size
+        data = self.fbo.read(components=3, dtype="f1")
+        return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3)[::-1].astype(np.float32) / 255.0
+
+    def render(self, mesh: GPUMesh, mode: str, view: int = 0, **kwargs) -> np.ndarray:
+        """Draw and read back one frame: (height, width, 3) float32 in [0, 1]."""
+        self.draw(mesh, mode, view, **kwargs)
+        return self.read()
+
+    def gbuffer(self, mesh: GPUMesh, view: int = 0, *, model_matrix=None) -> dict:
+        """View-space position, interpolated normal, facing and material index per pixel, in float32.
+
+        Returns arrays (height, width, ...) top row first: position (3), normal (3, not normalized), facing
+        (+1 front, -1 back), material (int, index into mesh.materials), covered (bool). Translucent parts are
+        drawn as opaque here.
+        """
+        w, h = self.size
+        if self._gbuffer is None:
+            textures = [self.ctx.texture(self.size, 4, dtype="f4") for _ in range(3)]
+            self._gbuffer = self.ctx.framebuffer(color_attachments=textures,
+                                                 depth_attachment=self.ctx.depth_renderbuffer(self.size))
+        self.draw(mesh, "gbuffer", view, effects=self.effects(mesh), model_matrix=model_matrix, fbo=self._gbuffer)
+        planes = []
+        for i in range(3):
+            data = self._gbuffer.read(components=4, dtype="f4", attachment=i)
+            planes.append(np.frombuffer(data, dtype=np.float32).reshape(h, w, 4)[::-1])
+        position, normal, material = planes
+        covered = position[..., 3] > 0.5
+        return {"position": position[..., :3].copy(), "normal": normal[..., :3].copy(),
+                "facing": normal[..., 3].copy(), "material": np.rint(material[..., 0]).astype(int),
+                "covered": covered}
+
+    def reference(self, mesh: GPUMesh, view: int = 0, *, model_matrix=None, effects: Effects | None = None):
+        """The float64 evaluation of the lighting at every covered pixel of the G-buffer.
+
+        Returns (image (height, width, 3) float64 clamped to [0, 1] with the background elsewhere, covered).
+        """
+        from . import reference as ref
+        g = self.gbuffer(mesh, view, model_matrix=model_matrix)
+        fx = effects or self.effects(mesh)
+        setup = self.setup(mesh, view, model_matrix)
+        covered = g["covered"]
+        p, raw, facing = g["position"][covered], g["normal"][covered], g["facing"][covered]
+        idx = g["material"][covered]
+        mats = mesh.materials
+        table = {k: np.array([getattr(m, k) for m in mats], dtype=np.float64) for k in ("ka", "kd", "ks", "ns")}
+        n = ref.fragment_normal(p, raw, facing, fx.two_sided)
+        lights = np.frombuffer(setup.uniforms["u_light_position"], "f4").reshape(-1, 3).astype(np.float64)
+        colors = np.frombuffer(setup.uniforms["u_light_color"], "f4").reshape(-1, 3).astype(np.float64)
+        lit = ref.shade(p, n, ka=table["ka"][idx], kd=table["kd"][idx], ks=table["ks"][idx], ns=table["ns"][idx],
+                        light_positions=lights, light_colors=colors, ambient=self.scene.ambient,
+                        coefficients=self.scene.coefficients, effects=fx)
+        image = np.empty(covered.shape + (3,))
+        image[:] = self.scene.background
+        image[covered] = np.clip(lit, 0.0, 1.0)
+        return image, covered
+
+    def release(self) -> None:
+        self.programs.release()
+        self.fbo.release()
+        if self._gbuffer is not None:
+            self._gbuffer.release()
