@@ -6,11 +6,9 @@ import sys
 import warnings
 from pathlib import Path
 
+from .errors import BenchError  # noqa: F401  (re-exported: the CLI's error type)
+
 EXIT_BAD_INPUT = 2
-
-
-class BenchError(ValueError):
-    """Bad input to the harness (arguments, results files, baselines); the message says the fix."""
 
 
 def _targets(text: str) -> list[float]:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +47,7 @@ def save_png(path: Path, image: np.ndarray) -> None:
     write_atomic(Path(path), buffer.getvalue())
 
 
-def load_scene_arg(path) :
+def load_scene_arg(path):
     from shading import Scene, load_scene
     return load_scene(path) if path else Scene()
 
@@ -87,3 +88,56 @@ def register(sub) -> None:
     p.add_argument("--scene", type=Path, help="scene TOML file (default: built-in scene, see shading/scene.py)")
     p.add_argument("--out", type=Path, required=True, help="PNG file to write")
     p.set_defaults(func=cmd_render)
+    register_run(sub)
+
+
+def _sizes(text: str) -> list[tuple[int, int]]:
+    return [parse_size(t) for t in text.split(",") if t.strip()]
+
+
+def _fractions(text: str) -> tuple[float, ...]:
+    return tuple(parse_lod(t) for t in text.split(",") if t.strip())
+
+
+def cmd_run(args) -> int:
+    from .sweep import RunConfig, run_sweep
+    from .timing import TimingPlan
+    options = dict(model=args.model, scene=args.scene, out=args.out, sizes=args.sizes, lods=args.lods,
+                   method=args.method, resume=args.resume, ablate=args.ablate)
+    config = RunConfig.quick(**options) if args.quick else RunConfig(**{k: v for k, v in options.items()
+                                                                        if v is not None})
+    if args.frames or args.seconds is not None:
+        config.plan = TimingPlan(warmup=config.plan.warmup, min_frames=args.frames or config.plan.min_frames,
+                                 min_seconds=config.plan.min_seconds if args.seconds is None else args.seconds,
+                                 batch=config.plan.batch, max_frames=max(config.plan.max_frames, args.frames or 0))
+    start = time.perf_counter()
+    folder = run_sweep(config)
+    print(f"{folder}: results.json, results.csv, renders/ in {time.perf_counter() - start:.0f} s")
+    if not args.no_report:
+        from reports.html import build_report
+        html = build_report(folder)
+        print(f"{html}")
+    return 0
+
+
+def register_run(sub) -> None:
+    from meshes.lod import DECIMATORS
+    p = sub.add_parser("run", help="sweep LOD levels x modes x views x sizes; write results and the report",
+                       description="The main job: time both shading modes interleaved on every LOD level, view "
+                                   "and size, compare every picture with a supersampled per-fragment reference "
+                                   "of the finest level, and write DIR/results.json, results.csv, renders/ and "
+                                   "report.html. Results are saved as each case finishes.")
+    p.add_argument("--model", default=None, help="model source (default builtin:car)")
+    p.add_argument("--scene", type=Path, help="scene TOML file (default: built-in scene)")
+    p.add_argument("--out", type=Path, default=Path("out"), help="results folder (default out)")
+    p.add_argument("--quick", action="store_true",
+                   help="a short sweep: 4 levels (5%%, 25%%, original, x4), 640x360, few frames")
+    p.add_argument("--sizes", type=_sizes, help="comma-separated WIDTHxHEIGHT (default: the scene's resolution)")
+    p.add_argument("--lods", type=_fractions, help="comma-separated levels, e.g. 0.02,0.1,1,4,16 or 2%%,original,x4")
+    p.add_argument("--method", choices=DECIMATORS, default=None, help="decimation backend")
+    p.add_argument("--frames", type=int, help="at least this many timed frames per mode and case")
+    p.add_argument("--seconds", type=float, help="at least this many seconds of frames per mode and case")
+    p.add_argument("--ablate", action="store_true", help="also measure what each lighting term costs")
+    p.add_argument("--resume", action="store_true", help="keep the finished cases in --out and run the rest")
+    p.add_argument("--no-report", action="store_true", help="do not write report.html")
+    p.set_defaults(func=cmd_run)

@@ -139,6 +139,9 @@ class Renderer:
         self.last_draw_calls = 0
         self.last_submit_s = 0.0
         self._setups: dict[tuple, FrameSetup] = {}
+        #: Test-only: upload the normal matrix transposed (the inverse instead of the inverse-transpose), a
+        #: classic bug, so that tests can check that the accuracy gate catches it.
+        self.normal_matrix_error = False
 
     # Setup -------------------------------------------------------------------------------------------------
     def upload(self, model: Model) -> GPUMesh:
@@ -153,7 +156,7 @@ class Renderer:
         if not 0 <= view < len(self.scene.views):
             raise ShadingError(f"view {view} does not exist; the scene has views 0..{len(self.scene.views) - 1}")
         m = _check_model_matrix(model_matrix)
-        key = (id(mesh), view, m.tobytes())
+        key = (id(mesh), view, m.tobytes(), self.normal_matrix_error)
         cached = self._setups.get(key)
         if cached is not None:
             return cached
@@ -163,6 +166,8 @@ class Renderer:
         camera = camera_for(self.scene.views[view], center, radius, self.size[0] / self.size[1])
         modelview = camera.view @ m  # float64: a model far from the origin meets a camera just as far
         normal_matrix = np.linalg.inv(modelview[:3, :3]).T
+        if self.normal_matrix_error:
+            normal_matrix = normal_matrix.T
         eye_distance = np.linalg.norm(camera.eye - center)
         positions, colors = [], []
         for light in self.scene.lights:

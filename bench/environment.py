@@ -1,0 +1,44 @@
+"""The environment a run happened in: GL, CPU, OS, Python and package versions, git commit."""
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+from importlib import metadata
+from pathlib import Path
+
+PACKAGES = ("numpy", "moderngl", "trimesh", "pymeshlab", "fast-simplification", "scikit-image", "pandas",
+            "flip-evaluator", "matplotlib", "jinja2")
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def git_commit() -> str | None:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent, text=True,
+                             capture_output=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
+
+
+def fingerprint(gl=None) -> dict:
+    versions = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    env = {"cpu_model": cpu_model(), "cpu_count": os.cpu_count(), "os": platform.platform(),
+           "python": platform.python_version(), "packages": versions, "git_commit": git_commit()}
+    if gl is not None:
+        env.update(gl.fingerprint)
+    return env

@@ -1,0 +1,113 @@
+"""Picture metrics: SSIM (whole and in the highlights), PSNR and FLIP, from scikit-image and flip-evaluator.
+
+SSIM follows Wang et al. 2004 (doi:10.1109/TIP.2003.819861): luminance, Gaussian window sigma 1.5 (11x11),
+K1 0.01, K2 0.03, population covariance, and an explicit data_range of 1 (pictures are floats in [0, 1]).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import BenchError
+
+#: Rec. 709 luminance weights.
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+#: SSIM window half-width: skimage uses an 11x11 window for sigma 1.5 (truncate 3.5).
+SSIM_RADIUS = 5
+#: A pixel is in the highlights where the specular-only picture's luminance is at least this.
+HIGHLIGHT_THRESHOLD = 0.1
+
+
+def _check_pair(a, b, what: str) -> tuple[np.ndarray, np.ndarray]:
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if a.shape != b.shape:
+        raise BenchError(f"{what}: pictures of different sizes {a.shape} and {b.shape}; render both at one size")
+    if a.ndim != 3 or a.shape[2] != 3:
+        raise BenchError(f"{what}: pictures must be (height, width, 3), got {a.shape}")
+    if min(a.shape[:2]) < 2 * SSIM_RADIUS + 1:
+        raise BenchError(f"{what}: pictures must be at least {2 * SSIM_RADIUS + 1} pixels a side, got {a.shape[:2]}")
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise BenchError(f"{what}: pictures hold NaN or inf")
+    return a, b
+
+
+def luminance(image) -> np.ndarray:
+    return np.asarray(image, dtype=np.float64) @ LUMA
+
+
+def ssim_map(a, b) -> np.ndarray:
+    """The SSIM map (h, w) of the luminance of two pictures."""
+    from skimage.metrics import structural_similarity
+    a, b = _check_pair(a, b, "ssim")
+    _, full = structural_similarity(luminance(a), luminance(b), data_range=1.0, gaussian_weights=True, sigma=1.5,
+                                    use_sample_covariance=False, full=True)
+    return full
+
+
+@dataclass(frozen=True)
+class Masked:
+    """A value over a mask, or NaN with the reason when the mask is empty."""
+
+    value: float
+    pixels: int
+    reason: str = ""
+
+
+def ssim(a, b) -> float:
+    return float(ssim_map(a, b).mean())
+
+
+def masked_mean(values: np.ndarray, mask: np.ndarray) -> Masked:
+    mask = np.asarray(mask, dtype=bool)
+    if values.shape != mask.shape:
+        raise BenchError(f"mask of shape {mask.shape} does not fit a map of shape {values.shape}")
+    n = int(mask.sum())
+    if n == 0:
+        return Masked(float("nan"), 0, "empty highlight mask: no pixel has a strong specular term")
+    return Masked(float(values[mask].mean()), n)
+
+
+def highlight_mask(specular, *, threshold: float = HIGHLIGHT_THRESHOLD, radius: int = SSIM_RADIUS) -> np.ndarray:
+    """Where the specular-only picture is strong, widened by the SSIM window so that the window around each
+    highlight pixel counts."""
+    from scipy.ndimage import binary_dilation
+    strong = luminance(specular) >= threshold
+    if radius > 0 and strong.any():
+        strong = binary_dilation(strong, structure=np.ones((2 * radius + 1, 2 * radius + 1), dtype=bool))
+    return strong
+
+
+def psnr(reference, test) -> float:
+    """PSNR in dB with data_range 1; inf for identical pictures."""
+    from skimage.metrics import peak_signal_noise_ratio
+    a, b = _check_pair(reference, test, "psnr")
+    if np.array_equal(a, b):
+        return float("inf")
+    return float(peak_signal_noise_ratio(a, b, data_range=1.0))
+
+
+def flip(reference, test) -> float:
+    """Mean LDR-FLIP error (0 = identical). Inputs are checked here first: flip-evaluator exits the process
+    on bad input instead of raising."""
+    import flip_evaluator
+    a, b = _check_pair(reference, test, "flip")
+    if a.min() < 0 or a.max() > 1 or b.min() < 0 or b.max() > 1:
+        raise BenchError("flip: LDR pictures must be in [0, 1]")
+    a32, b32 = np.ascontiguousarray(a, dtype=np.float32), np.ascontiguousarray(b, dtype=np.float32)
+    _, mean_error, _ = flip_evaluator.evaluate(a32, b32, "LDR", inputsRGB=True, applyMagma=False,
+                                               computeMeanError=True)
+    return float(mean_error)
+
+
+def downsample(image, factor: int) -> np.ndarray:
+    """Box-filter a supersampled picture (h*f, w*f, c) to (h, w, c)."""
+    a = np.asarray(image, dtype=np.float64)
+    h, w = a.shape[0] // factor, a.shape[1] // factor
+    return a[:h * factor, :w * factor].reshape(h, factor, w, factor, -1).mean(axis=(1, 3))
+
+
+def difference_heatmap(a, b, *, scale: float = 8.0) -> np.ndarray:
+    """|a - b| in luminance, amplified by `scale`, as a black-red-yellow-white RGB picture in [0, 1]."""
+    d = np.clip(np.abs(luminance(a) - luminance(b)) * scale, 0, 1) * 3
+    return np.stack([np.clip(d, 0, 1), np.clip(d - 1, 0, 1), np.clip(d - 2, 0, 1)], axis=-1)

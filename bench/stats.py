@@ -1,0 +1,41 @@
+"""Statistics over raw timing samples: small pure functions (median, percentiles, bootstrap intervals)."""
+from __future__ import annotations
+
+import numpy as np
+
+#: Bootstrap resamples; the generator is seeded so that the same samples give the same interval.
+BOOTSTRAP = 2000
+SEED = 20041
+
+
+def bootstrap_ci(samples, statistic=np.median, *, level: float = 0.95, resamples: int = BOOTSTRAP,
+                 seed: int = SEED) -> tuple[float, float]:
+    """Percentile bootstrap interval of `statistic` over `samples` (1-D); (nan, nan) for no samples."""
+    x = np.asarray(samples, dtype=np.float64)
+    if x.size == 0:
+        return float("nan"), float("nan")
+    if x.size == 1:
+        return float(x[0]), float(x[0])
+    rng = np.random.default_rng(seed)
+    draws = statistic(x[rng.integers(0, x.size, size=(resamples, x.size))], axis=1)
+    alpha = (1.0 - level) / 2.0
+    return float(np.quantile(draws, alpha)), float(np.quantile(draws, 1.0 - alpha))
+
+
+def summarize(samples) -> dict:
+    """median, p10, p90, iqr, ci_low, ci_high (95% bootstrap of the median) and n of the samples."""
+    x = np.asarray(samples, dtype=np.float64)
+    if x.size == 0:
+        nan = float("nan")
+        return dict(median=nan, p10=nan, p90=nan, iqr=nan, ci_low=nan, ci_high=nan, n=0)
+    q10, q25, q50, q75, q90 = np.quantile(x, [0.10, 0.25, 0.50, 0.75, 0.90])
+    low, high = bootstrap_ci(x)
+    return dict(median=float(q50), p10=float(q10), p90=float(q90), iqr=float(q75 - q25), ci_low=low,
+                ci_high=high, n=int(x.size))
+
+
+def ratio_summary(ratios) -> dict:
+    """Median and 95% bootstrap interval of pairwise ratios (each from one interleaved A/B batch pair)."""
+    r = np.asarray(ratios, dtype=np.float64)
+    low, high = bootstrap_ci(r)
+    return dict(ratio=float(np.median(r)) if r.size else float("nan"), ci_low=low, ci_high=high, n=int(r.size))

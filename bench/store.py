@@ -1,0 +1,88 @@
+"""The results store: DIR/results.json and DIR/results.csv rewritten atomically as each case finishes."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from meshes.cache import write_atomic
+
+from .errors import BenchError
+
+SCHEMA_VERSION = 1
+KEY = ("model", "lod", "mode", "view", "width", "height")
+#: Columns of results.csv, in order; results.json rows carry these and the raw samples.
+COLUMNS = ("model", "lod", "fraction", "method", "triangles", "vertices", "mode", "view", "view_name", "width",
+           "height", "effects", "frames", "frame_ms", "frame_ms_p10", "frame_ms_p90", "frame_ms_iqr",
+           "frame_ms_ci_low", "frame_ms_ci_high", "gpu_ms", "submit_ms", "cost_ratio", "cost_ratio_ci_low",
+           "cost_ratio_ci_high", "frame_per_calibration", "ssim_pair", "ssim_highlight_pair", "ssim_ref",
+           "ssim_highlight_ref", "psnr_ref", "flip_ref", "highlight_pixels", "highlight_note", "geometric_error",
+           "geometric_error_mean")
+
+
+def _clean(value):
+    """JSON has no NaN or inf: write them as null (the CSV keeps them as empty cells)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
+
+
+def row_key(row: dict) -> tuple:
+    return tuple(row[k] for k in KEY)
+
+
+class ResultsStore:
+    """Holds one run's document; every save rewrites both files through a temporary file, so an interrupted
+    run leaves complete files holding every case that finished."""
+
+    def __init__(self, folder: Path, header: dict, *, resume: bool = False):
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        (self.folder / "renders").mkdir(exist_ok=True)
+        self.doc = {"schema_version": SCHEMA_VERSION, **header, "rows": [], "finished": None}
+        if resume and (self.folder / "results.json").exists():
+            previous = read_results(self.folder)
+            if previous.get("model") != header.get("model"):
+                raise BenchError(f"{self.folder}: --resume of a run of {previous.get('model')!r}, not "
+                                 f"{header.get('model')!r}; use another --out")
+            self.doc["rows"] = previous["rows"]
+            self.doc["started"] = previous.get("started", header.get("started"))
+            for key in ("ablation", "calibration"):
+                if key in previous:
+                    self.doc[key] = previous[key]
+
+    @property
+    def done(self) -> set[tuple]:
+        return {row_key(r) for r in self.doc["rows"]}
+
+    def add(self, rows: list[dict]) -> None:
+        self.doc["rows"].extend(rows)
+        self.save()
+
+    def save(self) -> None:
+        write_atomic(self.folder / "results.json", json.dumps(_clean(self.doc), indent=1).encode())
+        import pandas as pd
+        table = pd.DataFrame([{c: r.get(c) for c in COLUMNS} for r in self.doc["rows"]], columns=list(COLUMNS))
+        write_atomic(self.folder / "results.csv", table.to_csv(index=False).encode())
+
+
+def read_results(folder) -> dict:
+    """DIR/results.json, checked: a clear error for a missing or malformed file or an unknown schema."""
+    path = Path(folder)
+    path = path / "results.json" if path.is_dir() else path
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise BenchError(f"{path}: no results file; run `shadebench run --out {path.parent}` first") from None
+    except (OSError, ValueError) as e:
+        raise BenchError(f"{path}: not a readable results file ({e})") from None
+    if not isinstance(doc, dict) or "rows" not in doc:
+        raise BenchError(f"{path}: not a shadebench results file (no 'rows')")
+    if doc.get("schema_version") != SCHEMA_VERSION:
+        raise BenchError(f"{path}: schema version {doc.get('schema_version')!r}, this shadebench reads "
+                         f"{SCHEMA_VERSION}; rerun with this version")
+    return doc

@@ -1,0 +1,104 @@
+"""`shadebench run`: the files it writes, a run killed mid-sweep and resumed, the quick sweep."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bench.cli import main
+from bench.store import COLUMNS, read_results
+
+SMALL = ["--model", "builtin:sphere:16", "--lods", "0.25,1,4", "--sizes", "96x64", "--frames", "2",
+         "--seconds", "0", "--no-report"]
+ACCURACY = ["triangles", "ssim_pair", "ssim_highlight_pair", "ssim_ref", "ssim_highlight_ref", "flip_ref"]
+
+
+def run_cli(out, *extra):
+    return subprocess.Popen([sys.executable, "-m", "bench.cli", "run", *SMALL, "--out", str(out), *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=os.environ.copy())
+
+
+def rows_of(out):
+    doc = read_results(out)
+    table = pd.DataFrame(doc["rows"]).sort_values(["lod", "view", "mode"]).reset_index(drop=True)
+    return doc, table
+
+
+@pytest.fixture(scope="module")
+def complete(tmp_path_factory):
+    out = tmp_path_factory.mktemp("complete")
+    proc = run_cli(out)
+    assert proc.wait(timeout=300) == 0, proc.stdout.read().decode()
+    return out
+
+
+def test_run_writes_results_and_pictures(complete):
+    doc, table = rows_of(complete)
+    assert len(table) == 3 * 3 * 2  # levels x views x modes
+    assert set(COLUMNS) <= set(table.columns)
+    assert doc["schema_version"] == 1 and doc["finished"]
+    env = doc["environment"]
+    assert env["gl_renderer"] and env["cpu_count"] and env["python"] and "numpy" in env["packages"]
+    assert doc["scene"]["resolution"] == [1280, 720] and len(doc["ladder"]) == 3
+    csv = pd.read_csv(complete / "results.csv")
+    assert list(csv.columns) == list(COLUMNS) and len(csv) == 18
+    assert all(len(r["samples_ms"]) == r["frames"] >= 2 for r in doc["rows"])
+    renders = {p.name for p in (complete / "renders").iterdir()}
+    assert "reference_v0_96x64.png" in renders and "x4_fragment_v2_96x64.png" in renders
+    assert "original_diff_v1_96x64.png" in renders
+    # The cost ratio is on both rows of a pair.
+    pairs = table.groupby(["lod", "view"])["cost_ratio"].nunique()
+    assert (pairs == 1).all()
+    # Accuracy is sane: the finest level per fragment is close to its own supersampled picture.
+    finest = table[(table.lod == "x4") & (table["mode"] == "fragment")]
+    assert (finest.ssim_ref > 0.95).all()
+
+
+def test_killed_run_resumes_to_the_same_rows(complete, tmp_path):
+    out = tmp_path / "killed"
+    proc = run_cli(out)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        path = out / "results.json"
+        if path.exists() and len(json.loads(path.read_text())["rows"]) >= 4:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    partial = read_results(out)  # complete, readable files, whatever moment the kill came
+    assert 4 <= len(partial["rows"]) < 18 and partial["finished"] is None
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
+    resumed = run_cli(out, "--resume")
+    assert resumed.wait(timeout=300) == 0
+    assert b"resume:" in resumed.stdout.read()
+    _, a = rows_of(complete)
+    _, b = rows_of(out)
+    assert list(a[["lod", "view", "mode"]].itertuples(index=False)) == list(b[["lod", "view", "mode"]].itertuples(index=False))
+    pd.testing.assert_frame_equal(a[ACCURACY], b[ACCURACY])
+
+
+def test_bad_run_input_is_one_line(capsys, tmp_path):
+    assert main(["run", "--model", "nothing.zip", "--out", str(tmp_path)]) == 2
+    assert "nothing.zip: no such file or folder" in capsys.readouterr().err
+    (tmp_path / "results.json").write_text("{broken")
+    assert main(["run", *SMALL, "--out", str(tmp_path), "--resume"]) == 2
+    assert "not a readable results file" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_quick_run_with_ablation(tmp_path):
+    assert main(["run", "--quick", "--out", str(tmp_path), "--ablate", "--no-report"]) == 0
+    doc = read_results(tmp_path)
+    assert len(doc["rows"]) == 4 * 3 * 2
+    terms = {(a["term"], a["mode"]) for a in doc["ablation"]}
+    assert ("specular", "fragment") in terms and ("blend", "vertex") in terms
+    assert set(doc["cost_model"]) == {"vertex", "fragment"}
+    assert np.isfinite(doc["cost_model"]["fragment"]["ms_per_mtri"])
+    table = pd.DataFrame(doc["rows"])
+    frag = table[table["mode"] == "vertex"].groupby("lod")["ssim_highlight_pair"].mean()
+    assert frag["x4"] > frag["original"] > frag["5%"]
