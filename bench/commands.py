@@ -89,6 +89,7 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, required=True, help="PNG file to write")
     p.set_defaults(func=cmd_render)
     register_run(sub)
+    register_report(sub)
 
 
 def _sizes(text: str) -> list[tuple[int, int]]:
@@ -141,3 +142,22 @@ def register_run(sub) -> None:
     p.add_argument("--resume", action="store_true", help="keep the finished cases in --out and run the rest")
     p.add_argument("--no-report", action="store_true", help="do not write report.html")
     p.set_defaults(func=cmd_run)
+
+
+def cmd_report(args) -> int:
+    from reports.html import ReportError, build_report
+    try:
+        path = build_report(args.folder)
+    except ReportError as e:
+        raise ValueError(str(e)) from None
+    print(path)
+    return 0
+
+
+def register_report(sub) -> None:
+    p = sub.add_parser("report", help="write DIR/report.html and DIR/summary.md from a results folder",
+                       description="Turn DIR/results.json and DIR/renders/ into a self-contained HTML page "
+                                   "(pictures embedded, no network) and a markdown summary. An interrupted run's "
+                                   "report lists the cases that are missing.")
+    p.add_argument("folder", type=Path, help="results folder written by `shadebench run`")
+    p.set_defaults(func=cmd_report)

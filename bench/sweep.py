@@ -98,6 +98,8 @@ def run_sweep(config: RunConfig, *, log=print) -> Path:
                               for v in views for m in ("vertex", "fragment")],
                   "reference": {"lod": finest.label, "mode": "fragment", "samples_per_pixel": config.supersample ** 2},
                   "test_switches": {"defines": config.extra_defines, "normal_matrix_error": config.normal_matrix_error},
+                  "parts": [{"name": p.name, "material": p.material.name, "triangles": p.triangle_count,
+                             "opacity": p.material.opacity} for p in model.parts],
                   "diagnostics": {"isolated_vertices": model.diagnostics.isolated_vertices,
                                   "degenerate_triangles": model.diagnostics.degenerate_triangles,
                                   "skipped_parts": list(model.diagnostics.skipped_parts)}}
