@@ -160,7 +160,8 @@ def load_scene(path) -> Scene:
                 raise ShadingError(f"{path}: resolution must be [width, height] in pixels, got {r!r}")
             kwargs["resolution"] = tuple(r)
         if "views" in data:
-            kwargs["views"] = tuple(View(**_keys(v, View, f"{path}: views[{i}]")) for i, v in enumerate(data["views"]))
+            kwargs["views"] = tuple(_make(View, _keys(v, View, f"{path}: views[{i}]"), f"{path}: views[{i}]")
+                                    for i, v in enumerate(data["views"]))
         if "lights" in data:
             lights = []
             for i, v in enumerate(data["lights"]):
@@ -168,7 +169,7 @@ def load_scene(path) -> Scene:
                 for key in ("position", "color"):
                     if key in v:
                         v[key] = _triple(v[key], f"{path}: lights[{i}].{key}")
-                lights.append(Light(**v))
+                lights.append(_make(Light, v, f"{path}: lights[{i}]"))
             kwargs["lights"] = tuple(lights)
         if "materials" in data:
             allowed = {"ka", "kd", "ks", "ns", "opacity"}
@@ -183,6 +184,14 @@ def load_scene(path) -> Scene:
             raise
         raise ShadingError(f"{path}: {e}") from None
     return Scene(**kwargs)
+
+
+def _make(cls, values: dict, where: str):
+    """cls(**values), with a constructor's error prefixed by where it came from."""
+    try:
+        return cls(**values)
+    except ShadingError as e:
+        raise ShadingError(f"{where}: {e}") from None
 
 
 def _keys(table, cls, where: str) -> dict:
