@@ -28,7 +28,7 @@ A scene file (every key optional; the defaults are the values below):
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -105,15 +105,7 @@ class Scene:
 
     def to_dict(self) -> dict:
         """A JSON-able description, for results files."""
-        out = {}
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.name == "views":
-                v = [vars(x) | {} for x in v]
-            elif f.name == "lights":
-                v = [vars(x) | {} for x in v]
-            out[f.name] = v
-        return out
+        return asdict(self)
 
     def with_resolution(self, width: int, height: int) -> "Scene":
         return replace(self, resolution=(int(width), int(height)))

@@ -13,7 +13,7 @@ import pytest
 from bench.cli import main
 from bench.store import COLUMNS, read_results
 
-SMALL = ["--model", "builtin:sphere:16", "--lods", "0.25,1,4", "--sizes", "96x64", "--frames", "2",
+SMALL = ["--model", "builtin:sphere:16", "--lods", "0.25,1,4", "--sizes", "96x64", "--frames", "40",
          "--seconds", "0", "--no-report"]
 ACCURACY = ["triangles", "ssim_pair", "ssim_highlight_pair", "ssim_ref", "ssim_highlight_ref", "flip_ref"]
 
@@ -47,7 +47,7 @@ def test_run_writes_results_and_pictures(complete):
     assert doc["scene"]["resolution"] == [1280, 720] and len(doc["ladder"]) == 3
     csv = pd.read_csv(complete / "results.csv")
     assert list(csv.columns) == list(COLUMNS) and len(csv) == 18
-    assert all(len(r["samples_ms"]) == r["frames"] >= 2 for r in doc["rows"])
+    assert all(len(r["samples_ms"]) == r["frames"] >= 40 for r in doc["rows"])
     renders = {p.name for p in (complete / "renders").iterdir()}
     assert "reference_v0_96x64.png" in renders and "x4_fragment_v2_96x64.png" in renders
     assert "original_diff_v1_96x64.png" in renders
