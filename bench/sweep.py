@@ -17,7 +17,7 @@ from . import costmodel, metrics
 from .environment import fingerprint
 from .progress import Progress
 from .stats import ratio_summary, summarize
-from .store import ResultsStore, row_key
+from .store import ResultsStore
 from .timing import TimingPlan, measure, measure_pair
 
 QUICK_LODS = (0.05, 0.25, 1.0, 4.0)
