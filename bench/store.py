@@ -9,13 +9,14 @@ from meshes.cache import write_atomic
 
 from .errors import BenchError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 KEY = ("model", "lod", "mode", "view", "width", "height")
 #: Columns of results.csv, in order; results.json rows carry these and the raw samples.
 COLUMNS = ("model", "lod", "fraction", "method", "triangles", "vertices", "mode", "view", "view_name", "width",
            "height", "effects", "frames", "frame_ms", "frame_ms_p10", "frame_ms_p90", "frame_ms_iqr",
            "frame_ms_ci_low", "frame_ms_ci_high", "gpu_ms", "submit_ms", "cost_ratio", "cost_ratio_ci_low",
-           "cost_ratio_ci_high", "frame_per_calibration", "ssim_pair", "ssim_highlight_pair", "ssim_ref",
+           "cost_ratio_ci_high", "frame_per_calibration", "frame_per_calibration_ci_low",
+           "frame_per_calibration_ci_high", "calibration_ms", "ssim_pair", "ssim_highlight_pair", "ssim_ref",
            "ssim_highlight_ref", "psnr_ref", "flip_ref", "highlight_pixels", "highlight_note", "geometric_error",
            "geometric_error_mean")
 

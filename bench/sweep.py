@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -10,20 +10,20 @@ import numpy as np
 
 import meshes
 from meshes.lod import DEFAULT_TARGETS
-from meshes.procedural import sphere
 from shading import GLContext, Renderer, Scene, load_scene
+from shading import calibration as calibration_draw
 
 from . import costmodel, metrics
 from .environment import fingerprint
 from .progress import Progress
 from .stats import ratio_summary, summarize
 from .store import ResultsStore
-from .timing import TimingPlan, measure, measure_pair
+from .timing import TimingPlan, measure_interleaved, measure_pair
 
 QUICK_LODS = (0.05, 0.25, 1.0, 4.0)
 QUICK_SIZE = (640, 360)
-QUICK_PLAN = TimingPlan(warmup=1, min_frames=6, min_seconds=0.1, batch=2)
-CALIBRATION_PLAN = TimingPlan(warmup=1, min_frames=5, min_seconds=0.05)
+#: Enough interleaved rounds (16 or more) for the time gate's intervals to be narrow; cheap cases get more.
+QUICK_PLAN = TimingPlan(warmup=2, min_frames=32, min_seconds=0.4, batch=2)
 
 
 @dataclass
@@ -63,16 +63,6 @@ def _frame(renderer, mesh, mode, view, defines):
     return run
 
 
-def _calibration(gl, scene, size, clock) -> float:
-    """Median ms of a fixed draw (a 32k-triangle sphere, per fragment, this size): the run's own yardstick."""
-    r = Renderer(gl, replace(scene, views=(scene.views[0],)), size)
-    mesh = r.upload(sphere(64))
-    samples = measure(_frame(r, mesh, "fragment", 0, {}), CALIBRATION_PLAN, clock=clock)
-    mesh.release()
-    r.release()
-    return float(np.median(samples) * 1e3)
-
-
 def _level_info(level) -> dict:
     return {"lod": level.label, "fraction": level.fraction, "method": level.method,
             "requested_triangles": level.requested_triangles, "triangles": level.achieved_triangles,
@@ -96,6 +86,7 @@ def run_sweep(config: RunConfig, *, log=print) -> Path:
                   "environment": fingerprint(gl), "started": started, "ladder": [_level_info(lv) for lv in levels],
                   "planned": [[model.name, lv.label, m, v, w, h] for (w, h) in sizes for lv in levels
                               for v in views for m in ("vertex", "fragment")],
+                  "timing_plan": asdict(config.plan),
                   "reference": {"lod": finest.label, "mode": "fragment", "samples_per_pixel": config.supersample ** 2},
                   "test_switches": {"defines": config.extra_defines, "normal_matrix_error": config.normal_matrix_error},
                   "parts": [{"name": p.name, "material": p.material.name, "triangles": p.triangle_count,
@@ -110,7 +101,7 @@ def run_sweep(config: RunConfig, *, log=print) -> Path:
         if config.resume:
             log(f"resume: {len(done)} rows kept, {len(todo)} case(s) to run")
         progress = Progress(len(todo), "sweep")
-        calibration = dict(store.doc.get("calibration", {}))
+        store.doc["calibration"] = {"version": calibration_draw.VERSION, "draw": calibration_draw.DESCRIPTION}
         for size in sizes:
             size_todo = [(lv, v) for s, lv, v in todo if s == size]
             if not size_todo:
@@ -118,22 +109,21 @@ def run_sweep(config: RunConfig, *, log=print) -> Path:
             refs, masks = _references(gl, scene, size, finest, views, config, store)
             renderer = Renderer(gl, scene.with_resolution(*size), size)
             renderer.normal_matrix_error = config.normal_matrix_error
+            calibration = calibration_draw.Calibration(gl, size)
             for level in levels:
                 level_views = [v for lv, v in size_todo if lv is level]
                 if not level_views:
                     continue
-                cal_ms = _calibration(gl, scene, size, config.clock)
-                calibration[f"{level.label}@{size[0]}x{size[1]}"] = cal_ms
-                store.doc["calibration"] = calibration
                 mesh = renderer.upload(level.model)
                 fx = renderer.effects(mesh)
                 for v in level_views:
-                    rows = _case(renderer, mesh, fx, level, v, size, refs[v], masks[v], cal_ms, config, store,
+                    rows = _case(renderer, calibration, mesh, fx, level, v, size, refs[v], masks[v], config, store,
                                  model.name, scene)
                     store.add(rows)
                     progress.step(f"{level.label} view {v} {size[0]}x{size[1]}: cost ratio "
                                   f"{rows[1]['cost_ratio']:.2f}, highlight SSIM {rows[0]['ssim_highlight_pair']:.3f}")
                 mesh.release()
+            calibration.release()
             renderer.release()
         if config.ablate:
             store.doc["ablation"] = _ablation(gl, scene, sizes[0], levels, config, progress_log=log)
@@ -170,20 +160,27 @@ def _references(gl, scene, size, finest, views, config, store):
     return refs, masks
 
 
-def _case(renderer, mesh, fx, level, view, size, ref, mask, cal_ms, config, store, model_name, scene):
+def _case(renderer, calibration, mesh, fx, level, view, size, ref, mask, config, store, model_name, scene):
+    """Both modes and the calibration draw timed in interleaved rounds, then the pictures and their metrics."""
     w, h = size
     defines = config.extra_defines
-    timing = measure_pair(_frame(renderer, mesh, "vertex", view, defines),
-                          _frame(renderer, mesh, "fragment", view, defines), config.plan, clock=config.clock)
+    timing = measure_interleaved([_frame(renderer, mesh, "vertex", view, defines),
+                                  _frame(renderer, mesh, "fragment", view, defines), calibration.frame],
+                                 config.plan, clock=config.clock)
+    cal_ms = float(np.median(timing.samples[2]) * 1e3)
+    cost = timing.ratios(1, 0)
     images, submit = {}, {}
     for mode in ("vertex", "fragment"):
         images[mode] = renderer.render(mesh, mode, view, extra_defines=defines).astype(np.float64)
         submit[mode] = renderer.last_submit_s
     pair_map = metrics.ssim_map(images["vertex"], images["fragment"])
     pair_highlight = metrics.masked_mean(pair_map, mask)
-    ratio = ratio_summary(timing.ratios)
+    ratio = ratio_summary(cost)
     rows = []
-    for mode, samples, gpu in (("vertex", timing.a, timing.a_gpu), ("fragment", timing.b, timing.b_gpu)):
+    for index, mode in enumerate(("vertex", "fragment")):
+        samples, gpu = timing.samples[index], timing.gpu[index]
+        per_calibration = timing.ratios(index, 2)
+        relative = ratio_summary(per_calibration)
         image = images[mode]
         stats = summarize(np.asarray(samples) * 1e3)
         ref_map = metrics.ssim_map(image, ref)
@@ -197,13 +194,14 @@ def _case(renderer, mesh, fx, level, view, size, ref, mask, cal_ms, config, stor
             "frame_ms_ci_high": stats["ci_high"],
             "gpu_ms": float(np.median(gpu) / 1e6) if gpu else float("nan"), "submit_ms": submit[mode] * 1e3,
             "cost_ratio": ratio["ratio"], "cost_ratio_ci_low": ratio["ci_low"], "cost_ratio_ci_high": ratio["ci_high"],
-            "frame_per_calibration": stats["median"] / cal_ms, "calibration_ms": cal_ms,
+            "frame_per_calibration": relative["ratio"], "frame_per_calibration_ci_low": relative["ci_low"],
+            "frame_per_calibration_ci_high": relative["ci_high"], "calibration_ms": cal_ms,
             "ssim_pair": float(pair_map.mean()), "ssim_highlight_pair": pair_highlight.value,
             "ssim_ref": float(ref_map.mean()), "ssim_highlight_ref": ref_highlight.value,
             "psnr_ref": metrics.psnr(ref, image), "flip_ref": metrics.flip(ref, image),
             "highlight_pixels": pair_highlight.pixels, "highlight_note": pair_highlight.reason,
             "geometric_error": level.hausdorff_max, "geometric_error_mean": level.hausdorff_mean,
-            "samples_ms": [s * 1e3 for s in samples], "ratios": timing.ratios,
+            "samples_ms": [s * 1e3 for s in samples], "ratios": cost, "calibration_ratios": per_calibration,
         })
         _png(store, f"{level.label}_{mode}_v{view}_{w}x{h}.png", image)
     _png(store, f"{level.label}_diff_v{view}_{w}x{h}.png", metrics.difference_heatmap(images["vertex"],

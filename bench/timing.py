@@ -4,7 +4,7 @@ from __future__ import annotations
 import gc
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -29,6 +29,20 @@ class TimingPlan:
 
 
 @dataclass
+class Interleaved:
+    """Raw samples of each frame (seconds), GPU samples (ns, may be empty), and per round the median of each
+    frame's batch: ratios within a round are ratios of things measured side by side."""
+
+    samples: list[list[float]]
+    gpu: list[list[int]]
+    rounds: list[list[float]] = field(default_factory=list)
+
+    def ratios(self, numerator: int, denominator: int) -> list[float]:
+        """One ratio per round: frame `numerator`'s batch median over frame `denominator`'s."""
+        return [float(r[numerator] / max(r[denominator], 1e-12)) for r in self.rounds]
+
+
+@dataclass
 class PairTiming:
     """Raw samples of both sides (seconds), GPU samples (ns, may be empty), and one ratio B/A per batch pair."""
 
@@ -45,37 +59,45 @@ def _timed(frame: Frame, clock) -> tuple[float, int | None]:
     return clock() - start, gpu
 
 
-def measure_pair(frame_a: Frame, frame_b: Frame, plan: TimingPlan = TimingPlan(), *,
-                 clock: Callable[[], float] = time.perf_counter) -> PairTiming:
-    """Time two frames interleaved in alternating batches, so that drift of the machine hits both alike.
-
-    The ratio of a batch pair is median(B batch) / median(A batch); its median over pairs is the cost ratio.
-    """
+def measure_interleaved(frames: Sequence[Frame], plan: TimingPlan = TimingPlan(), *,
+                        clock: Callable[[], float] = time.perf_counter) -> Interleaved:
+    """Time several frames in rounds of one batch each (A A B B C C, A A B B C C, ...), so that drift of the
+    machine hits all of them alike, until every frame has `min_frames` frames and `min_seconds` of them, or
+    `max_frames`."""
     for _ in range(plan.warmup):
-        frame_a()
-        frame_b()
-    out = PairTiming()
+        for frame in frames:
+            frame()
+    out = Interleaved([[] for _ in frames], [[] for _ in frames])
     was_enabled = gc.isenabled()
     gc.disable()
     try:
         while True:
-            batch_a, batch_b = [], []
-            for side, frame, batch, samples, gpu in ((0, frame_a, batch_a, out.a, out.a_gpu),
-                                                     (1, frame_b, batch_b, out.b, out.b_gpu)):
+            medians = []
+            for frame, samples, gpu in zip(frames, out.samples, out.gpu):
+                batch = []
                 for _ in range(plan.batch):
                     seconds, gpu_ns = _timed(frame, clock)
                     batch.append(seconds)
-                    samples.append(seconds)
                     if gpu_ns is not None:
                         gpu.append(gpu_ns)
-            out.ratios.append(float(np.median(batch_b) / max(np.median(batch_a), 1e-12)))
-            n = len(out.a)
-            enough = n >= plan.min_frames and min(sum(out.a), sum(out.b)) >= plan.min_seconds
+                samples.extend(batch)
+                medians.append(float(np.median(batch)))
+            out.rounds.append(medians)
+            n = len(out.samples[0])
+            enough = n >= plan.min_frames and min(sum(s) for s in out.samples) >= plan.min_seconds
             if enough or n >= plan.max_frames:
                 return out
     finally:
         if was_enabled:
             gc.enable()
+
+
+def measure_pair(frame_a: Frame, frame_b: Frame, plan: TimingPlan = TimingPlan(), *,
+                 clock: Callable[[], float] = time.perf_counter) -> PairTiming:
+    """Time two frames interleaved in alternating batches. The ratio of a batch pair is
+    median(B batch) / median(A batch); its median over pairs is the cost ratio."""
+    t = measure_interleaved([frame_a, frame_b], plan, clock=clock)
+    return PairTiming(t.samples[0], t.samples[1], t.gpu[0], t.gpu[1], t.ratios(1, 0))
 
 
 def measure(frame: Frame, plan: TimingPlan = TimingPlan(), *, clock=time.perf_counter) -> list[float]:

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from bench.cli import main
-from bench.store import COLUMNS, read_results
+from bench.store import COLUMNS, SCHEMA_VERSION, read_results
 
 SMALL = ["--model", "builtin:sphere:16", "--lods", "0.25,1,4", "--sizes", "96x64", "--frames", "40",
          "--seconds", "0", "--no-report"]
@@ -41,7 +41,7 @@ def test_run_writes_results_and_pictures(complete):
     doc, table = rows_of(complete)
     assert len(table) == 3 * 3 * 2  # levels x views x modes
     assert set(COLUMNS) <= set(table.columns)
-    assert doc["schema_version"] == 1 and doc["finished"]
+    assert doc["schema_version"] == SCHEMA_VERSION and doc["finished"]
     env = doc["environment"]
     assert env["gl_renderer"] and env["cpu_count"] and env["python"] and "numpy" in env["packages"]
     assert doc["scene"]["resolution"] == [1280, 720] and len(doc["ladder"]) == 3
@@ -92,7 +92,8 @@ def test_bad_run_input_is_one_line(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_quick_run_with_ablation(tmp_path):
-    assert main(["run", "--quick", "--out", str(tmp_path), "--ablate", "--no-report"]) == 0
+    assert main(["run", "--quick", "--out", str(tmp_path), "--ablate", "--no-report", "--frames", "6",
+                 "--seconds", "0"]) == 0
     doc = read_results(tmp_path)
     assert len(doc["rows"]) == 4 * 3 * 2
     terms = {(a["term"], a["mode"]) for a in doc["ablation"]}
