@@ -90,6 +90,7 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_render)
     register_run(sub)
     register_report(sub)
+    register_gate(sub)
 
 
 def _sizes(text: str) -> list[tuple[int, int]]:
@@ -161,3 +162,68 @@ def register_report(sub) -> None:
                                    "report lists the cases that are missing.")
     p.add_argument("folder", type=Path, help="results folder written by `shadebench run`")
     p.set_defaults(func=cmd_report)
+
+
+def _fraction(name: str):
+    def parse(text: str) -> float:
+        try:
+            return float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} takes a number such as 0.10, got {text!r}") from None
+    return parse
+
+
+def cmd_gate(args) -> int:
+    from .gate import run_gate, summary_line, text_table
+    result = run_gate(args.baseline, args.current, time_tolerance=args.time_tolerance,
+                      ssim_tolerance=args.ssim_tolerance)
+    print(f"{args.current} against {args.baseline} ({result.header['renderer']})")
+    print(text_table(result.checks))
+    for note in result.notes:
+        print(f"note: {note}")
+    improved = [c for c in result.checks if c.verdict == "improved"]
+    if improved:
+        print(f"{len(improved)} check(s) improved beyond the tolerance; if that is intended, refresh the baseline "
+              f"with `shadebench baseline --from {args.current} --out {args.baseline}`")
+    for c in result.failed:
+        print(f"{c.verdict}: {c.case}: {c.metric}: {c.change}")
+    print(summary_line(result))
+    print(f"wrote {args.current / 'gate.md'} and {args.current / 'gate.json'} (`shadebench report {args.current}` "
+          "adds the verdict to the report)")
+    return 1 if result.verdict == "fail" else 0
+
+
+def cmd_baseline(args) -> int:
+    from .gate import make_baseline
+    baseline = make_baseline(args.source, args.out)
+    print(f"{args.out}: baseline of {baseline['model']}, {len(baseline['rows'])} rows, renderer "
+          f"{baseline['environment']['gl_renderer']!r}")
+    return 0
+
+
+def register_gate(sub) -> None:
+    from .gate import DEFAULT_SSIM_TOLERANCE, DEFAULT_TIME_TOLERANCE
+    p = sub.add_parser("gate", help="fail (exit 1) when a run is slower or less accurate than a baseline",
+                       description="Compare a results folder with a baseline of the same renderer and scene. "
+                                   "Accuracy (triangles, ssim_pair, ssim_highlight_pair, ssim_ref, flip_ref) is "
+                                   "gated absolutely; time on ratios measured within each run (fragment/vertex "
+                                   "cost ratio, frame over the calibration draw), and a case regresses only when "
+                                   "the 95%% interval of current/baseline lies wholly beyond the tolerance. Prints "
+                                   "the table and writes DIR/gate.md and DIR/gate.json. Exit 0: nothing "
+                                   "regressed; 1: something did; 2: bad input or a baseline of another renderer "
+                                   "or scene.")
+    p.add_argument("--baseline", type=Path, required=True, help="baseline file, e.g. bench/baselines/NAME.json")
+    p.add_argument("--current", type=Path, required=True, help="results folder of the run to gate")
+    p.add_argument("--time-tolerance", type=_fraction("--time-tolerance"), default=DEFAULT_TIME_TOLERANCE,
+                   help=f"relative slow-down allowed beyond noise (default {DEFAULT_TIME_TOLERANCE})")
+    p.add_argument("--ssim-tolerance", type=_fraction("--ssim-tolerance"), default=DEFAULT_SSIM_TOLERANCE,
+                   help=f"absolute drop in SSIM (or rise in FLIP) allowed (default {DEFAULT_SSIM_TOLERANCE})")
+    p.set_defaults(func=cmd_gate)
+
+    p = sub.add_parser("baseline", help="write a baseline file from a finished run",
+                       description="Keep what the gate needs of a finished run (the cases, accuracy metrics, "
+                                   "per-round timing ratios, renderer string and scene) in one JSON file, to "
+                                   "commit under bench/baselines/.")
+    p.add_argument("--from", dest="source", type=Path, required=True, help="results folder of a finished run")
+    p.add_argument("--out", type=Path, required=True, help="baseline file to write, e.g. bench/baselines/NAME.json")
+    p.set_defaults(func=cmd_baseline)

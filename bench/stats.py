@@ -39,3 +39,20 @@ def ratio_summary(ratios) -> dict:
     r = np.asarray(ratios, dtype=np.float64)
     low, high = bootstrap_ci(r)
     return dict(ratio=float(np.median(r)) if r.size else float("nan"), ci_low=low, ci_high=high, n=int(r.size))
+
+
+def ratio_of_medians(current, baseline, *, level: float = 0.95, resamples: int = BOOTSTRAP,
+                     seed: int = SEED) -> dict:
+    """median(current) / median(baseline) with a percentile bootstrap interval, the two sample sets resampled
+    independently (they come from two runs). ratio, ci_low, ci_high are nan when either side is empty."""
+    c = np.asarray(current, dtype=np.float64)
+    b = np.asarray(baseline, dtype=np.float64)
+    if c.size == 0 or b.size == 0:
+        nan = float("nan")
+        return dict(ratio=nan, ci_low=nan, ci_high=nan)
+    rng = np.random.default_rng(seed)
+    draws = (np.median(c[rng.integers(0, c.size, size=(resamples, c.size))], axis=1)
+             / np.median(b[rng.integers(0, b.size, size=(resamples, b.size))], axis=1))
+    alpha = (1.0 - level) / 2.0
+    return dict(ratio=float(np.median(c) / np.median(b)), ci_low=float(np.quantile(draws, alpha)),
+                ci_high=float(np.quantile(draws, 1.0 - alpha)))

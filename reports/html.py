@@ -192,7 +192,8 @@ def _markdown(doc, head, summary: pd.DataFrame, missing, gate) -> str:
     if missing:
         lines += ["", f"**{len(missing)} planned case(s) missing** (interrupted run): " + ", ".join(missing[:20])]
     if gate:
-        lines += ["", f"Gate: {gate.get('verdict')}"]
+        counts = ", ".join(f"{n} {v}" for v, n in sorted((gate.get("counts") or {}).items()))
+        lines += ["", f"Gate: {gate.get('verdict')} against `{gate.get('baseline')}` ({counts})"]
     return "\n".join(lines) + "\n"
 
 

@@ -1,0 +1,244 @@
+"""The regression gate: verdict rules on made-up results with known answers, bad input, and real runs (the same
+code twice passes, a slower fragment shader fails the time gate, a wrong normal matrix fails the accuracy gate)."""
+import json
+import re
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bench.cli import main
+from bench.errors import BenchError
+from bench.gate import accuracy_check, make_baseline, read_baseline, run_gate, time_check
+from bench.store import SCHEMA_VERSION
+
+RENDERER = "llvmpipe (LLVM 15.0.6, 256 bits)"
+
+
+def row(lod="original", mode="fragment", view=0, *, ratios=None, cal=None, **metrics):
+    rng = np.random.default_rng(zlib.crc32(f"{lod} {mode} {view}".encode()))
+    base = dict(model="car", lod=lod, mode=mode, view=view, view_name=f"v{view}", width=64, height=32,
+                triangles=1000, frames=40, frame_ms=10.0, ssim_pair=0.99, ssim_highlight_pair=0.9,
+                ssim_ref=0.98, ssim_highlight_ref=0.9, psnr_ref=40.0, flip_ref=0.02,
+                ratios=list(1.2 * (1 + 0.05 * rng.standard_normal(20))) if ratios is None else ratios,
+                calibration_ratios=list(3.0 * (1 + 0.05 * rng.standard_normal(20))) if cal is None else cal)
+    base.update(metrics)
+    base["cost_ratio"] = float(np.median(base["ratios"]))
+    base["frame_per_calibration"] = float(np.median(base["calibration_ratios"]))
+    return base
+
+
+def results(folder: Path, rows, *, renderer=RENDERER, scene=None, switches=None, finished=True) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    doc = {"schema_version": SCHEMA_VERSION, "model": "car", "source": "builtin:car",
+           "scene": scene or {"source": "defaults", "ambient": [0.1, 0.1, 0.1]},
+           "environment": {"gl_renderer": renderer, "git_commit": "abc"}, "calibration": {"version": 1},
+           "timing_plan": {"batch": 2}, "planned": [[r["model"], r["lod"], r["mode"], r["view"], r["width"],
+                                                      r["height"]] for r in rows],
+           "test_switches": switches or {"defines": {}, "normal_matrix_error": False},
+           "finished": "2026-12-13T00:00:00+00:00" if finished else None, "rows": rows}
+    (folder / "results.json").write_text(json.dumps(doc))
+    return folder
+
+
+def pair(lod="original", view=0, **kwargs):
+    return [row(lod, "vertex", view, **kwargs), row(lod, "fragment", view, **kwargs)]
+
+
+@pytest.fixture
+def baseline(tmp_path):
+    run = results(tmp_path / "base", pair() + pair("25%"))
+    path = tmp_path / "baseline.json"
+    make_baseline(run, path)
+    return path
+
+
+# Rules, with known answers -----------------------------------------------------------------------------------
+def test_accuracy_rule_is_absolute():
+    # tolerance 0.002: a drop of 0.003 regresses, 0.001 does not; FLIP is lower-is-better.
+    assert accuracy_check("c", "ssim_ref", 0.990, 0.987, 0.002, +1).verdict == "regressed"
+    assert accuracy_check("c", "ssim_ref", 0.990, 0.989, 0.002, +1).verdict == "ok"
+    assert accuracy_check("c", "ssim_ref", 0.990, 0.995, 0.002, +1).verdict == "improved"
+    assert accuracy_check("c", "flip_ref", 0.020, 0.023, 0.002, -1).verdict == "regressed"
+    assert accuracy_check("c", "flip_ref", 0.020, 0.015, 0.002, -1).verdict == "improved"
+    assert accuracy_check("c", "ssim_highlight_pair", None, None, 0.002, +1).verdict == "ok"  # no highlights
+    assert accuracy_check("c", "ssim_highlight_pair", 0.9, None, 0.002, +1).verdict == "changed"
+    assert accuracy_check("c", "ssim_ref", 0.990, 0.987, 0.002, +1).change == "-0.0030"
+
+
+def test_time_rule_needs_the_whole_interval_beyond_the_tolerance():
+    rng = np.random.default_rng(7)
+    base = 1.2 * (1 + 0.03 * rng.standard_normal(30))
+    same = 1.2 * (1 + 0.03 * rng.standard_normal(30))
+    assert time_check("c", "cost_ratio", 1.2, 1.2, base, same, 0.10).verdict == "ok"
+    slow = time_check("c", "cost_ratio", 1.2, 1.5, base, base * 1.25, 0.10)
+    assert slow.verdict == "regressed" and slow.ci_low > 1.10 and slow.change.startswith("+25.0%")
+    assert time_check("c", "cost_ratio", 1.2, 0.8, base, base * 0.75, 0.10).verdict == "improved"
+    # 15% slower on average, but so noisy that the interval reaches below +10%: noise alone does not fail.
+    noisy = 1.2 * 1.15 * (1 + 0.4 * rng.standard_normal(8))
+    wide = time_check("c", "cost_ratio", 1.2, 1.38, base, noisy, 0.10)
+    assert wide.verdict == "ok" and wide.ci_low < 1.10 < wide.ci_high
+    assert time_check("c", "cost_ratio", 1.2, None, base, [], 0.10).verdict == "missing"
+
+
+# Whole gate on made-up runs ----------------------------------------------------------------------------------
+def test_identical_run_passes_and_writes_files(baseline, tmp_path):
+    current = results(tmp_path / "same", pair() + pair("25%"))
+    result = run_gate(baseline, current)
+    assert result.verdict == "pass" and result.counts == {"ok": 2 * 10}  # 10 checks a case
+    gate = json.loads((current / "gate.json").read_text())
+    assert gate["verdict"] == "pass" and len(gate["checks"]) == 20 and gate["renderer"] == RENDERER
+    assert {"case", "metric", "baseline", "current", "change", "verdict"} <= set(gate["checks"][0])
+    assert (current / "gate.md").read_text().startswith("## shadebench gate: PASS")
+
+
+def test_regressions_improvements_and_missing_cases(baseline, tmp_path, capsys):
+    slow = [r * 1.3 for r in row()["ratios"]]
+    rows = [row("original", "vertex", ssim_ref=0.95), row("original", "fragment", ratios=slow, flip_ref=0.01),
+            *pair("x4")]  # 25% is missing, x4 is new
+    current = results(tmp_path / "cur", rows)
+    assert main(["gate", "--baseline", str(baseline), "--current", str(current)]) == 1
+    out = capsys.readouterr().out
+    gate = json.loads((current / "gate.json").read_text())
+    verdicts = {(c["case"], c["metric"]): c["verdict"] for c in gate["checks"]}
+    assert verdicts[("original v0 64x32", "ssim_ref [vertex]")] == "regressed"
+    assert verdicts[("original v0 64x32", "flip_ref [fragment]")] == "improved"
+    assert verdicts[("original v0 64x32", "cost_ratio")] == "regressed"
+    assert verdicts[("25% v0 64x32", "case (vertex, fragment)")] == "missing"
+    assert "regressed: original v0 64x32: cost_ratio: +30.0%" in out
+    assert "improved beyond the tolerance" in out and "not in the baseline" in out
+    assert "gate FAIL: 2 regressed, 1 missing, 1 improved" in out
+    md = (current / "gate.md").read_text()
+    assert "### Not ok" in md and "| original v0 64x32 | cost_ratio |" in md
+
+
+def test_changed_triangle_count_fails(baseline, tmp_path):
+    current = results(tmp_path / "cur", pair(triangles=999) + pair("25%"))
+    result = run_gate(baseline, current)
+    assert result.verdict == "fail"
+    assert {(c.case, c.metric, c.verdict) for c in result.failed} == {("original v0 64x32", "triangles", "changed")}
+
+
+def test_tolerances_are_options(baseline, tmp_path):
+    current = results(tmp_path / "cur", [row("original", "vertex", ssim_ref=0.975), row()] + pair("25%"))
+    assert run_gate(baseline, current).verdict == "fail"            # -0.005 against 0.002
+    assert run_gate(baseline, current, ssim_tolerance=0.01).verdict == "pass"
+    assert main(["gate", "--baseline", str(baseline), "--current", str(current), "--ssim-tolerance", "0.01"]) == 0
+
+
+# Refusals: exit 2 with one line ------------------------------------------------------------------------------
+def test_other_renderer_is_refused(baseline, tmp_path, capsys):
+    current = results(tmp_path / "gpu", pair() + pair("25%"), renderer="NVIDIA H100 PCIe/PCIe/SSE2")
+    assert main(["gate", "--baseline", str(baseline), "--current", str(current)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"renderer {RENDERER!r}" in err and "'NVIDIA H100 PCIe/PCIe/SSE2'" in err
+    assert "shadebench baseline --from" in err
+    assert not (current / "gate.json").exists()
+
+
+def test_other_scene_or_model_is_refused(baseline, tmp_path):
+    current = results(tmp_path / "scene", pair() + pair("25%"), scene={"source": "x.toml", "ambient": [0.5] * 3})
+    with pytest.raises(BenchError, match="scene field 'ambient'"):
+        run_gate(baseline, current)
+    same_scene_elsewhere = results(tmp_path / "moved", pair() + pair("25%"),
+                                   scene={"source": "copy.toml", "ambient": [0.1, 0.1, 0.1]})
+    assert run_gate(baseline, same_scene_elsewhere).verdict == "pass"
+    doc = json.loads((same_scene_elsewhere / "results.json").read_text())
+    doc["model"] = "truck"
+    (same_scene_elsewhere / "results.json").write_text(json.dumps(doc))
+    with pytest.raises(BenchError, match="baseline of model 'car'"):
+        run_gate(baseline, same_scene_elsewhere)
+
+
+@pytest.mark.parametrize("content, message", [
+    (None, "no such baseline file"),
+    ("{not json", "not a readable baseline file"),
+    ('{"rows": []}', "not a shadebench baseline"),
+    ('{"kind": "shadebench baseline", "schema_version": 99}', "baseline schema version 99"),
+    ('{"kind": "shadebench baseline", "schema_version": 1, "environment": {"gl_renderer": "x"}, '
+     '"rows": [{"model": "car"}]}', r"rows\[0\] lacks lod"),
+])
+def test_bad_baseline_files(tmp_path, capsys, content, message):
+    path = tmp_path / "b.json"
+    if content is not None:
+        path.write_text(content)
+    current = results(tmp_path / "cur", pair())
+    assert main(["gate", "--baseline", str(path), "--current", str(current)]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and re.search(message, err)
+
+
+def test_bad_current_folder_and_tolerance(baseline, tmp_path, capsys):
+    assert main(["gate", "--baseline", str(baseline), "--current", str(tmp_path / "none")]) == 2
+    assert "no results file" in capsys.readouterr().err
+    old = results(tmp_path / "old", pair())
+    doc = json.loads((old / "results.json").read_text())
+    doc["schema_version"] = 1
+    (old / "results.json").write_text(json.dumps(doc))
+    assert main(["gate", "--baseline", str(baseline), "--current", str(old)]) == 2
+    assert "schema version 1" in capsys.readouterr().err
+    assert main(["gate", "--baseline", str(baseline), "--current", str(old), "--time-tolerance", "2"]) == 2
+    assert "--time-tolerance must be a fraction" in capsys.readouterr().err
+
+
+def test_baseline_refuses_unfinished_or_switched_runs(tmp_path, capsys):
+    unfinished = results(tmp_path / "half", pair(), finished=False)
+    assert main(["baseline", "--from", str(unfinished), "--out", str(tmp_path / "b.json")]) == 2
+    assert "not finished" in capsys.readouterr().err
+    switched = results(tmp_path / "slow", pair(), switches={"defines": {"SLOW_FRAGMENT": 4}})
+    assert main(["baseline", "--from", str(switched), "--out", str(tmp_path / "b.json")]) == 2
+    assert "test-only switches" in capsys.readouterr().err
+    assert not (tmp_path / "b.json").exists()
+    good = results(tmp_path / "good", pair())
+    assert main(["baseline", "--from", str(good), "--out", str(tmp_path / "b.json")]) == 0
+    kept = read_baseline(tmp_path / "b.json")
+    assert kept["environment"]["gl_renderer"] == RENDERER and kept["scene"]["ambient"] == [0.1, 0.1, 0.1]
+    assert len(kept["rows"]) == 2 and "samples_ms" not in kept["rows"][0] and kept["rows"][0]["ratios"]
+
+
+# Real runs on this renderer ----------------------------------------------------------------------------------
+GATE_LODS = (0.05, 0.25)  # the levels where the fragment shader is a large part of a frame on llvmpipe
+SLOW = {"SLOW_FRAGMENT": 4}  # 4 more lighting evaluations a fragment: ~+25-40% a fragment frame at these levels
+
+
+def sweep(out, **kwargs):
+    from bench.sweep import QUICK_SIZE, RunConfig, run_sweep
+    config = RunConfig.quick(model="builtin:car", lods=GATE_LODS, sizes=[QUICK_SIZE], out=out, **kwargs)
+    return run_sweep(config, log=lambda *a: None)
+
+
+@pytest.fixture(scope="module")
+def car_baseline(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("gate")
+    make_baseline(sweep(folder / "first"), folder / "baseline.json")
+    return folder / "baseline.json"
+
+
+def test_same_code_twice_passes(car_baseline, tmp_path):
+    result = run_gate(car_baseline, sweep(tmp_path / "second"))
+    assert result.verdict == "pass", [(c.case, c.metric, c.change) for c in result.failed]
+    assert all(c.change == "+0.0000" for c in result.checks if c.kind == "accuracy" and c.metric != "triangles")
+
+
+def test_slower_fragment_shader_fails_the_time_gate(car_baseline, tmp_path, capsys):
+    current = sweep(tmp_path / "slow", extra_defines=SLOW)
+    assert main(["gate", "--baseline", str(car_baseline), "--current", str(current)]) == 1
+    assert "this run had test-only switches on" in capsys.readouterr().out
+    result = run_gate(car_baseline, current)
+    regressed = [c for c in result.checks if c.verdict == "regressed"]
+    assert regressed and all(c.kind == "time" for c in regressed)
+    assert {c.metric for c in regressed} <= {"cost_ratio", "frame_per_calibration [fragment]"}
+    # The extra work does not change the picture: accuracy passes exactly.
+    assert all(c.verdict == "ok" for c in result.checks if c.kind == "accuracy")
+
+
+def test_wrong_normal_matrix_fails_the_accuracy_gate(car_baseline, tmp_path):
+    from bench.timing import TimingPlan
+    current = sweep(tmp_path / "normals", normal_matrix_error=True,
+                    plan=TimingPlan(warmup=1, min_frames=4, min_seconds=0))
+    result = run_gate(car_baseline, current)
+    assert result.verdict == "fail"
+    wrong = {c.metric for c in result.checks if c.verdict == "regressed" and c.kind == "accuracy"}
+    assert {"ssim_ref [vertex]", "ssim_ref [fragment]"} <= wrong
+    assert all(c.verdict == "ok" for c in result.checks if c.metric == "triangles")
