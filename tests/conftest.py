@@ -17,6 +17,14 @@ if "SHADEBENCH_CACHE" not in os.environ or os.environ.get("CI") != "true":
     os.environ["SHADEBENCH_DATA"] = str(_tmp / "data")
 
 
+@pytest.hookimpl(tryfirst=True)
+def pytest_configure(config):
+    """Benchmarks run once, untimed, in the ordinary test run, and timed with `pytest --benchmark-only` (or
+    --benchmark-enable). A --benchmark-disable in addopts would refuse --benchmark-only, hence this hook."""
+    if not (config.getoption("benchmark_only", False) or config.getoption("benchmark_enable", False)):
+        config.option.benchmark_disable = True
+
+
 @pytest.fixture(scope="session")
 def nissan_zip() -> Path:
     """The lab's car; tests that need it are skipped, with the reason, where ../shared is absent."""

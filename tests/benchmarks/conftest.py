@@ -1,4 +1,4 @@
-"""Benchmarks: run with `pytest tests/benchmarks --benchmark-only --benchmark-enable` to time them.
+"""Benchmarks: run with `pytest tests/benchmarks --benchmark-only` to time them (`--benchmark-autosave` keeps JSON).
 
 In the ordinary test run (benchmarks disabled) each benchmarked function runs once, as a smoke test.
 Pairs measured in one run (ours against a baseline) share a group; the session prints their ratio of medians.

@@ -41,5 +41,5 @@ def test_load_cached_ours(benchmark, nissan_zip):
 def test_decimate(benchmark, method):
     car = meshes.load("builtin:car")
     levels = benchmark.pedantic(meshes.lod_ladder, args=(car, (0.1,)), kwargs={"method": method, "use_cache": False},
-                                rounds=1)
+                                rounds=3)
     assert levels[0].off_target < 0.1
