@@ -208,22 +208,22 @@ def register_gate(sub) -> None:
                                    "Accuracy (triangles, ssim_pair, ssim_highlight_pair, ssim_ref, flip_ref) is "
                                    "gated absolutely; time on ratios measured within each run (fragment/vertex "
                                    "cost ratio, frame over the calibration draw), and a case regresses only when "
-                                   "the 95%% interval of current/baseline lies wholly beyond the tolerance. Prints "
+                                   "the 95% interval of current/baseline lies wholly beyond the tolerance. Prints "
                                    "the table and writes DIR/gate.md and DIR/gate.json. Exit 0: nothing "
                                    "regressed; 1: something did; 2: bad input or a baseline of another renderer "
                                    "or scene.")
-    p.add_argument("--baseline", type=Path, required=True, help="baseline file, e.g. bench/baselines/NAME.json")
-    p.add_argument("--current", type=Path, required=True, help="results folder of the run to gate")
+    p.add_argument("--baseline", type=Path, required=True, metavar="FILE", help="baseline file, e.g. bench/baselines/NAME.json")
+    p.add_argument("--current", type=Path, required=True, metavar="DIR", help="results folder of the run to gate")
     p.add_argument("--time-tolerance", type=_fraction("--time-tolerance"), default=DEFAULT_TIME_TOLERANCE,
-                   help=f"relative slow-down allowed beyond noise (default {DEFAULT_TIME_TOLERANCE})")
+                   metavar="FRACTION", help=f"relative slow-down allowed beyond noise (default {DEFAULT_TIME_TOLERANCE})")
     p.add_argument("--ssim-tolerance", type=_fraction("--ssim-tolerance"), default=DEFAULT_SSIM_TOLERANCE,
-                   help=f"absolute drop in SSIM (or rise in FLIP) allowed (default {DEFAULT_SSIM_TOLERANCE})")
+                   metavar="DELTA", help=f"absolute drop in SSIM (or rise in FLIP) allowed (default {DEFAULT_SSIM_TOLERANCE})")
     p.set_defaults(func=cmd_gate)
 
     p = sub.add_parser("baseline", help="write a baseline file from a finished run",
                        description="Keep what the gate needs of a finished run (the cases, accuracy metrics, "
                                    "per-round timing ratios, renderer string and scene) in one JSON file, to "
                                    "commit under bench/baselines/.")
-    p.add_argument("--from", dest="source", type=Path, required=True, help="results folder of a finished run")
-    p.add_argument("--out", type=Path, required=True, help="baseline file to write, e.g. bench/baselines/NAME.json")
+    p.add_argument("--from", dest="source", type=Path, required=True, metavar="DIR", help="results folder of a finished run")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="baseline file to write, e.g. bench/baselines/NAME.json")
     p.set_defaults(func=cmd_baseline)

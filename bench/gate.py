@@ -17,7 +17,7 @@ from meshes.cache import write_atomic
 
 from .errors import BenchError
 from .stats import ratio_of_medians
-from .store import KEY, read_results
+from .store import KEY, read_json, read_results
 
 BASELINE_KIND = "shadebench baseline"
 BASELINE_SCHEMA = 1
@@ -76,12 +76,7 @@ def read_baseline(path) -> dict:
     """A baseline file, checked: a clear error naming the file and the field for anything malformed."""
     path = Path(path)
     make = "make one with `shadebench baseline --from DIR --out FILE`"
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise BenchError(f"{path}: no such baseline file; {make}") from None
-    except (OSError, ValueError) as e:
-        raise BenchError(f"{path}: not a readable baseline file ({e}); {make}") from None
+    doc = read_json(path, "baseline", make)
     if not isinstance(doc, dict) or doc.get("kind") != BASELINE_KIND:
         raise BenchError(f"{path}: not a shadebench baseline (field 'kind' is not {BASELINE_KIND!r}); {make}")
     if doc.get("schema_version") != BASELINE_SCHEMA:

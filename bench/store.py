@@ -71,16 +71,21 @@ class ResultsStore:
         write_atomic(self.folder / "results.csv", table.to_csv(index=False).encode())
 
 
+def read_json(path: Path, what: str, fix: str):
+    """A JSON file's content, or one BenchError naming the file: missing (with `fix`) or unreadable."""
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise BenchError(f"{path}: no {what} file; {fix}") from None
+    except (OSError, ValueError) as e:
+        raise BenchError(f"{path}: not a readable {what} file ({e}); {fix}") from None
+
+
 def read_results(folder) -> dict:
     """DIR/results.json, checked: a clear error for a missing or malformed file or an unknown schema."""
     path = Path(folder)
     path = path / "results.json" if path.is_dir() else path
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise BenchError(f"{path}: no results file; run `shadebench run --out {path.parent}` first") from None
-    except (OSError, ValueError) as e:
-        raise BenchError(f"{path}: not a readable results file ({e})") from None
+    doc = read_json(path, "results", f"run `shadebench run --out {path.parent}` first")
     if not isinstance(doc, dict) or "rows" not in doc:
         raise BenchError(f"{path}: not a shadebench results file (no 'rows')")
     if doc.get("schema_version") != SCHEMA_VERSION:

@@ -152,7 +152,7 @@ def test_other_scene_or_model_is_refused(baseline, tmp_path):
 
 
 @pytest.mark.parametrize("content, message", [
-    (None, "no such baseline file"),
+    (None, "no baseline file"),
     ("{not json", "not a readable baseline file"),
     ('{"rows": []}', "not a shadebench baseline"),
     ('{"kind": "shadebench baseline", "schema_version": 99}', "baseline schema version 99"),
