@@ -231,6 +231,12 @@ def test_slower_fragment_shader_fails_the_time_gate(car_baseline, tmp_path, caps
     assert {c.metric for c in regressed} <= {"cost_ratio", "frame_per_calibration [fragment]"}
     # The extra work does not change the picture: accuracy passes exactly.
     assert all(c.verdict == "ok" for c in result.checks if c.kind == "accuracy")
+    # The report carries the verdict and lists what regressed above the full table.
+    from reports.html import build_report
+    html = build_report(current).read_text()
+    notable = html[html.index("Checks that are not ok"):html.index("<summary>All 60 checks</summary>")]
+    assert "<h2>Gate: fail</h2>" in html and notable.count("<td class=\"text\">regressed</td>") == len(regressed)
+    assert "Gate: fail against" in (current / "summary.md").read_text()
 
 
 def test_wrong_normal_matrix_fails_the_accuracy_gate(car_baseline, tmp_path):
