@@ -40,14 +40,20 @@ MODES = ("vertex", "fragment")
 
 
 # Baselines ---------------------------------------------------------------------------------------------------
+def switches_on(doc: dict) -> dict | None:
+    """The run's test-only switches (shader defines, the wrong normal matrix) where any is on, else None."""
+    switches = doc.get("test_switches") or {}
+    return switches if switches.get("defines") or switches.get("normal_matrix_error") else None
+
+
 def make_baseline(folder, out) -> dict:
     """Write a baseline of the finished run in `folder` to `out`; returns it. A baseline must be a whole, clean
     run: not interrupted, no test-only switch on."""
     folder = Path(folder)
     doc = read_results(folder)
     where = folder / "results.json"
-    switches = doc.get("test_switches") or {}
-    if switches.get("defines") or switches.get("normal_matrix_error"):
+    switches = switches_on(doc)
+    if switches:
         raise BenchError(f"{where}: this run had test-only switches on ({switches}); a baseline must come from "
                          "an unmodified run")
     done = {tuple(r[k] for k in KEY) for r in doc["rows"]}
@@ -224,8 +230,8 @@ def compare(baseline: dict, current: dict, *, time_tolerance=DEFAULT_TIME_TOLERA
     if new:
         notes.append(f"{len(new)} case(s) of this run are not in the baseline and are not gated: "
                      + ", ".join(new[:10]) + (" ..." if len(new) > 10 else ""))
-    switches = current.get("test_switches") or {}
-    if switches.get("defines") or switches.get("normal_matrix_error"):
+    switches = switches_on(current)
+    if switches:
         notes.append(f"this run had test-only switches on: {switches}")
     if baseline.get("timing_plan") != current.get("timing_plan"):
         notes.append(f"timing plans differ (baseline {baseline.get('timing_plan')}, this run "
