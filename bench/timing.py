@@ -1,4 +1,4 @@
-"""Frame timing: warm-up apart, interleaved A/B batches, GC off while timing, an injectable clock."""
+"""Frame timing: warm-up apart, frames interleaved in rounds (A A B B, ...), GC off, an injectable clock."""
 from __future__ import annotations
 
 import gc
@@ -98,15 +98,3 @@ def measure_pair(frame_a: Frame, frame_b: Frame, plan: TimingPlan = TimingPlan()
     median(B batch) / median(A batch); its median over pairs is the cost ratio."""
     t = measure_interleaved([frame_a, frame_b], plan, clock=clock)
     return PairTiming(t.samples[0], t.samples[1], t.gpu[0], t.gpu[1], t.ratios(1, 0))
-
-
-def measure(frame: Frame, plan: TimingPlan = TimingPlan(), *, clock=time.perf_counter) -> list[float]:
-    """Time one frame alone (warm-up excluded): the samples in seconds."""
-    for _ in range(plan.warmup):
-        frame()
-    samples: list[float] = []
-    while len(samples) < plan.max_frames:
-        samples.append(_timed(frame, clock)[0])
-        if len(samples) >= plan.min_frames and sum(samples) >= plan.min_seconds:
-            break
-    return samples

@@ -5,7 +5,7 @@ import pytest
 from bench import costmodel, metrics
 from bench.errors import BenchError
 from bench.stats import bootstrap_ci, ratio_summary, summarize
-from bench.timing import TimingPlan, measure, measure_pair
+from bench.timing import TimingPlan, measure_interleaved, measure_pair
 
 
 class FakeClock:
@@ -60,10 +60,17 @@ def test_minimum_seconds_extends_the_run():
     assert len(t.a) == 10
 
 
-def test_measure_one_side():
-    clock = FakeClock()
-    samples = measure(clock.frame(0.25), TimingPlan(warmup=3, min_frames=4, min_seconds=0), clock=clock)
-    assert samples == [0.25] * 4 and clock.now == pytest.approx(0.25 * 7)
+def test_three_frames_interleaved_in_rounds():
+    # vertex, fragment, calibration as the sweep times them: warm-up untimed, then rounds of one batch each.
+    clock, log = FakeClock(), []
+    frames = [clock.frame(0.010, None, log, "V"), clock.frame(0.015, None, log, "F"),
+              clock.frame(0.005, None, log, "C")]
+    t = measure_interleaved(frames, TimingPlan(warmup=1, min_frames=4, min_seconds=0, batch=2), clock=clock)
+    assert log == ["V", "F", "C"] + ["V", "V", "F", "F", "C", "C"] * 2
+    assert [len(s) for s in t.samples] == [4, 4, 4] and t.samples[2] == pytest.approx([0.005] * 4)
+    assert t.rounds == [pytest.approx([0.010, 0.015, 0.005])] * 2
+    assert t.ratios(1, 0) == pytest.approx([1.5, 1.5]) and t.ratios(0, 2) == pytest.approx([2.0, 2.0])
+    assert clock.now == pytest.approx(0.030 * 5)  # one warm-up round and four timed frames of each
 
 
 def test_summary_statistics_exact():
