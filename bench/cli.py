@@ -39,14 +39,16 @@ def cmd_lod(args) -> int:
 
     import meshes
     model = meshes.load(args.model)
-    levels = meshes.lod_ladder(model, args.targets, method=args.method, subdivision=args.subdivision,
-                               use_cache=not args.no_cache, progress=_progress_printer("level"))
+    levels = meshes.lod_ladder(model, args.targets, method=args.method, fallback=not args.no_fallback,
+                               subdivision=args.subdivision, use_cache=not args.no_cache,
+                               progress=_progress_printer("level"))
     table = pd.DataFrame([{
         "level": lv.label, "method": lv.method, "requested": lv.requested_triangles,
         "triangles": lv.achieved_triangles, "vertices": lv.vertices,
         "off": f"{100 * (lv.achieved_triangles / max(lv.requested_triangles, 1) - 1):+.1f}%",
         "hausdorff_max": f"{lv.hausdorff_max:.2e}", "hausdorff_mean": f"{lv.hausdorff_mean:.2e}",
-        "seconds": f"{lv.seconds:.2f}"} for lv in levels])
+        "seconds": f"{lv.seconds:.2f}",
+        "fallback": f"{lv.fallback_parts}>{lv.fallback_method}" if lv.fallback_parts else "-"} for lv in levels])
     print(f"{model.name}: {model.triangle_count} triangles, {model.vertex_count} vertices, {len(model.parts)} parts"
           " (hausdorff as a fraction of the bounding-box diagonal)")
     print(table.to_string(index=False))
@@ -57,7 +59,7 @@ def cmd_lod(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from meshes.lod import DECIMATORS, DEFAULT_TARGETS, SUBDIVIDERS
+    from meshes.lod import DECIMATORS, DEFAULT_METHOD, DEFAULT_TARGETS, FALLBACK, SUBDIVIDERS
     parser = argparse.ArgumentParser(
         prog="shadebench", description="What does shading accuracy cost? Per-vertex against per-fragment lighting "
                                        "across a ladder of mesh resolutions.")
@@ -72,14 +74,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_fetch)
 
     p = sub.add_parser("lod", help="build and print the LOD ladder of a model",
-                       description="Decimate below and subdivide above the original; print each level's "
-                                   "requested and achieved triangles, vertices, geometric error and time.")
+                       description="Weld and decimate below and subdivide above the original; print each "
+                                   "level's requested and achieved triangles, vertices, geometric error, time "
+                                   "and the parts that fell back to another method.")
     p.add_argument("--model", default="builtin:car",
                    help="model: a .zip/folder/.json of parts, OBJ/PLY/STL/glTF, nissan-gtr, builtin:car (default)")
     p.add_argument("--targets", type=_targets, default=list(DEFAULT_TARGETS),
                    help="comma-separated fractions of the original triangle count; above 1 powers of 4 "
                         f"(default {','.join(f'{t:g}' for t in DEFAULT_TARGETS)})")
-    p.add_argument("--method", choices=DECIMATORS, default=DECIMATORS[0], help="decimation backend")
+    p.add_argument("--method", choices=DECIMATORS, default=DEFAULT_METHOD,
+                   help=f"decimation backend (default {DEFAULT_METHOD})")
+    p.add_argument("--no-fallback", action="store_true",
+                   help="keep the method's own result on parts where it stalls, instead of decimating them again "
+                        f"with its fallback ({', '.join(f'{a} to {b}' for a, b in FALLBACK.items())})")
     p.add_argument("--subdivision", choices=SUBDIVIDERS, default=SUBDIVIDERS[0],
                    help="subdivision above the original: midpoint keeps the geometry (default), loop smooths it")
     p.add_argument("--no-cache", action="store_true", help="recompute levels instead of reading the cache")

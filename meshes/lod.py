@@ -1,6 +1,8 @@
 """The LOD ladder: decimation below the original, subdivision above it, with each level's achieved error."""
 from __future__ import annotations
 
+import dataclasses
+import importlib
 import time
 from dataclasses import dataclass
 
@@ -11,25 +13,42 @@ from . import tolerances as tol
 from .model import Material, MeshError, Model, Part
 from .normals import vertex_normals
 
-DECIMATORS = ("fast-simplification", "pymeshlab")
+DECIMATORS = ("meshoptimizer", "fast-simplification", "pymeshlab")
 SUBDIVIDERS = ("midpoint", "loop")
+
+#: The decimation method the CLI, the sweep and the ladder use unless told otherwise. Measured on nissan-gtr
+#: (welded parts, 2/5/15/40%, 2 shared cores): meshoptimizer alone ends +70/+18/+2/-0.1% off in ~0.55 s a
+#: level, since a few parts stall; with FALLBACK to pymeshlab for those (3 to 7 parts) every level is within
+#: 0.2% in 0.6-2 s a level; pymeshlab alone is as close in 5-7 s a level; fast-simplification alone ends
+#: +604/+199/+44/+5% off in 2.4-3 s a level.
+DEFAULT_METHOD = "meshoptimizer"
+
+#: Where a part stalls with a method (see tolerances.PART_STALL_REL), the method it is decimated with again.
+#: pymeshlab reaches its targets, so it has none.
+FALLBACK = {"meshoptimizer": "pymeshlab", "fast-simplification": "pymeshlab"}
 
 #: The default ladder, as fractions of the original triangle count: four decimations, the original, and one
 #: and two midpoint subdivisions (each multiplies the count by 4).
 DEFAULT_TARGETS = (0.02, 0.05, 0.15, 0.4, 1.0, 4.0, 16.0)
 
-_LOD_VERSION = 1
+_LOD_VERSION = 2  # 2: welded parts, meshoptimizer, per-part fallback, achieved labels
 
 
 @dataclass(frozen=True, eq=False)
 class Level:
     """One rung of the ladder: a Model with the original's parts and materials, and how it was made.
 
+    label : the requested fraction ("2%", "original", "x4"), or the achieved one where that is more than
+      tolerances.LOD_TARGET_REL off the request (the note says why)
     fraction : requested triangles / original triangles
+    method : the decimation method asked for ("original", or the subdivision, above and at 1)
     hausdorff_max, hausdorff_mean : symmetric Hausdorff distance to the original, as a fraction of the
       original's bounding-box diagonal (max of the two one-sided values; mean of the two one-sided means)
     kept_parts : parts too small to reach the target, kept whole
-    note : why the achieved count is more than 10% off the request, or ''
+    fallback_parts : parts on which `method` stalled and `fallback_method` gave the closer result
+    fallback_method : the method those parts fell back to, or '' where none did
+    note : why the achieved count is off the request, which parts fell back, and whether a coarser level
+      is closer to the original (hausdorff_max), or ''
     """
 
     label: str
@@ -43,6 +62,8 @@ class Level:
     hausdorff_mean: float
     kept_parts: int = 0
     note: str = ""
+    fallback_parts: int = 0
+    fallback_method: str = ""
 
     @property
     def vertices(self) -> int:
@@ -53,10 +74,70 @@ class Level:
         """Relative difference of the achieved from the requested triangle count."""
         return abs(self.achieved_triangles - self.requested_triangles) / max(self.requested_triangles, 1)
 
+    def info(self) -> dict:
+        """The level as a JSON-able dict (results files): its fields but the model, under the results' keys."""
+        return {"lod": self.label, "fraction": self.fraction, "method": self.method,
+                "requested_triangles": self.requested_triangles, "triangles": self.achieved_triangles,
+                "vertices": self.vertices, "seconds": self.seconds, "hausdorff_max": self.hausdorff_max,
+                "hausdorff_mean": self.hausdorff_mean, "kept_parts": self.kept_parts,
+                "fallback_parts": self.fallback_parts, "fallback_method": self.fallback_method, "note": self.note}
+
+
+def weld(positions, triangles) -> tuple[np.ndarray, np.ndarray]:
+    """Merge vertices at exactly the same position, and drop the triangles that merging collapses.
+
+    positions : (n, 3) float; triangles : (m, 3) int
+    Split vertices (a seam carrying two normals or texture coordinates) stop decimators from collapsing
+    across the seam; welded, the part is one surface. -0.0 and 0.0 are the same position. Unreferenced
+    vertices are kept. Triangles with two corners at one position had zero area and are dropped.
+    Returns (positions (k, 3) float32, k <= n, in sorted order; triangles (m', 3) uint32, m' <= m).
+    """
+    p = np.asarray(positions, dtype=np.float32)
+    t = np.asarray(triangles, dtype=np.int64)
+    if p.ndim != 2 or p.shape[1] != 3 or t.ndim != 2 or t.shape[1] != 3:
+        raise MeshError(f"weld: expected positions (n, 3) and triangles (m, 3), got {p.shape} and {t.shape}")
+    unique, inverse = np.unique(p + np.float32(0.0), axis=0, return_inverse=True)
+    t = inverse.reshape(-1)[t]
+    whole = (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 2] != t[:, 0])
+    return unique.astype(np.float32), t[whole].astype(np.uint32)
+
+
+def compact(positions, triangles) -> tuple[np.ndarray, np.ndarray]:
+    """Drop vertices no triangle uses and renumber: (positions (k, 3) float32, triangles (m, 3) uint32)."""
+    p = np.asarray(positions, dtype=np.float32)
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    used, inverse = np.unique(t.reshape(-1), return_inverse=True)
+    return p[used], inverse.reshape(-1, 3).astype(np.uint32)
+
+
+def _import(module: str, package: str):
+    """Import a decimation backend, or say how to install it."""
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise MeshError(f"decimation method {package!r} needs the {package} package: "
+                        f"pip install {package} (or choose another --method)") from None
+
+
+def decimate_meshoptimizer(positions, triangles, target: int) -> tuple[np.ndarray, np.ndarray]:
+    """Quadric edge collapse with meshoptimizer's simplify to at most about `target` triangles.
+
+    target_error is tolerances.MESHOPT_TARGET_ERROR (no error bound), so only the count and meshoptimizer's
+    topology rules stop it; borders may collapse along themselves (no SIMPLIFY_LOCK_BORDER), and no component
+    is removed (no SIMPLIFY_PRUNE, which overshoots below the target). Unused vertices are dropped after.
+    """
+    meshoptimizer = _import("meshoptimizer", "meshoptimizer")
+    points = np.ascontiguousarray(positions, dtype=np.float32)
+    indices = np.ascontiguousarray(triangles, dtype=np.uint32).reshape(-1)
+    destination = np.empty_like(indices)
+    count = meshoptimizer.simplify(destination, indices, points, target_index_count=3 * int(target),
+                                   target_error=tol.MESHOPT_TARGET_ERROR)
+    return compact(points, destination[:count])
+
 
 def decimate_fast_simplification(positions, triangles, target: int) -> tuple[np.ndarray, np.ndarray]:
     """Quadric decimation with fast-simplification to about `target` triangles. Arrays in, arrays out."""
-    import fast_simplification
+    fast_simplification = _import("fast_simplification", "fast-simplification")
     reduction = 1.0 - target / len(triangles)
     points, faces = fast_simplification.simplify(np.asarray(positions, dtype=np.float32),
                                                  np.asarray(triangles, dtype=np.int64), reduction)
@@ -65,7 +146,7 @@ def decimate_fast_simplification(positions, triangles, target: int) -> tuple[np.
 
 def decimate_pymeshlab(positions, triangles, target: int) -> tuple[np.ndarray, np.ndarray]:
     """Quadric edge collapse with pymeshlab to `target` triangles, keeping normals from flipping."""
-    import pymeshlab
+    pymeshlab = _import("pymeshlab", "pymeshlab")
     ms = pymeshlab.MeshSet()
     ms.add_mesh(pymeshlab.Mesh(np.asarray(positions, dtype=np.float64), np.asarray(triangles, dtype=np.int32)))
     ms.meshing_decimation_quadric_edge_collapse(targetfacenum=int(target), preservenormal=True, qualitythr=0.3)
@@ -73,7 +154,8 @@ def decimate_pymeshlab(positions, triangles, target: int) -> tuple[np.ndarray, n
     return m.vertex_matrix(), m.face_matrix()
 
 
-_DECIMATE = {"fast-simplification": decimate_fast_simplification, "pymeshlab": decimate_pymeshlab}
+_DECIMATE = {"meshoptimizer": decimate_meshoptimizer, "fast-simplification": decimate_fast_simplification,
+             "pymeshlab": decimate_pymeshlab}
 
 
 def midpoint_subdivide(positions, triangles, normals) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -136,29 +218,57 @@ def _label(fraction: float) -> str:
 
 
 def _budget(model: Model, fraction: float) -> list[int | None]:
-    """Per-part triangle targets summing to about fraction * total; None keeps a part that is too small."""
+    """Per-part triangle targets summing to about fraction * total; None keeps a part that is too small.
+
+    Too small: under tolerances.MIN_PART_TRIANGLES at min(fraction, WHOLE_PART_FRACTION), so the same parts
+    stay whole all along a ladder whose levels are at or above that fraction.
+    """
     counts = np.array([p.triangle_count for p in model.parts], dtype=np.float64)
     total = fraction * counts.sum()
-    small = counts * fraction < tol.MIN_PART_TRIANGLES
+    small = counts * min(fraction, tol.WHOLE_PART_FRACTION) < tol.MIN_PART_TRIANGLES
     remaining = max(total - counts[small].sum(), 0.0)
     scale = remaining / counts[~small].sum() if (~small).any() else 0.0
     return [None if s else max(tol.MIN_PART_TRIANGLES, int(round(c * scale))) for c, s in zip(counts, small)]
 
 
-def _decimated(model: Model, fraction: float, method: str) -> tuple[list[Part], int]:
-    parts, kept = [], 0
+def _stalled(achieved: int, target: int) -> bool:
+    """Whether a part's decimation ended off its target by more than the tolerances allow."""
+    return abs(achieved - target) > max(tol.PART_STALL_REL * target, tol.PART_STALL_ABS)
+
+
+def _decimate_part(positions, triangles, target: int, method: str, fallback: str | None):
+    """Decimate one welded part with `method`; where it stalls, with `fallback` too, keeping the closer result.
+
+    Returns (positions (k, 3) float, triangles (m, 3) int, fell_back bool).
+    """
+    p, t = _DECIMATE[method](positions, triangles, target)
+    if fallback is None or not _stalled(len(t), target):
+        return p, t, False
+    p2, t2 = _DECIMATE[fallback](positions, triangles, target)
+    if len(t2) and abs(len(t2) - target) < abs(len(t) - target):
+        return p2, t2, True
+    return p, t, False
+
+
+def _decimated(model: Model, fraction: float, method: str, fallback: str | None) -> tuple[list[Part], int, int]:
+    """Each part welded and decimated to its budget: (parts, parts kept whole, parts that fell back)."""
+    parts, kept, fell_back = [], 0, 0
     for part, target in zip(model.parts, _budget(model, fraction)):
         if target is None or target >= part.triangle_count:
             parts.append(part)
             kept += target is None
             continue
-        p, t = _DECIMATE[method](part.positions, part.triangles, target)
+        p, t = weld(part.positions, part.triangles)
+        if len(t) > target:
+            p, t, fell = _decimate_part(p, t, target, method, fallback)
+            fell_back += fell
         if len(t) == 0:
             parts.append(part)
             kept += 1
             continue
+        p, t = compact(p, t)
         parts.append(Part(part.name, p, t, vertex_normals(p, t), part.material))
-    return parts, kept
+    return parts, kept, fell_back
 
 
 def _subdivided(model: Model, steps: int, method: str) -> list[Part]:
@@ -171,10 +281,79 @@ def _subdivided(model: Model, steps: int, method: str) -> list[Part]:
     return parts
 
 
+def _target_note(model: Model, level: Level, fallback: str | None) -> str:
+    """Which parts fell back, and where the level is off its request by more than LOD_TARGET_REL, why."""
+    reasons = []
+    if level.fallback_parts:
+        reasons.append(f"{level.fallback_parts} part(s) stalled with {level.method} and fell back to "
+                       f"{level.fallback_method}")
+    if level.fraction >= 1 or level.off_target <= tol.LOD_TARGET_REL:
+        return "; ".join(reasons)
+    budget = _budget(model, level.fraction)
+    whole = sum(p.triangle_count for p, t in zip(model.parts, budget) if t is None)
+    floor = whole + sum(min(t, p.triangle_count) for p, t in zip(model.parts, budget) if t is not None)
+    reasons.append(f"asked for {_label(level.fraction)} ({level.requested_triangles} triangles), labelled by "
+                   f"what it reached")
+    if level.kept_parts:
+        reasons.append(f"{level.kept_parts} part(s) kept whole ({whole} triangles)")
+    if floor > (1 + tol.LOD_TARGET_REL) * level.requested_triangles:
+        reasons.append(f"the floor is {floor} triangles: parts under {tol.MIN_PART_TRIANGLES} triangles at "
+                       f"{_label(min(level.fraction, tol.WHOLE_PART_FRACTION))} are kept whole and no other part "
+                       f"goes below {tol.MIN_PART_TRIANGLES}")
+        return "; ".join(reasons)
+    reasons.append(f"{level.method} stopped at {level.achieved_triangles} triangles")
+    if level.method == "fast-simplification":
+        reasons.append("fast-simplification does not collapse open boundary edges")
+    reasons.append(f"the fallback to {fallback} got no closer" if fallback else
+                   "no fallback was used; the default method with its fallback gets closer")
+    return "; ".join(reasons)
+
+
+def _build_level(model: Model, fraction: float, method: str, fallback: str | None, subdivision: str) -> Level:
+    """Make one level (decimated, the original, or subdivided), measure its error and say what it missed."""
+    start = time.perf_counter()
+    kept = fell_back = 0
+    if fraction < 1:
+        parts, kept, fell_back = _decimated(model, fraction, method, fallback)
+    elif fraction > 1:
+        parts = _subdivided(model, int(round(np.log(fraction) / np.log(4.0))), subdivision)
+    else:
+        parts = list(model.parts)
+    made = Model(model.name, tuple(parts), model.diagnostics)
+    seconds = time.perf_counter() - start
+    h_max, h_mean = (0.0, 0.0) if fraction == 1.0 else hausdorff(model, made)
+    used = "original" if fraction == 1.0 else (method if fraction < 1 else subdivision)
+    level = Level(_label(fraction), fraction, made, used, int(round(fraction * model.triangle_count)),
+                  made.triangle_count, seconds, h_max, h_mean, kept, "", fell_back,
+                  fallback if fell_back else "")
+    label = level.label
+    if fraction < 1 and level.off_target > tol.LOD_TARGET_REL:
+        label = f"{float(f'{100 * made.triangle_count / model.triangle_count:.2g}'):g}%"
+    return dataclasses.replace(level, label=label, note=_target_note(model, level, fallback))
+
+
+def _check_monotone(levels: list[Level]) -> list[Level]:
+    """The levels, with a note on each decimated level further from the original than a coarser one."""
+    out = []
+    for i, level in enumerate(levels):
+        closer = [c for c in levels[:i] if c.fraction < 1 and c.hausdorff_max < level.hausdorff_max]
+        if level.fraction < 1 and closer:
+            c = min(closer, key=lambda lv: lv.hausdorff_max)
+            text = (f"hausdorff_max {level.hausdorff_max:.2e} is larger than the coarser {c.label} level's "
+                    f"{c.hausdorff_max:.2e}")
+            if c.kept_parts > level.kept_parts:
+                text += (f" (that level keeps {c.kept_parts - level.kept_parts} more small part(s) whole, which "
+                         "this one decimates)")
+            level = dataclasses.replace(level, note="; ".join(filter(None, [level.note, text])))
+        out.append(level)
+    return out
+
+
+_META = tuple(f.name for f in dataclasses.fields(Level) if f.name != "model")
+
+
 def _save(path, level: Level) -> None:
-    meta = {k: getattr(level, k) for k in ("label", "fraction", "method", "requested_triangles",
-                                            "achieved_triangles", "seconds", "hausdorff_max", "hausdorff_mean",
-                                            "kept_parts", "note")}
+    meta = {k: getattr(level, k) for k in _META}
     arrays = {}
     for i, p in enumerate(level.model.parts):
         arrays[f"p{i}"], arrays[f"t{i}"], arrays[f"n{i}"] = p.positions, p.triangles, p.normals
@@ -209,56 +388,37 @@ def _check_targets(targets) -> list[float]:
     return sorted(set(out))
 
 
-def lod_ladder(model: Model, targets=DEFAULT_TARGETS, *, method: str = "fast-simplification",
+def lod_ladder(model: Model, targets=DEFAULT_TARGETS, *, method: str = DEFAULT_METHOD, fallback: bool = True,
                subdivision: str = "midpoint", use_cache: bool = True, progress=None) -> list[Level]:
     """Levels of `model` from coarse to fine, one per target fraction of its triangle count.
 
-    targets : fractions; below 1 decimate with `method` (one of DECIMATORS), 1 is the original, above 1 must be
-      powers of 4 and subdivide with `subdivision` (one of SUBDIVIDERS). After decimation and Loop subdivision
-      normals are recomputed; after midpoint subdivision they are interpolated (see midpoint_subdivide).
+    targets : fractions; below 1 weld each part's coincident vertices and decimate it with `method` (one of
+      DECIMATORS), 1 is the original, above 1 must be powers of 4 and subdivide with `subdivision` (one of
+      SUBDIVIDERS). After decimation and Loop subdivision normals are recomputed; after midpoint subdivision
+      they are interpolated (see midpoint_subdivide).
+    fallback : where `method` stalls on a part, decimate that part with FALLBACK[method] too and keep the
+      closer result (counted in Level.fallback_parts); False keeps the method's own result.
     use_cache : reuse levels stored on disk under the model's content hash and these parameters.
     progress(i, n, label) : called after each level.
+    A decimated level further from the original (hausdorff_max) than a coarser one says so in its note.
     """
     if method not in DECIMATORS:
         raise MeshError(f"unknown decimation method {method!r}; choose one of {', '.join(DECIMATORS)}")
     if subdivision not in SUBDIVIDERS:
         raise MeshError(f"unknown subdivision {subdivision!r}; choose one of {', '.join(SUBDIVIDERS)}")
     fractions = _check_targets(targets)
+    to = FALLBACK.get(method) if fallback else None
     levels = []
     for i, fraction in enumerate(fractions, 1):
-        label = _label(fraction)
-        used = "original" if fraction == 1.0 else (method if fraction < 1 else subdivision)
-        entry = cache.cache_dir() / "lod" / f"{cache.key('lod', _LOD_VERSION, model.content_hash, fraction, used)}.npz"
+        used = ("original", None) if fraction == 1.0 else ((method, to) if fraction < 1 else (subdivision, None))
+        name = cache.key("lod", _LOD_VERSION, model.content_hash, fraction, *used)
+        entry = cache.cache_dir() / "lod" / f"{name}.npz"
         level = _load(entry, model) if use_cache else None
         if level is None:
-            start = time.perf_counter()
-            kept = 0
-            if fraction < 1:
-                parts, kept = _decimated(model, fraction, method)
-            elif fraction > 1:
-                parts = _subdivided(model, int(round(np.log(fraction) / np.log(4.0))), subdivision)
-            else:
-                parts = list(model.parts)
-            made = Model(model.name, tuple(parts), model.diagnostics)
-            seconds = time.perf_counter() - start
-            h_max, h_mean = (0.0, 0.0) if fraction == 1.0 else hausdorff(model, made)
-            requested = int(round(fraction * model.triangle_count))
-            level = Level(label, fraction, made, used, requested, made.triangle_count, seconds, h_max, h_mean,
-                          kept, "")
-            if level.off_target > 0.10:
-                reasons = []
-                if kept:
-                    small = sum(p.triangle_count for p, t in zip(model.parts, _budget(model, fraction)) if t is None)
-                    reasons.append(f"{kept} small part(s) kept whole ({small} triangles)")
-                if fraction < 1 and method == "fast-simplification":
-                    reasons.append(f"fast-simplification stopped at {made.triangle_count} triangles: it does not "
-                                   "collapse open boundary edges; --method pymeshlab gets closer")
-                elif fraction < 1:
-                    reasons.append(f"{method} stopped at {made.triangle_count} triangles")
-                object.__setattr__(level, "note", "; ".join(reasons))
+            level = _build_level(model, fraction, method, to, subdivision)
             if use_cache:
                 _save(entry, level)
         levels.append(level)
         if progress is not None:
-            progress(i, len(fractions), label)
-    return levels
+            progress(i, len(fractions), level.label)
+    return _check_monotone(levels)

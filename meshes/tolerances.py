@@ -29,3 +29,24 @@ MAX_ZIP_RATIO = 200.0
 
 #: A part with fewer triangles than this at a decimation target is kept as it is.
 MIN_PART_TRIANGLES = 8
+
+#: A decimated level whose achieved triangle count is off its request by more than this fraction says why in
+#: its note and is labelled by what it achieved (e.g. "3.1%" where "2%" was asked).
+LOD_TARGET_REL = 0.05
+
+#: A part whose decimator ended further than this from the part's target, relative to the target ...
+PART_STALL_REL = 0.05
+
+#: ... and by more than this many triangles (a part asked for 8 and given 10 has not stalled) has stalled, and
+#: is decimated again with the method's fallback (meshes.lod.FALLBACK); the closer result is kept.
+PART_STALL_ABS = 8
+
+#: meshoptimizer's target_error is relative to the mesh's extent, range [0, 1]; at 1 no error bound stops it
+#: and only the target count (and its topology rules) does, as the ladder asks for counts, not errors.
+MESHOPT_TARGET_ERROR = 1.0
+
+#: A part with fewer than MIN_PART_TRIANGLES triangles at min(fraction, this) is kept whole: the parts too
+#: small for a 2% level stay whole at every level, so a finer level never carries the error of small parts
+#: that a coarser one left alone (on nissan-gtr, decimating them at 15% and 40% made those levels' Hausdorff
+#: max larger than the 5% level's; kept whole, it falls 3.6e-2, 1.0e-2, 3.7e-3, 1.6e-3 from 2% to 40%).
+WHOLE_PART_FRACTION = 0.02

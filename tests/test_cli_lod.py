@@ -10,9 +10,33 @@ def test_lod_prints_the_ladder(capsys):
     assert main(["lod", "--model", "builtin:sphere", "--targets", "0.25,1,4"]) == 0
     out = capsys.readouterr().out
     assert "builtin:sphere: 16128 triangles" in out
+    assert out.splitlines()[1].split() == ["level", "method", "requested", "triangles", "vertices", "off",
+                                           "hausdorff_max", "hausdorff_mean", "seconds", "fallback"]
     lines = [line.split() for line in out.splitlines()[2:5]]
     assert [row[0] for row in lines] == ["25%", "original", "x4"]
+    assert lines[0][1] == "meshoptimizer" and lines[0][-1] == "-"
     assert lines[2][2:4] == ["64512", "64512"]
+
+
+def test_lod_shows_parts_that_fell_back_and_the_note(capsys, monkeypatch):
+    from meshes import lod
+    monkeypatch.setitem(lod._DECIMATE, "fast-simplification", lambda p, t, target: (p, t))  # stalls
+    assert main(["lod", "--model", "builtin:sphere", "--targets", "0.25", "--method", "fast-simplification",
+                 "--no-cache"]) == 0
+    out = capsys.readouterr().out
+    row = out.splitlines()[2].split()
+    assert row[:2] == ["25%", "fast-simplification"] and row[-1] == "1>pymeshlab"
+    assert "note 25%: 1 part(s) stalled with fast-simplification and fell back to pymeshlab" in out
+
+
+def test_lod_without_fallback_labels_a_stalled_level_by_what_it_reached(capsys, monkeypatch):
+    from meshes import lod
+    monkeypatch.setitem(lod._DECIMATE, "meshoptimizer", lambda p, t, target: (p, t))
+    assert main(["lod", "--model", "builtin:sphere", "--targets", "0.25", "--no-fallback", "--no-cache"]) == 0
+    out = capsys.readouterr().out
+    row = out.splitlines()[2].split()
+    assert row[0] == "100%" and row[2:4] == ["4032", "16128"] and row[-1] == "-"
+    assert "note 100%: asked for 25% (4032 triangles)" in out
 
 
 @pytest.mark.parametrize("argv, message", [

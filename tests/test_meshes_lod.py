@@ -1,10 +1,12 @@
-"""The LOD ladder: targets, normals after decimation and subdivision, geometric error, the cache."""
+"""The LOD ladder: welding, targets, fallback, normals after decimation and subdivision, geometric error, cache."""
+import dataclasses
+
 import numpy as np
 import pytest
 
 import meshes
 from meshes import MeshError, lod
-from meshes.lod import hausdorff, lod_ladder, midpoint_subdivide
+from meshes.lod import compact, hausdorff, lod_ladder, midpoint_subdivide, weld
 from meshes.procedural import sphere, torus
 
 
@@ -13,19 +15,176 @@ def ball():
     return sphere(48)
 
 
-@pytest.mark.parametrize("method", ["fast-simplification", "pymeshlab"])
+@pytest.mark.parametrize("method", lod.DECIMATORS)
 def test_ladder_orders_levels_and_reaches_targets(ball, method):
-    levels = lod_ladder(ball, (4, 0.1, 1, 0.3), method=method, use_cache=False)
+    # Each method on its own (no fallback) reaches targets on a closed sphere within the ladder's tolerance.
+    levels = lod_ladder(ball, (4, 0.1, 1, 0.3), method=method, fallback=False, use_cache=False)
     assert [lv.label for lv in levels] == ["10%", "30%", "original", "x4"]
     assert [lv.fraction for lv in levels] == [0.1, 0.3, 1.0, 4.0]
     for lv in levels:
-        assert lv.off_target <= 0.10, (lv.label, lv.requested_triangles, lv.achieved_triangles)
+        assert lv.off_target <= 0.05, (lv.label, lv.requested_triangles, lv.achieved_triangles)
+        assert lv.fallback_parts == 0 and lv.fallback_method == "" and lv.note == ""
         assert [p.name for p in lv.model.parts] == [p.name for p in ball.parts]
         assert lv.model.parts[0].material == ball.parts[0].material
         assert np.isfinite(lv.model.parts[0].normals).all()
+        # No vertex is left unused (meshoptimizer writes indices only; the ladder compacts).
+        p = lv.model.parts[0]
+        assert len(np.unique(p.triangles)) == p.vertex_count
     assert levels[0].method == method and levels[3].method == "midpoint"
     # Decimation moves the surface a little; the coarsest level moves it most.
     assert 0 < levels[1].hausdorff_max < levels[0].hausdorff_max < 0.05
+
+
+def test_default_method_is_a_decimator_with_a_fallback():
+    assert lod.DEFAULT_METHOD in lod.DECIMATORS
+    assert lod.FALLBACK[lod.DEFAULT_METHOD] in lod.DECIMATORS
+    assert lod.FALLBACK[lod.DEFAULT_METHOD] != lod.DEFAULT_METHOD
+
+
+def _split_cube():
+    """A unit cube with each face's 4 corners its own vertices (24, as for per-face normals), 12 triangles."""
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], np.float32)
+    faces = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    positions = np.concatenate([corners[f] for f in faces])
+    quads = np.arange(24).reshape(6, 4)
+    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    return positions, triangles
+
+
+def test_weld_merges_a_split_cube_to_its_8_corners():
+    positions, triangles = _split_cube()
+    p, t = weld(positions, triangles)
+    assert len(p) == 8 and len(t) == 12
+    np.testing.assert_array_equal(p[t], positions[triangles])  # every corner still at its place
+    assert len(np.unique(np.sort(t, axis=1), axis=0)) == 12
+
+
+def test_weld_treats_signed_zeros_as_one_position_and_drops_collapsed_triangles():
+    positions = np.array([[0, 0, 0], [-0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 0, 0]], np.float32)
+    p, t = weld(positions, [[0, 2, 3], [1, 3, 2], [0, 2, 4]])  # the last has two corners at (1, 0, 0)
+    assert len(p) == 3
+    assert len(t) == 2 and set(t.ravel()) == {0, 1, 2}
+
+
+def test_weld_names_the_bad_shape():
+    with pytest.raises(MeshError, match=r"got \(4,\) and \(1, 3\)"):
+        weld(np.zeros(4), [[0, 1, 2]])
+
+
+def test_compact_drops_unused_vertices_exactly():
+    positions = np.arange(15, dtype=np.float32).reshape(5, 3)
+    p, t = compact(positions, [[4, 2, 0]])
+    np.testing.assert_array_equal(p, positions[[0, 2, 4]])
+    np.testing.assert_array_equal(t, [[2, 1, 0]])
+
+
+def _soup(model):
+    """The model with every triangle given its own three vertices, as split JSON parts are at their seams."""
+    part = model.parts[0]
+    p = part.positions[part.triangles.reshape(-1)]
+    t = np.arange(len(p)).reshape(-1, 3)
+    soup = meshes.Part(part.name, p, t, part.normals[part.triangles.reshape(-1)], part.material)
+    return meshes.Model(model.name, (soup,))
+
+
+@pytest.mark.parametrize("method", lod.DECIMATORS)
+def test_every_method_is_handed_the_welded_part(ball, method, monkeypatch):
+    # The sphere split into a triangle soup welds back to exactly the sphere's vertices and triangles.
+    seen = []
+
+    def record(p, t, target):
+        seen.append((len(p), len(t), target))
+        return p, t
+    monkeypatch.setitem(lod._DECIMATE, method, record)
+    level, = lod_ladder(_soup(ball), (0.2,), method=method, fallback=False, use_cache=False)
+    assert seen == [(ball.vertex_count, ball.triangle_count, round(0.2 * ball.triangle_count))]
+    assert level.vertices == ball.vertex_count
+    p = level.model.parts[0]
+    np.testing.assert_allclose(p.normals, meshes.vertex_normals(p.positions, p.triangles), atol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["meshoptimizer", "fast-simplification"])
+def test_split_vertices_are_welded_before_decimating(ball, method):
+    # Unwelded, a triangle soup has only border edges: meshoptimizer does not collapse it, fast-simplification
+    # keeps its split vertices; welded it is the sphere.
+    soup = _soup(ball)
+    assert soup.parts[0].vertex_count == 3 * ball.triangle_count
+    level, = lod_ladder(soup, (0.2,), method=method, fallback=False, use_cache=False)
+    assert level.off_target <= 0.05, (level.requested_triangles, level.achieved_triangles)
+    assert level.vertices < ball.vertex_count
+
+
+def _stall(positions, triangles, target):
+    return positions, triangles  # a decimator that does nothing: every part stalls
+
+
+def test_a_stalled_part_falls_back_and_is_recorded(ball, monkeypatch):
+    monkeypatch.setitem(lod._DECIMATE, "meshoptimizer", _stall)
+    level, = lod_ladder(ball, (0.2,), method="meshoptimizer", use_cache=False)
+    assert (level.fallback_parts, level.fallback_method) == (1, "pymeshlab")
+    assert level.off_target <= 0.05 and level.label == "20%"
+    assert "1 part(s) stalled with meshoptimizer and fell back to pymeshlab" in level.note
+    assert level.info()["fallback_parts"] == 1 and level.info()["fallback_method"] == "pymeshlab"
+
+
+def test_without_fallback_a_stalled_level_is_labelled_by_what_it_reached(ball, monkeypatch):
+    monkeypatch.setitem(lod._DECIMATE, "meshoptimizer", _stall)
+    level, = lod_ladder(ball, (0.2,), method="meshoptimizer", fallback=False, use_cache=False)
+    assert level.fallback_parts == 0 and level.fallback_method == ""
+    assert level.achieved_triangles == ball.triangle_count  # the sphere is welded already: nothing dropped
+    assert level.label == "100%" and level.fraction == 0.2
+    assert "asked for 20%" in level.note and f"meshoptimizer stopped at {ball.triangle_count}" in level.note
+
+
+def test_a_fallback_that_gets_no_closer_is_not_used(ball, monkeypatch):
+    monkeypatch.setitem(lod._DECIMATE, "meshoptimizer", _stall)
+    monkeypatch.setitem(lod._DECIMATE, "pymeshlab", _stall)
+    level, = lod_ladder(ball, (0.2,), method="meshoptimizer", use_cache=False)
+    assert level.fallback_parts == 0
+    assert "the fallback to pymeshlab got no closer" in level.note
+
+
+def test_a_floor_of_parts_kept_whole_is_named():
+    # 224 triangles at 2% is 4.5, under the 8-triangle minimum: the part is kept and the note says it is the floor.
+    small = sphere(8)
+    level, = lod_ladder(small, (0.02,), use_cache=False)
+    assert level.kept_parts == 1 and level.achieved_triangles == 224 and level.label == "100%"
+    assert "the floor is 224 triangles" in level.note and "1 part(s) kept whole (224 triangles)" in level.note
+
+
+def test_parts_too_small_for_2_percent_stay_whole_at_every_level(ball):
+    # 224 triangles: 4.5 at 2%, so kept whole at 40% too (89.6 would otherwise be its target there).
+    model = meshes.Model("m", ball.parts + (dataclasses.replace(sphere(8).parts[0], name="small"),))
+    levels = lod_ladder(model, (0.02, 0.4), use_cache=False)
+    assert [lv.kept_parts for lv in levels] == [1, 1]
+    assert [lv.model.parts[1].triangle_count for lv in levels] == [224, 224]
+    assert levels[1].off_target <= 0.05  # the big part takes the budget
+
+
+def _level(ball, fraction, h_max, kept=0, note=""):
+    return lod.Level(lod._label(fraction), fraction, ball, "meshoptimizer", 1, 1, 0.0, h_max, h_max / 10, kept,
+                     note)
+
+
+def test_a_finer_level_further_from_the_original_says_so(ball):
+    levels = [_level(ball, 0.02, 0.03, kept=5), _level(ball, 0.05, 0.02), _level(ball, 0.15, 0.025, note="x"),
+              _level(ball, 0.4, 0.01), _level(ball, 1.0, 0.0), _level(ball, 4.0, 0.04)]
+    checked = lod._check_monotone(levels)
+    assert [lv.note for lv in checked[:2]] == ["", ""]
+    assert checked[2].note == "x; hausdorff_max 2.50e-02 is larger than the coarser 5% level's 2.00e-02"
+    assert checked[3].note == "" and checked[4].note == ""
+    assert checked[5].note == ""  # subdivided levels are not decimated levels
+    finer = lod._check_monotone([_level(ball, 0.02, 0.01, kept=3), _level(ball, 0.05, 0.02, kept=1)])[1]
+    assert finer.note == ("hausdorff_max 2.00e-02 is larger than the coarser 2% level's 1.00e-02 "
+                          "(that level keeps 2 more small part(s) whole, which this one decimates)")
+
+
+def test_level_info_has_the_results_keys(ball):
+    info = _level(ball, 0.05, 0.02).info()
+    assert list(info) == ["lod", "fraction", "method", "requested_triangles", "triangles", "vertices", "seconds",
+                          "hausdorff_max", "hausdorff_mean", "kept_parts", "fallback_parts", "fallback_method",
+                          "note"]
+    assert (info["lod"], info["vertices"], info["hausdorff_mean"]) == ("5%", ball.vertex_count, 0.002)
 
 
 def test_decimated_normals_are_recomputed_from_the_new_geometry(ball):
@@ -88,16 +247,23 @@ def test_small_parts_are_kept_and_counted(ball):
 
 
 def test_second_ladder_comes_from_the_cache(ball, monkeypatch):
+    monkeypatch.setitem(lod._DECIMATE, lod.DEFAULT_METHOD, _stall)  # so the fallback fields are not zero
     first = lod_ladder(ball, (0.25, 4))
+    assert first[0].fallback_parts == 1
 
     def fail(*args, **kwargs):
         raise AssertionError("recomputed a cached level")
-    monkeypatch.setitem(lod._DECIMATE, "fast-simplification", fail)
+    for method in lod.DECIMATORS:
+        monkeypatch.setitem(lod._DECIMATE, method, fail)
     monkeypatch.setattr(lod, "midpoint_subdivide", fail)
     second = lod_ladder(ball, (0.25, 4))
     for a, b in zip(first, second):
         assert a.model.content_hash == b.model.content_hash
-        assert (a.achieved_triangles, a.hausdorff_max, a.seconds) == (b.achieved_triangles, b.hausdorff_max, b.seconds)
+        assert a.info() == b.info()
+        assert [getattr(a, f) for f in lod._META] == [getattr(b, f) for f in lod._META]
+    # Without the fallback it is another entry, not the one above.
+    with pytest.raises(AssertionError, match="recomputed a cached level"):
+        lod_ladder(ball, (0.25,), fallback=False)
 
 
 @pytest.mark.parametrize("targets, message", [((0,), "must be > 0"), ((3,), "give 4, 16 or 64"),
@@ -110,3 +276,15 @@ def test_bad_targets(ball, targets, message):
 def test_bad_method(ball):
     with pytest.raises(MeshError, match="unknown decimation method 'quadric'"):
         lod_ladder(ball, (0.5,), method="quadric")
+
+
+@pytest.mark.slow
+def test_nissan_default_ladder_hits_its_targets_and_error_falls(nissan):
+    levels = lod_ladder(nissan, (0.02, 0.05, 0.15, 0.4), use_cache=False)
+    assert [lv.method for lv in levels] == [lod.DEFAULT_METHOD] * 4
+    for lv in levels:
+        assert lv.off_target <= 0.05 or "the floor is" in lv.note, (lv.label, lv.achieved_triangles, lv.note)
+    for coarse, fine in zip(levels, levels[1:]):
+        if fine.hausdorff_max > coarse.hausdorff_max:
+            assert "is larger than the coarser" in fine.note, (fine.label, fine.hausdorff_max, coarse.hausdorff_max)
+    assert levels[0].hausdorff_max < 0.05  # the 2% level stays within 5% of the diagonal

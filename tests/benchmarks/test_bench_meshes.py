@@ -37,9 +37,34 @@ def test_load_cached_ours(benchmark, nissan_zip):
 
 
 @pytest.mark.benchmark(group="decimate 10% builtin:car")
-@pytest.mark.parametrize("method", ["fast-simplification", "pymeshlab"])
+@pytest.mark.parametrize("method", meshes.lod.DECIMATORS)
 def test_decimate(benchmark, method):
     car = meshes.load("builtin:car")
     levels = benchmark.pedantic(meshes.lod_ladder, args=(car, (0.1,)), kwargs={"method": method, "use_cache": False},
                                 rounds=3)
-    assert levels[0].off_target < 0.1
+    assert levels[0].off_target < 0.05
+
+
+#: (method, fallback): each method on its own, and the default with its per-part fallback.
+LADDER_METHODS = [("meshoptimizer", False), ("meshoptimizer", True), ("fast-simplification", False),
+                  ("pymeshlab", False)]
+
+
+@pytest.mark.slow
+@pytest.mark.benchmark(group="decimate ladder nissan-gtr")
+@pytest.mark.parametrize("method, fallback", LADDER_METHODS, ids=[f"{m}{'+fallback' * f}" for m, f in LADDER_METHODS])
+def test_decimate_ladder_nissan(benchmark, nissan, method, fallback):
+    """The 2/5/15/40% ladder, uncached, one round (each level's time, off-target and error go to extra_info;
+    the timed ladder includes the Hausdorff measurement of each level, as a user's ladder does)."""
+    levels = benchmark.pedantic(meshes.lod_ladder, args=(nissan, (0.02, 0.05, 0.15, 0.4)),
+                                kwargs={"method": method, "fallback": fallback, "use_cache": False}, rounds=1)
+    for lv in levels:
+        benchmark.extra_info[f"{lv.fraction:g}"] = {
+            "off": round(lv.achieved_triangles / lv.requested_triangles - 1, 4), "decimate_seconds": lv.seconds,
+            "hausdorff_max": lv.hausdorff_max, "fallback_parts": lv.fallback_parts, "note": lv.note}
+    assert [lv.fraction for lv in levels] == [0.02, 0.05, 0.15, 0.4]
+    assert all(lv.achieved_triangles >= 0.95 * lv.requested_triangles for lv in levels)
+    if fallback or method == "pymeshlab":
+        assert all(lv.off_target <= 0.05 for lv in levels), [lv.note for lv in levels]
+    else:
+        assert all(lv.fallback_parts == 0 for lv in levels)
