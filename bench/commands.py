@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -35,18 +36,6 @@ def parse_lod(text: str) -> float:
             from None
 
 
-def save_png(path: Path, image: np.ndarray) -> None:
-    """Write (h, w, 3) float in [0, 1] as an 8-bit PNG, atomically."""
-    import io
-
-    from PIL import Image
-
-    from meshes.cache import write_atomic
-    buffer = io.BytesIO()
-    Image.fromarray((np.clip(image, 0, 1) * 255).round().astype(np.uint8)).save(buffer, format="PNG")
-    write_atomic(Path(path), buffer.getvalue())
-
-
 def load_scene_arg(path):
     from shading import Scene, load_scene
     return load_scene(path) if path else Scene()
@@ -54,6 +43,8 @@ def load_scene_arg(path):
 
 def cmd_render(args) -> int:
     import meshes
+
+    from .images import save_png
     from shading import GLContext, Renderer
     scene = load_scene_arg(args.scene)
     model = meshes.load(args.model)
@@ -74,7 +65,7 @@ def cmd_render(args) -> int:
 
 def register(sub) -> None:
     """Add this module's subcommands to the CLI's subparsers."""
-    from meshes.lod import DECIMATORS
+    from meshes.lod import DECIMATORS, DEFAULT_METHOD
     p = sub.add_parser("render", help="render one picture of a model to PNG",
                        description="Render a model headless with per-vertex or per-fragment lighting.")
     p.add_argument("--model", default="builtin:car", help="model source (default builtin:car)")
@@ -82,7 +73,8 @@ def register(sub) -> None:
                    help="vertex: lighting per vertex (Gouraud); fragment: per fragment (Phong)")
     p.add_argument("--lod", type=parse_lod, default=1.0,
                    help="LOD level: 2%%, 0.02, original (default), x4 (a power of 4 above 1)")
-    p.add_argument("--method", choices=DECIMATORS, default=DECIMATORS[0], help="decimation backend for --lod")
+    p.add_argument("--method", choices=DECIMATORS, default=DEFAULT_METHOD,
+                   help=f"decimation backend for --lod (default {DEFAULT_METHOD})")
     p.add_argument("--view", type=int, default=0, help="index of the scene's view (default 0)")
     p.add_argument("--size", type=parse_size, help="WIDTHxHEIGHT (default: the scene's resolution)")
     p.add_argument("--scene", type=Path, help="scene TOML file (default: built-in scene, see shading/scene.py)")
@@ -101,17 +93,37 @@ def _fractions(text: str) -> tuple[float, ...]:
     return tuple(parse_lod(t) for t in text.split(",") if t.strip())
 
 
+def _samplings(text: str) -> tuple[str, ...]:
+    from shading import ShadingError
+    from shading.sampling import parse_samplings
+    try:
+        return tuple(s.name for s in parse_samplings(t for t in text.split(",") if t.strip()))
+    except ShadingError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _accuracy_targets(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        values = ()
+    if not values or not all(0.0 < v <= 1.0 for v in values):
+        raise argparse.ArgumentTypeError(f"--targets takes highlight SSIMs in (0, 1] such as 0.9,0.95,0.99; "
+                                         f"got {text!r}")
+    return tuple(sorted(set(values)))
+
+
 def cmd_run(args) -> int:
     from .sweep import RunConfig, run_sweep
-    from .timing import TimingPlan
     options = dict(model=args.model, scene=args.scene, out=args.out, sizes=args.sizes, lods=args.lods,
-                   method=args.method, resume=args.resume, ablate=args.ablate)
+                   method=args.method, resume=args.resume, ablate=args.ablate, samplings=args.samples,
+                   targets=args.targets)
     config = RunConfig.quick(**options) if args.quick else RunConfig(**{k: v for k, v in options.items()
                                                                         if v is not None})
     if args.frames or args.seconds is not None:
-        config.plan = TimingPlan(warmup=config.plan.warmup, min_frames=args.frames or config.plan.min_frames,
-                                 min_seconds=config.plan.min_seconds if args.seconds is None else args.seconds,
-                                 batch=config.plan.batch, max_frames=max(config.plan.max_frames, args.frames or 0))
+        config.plan = replace(config.plan, min_frames=args.frames or config.plan.min_frames,
+                              min_seconds=config.plan.min_seconds if args.seconds is None else args.seconds,
+                              max_frames=max(config.plan.max_frames, args.frames or 0))
     start = time.perf_counter()
     folder = run_sweep(config)
     print(f"{folder}: results.json, results.csv, renders/ in {time.perf_counter() - start:.0f} s")
@@ -123,20 +135,32 @@ def cmd_run(args) -> int:
 
 
 def register_run(sub) -> None:
-    from meshes.lod import DECIMATORS
-    p = sub.add_parser("run", help="sweep LOD levels x modes x views x sizes; write results and the report",
-                       description="The main job: time both shading modes interleaved on every LOD level, view "
-                                   "and size, compare every picture with a supersampled per-fragment reference "
-                                   "of the finest level, and write DIR/results.json, results.csv, renders/ and "
-                                   "report.html. Results are saved as each case finishes.")
+    from meshes.lod import DECIMATORS, DEFAULT_METHOD
+    from reports.analysis import TARGETS
+    from shading.sampling import DEFAULT_SAMPLINGS
+    p = sub.add_parser("run", help="sweep LOD levels x samplings x modes x views x sizes; write results, the "
+                                   "answer and the report",
+                       description="The main job: time both shading modes interleaved on every LOD level, sampling, "
+                                   "view and size, compare every picture with a 4x4-supersampled per-fragment "
+                                   "reference of the finest level, split each error by cause (shading, geometry, "
+                                   "sampling), and write DIR/results.json, results.csv, answer.json, renders/, "
+                                   "report.html and summary.md. Results are saved as each case finishes.")
     p.add_argument("--model", default=None, help="model source (default builtin:car)")
     p.add_argument("--scene", type=Path, help="scene TOML file (default: built-in scene)")
     p.add_argument("--out", type=Path, default=Path("out"), help="results folder (default out)")
     p.add_argument("--quick", action="store_true",
-                   help="a short sweep: 4 levels (5%%, 25%%, original, x4), 640x360, few frames")
+                   help="a short sweep: 4 levels (5%%, 25%%, original, x4), samples 1 and ssaa4, 640x360")
     p.add_argument("--sizes", type=_sizes, help="comma-separated WIDTHxHEIGHT (default: the scene's resolution)")
     p.add_argument("--lods", type=_fractions, help="comma-separated levels, e.g. 0.02,0.1,1,4,16 or 2%%,original,x4")
-    p.add_argument("--method", choices=DECIMATORS, default=None, help="decimation backend")
+    p.add_argument("--method", choices=DECIMATORS, default=None,
+                   help=f"decimation backend (default {DEFAULT_METHOD}, falling back to pymeshlab per stalled part)")
+    p.add_argument("--samples", type=_samplings, metavar="LIST",
+                   help="comma-separated samplings: 1, msaa4 (4x MSAA: shaded once a pixel; a plain 4 means MSAA), "
+                        f"ssaa4 (2x2 supersampling: shaded per sample) (default {','.join(DEFAULT_SAMPLINGS)}; "
+                        "--quick: 1,ssaa4)")
+    p.add_argument("--targets", type=_accuracy_targets, metavar="LIST",
+                   help="highlight SSIMs against the reference to answer for "
+                        f"(default {','.join(f'{t:g}' for t in TARGETS)})")
     p.add_argument("--frames", type=int, help="at least this many timed frames per mode and case")
     p.add_argument("--seconds", type=float, help="at least this many seconds of frames per mode and case")
     p.add_argument("--ablate", action="store_true", help="also measure what each lighting term costs")
@@ -205,8 +229,8 @@ def register_gate(sub) -> None:
     from .gate import DEFAULT_SSIM_TOLERANCE, DEFAULT_TIME_TOLERANCE
     p = sub.add_parser("gate", help="fail (exit 1) when a run is slower or less accurate than a baseline",
                        description="Compare a results folder with a baseline of the same renderer and scene. "
-                                   "Accuracy (triangles, ssim_pair, ssim_highlight_pair, ssim_ref, flip_ref) is "
-                                   "gated absolutely; time on ratios measured within each run (fragment/vertex "
+                                   "Accuracy (triangles, ssim_pair, the three cause terms, ssim_ref, "
+                                   "ssim_highlight_ref, flip_ref) is gated absolutely; time on ratios measured within each run (fragment/vertex "
                                    "cost ratio, frame over the calibration draw), and a case regresses only when "
                                    "the 95% interval of current/baseline lies wholly beyond the tolerance. Prints "
                                    "the table and writes DIR/gate.md and DIR/gate.json. Exit 0: nothing "

@@ -7,8 +7,8 @@ import subprocess
 from importlib import metadata
 from pathlib import Path
 
-PACKAGES = ("numpy", "moderngl", "trimesh", "pymeshlab", "fast-simplification", "scikit-image", "pandas",
-            "flip-evaluator", "matplotlib", "jinja2")
+PACKAGES = ("numpy", "moderngl", "trimesh", "pymeshlab", "fast-simplification", "meshoptimizer", "scikit-image",
+            "pandas", "flip-evaluator", "matplotlib", "jinja2")
 
 
 def cpu_model() -> str:

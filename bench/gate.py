@@ -17,10 +17,12 @@ from meshes.cache import write_atomic
 
 from .errors import BenchError
 from .stats import ratio_of_medians
-from .store import KEY, read_json, read_results
+from reports.schema import CASE, KEY, case_key, row_key
+
+from .store import read_json, read_results
 
 BASELINE_KIND = "shadebench baseline"
-BASELINE_SCHEMA = 1
+BASELINE_SCHEMA = 2
 DEFAULT_TIME_TOLERANCE = 0.10
 DEFAULT_SSIM_TOLERANCE = 0.002
 #: Verdicts that fail the gate. "improved" and "ok" pass; improvements are listed so they are not hidden.
@@ -31,11 +33,12 @@ FAILING = ("regressed", "changed", "missing")
 BASELINE_FIELDS = (*KEY, "view_name", "triangles", "vertices", "frames", "frame_ms", "cost_ratio",
                    "cost_ratio_ci_low", "cost_ratio_ci_high", "ratios", "frame_per_calibration",
                    "frame_per_calibration_ci_low", "frame_per_calibration_ci_high", "calibration_ratios",
-                   "calibration_ms", "ssim_pair", "ssim_highlight_pair", "ssim_ref", "ssim_highlight_ref",
-                   "psnr_ref", "flip_ref")
-#: Accuracy metrics: (name, per "case" or per "mode", +1 when higher is better, -1 when lower is).
-ACCURACY = (("ssim_pair", "case", +1), ("ssim_highlight_pair", "case", +1), ("ssim_ref", "mode", +1),
-            ("flip_ref", "mode", -1))
+                   "calibration_ms", "ssim_pair", "ssim_ref", "ssim_highlight_ref", "ssim_highlight_shading",
+                   "ssim_highlight_geometry", "ssim_highlight_sampling", "psnr_ref", "flip_ref")
+#: Gated accuracy metrics: (name, per "case" or per "mode", +1 when higher is better, -1 when lower is).
+GATED_METRICS = (("ssim_pair", "case", +1), ("ssim_highlight_shading", "mode", +1),
+                 ("ssim_highlight_geometry", "case", +1), ("ssim_highlight_sampling", "case", +1),
+                 ("ssim_ref", "mode", +1), ("ssim_highlight_ref", "mode", +1), ("flip_ref", "mode", -1))
 MODES = ("vertex", "fragment")
 
 
@@ -56,7 +59,7 @@ def make_baseline(folder, out) -> dict:
     if switches:
         raise BenchError(f"{where}: this run had test-only switches on ({switches}); a baseline must come from "
                          "an unmodified run")
-    done = {tuple(r[k] for k in KEY) for r in doc["rows"]}
+    done = {row_key(r) for r in doc["rows"]}
     missing = [p for p in doc.get("planned", []) if tuple(p) not in done]
     if not doc["rows"] or missing or not doc.get("finished"):
         raise BenchError(f"{where}: the run is not finished ({len(missing)} planned case(s) missing); finish it "
@@ -179,17 +182,17 @@ def time_check(case, metric, baseline_value, current_value, baseline_samples, cu
 
 
 def _cases(rows) -> dict:
-    """(model, lod, view, width, height) -> {mode: row}, in the rows' order."""
+    """The case key (reports.schema.CASE) -> {mode: row}, in the rows' order."""
     out: dict = {}
     for row in rows:
-        out.setdefault((row["model"], row["lod"], row["view"], row["width"], row["height"]), {})[row["mode"]] = row
+        out.setdefault(case_key(row), {})[row["mode"]] = row
     return out
 
 
 def _label(key, rows) -> str:
-    _, lod, view, w, h = key
-    name = next(iter(rows.values())).get("view_name") or f"view {view}"
-    return f"{lod} {name} {w}x{h}"
+    case = dict(zip(CASE, key))
+    name = next(iter(rows.values())).get("view_name") or f"view {case['view']}"
+    return f"{case['lod']} {case['sampling']} {name} {case['width']}x{case['height']}"
 
 
 def compare(baseline: dict, current: dict, *, time_tolerance=DEFAULT_TIME_TOLERANCE,
@@ -211,7 +214,7 @@ def compare(baseline: dict, current: dict, *, time_tolerance=DEFAULT_TIME_TOLERA
         b_tri, c_tri = b_any["triangles"], c_any["triangles"]
         checks.append(Check(label, "triangles", "accuracy", b_tri, c_tri, f"{c_tri - b_tri:+d}",
                             "ok" if b_tri == c_tri else "changed"))
-        for metric, scope, sign in ACCURACY:
+        for metric, scope, sign in GATED_METRICS:
             pairs = [(metric, b_any, c_any)] if scope == "case" else \
                     [(f"{metric} [{m}]", b_rows[m], c_rows[m]) for m in MODES if m in b_rows]
             for name, b, c in pairs:

@@ -15,8 +15,12 @@ from .errors import BenchError
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 #: SSIM window half-width: skimage uses an 11x11 window for sigma 1.5 (truncate 3.5).
 SSIM_RADIUS = 5
-#: A pixel is in the highlights where the specular-only picture's luminance is at least this.
-HIGHLIGHT_THRESHOLD = 0.1
+#: A pixel is in the highlights where the reference's specular-only luminance is at least this fraction of the
+#: view's brightest specular luminance: the mask follows the model's own specular range (Ks 0.04 plastic and
+#: Ks 1 chrome both have highlights).
+HIGHLIGHT_FRACTION = 0.1
+#: A view whose brightest specular luminance is below one 8-bit step has no highlights to judge.
+HIGHLIGHT_FLOOR = 1.0 / 255.0
 
 
 def _check_pair(a, b, what: str) -> tuple[np.ndarray, np.ndarray]:
@@ -54,28 +58,64 @@ class Masked:
     reason: str = ""
 
 
+@dataclass(frozen=True, eq=False)
+class Highlights:
+    """The highlight mask of one view, how it was made, and why it is empty where it is.
+
+    mask : (h, w) bool; peak : brightest specular-only luminance of the view; threshold : the luminance a
+    pixel needs (HIGHLIGHT_FRACTION of the peak); reason : '' where the mask has pixels
+    """
+
+    mask: np.ndarray
+    peak: float
+    threshold: float
+    reason: str = ""
+
+    @property
+    def pixels(self) -> int:
+        return int(self.mask.sum())
+
+    def info(self) -> dict:
+        return {"peak": self.peak, "threshold": self.threshold, "pixels": self.pixels, "note": self.reason}
+
+
 def ssim(a, b) -> float:
     return float(ssim_map(a, b).mean())
 
 
-def masked_mean(values: np.ndarray, mask: np.ndarray) -> Masked:
+def masked_mean(values: np.ndarray, mask: np.ndarray, *,
+                empty_reason: str = "empty highlight mask: no pixel has a strong specular term") -> Masked:
     mask = np.asarray(mask, dtype=bool)
     if values.shape != mask.shape:
         raise BenchError(f"mask of shape {mask.shape} does not fit a map of shape {values.shape}")
     n = int(mask.sum())
     if n == 0:
-        return Masked(float("nan"), 0, "empty highlight mask: no pixel has a strong specular term")
+        return Masked(float("nan"), 0, empty_reason)
     return Masked(float(values[mask].mean()), n)
 
 
-def highlight_mask(specular, *, threshold: float = HIGHLIGHT_THRESHOLD, radius: int = SSIM_RADIUS) -> np.ndarray:
-    """Where the specular-only picture is strong, widened by the SSIM window so that the window around each
-    highlight pixel counts."""
+def no_highlights(shape: tuple[int, int], reason: str) -> Highlights:
+    """An empty mask with its reason (a scene without a specular term, for example)."""
+    return Highlights(np.zeros(shape, dtype=bool), float("nan"), float("nan"), reason)
+
+
+def highlights(specular, *, fraction: float = HIGHLIGHT_FRACTION, floor: float = HIGHLIGHT_FLOOR,
+               radius: int = SSIM_RADIUS) -> Highlights:
+    """Where the specular-only picture (h, w, 3) is at least `fraction` of its brightest luminance, widened by
+    the SSIM window so that the window around each highlight pixel counts. Empty, with the reason, where the
+    brightest luminance is below `floor`."""
     from scipy.ndimage import binary_dilation
-    strong = luminance(specular) >= threshold
-    if radius > 0 and strong.any():
+    lum = luminance(specular)
+    peak = float(lum.max()) if lum.size else 0.0
+    if not peak >= floor:
+        return Highlights(np.zeros(lum.shape, dtype=bool), peak, float("nan"),
+                          f"no highlight in this view: the brightest specular luminance {peak:.4f} is below the "
+                          f"floor {floor:.4f} (one 8-bit step)")
+    threshold = fraction * peak
+    strong = lum >= threshold
+    if radius > 0:
         strong = binary_dilation(strong, structure=np.ones((2 * radius + 1, 2 * radius + 1), dtype=bool))
-    return strong
+    return Highlights(strong, peak, threshold)
 
 
 def psnr(reference, test) -> float:
@@ -101,10 +141,11 @@ def flip(reference, test) -> float:
 
 
 def downsample(image, factor: int) -> np.ndarray:
-    """Box-filter a supersampled picture (h*f, w*f, c) to (h, w, c)."""
-    a = np.asarray(image, dtype=np.float64)
+    """Box-filter a supersampled picture (h*f, w*f, c), any dtype, to (h, w, c) float64 (in the input's units:
+    uint8 in, 0..255 out), without a float64 copy of the large picture."""
+    a = np.asarray(image)
     h, w = a.shape[0] // factor, a.shape[1] // factor
-    return a[:h * factor, :w * factor].reshape(h, factor, w, factor, -1).mean(axis=(1, 3))
+    return a[:h * factor, :w * factor].reshape(h, factor, w, factor, -1).mean(axis=(1, 3), dtype=np.float64)
 
 
 def difference_heatmap(a, b, *, scale: float = 8.0) -> np.ndarray:

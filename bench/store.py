@@ -2,39 +2,14 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 from meshes.cache import write_atomic
+from reports.schema import COLUMNS, SCHEMA_VERSION, clean, row_key
 
 from .errors import BenchError
 
-SCHEMA_VERSION = 2
-KEY = ("model", "lod", "mode", "view", "width", "height")
-#: Columns of results.csv, in order; results.json rows carry these and the raw samples.
-COLUMNS = ("model", "lod", "fraction", "method", "triangles", "vertices", "mode", "view", "view_name", "width",
-           "height", "effects", "frames", "frame_ms", "frame_ms_p10", "frame_ms_p90", "frame_ms_iqr",
-           "frame_ms_ci_low", "frame_ms_ci_high", "gpu_ms", "submit_ms", "cost_ratio", "cost_ratio_ci_low",
-           "cost_ratio_ci_high", "frame_per_calibration", "frame_per_calibration_ci_low",
-           "frame_per_calibration_ci_high", "calibration_ms", "ssim_pair", "ssim_highlight_pair", "ssim_ref",
-           "ssim_highlight_ref", "psnr_ref", "flip_ref", "highlight_pixels", "highlight_note", "geometric_error",
-           "geometric_error_mean")
-
-
-def _clean(value):
-    """JSON has no NaN or inf: write them as null (the CSV keeps them as empty cells)."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    return value
-
-
-def row_key(row: dict) -> tuple:
-    return tuple(row[k] for k in KEY)
-
+__all__ = ["COLUMNS", "SCHEMA_VERSION", "ResultsStore", "read_json", "read_results", "row_key"]
 
 class ResultsStore:
     """Holds one run's document; every save rewrites both files through a temporary file, so an interrupted
@@ -52,7 +27,7 @@ class ResultsStore:
                                  f"{header.get('model')!r}; use another --out")
             self.doc["rows"] = previous["rows"]
             self.doc["started"] = previous.get("started", header.get("started"))
-            for key in ("ablation", "calibration"):
+            for key in ("ablation", "calibration", "references"):
                 if key in previous:
                     self.doc[key] = previous[key]
 
@@ -65,7 +40,7 @@ class ResultsStore:
         self.save()
 
     def save(self) -> None:
-        write_atomic(self.folder / "results.json", json.dumps(_clean(self.doc), indent=1).encode())
+        write_atomic(self.folder / "results.json", json.dumps(clean(self.doc), indent=1).encode())
         import pandas as pd
         table = pd.DataFrame([{c: r.get(c) for c in COLUMNS} for r in self.doc["rows"]], columns=list(COLUMNS))
         write_atomic(self.folder / "results.csv", table.to_csv(index=False).encode())

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import gc
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -15,17 +16,24 @@ Frame = Callable[[], "int | None"]
 @dataclass(frozen=True)
 class TimingPlan:
     """warmup frames per side (excluded); then batches of `batch` frames alternate A, B, A, B ... until each side
-    has at least `min_frames` frames and `min_seconds` of frames, or has `max_frames`."""
+    has at least `min_frames` frames and `min_seconds` of frames, or has `max_frames`, or, once `min_rounds`
+    rounds are in, one side has `max_seconds` of frames (a slow case: a 6 s frame cannot have 10 of them).
+    A case whose first warm-up frame shows it would pass max_seconds within min_rounds batches is slow: it
+    has that one warm-up frame per side and batches of one frame."""
 
     warmup: int = 2
     min_frames: int = 10
     min_seconds: float = 0.5
     batch: int = 2
     max_frames: int = 400
+    max_seconds: float = math.inf
+    min_rounds: int = 3
 
     def __post_init__(self):
-        if self.batch < 1 or self.min_frames < 1 or self.max_frames < self.min_frames or self.warmup < 0:
-            raise ValueError(f"timing plan needs batch >= 1, 1 <= min_frames <= max_frames, warmup >= 0: {self}")
+        if (self.batch < 1 or self.min_frames < 1 or self.max_frames < self.min_frames or self.warmup < 0
+                or self.min_rounds < 1 or not self.max_seconds > 0):
+            raise ValueError(f"timing plan needs batch >= 1, 1 <= min_frames <= max_frames, warmup >= 0, "
+                             f"min_rounds >= 1, max_seconds > 0: {self}")
 
 
 @dataclass
@@ -36,6 +44,7 @@ class Interleaved:
     samples: list[list[float]]
     gpu: list[list[int]]
     rounds: list[list[float]] = field(default_factory=list)
+    batch: int = 1
 
     def ratios(self, numerator: int, denominator: int) -> list[float]:
         """One ratio per round: frame `numerator`'s batch median over frame `denominator`'s."""
@@ -59,33 +68,42 @@ def _timed(frame: Frame, clock) -> tuple[float, int | None]:
     return clock() - start, gpu
 
 
+def _warm_up(frames: Sequence[Frame], plan: TimingPlan, clock) -> int:
+    """Run the warm-up frames (not recorded) and return the batch size: plan.batch, or 1 for a slow case,
+    which also skips the rest of its warm-up."""
+    for i in range(plan.warmup):
+        slowest = max(_timed(frame, clock)[0] for frame in frames)
+        if i == 0 and slowest * plan.batch * plan.min_rounds > plan.max_seconds:
+            return 1
+    return plan.batch
+
+
 def measure_interleaved(frames: Sequence[Frame], plan: TimingPlan = TimingPlan(), *,
                         clock: Callable[[], float] = time.perf_counter) -> Interleaved:
     """Time several frames in rounds of one batch each (A A B B C C, A A B B C C, ...), so that drift of the
     machine hits all of them alike, until every frame has `min_frames` frames and `min_seconds` of them, or
-    `max_frames`."""
-    for _ in range(plan.warmup):
-        for frame in frames:
-            frame()
-    out = Interleaved([[] for _ in frames], [[] for _ in frames])
+    `max_frames`; a slow case stops earlier (see TimingPlan)."""
+    batch = _warm_up(frames, plan, clock)
+    out = Interleaved([[] for _ in frames], [[] for _ in frames], batch=batch)
     was_enabled = gc.isenabled()
     gc.disable()
     try:
         while True:
             medians = []
             for frame, samples, gpu in zip(frames, out.samples, out.gpu):
-                batch = []
-                for _ in range(plan.batch):
+                times = []
+                for _ in range(batch):
                     seconds, gpu_ns = _timed(frame, clock)
-                    batch.append(seconds)
+                    times.append(seconds)
                     if gpu_ns is not None:
                         gpu.append(gpu_ns)
-                samples.extend(batch)
-                medians.append(float(np.median(batch)))
+                samples.extend(times)
+                medians.append(float(np.median(times)))
             out.rounds.append(medians)
             n = len(out.samples[0])
             enough = n >= plan.min_frames and min(sum(s) for s in out.samples) >= plan.min_seconds
-            if enough or n >= plan.max_frames:
+            spent = len(out.rounds) >= plan.min_rounds and max(sum(s) for s in out.samples) >= plan.max_seconds
+            if enough or spent or n >= plan.max_frames:
                 return out
     finally:
         if was_enabled:

@@ -1,84 +1,263 @@
-"""The answers a report gives, computed from the results table only (pandas)."""
+"""The answers a report gives, computed from the results table only (pandas).
+
+A configuration is (mode, level, sampling) at one picture size; its accuracy is the mean over views of the
+highlight SSIM against the reference, its frame time the mean over views of each view's median frame, with a
+95% bootstrap interval (each view's timed frames resampled). For each target the answer is the cheapest
+configuration that reaches it, or the cause that bounds the best one.
+"""
 from __future__ import annotations
 
 import math
 
+import numpy as np
 import pandas as pd
 
-TARGETS = (0.95, 0.98, 0.99)
+from .schema import CAUSES, KEY, clean, row_key
+
+__all__ = ["ACCURACY", "TARGETS", "answer", "clean", "per_configuration", "table"]
+
+#: Default targets: highlight SSIM against the reference.
+TARGETS = (0.90, 0.95, 0.98, 0.99)
+#: The accuracy the answer is about.
 ACCURACY = "ssim_highlight_ref"
+#: Per-vertex matches per-fragment's accuracy when it comes within this much highlight SSIM of it.
+MATCH_TOLERANCE = 0.005
+CAUSE_WORDS = {"shading": "shading (per-vertex interpolates colours)",
+               "geometry": "geometry (the level moves the surface)",
+               "sampling": "sampling (too few samples a pixel for the highlights)"}
+MODE_WORDS = {"vertex": "per-vertex", "fragment": "per-fragment"}
+_RAW = ("samples_ms", "ratios", "calibration_ratios")
+_BOOTSTRAP, _SEED = 2000, 20041
 
 
 def table(doc: dict) -> pd.DataFrame:
-    rows = [{k: v for k, v in r.items() if k not in ("samples_ms", "ratios")} for r in doc["rows"]]
-    return pd.DataFrame(rows)
+    """The case rows without the raw per-frame lists."""
+    return pd.DataFrame([{k: v for k, v in r.items() if k not in _RAW} for r in doc["rows"]])
 
 
-def per_configuration(df: pd.DataFrame) -> pd.DataFrame:
-    """One row per (mode, lod, size): triangles, frame time (median over views, with the widest interval of
-    its views), and accuracy averaged over views."""
+def _time_draws(samples_per_view: list) -> np.ndarray:
+    """Bootstrap draws of the mean over views of each view's median frame (ms)."""
+    rng = np.random.default_rng(_SEED)
+    total = np.zeros(_BOOTSTRAP)
+    for samples in samples_per_view:
+        x = np.asarray(samples, dtype=np.float64)
+        if x.size == 0:
+            return np.full(_BOOTSTRAP, np.nan)
+        total += np.median(x[rng.integers(0, x.size, size=(_BOOTSTRAP, x.size))], axis=1)
+    return total / max(len(samples_per_view), 1)
+
+
+def _mean(values) -> float:
+    v = pd.to_numeric(pd.Series(values), errors="coerce").dropna()
+    return float(v.mean()) if len(v) else float("nan")
+
+
+def per_configuration(doc: dict, df: pd.DataFrame | None = None) -> pd.DataFrame:
+    """One row per (mode, lod, sampling, size): triangles, frame time over views with its interval, accuracy
+    and the three cause terms averaged over the views that have highlights, and the cause that bounds it.
+    The column `draws` holds the bootstrap draws of the frame time (for differences between configurations)."""
+    df = table(doc) if df is None else df
     if df.empty:
         return df
-    g = df.groupby(["mode", "lod", "width", "height"], sort=False)
-    out = g.agg(triangles=("triangles", "first"), frame_ms=("frame_ms", "median"),
-                frame_ms_ci_low=("frame_ms_ci_low", "min"), frame_ms_ci_high=("frame_ms_ci_high", "max"),
-                ssim_highlight_ref=(ACCURACY, "mean"), ssim_ref=("ssim_ref", "mean"),
-                ssim_highlight_pair=("ssim_highlight_pair", "mean"), flip_ref=("flip_ref", "mean"),
-                cost_ratio=("cost_ratio", "median"), views=("view", "nunique")).reset_index()
-    return out.sort_values(["mode", "triangles"]).reset_index(drop=True)
+    raw = {row_key(r): r.get("samples_ms") or [] for r in doc["rows"]}
+    out = []
+    for (mode, lod, sampling, w, h), g in df.groupby(["mode", "lod", "sampling", "width", "height"], sort=False):
+        draws = _time_draws([raw.get(row_key(r), []) for _, r in g.iterrows()])
+        row = {"mode": mode, "lod": lod, "sampling": sampling, "samples": int(g["samples"].iloc[0]), "width": w,
+               "height": h, "triangles": int(g["triangles"].iloc[0]), "views": int(g["view"].nunique()),
+               "frame_ms": float(g["frame_ms"].mean()), "frame_ms_ci_low": float(np.nanquantile(draws, 0.025))
+               if np.isfinite(draws).any() else math.nan, "frame_ms_ci_high": float(np.nanquantile(draws, 0.975))
+               if np.isfinite(draws).any() else math.nan, "cost_ratio": float(g["cost_ratio"].median()),
+               "ssim_ref": _mean(g["ssim_ref"]), "flip_ref": _mean(g["flip_ref"]), ACCURACY: _mean(g[ACCURACY]),
+               **{f"ssim_highlight_{c}": _mean(g[f"ssim_highlight_{c}"]) for c in CAUSES}, "draws": draws}
+        terms = {c: row[f"ssim_highlight_{c}"] for c in CAUSES if np.isfinite(row[f"ssim_highlight_{c}"])}
+        row["bounded_by"] = min(terms, key=terms.get) if terms else ""
+        out.append(row)
+    return pd.DataFrame(out).sort_values(["width", "height", "mode", "sampling", "triangles"]).reset_index(drop=True)
 
 
-def cheapest(configs: pd.DataFrame, target: float, mode: str | None = None):
-    """The cheapest configuration whose mean highlight SSIM against the reference reaches `target`."""
-    c = configs[configs[ACCURACY] >= target]
-    if mode is not None:
-        c = c[c["mode"] == mode]
-    if c.empty:
+def _config(r) -> dict:
+    return {"mode": r["mode"], "lod": r["lod"], "sampling": r["sampling"], "samples": int(r["samples"]),
+            "triangles": int(r["triangles"]), "width": int(r["width"]), "height": int(r["height"]),
+            ACCURACY: float(r[ACCURACY]), "frame_ms": float(r["frame_ms"]),
+            "frame_ms_ci": [float(r["frame_ms_ci_low"]), float(r["frame_ms_ci_high"])],
+            "bounded_by": r["bounded_by"]}
+
+
+def _difference(a, b) -> dict:
+    """Frame time of b minus a (ms), with the 95% interval of the difference of their bootstrap draws."""
+    d = np.asarray(b["draws"]) - np.asarray(a["draws"])
+    ok = np.isfinite(d)
+    ci = [float(np.quantile(d[ok], 0.025)), float(np.quantile(d[ok], 0.975))] if ok.any() else [math.nan] * 2
+    return {"difference_ms": float(b["frame_ms"] - a["frame_ms"]), "difference_ms_ci": ci}
+
+
+def sampling_words(name: str) -> str:
+    """'1' -> '1 sample a pixel', 'msaa4' -> '4x MSAA', 'ssaa4' -> '2x2 SSAA' (names as shading.sampling makes)."""
+    if name.startswith("msaa"):
+        return f"{name[4:]}x MSAA"
+    if name.startswith("ssaa"):
+        k = math.isqrt(int(name[4:]))
+        return f"{k}x{k} SSAA"
+    return f"{name} sample a pixel"
+
+
+def _name(c: dict) -> str:
+    return f"{MODE_WORDS[c['mode']]} at level {c['lod']} with {sampling_words(c['sampling'])}"
+
+
+def _ms(c: dict) -> str:
+    lo, hi = c["frame_ms_ci"]
+    return f"{c['frame_ms']:.2f} ms [{lo:.2f}, {hi:.2f}]"
+
+
+def _target(configs: pd.DataFrame, target: float) -> dict:
+    """The cheapest configuration reaching `target`, and the cheapest of the other mode; or the bounding cause."""
+    judged = configs[np.isfinite(configs[ACCURACY])]
+    if judged.empty:
+        return {"target": target, "reached": False, "bounded_by": None,
+                "sentence": f"Highlight SSIM {target}: there are no highlights to judge."}
+    reach = judged[judged[ACCURACY] >= target].sort_values("frame_ms")
+    if reach.empty:
+        best = judged.sort_values(ACCURACY, ascending=False).iloc[0]
+        c = _config(best)
+        cause = c["bounded_by"]
+        term = best[f"ssim_highlight_{cause}"] if cause else math.nan
+        return {"target": target, "reached": False, "bounded_by": cause or None, "best": c,
+                "sentence": f"No configuration reaches highlight SSIM {target}: the best, {_name(c)}, reaches "
+                            f"{c[ACCURACY]:.3f}, bounded by {CAUSE_WORDS.get(cause, 'an unknown cause')}"
+                            + (f" (that term alone is {term:.3f})." if np.isfinite(term) else ".")}
+    best = reach.iloc[0]
+    c = _config(best)
+    out = {"target": target, "reached": True, "configuration": c, "other_mode": None}
+    sentence = f"Highlight SSIM {target}: cheapest is {_name(c)}, {_ms(c)} a frame ({c[ACCURACY]:.3f})"
+    other = reach[reach["mode"] != best["mode"]]
+    if other.empty:
+        out["other_mode_note"] = f"{MODE_WORDS['vertex' if c['mode'] == 'fragment' else 'fragment']} shading " \
+                                 "does not reach it in this sweep"
+        sentence += f"; {out['other_mode_note']}."
+    else:
+        o = other.iloc[0]
+        oc = {**_config(o), **_difference(best, o)}
+        out["other_mode"] = oc
+        lo, hi = oc["difference_ms_ci"]
+        sentence += (f"; the cheapest {MODE_WORDS[oc['mode']]} is level {oc['lod']} with "
+                     f"{sampling_words(oc['sampling'])}, "
+                     f"{_ms(oc)}, {oc['difference_ms']:+.2f} ms [{lo:+.2f}, {hi:+.2f}].")
+    out["sentence"] = sentence
+    return out
+
+
+def _match_level(configs: pd.DataFrame) -> str | None:
+    """The level the seed's question starts from: the original, or the level nearest it."""
+    fractions = configs.drop_duplicates("lod")
+    if fractions.empty:
         return None
-    return c.sort_values("frame_ms").iloc[0]
+    tri = fractions.set_index("lod")["triangles"]
+    original = [lod for lod in tri.index if lod == "original"]
+    return original[0] if original else tri.index[int(np.argmin(np.abs(np.log(tri.values / tri.median()))))]
 
 
-def headline(configs: pd.DataFrame) -> dict:
-    """Targets with their cheapest configuration, and the sentences comparing the modes."""
-    answers = []
-    for target in TARGETS:
-        best = cheapest(configs, target)
-        answers.append({"target": target, "best": None if best is None else best.to_dict()})
-    sentences = []
-    for target in TARGETS:
-        v, f = cheapest(configs, target, "vertex"), cheapest(configs, target, "fragment")
-        if v is None or f is None:
-            missing = [m for m, b in (("per-vertex", v), ("per-fragment", f)) if b is None]
-            sentences.append(f"At highlight SSIM {target}: {' and '.join(missing)} shading does not reach it on "
-                             "any level of this sweep.")
-            continue
-        more = v["triangles"] / f["triangles"]
-        delta = v["frame_ms"] - f["frame_ms"]
-        sentences.append(
-            f"At highlight SSIM {target}, per-vertex shading needs {more:.1f}x the triangles of per-fragment "
-            f"({int(v['triangles']):,} at level {v['lod']} against {int(f['triangles']):,} at {f['lod']}), and "
-            f"that costs {abs(delta):.2f} ms a frame {'more' if delta > 0 else 'less'} "
-            f"({v['frame_ms']:.2f} ms against {f['frame_ms']:.2f} ms).")
-    return {"answers": answers, "sentences": sentences}
+def _seed_question(configs: pd.DataFrame, sampling: str) -> dict:
+    """To match per-fragment's highlight accuracy at level L, how many triangles per-vertex needs, and what
+    that costs a frame."""
+    at = configs[configs["sampling"] == sampling]
+    level = _match_level(at)
+    frag = at[(at["mode"] == "fragment") & (at["lod"] == level)]
+    if frag.empty or not np.isfinite(frag[ACCURACY].iloc[0]):
+        return {"sampling": sampling, "level": level, "matched": False,
+                "sentence": f"With {sampling_words(sampling)}: no per-fragment highlight accuracy to match at "
+                            f"{level}."}
+    f = frag.iloc[0]
+    goal = float(f[ACCURACY])
+    vertex = at[(at["mode"] == "vertex") & np.isfinite(at[ACCURACY])]
+    match = vertex[vertex[ACCURACY] >= goal - MATCH_TOLERANCE].sort_values("frame_ms")
+    out = {"sampling": sampling, "level": level, "fragment": _config(f), "matched": not match.empty}
+    lead = (f"With {sampling_words(sampling)}: to match per-fragment's highlight accuracy at level {level} "
+            f"({goal:.3f}, {_ms(_config(f))})")
+    if match.empty:
+        b = vertex.sort_values(ACCURACY, ascending=False).iloc[0] if not vertex.empty else None
+        out["sentence"] = lead + ", per-vertex is not enough on any level of this sweep" + (
+            f" (best {b[ACCURACY]:.3f} at {b['lod']})." if b is not None else ".")
+        return out
+    v = match.iloc[0]
+    vc = {**_config(v), **_difference(f, v)}
+    times = v["triangles"] / f["triangles"]
+    lo, hi = vc["difference_ms_ci"]
+    out.update(vertex=vc, triangles_ratio=float(times), percent=float(100 * vc["difference_ms"] / f["frame_ms"]))
+    out["sentence"] = (lead + f", per-vertex needs {times:.3g} times the triangles (level {v['lod']}, "
+                       f"{v[ACCURACY]:.3f}), which costs {vc['difference_ms']:+.2f} ms [{lo:+.2f}, {hi:+.2f}] "
+                       f"({out['percent']:+.0f}%) a frame.")
+    return out
+
+
+def reference_check(doc: dict, targets) -> dict:
+    """How far the reference is from a denser one (worst view, 1 - highlight SSIM), against the smallest
+    difference the answer draws conclusions from (the match tolerance, or the closest two targets)."""
+    gaps = np.diff(sorted(targets))
+    smallest = float(min([MATCH_TOLERANCE, *gaps[gaps > 0]]))
+    errors = [1 - r["check_ssim_highlight"] for r in doc.get("references") or []
+              if r.get("check_ssim_highlight") is not None and np.isfinite(r["check_ssim_highlight"])]
+    if not errors:
+        notes = [r.get("check_note") for r in doc.get("references") or [] if r.get("check_note")]
+        return {"worst": None, "smallest_difference": smallest, "ok": None,
+                "sentence": "The reference was not checked against a denser one" + (f" ({notes[0]})." if notes
+                                                                                      else ".")}
+    worst = float(max(errors))
+    dense = doc.get("reference", {}).get("checked_against")
+    ok = worst < smallest
+    return {"worst": worst, "smallest_difference": smallest, "ok": ok,
+            "sentence": f"With {dense} samples a pixel instead of {doc.get('reference', {}).get('samples_per_pixel')}, "
+                        f"the reference's highlight SSIM moves by at most {worst:.4f} (worst view): "
+                        + ("smaller than" if ok else "NOT smaller than")
+                        + f" the smallest difference the answer draws conclusions from ({smallest:g})"
+                        + ("." if ok else "; read answers closer than that to a target as undecided.")}
+
+
+def answer(doc: dict, targets=None) -> dict:
+    """The answer of a run, per picture size: every target's cheapest configuration (or bounding cause), and
+    the seed's question per sampling. JSON-able once passed through clean()."""
+    targets = list(targets or doc.get("targets") or TARGETS)
+    out = {"metric": ACCURACY, "targets": targets, "reference": doc.get("reference"),
+           "match_tolerance": MATCH_TOLERANCE, "reference_check": reference_check(doc, targets), "sizes": [],
+           "sentences": []}
+    configs = per_configuration(doc)
+    if configs.empty:
+        out["note"] = "no finished case: nothing to answer"
+        return out
+    if not np.isfinite(configs[ACCURACY]).any():
+        notes = [n for n in table(doc).get("highlight_note", pd.Series(dtype=str)).dropna().unique() if n]
+        out["note"] = "no highlights to judge" + (f": {notes[0]}" if notes else "")
+        out["sentences"].append(out["note"][0].upper() + out["note"][1:] + ".")
+    for (w, h), at in configs.groupby(["width", "height"], sort=False):
+        size = {"width": int(w), "height": int(h), "targets": [_target(at, t) for t in targets],
+                "per_sampling": [_seed_question(at, s) for s in dict.fromkeys(at["sampling"])]}
+        out["sizes"].append(size)
+        prefix = f"{w}x{h}: " if configs[["width", "height"]].drop_duplicates().shape[0] > 1 else ""
+        if "note" not in out:
+            out["sentences"] += [prefix + t["sentence"] for t in size["targets"]]
+            out["sentences"] += [prefix + s["sentence"] for s in size["per_sampling"]]
+    return out
 
 
 def missing_cases(doc: dict) -> list[str]:
-    planned = {tuple(p) for p in doc.get("planned", [])}
-    done = {(r["model"], r["lod"], r["mode"], r["view"], r["width"], r["height"]) for r in doc["rows"]}
-    return sorted(f"{lod} {mode} view {view} {w}x{h}" for (_, lod, mode, view, w, h) in planned - done)
+    """The planned cases that have no row, one line each."""
+    done = {row_key(r) for r in doc["rows"]}
+    out = []
+    for key in sorted({tuple(p) for p in doc.get("planned", [])} - done):
+        c = dict(zip(KEY, key))
+        out.append(f"{c['lod']} {c['sampling']} {c['mode']} view {c['view']} {c['width']}x{c['height']}")
+    return out
 
 
 def decimation_behaviour(configs: pd.DataFrame) -> str:
-    """How highlight SSIM of vertex against fragment moves across decimated and subdivided levels."""
+    """How the shading term (per-vertex against per-fragment) moves across levels, at the first sampling."""
     if configs.empty:
         return ""
-    v = configs[configs["mode"] == "vertex"].sort_values("triangles")
-    parts = []
-    for _, r in v.iterrows():
-        value = r["ssim_highlight_pair"]
-        parts.append(f"{r['lod']} {value:.3f}" if not (isinstance(value, float) and math.isnan(value))
-                     else f"{r['lod']} n/a")
-    return ("Highlight SSIM of per-vertex against per-fragment, coarse to fine: " + ", ".join(parts) +
-            ". Below the original the geometry changes too (decimation moves the surface), so both modes move "
-            "away from the reference; above it (midpoint subdivision) only the sampling grows, and per-vertex "
-            "converges to per-fragment.")
+    first = configs["sampling"].iloc[0]
+    v = configs[(configs["mode"] == "vertex") & (configs["sampling"] == first)].sort_values("triangles")
+    parts = [f"{r['lod']} {r['ssim_highlight_shading']:.3f}" if np.isfinite(r["ssim_highlight_shading"])
+             else f"{r['lod']} n/a" for _, r in v.iterrows()]
+    return (f"Highlight SSIM of per-vertex against per-fragment (the shading term) with {sampling_words(first)}, "
+            "coarse to fine: " + ", ".join(parts) + ". Above the original (midpoint subdivision) the geometry stays the "
+            "same and only the sampling of the lighting grows, so per-vertex converges to per-fragment.")

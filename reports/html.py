@@ -10,10 +10,12 @@ import numpy as np
 import pandas as pd
 
 from . import analysis, plots
+from .schema import render_name
 
 TEMPLATES = Path(__file__).parent / "templates"
-SUMMARY_COLUMNS = ["lod", "mode", "triangles", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high",
-                   "ssim_highlight_ref", "ssim_highlight_pair", "cost_ratio"]
+SUMMARY_COLUMNS = ["lod", "sampling", "mode", "triangles", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high",
+                   "ssim_highlight_ref", "ssim_highlight_shading", "ssim_highlight_geometry",
+                   "ssim_highlight_sampling", "bounded_by", "cost_ratio"]
 
 
 class ReportError(ValueError):
@@ -89,30 +91,30 @@ def _crop(path: Path, center, box: int, zoom: int = 3) -> str | None:
 
 
 def _pictures(folder: Path, doc: dict, df: pd.DataFrame) -> list[dict]:
+    """Per view of the first size: the coarse, middle and finest levels' pictures at the first sampling, and
+    crops of the strongest highlight at every sampling."""
     renders = folder / "renders"
     if df.empty:
         return []
     levels = df.sort_values("triangles").lod.drop_duplicates().tolist()
     chosen = list(dict.fromkeys([levels[0], levels[len(levels) // 2], levels[-1]]))
+    samplings = list(dict.fromkeys(df.sampling))
     w, h = int(df.width.iloc[0]), int(df.height.iloc[0])
+    box = max(32, min(w, h) // 6)
     out = []
     for view in sorted(df.view.unique()):
+        def path(kind, lod=None, sampling=None):
+            return renders / render_name(kind, lod=lod, sampling=sampling, view=int(view), width=w, height=h)
         name = df[df.view == view].view_name.iloc[0]
-        center = _strongest_highlight(renders / f"highlights_v{view}_{w}x{h}.png", max(32, min(w, h) // 6))
-        rows = []
-        for lod in chosen:
-            stem = f"v{view}_{w}x{h}.png"
-            rows.append({"lod": lod,
-                         "vertex": _file_uri(renders / f"{lod}_vertex_{stem}"),
-                         "fragment": _file_uri(renders / f"{lod}_fragment_{stem}"),
-                         "diff": _file_uri(renders / f"{lod}_diff_{stem}"),
-                         "crop_vertex": _crop(renders / f"{lod}_vertex_{stem}", center, max(32, min(w, h) // 6)),
-                         "crop_fragment": _crop(renders / f"{lod}_fragment_{stem}", center, max(32, min(w, h) // 6))})
-        out.append({"view": int(view), "name": name, "size": f"{w}x{h}",
-                    "reference": _file_uri(renders / f"reference_v{view}_{w}x{h}.png"),
-                    "crop_reference": _crop(renders / f"reference_v{view}_{w}x{h}.png", center,
-                                            max(32, min(w, h) // 6)),
-                    "rows": rows})
+        center = _strongest_highlight(path("highlights"), box)
+        rows = [{"lod": lod, "sampling": samplings[0],
+                 **{kind: _file_uri(path(kind, lod, samplings[0])) for kind in ("vertex", "fragment", "diff")}}
+                for lod in chosen]
+        crops = [{"lod": lod, "sampling": s, **{mode: _crop(path(mode, lod, s), center, box)
+                                              for mode in ("vertex", "fragment")}}
+                 for s in samplings for lod in chosen]
+        out.append({"view": int(view), "name": name, "size": f"{w}x{h}", "reference": _file_uri(path("reference")),
+                    "crop_reference": _crop(path("reference"), center, box), "rows": rows, "crops": crops})
     return out
 
 
@@ -131,14 +133,49 @@ def summary_table(configs: pd.DataFrame) -> pd.DataFrame:
     return s.sort_values(["triangles", "mode"]).reset_index(drop=True)
 
 
+def write_answer(folder, doc: dict) -> Path:
+    """DIR/answer.json: reports.analysis.answer of the results, machine-readable."""
+    path = Path(folder) / "answer.json"
+    _write_atomic(path, (json.dumps(analysis.clean(analysis.answer(doc)), indent=1) + "\n").encode())
+    return path
+
+
+def _charts(doc: dict, df: pd.DataFrame, configs: pd.DataFrame) -> list[tuple[str, bytes]]:
+    """The plots of the first picture size, each (title, PNG); a plot with nothing to show is left out."""
+    if configs.empty:
+        return []
+    w, h = configs.width.iloc[0], configs.height.iloc[0]
+    first = configs[(configs.width == w) & (configs.height == h)]
+    size = f" ({w}x{h})"
+    charts = [("Frame time against triangles, with the fitted cost model" + size,
+               plots.frame_time(first, doc.get("cost_model") or {})),
+              ("Accuracy against triangles" + size, plots.accuracy(first)),
+              ("Frame time against highlight accuracy (Pareto front)" + size, plots.pareto(first)),
+              ("What bounds each configuration: the error of each cause alone" + size, plots.causes(first)),
+              ("Fragment / vertex cost ratio", plots.cost_ratio(df))]
+    if df[["width", "height"]].drop_duplicates().shape[0] > 1:
+        charts.append(("Frame time against pixels", plots.pixels(df)))
+    if doc.get("ablation"):
+        charts.append(("Per-effect cost", plots.ablation(doc["ablation"])))
+    return [(t, png) for t, png in charts if png is not None]
+
+
+FULL_COLUMNS = ("lod", "sampling", "mode", "view", "width", "height", "triangles", "vertices", "effects", "frames",
+                "batch", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high", "gpu_ms", "cost_ratio", "ssim_pair",
+                "ssim_ref", "ssim_highlight_ref", "ssim_highlight_shading", "ssim_highlight_geometry",
+                "ssim_highlight_sampling", "bounded_by", "psnr_ref", "flip_ref", "geometric_error",
+                "highlight_note", "gpu_note")
+
+
 def build_report(folder) -> Path:
-    """Write DIR/report.html and DIR/summary.md from DIR/results.json and DIR/renders/; returns the HTML path."""
+    """Write DIR/report.html, DIR/summary.md and DIR/answer.json from DIR/results.json and DIR/renders/;
+    returns the HTML path."""
     import jinja2
     folder = Path(folder)
     doc = _read(folder)
     df = analysis.table(doc)
-    configs = analysis.per_configuration(df)
-    head = analysis.headline(configs) if not configs.empty else {"answers": [], "sentences": []}
+    configs = analysis.per_configuration(doc, df)
+    answer = analysis.answer(doc)
     missing = analysis.missing_cases(doc)
     gate = None
     if (folder / "gate.json").exists():
@@ -146,46 +183,40 @@ def build_report(folder) -> Path:
             gate = json.loads((folder / "gate.json").read_text())
         except ValueError:
             gate = None
-    charts = []
-    if not configs.empty:
-        charts.append(("Frame time against triangles, with the fitted cost model",
-                       plots.frame_time(configs, doc.get("cost_model") or {})))
-        charts.append(("Accuracy against triangles", plots.accuracy(configs)))
-        charts.append(("Frame time against accuracy (Pareto front)", plots.pareto(configs)))
-        charts.append(("Fragment / vertex cost ratio", plots.cost_ratio(df)))
-        if df[["width", "height"]].drop_duplicates().shape[0] > 1:
-            charts.append(("Frame time against pixels", plots.pixels(df)))
-    if doc.get("ablation"):
-        charts.append(("Per-effect cost", plots.ablation(doc["ablation"])))
-    full_columns = [c for c in ("lod", "mode", "view", "width", "height", "triangles", "vertices", "effects",
-                                "frames", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high", "gpu_ms", "cost_ratio",
-                                "ssim_pair", "ssim_highlight_pair", "ssim_ref", "ssim_highlight_ref", "psnr_ref",
-                                "flip_ref", "geometric_error", "highlight_note") if c in df.columns]
+    full_columns = [c for c in FULL_COLUMNS if c in df.columns]
     summary = summary_table(configs)
     ladder = pd.DataFrame(doc.get("ladder", []))
     env = doc.get("environment", {})
     env_rows = [(k, v) for k, v in env.items() if k != "packages"] + \
                [(f"package {k}", v) for k, v in (env.get("packages") or {}).items()]
-    cost_model = doc.get("cost_model") or {}
     loader = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=True)
     loader.filters["fmt"] = _fmt
     html = loader.get_template("report.html.j2").render(
-        doc=doc, head=head, missing=missing, charts=[(t, _data_uri(p)) for t, p in charts],
+        doc=doc, answer=answer, missing=missing,
+        charts=[(t, _data_uri(p)) for t, p in _charts(doc, df, configs)],
         pictures=_pictures(folder, doc, df), summary=summary.to_dict("records"), summary_columns=list(summary.columns),
         rows=df[full_columns].to_dict("records") if not df.empty else [], full_columns=full_columns,
         ladder=ladder.to_dict("records"), ladder_columns=list(ladder.columns), env_rows=env_rows,
-        behaviour=analysis.decimation_behaviour(configs), cost_model=cost_model, gate=gate,
-        parts=[p for p in doc.get("diagnostics", {}).get("skipped_parts", [])])
+        behaviour=analysis.decimation_behaviour(configs), cost_model=_cost_model_rows(doc), gate=gate,
+        references=doc.get("references") or [], parts=list(doc.get("diagnostics", {}).get("skipped_parts", [])))
     _write_atomic(folder / "report.html", html.encode())
-    _write_atomic(folder / "summary.md", _markdown(doc, head, summary, missing, gate).encode())
+    _write_atomic(folder / "summary.md", _markdown(doc, answer, summary, missing, gate).encode())
+    write_answer(folder, doc)
     return folder / "report.html"
 
 
-def _markdown(doc, head, summary: pd.DataFrame, missing, gate) -> str:
+def _cost_model_rows(doc: dict) -> list[dict]:
+    """The cost model as rows (mode, sampling, fit)."""
+    return [{"mode": mode, "sampling": sampling, **fit}
+            for mode, by_sampling in (doc.get("cost_model") or {}).items()
+            for sampling, fit in (by_sampling or {}).items()]
+
+
+def _markdown(doc, answer, summary: pd.DataFrame, missing, gate) -> str:
     lines = [f"# shadebench: {doc.get('model')}", "",
              f"GL: {doc.get('environment', {}).get('gl_renderer', 'unknown')}; started {doc.get('started')}, "
              f"finished {doc.get('finished') or 'not finished'}", ""]
-    lines += [f"- {s}" for s in head["sentences"]] + [""]
+    lines += ["## The answer", ""] + [f"- {s}" for s in answer["sentences"]] + [""]
     if not summary.empty:
         lines.append(summary.to_markdown(index=False, floatfmt=".3f") if _has_tabulate() else
                      "```\n" + summary.to_string(index=False) + "\n```")

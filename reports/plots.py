@@ -33,22 +33,34 @@ def _finite(value) -> bool:
     return value is not None and np.isfinite(value)
 
 
+_MARKERS = ("o", "s", "^", "D", "v", "P")
+_STYLES = ("-", "--", ":", "-.")
+
+
+def _by_sampling(configs: pd.DataFrame):
+    """(sampling, marker, line style, its rows) for each sampling, in the sweep's order."""
+    for i, (sampling, c) in enumerate(configs.groupby("sampling", sort=False)):
+        yield sampling, _MARKERS[i % len(_MARKERS)], _STYLES[i % len(_STYLES)], c
+
+
 def frame_time(configs: pd.DataFrame, cost_model: dict) -> bytes:
     fig, ax = _figure()
-    for mode, c in configs.groupby("mode"):
-        c = c.sort_values("triangles")
-        err = [c.frame_ms - c.frame_ms_ci_low, c.frame_ms_ci_high - c.frame_ms]
-        ax.errorbar(c.triangles, c.frame_ms, yerr=err, fmt="o", color=COLORS[mode], label=LABELS[mode], capsize=3)
-        fit = cost_model.get(mode, {})
-        if fit and _finite(fit.get("ms_per_mtri")):
-            x = np.geomspace(c.triangles.min(), c.triangles.max(), 50)
-            pixels = float((c.width * c.height).iloc[0]) / 1e6
-            pix_term = fit["ms_per_mpix"] * pixels if _finite(fit.get("ms_per_mpix")) else 0.0
-            ax.plot(x, fit["a_ms"] + fit["ms_per_mtri"] * x / 1e6 + pix_term, "--", color=COLORS[mode],
-                    label=f"fit {mode}: {fit['ms_per_mtri']:.2f} ms/Mtri")
-    ax.set(xscale="log", yscale="log", xlabel="triangles", ylabel="frame time (ms, median, 95% CI)",
-           title="Frame time against triangles")
-    ax.legend(fontsize=8)
+    for sampling, marker, style, s in _by_sampling(configs):
+        for mode, c in s.groupby("mode"):
+            c = c.sort_values("triangles")
+            err = [c.frame_ms - c.frame_ms_ci_low, c.frame_ms_ci_high - c.frame_ms]
+            ax.errorbar(c.triangles, c.frame_ms, yerr=err, fmt=marker, color=COLORS[mode], capsize=3,
+                        label=f"{LABELS[mode]}, {sampling}")
+            fit = (cost_model.get(mode) or {}).get(sampling) or {}
+            if _finite(fit.get("ms_per_mtri")):
+                x = np.geomspace(c.triangles.min(), c.triangles.max(), 50)
+                pixels = float((c.width * c.height).iloc[0]) / 1e6
+                pix_term = fit["ms_per_mpix"] * pixels if _finite(fit.get("ms_per_mpix")) else 0.0
+                ax.plot(x, fit["a_ms"] + fit["ms_per_mtri"] * x / 1e6 + pix_term, style, color=COLORS[mode],
+                        lw=0.8)
+    ax.set(xscale="log", yscale="log", xlabel="triangles", ylabel="frame time (ms, mean of views, 95% CI)",
+           title="Frame time against triangles (lines: fitted cost model)")
+    ax.legend(fontsize=7)
     return _png(fig)
 
 
@@ -59,48 +71,84 @@ def accuracy(configs: pd.DataFrame) -> bytes:
     for ax, column, label in zip(axes, ("ssim_ref", "ssim_highlight_ref", "flip_ref"),
                                  ("SSIM against reference", "highlight SSIM against reference",
                                   "FLIP against reference (lower is better)")):
-        for mode, c in configs.groupby("mode"):
-            c = c.sort_values("triangles")
-            ax.plot(c.triangles, c[column], "o-", color=COLORS[mode], label=LABELS[mode])
+        for sampling, marker, style, s in _by_sampling(configs):
+            for mode, c in s.groupby("mode"):
+                c = c.sort_values("triangles")
+                ax.plot(c.triangles, c[column], marker=marker, ls=style, color=COLORS[mode],
+                        label=f"{LABELS[mode]}, {sampling}")
         ax.set(xscale="log", xlabel="triangles", ylabel=label)
         ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=8)
+    axes[0].legend(fontsize=7)
     return _png(fig)
 
 
-def pareto(configs: pd.DataFrame) -> bytes:
+def pareto(configs: pd.DataFrame) -> bytes | None:
+    """Frame time against highlight accuracy, with the front; None where no configuration has highlights."""
+    judged = configs[np.isfinite(configs.ssim_highlight_ref)]
+    if judged.empty:
+        return None
     fig, ax = _figure()
-    for mode, c in configs.groupby("mode"):
-        ax.scatter(c.frame_ms, c.ssim_highlight_ref, color=COLORS[mode], label=LABELS[mode])
-        for _, r in c.iterrows():
-            ax.annotate(r["lod"], (r.frame_ms, r.ssim_highlight_ref), fontsize=7, xytext=(3, 3),
-                        textcoords="offset points")
-    both = configs.sort_values("frame_ms")
+    for sampling, marker, _, s in _by_sampling(judged):
+        for mode, c in s.groupby("mode"):
+            ax.scatter(c.frame_ms, c.ssim_highlight_ref, color=COLORS[mode], marker=marker,
+                       label=f"{LABELS[mode]}, {sampling}")
+            for _, r in c.iterrows():
+                ax.annotate(r["lod"], (r.frame_ms, r.ssim_highlight_ref), fontsize=6, xytext=(3, 3),
+                            textcoords="offset points")
     front, best = [], -np.inf
-    for _, r in both.iterrows():
+    for _, r in judged.sort_values("frame_ms").iterrows():
         if r.ssim_highlight_ref > best:
             front.append(r)
             best = r.ssim_highlight_ref
-    if front:
-        f = pd.DataFrame(front)
-        ax.step(f.frame_ms, f.ssim_highlight_ref, where="post", color="#555", alpha=0.6, label="Pareto front")
-    ax.set(xscale="log", xlabel="frame time (ms, median)", ylabel="highlight SSIM against reference",
-           title="What accuracy costs: both modes")
-    ax.legend(fontsize=8)
+    f = pd.DataFrame(front)
+    ax.step(f.frame_ms, f.ssim_highlight_ref, where="post", color="#555", alpha=0.6, label="Pareto front")
+    ax.set(xscale="log", xlabel="frame time (ms, mean of views)", ylabel="highlight SSIM against reference",
+           title="What accuracy costs")
+    ax.legend(fontsize=7)
+    return _png(fig)
+
+
+def causes(configs: pd.DataFrame) -> bytes | None:
+    """Per sampling, per level: the error (1 - highlight SSIM) of each cause alone, as grouped bars, and the
+    total error of both modes as markers; None where nothing has highlights."""
+    import matplotlib.pyplot as plt
+    plt.switch_backend("Agg")
+    if not np.isfinite(configs.ssim_highlight_ref).any():
+        return None
+    samplings = list(dict.fromkeys(configs.sampling))
+    fig, axes = plt.subplots(1, len(samplings), figsize=(4.4 * len(samplings), 3.6), dpi=100, squeeze=False,
+                             sharey=True)
+    colors = {"shading": COLORS["vertex"], "geometry": "#7570b3", "sampling": "#666666"}
+    for ax, sampling in zip(axes[0], samplings):
+        v = configs[(configs["mode"] == "vertex") & (configs.sampling == sampling)].sort_values("triangles")
+        f = configs[(configs["mode"] == "fragment") & (configs.sampling == sampling)].set_index("lod")
+        x = np.arange(len(v))
+        for i, cause in enumerate(colors):
+            ax.bar(x + (i - 1) * 0.27, np.maximum(1 - v[f"ssim_highlight_{cause}"], 1e-4), width=0.27,
+                   color=colors[cause], label=f"{cause} alone")
+        ax.plot(x, np.maximum(1 - v.ssim_highlight_ref, 1e-4), "o", color="k", label="per-vertex, total")
+        ax.plot(x, np.maximum(1 - f.reindex(v.lod).ssim_highlight_ref.values, 1e-4), "x", color=COLORS["fragment"],
+                label="per-fragment, total")
+        ax.set_xticks(x, v.lod, rotation=45, fontsize=7)
+        ax.set(yscale="log", title=f"sampling {sampling}", xlabel="level")
+        ax.grid(True, alpha=0.3, axis="y")
+    axes[0][0].set_ylabel("1 - highlight SSIM (error)")
+    axes[0][0].legend(fontsize=7)
     return _png(fig)
 
 
 def cost_ratio(df: pd.DataFrame) -> bytes:
     fig, ax = _figure()
-    f = df[df["mode"] == "fragment"].groupby("lod").agg(
-        triangles=("triangles", "first"), ratio=("cost_ratio", "median"), low=("cost_ratio_ci_low", "min"),
-        high=("cost_ratio_ci_high", "max")).sort_values("triangles")
-    ax.plot(f.triangles, f.ratio, "o-", color=COLORS["fragment"], label="fragment / vertex (median over views)")
-    ax.fill_between(f.triangles, f.low, f.high, color=COLORS["fragment"], alpha=0.2, label="95% CI (widest view)")
+    for sampling, marker, _, s in _by_sampling(df[df["mode"] == "fragment"]):
+        f = s.groupby("lod").agg(triangles=("triangles", "first"), ratio=("cost_ratio", "median"),
+                                 low=("cost_ratio_ci_low", "min"), high=("cost_ratio_ci_high", "max"))
+        f = f.sort_values("triangles")
+        line, = ax.plot(f.triangles, f.ratio, marker=marker, label=f"{sampling}: median over views")
+        ax.fill_between(f.triangles, f.low, f.high, color=line.get_color(), alpha=0.15)
     ax.axhline(1.0, color="#555", lw=0.8)
     ax.set(xscale="log", xlabel="triangles", ylabel="cost ratio (fragment / vertex)",
-           title="Cost ratio measured pair by pair, interleaved")
-    ax.legend(fontsize=8)
+           title="Cost ratio, measured pair by pair, interleaved (band: widest 95% CI of the views)")
+    ax.legend(fontsize=7)
     return _png(fig)
 
 

@@ -13,6 +13,7 @@ from .context import GLContext
 from .effects import Effects, effects_for
 from .errors import ShadingError
 from .programs import ProgramCache
+from .sampling import SINGLE, Sampling
 from .scene import Camera, Scene, camera_for
 
 MODES = ("vertex", "fragment")
@@ -123,19 +124,83 @@ def _check_model_matrix(model_matrix) -> np.ndarray:
     return m
 
 
-class Renderer:
-    """Draws GPUMeshes of a scene into an offscreen RGBA8 framebuffer of `size` (width, height)."""
+class _Target:
+    """Where frames are drawn for one sampling, and the native-size framebuffer they end in (`fbo`).
 
-    def __init__(self, gl: GLContext, scene: Scene, size: tuple[int, int] | None = None):
+    single: drawn straight into `fbo`. msaa: drawn into a multisampled framebuffer, resolved into `fbo` by
+    glBlitFramebuffer. ssaa: drawn into a texture `factor` times wider and higher, box-filtered into `fbo` by
+    a resolve pass (glsl/resolve.frag). The resolve is part of every frame, timed frames included.
+    """
+
+    def __init__(self, ctx, programs: ProgramCache, size: tuple[int, int], sampling: Sampling):
+        self.ctx, self.sampling, self.size = ctx, sampling, size
+        if sampling.kind == "msaa" and sampling.samples > ctx.max_samples:
+            raise ShadingError(f"{sampling.name}: this GL ({ctx.info.get('GL_RENDERER')}) allows at most "
+                               f"{ctx.max_samples} MSAA samples; ask for msaa{ctx.max_samples} or fewer")
+        k = sampling.factor
+        big = (size[0] * k, size[1] * k)
+        if max(big) > 16384:
+            raise ShadingError(f"{sampling.name} at {size[0]}x{size[1]} draws {big[0]}x{big[1]} pixels, over "
+                               "the 16384 a side GL allows; use a smaller size or fewer samples")
+        self._objects = []
+        self.fbo = self._framebuffer(self._make(ctx.renderbuffer, size, 4), self._make(ctx.depth_renderbuffer, size))
+        self.draw_fbo, self._resolve_vao, self._texture = self.fbo, None, None
+        if sampling.kind == "msaa":
+            n = sampling.samples
+            self.draw_fbo = self._framebuffer(self._make(ctx.renderbuffer, size, 4, samples=n),
+                                              self._make(ctx.depth_renderbuffer, size, samples=n))
+        elif sampling.kind == "ssaa":
+            self._texture = self._make(ctx.texture, big, 4)
+            self.draw_fbo = self._framebuffer(self._texture, self._make(ctx.depth_renderbuffer, big))
+            program = programs.get("resolve.vert", "resolve.frag", {"FACTOR": k})
+            program["u_samples"].value = 0
+            self._resolve_vao = self._make(ctx.vertex_array, program, [])
+
+    def _make(self, factory, *args, **kwargs):
+        obj = factory(*args, **kwargs)
+        self._objects.append(obj)
+        return obj
+
+    def _framebuffer(self, color, depth):
+        return self._make(self.ctx.framebuffer, color_attachments=[color], depth_attachment=depth)
+
+    def resolve(self) -> None:
+        """Bring the drawn samples down to one a pixel in `fbo` (nothing to do for one sample)."""
+        import moderngl
+        if self.sampling.kind == "msaa":
+            self.ctx.copy_framebuffer(self.fbo, self.draw_fbo)
+        elif self.sampling.kind == "ssaa":
+            self.fbo.use()
+            self.ctx.disable(moderngl.DEPTH_TEST)
+            self._texture.use(0)
+            self._resolve_vao.render(moderngl.TRIANGLES, vertices=3)
+            self.ctx.enable(moderngl.DEPTH_TEST)
+
+    def release(self) -> None:
+        for obj in reversed(self._objects):
+            obj.release()
+        self._objects.clear()
+
+
+class Renderer:
+    """Draws GPUMeshes of a scene into an offscreen RGBA8 framebuffer of `size` (width, height), with
+    `sampling` samples a pixel (shading.sampling: one, MSAA or SSAA; read() returns the resolved picture)."""
+
+    def __init__(self, gl: GLContext, scene: Scene, size: tuple[int, int] | None = None,
+                 sampling: Sampling = SINGLE):
         self.gl, self.scene = gl, scene
         self.ctx = gl.ctx
         self.size = tuple(int(v) for v in (size or scene.resolution))
         if min(self.size) < 1 or max(self.size) > 16384:
             raise ShadingError(f"render size must be 1..16384 pixels a side, got {self.size[0]}x{self.size[1]}")
+        self.sampling = sampling
         self.programs = ProgramCache(self.ctx)
-        self.fbo = self.ctx.framebuffer(color_attachments=[self.ctx.renderbuffer(self.size, 4)],
-                                        depth_attachment=self.ctx.depth_renderbuffer(self.size))
+        # One target per mode, made on its first frame, so that each mode's last frame stays readable after
+        # interleaved timing. Made here for the first mode, so that a bad sampling fails at once.
+        self._targets = {MODES[0]: _Target(self.ctx, self.programs, self.size, sampling)}
+        self._last_mode = MODES[0]
         self._gbuffer = None
+        self._gbuffer_objects: list = []
         self.last_draw_calls = 0
         self.last_submit_s = 0.0
         self._setups: dict[tuple, FrameSetup] = {}
@@ -198,10 +263,11 @@ class Renderer:
 
     # Drawing -----------------------------------------------------------------------------------------------
     def draw(self, mesh: GPUMesh, mode: str, view: int = 0, *, effects: Effects | None = None,
-             model_matrix=None, extra_defines: dict | None = None, fbo=None) -> None:
-        """Clear and draw one frame (not waiting for the GPU). Opaque groups first, then translucent ones back
-        to front with their triangles sorted, blended and without depth writes. Sets last_draw_calls and
-        last_submit_s (CPU time to issue the frame)."""
+             model_matrix=None, extra_defines: dict | None = None, fbo=None, background=None) -> None:
+        """Clear and draw one frame (not waiting for the GPU) and resolve its samples. Opaque groups first, then
+        translucent ones back to front with their triangles sorted, blended and without depth writes. Sets
+        last_draw_calls and last_submit_s (CPU time to issue the frame). `background` replaces the scene's
+        (black for a specular-only pass, whose picture must hold nothing but the specular term)."""
         import moderngl
         start = time.perf_counter()
         fx = effects or self.effects(mesh)
@@ -210,13 +276,14 @@ class Renderer:
         for name, data in setup.uniforms.items():
             if name in program:
                 program[name].write(data)
-        target = fbo or self.fbo
+        own = self._target_of(mode) if fbo is None else None
+        target = own.draw_fbo if own is not None else fbo
         target.use()
         target.depth_mask = True
         if mode == "gbuffer":  # coverage is the position's w: clear everything to 0
             target.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         else:
-            bg = self.scene.background
+            bg = self.scene.background if background is None else background
             target.clear(bg[0], bg[1], bg[2], 1.0, depth=1.0)
         ctx = self.ctx
         ctx.enable_only(moderngl.DEPTH_TEST)
@@ -248,8 +315,19 @@ class Renderer:
                 mesh.vao(program, group).render(moderngl.TRIANGLES, vertices=group.count)
                 calls += 1
         ctx.front_face = "ccw"
+        if own is not None:
+            own.resolve()
+            self._last_mode = mode
         self.last_draw_calls = calls
         self.last_submit_s = time.perf_counter() - start
+
+    def _target_of(self, mode: str) -> _Target:
+        if mode not in MODES:
+            raise ShadingError(f"mode {mode!r} draws into a framebuffer it is given (fbo=...)")
+        target = self._targets.get(mode)
+        if target is None:
+            target = self._targets[mode] = _Target(self.ctx, self.programs, self.size, self.sampling)
+        return target
 
     @staticmethod
     def _material_uniforms(program, group: _Group) -> None:
@@ -278,11 +356,24 @@ class Renderer:
             yield result
         result["ns"] = int(query.elapsed)
 
-    def read(self) -> np.ndarray:
-        """The framebuffer as (height, width, 3) float32 in [0, 1], top row first."""
+    @property
+    def fbo(self):
+        """The resolved framebuffer of the mode drawn last."""
+        return self._targets[self._last_mode].fbo
+
+    def read_u8(self, mode: str | None = None) -> np.ndarray:
+        """The last frame of `mode` (default: the mode drawn last), resolved, as (height, width, 3) uint8, top
+        row first."""
         w, h = self.size
-        data = self.fbo.read(components=3, dtype="f1")
-        return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3)[::-1].astype(np.float32) / 255.0
+        mode = mode or self._last_mode
+        if mode not in self._targets:
+            raise ShadingError(f"no frame of mode {mode!r} has been drawn; draw one of {', '.join(MODES)} first")
+        data = self._targets[mode].fbo.read(components=3, dtype="f1")
+        return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3)[::-1]
+
+    def read(self, mode: str | None = None) -> np.ndarray:
+        """As read_u8, as float32 in [0, 1]."""
+        return self.read_u8(mode).astype(np.float32) / 255.0
 
     def render(self, mesh: GPUMesh, mode: str, view: int = 0, **kwargs) -> np.ndarray:
         """Draw and read back one frame: (height, width, 3) float32 in [0, 1]."""
@@ -299,8 +390,9 @@ class Renderer:
         w, h = self.size
         if self._gbuffer is None:
             textures = [self.ctx.texture(self.size, 4, dtype="f4") for _ in range(3)]
-            self._gbuffer = self.ctx.framebuffer(color_attachments=textures,
-                                                 depth_attachment=self.ctx.depth_renderbuffer(self.size))
+            depth = self.ctx.depth_renderbuffer(self.size)
+            self._gbuffer = self.ctx.framebuffer(color_attachments=textures, depth_attachment=depth)
+            self._gbuffer_objects = [self._gbuffer, *textures, depth]
         self.draw(mesh, "gbuffer", view, effects=self.effects(mesh), model_matrix=model_matrix, fbo=self._gbuffer)
         planes = []
         for i in range(3):
@@ -338,7 +430,9 @@ class Renderer:
         return image, covered
 
     def release(self) -> None:
+        for target in self._targets.values():
+            target.release()
         self.programs.release()
-        self.fbo.release()
-        if self._gbuffer is not None:
-            self._gbuffer.release()
+        for obj in self._gbuffer_objects:
+            obj.release()
+        self._gbuffer_objects, self._gbuffer = [], None

@@ -117,14 +117,31 @@ def test_empty_highlight_mask_is_nan_with_a_reason():
     a = _picture()
     result = metrics.masked_mean(metrics.ssim_map(a, a), np.zeros(a.shape[:2], bool))
     assert np.isnan(result.value) and result.pixels == 0 and "empty highlight mask" in result.reason
-    assert not metrics.highlight_mask(np.zeros((20, 20, 3))).any()
+    dark = metrics.highlights(np.zeros((20, 20, 3)))
+    assert dark.pixels == 0 and dark.peak == 0.0 and "below the floor" in dark.reason
 
 
 def test_highlight_mask_is_widened_by_the_ssim_window():
     spec = np.zeros((40, 40, 3))
     spec[20, 20] = 1.0
-    mask = metrics.highlight_mask(spec)
+    found = metrics.highlights(spec)
+    mask = found.mask
     assert mask.sum() == 11 * 11 and mask[15, 15] and mask[25, 25] and not mask[26, 20]
+    assert found.peak == pytest.approx(1.0) and found.threshold == pytest.approx(metrics.HIGHLIGHT_FRACTION)
+
+
+def test_highlight_mask_follows_the_models_own_specular_range():
+    # A dim plastic highlight (peak 0.04, the specular of Ks 0.04 under a white light) is a highlight: the mask
+    # takes HIGHLIGHT_FRACTION of the view's own peak, not an absolute level. The same picture scaled by 25
+    # (Ks 1) gives the same mask; one below one 8-bit step has none.
+    spec = np.zeros((40, 40, 3))
+    spec[18:23, 18:23] = 0.005  # a faint rim at 12.5% of the peak: in
+    spec[10, 10] = 0.003        # below 10% of the peak: out (its window does not reach the centre)
+    spec[20, 20] = 0.04
+    dim, bright = metrics.highlights(spec), metrics.highlights(spec * 25)
+    assert dim.pixels == 15 * 15 and np.array_equal(dim.mask, bright.mask) and not dim.mask[10, 10]
+    assert dim.threshold == pytest.approx(0.004) and bright.threshold == pytest.approx(0.1)
+    assert metrics.highlights(spec * 0.05).pixels == 0
 
 
 def test_different_sizes_are_a_clear_error():
@@ -153,3 +170,19 @@ def test_cost_model_recovers_known_coefficients():
     one_size = costmodel.fit(t[:4], tri[:4], pix[:4])
     assert np.isnan(one_size["ms_per_mpix"]) and "one picture size" in one_size["note"]
     assert one_size["ms_per_mtri"] == pytest.approx(3.0)
+
+
+def test_a_slow_case_stops_at_its_time_budget():
+    # 2 s frames under a 5 s budget: one warm-up frame each (2 * 2 * 3 > 5), batches of one, and the run stops
+    # after min_rounds rounds once a side has 5 s of frames, far short of min_frames.
+    clock, log = FakeClock(), []
+    frames = [clock.frame(2.0, None, log, "V"), clock.frame(1.0, None, log, "F")]
+    plan = TimingPlan(warmup=2, min_frames=10, min_seconds=0, batch=2, max_seconds=5.0, min_rounds=3)
+    t = measure_interleaved(frames, plan, clock=clock)
+    assert log == ["V", "F"] + ["V", "F"] * 3
+    assert t.batch == 1 and [len(s) for s in t.samples] == [3, 3] and len(t.rounds) == 3
+    # A fast case under the same plan keeps its batches and runs to min_frames.
+    clock, log = FakeClock(), []
+    t = measure_interleaved([clock.frame(0.01, None, log, "V"), clock.frame(0.01, None, log, "F")], plan,
+                            clock=clock)
+    assert t.batch == 2 and [len(s) for s in t.samples] == [10, 10] and log[:4] == ["V", "F", "V", "F"]

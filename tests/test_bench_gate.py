@@ -12,15 +12,17 @@ from bench.cli import main
 from bench.errors import BenchError
 from bench.gate import accuracy_check, make_baseline, read_baseline, run_gate, time_check
 from bench.store import SCHEMA_VERSION
+from reports.schema import row_key
 
 RENDERER = "llvmpipe (LLVM 15.0.6, 256 bits)"
 
 
 def row(lod="original", mode="fragment", view=0, *, ratios=None, cal=None, **metrics):
     rng = np.random.default_rng(zlib.crc32(f"{lod} {mode} {view}".encode()))
-    base = dict(model="car", lod=lod, mode=mode, view=view, view_name=f"v{view}", width=64, height=32,
-                triangles=1000, frames=40, frame_ms=10.0, ssim_pair=0.99, ssim_highlight_pair=0.9,
-                ssim_ref=0.98, ssim_highlight_ref=0.9, psnr_ref=40.0, flip_ref=0.02,
+    base = dict(model="car", lod=lod, mode=mode, sampling="1", samples=1, view=view, view_name=f"v{view}", width=64,
+                height=32, triangles=1000, frames=40, frame_ms=10.0, ssim_pair=0.99,
+                ssim_highlight_shading=0.9 if mode == "vertex" else 1.0, ssim_highlight_geometry=0.95,
+                ssim_highlight_sampling=0.97, ssim_ref=0.98, ssim_highlight_ref=0.9, psnr_ref=40.0, flip_ref=0.02,
                 ratios=list(1.2 * (1 + 0.05 * rng.standard_normal(20))) if ratios is None else ratios,
                 calibration_ratios=list(3.0 * (1 + 0.05 * rng.standard_normal(20))) if cal is None else cal)
     base.update(metrics)
@@ -34,8 +36,7 @@ def results(folder: Path, rows, *, renderer=RENDERER, scene=None, switches=None,
     doc = {"schema_version": SCHEMA_VERSION, "model": "car", "source": "builtin:car",
            "scene": scene or {"source": "defaults", "ambient": [0.1, 0.1, 0.1]},
            "environment": {"gl_renderer": renderer, "git_commit": "abc"}, "calibration": {"version": 1},
-           "timing_plan": {"batch": 2}, "planned": [[r["model"], r["lod"], r["mode"], r["view"], r["width"],
-                                                      r["height"]] for r in rows],
+           "timing_plan": {"batch": 2}, "planned": [list(row_key(r)) for r in rows],
            "test_switches": switches or {"defines": {}, "normal_matrix_error": False},
            "finished": "2026-12-13T00:00:00+00:00" if finished else None, "rows": rows}
     (folder / "results.json").write_text(json.dumps(doc))
@@ -62,8 +63,8 @@ def test_accuracy_rule_is_absolute():
     assert accuracy_check("c", "ssim_ref", 0.990, 0.995, 0.002, +1).verdict == "improved"
     assert accuracy_check("c", "flip_ref", 0.020, 0.023, 0.002, -1).verdict == "regressed"
     assert accuracy_check("c", "flip_ref", 0.020, 0.015, 0.002, -1).verdict == "improved"
-    assert accuracy_check("c", "ssim_highlight_pair", None, None, 0.002, +1).verdict == "ok"  # no highlights
-    assert accuracy_check("c", "ssim_highlight_pair", 0.9, None, 0.002, +1).verdict == "changed"
+    assert accuracy_check("c", "ssim_highlight_shading", None, None, 0.002, +1).verdict == "ok"  # no highlights
+    assert accuracy_check("c", "ssim_highlight_shading", 0.9, None, 0.002, +1).verdict == "changed"
     assert accuracy_check("c", "ssim_ref", 0.990, 0.987, 0.002, +1).change == "-0.0030"
 
 
@@ -86,7 +87,7 @@ def test_time_rule_needs_the_whole_interval_beyond_the_tolerance():
 def test_identical_run_passes_and_writes_files(baseline, tmp_path):
     current = results(tmp_path / "same", pair() + pair("25%"))
     result = run_gate(baseline, current)
-    assert result.verdict == "pass" and result.counts == {"ok": 2 * 10}  # 10 checks a case
+    assert result.verdict == "pass" and result.counts == {"ok": 2 * 15}  # 15 checks a case (GATED_METRICS: 10 accuracy, 3 time, triangles)
     gate = json.loads((current / "gate.json").read_text())
     assert gate["verdict"] == "pass" and len(gate["checks"]) == 20 and gate["renderer"] == RENDERER
     assert {"case", "metric", "baseline", "current", "change", "verdict"} <= set(gate["checks"][0])
@@ -102,22 +103,22 @@ def test_regressions_improvements_and_missing_cases(baseline, tmp_path, capsys):
     out = capsys.readouterr().out
     gate = json.loads((current / "gate.json").read_text())
     verdicts = {(c["case"], c["metric"]): c["verdict"] for c in gate["checks"]}
-    assert verdicts[("original v0 64x32", "ssim_ref [vertex]")] == "regressed"
-    assert verdicts[("original v0 64x32", "flip_ref [fragment]")] == "improved"
-    assert verdicts[("original v0 64x32", "cost_ratio")] == "regressed"
-    assert verdicts[("25% v0 64x32", "case (vertex, fragment)")] == "missing"
-    assert "regressed: original v0 64x32: cost_ratio: +30.0%" in out
+    assert verdicts[("original 1 v0 64x32", "ssim_ref [vertex]")] == "regressed"
+    assert verdicts[("original 1 v0 64x32", "flip_ref [fragment]")] == "improved"
+    assert verdicts[("original 1 v0 64x32", "cost_ratio")] == "regressed"
+    assert verdicts[("25% 1 v0 64x32", "case (vertex, fragment)")] == "missing"
+    assert "regressed: original 1 v0 64x32: cost_ratio: +30.0%" in out
     assert "improved beyond the tolerance" in out and "not in the baseline" in out
     assert "gate FAIL: 2 regressed, 1 missing, 1 improved" in out
     md = (current / "gate.md").read_text()
-    assert "### Not ok" in md and "| original v0 64x32 | cost_ratio |" in md
+    assert "### Not ok" in md and "| original 1 v0 64x32 | cost_ratio |" in md
 
 
 def test_changed_triangle_count_fails(baseline, tmp_path):
     current = results(tmp_path / "cur", pair(triangles=999) + pair("25%"))
     result = run_gate(baseline, current)
     assert result.verdict == "fail"
-    assert {(c.case, c.metric, c.verdict) for c in result.failed} == {("original v0 64x32", "triangles", "changed")}
+    assert {(c.case, c.metric, c.verdict) for c in result.failed} == {("original 1 v0 64x32", "triangles", "changed")}
 
 
 def test_tolerances_are_options(baseline, tmp_path):
@@ -156,7 +157,7 @@ def test_other_scene_or_model_is_refused(baseline, tmp_path):
     ("{not json", "not a readable baseline file"),
     ('{"rows": []}', "not a shadebench baseline"),
     ('{"kind": "shadebench baseline", "schema_version": 99}', "baseline schema version 99"),
-    ('{"kind": "shadebench baseline", "schema_version": 1, "environment": {"gl_renderer": "x"}, '
+    ('{"kind": "shadebench baseline", "schema_version": 2, "environment": {"gl_renderer": "x"}, '
      '"rows": [{"model": "car"}]}', r"rows\[0\] lacks lod"),
 ])
 def test_bad_baseline_files(tmp_path, capsys, content, message):
@@ -204,7 +205,10 @@ SLOW = {"SLOW_FRAGMENT": 4}  # 4 more lighting evaluations a fragment: ~+25-40% 
 
 def sweep(out, **kwargs):
     from bench.sweep import QUICK_SIZE, RunConfig, run_sweep
-    config = RunConfig.quick(model="builtin:car", lods=GATE_LODS, sizes=[QUICK_SIZE], out=out, **kwargs)
+    # One sampling and no denser check of the reference: the gate's rules do not depend on them, and they halve
+    # the time of each sweep.
+    config = RunConfig.quick(model="builtin:car", lods=GATE_LODS, sizes=[QUICK_SIZE], out=out, samplings=("1",),
+                             check_factor=0, **kwargs)
     return run_sweep(config, log=lambda *a: None)
 
 

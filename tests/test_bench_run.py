@@ -14,8 +14,10 @@ from bench.cli import main
 from bench.store import COLUMNS, SCHEMA_VERSION, read_results
 
 SMALL = ["--model", "builtin:sphere:16", "--lods", "0.25,1,4", "--sizes", "96x64", "--frames", "40",
-         "--seconds", "0", "--no-report"]
-ACCURACY = ["triangles", "ssim_pair", "ssim_highlight_pair", "ssim_ref", "ssim_highlight_ref", "flip_ref"]
+         "--seconds", "0", "--samples", "1,ssaa4", "--no-report"]
+ACCURACY = ["triangles", "ssim_pair", "ssim_highlight_shading", "ssim_highlight_geometry", "ssim_highlight_sampling",
+            "ssim_ref", "ssim_highlight_ref", "flip_ref"]
+ORDER = ["lod", "sampling", "view", "mode"]
 
 
 def run_cli(out, *extra):
@@ -25,7 +27,7 @@ def run_cli(out, *extra):
 
 def rows_of(out):
     doc = read_results(out)
-    table = pd.DataFrame(doc["rows"]).sort_values(["lod", "view", "mode"]).reset_index(drop=True)
+    table = pd.DataFrame(doc["rows"]).sort_values(ORDER).reset_index(drop=True)
     return doc, table
 
 
@@ -39,20 +41,20 @@ def complete(tmp_path_factory):
 
 def test_run_writes_results_and_pictures(complete):
     doc, table = rows_of(complete)
-    assert len(table) == 3 * 3 * 2  # levels x views x modes
+    assert len(table) == 3 * 2 * 3 * 2  # levels x samplings x views x modes
     assert set(COLUMNS) <= set(table.columns)
     assert doc["schema_version"] == SCHEMA_VERSION and doc["finished"]
     env = doc["environment"]
     assert env["gl_renderer"] and env["cpu_count"] and env["python"] and "numpy" in env["packages"]
     assert doc["scene"]["resolution"] == [1280, 720] and len(doc["ladder"]) == 3
     csv = pd.read_csv(complete / "results.csv")
-    assert list(csv.columns) == list(COLUMNS) and len(csv) == 18
+    assert list(csv.columns) == list(COLUMNS) and len(csv) == 36
     assert all(len(r["samples_ms"]) == r["frames"] >= 40 for r in doc["rows"])
     renders = {p.name for p in (complete / "renders").iterdir()}
-    assert "reference_v0_96x64.png" in renders and "x4_fragment_v2_96x64.png" in renders
-    assert "original_diff_v1_96x64.png" in renders
+    assert "reference_v0_96x64.png" in renders and "x4_ssaa4_fragment_v2_96x64.png" in renders
+    assert "original_1_diff_v1_96x64.png" in renders and "highlights_v2_96x64.png" in renders
     # The cost ratio is on both rows of a pair.
-    pairs = table.groupby(["lod", "view"])["cost_ratio"].nunique()
+    pairs = table.groupby(["lod", "sampling", "view"])["cost_ratio"].nunique()
     assert (pairs == 1).all()
     # Accuracy is sane: the finest level per fragment is close to its own supersampled picture.
     finest = table[(table.lod == "x4") & (table["mode"] == "fragment")]
@@ -71,14 +73,14 @@ def test_killed_run_resumes_to_the_same_rows(complete, tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     partial = read_results(out)  # complete, readable files, whatever moment the kill came
-    assert 4 <= len(partial["rows"]) < 18 and partial["finished"] is None
+    assert 4 <= len(partial["rows"]) < 36 and partial["finished"] is None
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
     resumed = run_cli(out, "--resume")
     assert resumed.wait(timeout=300) == 0
     assert b"resume:" in resumed.stdout.read()
     _, a = rows_of(complete)
     _, b = rows_of(out)
-    assert list(a[["lod", "view", "mode"]].itertuples(index=False)) == list(b[["lod", "view", "mode"]].itertuples(index=False))
+    assert list(a[ORDER].itertuples(index=False)) == list(b[ORDER].itertuples(index=False))
     pd.testing.assert_frame_equal(a[ACCURACY], b[ACCURACY])
 
 
@@ -95,11 +97,11 @@ def test_quick_run_with_ablation(tmp_path):
     assert main(["run", "--quick", "--out", str(tmp_path), "--ablate", "--no-report", "--frames", "6",
                  "--seconds", "0"]) == 0
     doc = read_results(tmp_path)
-    assert len(doc["rows"]) == 4 * 3 * 2
+    assert len(doc["rows"]) == 4 * 2 * 3 * 2  # levels x samplings (1, ssaa4) x views x modes
     terms = {(a["term"], a["mode"]) for a in doc["ablation"]}
     assert ("specular", "fragment") in terms and ("blend", "vertex") in terms
-    assert set(doc["cost_model"]) == {"vertex", "fragment"}
-    assert np.isfinite(doc["cost_model"]["fragment"]["ms_per_mtri"])
+    assert set(doc["cost_model"]) == {"vertex", "fragment"} and set(doc["cost_model"]["vertex"]) == {"1", "ssaa4"}
+    assert np.isfinite(doc["cost_model"]["fragment"]["1"]["ms_per_mtri"])
     table = pd.DataFrame(doc["rows"])
-    frag = table[table["mode"] == "vertex"].groupby("lod")["ssim_highlight_pair"].mean()
+    frag = table[(table["mode"] == "vertex") & (table.sampling == "1")].groupby("lod")["ssim_highlight_shading"].mean()
     assert frag["x4"] > frag["original"] > frag["5%"]

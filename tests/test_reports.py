@@ -9,7 +9,7 @@ import pytest
 from bench.cli import main
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-SMALL = ["--lods", "0.25,1,4", "--sizes", "96x64", "--frames", "2", "--seconds", "0"]
+SMALL = ["--lods", "0.25,1,4", "--sizes", "96x64", "--frames", "2", "--seconds", "0", "--samples", "1"]
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +61,7 @@ def test_report_in_a_real_browser(hostile_run, tmp_path):
       var imgs = Array.prototype.slice.call(document.images);
       var bad = imgs.filter(function (i) { return !(i.complete && i.naturalWidth > 0); }).length;
       var result = {images: imgs.length, undecoded: bad, errors: window.__errors,
-                    answer: !!document.getElementById('answer'), results: !!document.getElementById('results'),
+                    answer: !!document.getElementById('answer-96x64'), results: !!document.getElementById('results'),
                     tables: document.querySelectorAll('table').length};
       var pre = document.createElement('pre'); pre.id = 'probe'; pre.textContent = JSON.stringify(result);
       document.body.appendChild(pre);
