@@ -1,8 +1,9 @@
 """shadebench meshes: model types, loaders and validation, normals, LOD ladder, procedural models, cache."""
-from .loaders import MeshWarning, load
+from .loaders import load, parse_mtl
 from .lod import Level, lod_ladder
-from .model import Diagnostics, Material, MeshError, Model, Part
-from .normals import normals_and_valid, split_creases, vertex_normals
+from .model import Diagnostics, Framing, Material, MeshError, MeshWarning, Model, Part, conditioned, framing
+from .normals import normals_and_valid, split_corner_normals, split_creases, vertex_normals
 
-__all__ = ["Diagnostics", "Level", "Material", "MeshError", "MeshWarning", "Model", "Part", "load", "lod_ladder",
-           "normals_and_valid", "split_creases", "vertex_normals"]
+__all__ = ["Diagnostics", "Framing", "Level", "Material", "MeshError", "MeshWarning", "Model", "Part", "conditioned",
+           "framing", "load", "lod_ladder", "normals_and_valid", "parse_mtl", "split_corner_normals", "split_creases",
+           "vertex_normals"]

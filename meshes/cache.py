@@ -5,9 +5,13 @@ import hashlib
 import json
 import os
 import tempfile
+import warnings
+import zipfile
 from pathlib import Path
 
 import numpy as np
+
+from .model import MeshWarning
 
 #: Bump when what is cached changes meaning, so old entries are ignored rather than misread.
 CACHE_VERSION = 1
@@ -48,11 +52,35 @@ def save_arrays(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> None:
 
 
 def load_arrays(path: Path) -> tuple[dict, dict[str, np.ndarray]] | None:
-    """Read what save_arrays wrote; None when absent or unreadable (a broken entry is recomputed)."""
+    """Read what save_arrays wrote; None when absent, or when unreadable (cut short, not a zip, no meta): then
+    with a MeshWarning naming the file, and the caller recomputes the entry and writes it again."""
+    path = Path(path)
+    if not path.is_file():
+        return None
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError):
+        meta = json.loads(arrays.pop("__meta__").tobytes().decode())
+        if not isinstance(meta, dict):
+            raise ValueError("its meta is not a JSON object")
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as e:
+        broken(path, e)
         return None
-    meta = json.loads(arrays.pop("__meta__").tobytes().decode())
     return meta, arrays
+
+
+def broken(path: Path, error: BaseException) -> None:
+    """Warn that a cache entry cannot be used (it is recomputed and written again)."""
+    warnings.warn(f"cache entry {path} is broken ({type(error).__name__}: {error}); ignoring it, recomputing "
+                  "and writing it again", MeshWarning, stacklevel=3)
+
+
+def save_or_warn(path: Path, write) -> None:
+    """Call write(path); where the cache folder cannot be written (read-only, or under a regular file), warn
+    once naming it instead of failing: the cache only makes the next run faster."""
+    try:
+        write(path)
+    except OSError as e:
+        warnings.warn(f"cannot write the cache entry {path} ({type(e).__name__}: {e}); results are unchanged, "
+                      "the next run will not be faster (set SHADEBENCH_CACHE to a writable folder)",
+                      MeshWarning, stacklevel=3)

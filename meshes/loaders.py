@@ -9,29 +9,65 @@ import json
 import re
 import warnings
 import zipfile
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
 import numpy as np
 
 from . import cache
 from . import tolerances as tol
-from .model import Diagnostics, Material, MeshError, Model, Part
-from .normals import normals_and_valid
+from .model import Diagnostics, Material, MeshError, MeshWarning, Model, Part, conditioned, name_list
+from .normals import normals_and_valid, split_corner_normals
 
 TRIMESH_SUFFIXES = (".obj", ".ply", ".stl", ".gltf", ".glb", ".off")
 
 #: Defaults for a JSON part that does not say, and for trimesh files without materials.
 DEFAULT_MATERIAL = dict(ka=(0.0, 0.0, 0.0), kd=(0.8, 0.8, 0.8), ks=(0.0, 0.0, 0.0), ns=1.0, opacity=1.0)
 
-_LOADER_VERSION = 1
+_LOADER_VERSION = 2  # 2: positions re-centred and rescaled in float64 (Model.origin, Model.scale)
 
 
-class MeshWarning(UserWarning):
-    """A part or entry that was skipped, or data that was repaired; the message names it."""
+def _warn(message: str, kind: str = "", subject: str = "") -> None:
+    """A MeshWarning; kind and subject let _grouped_warnings fold many of one kind into one line."""
+    warnings.warn(MeshWarning(message, kind, subject), stacklevel=3)
 
 
-def _warn(message: str) -> None:
-    warnings.warn(message, MeshWarning, stacklevel=3)
+def _grouped(caught, source) -> list[tuple[str, type]]:
+    """The caught warnings' (message, category), those of one kind on several subjects folded into one line."""
+    kinds: dict[str, list] = {}
+    out: list = []
+    for w in caught:
+        kind = getattr(w.message, "kind", "")
+        if not kind:
+            out.append((str(w.message), w.category))
+            continue
+        if kind not in kinds:
+            kinds[kind] = []
+            out.append(kind)
+        kinds[kind].append(w.message)
+    lines = []
+    for item in out:
+        if isinstance(item, tuple):
+            lines.append(item)
+        elif len(kinds[item]) == 1:
+            lines.append((str(kinds[item][0]), MeshWarning))
+        else:
+            subjects = [m.subject for m in kinds[item]]
+            lines.append((f"{source}: {len(subjects)} parts or entries: {item}: {name_list(subjects)}", MeshWarning))
+    return lines
+
+
+@contextmanager
+def _grouped_warnings(source):
+    """Warnings of one kind about many parts come out as one line with the count and the first few names."""
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", MeshWarning)
+            yield
+    finally:  # also when the file turns out unusable: what was skipped on the way is said
+        for message, category in _grouped(caught, source):
+            warnings.warn(message, category, stacklevel=4)
 
 
 def _numbers(value, where: str, field: str, kind: str) -> np.ndarray:
@@ -72,12 +108,22 @@ def _material(obj: dict, where: str, name: str) -> Material:
         raise MeshError(f"{where}: {e}") from None
 
 
-def parse_part(data: bytes, where: str) -> tuple[Part, Diagnostics] | None:
-    """One JSON part file's bytes as a Part and what its normals noticed, or None (with a warning) when it is
-    empty or has no triangles."""
-    if not data.strip():
-        _warn(f"{where}: empty part file, skipped")
-        return None
+@dataclass
+class RawPart:
+    """A part as read, before its positions are conditioned and rounded to float32.
+
+    positions : (n, 3) float64, the file's units; triangles : (m, 3) int64
+    normals : (n, 3) float64 unit normals from the file, or None to compute them
+    """
+
+    name: str
+    positions: np.ndarray
+    triangles: np.ndarray
+    normals: np.ndarray | None
+    material: Material
+
+
+def _json_object(data: bytes, where: str):
     try:
         obj = json.loads(data)
     except UnicodeDecodeError:
@@ -85,14 +131,45 @@ def parse_part(data: bytes, where: str) -> tuple[Part, Diagnostics] | None:
     except json.JSONDecodeError as e:
         raise MeshError(f"{where}: invalid JSON at line {e.lineno} column {e.colno} ({e.msg}); the file is "
                         "broken or cut short, fetch it again") from None
+    except RecursionError:
+        raise MeshError(f"{where}: JSON nested too deeply; the file is not a JSON part") from None
     if not isinstance(obj, dict):
         raise MeshError(f"{where}: a part must be a JSON object with 'vertices' and 'indices', got "
                         f"{type(obj).__name__}")
     for field in ("vertices", "indices"):
         if field not in obj:
             raise MeshError(f"{where}: missing field {field!r}; a part needs 'vertices' and 'indices'")
+    return obj
+
+
+def _given_normals(obj: dict, where: str, name: str, vertices, indices):
+    """The part's own normals: (vertices, indices, normals) with normals one per vertex, or normals None
+    (with a warning saying why) where the file's are unusable. One normal per corner (index) is accepted
+    too: vertices are split where a vertex's corners disagree."""
+    given = _numbers(obj["normals"], where, "normals", "float").astype(np.float64).reshape(-1, 3)
+    unit = np.isfinite(given).all() and bool(np.all(np.abs(np.linalg.norm(given, axis=1) - 1.0)
+                                                    < tol.UNIT_NORMAL_TOL))
+    if len(given) == len(vertices) and unit:
+        return vertices, indices, given
+    per_corner = len(given) == indices.size and len(given) != len(vertices)
+    if per_corner and unit:
+        return split_corner_normals(vertices, indices, given)
+    if per_corner:
+        kind = "field 'normals' holds one normal per corner (index) but not all of unit length; computed them instead"
+    else:
+        kind = "field 'normals' is not one unit normal per vertex; computed them instead"
+    _warn(f"{where}: {kind} ({len(given)} normals, {len(vertices)} vertices, {indices.size} corners)", kind, name)
+    return vertices, indices, None
+
+
+def parse_part(data: bytes, where: str) -> RawPart | None:
+    """One JSON part file's bytes as a RawPart, or None (with a warning) when it is empty or has no triangles."""
+    if not data.strip():
+        _warn(f"{where}: empty part file, skipped", "empty part file, skipped", where)
+        return None
+    obj = _json_object(data, where)
     vertices = _numbers(obj["vertices"], where, "vertices", "float").astype(np.float64).reshape(-1, 3)
-    indices = _numbers(obj["indices"], where, "indices", "int").reshape(-1, 3)
+    indices = _numbers(obj["indices"], where, "indices", "int").astype(np.int64).reshape(-1, 3)
     if not np.isfinite(vertices).all():
         bad = int(np.flatnonzero(~np.isfinite(vertices).all(axis=1))[0])
         raise MeshError(f"{where}: field 'vertices' holds NaN or inf (vertex {bad}); fix or remove that vertex")
@@ -104,21 +181,27 @@ def parse_part(data: bytes, where: str) -> tuple[Part, Diagnostics] | None:
                             f"{len(vertices)} vertices")
     name = str(obj.get("alias", PurePosixPath(where.split(":")[-1]).stem))
     if len(indices) == 0:
-        _warn(f"{where}: part {name!r} has no triangles, skipped")
+        _warn(f"{where}: part {name!r} has no triangles, skipped", "part has no triangles, skipped", name)
         return None
     normals = None
     if "normals" in obj:
-        given = _numbers(obj["normals"], where, "normals", "float").astype(np.float64).reshape(-1, 3)
-        lengths = np.linalg.norm(given, axis=1) if len(given) else given
-        if len(given) == len(vertices) and np.isfinite(given).all() and np.all(
-                np.abs(lengths - 1.0) < tol.UNIT_NORMAL_TOL):
-            normals = given
-        else:
-            _warn(f"{where}: field 'normals' is not one unit normal per vertex; computed them instead")
-    material = _material(obj, where, name)
-    computed, valid, degenerate = normals_and_valid(vertices, indices)
-    part = Part(name, vertices, indices, computed if normals is None else normals, material)
-    return part, Diagnostics(int((~valid).sum()), degenerate)
+        vertices, indices, normals = _given_normals(obj, where, name, vertices, indices)
+    return RawPart(name, vertices, indices, normals, _material(obj, where, name))
+
+
+def build_parts(raws: list[RawPart]) -> tuple[list[Part], Diagnostics, np.ndarray, float]:
+    """Parts from raw parts: positions conditioned together in float64 (model.conditioned), then float32;
+    normals computed where the file gave none. Returns (parts, diagnostics, origin (3,), scale)."""
+    positions, origin, scale = conditioned([r.positions for r in raws])
+    parts, isolated, degenerate = [], 0, 0
+    for raw, p in zip(raws, positions):
+        normals = raw.normals
+        if normals is None:
+            normals, valid, bad = normals_and_valid(p, raw.triangles)
+            isolated += int((~valid).sum())
+            degenerate += bad
+        parts.append(Part(raw.name, p, raw.triangles, normals, raw.material))
+    return parts, Diagnostics(isolated, degenerate), origin, scale
 
 
 def _part_number(name: str) -> int | None:
@@ -146,7 +229,8 @@ def _zip_entries(path: Path) -> list[tuple[str, bytes]]:
             if info.is_dir():
                 continue
             if not name.lower().endswith(".json") or pure.name.startswith("._") or "__MACOSX" in pure.parts:
-                _warn(f"{path}: entry {name!r} is not a JSON part, skipped")
+                _warn(f"{path}: entry {name!r} is not a JSON part, skipped", "entry is not a JSON part, skipped",
+                      name)
                 continue
             ratio = info.file_size / max(info.compress_size, 1)
             if info.file_size > tol.MAX_ZIP_ENTRY_BYTES or (info.file_size > 1 << 20 and ratio > tol.MAX_ZIP_RATIO):
@@ -169,29 +253,24 @@ def _zip_entries(path: Path) -> list[tuple[str, bytes]]:
 
 def _from_parts(name: str, entries: list[tuple[str, bytes]], source: Path) -> Model:
     entries = sorted(entries, key=lambda e: _natural_key(e[0]))
-    parts, skipped, isolated, degenerate = [], [], 0, 0
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", MeshWarning)
-        for where, data in entries:
-            parsed = parse_part(data, where)
-            if parsed is None:
-                skipped.append(where)
-                continue
-            parts.append(parsed[0])
-            isolated += parsed[1].isolated_vertices
-            degenerate += parsed[1].degenerate_triangles
-    for w in caught:
-        warnings.warn(w.message, w.category, stacklevel=4)
+    raws, skipped = [], []
+    for where, data in entries:
+        raw = parse_part(data, where)
+        if raw is None:
+            skipped.append(where)
+        else:
+            raws.append(raw)
     numbers = sorted(n for n in (_part_number(w) for w, _ in entries) if n is not None)
     gaps = tuple(sorted(set(range(numbers[0], numbers[-1] + 1)) - set(numbers))) if numbers else ()
     if gaps:
         shown = ", ".join(f"part{g}.json" for g in gaps[:10]) + (" ..." if len(gaps) > 10 else "")
         _warn(f"{source}: part numbering has {len(gaps)} gap(s): {shown} missing")
-    if not parts:
+    if not raws:
         raise MeshError(f"{source}: no usable part (found {len(entries)} JSON file(s), none with triangles); "
                         "point to a folder or archive of partN.json files")
-    parts = _name_materials(parts)
-    return Model(name, tuple(parts), Diagnostics(isolated, degenerate, tuple(skipped), gaps))
+    parts, found, origin, scale = build_parts(raws)
+    diagnostics = Diagnostics(found.isolated_vertices, found.degenerate_triangles, tuple(skipped), gaps)
+    return Model(name, tuple(_name_materials(parts)), diagnostics, origin, scale)
 
 
 def _name_materials(parts: list[Part]) -> list[Part]:
@@ -235,29 +314,137 @@ def _material_from_trimesh(visual, name: str) -> Material:
                     float(getattr(mat, "glossiness", None) or 1.0), opacity)
 
 
-def _load_trimesh(path: Path) -> Model:
+def _mtl_numbers(values: list[str], count: tuple[int, ...], where: str, key: str) -> list[float]:
+    try:
+        numbers = [float(v) for v in values]
+    except ValueError:
+        numbers = []
+    if len(numbers) not in count:
+        want = " or ".join(map(str, count))
+        raise MeshError(f"{where}: {key} must be {want} number(s), got {' '.join(values)!r}; only plain r g b "
+                        "colours and numbers are read (no spectral or xyz forms)")
+    return numbers
+
+
+def parse_mtl(text: str, where: str) -> dict[str, Material]:
+    """The Phong terms of each newmtl block of an MTL file's text, exactly as written.
+
+    Reads Ka, Kd, Ks (r [g b]: one number means grey), Ns, d (opacity) and Tr (1 - opacity, where no d is
+    given); other statements (maps, illum, Ni, Ke) are ignored. Missing terms take DEFAULT_MATERIAL's values.
+    where names the file in errors (MeshError with the line and the material).
+    """
+    blocks: dict[str, dict] = {}
+    current = None
+    for number, line in enumerate(text.splitlines(), 1):
+        words = line.split("#", 1)[0].split()
+        if not words:
+            continue
+        key, values, at = words[0].lower(), words[1:], f"{where} line {number}"
+        if key == "newmtl":
+            current = blocks.setdefault(" ".join(values) or f"material{len(blocks)}", {})
+        elif key in ("ka", "kd", "ks", "ns", "d", "tr"):
+            if current is None:
+                raise MeshError(f"{at}: {words[0]} before any newmtl; start each material with 'newmtl NAME'")
+            if key in ("ka", "kd", "ks"):
+                rgb = _mtl_numbers(values, (1, 3), at, words[0])
+                current[key] = tuple(rgb * 3 if len(rgb) == 1 else rgb)
+            else:
+                current[key] = _mtl_numbers(values[-1:], (1,), at, words[0])[0]
+    out = {}
+    for name, block in blocks.items():
+        values = dict(DEFAULT_MATERIAL)
+        values.update({k: block[k] for k in ("ka", "kd", "ks", "ns") if k in block})
+        if "d" in block or "tr" in block:
+            values["opacity"] = block["d"] if "d" in block else 1.0 - block["tr"]
+        try:
+            out[name] = Material(name, **values)
+        except MeshError as e:
+            raise MeshError(f"{where}: newmtl {name}: {e}") from None
+    return out
+
+
+def _obj_text(path: Path) -> str:
+    """An OBJ or OFF file's text; binary data is refused, non-UTF-8 text read as Latin-1."""
+    data = path.read_bytes()
+    nul = data.find(b"\0")
+    if nul >= 0:
+        raise MeshError(f"{path}: binary data (a NUL byte at offset {nul}), not a text {path.suffix[1:].upper()} "
+                        "file; give a text file, or the file's real suffix (.stl, .ply, .glb)")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")
+
+
+def _obj_materials(path: Path, text: str) -> dict[str, Material]:
+    """The materials of every MTL file an OBJ names (mtllib), read exactly (parse_mtl); a missing one warns."""
+    out: dict[str, Material] = {}
+    for line in text.splitlines():
+        if not line.startswith("mtllib"):
+            continue
+        rest = line[len("mtllib"):].split("#", 1)[0].strip()
+        names = [rest] if (path.parent / rest).is_file() else rest.split()
+        for name in names:
+            mtl = path.parent / name
+            if not mtl.is_file():
+                _warn(f"{path}: MTL file {mtl} (mtllib) is absent; its materials take the default values")
+                continue
+            try:
+                mtl_text = mtl.read_bytes().decode("utf-8", errors="replace")
+            except OSError as e:
+                raise MeshError(f"{mtl}: cannot read the MTL file ({e.strerror})") from None
+            out.update(parse_mtl(mtl_text, str(mtl)))
+    return out
+
+
+def _resolver(path: Path, material_names):
+    """A trimesh resolver that hands the OBJ loader a clean MTL naming our materials (their values come from
+    parse_mtl): trimesh drops every material of an MTL it cannot parse, names and all."""
+    import trimesh
+
+    class CleanMtl(trimesh.resolvers.FilePathResolver):
+        def get(self, name):
+            if str(name).lower().endswith(".mtl"):
+                return "".join(f"newmtl {n}\nKd 0.8 0.8 0.8\n" for n in material_names).encode()
+            return super().get(name)
+    return CleanMtl(str(path))
+
+
+def _trimesh_scene(path: Path, text: str | None, material_names=()):
+    import io
     import trimesh
     try:
-        scene = trimesh.load(str(path), force="scene")
+        if text is None:
+            return trimesh.load(str(path), force="scene")
+        return trimesh.load(io.BytesIO(text.encode("utf-8")), file_type=path.suffix[1:].lower(), force="scene",
+                            resolver=_resolver(path, material_names))
     except Exception as e:  # trimesh raises many types for broken files
         raise MeshError(f"{path}: cannot be read as {path.suffix[1:].upper()} ({type(e).__name__}: {e})") from None
-    parts = []
+
+
+def _load_trimesh(path: Path) -> Model:
+    import trimesh
+    text = _obj_text(path) if path.suffix.lower() in (".obj", ".off") else None
+    mtl = _obj_materials(path, text) if path.suffix.lower() == ".obj" else {}
+    scene = _trimesh_scene(path, text, list(mtl))
+    raws = []
     for node in scene.graph.nodes_geometry:
         transform, geometry_name = scene.graph[node]
         geometry = scene.geometry[geometry_name]
         if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0:
-            _warn(f"{path}: geometry {geometry_name!r} has no triangles, skipped")
+            _warn(f"{path}: geometry {geometry_name!r} has no triangles, skipped", "geometry has no triangles, "
+                  "skipped", str(geometry_name))
             continue
         positions = trimesh.transform_points(np.asarray(geometry.vertices, dtype=np.float64), transform)
-        triangles = np.asarray(geometry.faces)
         if not np.isfinite(positions).all():
             raise MeshError(f"{path}: geometry {geometry_name!r} has NaN or inf vertex positions")
-        normals, _, _ = normals_and_valid(positions, triangles)
-        parts.append(Part(str(node), positions, triangles, normals,
-                          _material_from_trimesh(geometry.visual, str(geometry_name))))
-    if not parts:
+        name = getattr(getattr(geometry.visual, "material", None), "name", None)
+        material = mtl.get(name) if name in mtl else _material_from_trimesh(geometry.visual, str(geometry_name))
+        raws.append(RawPart(str(node), positions, np.asarray(geometry.faces, dtype=np.int64), None, material))
+    if not raws:
         raise MeshError(f"{path}: no triangles in the file; give a mesh with faces")
-    return Model(path.name, tuple(parts))
+    parts, diagnostics, origin, scale = build_parts(raws)
+    return Model(path.name, tuple(parts), diagnostics, origin, scale)
 
 
 def _cache_key(path: Path) -> str:
@@ -268,7 +455,8 @@ def _cache_key(path: Path) -> str:
 
 def _save_model(path: Path, model: Model, messages: list[str]) -> None:
     arrays = {}
-    meta = {"name": model.name, "warnings": messages, "parts": [],
+    meta = {"name": model.name, "warnings": messages, "parts": [], "origin": model.origin.tolist(),
+            "scale": model.scale,
             "diagnostics": [model.diagnostics.isolated_vertices, model.diagnostics.degenerate_triangles,
                             list(model.diagnostics.skipped_parts), list(model.diagnostics.numbering_gaps)]}
     for i, p in enumerate(model.parts):
@@ -279,20 +467,33 @@ def _save_model(path: Path, model: Model, messages: list[str]) -> None:
 
 
 def _cached_model(path: Path) -> Model | None:
+    """The model stored at path, or None when absent or broken (then with a warning naming the file)."""
     loaded = cache.load_arrays(path)
     if loaded is None:
         return None
     meta, arrays = loaded
-    parts = tuple(Part(name, arrays[f"p{i}"], arrays[f"t{i}"], arrays[f"n{i}"],
-                       Material(mname, tuple(ka), tuple(kd), tuple(ks), ns, op))
-                  for i, (name, mname, ka, kd, ks, ns, op) in enumerate(meta["parts"]))
-    iso, deg, skipped, gaps = meta["diagnostics"]
-    for message in meta["warnings"]:
+    try:
+        parts = tuple(Part(name, arrays[f"p{i}"], arrays[f"t{i}"], arrays[f"n{i}"],
+                           Material(mname, tuple(ka), tuple(kd), tuple(ks), ns, op))
+                      for i, (name, mname, ka, kd, ks, ns, op) in enumerate(meta["parts"]))
+        iso, deg, skipped, gaps = meta["diagnostics"]
+        model = Model(meta["name"], parts, Diagnostics(iso, deg, tuple(skipped), tuple(gaps)), meta["origin"],
+                      meta["scale"])
+        messages = [str(m) for m in meta["warnings"]]
+    except (KeyError, TypeError, ValueError) as e:  # MeshError is a ValueError
+        cache.broken(path, e)
+        return None
+    for message in messages:
         _warn(message)
-    return Model(meta["name"], parts, Diagnostics(iso, deg, tuple(skipped), tuple(gaps)))
+    return model
 
 
 def _load_path(path: Path) -> Model:
+    with _grouped_warnings(path):
+        return _read_path(path)
+
+
+def _read_path(path: Path) -> Model:
     if path.is_dir():
         files = sorted(path.glob("*.json"))
         return _from_parts(path.name, [(f"{path.name}/{f.name}", f.read_bytes()) for f in files], path)
@@ -337,8 +538,5 @@ def load(source, *, use_cache: bool = True) -> Model:
     messages = [str(w.message) for w in caught if issubclass(w.category, MeshWarning)]
     for w in caught:
         warnings.warn(w.message, w.category, stacklevel=2)
-    try:
-        _save_model(entry, model, messages)
-    except OSError as e:
-        _warn(f"cannot write the model cache {entry} ({e}); loading will not be faster next time")
+    cache.save_or_warn(entry, lambda at: _save_model(at, model, messages))
     return model

@@ -10,8 +10,8 @@ import numpy as np
 
 from . import cache
 from . import tolerances as tol
-from .model import Material, MeshError, Model, Part
-from .normals import vertex_normals
+from .model import Material, MeshError, Model, Part, name_list
+from .normals import face_cross, vertex_normals
 
 DECIMATORS = ("meshoptimizer", "fast-simplification", "pymeshlab")
 SUBDIVIDERS = ("midpoint", "loop")
@@ -31,7 +31,7 @@ FALLBACK = {"meshoptimizer": "pymeshlab", "fast-simplification": "pymeshlab"}
 #: and two midpoint subdivisions (each multiplies the count by 4).
 DEFAULT_TARGETS = (0.02, 0.05, 0.15, 0.4, 1.0, 4.0, 16.0)
 
-_LOD_VERSION = 2  # 2: welded parts, meshoptimizer, per-part fallback, achieved labels
+_LOD_VERSION = 3  # 2: welded parts, meshoptimizer, per-part fallback, achieved labels; 3: area-less parts noted
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,19 +192,37 @@ def loop_subdivide(positions, triangles) -> tuple[np.ndarray, np.ndarray, np.nda
     return p.astype(np.float32), t.astype(np.uint32), vertex_normals(p, t)
 
 
+def arealess_parts(model: Model) -> list[int]:
+    """Indices of the parts with no triangle of non-zero area (all degenerate, or all vertices coincide)."""
+    return [i for i, p in enumerate(model.parts) if not face_cross(p.positions, p.triangles)[1].any()]
+
+
 def hausdorff(a: Model, b: Model, samples: int = 200_000) -> tuple[float, float]:
     """Symmetric Hausdorff distance between two models, (max, mean), as fractions of a's diagonal.
 
     pymeshlab samples one mesh and measures to the other; its default keeps only samples within 50% of the
     diagonal and is one-sided, so both directions are measured with maxdist set past the whole diagonal.
+    Parts without area on either side (arealess_parts) are left out of both, part by part: pymeshlab crashes
+    (SIGSEGV) sampling a mesh of no area. Where nothing with area is left, or a has no extent, (0.0, 0.0).
     """
+    skip = set(arealess_parts(a)) | set(arealess_parts(b))
+    keep = [i for i in range(len(a.parts)) if i not in skip]
+    diagonal = a.diagonal
+    if not keep or not diagonal > 0:
+        return 0.0, 0.0
+    if skip:
+        a = Model(a.name, tuple(a.parts[i] for i in keep))
+        b = Model(b.name, tuple(b.parts[i] for i in keep))
+    return _hausdorff(a, b, diagonal, samples)
+
+
+def _hausdorff(a: Model, b: Model, diagonal: float, samples: int) -> tuple[float, float]:
     import pymeshlab
     pa, ta, _ = a.merged()
     pb, tb, _ = b.merged()
     ms = pymeshlab.MeshSet()
     ms.add_mesh(pymeshlab.Mesh(pa.astype(np.float64), ta.astype(np.int32)))
     ms.add_mesh(pymeshlab.Mesh(pb.astype(np.float64), tb.astype(np.int32)))
-    diagonal = a.diagonal
     results = [ms.get_hausdorff_distance(sampledmesh=s, targetmesh=1 - s, samplevert=True, sampleface=True,
                                          samplenum=samples, maxdist=pymeshlab.PureValue(4.0 * diagonal))
                for s in (0, 1)]
@@ -319,7 +337,7 @@ def _build_level(model: Model, fraction: float, method: str, fallback: str | Non
         parts = _subdivided(model, int(round(np.log(fraction) / np.log(4.0))), subdivision)
     else:
         parts = list(model.parts)
-    made = Model(model.name, tuple(parts), model.diagnostics)
+    made = Model(model.name, tuple(parts), model.diagnostics, model.origin, model.scale)
     seconds = time.perf_counter() - start
     h_max, h_mean = (0.0, 0.0) if fraction == 1.0 else hausdorff(model, made)
     used = "original" if fraction == 1.0 else (method if fraction < 1 else subdivision)
@@ -329,7 +347,12 @@ def _build_level(model: Model, fraction: float, method: str, fallback: str | Non
     label = level.label
     if fraction < 1 and level.off_target > tol.LOD_TARGET_REL:
         label = f"{float(f'{100 * made.triangle_count / model.triangle_count:.2g}'):g}%"
-    return dataclasses.replace(level, label=label, note=_target_note(model, level, fallback))
+    note = _target_note(model, level, fallback)
+    skipped = sorted(set(arealess_parts(model)) | set(arealess_parts(made))) if fraction != 1.0 else []
+    if skipped:
+        note = "; ".join(filter(None, [note, f"hausdorff leaves out {len(skipped)} part(s) with no area (every "
+                                             f"triangle degenerate): {name_list(model.parts[i].name for i in skipped)}"]))
+    return dataclasses.replace(level, label=label, note=note)
 
 
 def _check_monotone(levels: list[Level]) -> list[Level]:
@@ -361,13 +384,18 @@ def _save(path, level: Level) -> None:
 
 
 def _load(path, model: Model) -> Level | None:
+    """The level stored at path, or None when absent or broken (then with a warning naming the file)."""
     loaded = cache.load_arrays(path)
     if loaded is None:
         return None
     meta, arrays = loaded
-    parts = tuple(Part(p.name, arrays[f"p{i}"], arrays[f"t{i}"], arrays[f"n{i}"], p.material)
-                  for i, p in enumerate(model.parts))
-    return Level(model=Model(model.name, parts, model.diagnostics), **meta)
+    try:
+        parts = tuple(Part(p.name, arrays[f"p{i}"], arrays[f"t{i}"], arrays[f"n{i}"], p.material)
+                      for i, p in enumerate(model.parts))
+        return Level(model=Model(model.name, parts, model.diagnostics, model.origin, model.scale), **meta)
+    except (KeyError, TypeError, ValueError) as e:  # MeshError is a ValueError
+        cache.broken(path, e)
+        return None
 
 
 def _check_targets(targets) -> list[float]:
@@ -417,7 +445,7 @@ def lod_ladder(model: Model, targets=DEFAULT_TARGETS, *, method: str = DEFAULT_M
         if level is None:
             level = _build_level(model, fraction, method, to, subdivision)
             if use_cache:
-                _save(entry, level)
+                cache.save_or_warn(entry, lambda at, made=level: _save(at, made))
         levels.append(level)
         if progress is not None:
             progress(i, len(fractions), level.label)

@@ -2,13 +2,30 @@
 from __future__ import annotations
 
 import hashlib
+import warnings
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
+
+from . import tolerances as tol
 
 
 class MeshError(ValueError):
     """Bad mesh input. The message names the file or part, the field, and the fix."""
+
+
+class MeshWarning(UserWarning):
+    """A part or entry that was skipped, or data that was repaired; the message names it.
+
+    kind and subject (optional) let a loader group many warnings of one kind into one line: kind says what
+    happened ("has no triangles, skipped"), subject what it happened to (a part or entry name).
+    """
+
+    def __init__(self, message: str, kind: str = "", subject: str = ""):
+        super().__init__(message)
+        self.kind, self.subject = kind, subject
 
 
 def _readonly(array: np.ndarray, dtype, shape_tail: tuple, what: str) -> np.ndarray:
@@ -127,11 +144,20 @@ class Diagnostics:
 
 @dataclass(frozen=True, eq=False)
 class Model:
-    """A named set of parts. bounds : (2, 3) float64, min and max corner; content_hash : hex sha256."""
+    """A named set of parts.
+
+    bounds : (2, 3) float64, min and max corner of the positions; content_hash : hex sha256
+    origin : (3,) float64 and scale : float > 0, how the positions map back to the file's units:
+      source = positions * scale + origin. Loaders re-centre and rescale in float64 (see conditioned), so that
+      a model far from the origin keeps its detail and the picture does not depend on the unit; a Model made
+      by hand has origin 0 and scale 1.
+    """
 
     name: str
     parts: tuple[Part, ...]
     diagnostics: Diagnostics = field(default_factory=Diagnostics)
+    origin: np.ndarray = None  # type: ignore[assignment]
+    scale: float = 1.0
     bounds: np.ndarray = field(init=False)
     content_hash: str = field(init=False)
 
@@ -140,6 +166,12 @@ class Model:
         if not parts:
             raise MeshError(f"model {self.name!r}: no parts; give at least one part with triangles")
         object.__setattr__(self, "parts", parts)
+        origin = np.zeros(3) if self.origin is None else np.array(self.origin, dtype=np.float64).reshape(3)
+        if not np.isfinite(origin).all() or not (np.isfinite(self.scale) and self.scale > 0):
+            raise MeshError(f"model {self.name!r}: origin {origin} and scale {self.scale} must be finite, scale > 0")
+        origin.setflags(write=False)
+        object.__setattr__(self, "origin", origin)
+        object.__setattr__(self, "scale", float(self.scale))
         lo = np.min([p.positions.min(axis=0) for p in parts if p.vertex_count], axis=0).astype(np.float64)
         hi = np.max([p.positions.max(axis=0) for p in parts if p.vertex_count], axis=0).astype(np.float64)
         bounds = np.stack([lo, hi])
@@ -173,6 +205,19 @@ class Model:
             seen.setdefault(p.material.key, p.material)
         return tuple(seen.values())
 
+    def to_source(self, points) -> np.ndarray:
+        """Points (k, 3) in the model's positions' frame as (k, 3) float64 in the file's own units."""
+        return np.asarray(points, dtype=np.float64) * self.scale + self.origin
+
+    def to_local(self, points) -> np.ndarray:
+        """Points (k, 3) in the file's units (world space) as (k, 3) float64 in the positions' frame."""
+        return (np.asarray(points, dtype=np.float64) - self.origin) / self.scale
+
+    @cached_property
+    def frame(self) -> "Framing":
+        """framing(self, warn=False), computed once."""
+        return framing(self, warn=False)
+
     def merged(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """All parts as one mesh: (positions (n,3) float32, triangles (m,3) uint32, normals (n,3) float32)."""
         offsets = np.cumsum([0] + [p.vertex_count for p in self.parts])
@@ -180,3 +225,95 @@ class Model:
         normals = np.concatenate([p.normals for p in self.parts])
         triangles = np.concatenate([p.triangles + np.uint32(o) for p, o in zip(self.parts, offsets)])
         return positions, triangles, normals
+
+
+def conditioned(positions: list[np.ndarray]) -> tuple[list[np.ndarray], np.ndarray, float]:
+    """Re-centre and rescale the positions of all parts of a model together, in float64.
+
+    positions : list of (n_i, 3) float64, the file's units
+    Returns (the same arrays minus origin, divided by scale; origin (3,) float64, the bounding-box centre;
+    scale float, the power of two (exact) that brings the half diagonal into (0.5, 1], or 1 for a model with
+    no extent). Done before anything is rounded to float32: a model 1e6 units from the origin keeps its
+    detail, and one at 1e-9 scale meets the lighting's tolerances (shading/glsl/lighting.glsl) at unit size.
+    """
+    arrays = [np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in positions]
+    filled = [a for a in arrays if len(a)]
+    if not filled:
+        return arrays, np.zeros(3), 1.0
+    lo = np.min([a.min(axis=0) for a in filled], axis=0)
+    hi = np.max([a.max(axis=0) for a in filled], axis=0)
+    origin = (lo + hi) / 2
+    half = float(np.linalg.norm(hi - lo)) / 2
+    scale = float(2.0 ** np.ceil(np.log2(half))) if half > 0 and np.isfinite(half) else 1.0
+    return [(a - origin) / scale for a in arrays], origin, scale
+
+
+class Framing(NamedTuple):
+    """What the camera frames: a bounding sphere, and the parts left out of it.
+
+    center : (3,) float64, in the positions' frame; radius : float, half the diagonal of the framed box
+    outside_parts : names of the parts whose bounding box lies wholly outside the bulk of the model
+    """
+
+    center: np.ndarray
+    radius: float
+    outside_parts: tuple[str, ...]
+
+
+def _weighted_quantiles(values: np.ndarray, weights: np.ndarray, qs) -> np.ndarray:
+    """Quantiles qs of values (k,) under weights (k,) >= 0 (inverted cumulative distribution)."""
+    order = np.argsort(values, kind="stable")
+    cumulative = np.cumsum(weights[order])
+    cumulative /= cumulative[-1]
+    return values[order][np.minimum(np.searchsorted(cumulative, qs), len(values) - 1)]
+
+
+def _bulk_box(model: Model) -> np.ndarray:
+    """(2, 3) float64: per-axis FRAME_QUANTILE and 1 - FRAME_QUANTILE quantiles of the area-weighted surface
+    (triangle centroids weighted by area; by count where the model has no area), widened by FRAME_MARGIN."""
+    positions, triangles, _ = model.merged()
+    corners = positions.astype(np.float64)[triangles]
+    centroids = corners.mean(axis=1)
+    area = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+    weights = area if area.sum() > 0 else np.ones(len(area))
+    q = (tol.FRAME_QUANTILE, 1.0 - tol.FRAME_QUANTILE)
+    box = np.array([_weighted_quantiles(centroids[:, k], weights, q) for k in range(3)]).T
+    margin = tol.FRAME_MARGIN * float(np.linalg.norm(box[1] - box[0]))
+    return box + np.array([[-margin], [margin]])
+
+
+def framing(model: Model, *, frame: str = "body", warn: bool = True) -> Framing:
+    """The bounding sphere the camera frames.
+
+    frame : "body" (default) frames the parts whose bounding box meets the bulk box of the surface (see
+      _bulk_box): a logo placed metres away or a light helper with little area is left out and named;
+      "all" frames the whole bounding box (model.bounds), as before.
+    warn : warn (MeshWarning, one line, the count and the first few names) when parts are left out.
+    A model whose parts all lie outside the bulk box (it cannot happen for the box of its own surface, but
+    a model without area could) is framed whole.
+    """
+    if frame not in ("body", "all"):
+        raise MeshError(f"frame {frame!r}: choose 'body' (the bulk of the model) or 'all' (every part)")
+    whole = Framing(model.bounds.mean(axis=0), 0.5 * model.diagonal, ())
+    if frame == "all" or len(model.parts) == 1:
+        return whole
+    lo, hi = _bulk_box(model)
+    boxes = [(p.positions.min(axis=0), p.positions.max(axis=0)) for p in model.parts]
+    inside = [bool(np.all(b_hi >= lo) and np.all(b_lo <= hi)) for b_lo, b_hi in boxes]
+    if all(inside) or not any(inside):
+        return whole
+    kept_lo = np.min([b[0] for b, ok in zip(boxes, inside) if ok], axis=0).astype(np.float64)
+    kept_hi = np.max([b[1] for b, ok in zip(boxes, inside) if ok], axis=0).astype(np.float64)
+    outside = tuple(p.name for p, ok in zip(model.parts, inside) if not ok)
+    if warn:
+        warnings.warn(f"model {model.name!r}: framing the body, {len(outside)} part(s) far from the bulk of the "
+                      f"surface left outside the view: {name_list(outside)} (frame 'all' frames every part)",
+                      MeshWarning, stacklevel=2)
+    return Framing((kept_lo + kept_hi) / 2, 0.5 * float(np.linalg.norm(kept_hi - kept_lo)), outside)
+
+
+def name_list(names, shown: int = 5) -> str:
+    """'a', 'b', 'c' and 4 more: the first few of many names, for a one-line message."""
+    names = list(names)
+    text = ", ".join(repr(n) for n in names[:shown])
+    return text + (f" and {len(names) - shown} more" if len(names) > shown else "")

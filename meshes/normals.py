@@ -170,3 +170,21 @@ def split_creases(positions, triangles, crease_angle: float) -> tuple[np.ndarray
     new_positions = p[unique[:, 0]].astype(np.float32)
     new_normals = corner_normal[first].astype(np.float32)
     return new_positions, inverse.reshape(-1, 3).astype(np.uint32), new_normals
+
+
+def split_corner_normals(positions, triangles, corner_normals) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertices for normals given one per corner (per index), split where the corners of a vertex disagree.
+
+    positions : (n, 3) float; triangles : (m, 3) int
+    corner_normals : (3m, 3) float, unit, corner_normals[3i + k] belongs to triangles[i, k]
+    Corners of one vertex whose normals agree within tolerances.CORNER_NORMAL_TOL share a vertex (the first
+    corner's normal is kept); the others become new vertices at the same position.
+    Returns (positions (k, 3) float64, triangles (m, 3) int64, normals (k, 3) float64), used vertices only.
+    """
+    p, t = _as_mesh(positions, triangles)
+    c = np.asarray(corner_normals, dtype=np.float64)
+    if c.shape != (t.size, 3):
+        raise ValueError(f"corner_normals must be ({t.size}, 3), one per corner, got {c.shape}")
+    key = np.column_stack([t.ravel(), np.round(c / tol.CORNER_NORMAL_TOL).astype(np.int64)])
+    unique, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    return p[unique[:, 0]], inverse.reshape(-1, 3).astype(np.int64), c[first]

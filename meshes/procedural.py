@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import tolerances as tol
 from .model import Material, MeshError, Model, Part
 from .normals import vertex_normals
 
@@ -144,9 +145,27 @@ def car(detail: int = 1) -> Model:
 
 BUILTINS = {"car": car, "sphere": sphere, "torus": torus}
 
+#: Per builtin: the smallest detail that makes a closed surface, and the triangle count at a detail.
+_DETAIL = {"car": (1, lambda k: 141_216 * k * k), "sphere": (2, lambda s: 4 * s * s),
+           "torus": (3, lambda v: 4 * v * v)}
+
+
+def _check_detail(name: str, base: str, value: int) -> None:
+    """Refuse a detail too small to make the surface, or so large it would not fit in memory, up front."""
+    low, triangles = _DETAIL[base]
+    if value < low:
+        raise MeshError(f"builtin:{name}: detail must be >= {low} (fewer cannot close the surface), got {value}")
+    count = triangles(value)
+    if count > tol.MAX_BUILTIN_TRIANGLES:
+        high = next(k for k in range(low, 1 << 20) if triangles(k + 1) > tol.MAX_BUILTIN_TRIANGLES)
+        raise MeshError(f"builtin:{name}: detail {value} makes about {count:.3g} triangles, over the "
+                        f"{tol.MAX_BUILTIN_TRIANGLES:,} allowed (tolerances.MAX_BUILTIN_TRIANGLES); give a detail "
+                        f"of at most {high}")
+
 
 def builtin(name: str) -> Model:
-    """builtin:NAME or builtin:NAME:DETAIL (an int: subdivisions for sphere, detail for car)."""
+    """builtin:NAME or builtin:NAME:DETAIL (an int: subdivisions for sphere, detail for car, tube segments for
+    torus), refused when too small for the surface or over tolerances.MAX_BUILTIN_TRIANGLES."""
     base, _, arg = name.partition(":")
     if base not in BUILTINS:
         raise MeshError(f"unknown builtin model {name!r}; choose one of "
@@ -157,6 +176,7 @@ def builtin(name: str) -> Model:
         value = int(arg)
     except ValueError:
         raise MeshError(f"builtin:{name}: the detail after the second ':' must be an integer, got {arg!r}") from None
+    _check_detail(name, base, value)
     if base == "torus":
         return torus(nu=value * 2, nv=value)
     return BUILTINS[base](value)

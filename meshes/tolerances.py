@@ -50,3 +50,20 @@ MESHOPT_TARGET_ERROR = 1.0
 #: that a coarser one left alone (on nissan-gtr, decimating them at 15% and 40% made those levels' Hausdorff
 #: max larger than the 5% level's; kept whole, it falls 3.6e-2, 1.0e-2, 3.7e-3, 1.6e-3 from 2% to 40%).
 WHOLE_PART_FRACTION = 0.02
+
+#: Framing the body (meshes.model.framing): the per-axis quantiles of the area-weighted surface that bound its
+#: bulk, FRAME_QUANTILE and 1 - FRAME_QUANTILE. A part holding less than this share of the area on one side is
+#: not the bulk: the builtin car's smallest side parts (mirrors, lights) each hold a few per mille, and the box
+#: widened by FRAME_MARGIN below still meets them, so they stay framed; a logo metres away does not.
+FRAME_QUANTILE = 0.01
+
+#: The bulk box is widened on every side by this fraction of its diagonal before parts are tested against it.
+FRAME_MARGIN = 0.1
+
+#: Largest triangle count a builtin model may be asked for (builtin:sphere:DETAIL and the like), checked before
+#: anything is allocated: 16M triangles take about 0.6 GB as float32 positions, normals and indices.
+MAX_BUILTIN_TRIANGLES = 16_000_000
+
+#: Per-corner normals (one per index) that agree within this (the largest component difference) share a vertex
+#: when the loader splits vertices where corners disagree.
+CORNER_NORMAL_TOL = 1e-6

@@ -41,12 +41,13 @@ class _Group:
     count: int
     centroids: np.ndarray | None  # (m, 3) model space, translucent groups only (for sorting)
     triangles: np.ndarray | None  # (m, 3) uint32, translucent groups only
+    parts: tuple = ()             # (part index, first index, index count) of each part in the index buffer
 
 
 class GPUMesh:
     """A model uploaded once: one vertex buffer for all parts, one index buffer per material."""
 
-    def __init__(self, ctx, model: Model, scene: Scene):
+    def __init__(self, ctx, model: Model, scene: Scene, frame: tuple | None = None):
         self.model = model
         positions, triangles, normals = model.merged()
         self.vbo = ctx.buffer(np.hstack([positions, normals]).astype("f4").tobytes())
@@ -60,13 +61,16 @@ class GPUMesh:
             material = apply_overrides(model.parts[part_ids[0]].material, scene)
             translucent = material.opacity < 1.0
             centroids = positions[tris].astype(np.float64).mean(axis=1) if translucent else None
+            counts = [3 * model.parts[i].triangle_count for i in part_ids]
+            ranges = tuple(zip(part_ids, np.cumsum([0] + counts[:-1]).tolist(), counts))
             self.groups.append(_Group(material, index, ctx.buffer(tris.astype("u4").tobytes()), tris.size,
-                                      centroids, tris if translucent else None))
+                                      centroids, tris if translucent else None, ranges))
         self.materials = [g.material for g in self.groups]
         self.triangle_count = model.triangle_count
         self.vertex_count = model.vertex_count
-        self.center = model.bounds.mean(axis=0)
-        self.radius = 0.5 * model.diagonal
+        # What the camera frames: given (the original model's, so that every level of a ladder is seen by the
+        # same camera), or this model's own body (meshes.framing).
+        self.center, self.radius = (frame or model.frame)[:2]
         self._ctx = ctx
         self._vaos: dict[tuple, object] = {}
         self._sorted: dict[tuple, object] = {}
@@ -75,9 +79,11 @@ class GPUMesh:
         key = (id(program), group.index, id(ibo))
         vao = self._vaos.get(key)
         if vao is None:
-            vao = self._vaos[key] = self._ctx.vertex_array(
-                program, [(self.vbo, "3f 3f", "in_position", "in_normal")], index_buffer=ibo or group.ibo,
-                index_element_size=4)
+            # A program without a diffuse or specular term never reads the normal: the compiler drops the
+            # attribute, so the buffer's normals are skipped rather than bound.
+            layout = ("3f 3f", "in_position", "in_normal") if "in_normal" in program else ("3f 12x", "in_position")
+            vao = self._vaos[key] = self._ctx.vertex_array(program, [(self.vbo, *layout)],
+                                                           index_buffer=ibo or group.ibo, index_element_size=4)
         return vao
 
     def sorted_ibo(self, group: _Group, modelview: np.ndarray, key: tuple):
@@ -199,7 +205,7 @@ class Renderer:
         # interleaved timing. Made here for the first mode, so that a bad sampling fails at once.
         self._targets = {MODES[0]: _Target(self.ctx, self.programs, self.size, sampling)}
         self._last_mode = MODES[0]
-        self._gbuffer = None
+        self._gbuffer = self._ids = None
         self._gbuffer_objects: list = []
         self.last_draw_calls = 0
         self.last_submit_s = 0.0
@@ -209,8 +215,10 @@ class Renderer:
         self.normal_matrix_error = False
 
     # Setup -------------------------------------------------------------------------------------------------
-    def upload(self, model: Model) -> GPUMesh:
-        return GPUMesh(self.ctx, model, self.scene)
+    def upload(self, model: Model, frame: tuple | None = None) -> GPUMesh:
+        """The model on the GPU; `frame` (center, radius), in the model's frame, fixes what the camera frames
+        (default: meshes.framing of this model)."""
+        return GPUMesh(self.ctx, model, self.scene, frame)
 
     def effects(self, mesh: GPUMesh) -> Effects:
         """The terms this scene calls for on this mesh's materials."""
@@ -237,7 +245,9 @@ class Renderer:
         positions, colors = [], []
         for light in self.scene.lights:
             p = np.asarray(light.position, dtype=np.float64)
-            positions.append(p if light.space == "view" else (camera.view @ np.append(p, 1.0))[:3])
+            if light.space != "view":  # world space is the file's units; the positions were re-centred
+                p = (camera.view @ np.append(mesh.model.to_local(p[None])[0], 1.0))[:3]
+            positions.append(p)
             li = light.radiance
             if self.scene.attenuation:  # Li at the model's centre is the light's own radiance
                 li = li * (self.scene.attenuation_distance * eye_distance) ** 2
@@ -290,36 +300,37 @@ class Renderer:
         ctx.front_face = "cw" if setup.mirrored else "ccw"
         opaque = [g for g in mesh.groups if g.material.opacity >= 1.0 or mode == "gbuffer"]
         translucent = [g for g in mesh.groups if g.material.opacity < 1.0 and mode != "gbuffer"]
-        calls = 0
+        if not fx.blend:  # a variant without blending draws them as opaque
+            opaque, translucent = opaque + translucent, []
         for group in opaque:
             self._material_uniforms(program, group)
             mesh.vao(program, group).render(moderngl.TRIANGLES, vertices=group.count)
-            calls += 1
-        if translucent and fx.blend:
-            key = (view, setup.modelview.tobytes())
-            mv = setup.modelview
-            depth = {g.index: float(np.mean(g.centroids @ mv[2, :3] + mv[2, 3])) for g in translucent}
-            ctx.enable(moderngl.BLEND)
-            ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
-            target.depth_mask = False
-            for group in sorted(translucent, key=lambda g: depth[g.index]):
-                self._material_uniforms(program, group)
-                mesh.vao(program, group, mesh.sorted_ibo(group, mv, key)).render(moderngl.TRIANGLES,
-                                                                                  vertices=group.count)
-                calls += 1
-            target.depth_mask = True
-            ctx.disable(moderngl.BLEND)
-        elif translucent:  # a variant without blending draws them as opaque
-            for group in translucent:
-                self._material_uniforms(program, group)
-                mesh.vao(program, group).render(moderngl.TRIANGLES, vertices=group.count)
-                calls += 1
+        if translucent:
+            self._draw_translucent(mesh, program, translucent, setup, view, target)
+        calls = len(opaque) + len(translucent)
         ctx.front_face = "ccw"
         if own is not None:
             own.resolve()
             self._last_mode = mode
         self.last_draw_calls = calls
         self.last_submit_s = time.perf_counter() - start
+
+    def _draw_translucent(self, mesh: GPUMesh, program, groups, setup: FrameSetup, view: int, target) -> None:
+        """Translucent groups back to front (by mean view depth), each with its triangles sorted for this view,
+        blended and without depth writes."""
+        import moderngl
+        mv = setup.modelview
+        key = (view, mv.tobytes())
+        depth = {g.index: float(np.mean(g.centroids @ mv[2, :3] + mv[2, 3])) for g in groups}
+        self.ctx.enable(moderngl.BLEND)
+        self.ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        target.depth_mask = False
+        for group in sorted(groups, key=lambda g: depth[g.index]):
+            self._material_uniforms(program, group)
+            mesh.vao(program, group, mesh.sorted_ibo(group, mv, key)).render(moderngl.TRIANGLES,
+                                                                              vertices=group.count)
+        target.depth_mask = True
+        self.ctx.disable(moderngl.BLEND)
 
     def _target_of(self, mode: str) -> _Target:
         if mode not in MODES:
@@ -404,6 +415,31 @@ class Renderer:
                 "facing": normal[..., 3].copy(), "material": np.rint(material[..., 0]).astype(int),
                 "covered": covered}
 
+    def part_ids(self, mesh: GPUMesh, view: int = 0) -> np.ndarray:
+        """Which part covers each pixel: (height, width) int32 index into mesh.model.parts, -1 where none does,
+        top row first. Drawn at this renderer's size with one sample a pixel; translucent parts count as opaque
+        (the front-most surface is the part that covers the pixel)."""
+        import moderngl
+        w, h = self.size
+        if self._ids is None:
+            color, depth = self.ctx.renderbuffer(self.size, 4), self.ctx.depth_renderbuffer(self.size)
+            self._ids = self.ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
+            self._gbuffer_objects += [self._ids, color, depth]
+        setup = self.setup(mesh, view)
+        program = self.programs.get(_PROGRAM_FILES["fragment"][0], "part_id.frag", {})
+        for name in ("u_modelview", "u_projection"):
+            program[name].write(setup.uniforms[name])
+        self._ids.use()
+        self._ids.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        self.ctx.enable_only(moderngl.DEPTH_TEST)
+        for group in mesh.groups:
+            vao = mesh.vao(program, group)
+            for part, first, count in group.parts:
+                program["u_part"].value = part + 1
+                vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+        data = np.frombuffer(self._ids.read(components=3, dtype="f1"), dtype=np.uint8).reshape(h, w, 3)[::-1]
+        return data.astype(np.int32) @ np.array([1, 256, 65536], dtype=np.int32) - 1
+
     def reference(self, mesh: GPUMesh, view: int = 0, *, model_matrix=None, effects: Effects | None = None):
         """The float64 evaluation of the lighting at every covered pixel of the G-buffer.
 
@@ -435,4 +471,4 @@ class Renderer:
         self.programs.release()
         for obj in self._gbuffer_objects:
             obj.release()
-        self._gbuffer_objects, self._gbuffer = [], None
+        self._gbuffer_objects, self._gbuffer, self._ids = [], None, None

@@ -23,10 +23,20 @@ A scene file (every key optional; the defaults are the values below):
     intensity = 1.0
 
     [materials.NAME]                   # overrides for a material by name: ka, kd, ks, ns, opacity
-    ks = [0.0, 0.0, 0.0]
+    ks = [0.0, 0.0, 0.0]               # (a NAME the model lacks: see unknown_material_overrides)
+
+    [regions]                          # default: DEFAULT_REGIONS, for car models; `all` is always there
+    headlights = ["*headlight*", "*glassLight*"]   # name = list of case-insensitive globs over part names
+    glass = ["*glass*"]
+
+Every number must be finite (nan and inf are an error naming the key), and of the type shown (azimuth = "35"
+is an error, not a string angle). A [regions] table replaces the default regions; `all = ["*"]` is added
+unless the file defines `all` itself. region_parts(scene, part_names) resolves the patterns.
 """
 from __future__ import annotations
 
+import fnmatch
+import math
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -34,6 +44,25 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ShadingError
+
+
+def _number(value, where: str) -> float:
+    """value as a finite float; a string, a bool or nan/inf is a ShadingError naming `where`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ShadingError(f"{where} must be a number, got {value!r} ({type(value).__name__}); write it without "
+                           "quotes, e.g. 35.0")
+    if not math.isfinite(value):
+        raise ShadingError(f"{where} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _triple(value, where: str) -> tuple[float, float, float]:
+    """value as 3 finite floats; anything else (a string, bools, nan) is a ShadingError naming `where`."""
+    ok = isinstance(value, (list, tuple, np.ndarray)) and len(value) == 3 and all(
+        not isinstance(v, (bool, str)) and isinstance(v, (int, float, np.integer, np.floating)) for v in value)
+    if not ok or not np.isfinite(np.asarray(value, dtype=np.float64)).all():
+        raise ShadingError(f"{where} must be a list of 3 numbers, all finite, got {value!r}")
+    return tuple(float(v) for v in value)  # type: ignore[return-value]
 
 
 @dataclass(frozen=True)
@@ -47,6 +76,11 @@ class View:
     name: str = ""
 
     def __post_init__(self):
+        where = f"view {self.name}" if isinstance(self.name, str) and self.name else "view"
+        for key in ("azimuth", "elevation", "distance", "fov"):
+            object.__setattr__(self, key, _number(getattr(self, key), f"{where}: {key}"))
+        if not isinstance(self.name, str):
+            raise ShadingError(f"view: name must be a string, got {self.name!r}")
         if not 1.0 < self.distance < 1e4:
             raise ShadingError(f"view {self.name or self.azimuth}: distance must be in (1, 1e4) radii, got "
                                f"{self.distance}")
@@ -66,6 +100,9 @@ class Light:
     space: str = "view"
 
     def __post_init__(self):
+        object.__setattr__(self, "intensity", _number(self.intensity, "light: intensity"))
+        object.__setattr__(self, "position", _triple(self.position, "light: position"))
+        object.__setattr__(self, "color", _triple(self.color, "light: color"))
         if self.space not in ("view", "world"):
             raise ShadingError(f"light: space must be 'view' or 'world', got {self.space!r}")
         if self.intensity < 0:
@@ -78,6 +115,39 @@ class Light:
 
 DEFAULT_VIEWS = (View(35.0, 12.0, name="front-left"), View(0.0, 8.0, name="front"),
                  View(120.0, 20.0, name="rear-right"))
+
+#: Regions of a car from its parts' names (case-insensitive globs), for nissan-gtr's aliases
+#: ("..._BODY_headlight-_...", "..._LIGHT-etc_glassLight", "..._LIGHT-etc_tail-lamp_..._redGlass",
+#: "..._door-glass_...", "..._roof_paint", "..._Reifen1_rubber", "..._Felge1_rims") and builtin:car's part
+#: names ("headlight_left", "glass", "taillight_left", "body", "tyre_front_left", "rim_front_left"). Several
+#: patterns of one region serve different naming conventions, so a default pattern that matches nothing is
+#: not reported while its region matches something (see region_parts). Regions may overlap.
+DEFAULT_REGIONS = {
+    "headlights": ("*headlight*", "*glassLight*"),
+    "taillights": ("*taillight*", "*tail-lamp*", "*rear-lamp*"),
+    "glass": ("*glass*",),
+    "body": ("*paint*", "body"),
+    "wheels": ("*tyre*", "*rim*", "*Reifen*", "*Felge*"),
+    "all": ("*",),
+}
+
+
+def _check_regions(regions, where: str) -> dict[str, tuple[str, ...]]:
+    """regions as {name: (pattern, ...)}, checked: a table of non-empty names to non-empty lists of strings."""
+    if not isinstance(regions, dict):
+        raise ShadingError(f"{where}: regions must be a table of name = [\"pattern\", ...], got {regions!r}")
+    out = {}
+    for name, patterns in regions.items():
+        if not isinstance(name, str) or not name.strip():
+            raise ShadingError(f"{where}: regions: a region name must be a non-empty string, got {name!r}")
+        if isinstance(patterns, str) or not isinstance(patterns, (list, tuple)) or not patterns:
+            raise ShadingError(f"{where}: regions.{name} must be a non-empty list of name patterns such as "
+                               f"[\"*headlight*\"], got {patterns!r}")
+        bad = [p for p in patterns if not isinstance(p, str) or not p]
+        if bad:
+            raise ShadingError(f"{where}: regions.{name}: every pattern must be a non-empty string, got {bad[0]!r}")
+        out[name] = tuple(patterns)
+    return out
 
 
 @dataclass(frozen=True)
@@ -93,8 +163,19 @@ class Scene:
     background: tuple[float, float, float] = (0.08, 0.08, 0.1)
     materials: dict = field(default_factory=dict)
     source: str = "defaults"
+    regions: dict = field(default_factory=lambda: dict(DEFAULT_REGIONS))
 
     def __post_init__(self):
+        for key in ("coefficients", "ambient", "background"):
+            object.__setattr__(self, key, _triple(getattr(self, key), f"{self.source}: {key}"))
+        distance = _number(self.attenuation_distance, f"{self.source}: attenuation_distance")
+        if not distance > 0:
+            raise ShadingError(f"{self.source}: attenuation_distance must be > 0 (in bounding radii), got {distance}")
+        object.__setattr__(self, "attenuation_distance", distance)
+        object.__setattr__(self, "regions", _check_regions(self.regions, self.source))
+        if not isinstance(self.materials, dict):
+            raise ShadingError(f"{self.source}: materials must be a table of [materials.NAME] tables, got "
+                               f"{self.materials!r}")
         if not self.views:
             raise ShadingError(f"{self.source}: a scene needs at least one view")
         if not self.lights:
@@ -111,71 +192,139 @@ class Scene:
         return replace(self, resolution=(int(width), int(height)))
 
 
-def _triple(value, where: str) -> tuple[float, float, float]:
-    try:
-        t = tuple(float(v) for v in value)
-    except (TypeError, ValueError):
-        t = ()
-    if len(t) != 3 or not np.isfinite(t).all():
-        raise ShadingError(f"{where} must be a list of 3 numbers, got {value!r}")
-    return t  # type: ignore[return-value]
+def _non_finite(data, where: str) -> None:
+    """Refuse nan and inf anywhere in the parsed TOML, naming the key (TOML allows them; a scene does not)."""
+    items = data.items() if isinstance(data, dict) else enumerate(data) if isinstance(data, list) else ()
+    for key, value in items:
+        at = f"{where}[{key}]" if isinstance(data, list) else f"{where}.{key}" if where else str(key)
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ShadingError(f"{at} is {value}; every number in a scene must be finite")
+        _non_finite(value, at)
 
 
 def load_scene(path) -> Scene:
-    """A Scene from a TOML file (see the module docstring); unknown keys are an error naming them."""
+    """A Scene from a TOML file (see the module docstring); unknown keys, wrong types and non-finite numbers
+    are an error naming the file and the key."""
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
     except OSError as e:
         raise ShadingError(f"{path}: cannot read the scene file ({e.strerror})") from None
+    except UnicodeDecodeError:
+        raise ShadingError(f"{path}: not UTF-8 text; a scene file is TOML text") from None
     except tomllib.TOMLDecodeError as e:
         raise ShadingError(f"{path}: invalid TOML ({e})") from None
     known = {f.name for f in fields(Scene)} - {"source"}
     unknown = sorted(set(data) - known)
     if unknown:
         raise ShadingError(f"{path}: unknown key(s) {', '.join(unknown)}; known keys are {', '.join(sorted(known))}")
-    kwargs: dict = {"source": str(path)}
     try:
-        for key in ("coefficients", "ambient", "background"):
-            if key in data:
-                kwargs[key] = _triple(data[key], f"{path}: {key}")
-        for key in ("attenuation", "two_sided"):
-            if key in data:
-                if not isinstance(data[key], bool):
-                    raise ShadingError(f"{path}: {key} must be true or false, got {data[key]!r}")
-                kwargs[key] = data[key]
-        if "attenuation_distance" in data:
-            kwargs["attenuation_distance"] = float(data["attenuation_distance"])
-        if "resolution" in data:
-            r = data["resolution"]
-            if not (isinstance(r, list) and len(r) == 2 and all(isinstance(v, int) for v in r)):
-                raise ShadingError(f"{path}: resolution must be [width, height] in pixels, got {r!r}")
-            kwargs["resolution"] = tuple(r)
-        if "views" in data:
-            kwargs["views"] = tuple(_make(View, _keys(v, View, f"{path}: views[{i}]"), f"{path}: views[{i}]")
-                                    for i, v in enumerate(data["views"]))
-        if "lights" in data:
-            lights = []
-            for i, v in enumerate(data["lights"]):
-                v = _keys(v, Light, f"{path}: lights[{i}]")
-                for key in ("position", "color"):
-                    if key in v:
-                        v[key] = _triple(v[key], f"{path}: lights[{i}].{key}")
-                lights.append(_make(Light, v, f"{path}: lights[{i}]"))
-            kwargs["lights"] = tuple(lights)
-        if "materials" in data:
-            allowed = {"ka", "kd", "ks", "ns", "opacity"}
-            for name, override in data["materials"].items():
-                bad = sorted(set(override) - allowed)
-                if bad:
-                    raise ShadingError(f"{path}: materials.{name}: unknown key(s) {', '.join(bad)}; use "
-                                       f"{', '.join(sorted(allowed))}")
-            kwargs["materials"] = {k: dict(v) for k, v in data["materials"].items()}
+        _non_finite(data, "")
+    except ShadingError as e:
+        raise ShadingError(f"{path}: {e}") from None
+    try:
+        kwargs = _scene_values(data, path)
     except (TypeError, ValueError) as e:
         if isinstance(e, ShadingError):
             raise
         raise ShadingError(f"{path}: {e}") from None
     return Scene(**kwargs)
+
+
+def _scene_values(data: dict, path: Path) -> dict:
+    """The Scene keyword arguments of a parsed scene file, each checked where it is read."""
+    kwargs: dict = {"source": str(path)}
+    for key in ("coefficients", "ambient", "background"):
+        if key in data:
+            kwargs[key] = _triple(data[key], f"{path}: {key}")
+    for key in ("attenuation", "two_sided"):
+        if key in data:
+            if not isinstance(data[key], bool):
+                raise ShadingError(f"{path}: {key} must be true or false, got {data[key]!r}")
+            kwargs[key] = data[key]
+    if "attenuation_distance" in data:
+        kwargs["attenuation_distance"] = _number(data["attenuation_distance"], f"{path}: attenuation_distance")
+    if "resolution" in data:
+        r = data["resolution"]
+        if not (isinstance(r, list) and len(r) == 2 and all(isinstance(v, int) and not isinstance(v, bool)
+                                                            for v in r)):
+            raise ShadingError(f"{path}: resolution must be [width, height] in pixels, got {r!r}")
+        kwargs["resolution"] = tuple(r)
+    if "views" in data:
+        kwargs["views"] = tuple(_make(View, _keys(v, View, f"{path}: views[{i}]"), f"{path}: views[{i}]")
+                                for i, v in enumerate(_tables(data["views"], f"{path}: views", "[[views]]")))
+    if "lights" in data:
+        kwargs["lights"] = tuple(_make(Light, _keys(v, Light, f"{path}: lights[{i}]"), f"{path}: lights[{i}]")
+                                 for i, v in enumerate(_tables(data["lights"], f"{path}: lights", "[[lights]]")))
+    if "materials" in data:
+        kwargs["materials"] = _material_overrides(data["materials"], path)
+    if "regions" in data:
+        regions = _check_regions(data["regions"], str(path))
+        kwargs["regions"] = regions if "all" in regions else {**regions, "all": ("*",)}
+    return kwargs
+
+
+def _tables(value, where: str, form: str) -> list:
+    if not isinstance(value, list):
+        raise ShadingError(f"{where} must be an array of tables ({form} sections), got {value!r}")
+    return value
+
+
+def _material_overrides(value, path: Path) -> dict:
+    """[materials.NAME] tables, each key checked as meshes.Material checks it (ranges included)."""
+    from meshes import Material, MeshError
+    if not isinstance(value, dict):
+        raise ShadingError(f"{path}: materials must be a table of [materials.NAME] tables (overrides of ka, kd, "
+                           f"ks, ns, opacity), got {value!r}")
+    allowed = {"ka", "kd", "ks", "ns", "opacity"}
+    out = {}
+    for name, override in value.items():
+        if not isinstance(override, dict):
+            raise ShadingError(f"{path}: materials.{name} must be a table such as [materials.{name}] ks = [0, 0, 0], "
+                               f"got {override!r}")
+        bad = sorted(set(override) - allowed)
+        if bad:
+            raise ShadingError(f"{path}: materials.{name}: unknown key(s) {', '.join(bad)}; use "
+                               f"{', '.join(sorted(allowed))}")
+        for key in sorted(set(override) & {"ka", "kd", "ks"}):
+            _triple(override[key], f"{path}: materials.{name}.{key}")
+        for key in sorted(set(override) & {"ns", "opacity"}):
+            _number(override[key], f"{path}: materials.{name}.{key}")
+        try:
+            Material(name, **override)
+        except MeshError as e:
+            raise ShadingError(f"{path}: materials.{name}: {e}") from None
+        out[name] = dict(override)
+    return out
+
+
+def unknown_material_overrides(scene: Scene, materials) -> list[str]:
+    """Names of the scene's [materials.NAME] overrides that no material of the model carries (a typo, or a
+    scene meant for another model): the caller warns once, naming them. materials : iterable of
+    meshes.Material or of names."""
+    names = {getattr(m, "name", m) for m in materials}
+    return sorted(set(scene.materials) - names)
+
+
+def region_parts(scene: Scene, part_names) -> tuple[dict[str, list[int]], list[str]]:
+    """The parts of each of the scene's regions, and the patterns that matched no part.
+
+    part_names : sequence of str, the model's part names in order
+    Returns ({region: sorted part indices}, in the scene's order; unmatched patterns as "region: pattern").
+    A pattern is a case-insensitive glob (fnmatch: *, ?, [seq]) over the whole name. A pattern of a default
+    region (DEFAULT_REGIONS, unchanged) is reported only when its whole region matched nothing, since the
+    defaults carry patterns for several naming conventions. The caller warns once, naming them.
+    """
+    names = [str(n).lower() for n in part_names]
+    regions, unmatched = {}, []
+    for region, patterns in scene.regions.items():
+        hits = {pattern: [i for i, n in enumerate(names) if fnmatch.fnmatchcase(n, pattern.lower())]
+                for pattern in patterns}
+        regions[region] = sorted(set().union(*hits.values()))
+        default = DEFAULT_REGIONS.get(region) == tuple(patterns)
+        if not (default and regions[region]):
+            unmatched += [f"{region}: {p}" for p, found in hits.items() if not found]
+    return regions, unmatched
 
 
 def _make(cls, values: dict, where: str):

@@ -87,9 +87,10 @@ def test_time_rule_needs_the_whole_interval_beyond_the_tolerance():
 def test_identical_run_passes_and_writes_files(baseline, tmp_path):
     current = results(tmp_path / "same", pair() + pair("25%"))
     result = run_gate(baseline, current)
-    assert result.verdict == "pass" and result.counts == {"ok": 2 * 15}  # 15 checks a case (GATED_METRICS: 10 accuracy, 3 time, triangles)
+    # 15 checks a case: triangles, 11 accuracy checks (GATED_METRICS, per case or per mode), 3 time checks.
+    assert result.verdict == "pass" and result.counts == {"ok": 2 * 15}
     gate = json.loads((current / "gate.json").read_text())
-    assert gate["verdict"] == "pass" and len(gate["checks"]) == 20 and gate["renderer"] == RENDERER
+    assert gate["verdict"] == "pass" and len(gate["checks"]) == 30 and gate["renderer"] == RENDERER
     assert {"case", "metric", "baseline", "current", "change", "verdict"} <= set(gate["checks"][0])
     assert (current / "gate.md").read_text().startswith("## shadebench gate: PASS")
 
@@ -238,7 +239,7 @@ def test_slower_fragment_shader_fails_the_time_gate(car_baseline, tmp_path, caps
     # The report carries the verdict and lists what regressed above the full table.
     from reports.html import build_report
     html = build_report(current).read_text()
-    notable = html[html.index("Checks that are not ok"):html.index("<summary>All 60 checks</summary>")]
+    notable = html[html.index("Checks that are not ok"):html.index(f"<summary>All {len(result.checks)} checks</summary>")]
     assert "<h2>Gate: fail</h2>" in html and notable.count("<td class=\"text\">regressed</td>") == len(regressed)
     assert "Gate: fail against" in (current / "summary.md").read_text()
 

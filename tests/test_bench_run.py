@@ -1,5 +1,6 @@
 """`shadebench run`: the files it writes, a run killed mid-sweep and resumed, the quick sweep."""
 import json
+import re
 import os
 import signal
 import subprocess
@@ -105,3 +106,71 @@ def test_quick_run_with_ablation(tmp_path):
     table = pd.DataFrame(doc["rows"])
     frag = table[(table["mode"] == "vertex") & (table.sampling == "1")].groupby("lod")["ssim_highlight_shading"].mean()
     assert frag["x4"] > frag["original"] > frag["5%"]
+
+
+TINY = ["--model", "builtin:sphere:8", "--lods", "1", "--sizes", "96x64", "--frames", "2", "--seconds", "0",
+        "--samples", "1", "--no-report"]
+
+
+def test_a_folder_holding_a_run_is_refused_replaced_with_force_and_resumed_only_when_the_same(tmp_path, capsys):
+    out = str(tmp_path / "out")
+    assert main(["run", *TINY, "--out", out]) == 0
+    (tmp_path / "out" / "gate.json").write_text("{}")  # a stale gate of the old run
+    assert main(["run", *TINY, "--out", out]) == 2
+    assert "already holds a run; --resume finishes it, --force replaces it" in capsys.readouterr().err
+    for change, what in ((["--model", "builtin:torus:8"], "model, model_hash"), (["--method", "pymeshlab"], "method"),
+                         (["--frames", "3"], "timing_plan")):
+        assert main(["run", *TINY, *change, "--out", out, "--resume"]) == 2
+        assert f"--resume of a different run: {what}" in capsys.readouterr().err
+    assert main(["run", *TINY, "--out", out, "--resume"]) == 0
+    assert "resume: 6 rows kept, 0 case(s) to run" in capsys.readouterr().out
+    assert main(["run", *TINY, "--out", out, "--force"]) == 0
+    (aside,) = [p for p in (tmp_path / "out").iterdir() if p.name.startswith("replaced-")]
+    assert (aside / "results.json").exists() and (aside / "gate.json").exists()
+    assert not (tmp_path / "out" / "gate.json").exists()  # the new run's report cannot show the old gate
+
+
+def test_a_second_run_into_a_locked_folder_refuses(tmp_path, capsys):
+    from bench.errors import BenchError
+    from bench.store import ResultsStore
+    first = ResultsStore(tmp_path, {"model": "a"})
+    with pytest.raises(BenchError, match="in use by another shadebench run"):
+        ResultsStore(tmp_path, {"model": "b"})
+    first.close()
+    ResultsStore(tmp_path, {"model": "b"}).close()  # free again once the first is done
+
+
+def test_repeated_sizes_and_levels_run_once_with_a_warning(tmp_path, capsys):
+    argv = ["run", *TINY, "--sizes", "96x64,96x64", "--lods", "100%,1", "--out", str(tmp_path / "o")]
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "size 96x64 given more than once" in err and "a level given more than once" in err
+    assert len(read_results(tmp_path / "o")["rows"]) == 6
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--lods", "inf"], "--lod takes a level"), (["--frames", "0"], "--frames takes a finite number > 0"),
+    (["--seconds", "nan"], "--seconds takes a finite number >= 0"), (["--samples", "ssaa8"], "k\\*k samples"),
+])
+def test_bad_numbers_are_refused_by_the_parser(argv, message, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["run", "--out", str(tmp_path), *argv])
+    assert exit_info.value.code == 2 and re.search(message, capsys.readouterr().err)
+
+
+def test_sizes_the_reference_cannot_draw_are_refused_up_front(tmp_path, capsys):
+    assert main(["run", *TINY, "--sizes", "8192x4608", "--out", str(tmp_path)]) == 2
+    assert "over the 16384 a side GL allows; the largest size is 4096" in capsys.readouterr().err
+    assert not (tmp_path / "results.json").exists()
+
+
+def test_a_picture_with_nothing_of_the_model_is_an_error(tmp_path, capsys):
+    # A black model (Kd = Ks = 0: no diffuse or specular term is compiled, so the programs read no normal) on a
+    # black background: every pixel of the reference is background, which must not score as perfect accuracy.
+    part = {"alias": "black", "vertices": [0, 0, 0, 1, 0, 0, 0, 1, 0], "indices": [0, 1, 2], "Kd": [0, 0, 0]}
+    (tmp_path / "black.json").write_text(json.dumps(part))
+    scene = tmp_path / "black.toml"
+    scene.write_text("background = [0.0, 0.0, 0.0]\n")
+    argv = ["run", *TINY, "--model", str(tmp_path / "black.json"), "--scene", str(scene), "--out", str(tmp_path / "o")]
+    assert main(argv) == 2
+    assert "view 0 (front-left) shows nothing of the model at 96x64" in capsys.readouterr().err

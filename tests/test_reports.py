@@ -101,3 +101,47 @@ def test_report_of_an_interrupted_run_lists_missing_cases(hostile_run, tmp_path,
 def test_report_of_a_folder_without_results(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     assert "no results file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("content, message", [
+    ({"schema_version": 3, "rows": [{"model": "m", "lod": "original"}]}, r"rows\[0\] lacks mode, sampling"),
+    ({"schema_version": 3, "rows": {"a": 1}}, "'rows' must be a list"),
+    ({"schema_version": 3, "rows": [], "environment": "llvmpipe"}, "'environment' must be an object"),
+])
+def test_damaged_results_are_one_line_for_report_gate_and_baseline(content, message, tmp_path, capsys):
+    (tmp_path / "results.json").write_text(json.dumps(content))
+    for argv in (["report", str(tmp_path)], ["baseline", "--from", str(tmp_path), "--out", str(tmp_path / "b.json")],
+                 ["gate", "--baseline", str(tmp_path / "results.json"), "--current", str(tmp_path)]):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("shadebench: error:"), err
+
+
+def test_an_empty_run_still_reports(tmp_path, capsys):
+    (tmp_path / "results.json").write_text(json.dumps({"schema_version": 3, "rows": []}))
+    assert main(["report", str(tmp_path)]) == 0
+    assert "no finished case" in json.loads((tmp_path / "answer.json").read_text())["note"]
+    assert main(["baseline", "--from", str(tmp_path), "--out", str(tmp_path / "b.json")]) == 2
+    assert "not finished" in capsys.readouterr().err
+
+
+def test_outputs_follow_the_umask_and_markdown_escapes_the_model_name(hostile_run):
+    import stat
+    out, _ = hostile_run
+    for name in ("report.html", "summary.md", "answer.json"):
+        assert stat.S_IMODE((out / name).stat().st_mode) & 0o044 == 0o044, name  # group and others may read
+    assert "&lt;b onmouseover=alert(2)&gt;" in (out / "summary.md").read_text().splitlines()[0]
+
+
+def test_a_bug_is_a_traceback_with_exit_1_not_a_bad_input_line(monkeypatch, tmp_path, capsys):
+    # A ValueError from deep inside a library (numpy's, say) is not the user's bad input: it must not print as
+    # one "error:" line with exit 2, but show its traceback and say it is a bug.
+    import reports.html
+
+    def broken(folder):
+        raise ValueError("operands could not be broadcast together with shapes (3,) (4,)")
+    monkeypatch.setattr(reports.html, "build_report", broken)
+    assert main(["report", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "could not be broadcast" in err and "this is a bug in shadebench" in err
+    assert "shadebench: error:" not in err

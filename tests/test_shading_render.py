@@ -310,3 +310,54 @@ def test_nissan_draws_at_most_one_call_per_material(ctx_gl, nissan, tmp_path):
     assert r.last_draw_calls <= len(nissan.materials) == 13
     save_png(tmp_path / "nissan.png", image)
     check_against_reference(r, mesh)
+
+
+def test_an_ambient_only_program_reads_no_normal_and_gives_the_ambient_colour(ctx_gl):
+    # Kd = Ks = 0: only the ambient term is compiled; the programs then have no in_normal attribute, and the
+    # vertex array must not bind one. Every covered pixel is Ca * La * Ka = 1 * 0.5 * 0.4 = 0.2 exactly (51/255).
+    model = ball(ka=(0.4, 0.4, 0.4), kd=(0, 0, 0), ks=(0, 0, 0))
+    renderer = Renderer(ctx_gl, Scene(ambient=(0.5, 0.5, 0.5), background=(0, 0, 0)), SIZE)
+    mesh = renderer.upload(model)
+    assert renderer.effects(mesh).names == ("ambient", "two_sided")
+    for mode in ("vertex", "fragment"):
+        image = renderer.render(mesh, mode, 0)
+        covered = image.max(axis=2) > 0
+        assert covered.sum() > 1000 and np.all(np.round(image[covered] * 255) == 51)
+    mesh.release()
+    renderer.release()
+
+
+@pytest.mark.parametrize("name", ["msaa4", "ssaa4", "ssaa16"])
+def test_each_sampling_frees_what_it_made(ctx_gl, name):
+    # moderngl keeps no count of live objects, so count the framebuffer's attachments and the resolve pass's
+    # objects as the target made them, and check every one is released.
+    from shading.sampling import parse_sampling
+    renderer = Renderer(ctx_gl, Scene(), SIZE, parse_sampling(name))
+    mesh = renderer.upload(ball())
+    for mode in ("vertex", "fragment"):
+        renderer.render(mesh, mode, 0)
+    made = [obj for target in renderer._targets.values() for obj in target._objects]
+    assert len(made) == 2 * (6 if name.startswith("msaa") else 7)
+    mesh.release()
+    renderer.release()
+    assert all(getattr(obj, "mglo", None) is None or type(obj.mglo).__name__ == "InvalidObject" for obj in made)
+
+
+def test_part_ids_give_each_part_exactly_its_pixels(ctx_gl):
+    # Two quads side by side, one red and one green (diffuse only, light at the eye): the id pass must name the
+    # part of every pixel the picture shows in that part's colour, and -1 on the background.
+    up = np.tile([0.0, 0.0, 1.0], (4, 1))
+    red = Material("red", kd=(1.0, 0.0, 0.0))
+    green = Material("green", kd=(0.0, 1.0, 0.0))
+    left = quad(up, material=red)
+    right = Part("right", left.positions + [2.2, 0, 0], left.triangles, up, green)
+    model = Model("pair", (Part("left", left.positions, left.triangles, up, red), right))
+    renderer = Renderer(ctx_gl, Scene(views=(View(0.0, 0.0),), background=(0, 0, 0), two_sided=False), SIZE)
+    mesh = renderer.upload(model)
+    image = renderer.render(mesh, "fragment", 0)
+    ids = renderer.part_ids(mesh, 0)
+    assert set(np.unique(ids)) == {-1, 0, 1}
+    assert np.array_equal(ids == 0, (image[..., 0] > 0) & (image[..., 1] == 0))
+    assert np.array_equal(ids == 1, (image[..., 1] > 0) & (image[..., 0] == 0))
+    mesh.release()
+    renderer.release()

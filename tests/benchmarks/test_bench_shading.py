@@ -45,6 +45,11 @@ def test_frame_raw(benchmark, setup, mode):
                                        ("u_opacity", g.material.opacity)) if n in program], g.count)
                  for g in mesh.groups]
     benchmark(raw_frame, renderer, mesh, program, uniforms, vaos, materials)
+    # The raw loop draws the same frame as ours, to the last bit: the benchmark compares like with like.
+    w, h = SIZE
+    raw = np.frombuffer(renderer.fbo.read(components=3), dtype=np.uint8).reshape(h, w, 3)[::-1].copy()
+    renderer.draw(mesh, mode, 0, effects=fx)
+    assert raw.max() > 50 and np.array_equal(raw, renderer.read_u8(mode))
 
 
 @pytest.mark.parametrize("mode", ["vertex", "fragment"])
