@@ -108,6 +108,15 @@ def _one_line_warnings() -> None:
     warnings.showwarning = show
 
 
+def _user_errors() -> tuple[type, ...]:
+    """The error types that mean bad input (each package's own, raised where data enters) or a machine problem
+    (OSError: a missing file, a full disk): printed as one line with exit 2. Anything else is a bug."""
+    from meshes import MeshError
+    from reports.schema import ResultsError
+    from shading import ShadingError
+    return (MeshError, ShadingError, BenchError, ResultsError, OSError)
+
+
 def main(argv: list[str] | None = None) -> int:
     _one_line_warnings()
     parser = build_parser()
@@ -117,10 +126,16 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("shadebench: interrupted; finished work is kept\n")
         return 130
-    except (ValueError, OSError) as e:  # MeshError, ShadingError, BenchError are ValueErrors
+    except _user_errors() as e:
         message = " ".join(str(e).split())
         sys.stderr.write(f"shadebench: error: {message}\n")
         return EXIT_BAD_INPUT
+    except Exception:
+        import traceback
+        traceback.print_exc()
+        sys.stderr.write("shadebench: this is a bug in shadebench, not in your input; please report it with the "
+                         "traceback above and the command you ran\n")
+        return 1
 
 
 if __name__ == "__main__":

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -21,19 +23,16 @@ def parse_size(text: str) -> tuple[int, int]:
 
 
 def parse_lod(text: str) -> float:
-    """A level as its label ('2%', 'original', 'x4') or a fraction ('0.02', '1', '4')."""
+    """A level as its label ('2%', 'original', 'x4') or a fraction ('0.02', '1', '4'); finite and > 0."""
     t = text.strip().lower()
     try:
-        if t == "original":
-            return 1.0
-        if t.endswith("%"):
-            return float(t[:-1]) / 100
-        if t.startswith("x"):
-            return float(t[1:])
-        return float(t)
+        value = 1.0 if t == "original" else float(t[:-1]) / 100 if t.endswith("%") else \
+            float(t[1:]) if t.startswith("x") else float(t)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--lod takes a level such as 2%, 0.02, original or x4; got {text!r}") \
-            from None
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"--lod takes a level such as 2%, 0.02, original or x4; got {text!r}")
+    return value
 
 
 def load_scene_arg(path):
@@ -48,12 +47,13 @@ def cmd_render(args) -> int:
     from shading import GLContext, Renderer
     scene = load_scene_arg(args.scene)
     model = meshes.load(args.model)
+    framed = meshes.framing(model, frame=args.frame)  # the original's, as the sweep frames every level
     if args.lod != 1.0:
         model = meshes.lod_ladder(model, (args.lod,), method=args.method)[0].model
     size = args.size or scene.resolution
     with GLContext() as gl:
         renderer = Renderer(gl, scene, size)
-        mesh = renderer.upload(model)
+        mesh = renderer.upload(model, framed[:2])
         image = renderer.render(mesh, args.mode, args.view)
         renderer.release()
         gl_renderer = gl.renderer
@@ -61,6 +61,12 @@ def cmd_render(args) -> int:
     print(f"{args.out}: {model.name}, {model.triangle_count} triangles, {args.mode} lighting, view {args.view}, "
           f"{size[0]}x{size[1]}, {gl_renderer}")
     return 0
+
+
+def _frame_argument(p) -> None:
+    p.add_argument("--frame", choices=("body", "all"), default="body",
+                   help="what the views frame: body (default; the parts around the bulk of the surface, a stray "
+                        "part far away is left out and named) or all (every part's bounding box)")
 
 
 def register(sub) -> None:
@@ -78,6 +84,7 @@ def register(sub) -> None:
     p.add_argument("--view", type=int, default=0, help="index of the scene's view (default 0)")
     p.add_argument("--size", type=parse_size, help="WIDTHxHEIGHT (default: the scene's resolution)")
     p.add_argument("--scene", type=Path, help="scene TOML file (default: built-in scene, see shading/scene.py)")
+    _frame_argument(p)
     p.add_argument("--out", type=Path, required=True, help="PNG file to write")
     p.set_defaults(func=cmd_render)
     register_run(sub)
@@ -85,12 +92,31 @@ def register(sub) -> None:
     register_gate(sub)
 
 
+def _positive(kind, name: str, *, zero: bool = False):
+    """A parser of a finite number > 0 (or >= 0)."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        if value is None or not math.isfinite(value) or value < 0 or (value == 0 and not zero):
+            raise argparse.ArgumentTypeError(f"{name} takes a finite number {'>= 0' if zero else '> 0'}, got "
+                                             f"{text!r}")
+        return value
+    return parse
+
+
 def _sizes(text: str) -> list[tuple[int, int]]:
     return [parse_size(t) for t in text.split(",") if t.strip()]
 
 
 def _fractions(text: str) -> tuple[float, ...]:
-    return tuple(parse_lod(t) for t in text.split(",") if t.strip())
+    values = [parse_lod(t) for t in text.split(",") if t.strip()]
+    if len(set(values)) < len(values):
+        import warnings
+        warnings.warn(f"--lods {text}: a level given more than once (as a label and a fraction?) runs once",
+                      stacklevel=2)
+    return tuple(dict.fromkeys(values))
 
 
 def _samplings(text: str) -> tuple[str, ...]:
@@ -116,8 +142,8 @@ def _accuracy_targets(text: str) -> tuple[float, ...]:
 def cmd_run(args) -> int:
     from .sweep import RunConfig, run_sweep
     options = dict(model=args.model, scene=args.scene, out=args.out, sizes=args.sizes, lods=args.lods,
-                   method=args.method, resume=args.resume, ablate=args.ablate, samplings=args.samples,
-                   targets=args.targets)
+                   method=args.method, resume=args.resume, force=args.force, frame=args.frame, ablate=args.ablate,
+                   samplings=args.samples, targets=args.targets)
     config = RunConfig.quick(**options) if args.quick else RunConfig(**{k: v for k, v in options.items()
                                                                         if v is not None})
     if args.frames or args.seconds is not None:
@@ -129,8 +155,12 @@ def cmd_run(args) -> int:
     print(f"{folder}: results.json, results.csv, renders/ in {time.perf_counter() - start:.0f} s")
     if not args.no_report:
         from reports.html import build_report
-        html = build_report(folder)
-        print(f"{html}")
+        try:
+            print(build_report(folder))
+        except BaseException:
+            sys.stderr.write(f"shadebench: the results are saved in {folder}; the report failed, "
+                             f"`shadebench report {folder}` retries it\n")
+            raise
     return 0
 
 
@@ -147,6 +177,7 @@ def register_run(sub) -> None:
                                    "report.html and summary.md. Results are saved as each case finishes.")
     p.add_argument("--model", default=None, help="model source (default builtin:car)")
     p.add_argument("--scene", type=Path, help="scene TOML file (default: built-in scene)")
+    _frame_argument(p)
     p.add_argument("--out", type=Path, default=Path("out"), help="results folder (default out)")
     p.add_argument("--quick", action="store_true",
                    help="a short sweep: 4 levels (5%%, 25%%, original, x4), samples 1 and ssaa4, 640x360")
@@ -161,21 +192,22 @@ def register_run(sub) -> None:
     p.add_argument("--targets", type=_accuracy_targets, metavar="LIST",
                    help="highlight SSIMs against the reference to answer for "
                         f"(default {','.join(f'{t:g}' for t in TARGETS)})")
-    p.add_argument("--frames", type=int, help="at least this many timed frames per mode and case")
-    p.add_argument("--seconds", type=float, help="at least this many seconds of frames per mode and case")
+    p.add_argument("--frames", type=_positive(int, "--frames"), help="at least this many timed frames per mode and case")
+    p.add_argument("--seconds", type=_positive(float, "--seconds", zero=True),
+                   help="at least this many seconds of frames per mode and case")
     p.add_argument("--ablate", action="store_true", help="also measure what each lighting term costs")
-    p.add_argument("--resume", action="store_true", help="keep the finished cases in --out and run the rest")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the finished cases in --out and run the rest (refused when the model, scene, method, "
+                        "timing plan, reference or renderer differ)")
+    p.add_argument("--force", action="store_true",
+                   help="replace a run already in --out; its files move to --out/replaced-TIME/")
     p.add_argument("--no-report", action="store_true", help="do not write report.html")
     p.set_defaults(func=cmd_run)
 
 
 def cmd_report(args) -> int:
-    from reports.html import ReportError, build_report
-    try:
-        path = build_report(args.folder)
-    except ReportError as e:
-        raise ValueError(str(e)) from None
-    print(path)
+    from reports.html import build_report
+    print(build_report(args.folder))
     return 0
 
 

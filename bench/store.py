@@ -5,31 +5,69 @@ import json
 from pathlib import Path
 
 from meshes.cache import write_atomic
-from reports.schema import COLUMNS, SCHEMA_VERSION, clean, row_key
+from reports.schema import (COLUMNS, REGION_COLUMNS, SCHEMA_VERSION, clean, read_json, read_results, region_rows,
+                            row_key)
 
 from .errors import BenchError
 
 __all__ = ["COLUMNS", "SCHEMA_VERSION", "ResultsStore", "read_json", "read_results", "row_key"]
 
+#: What defines a run's cases: --resume refuses a folder where any of these differs (renderer: environment's).
+IDENTITY = ("model", "model_hash", "method", "scene", "timing_plan", "reference", "test_switches", "frame")
+#: What a run writes into its folder; --force moves these aside.
+OUTPUTS = ("results.json", "results.csv", "regions.csv", "answer.json", "report.html", "summary.md", "gate.json", "gate.md",
+           "renders")
+
+
+def _identity(doc: dict) -> dict:
+    """The fields of IDENTITY as they read back from JSON (tuples as lists), the scene without its file path."""
+    scene = {k: v for k, v in (doc.get("scene") or {}).items() if k != "source"}
+    env = doc.get("environment") if isinstance(doc.get("environment"), dict) else {}
+    identity = {**{k: doc.get(k) for k in IDENTITY}, "scene": scene, "renderer": env.get("gl_renderer")}
+    return json.loads(json.dumps(clean(identity)))
+
+
 class ResultsStore:
     """Holds one run's document; every save rewrites both files through a temporary file, so an interrupted
-    run leaves complete files holding every case that finished."""
+    run leaves complete files holding every case that finished.
 
-    def __init__(self, folder: Path, header: dict, *, resume: bool = False):
+    The folder is locked while the store lives (a second run into it refuses). A folder that already holds a
+    run is refused unless `resume` (which keeps its rows, and refuses where the run's identity differs) or
+    `force` (which moves the old outputs into DIR/replaced-TIME/)."""
+
+    def __init__(self, folder: Path, header: dict, *, resume: bool = False, force: bool = False):
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
-        (self.folder / "renders").mkdir(exist_ok=True)
+        self._lock = _lock(self.folder)
         self.doc = {"schema_version": SCHEMA_VERSION, **header, "rows": [], "finished": None}
-        if resume and (self.folder / "results.json").exists():
-            previous = read_results(self.folder)
-            if previous.get("model") != header.get("model"):
-                raise BenchError(f"{self.folder}: --resume of a run of {previous.get('model')!r}, not "
-                                 f"{header.get('model')!r}; use another --out")
-            self.doc["rows"] = previous["rows"]
-            self.doc["started"] = previous.get("started", header.get("started"))
-            for key in ("ablation", "calibration", "references"):
-                if key in previous:
-                    self.doc[key] = previous[key]
+        if (self.folder / "results.json").exists():
+            if resume:
+                self._resume(header)
+            elif force:
+                _move_aside(self.folder)
+            else:
+                raise BenchError(f"{self.folder} already holds a run; --resume finishes it, --force replaces it "
+                                 "(the old files move to a replaced-TIME folder inside), or use another --out")
+        (self.folder / "renders").mkdir(exist_ok=True)
+
+    def _resume(self, header: dict) -> None:
+        previous = read_results(self.folder)
+        before, now = _identity(previous), _identity(header)
+        differ = [k for k in now if before.get(k) != now[k]]
+        if differ:
+            raise BenchError(f"{self.folder}: --resume of a different run: {', '.join(differ)} differ(s) from the "
+                             "one in the folder; use another --out, or --force to replace it")
+        self.doc["rows"] = previous["rows"]
+        self.doc["started"] = previous.get("started", header.get("started"))
+        for key in ("ablation", "references"):
+            if key in previous:
+                self.doc[key] = previous[key]
+
+    def close(self) -> None:
+        """Release the folder's lock (also released when the process ends)."""
+        if self._lock is not None:
+            self._lock.close()
+            self._lock = None
 
     @property
     def done(self) -> set[tuple]:
@@ -44,26 +82,28 @@ class ResultsStore:
         import pandas as pd
         table = pd.DataFrame([{c: r.get(c) for c in COLUMNS} for r in self.doc["rows"]], columns=list(COLUMNS))
         write_atomic(self.folder / "results.csv", table.to_csv(index=False).encode())
+        regions = pd.DataFrame(region_rows(self.doc["rows"]), columns=list(REGION_COLUMNS))
+        write_atomic(self.folder / "regions.csv", regions.to_csv(index=False).encode())
 
 
-def read_json(path: Path, what: str, fix: str):
-    """A JSON file's content, or one BenchError naming the file: missing (with `fix`) or unreadable."""
+def _lock(folder: Path):
+    """An exclusive lock on DIR/.lock for this process, or a BenchError when another run holds it."""
+    import fcntl
+    handle = open(folder / ".lock", "a+")
     try:
-        return json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise BenchError(f"{path}: no {what} file; {fix}") from None
-    except (OSError, ValueError) as e:
-        raise BenchError(f"{path}: not a readable {what} file ({e}); {fix}") from None
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        raise BenchError(f"{folder} is in use by another shadebench run; wait for it or use another --out") from None
+    return handle
 
 
-def read_results(folder) -> dict:
-    """DIR/results.json, checked: a clear error for a missing or malformed file or an unknown schema."""
-    path = Path(folder)
-    path = path / "results.json" if path.is_dir() else path
-    doc = read_json(path, "results", f"run `shadebench run --out {path.parent}` first")
-    if not isinstance(doc, dict) or "rows" not in doc:
-        raise BenchError(f"{path}: not a shadebench results file (no 'rows')")
-    if doc.get("schema_version") != SCHEMA_VERSION:
-        raise BenchError(f"{path}: schema version {doc.get('schema_version')!r}, this shadebench reads "
-                         f"{SCHEMA_VERSION}; rerun with this version")
-    return doc
+def _move_aside(folder: Path) -> Path:
+    """Move a previous run's outputs into DIR/replaced-TIME/ (nothing is deleted)."""
+    from datetime import datetime
+    aside = folder / f"replaced-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    aside.mkdir()
+    for name in OUTPUTS:
+        if (folder / name).exists():
+            (folder / name).rename(aside / name)
+    return aside

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import time
+import warnings
 from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
@@ -14,10 +15,11 @@ import meshes
 from meshes.lod import DEFAULT_METHOD, DEFAULT_TARGETS
 from reports import analysis
 from reports.html import write_answer
-from reports.schema import render_name
+from reports.schema import KEY, render_name, row_key
 from shading import GLContext, Renderer, Scene, effects_for, load_scene
 from shading import calibration as calibration_draw
 from shading.renderer import apply_overrides
+from shading.scene import region_parts, unknown_material_overrides
 from shading.sampling import DEFAULT_SAMPLINGS, SINGLE, Sampling, parse_samplings
 
 from . import costmodel, metrics
@@ -60,6 +62,8 @@ class RunConfig:
     reference_factor: int = REFERENCE_FACTOR   # the reference has reference_factor^2 shaded samples a pixel
     check_factor: int = CHECK_FACTOR           # the denser picture the reference is checked against; 0: none
     resume: bool = False
+    force: bool = False                 # replace a run already in `out` (its files move aside)
+    frame: str = "body"                 # what the camera frames: "body" (meshes.framing) or "all" parts
     ablate: bool = False
     extra_defines: dict = field(default_factory=dict)  # test-only shader switches, recorded in the results
     normal_matrix_error: bool = False   # test-only: a wrong normal matrix, to check the accuracy gate
@@ -74,10 +78,12 @@ class RunConfig:
 
 @dataclass(frozen=True, eq=False)
 class Reference:
-    """The ground truth of one view at one size: the picture (h, w, 3) float64 in [0, 1] and its highlights."""
+    """The ground truth of one view at one size: the picture (h, w, 3) float64 in [0, 1], its highlights, and
+    per region the (h, w) bool mask of the pixels its parts cover in it."""
 
     image: np.ndarray
     highlights: metrics.Highlights
+    regions: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -89,6 +95,7 @@ class SizeContext:
     references: dict
     calibration: object
     finest: dict = field(default_factory=dict)
+    frame: tuple | None = None          # (center, radius) of the original model: every level is seen alike
     sampling_terms: dict = field(default_factory=dict)  # view -> the sampling cause's highlight SSIM
 
     def sampling_term(self, view: int) -> float:
@@ -104,29 +111,85 @@ class SizeContext:
 def run_sweep(config: RunConfig, *, log=print) -> Path:
     """Run the sweep into config.out; returns the folder. Rows are saved as each case finishes; answer.json is
     written at the end."""
+    started = time.perf_counter()
     scene = load_scene(config.scene) if config.scene else Scene()
-    sizes = [tuple(s) for s in (config.sizes or [scene.resolution])]
+    sizes = _unique("size", [tuple(int(v) for v in s) for s in (config.sizes or [scene.resolution])])
     samplings = parse_samplings(config.samplings)
     _check_reference(config, samplings)
+    _check_memory(sizes, config)
     model = meshes.load(config.model)
     ladder_progress = Progress(len(set(config.lods)), "ladder")
     levels = meshes.lod_ladder(model, config.lods, method=config.method,
                                progress=lambda i, n, label: ladder_progress.step(label))
     views = list(range(len(scene.views)))
+    framed = meshes.framing(model, frame=config.frame)
+    unknown = unknown_material_overrides(scene, [p.material for p in model.parts])
+    if unknown:
+        warnings.warn(f"{scene.source}: [materials] override(s) of no material of {model.name}, ignored: "
+                      f"{', '.join(unknown)}", stacklevel=2)
     with GLContext() as gl:
         header = _header(config, scene, model, levels, sizes, samplings, views, gl)
-        store = ResultsStore(config.out, header, resume=config.resume)
-        todo = {k for k in map(tuple, header["planned"]) if k not in store.done}
-        if config.resume:
-            log(f"resume: {len(store.doc['rows'])} rows kept, {len(todo) // 2} case(s) to run")
-        progress = Progress(len(todo) // 2, "sweep")
-        for size in sizes:
-            if any(k[-2:] == size for k in todo):
-                _run_size(gl, scene, size, samplings, levels, views, todo, config, store, progress)
-        if config.ablate:
-            store.doc["ablation"] = _ablation(gl, scene, sizes[0], levels, config, progress_log=log)
-        _finish(store, config)
+        header["wall_seconds"] = {"total": 0.0, "timed_frames": 0.0, "regions": 0.0}
+        header["frame"] = {"frame": config.frame, "center": framed.center, "radius": framed.radius,
+                           "outside_parts": list(framed.outside_parts)}
+        store = ResultsStore(config.out, header, resume=config.resume, force=config.force)
+        try:
+            done = store.done
+            todo = [dict(zip(KEY, k)) for k in map(tuple, header["planned"]) if k not in done]
+            if config.resume:
+                log(f"resume: {len(store.doc['rows'])} rows kept, {len(todo) // 2} case(s) to run")
+            progress = Progress(len(todo) // 2, "sweep")
+            for size in sizes:
+                if _pending(todo, width=size[0], height=size[1]):
+                    _run_size(gl, scene, size, samplings, levels, views, todo, config, store, progress, framed[:2])
+            if config.ablate:
+                store.doc["ablation"] = _ablation(gl, scene, sizes[0], levels, config, framed[:2], progress_log=log)
+            _finish(store, config, started, log)
+        finally:
+            store.close()
     return store.folder
+
+
+def _pending(todo: list[dict], **match) -> list[dict]:
+    """The planned cases still to run that match every given key field."""
+    return [c for c in todo if all(c[k] == v for k, v in match.items())]
+
+
+def _unique(what: str, values: list) -> list:
+    """The values in order without repeats; a repeat is merged with a warning naming it."""
+    out = list(dict.fromkeys(values))
+    if len(out) < len(values):
+        repeats = sorted({"x".join(map(str, v)) if isinstance(v, tuple) else str(v)
+                          for v in values if values.count(v) > 1})
+        warnings.warn(f"{what} {', '.join(repeats)} given more than once: run once", stacklevel=3)
+    return out
+
+
+def _check_memory(sizes, config: RunConfig) -> None:
+    """Refuse, before any work, a size whose reference GL cannot draw, or whose pictures and metric maps would
+    not fit in the memory this machine has free (the denser check is skipped, with a note, where GL cannot)."""
+    k = config.reference_factor
+    for w, h in sizes:
+        if max(w, h) * k > 16384:
+            raise BenchError(f"size {w}x{h}: its reference is drawn {k}x{k} times larger, {w * k}x{h * k}, over "
+                             f"the 16384 a side GL allows; the largest size is {16384 // k} pixels a side")
+    # The reference's framebuffer (RGBA8 + depth) and its read-back, then about 40 float64 maps of the picture
+    # in the metrics (SSIM keeps ~10 arrays per call, FLIP its own).
+    need = max(w * h * (k * k * 11 + 40 * 8 * 3) for w, h in sizes)
+    free = _available_memory()
+    if free is not None and need > free:
+        raise BenchError(f"size {max(sizes, key=lambda s: s[0] * s[1])} needs about {need / 2**30:.1f} GiB and "
+                         f"{free / 2**30:.1f} GiB is free; give a smaller --sizes")
+
+
+def _available_memory() -> int | None:
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
 
 
 def _check_reference(config: RunConfig, samplings) -> None:
@@ -142,18 +205,21 @@ def _check_reference(config: RunConfig, samplings) -> None:
 def _header(config, scene, model, levels, sizes, samplings, views, gl) -> dict:
     finest = levels[-1]
     k = config.reference_factor
-    return {"model": model.name, "source": str(config.model), "scene": scene.to_dict(),
+    return {"model": model.name, "model_hash": model.content_hash, "method": config.method,
+            "source": str(config.model), "scene": scene.to_dict(),
             "environment": fingerprint(gl), "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
             "ladder": [lv.info() for lv in levels],
             "samplings": [{"sampling": s.name, "kind": s.kind, "samples": s.samples, "shaded_samples":
                            s.shaded_samples, "description": s.describe()} for s in samplings],
             "targets": list(config.targets),
-            "planned": [[model.name, lv.label, m, s.name, s.samples, v, w, h] for (w, h) in sizes for s in samplings
-                        for lv in levels for v in views for m in MODES],
+            "planned": [list(row_key({"model": model.name, "lod": lv.label, "mode": m, "sampling": s.name,
+                                      "samples": s.samples, "view": v, "width": w, "height": h}))
+                        for (w, h) in sizes for s in samplings for lv in levels for v in views for m in MODES],
             "timing_plan": asdict(config.plan),
             "reference": {"lod": finest.label, "mode": "fragment", "sampling": f"ssaa{k * k}",
                           "samples_per_pixel": k * k, "checked_against": config.check_factor ** 2 or None},
             "references": [],
+            "regions": _regions(scene, model),
             "calibration": {"version": calibration_draw.VERSION, "draw": calibration_draw.DESCRIPTION},
             "test_switches": {"defines": config.extra_defines, "normal_matrix_error": config.normal_matrix_error},
             "parts": [{"name": p.name, "material": p.material.name, "triangles": p.triangle_count,
@@ -163,13 +229,24 @@ def _header(config, scene, model, levels, sizes, samplings, views, gl) -> dict:
                             "skipped_parts": list(model.diagnostics.skipped_parts)}}
 
 
-def _run_size(gl, scene, size, samplings, levels, views, todo, config, store, progress) -> None:
-    references = _references(gl, scene, size, levels[-1], views, config, store)
+def _regions(scene, model) -> dict:
+    """The scene's regions on this model: {name: {patterns, parts (indices), part_names}}; a pattern that
+    matches no part is one warning naming it."""
+    names = [p.name for p in model.parts]
+    parts, unmatched = region_parts(scene, names)
+    if unmatched:
+        warnings.warn(f"region pattern(s) matching no part of {model.name}: {', '.join(unmatched)}", stacklevel=3)
+    return {name: {"patterns": list(scene.regions[name]), "parts": indices,
+                   "part_names": [names[i] for i in indices]} for name, indices in parts.items()}
+
+
+def _run_size(gl, scene, size, samplings, levels, views, todo, config, store, progress, frame) -> None:
+    references = _references(gl, scene, size, levels[-1], views, config, store, frame)
     calibration = calibration_draw.Calibration(gl, size)
     try:
-        context = SizeContext(size, references, calibration)
+        context = SizeContext(size, references, calibration, frame=frame)
         for sampling in samplings:
-            if any(k[3] == sampling.name and k[-2:] == size for k in todo):
+            if _pending(todo, sampling=sampling.name, width=size[0], height=size[1]):
                 _run_sampling(gl, scene, context, sampling, levels, views, todo, config, store, progress)
     finally:
         calibration.release()
@@ -182,15 +259,14 @@ def _run_sampling(gl, scene, context, sampling, levels, views, todo, config, sto
     renderer = Renderer(gl, scene.with_resolution(w, h), context.size, sampling)
     renderer.normal_matrix_error = config.normal_matrix_error
     context.finest, context.sampling_terms = {}, {}
-    model_name = store.doc["model"]
     try:
         for level in reversed(levels):
-            pending = [v for v in views if (model_name, level.label, "vertex", sampling.name, sampling.samples, v,
-                                            w, h) in todo]
+            pending = sorted({c["view"] for c in _pending(todo, lod=level.label, sampling=sampling.name, width=w,
+                                                           height=h)})
             finest = level is levels[-1]
             if not pending and not finest:
                 continue
-            mesh = renderer.upload(level.model)
+            mesh = renderer.upload(level.model, context.frame)
             try:
                 if finest:
                     for v in (v for v in views if v not in pending):
@@ -208,8 +284,13 @@ def _run_sampling(gl, scene, context, sampling, levels, views, todo, config, sto
         renderer.release()
 
 
-def _finish(store: ResultsStore, config: RunConfig) -> None:
+def _finish(store: ResultsStore, config: RunConfig, started: float, log) -> None:
     rows = store.doc["rows"]
+    spent = store.doc["wall_seconds"]
+    spent["total"] = time.perf_counter() - started
+    if spent["timed_frames"] > 0:
+        log(f"wall time {spent['total']:.0f} s, {spent['total'] / spent['timed_frames']:.2f}x the "
+            f"{spent['timed_frames']:.0f} s of timed frames; regions (id pass and metrics) {spent['regions']:.1f} s")
     store.doc["cost_model"] = {
         mode: {s: costmodel.fit([r["frame_ms"] for r in sel], [r["triangles"] for r in sel],
                                 [r["width"] * r["height"] for r in sel])
@@ -222,48 +303,72 @@ def _finish(store: ResultsStore, config: RunConfig) -> None:
 
 
 # References ---------------------------------------------------------------------------------------------------
-def _supersampled(gl, scene, size, factor: int, model, views, specular_only=None) -> dict:
-    """Per view: (picture, specular-only picture or None) of `model` per fragment, drawn factor x factor times
-    larger and box-filtered down, (h, w, 3) float64 in [0, 1]; the second with `specular_only` effects."""
+def _supersampled(gl, scene, size, factor: int, model, frame, views, specular_only=None, regions=None,
+                  spent: dict | None = None) -> dict:
+    """Per view: (picture, specular-only picture or None, region masks) of `model` per fragment, drawn factor x
+    factor times larger and box-filtered down, (h, w, 3) float64 in [0, 1]; the second with `specular_only`
+    effects; the third, with `regions` ({name: part indices}), the pixels at least half of whose samples show
+    one of the region's parts."""
     w, h = size
     renderer = Renderer(gl, scene.with_resolution(w * factor, h * factor), (w * factor, h * factor), SINGLE)
-    mesh = renderer.upload(model)
+    mesh = renderer.upload(model, frame)
 
     def picture(view, effects=None):
         renderer.draw(mesh, "fragment", view, effects=effects, background=None if effects is None else (0, 0, 0))
         return metrics.downsample(renderer.read_u8(), factor) / 255.0
+
+    def masks(view):
+        if not regions:
+            return {}
+        start = time.perf_counter()
+        ids = renderer.part_ids(mesh, view) + 1  # 0 is the background
+        out = {}
+        for name, parts in regions.items():
+            member = np.zeros(len(model.parts) + 1, dtype=np.uint8)
+            member[np.asarray(parts, dtype=np.int64) + 1] = 1
+            out[name] = metrics.downsample(member[ids][..., None], factor)[..., 0] >= 0.5
+        if spent is not None:
+            spent["regions"] = spent.get("regions", 0.0) + time.perf_counter() - start
+        return out
     try:
-        return {v: (picture(v), picture(v, specular_only) if specular_only else None) for v in views}
+        return {v: (picture(v), picture(v, specular_only) if specular_only else None, masks(v)) for v in views}
     finally:
         mesh.release()
         renderer.release()
 
 
-def _references(gl, scene, size, finest, views, config, store) -> dict:
+def _references(gl, scene, size, finest, views, config, store, frame) -> dict:
     """Per view: the reference (per-fragment, finest level, reference_factor^2 shaded samples a pixel) and its
     highlight mask from a specular-only pass of the same; the reference is checked against a denser one."""
     w, h = size
     fx = effects_for(scene, [apply_overrides(p.material, scene) for p in finest.model.parts])
     specular_only = replace(fx, ambient=False, diffuse=False) if fx.specular else None
-    pictures = _supersampled(gl, scene, size, config.reference_factor, finest.model, views, specular_only)
+    regions = {name: r["parts"] for name, r in (store.doc.get("regions") or {}).items()}
+    pictures = _supersampled(gl, scene, size, config.reference_factor, finest.model, frame, views, specular_only,
+                             regions, store.doc["wall_seconds"])
     references = {}
+    background = np.round(np.asarray(scene.background, dtype=np.float64) * 255) / 255
     for v in views:
-        image, spec = pictures[v]
+        image, spec, masks = pictures[v]
+        if np.abs(image - background).max() < 0.5 / 255:
+            raise BenchError(f"view {v} ({scene.views[v].name or 'unnamed'}) shows nothing of the model at {w}x{h}: "
+                             "every pixel is background; check the view's angles and distance and the model's size")
         found = metrics.highlights(spec) if spec is not None else metrics.no_highlights(
             image.shape[:2], "no specular term: the scene and materials call for none (Ks or Cs is 0 everywhere), "
                              "so there are no highlights to judge")
-        references[v] = Reference(image, found)
+        references[v] = Reference(image, found, masks)
         save_png(store.folder / "renders" / render_name("reference", view=v, width=w, height=h), image)
-        save_png(store.folder / "renders" / render_name("highlights", view=v, width=w, height=h),
-                 np.repeat(found.mask[..., None], 3, axis=2).astype(float))
-    checks = _check_against_denser(gl, scene, size, finest, views, references, config)
+        for kind, region, mask in [("highlights", None, found.mask)] + [("region", n, m) for n, m in masks.items()]:
+            save_png(store.folder / "renders" / render_name(kind, view=v, width=w, height=h, region=region),
+                     np.repeat(mask[..., None], 3, axis=2).astype(float))
+    checks = _check_against_denser(gl, scene, size, finest, frame, views, references, config)
     entries = [e for e in store.doc.get("references", []) if (e["width"], e["height"]) != size]
     entries += [{"width": w, "height": h, "view": v, **references[v].highlights.info(), **checks[v]} for v in views]
     store.doc["references"] = entries
     return references
 
 
-def _check_against_denser(gl, scene, size, finest, views, references, config) -> dict:
+def _check_against_denser(gl, scene, size, finest, frame, views, references, config) -> dict:
     """Per view: how far the reference is from the same picture with check_factor^2 samples a pixel (SSIM over
     the picture and over its highlights), or why that was not measured."""
     k = config.check_factor
@@ -273,7 +378,7 @@ def _check_against_denser(gl, scene, size, finest, views, references, config) ->
     if max(w, h) * k > 16384:
         return {v: {"check_note": f"not checked: {w * k}x{h * k} is over the 16384 a side GL allows"}
                 for v in views}
-    denser = _supersampled(gl, scene, size, k, finest.model, views)
+    denser = _supersampled(gl, scene, size, k, finest.model, frame, views)
     out = {}
     for v in views:
         ref = references[v]
@@ -313,7 +418,9 @@ def _case(renderer, context, mesh, level, view, sampling: Sampling, config, stor
     submit_ms = renderer.last_submit_s * 1e3
     if finest:
         context.finest[view] = images["fragment"]
-    accuracy = _accuracy(images, context.references[view], context.finest[view], context.sampling_term(view))
+    spent = store.doc["wall_seconds"]
+    spent["timed_frames"] += float(sum(sum(s) for s in timing.samples))
+    accuracy = _accuracy(images, context.references[view], context.finest[view], context.sampling_term(view), spent)
     common = {"model": store.doc["model"], **_level_columns(level), "sampling": sampling.name,
               "samples": sampling.samples, "shaded_samples": sampling.shaded_samples, "view": view,
               "view_name": renderer.scene.views[view].name, "width": context.size[0], "height": context.size[1],
@@ -363,14 +470,16 @@ def _gpu_columns(gpu_ns, frame_ms: float, note: str) -> dict:
     return {"gpu_ms": gpu_ms, "gpu_note": ""}
 
 
-def _accuracy(images: dict, reference: Reference, finest_fragment: np.ndarray, sampling: float) -> dict:
+def _accuracy(images: dict, reference: Reference, finest_fragment: np.ndarray, sampling: float,
+              spent: dict | None = None) -> dict:
     """Per mode: the error against the reference (whole, highlights, PSNR, FLIP) and the highlight SSIM split by
     cause, each on the reference's highlight mask:
     shading  : this picture against per-fragment at the same level and samples (1 for per-fragment);
     geometry : per-fragment at this level against per-fragment at the finest level, same samples;
     sampling : per-fragment at the finest level with these samples against the reference (given: it is the
       same for every level, SizeContext.sampling_term).
-    bounded_by names the cause with the lowest of the three."""
+    bounded_by names the cause with the lowest of the three. The region metrics' time is added to
+    spent["regions"]."""
     found = reference.highlights
 
     def highlight(a, b) -> metrics.Masked:
@@ -387,7 +496,12 @@ def _accuracy(images: dict, reference: Reference, finest_fragment: np.ndarray, s
         causes = {"shading": shading[mode] if found.pixels else float("nan"), "geometry": geometry,
                   "sampling": sampling}
         finite = {c: v for c, v in causes.items() if np.isfinite(v)}
-        out[mode] = {"ssim_pair": float(pair.mean()), "ssim_ref": float(ref_map.mean()),
+        start = time.perf_counter()
+        regions = {name: _region(name, mask, found, ref_map, pair if mode == "vertex" else None)
+                   for name, mask in reference.regions.items()}
+        if spent is not None:
+            spent["regions"] = spent.get("regions", 0.0) + time.perf_counter() - start
+        out[mode] = {"regions": regions, "ssim_pair": float(pair.mean()), "ssim_ref": float(ref_map.mean()),
                      "ssim_highlight_ref": total.value,
                      **{f"ssim_highlight_{c}": v for c, v in causes.items()},
                      "bounded_by": min(finite, key=finite.get) if finite else "",
@@ -395,6 +509,24 @@ def _accuracy(images: dict, reference: Reference, finest_fragment: np.ndarray, s
                      "highlight_pixels": total.pixels, "highlight_threshold": found.threshold,
                      "highlight_note": total.reason}
     return out
+
+
+def _region(name: str, mask: np.ndarray, found: metrics.Highlights, ref_map, pair_map) -> dict:
+    """A region's highlight SSIMs against the reference and against per-fragment (pair_map None: this is the
+    per-fragment picture, 1), on the region's pixels that are highlights; NaN with the reason where the region
+    is not visible or holds no highlight."""
+    pixels = int(mask.sum())
+    inside = mask & found.mask
+    reason = (f"region {name} is not visible in this view" if not pixels else
+              f"region {name} holds no highlight in this view" if not inside.any() else "")
+    reason = reason or found.reason
+    total = metrics.masked_mean(ref_map, inside, empty_reason=reason)
+    if pair_map is None:
+        shading = 1.0 if total.pixels else float("nan")
+    else:
+        shading = metrics.masked_mean(pair_map, inside, empty_reason=reason).value
+    return {"ssim_highlight_ref": total.value, "ssim_highlight_shading": shading, "pixels": pixels,
+            "highlight_pixels": total.pixels, "note": total.reason}
 
 
 def _save_pictures(store, images, lod, sampling, view, size) -> None:
@@ -407,12 +539,12 @@ def _save_pictures(store, images, lod, sampling, view, size) -> None:
 
 
 # Ablation -----------------------------------------------------------------------------------------------------
-def _ablation(gl, scene, size, levels, config, progress_log=print) -> list[dict]:
+def _ablation(gl, scene, size, levels, config, frame, progress_log=print) -> list[dict]:
     """What each effect costs: full shader against the variant without it, interleaved, per mode, at the level
     nearest the original, view 0, one sample a pixel."""
     level = min(levels, key=lambda lv: abs(np.log(lv.fraction)))
     renderer = Renderer(gl, scene.with_resolution(*size), size)
-    mesh = renderer.upload(level.model)
+    mesh = renderer.upload(level.model, frame)
     fx = renderer.effects(mesh)
     out = []
     try:

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from .schema import CAUSES, KEY, clean, row_key
+from .schema import CAUSES, KEY, clean, region_column, row_key
 
 __all__ = ["ACCURACY", "TARGETS", "answer", "clean", "per_configuration", "table"]
 
@@ -27,12 +27,27 @@ CAUSE_WORDS = {"shading": "shading (per-vertex interpolates colours)",
                "sampling": "sampling (too few samples a pixel for the highlights)"}
 MODE_WORDS = {"vertex": "per-vertex", "fragment": "per-fragment"}
 _RAW = ("samples_ms", "ratios", "calibration_ratios")
+REGION_SSIMS = ("ssim_highlight_ref", "ssim_highlight_shading")
 _BOOTSTRAP, _SEED = 2000, 20041
 
 
 def table(doc: dict) -> pd.DataFrame:
-    """The case rows without the raw per-frame lists."""
-    return pd.DataFrame([{k: v for k, v in r.items() if k not in _RAW} for r in doc["rows"]])
+    """The case rows without the raw per-frame lists; each region's metrics as columns
+    'ssim_highlight_ref[REGION]' and 'ssim_highlight_shading[REGION]'."""
+    def flat(r):
+        out = {k: v for k, v in r.items() if k not in _RAW and k != "regions"}
+        for name, metrics in (r.get("regions") or {}).items():
+            for m in REGION_SSIMS:
+                value = metrics.get(m)
+                out[region_column(m, name)] = math.nan if value is None else value
+        return out
+    return pd.DataFrame([flat(r) for r in doc["rows"]])
+
+
+def region_names(df: pd.DataFrame) -> list[str]:
+    """The regions that have columns in the table, in their order."""
+    prefix = f"{ACCURACY}["
+    return [c[len(prefix):-1] for c in df.columns if c.startswith(prefix)]
 
 
 def _time_draws(samples_per_view: list) -> np.ndarray:
@@ -69,17 +84,18 @@ def per_configuration(doc: dict, df: pd.DataFrame | None = None) -> pd.DataFrame
                if np.isfinite(draws).any() else math.nan, "frame_ms_ci_high": float(np.nanquantile(draws, 0.975))
                if np.isfinite(draws).any() else math.nan, "cost_ratio": float(g["cost_ratio"].median()),
                "ssim_ref": _mean(g["ssim_ref"]), "flip_ref": _mean(g["flip_ref"]), ACCURACY: _mean(g[ACCURACY]),
-               **{f"ssim_highlight_{c}": _mean(g[f"ssim_highlight_{c}"]) for c in CAUSES}, "draws": draws}
+               **{f"ssim_highlight_{c}": _mean(g[f"ssim_highlight_{c}"]) for c in CAUSES}, "draws": draws,
+               **{region_column(m, r): _mean(g[region_column(m, r)]) for r in region_names(df) for m in REGION_SSIMS}}
         terms = {c: row[f"ssim_highlight_{c}"] for c in CAUSES if np.isfinite(row[f"ssim_highlight_{c}"])}
         row["bounded_by"] = min(terms, key=terms.get) if terms else ""
         out.append(row)
     return pd.DataFrame(out).sort_values(["width", "height", "mode", "sampling", "triangles"]).reset_index(drop=True)
 
 
-def _config(r) -> dict:
+def _config(r, column: str = ACCURACY) -> dict:
     return {"mode": r["mode"], "lod": r["lod"], "sampling": r["sampling"], "samples": int(r["samples"]),
             "triangles": int(r["triangles"]), "width": int(r["width"]), "height": int(r["height"]),
-            ACCURACY: float(r[ACCURACY]), "frame_ms": float(r["frame_ms"]),
+            ACCURACY: float(r[ACCURACY]), "accuracy": float(r[column]), "frame_ms": float(r["frame_ms"]),
             "frame_ms_ci": [float(r["frame_ms_ci_low"]), float(r["frame_ms_ci_high"])],
             "bounded_by": r["bounded_by"]}
 
@@ -111,26 +127,29 @@ def _ms(c: dict) -> str:
     return f"{c['frame_ms']:.2f} ms [{lo:.2f}, {hi:.2f}]"
 
 
-def _target(configs: pd.DataFrame, target: float) -> dict:
-    """The cheapest configuration reaching `target`, and the cheapest of the other mode; or the bounding cause."""
-    judged = configs[np.isfinite(configs[ACCURACY])]
+def _target(configs: pd.DataFrame, target: float, column: str = ACCURACY, where: str = "") -> dict:
+    """The cheapest configuration whose `column` reaches `target`, and the cheapest of the other mode; or the
+    best one and (for the whole picture) the cause that bounds it. `where` starts the sentence ('On the
+    headlights, ')."""
+    judged = configs[np.isfinite(configs[column])]
     if judged.empty:
         return {"target": target, "reached": False, "bounded_by": None,
-                "sentence": f"Highlight SSIM {target}: there are no highlights to judge."}
-    reach = judged[judged[ACCURACY] >= target].sort_values("frame_ms")
+                "sentence": _capital(f"{where}highlight SSIM {target}: there are no highlights to judge.")}
+    reach = judged[judged[column] >= target].sort_values("frame_ms")
     if reach.empty:
-        best = judged.sort_values(ACCURACY, ascending=False).iloc[0]
-        c = _config(best)
-        cause = c["bounded_by"]
+        best = judged.sort_values(column, ascending=False).iloc[0]
+        c = _config(best, column)
+        cause = c["bounded_by"] if column == ACCURACY else ""
         term = best[f"ssim_highlight_{cause}"] if cause else math.nan
+        because = (f", bounded by {CAUSE_WORDS.get(cause, 'an unknown cause')}" if cause else "") + (
+            f" (that term alone is {term:.3f})" if np.isfinite(term) else "")
         return {"target": target, "reached": False, "bounded_by": cause or None, "best": c,
-                "sentence": f"No configuration reaches highlight SSIM {target}: the best, {_name(c)}, reaches "
-                            f"{c[ACCURACY]:.3f}, bounded by {CAUSE_WORDS.get(cause, 'an unknown cause')}"
-                            + (f" (that term alone is {term:.3f})." if np.isfinite(term) else ".")}
+                "sentence": _capital(f"{where}no configuration reaches highlight SSIM {target}: the best, "
+                                     f"{_name(c)}, reaches {c['accuracy']:.3f}{because}.")}
     best = reach.iloc[0]
-    c = _config(best)
+    c = _config(best, column)
     out = {"target": target, "reached": True, "configuration": c, "other_mode": None}
-    sentence = f"Highlight SSIM {target}: cheapest is {_name(c)}, {_ms(c)} a frame ({c[ACCURACY]:.3f})"
+    sentence = f"{where}highlight SSIM {target}: cheapest is {_name(c)}, {_ms(c)} a frame ({c['accuracy']:.3f})"
     other = reach[reach["mode"] != best["mode"]]
     if other.empty:
         out["other_mode_note"] = f"{MODE_WORDS['vertex' if c['mode'] == 'fragment' else 'fragment']} shading " \
@@ -138,13 +157,13 @@ def _target(configs: pd.DataFrame, target: float) -> dict:
         sentence += f"; {out['other_mode_note']}."
     else:
         o = other.iloc[0]
-        oc = {**_config(o), **_difference(best, o)}
+        oc = {**_config(o, column), **_difference(best, o)}
         out["other_mode"] = oc
         lo, hi = oc["difference_ms_ci"]
         sentence += (f"; the cheapest {MODE_WORDS[oc['mode']]} is level {oc['lod']} with "
-                     f"{sampling_words(oc['sampling'])}, "
-                     f"{_ms(oc)}, {oc['difference_ms']:+.2f} ms [{lo:+.2f}, {hi:+.2f}].")
-    out["sentence"] = sentence
+                     f"{sampling_words(oc['sampling'])}, {_ms(oc)}, {oc['difference_ms']:+.2f} ms "
+                     f"[{lo:+.2f}, {hi:+.2f}].")
+    out["sentence"] = _capital(sentence)
     return out
 
 
@@ -158,36 +177,56 @@ def _match_level(configs: pd.DataFrame) -> str | None:
     return original[0] if original else tri.index[int(np.argmin(np.abs(np.log(tri.values / tri.median()))))]
 
 
-def _seed_question(configs: pd.DataFrame, sampling: str) -> dict:
-    """To match per-fragment's highlight accuracy at level L, how many triangles per-vertex needs, and what
-    that costs a frame."""
+def _seed_question(configs: pd.DataFrame, sampling: str, column: str = ACCURACY, where: str = "") -> dict:
+    """To match per-fragment's highlight accuracy (`column`) at level L, how many triangles per-vertex needs,
+    and what that costs a frame."""
     at = configs[configs["sampling"] == sampling]
     level = _match_level(at)
     frag = at[(at["mode"] == "fragment") & (at["lod"] == level)]
-    if frag.empty or not np.isfinite(frag[ACCURACY].iloc[0]):
+    words = f"{where}with {sampling_words(sampling)}"
+    if frag.empty or not np.isfinite(frag[column].iloc[0]):
         return {"sampling": sampling, "level": level, "matched": False,
-                "sentence": f"With {sampling_words(sampling)}: no per-fragment highlight accuracy to match at "
-                            f"{level}."}
+                "sentence": _capital(f"{words}: no per-fragment highlight accuracy to match at {level}.")}
     f = frag.iloc[0]
-    goal = float(f[ACCURACY])
-    vertex = at[(at["mode"] == "vertex") & np.isfinite(at[ACCURACY])]
-    match = vertex[vertex[ACCURACY] >= goal - MATCH_TOLERANCE].sort_values("frame_ms")
-    out = {"sampling": sampling, "level": level, "fragment": _config(f), "matched": not match.empty}
-    lead = (f"With {sampling_words(sampling)}: to match per-fragment's highlight accuracy at level {level} "
-            f"({goal:.3f}, {_ms(_config(f))})")
+    goal = float(f[column])
+    vertex = at[(at["mode"] == "vertex") & np.isfinite(at[column])]
+    match = vertex[vertex[column] >= goal - MATCH_TOLERANCE].sort_values("frame_ms")
+    out = {"sampling": sampling, "level": level, "fragment": _config(f, column), "matched": not match.empty}
+    lead = (f"{words}: to match per-fragment's highlight accuracy at level {level} "
+            f"({goal:.3f}, {_ms(_config(f, column))})")
     if match.empty:
-        b = vertex.sort_values(ACCURACY, ascending=False).iloc[0] if not vertex.empty else None
-        out["sentence"] = lead + ", per-vertex is not enough on any level of this sweep" + (
-            f" (best {b[ACCURACY]:.3f} at {b['lod']})." if b is not None else ".")
+        b = vertex.sort_values(column, ascending=False).iloc[0] if not vertex.empty else None
+        out["best_vertex"] = None if b is None else _config(b, column)
+        out["sentence"] = _capital(lead + ", per-vertex is not enough on any level of this sweep" + (
+            f" (best {b[column]:.3f} at {b['lod']})." if b is not None else "."))
         return out
     v = match.iloc[0]
-    vc = {**_config(v), **_difference(f, v)}
+    vc = {**_config(v, column), **_difference(f, v)}
     times = v["triangles"] / f["triangles"]
     lo, hi = vc["difference_ms_ci"]
     out.update(vertex=vc, triangles_ratio=float(times), percent=float(100 * vc["difference_ms"] / f["frame_ms"]))
-    out["sentence"] = (lead + f", per-vertex needs {times:.3g} times the triangles (level {v['lod']}, "
-                       f"{v[ACCURACY]:.3f}), which costs {vc['difference_ms']:+.2f} ms [{lo:+.2f}, {hi:+.2f}] "
-                       f"({out['percent']:+.0f}%) a frame.")
+    needs = "needs" if times > 1 else "already matches it with"
+    effect = "costs" if vc["difference_ms"] >= 0 else "saves"
+    out["sentence"] = _capital(lead + f", per-vertex {needs} {times:.3g} times the triangles (level {v['lod']}, "
+                               f"{v[column]:.3f}), which {effect} {abs(vc['difference_ms']):.2f} ms "
+                               f"[{lo:+.2f}, {hi:+.2f}] ({out['percent']:+.0f}%) a frame.")
+    return out
+
+
+def _capital(text: str) -> str:
+    return text[0].upper() + text[1:] if text else text
+
+
+def _regions(configs: pd.DataFrame, targets, region_list) -> list[dict]:
+    """Per region: the cheapest configuration reaching each target on the region's highlights, and the seed's
+    question there per sampling (the lab's remark about the headlights, measured)."""
+    out = []
+    for region in region_list:
+        column = region_column(ACCURACY, region)
+        where = "on all parts, " if region == "all" else f"on the {region}, "
+        out.append({"region": region, "targets": [_target(configs, t, column, where) for t in targets],
+                    "per_sampling": [_seed_question(configs, s, column, where)
+                                     for s in dict.fromkeys(configs["sampling"])]})
     return out
 
 
@@ -222,6 +261,8 @@ def answer(doc: dict, targets=None) -> dict:
            "match_tolerance": MATCH_TOLERANCE, "reference_check": reference_check(doc, targets), "sizes": [],
            "sentences": []}
     configs = per_configuration(doc)
+    regions = region_names(configs)
+    out["regions"] = {name: (doc.get("regions") or {}).get(name, {}).get("part_names", []) for name in regions}
     if configs.empty:
         out["note"] = "no finished case: nothing to answer"
         return out
@@ -231,12 +272,15 @@ def answer(doc: dict, targets=None) -> dict:
         out["sentences"].append(out["note"][0].upper() + out["note"][1:] + ".")
     for (w, h), at in configs.groupby(["width", "height"], sort=False):
         size = {"width": int(w), "height": int(h), "targets": [_target(at, t) for t in targets],
-                "per_sampling": [_seed_question(at, s) for s in dict.fromkeys(at["sampling"])]}
+                "per_sampling": [_seed_question(at, s) for s in dict.fromkeys(at["sampling"])],
+                "regions": _regions(at, targets, regions)}
         out["sizes"].append(size)
         prefix = f"{w}x{h}: " if configs[["width", "height"]].drop_duplicates().shape[0] > 1 else ""
         if "note" not in out:
             out["sentences"] += [prefix + t["sentence"] for t in size["targets"]]
             out["sentences"] += [prefix + s["sentence"] for s in size["per_sampling"]]
+            out["region_sentences"] = out.get("region_sentences", []) + [
+                prefix + s["sentence"] for r in size["regions"] for s in r["per_sampling"]]
     return out
 
 

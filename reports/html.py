@@ -2,15 +2,18 @@
 from __future__ import annotations
 
 import base64
+import html as html_text
 import io
 import json
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from . import analysis, plots
-from .schema import render_name
+from .schema import read_results, render_name
 
 TEMPLATES = Path(__file__).parent / "templates"
 SUMMARY_COLUMNS = ["lod", "sampling", "mode", "triangles", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high",
@@ -18,32 +21,22 @@ SUMMARY_COLUMNS = ["lod", "sampling", "mode", "triangles", "frame_ms", "frame_ms
                    "ssim_highlight_sampling", "bounded_by", "cost_ratio"]
 
 
-class ReportError(ValueError):
-    """A results folder the report cannot read; the message says the fix."""
-
-
-def _read(folder: Path) -> dict:
-    path = folder / "results.json"
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ReportError(f"{path}: no results file; run `shadebench run --out {folder}` first") from None
-    except (OSError, ValueError) as e:
-        raise ReportError(f"{path}: not a readable results file ({e})") from None
-    if not isinstance(doc, dict) or not isinstance(doc.get("rows"), list):
-        raise ReportError(f"{path}: not a shadebench results file (no 'rows')")
-    return doc
-
-
 def _write_atomic(path: Path, data: bytes) -> None:
-    """Through a temporary file, so a reader never sees half a report (reports/ imports no mesh code, so
+    """Through a temporary file, so a reader never sees half a report; removed again when writing fails (a full
+    disk); readable as the umask allows, as an ordinary file would be (reports/ imports no mesh code, so
     meshes.cache.write_atomic is not used here)."""
-    import os
-    import tempfile
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "wb") as f:
-        f.write(data)
-    os.replace(tmp, path)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
 
 
 def _data_uri(png: bytes) -> str:
@@ -77,11 +70,15 @@ def _strongest_highlight(mask_path: Path, box: int) -> tuple[int, int] | None:
     return int(r + b // 2), int(c + b // 2)
 
 
-def _crop(path: Path, center, box: int, zoom: int = 3) -> str | None:
+def _crop(path: Path, center, box: int, zoom: int = 3, outline: np.ndarray | None = None) -> str | None:
+    """A box x box crop around `center` (row, col), zoomed; with `outline` (h, w) bool, its edge drawn yellow."""
     import matplotlib.image
     if not path.exists() or center is None:
         return None
-    image = matplotlib.image.imread(str(path))[..., :3]
+    image = matplotlib.image.imread(str(path))[..., :3].copy()
+    if outline is not None:
+        from scipy.ndimage import binary_erosion
+        image[outline & ~binary_erosion(outline)] = (1.0, 0.85, 0.0)
     h, w = image.shape[:2]
     b = min(box, h, w)
     r0 = int(np.clip(center[0] - b // 2, 0, h - b))
@@ -115,6 +112,39 @@ def _pictures(folder: Path, doc: dict, df: pd.DataFrame) -> list[dict]:
                  for s in samplings for lod in chosen]
         out.append({"view": int(view), "name": name, "size": f"{w}x{h}", "reference": _file_uri(path("reference")),
                     "crop_reference": _crop(path("reference"), center, box), "rows": rows, "crops": crops})
+    return out
+
+
+def _mask(path: Path) -> np.ndarray | None:
+    import matplotlib.image
+    return matplotlib.image.imread(str(path))[..., 0] > 0.5 if path.exists() else None
+
+
+def _region_pictures(folder: Path, df: pd.DataFrame, regions: list[str]) -> list[dict]:
+    """Per region and view of the first size where it is visible: the reference with the region outlined, and
+    per-vertex | per-fragment at the level nearest the original, first sampling, cropped around the region."""
+    if df.empty or not regions:
+        return []
+    renders = folder / "renders"
+    w, h = int(df.width.iloc[0]), int(df.height.iloc[0])
+    sampling = df.sampling.iloc[0]
+    lod = df.iloc[(np.log(df.fraction.astype(float))).abs().argsort().iloc[0]]["lod"]
+    out = []
+    for region in regions:
+        for view in sorted(df.view.unique()):
+            def path(kind, **kw):
+                return renders / render_name(kind, view=int(view), width=w, height=h, **kw)
+            mask = _mask(path("region", region=region))
+            if mask is None or not mask.any():
+                continue
+            rows, cols = np.nonzero(mask)
+            center = (int(rows.mean()), int(cols.mean()))
+            box = int(min(max(np.ptp(rows), np.ptp(cols), 32) * 1.2, min(w, h)))
+            zoom = max(1, 240 // box)
+            crops = {"reference": _crop(path("reference"), center, box, zoom, outline=mask)}
+            for mode in ("vertex", "fragment"):
+                crops[mode] = _crop(path(mode, lod=lod, sampling=sampling), center, box, zoom, outline=mask)
+            out.append({"region": region, "view": int(view), "lod": lod, "sampling": sampling, **crops})
     return out
 
 
@@ -172,7 +202,7 @@ def build_report(folder) -> Path:
     returns the HTML path."""
     import jinja2
     folder = Path(folder)
-    doc = _read(folder)
+    doc = read_results(folder)
     df = analysis.table(doc)
     configs = analysis.per_configuration(doc, df)
     answer = analysis.answer(doc)
@@ -186,19 +216,21 @@ def build_report(folder) -> Path:
     full_columns = [c for c in FULL_COLUMNS if c in df.columns]
     summary = summary_table(configs)
     ladder = pd.DataFrame(doc.get("ladder", []))
-    env = doc.get("environment", {})
+    env = doc.get("environment") or {}
     env_rows = [(k, v) for k, v in env.items() if k != "packages"] + \
                [(f"package {k}", v) for k, v in (env.get("packages") or {}).items()]
     loader = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=True)
     loader.filters["fmt"] = _fmt
     html = loader.get_template("report.html.j2").render(
-        doc=doc, answer=answer, missing=missing,
+        doc=doc, answer=answer, missing=missing, environment=env, scene=doc.get("scene") or {},
+        reference=doc.get("reference") or {},
         charts=[(t, _data_uri(p)) for t, p in _charts(doc, df, configs)],
         pictures=_pictures(folder, doc, df), summary=summary.to_dict("records"), summary_columns=list(summary.columns),
         rows=df[full_columns].to_dict("records") if not df.empty else [], full_columns=full_columns,
         ladder=ladder.to_dict("records"), ladder_columns=list(ladder.columns), env_rows=env_rows,
         behaviour=analysis.decimation_behaviour(configs), cost_model=_cost_model_rows(doc), gate=gate,
-        references=doc.get("references") or [], parts=list(doc.get("diagnostics", {}).get("skipped_parts", [])))
+        references=doc.get("references") or [], regions=_region_pictures(folder, df, analysis.region_names(df)),
+        region_parts=doc.get("regions") or {}, parts=list(doc.get("diagnostics", {}).get("skipped_parts", [])))
     _write_atomic(folder / "report.html", html.encode())
     _write_atomic(folder / "summary.md", _markdown(doc, answer, summary, missing, gate).encode())
     write_answer(folder, doc)
@@ -213,10 +245,12 @@ def _cost_model_rows(doc: dict) -> list[dict]:
 
 
 def _markdown(doc, answer, summary: pd.DataFrame, missing, gate) -> str:
-    lines = [f"# shadebench: {doc.get('model')}", "",
+    lines = [f"# shadebench: {html_text.escape(str(doc.get('model')))}", "",
              f"GL: {doc.get('environment', {}).get('gl_renderer', 'unknown')}; started {doc.get('started')}, "
              f"finished {doc.get('finished') or 'not finished'}", ""]
     lines += ["## The answer", ""] + [f"- {s}" for s in answer["sentences"]] + [""]
+    if answer.get("region_sentences"):
+        lines += ["## Regions", ""] + [f"- {s}" for s in answer["region_sentences"]] + [""]
     if not summary.empty:
         lines.append(summary.to_markdown(index=False, floatfmt=".3f") if _has_tabulate() else
                      "```\n" + summary.to_string(index=False) + "\n```")
