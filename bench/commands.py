@@ -53,9 +53,12 @@ def cmd_render(args) -> int:
     size = args.size or scene.resolution
     with GLContext() as gl:
         renderer = Renderer(gl, scene, size)
-        mesh = renderer.upload(model, framed[:2])
-        image = renderer.render(mesh, args.mode, args.view)
-        renderer.release()
+        try:
+            mesh = renderer.upload(model, framed[:2])
+            image = renderer.render(mesh, args.mode, args.view)
+            mesh.release()
+        finally:
+            renderer.release()
         gl_renderer = gl.renderer
     save_png(args.out, image)
     print(f"{args.out}: {model.name}, {model.triangle_count} triangles, {args.mode} lighting, view {args.view}, "
@@ -152,7 +155,8 @@ def cmd_run(args) -> int:
                               max_frames=max(config.plan.max_frames, args.frames or 0))
     start = time.perf_counter()
     folder = run_sweep(config)
-    print(f"{folder}: results.json, results.csv, renders/ in {time.perf_counter() - start:.0f} s")
+    print(f"{folder}: results.json, results.csv, regions.csv, answer.json, renders/ in "
+          f"{time.perf_counter() - start:.0f} s")
     if not args.no_report:
         from reports.html import build_report
         try:

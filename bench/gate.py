@@ -71,7 +71,7 @@ def make_baseline(folder, out) -> dict:
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"), "from": str(folder),
         "results_schema_version": doc["schema_version"],
         **{k: doc.get(k) for k in ("model", "source", "scene", "environment", "calibration", "timing_plan",
-                                   "reference", "started", "finished")},
+                                   "reference", "frame", "started", "finished")},
         "ladder": [{"lod": lv["lod"], "triangles": lv["triangles"]} for lv in doc.get("ladder", [])],
         "rows": [{k: r.get(k) for k in BASELINE_FIELDS} for r in doc["rows"]],
     }
@@ -127,6 +127,12 @@ def check_comparable(baseline: dict, current: dict, baseline_path, current_path)
                          f"({(baseline.get('scene') or {}).get(differs)!r} against "
                          f"{(current.get('scene') or {}).get(differs)!r}); run with the baseline's scene or make "
                          "a new baseline")
+    for field_name, what in (("reference", "reference picture (level, samples)"), ("frame", "framing")):
+        b, c = baseline.get(field_name), current.get(field_name)
+        if json.dumps(b, sort_keys=True) != json.dumps(c, sort_keys=True):
+            raise BenchError(f"{baseline_path} and {current_path} differ in their {what} ({field_name}: {b!r} "
+                             f"against {c!r}); accuracy against different references does not compare: run with "
+                             "the baseline's settings or make a new baseline")
     b_cal = (baseline.get("calibration") or {}).get("version")
     c_cal = (current.get("calibration") or {}).get("version")
     if b_cal != c_cal:

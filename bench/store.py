@@ -35,20 +35,20 @@ class ResultsStore:
     run is refused unless `resume` (which keeps its rows, and refuses where the run's identity differs) or
     `force` (which moves the old outputs into DIR/replaced-TIME/)."""
 
-    def __init__(self, folder: Path, header: dict, *, resume: bool = False, force: bool = False):
+    def __init__(self, folder: Path, header: dict, *, resume: bool = False, force: bool = False, lock=None):
         self.folder = Path(folder)
-        self.folder.mkdir(parents=True, exist_ok=True)
-        self._lock = _lock(self.folder)
+        self._lock = lock or claim(self.folder, resume=resume, force=force)
         self.doc = {"schema_version": SCHEMA_VERSION, **header, "rows": [], "finished": None}
-        if (self.folder / "results.json").exists():
-            if resume:
-                self._resume(header)
-            elif force:
-                _move_aside(self.folder)
-            else:
-                raise BenchError(f"{self.folder} already holds a run; --resume finishes it, --force replaces it "
-                                 "(the old files move to a replaced-TIME folder inside), or use another --out")
-        (self.folder / "renders").mkdir(exist_ok=True)
+        try:
+            if (self.folder / "results.json").exists():
+                if resume:
+                    self._resume(header)
+                else:  # claim() refused it unless force
+                    _move_aside(self.folder)
+            (self.folder / "renders").mkdir(exist_ok=True)
+        except BaseException:
+            self.close()
+            raise
 
     def _resume(self, header: dict) -> None:
         previous = read_results(self.folder)
@@ -86,6 +86,21 @@ class ResultsStore:
         write_atomic(self.folder / "regions.csv", regions.to_csv(index=False).encode())
 
 
+def claim(folder: Path, *, resume: bool = False, force: bool = False):
+    """Lock DIR for this run (before any long work), refusing a folder another run holds, or one that holds a
+    finished or interrupted run unless `resume` or `force`; returns the lock for ResultsStore."""
+    if resume and force:
+        raise BenchError("--resume keeps the run in the folder and --force replaces it: give one of them")
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    handle = _lock(folder)
+    if (folder / "results.json").exists() and not (resume or force):
+        handle.close()
+        raise BenchError(f"{folder} already holds a run; --resume finishes it, --force replaces it (the old files "
+                         "move to a replaced-TIME folder inside), or use another --out")
+    return handle
+
+
 def _lock(folder: Path):
     """An exclusive lock on DIR/.lock for this process, or a BenchError when another run holds it."""
     import fcntl
@@ -101,7 +116,12 @@ def _lock(folder: Path):
 def _move_aside(folder: Path) -> Path:
     """Move a previous run's outputs into DIR/replaced-TIME/ (nothing is deleted)."""
     from datetime import datetime
-    aside = folder / f"replaced-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
+    aside = folder / f"replaced-{stamp}"
+    n = 1
+    while aside.exists():
+        n += 1
+        aside = folder / f"replaced-{stamp}-{n}"
     aside.mkdir()
     for name in OUTPUTS:
         if (folder / name).exists():

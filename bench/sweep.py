@@ -28,7 +28,7 @@ from .errors import BenchError
 from .images import save_png
 from .progress import Progress
 from .stats import ratio_summary, summarize
-from .store import ResultsStore
+from .store import ResultsStore, claim
 from .timing import TimingPlan, measure_interleaved, measure_pair
 
 MODES = ("vertex", "fragment")
@@ -112,6 +112,14 @@ def run_sweep(config: RunConfig, *, log=print) -> Path:
     """Run the sweep into config.out; returns the folder. Rows are saved as each case finishes; answer.json is
     written at the end."""
     started = time.perf_counter()
+    lock = claim(config.out, resume=config.resume, force=config.force)  # refuse a busy folder before any work
+    try:
+        return _sweep(config, started, lock, log)
+    finally:
+        lock.close()
+
+
+def _sweep(config: RunConfig, started: float, lock, log) -> Path:
     scene = load_scene(config.scene) if config.scene else Scene()
     sizes = _unique("size", [tuple(int(v) for v in s) for s in (config.sizes or [scene.resolution])])
     samplings = parse_samplings(config.samplings)
@@ -128,11 +136,12 @@ def run_sweep(config: RunConfig, *, log=print) -> Path:
         warnings.warn(f"{scene.source}: [materials] override(s) of no material of {model.name}, ignored: "
                       f"{', '.join(unknown)}", stacklevel=2)
     with GLContext() as gl:
+        _check_samplings(gl, samplings)
         header = _header(config, scene, model, levels, sizes, samplings, views, gl)
         header["wall_seconds"] = {"total": 0.0, "timed_frames": 0.0, "regions": 0.0}
         header["frame"] = {"frame": config.frame, "center": framed.center, "radius": framed.radius,
                            "outside_parts": list(framed.outside_parts)}
-        store = ResultsStore(config.out, header, resume=config.resume, force=config.force)
+        store = ResultsStore(config.out, header, resume=config.resume, force=config.force, lock=lock)
         try:
             done = store.done
             todo = [dict(zip(KEY, k)) for k in map(tuple, header["planned"]) if k not in done]
@@ -178,7 +187,8 @@ def _check_memory(sizes, config: RunConfig) -> None:
     need = max(w * h * (k * k * 11 + 40 * 8 * 3) for w, h in sizes)
     free = _available_memory()
     if free is not None and need > free:
-        raise BenchError(f"size {max(sizes, key=lambda s: s[0] * s[1])} needs about {need / 2**30:.1f} GiB and "
+        w, h = max(sizes, key=lambda s: s[0] * s[1])
+        raise BenchError(f"size {w}x{h} needs about {need / 2**30:.1f} GiB and "
                          f"{free / 2**30:.1f} GiB is free; give a smaller --sizes")
 
 
@@ -196,10 +206,18 @@ def _check_reference(config: RunConfig, samplings) -> None:
     shaded = config.reference_factor ** 2
     if shaded < 16:
         raise BenchError(f"the reference needs at least 16 shaded samples a pixel (4x4), got {shaded}")
-    top = max(samplings, key=lambda s: s.shaded_samples)
-    if top.shaded_samples >= shaded:
-        raise BenchError(f"--samples {top.name} shades {top.shaded_samples} samples a pixel, as many as the "
-                         f"reference ({shaded}): the reference must stand above every candidate; ask for fewer")
+    top = max(samplings, key=lambda s: s.samples)
+    if top.samples >= shaded:
+        raise BenchError(f"--samples {top.name} has {top.samples} samples a pixel, as many as the reference "
+                         f"({shaded}): the reference must stand above every candidate; ask for fewer")
+
+
+def _check_samplings(gl, samplings) -> None:
+    """Refuse, before any case, an MSAA sample count this GL cannot make."""
+    for s in samplings:
+        if s.kind == "msaa" and s.samples > gl.ctx.max_samples:
+            raise BenchError(f"--samples {s.name}: this GL ({gl.renderer}) allows at most {gl.ctx.max_samples} "
+                             f"MSAA samples; ask for msaa{gl.ctx.max_samples} or fewer")
 
 
 def _header(config, scene, model, levels, sizes, samplings, views, gl) -> dict:
@@ -415,7 +433,6 @@ def _case(renderer, context, mesh, level, view, sampling: Sampling, config, stor
                                   _frame(renderer, mesh, "fragment", view, defines, not gpu_note),
                                   context.calibration.frame], config.plan, clock=config.clock)
     images = {mode: renderer.read(mode).astype(np.float64) for mode in MODES}
-    submit_ms = renderer.last_submit_s * 1e3
     if finest:
         context.finest[view] = images["fragment"]
     spent = store.doc["wall_seconds"]
@@ -424,14 +441,15 @@ def _case(renderer, context, mesh, level, view, sampling: Sampling, config, stor
     common = {"model": store.doc["model"], **_level_columns(level), "sampling": sampling.name,
               "samples": sampling.samples, "shaded_samples": sampling.shaded_samples, "view": view,
               "view_name": renderer.scene.views[view].name, "width": context.size[0], "height": context.size[1],
-              "effects": renderer.effects(mesh).label(), "batch": timing.batch, "submit_ms": submit_ms,
+              "effects": renderer.effects(mesh).label(), "batch": timing.batch,
               "calibration_ms": float(np.median(timing.samples[2]) * 1e3)}
     cost = ratio_summary(timing.ratios(1, 0))
     rows = []
     for index, mode in enumerate(MODES):
         stats = summarize(np.asarray(timing.samples[index]) * 1e3)
         relative = ratio_summary(timing.ratios(index, 2))
-        rows.append({**common, "mode": mode, "frames": stats["n"], "frame_ms": stats["median"],
+        rows.append({**common, "mode": mode, "submit_ms": renderer.submit_s[mode] * 1e3, "frames": stats["n"],
+                     "frame_ms": stats["median"],
                      "frame_ms_p10": stats["p10"], "frame_ms_p90": stats["p90"], "frame_ms_iqr": stats["iqr"],
                      "frame_ms_ci_low": stats["ci_low"], "frame_ms_ci_high": stats["ci_high"],
                      **_gpu_columns(timing.gpu[index], stats["median"], gpu_note),

@@ -31,12 +31,16 @@ def key(*parts) -> str:
 
 
 def write_atomic(path: Path, data: bytes) -> None:
-    """Write bytes to path through a temporary file in the same folder, so a reader never sees half a file."""
+    """Write bytes to path through a temporary file in the same folder, so a reader never sees half a file; the
+    file gets the mode the umask gives an ordinary new file (mkstemp's own is 0600, unreadable to others)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -8,6 +8,7 @@ configuration that reaches it, or the cause that bounds the best one.
 from __future__ import annotations
 
 import math
+import zlib
 
 import numpy as np
 import pandas as pd
@@ -50,9 +51,10 @@ def region_names(df: pd.DataFrame) -> list[str]:
     return [c[len(prefix):-1] for c in df.columns if c.startswith(prefix)]
 
 
-def _time_draws(samples_per_view: list) -> np.ndarray:
-    """Bootstrap draws of the mean over views of each view's median frame (ms)."""
-    rng = np.random.default_rng(_SEED)
+def _time_draws(samples_per_view: list, key: str) -> np.ndarray:
+    """Bootstrap draws of the mean over views of each view's median frame (ms). Each configuration (`key`)
+    resamples with its own seed, so two configurations' draws are independent, as their timings were."""
+    rng = np.random.default_rng([_SEED, zlib.crc32(key.encode())])
     total = np.zeros(_BOOTSTRAP)
     for samples in samples_per_view:
         x = np.asarray(samples, dtype=np.float64)
@@ -77,8 +79,9 @@ def per_configuration(doc: dict, df: pd.DataFrame | None = None) -> pd.DataFrame
     raw = {row_key(r): r.get("samples_ms") or [] for r in doc["rows"]}
     out = []
     for (mode, lod, sampling, w, h), g in df.groupby(["mode", "lod", "sampling", "width", "height"], sort=False):
-        draws = _time_draws([raw.get(row_key(r), []) for _, r in g.iterrows()])
-        row = {"mode": mode, "lod": lod, "sampling": sampling, "samples": int(g["samples"].iloc[0]), "width": w,
+        draws = _time_draws([raw.get(row_key(r), []) for _, r in g.iterrows()], f"{mode} {lod} {sampling} {w}x{h}")
+        row = {"mode": mode, "lod": lod, "fraction": float(g["fraction"].iloc[0]), "sampling": sampling,
+               "samples": int(g["samples"].iloc[0]), "width": w,
                "height": h, "triangles": int(g["triangles"].iloc[0]), "views": int(g["view"].nunique()),
                "frame_ms": float(g["frame_ms"].mean()), "frame_ms_ci_low": float(np.nanquantile(draws, 0.025))
                if np.isfinite(draws).any() else math.nan, "frame_ms_ci_high": float(np.nanquantile(draws, 0.975))
@@ -169,12 +172,10 @@ def _target(configs: pd.DataFrame, target: float, column: str = ACCURACY, where:
 
 def _match_level(configs: pd.DataFrame) -> str | None:
     """The level the seed's question starts from: the original, or the level nearest it."""
-    fractions = configs.drop_duplicates("lod")
-    if fractions.empty:
+    levels = configs.drop_duplicates("lod")
+    if levels.empty:
         return None
-    tri = fractions.set_index("lod")["triangles"]
-    original = [lod for lod in tri.index if lod == "original"]
-    return original[0] if original else tri.index[int(np.argmin(np.abs(np.log(tri.values / tri.median()))))]
+    return levels.iloc[int(np.argmin(np.abs(np.log(levels["fraction"].to_numpy(dtype=float)))))]["lod"]
 
 
 def _seed_question(configs: pd.DataFrame, sampling: str, column: str = ACCURACY, where: str = "") -> dict:

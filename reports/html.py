@@ -16,7 +16,7 @@ from . import analysis, plots
 from .schema import read_results, render_name
 
 TEMPLATES = Path(__file__).parent / "templates"
-SUMMARY_COLUMNS = ["lod", "sampling", "mode", "triangles", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high",
+SUMMARY_COLUMNS = ["width", "height", "lod", "sampling", "mode", "triangles", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high",
                    "ssim_highlight_ref", "ssim_highlight_shading", "ssim_highlight_geometry",
                    "ssim_highlight_sampling", "bounded_by", "cost_ratio"]
 
@@ -160,13 +160,14 @@ def summary_table(configs: pd.DataFrame) -> pd.DataFrame:
     if configs.empty:
         return configs
     s = configs[[c for c in SUMMARY_COLUMNS if c in configs.columns]].copy()
-    return s.sort_values(["triangles", "mode"]).reset_index(drop=True)
+    return s.sort_values(["width", "height", "triangles", "sampling", "mode"]).reset_index(drop=True)
 
 
-def write_answer(folder, doc: dict) -> Path:
-    """DIR/answer.json: reports.analysis.answer of the results, machine-readable."""
+def write_answer(folder, doc: dict, answer: dict | None = None) -> Path:
+    """DIR/answer.json: reports.analysis.answer of the results (given, or worked out here), machine-readable."""
     path = Path(folder) / "answer.json"
-    _write_atomic(path, (json.dumps(analysis.clean(analysis.answer(doc)), indent=1) + "\n").encode())
+    answer = analysis.answer(doc) if answer is None else answer
+    _write_atomic(path, (json.dumps(analysis.clean(answer), indent=1) + "\n").encode())
     return path
 
 
@@ -233,7 +234,7 @@ def build_report(folder) -> Path:
         region_parts=doc.get("regions") or {}, parts=list(doc.get("diagnostics", {}).get("skipped_parts", [])))
     _write_atomic(folder / "report.html", html.encode())
     _write_atomic(folder / "summary.md", _markdown(doc, answer, summary, missing, gate).encode())
-    write_answer(folder, doc)
+    write_answer(folder, doc, answer)
     return folder / "report.html"
 
 

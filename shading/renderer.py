@@ -202,13 +202,15 @@ class Renderer:
         self.sampling = sampling
         self.programs = ProgramCache(self.ctx)
         # One target per mode, made on its first frame, so that each mode's last frame stays readable after
-        # interleaved timing. Made here for the first mode, so that a bad sampling fails at once.
-        self._targets = {MODES[0]: _Target(self.ctx, self.programs, self.size, sampling)}
+        # interleaved timing. With several samples one is made here, so that a sampling GL refuses fails at once.
+        self._targets = {} if sampling.kind == "single" else {
+            MODES[0]: _Target(self.ctx, self.programs, self.size, sampling)}
         self._last_mode = MODES[0]
         self._gbuffer = self._ids = None
         self._gbuffer_objects: list = []
         self.last_draw_calls = 0
         self.last_submit_s = 0.0
+        self.submit_s: dict[str, float] = {}  # mode -> CPU time to issue its last frame
         self._setups: dict[tuple, FrameSetup] = {}
         #: Test-only: upload the normal matrix transposed (the inverse instead of the inverse-transpose), a
         #: classic bug, so that tests can check that the accuracy gate catches it.
@@ -314,6 +316,7 @@ class Renderer:
             self._last_mode = mode
         self.last_draw_calls = calls
         self.last_submit_s = time.perf_counter() - start
+        self.submit_s[mode] = self.last_submit_s
 
     def _draw_translucent(self, mesh: GPUMesh, program, groups, setup: FrameSetup, view: int, target) -> None:
         """Translucent groups back to front (by mean view depth), each with its triangles sorted for this view,
@@ -369,8 +372,8 @@ class Renderer:
 
     @property
     def fbo(self):
-        """The resolved framebuffer of the mode drawn last."""
-        return self._targets[self._last_mode].fbo
+        """The resolved framebuffer of the mode drawn last (of the first mode before any frame)."""
+        return self._target_of(self._last_mode).fbo
 
     def read_u8(self, mode: str | None = None) -> np.ndarray:
         """The last frame of `mode` (default: the mode drawn last), resolved, as (height, width, 3) uint8, top

@@ -174,3 +174,17 @@ def test_a_picture_with_nothing_of_the_model_is_an_error(tmp_path, capsys):
     argv = ["run", *TINY, "--model", str(tmp_path / "black.json"), "--scene", str(scene), "--out", str(tmp_path / "o")]
     assert main(argv) == 2
     assert "view 0 (front-left) shows nothing of the model at 96x64" in capsys.readouterr().err
+
+
+def test_an_stl_without_highlights_ablates_and_reports(tmp_path, capsys):
+    # STL carries no material: grey diffuse, no specular. Ablating its only lit term leaves a program without a
+    # normal; every highlight metric is NaN with a reason, and the report and the answer are still written.
+    import trimesh
+    path = tmp_path / "ball.stl"
+    trimesh.creation.icosphere(subdivisions=2).export(path)
+    argv = ["run", *TINY[2:-1], "--model", str(path), "--ablate", "--out", str(tmp_path / "o")]
+    assert main(argv) == 0
+    doc = read_results(tmp_path / "o")
+    assert doc["finished"] and {a["term"] for a in doc["ablation"]} == {"diffuse", "two_sided"}
+    assert all(r["ssim_highlight_ref"] is None and "no specular term" in r["highlight_note"] for r in doc["rows"])
+    assert "no highlights to judge" in (tmp_path / "o" / "report.html").read_text()

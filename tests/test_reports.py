@@ -128,7 +128,8 @@ def test_an_empty_run_still_reports(tmp_path, capsys):
 def test_outputs_follow_the_umask_and_markdown_escapes_the_model_name(hostile_run):
     import stat
     out, _ = hostile_run
-    for name in ("report.html", "summary.md", "answer.json"):
+    for name in ("report.html", "summary.md", "answer.json", "results.json", "results.csv", "regions.csv",
+                 "renders/reference_v0_96x64.png"):
         assert stat.S_IMODE((out / name).stat().st_mode) & 0o044 == 0o044, name  # group and others may read
     assert "&lt;b onmouseover=alert(2)&gt;" in (out / "summary.md").read_text().splitlines()[0]
 
