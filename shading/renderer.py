@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import time
+import weakref
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
@@ -211,7 +212,8 @@ class Renderer:
         self.last_draw_calls = 0
         self.last_submit_s = 0.0
         self.submit_s: dict[str, float] = {}  # mode -> CPU time to issue its last frame
-        self._setups: dict[tuple, FrameSetup] = {}
+        # Per mesh (weakly: a released mesh's id() can come back for the next one), per view and model matrix.
+        self._setups: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
         #: Test-only: upload the normal matrix transposed (the inverse instead of the inverse-transpose), a
         #: classic bug, so that tests can check that the accuracy gate catches it.
         self.normal_matrix_error = False
@@ -231,8 +233,8 @@ class Renderer:
         if not 0 <= view < len(self.scene.views):
             raise ShadingError(f"view {view} does not exist; the scene has views 0..{len(self.scene.views) - 1}")
         m = _check_model_matrix(model_matrix)
-        key = (id(mesh), view, m.tobytes(), self.normal_matrix_error)
-        cached = self._setups.get(key)
+        key = (view, m.tobytes(), self.normal_matrix_error)
+        cached = self._setups.setdefault(mesh, {}).get(key)
         if cached is not None:
             return cached
         linear = m[:3, :3]
@@ -264,7 +266,7 @@ class Renderer:
             "u_coefficients": np.asarray(self.scene.coefficients, "f4").tobytes(),
         }
         setup = FrameSetup(camera, modelview, normal_matrix, bool(np.linalg.det(linear) < 0), uniforms)
-        self._setups[key] = setup
+        self._setups[mesh][key] = setup
         return setup
 
     def program(self, mode: str, effects: Effects, extra_defines: dict | None = None):

@@ -361,3 +361,30 @@ def test_part_ids_give_each_part_exactly_its_pixels(ctx_gl):
     assert np.array_equal(ids == 1, (image[..., 1] > 0) & (image[..., 0] == 0))
     mesh.release()
     renderer.release()
+
+
+def test_a_new_mesh_never_reuses_a_released_meshs_camera(ctx_gl):
+    # A released GPUMesh's id() often comes back for the next one; the per-mesh frame set-up must not (a stale
+    # camera framed the previous model: a flaky SSIM 0.93 where 1.0 was right). Ids of freed meshes are recorded
+    # to show the test meets the case it is about.
+    def moved():
+        p = ball().parts[0]
+        return Model("moved", (Part("moved", p.positions * 0.25 + [0.5, 0, 0], p.triangles, p.normals, p.material),))
+    fresh = Renderer(ctx_gl, Scene(), SIZE)
+    mesh = fresh.upload(moved())
+    expected = fresh.render(mesh, "fragment", 0)
+    mesh.release()
+    fresh.release()
+    renderer = Renderer(ctx_gl, Scene(), SIZE)
+    ids, reused = set(), 0
+    for _ in range(12):
+        for model in (ball(), moved()):
+            mesh = renderer.upload(model)
+            reused += id(mesh) in ids
+            ids.add(id(mesh))
+            image = renderer.render(mesh, "fragment", 0)
+            mesh.release()
+            del mesh
+        assert np.array_equal(image, expected)
+    renderer.release()
+    assert reused > 0
