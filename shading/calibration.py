@@ -68,8 +68,8 @@ class Calibration:
         self._ibo = ctx.buffer(triangles.tobytes())
         self._vao = ctx.vertex_array(self.program, [(self._vbo, "3f", "in_position")], index_buffer=self._ibo,
                                      index_element_size=4)
-        self.fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer(self.size, 4)],
-                                   depth_attachment=ctx.depth_renderbuffer(self.size))
+        self._color, self._depth = ctx.renderbuffer(self.size, 4), ctx.depth_renderbuffer(self.size)
+        self.fbo = ctx.framebuffer(color_attachments=[self._color], depth_attachment=self._depth)
 
     def draw(self) -> None:
         import moderngl
@@ -89,5 +89,5 @@ class Calibration:
         return data.reshape(h, w, 3)[::-1].astype(np.float32) / 255.0
 
     def release(self) -> None:
-        for obj in (self._vao, self._vbo, self._ibo, self.program, self.fbo):
+        for obj in (self._vao, self._vbo, self._ibo, self.program, self.fbo, self._color, self._depth):
             obj.release()

@@ -388,3 +388,14 @@ def test_a_new_mesh_never_reuses_a_released_meshs_camera(ctx_gl):
         assert np.array_equal(image, expected)
     renderer.release()
     assert reused > 0
+
+
+def test_the_calibration_draw_frees_what_it_made(ctx_gl):
+    from shading.calibration import Calibration
+    calibration = Calibration(ctx_gl, (64, 32))
+    calibration.frame()
+    assert calibration.read().max() > 0.5  # the sphere is drawn
+    made = [calibration._vao, calibration._vbo, calibration._ibo, calibration.program, calibration.fbo,
+            calibration._color, calibration._depth]
+    calibration.release()
+    assert all(type(obj.mglo).__name__ == "InvalidObject" for obj in made)
