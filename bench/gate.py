@@ -17,7 +17,7 @@ from meshes.cache import write_atomic
 
 from .errors import BenchError
 from .stats import ratio_of_medians
-from reports.schema import CASE, KEY, case_key, row_key
+from reports.schema import CASE, KEY, case_key, check_rows, row_key
 
 from .store import read_json, read_results
 
@@ -91,15 +91,13 @@ def read_baseline(path) -> dict:
     if doc.get("schema_version") != BASELINE_SCHEMA:
         raise BenchError(f"{path}: baseline schema version {doc.get('schema_version')!r}, this shadebench reads "
                          f"{BASELINE_SCHEMA}; {make}")
-    if not (doc.get("environment") or {}).get("gl_renderer"):
+    environment = doc.get("environment")
+    if not isinstance(environment, dict) or not environment.get("gl_renderer"):
         raise BenchError(f"{path}: field environment.gl_renderer is missing; {make}")
     rows = doc.get("rows")
     if not isinstance(rows, list) or not rows:
         raise BenchError(f"{path}: field 'rows' must be a non-empty list; {make}")
-    for i, row in enumerate(rows):
-        absent = [k for k in (*KEY, "triangles", "ratios", "calibration_ratios") if k not in row]
-        if absent:
-            raise BenchError(f"{path}: rows[{i}] lacks {', '.join(absent)}; {make}")
+    check_rows(rows, path, (*KEY, "triangles", "ratios", "calibration_ratios"))
     return doc
 
 

@@ -160,6 +160,10 @@ def test_other_scene_or_model_is_refused(baseline, tmp_path):
     ('{"kind": "shadebench baseline", "schema_version": 99}', "baseline schema version 99"),
     ('{"kind": "shadebench baseline", "schema_version": 2, "environment": {"gl_renderer": "x"}, '
      '"rows": [{"model": "car"}]}', r"rows\[0\] lacks lod"),
+    ('{"kind": "shadebench baseline", "schema_version": 2, "environment": "llvmpipe", "rows": []}',
+     "environment.gl_renderer is missing"),
+    ('{"kind": "shadebench baseline", "schema_version": 2, "environment": {"gl_renderer": "x"}, "rows": [7]}',
+     r"rows\[0\] is not an object"),
 ])
 def test_bad_baseline_files(tmp_path, capsys, content, message):
     path = tmp_path / "b.json"
