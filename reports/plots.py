@@ -19,10 +19,11 @@ def _figure(width=6.4, height=4.0):
     return fig, ax
 
 
-def _png(fig) -> bytes:
+def _png(fig, layout: bool = True) -> bytes:
     import matplotlib.pyplot as plt
     buffer = io.BytesIO()
-    fig.tight_layout()
+    if layout:
+        fig.tight_layout()
     fig.savefig(buffer, format="png")
     plt.close(fig)
     return buffer.getvalue()
@@ -133,8 +134,10 @@ def causes(configs: pd.DataFrame) -> bytes | None:
         ax.set(yscale="log", title=f"sampling {sampling}", xlabel="level")
         ax.grid(True, alpha=0.3, axis="y")
     axes[0][0].set_ylabel("1 - highlight SSIM (error)")
-    axes[0][0].legend(fontsize=7)
-    return _png(fig)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=5, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    return _png(fig, layout=False)
 
 
 def cost_ratio(df: pd.DataFrame) -> bytes:
