@@ -114,12 +114,8 @@ def _sizes(text: str) -> list[tuple[int, int]]:
 
 
 def _fractions(text: str) -> tuple[float, ...]:
-    values = [parse_lod(t) for t in text.split(",") if t.strip()]
-    if len(set(values)) < len(values):
-        import warnings
-        warnings.warn(f"--lods {text}: a level given more than once (as a label and a fraction?) runs once",
-                      stacklevel=2)
-    return tuple(dict.fromkeys(values))
+    """Levels as fractions; a level given twice is merged, with a warning, by the ladder."""
+    return tuple(parse_lod(t) for t in text.split(",") if t.strip())
 
 
 def _samplings(text: str) -> tuple[str, ...]:

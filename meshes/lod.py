@@ -4,13 +4,14 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import cache
 from . import tolerances as tol
-from .model import Material, MeshError, Model, Part, name_list
+from .model import Material, MeshError, MeshWarning, Model, Part, name_list
 from .normals import face_cross, vertex_normals
 
 DECIMATORS = ("meshoptimizer", "fast-simplification", "pymeshlab")
@@ -413,6 +414,10 @@ def _check_targets(targets) -> list[float]:
                 raise MeshError(f"LOD target {f:g}: above 1 each subdivision multiplies triangles by 4, so give "
                                 "4, 16 or 64")
         out.append(f)
+    repeats = sorted({f for f in out if out.count(f) > 1})
+    if repeats:  # e.g. "5%,0.05": a label and a fraction of one level
+        warnings.warn(f"a level given more than once runs once: {', '.join(f'{f:g}' for f in repeats)}",
+                      MeshWarning, stacklevel=3)
     return sorted(set(out))
 
 
