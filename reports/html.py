@@ -56,11 +56,8 @@ def _encode(image: np.ndarray) -> bytes:
 
 def _strongest_highlight(mask_path: Path, box: int) -> tuple[int, int] | None:
     """Centre (row, col) of the box x box window holding the most highlight pixels."""
-    import matplotlib.image
-    if not mask_path.exists():
-        return None
-    mask = matplotlib.image.imread(str(mask_path))[..., 0] > 0.5
-    if not mask.any():
+    mask = _mask(mask_path)
+    if mask is None or not mask.any():
         return None
     s = np.pad(mask.astype(np.int64).cumsum(0).cumsum(1), ((1, 0), (1, 0)))
     h, w = mask.shape
@@ -116,6 +113,7 @@ def _pictures(folder: Path, doc: dict, df: pd.DataFrame) -> list[dict]:
 
 
 def _mask(path: Path) -> np.ndarray | None:
+    """A mask PNG of renders/ (white where set) as (h, w) bool, or None where the file is absent."""
     import matplotlib.image
     return matplotlib.image.imread(str(path))[..., 0] > 0.5 if path.exists() else None
 
