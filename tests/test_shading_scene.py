@@ -39,14 +39,30 @@ ks = [0.0, 0.0, 0.0]
     ("[[lights]]\nspace = 'model'", "space must be 'view' or 'world'"),
     ("[materials.m]\nshine = 3", "materials.m: unknown key(s) shine"),
     ("resolution = [", "invalid TOML"),
+    ('[[views]]\nazimuth = "35"', "views[0]: view: azimuth must be a number, got '35' (str)"),
+    ("materials = 5", "materials must be a table of [materials.NAME] tables"),
+    ("[[views]]\nazimuth = nan", "views[0].azimuth is nan; every number in a scene must be finite"),
+    ("[[views]]\nazimuth = inf", "views[0].azimuth is inf; every number in a scene must be finite"),
+    ("[[lights]]\nposition = [0, -inf, 0]", "lights[0].position[1] is -inf"),
+    ("[[lights]]\nintensity = nan", "lights[0].intensity is nan"),
+    ("attenuation_distance = 0", "attenuation_distance must be > 0"),
+    ("views = 3", "views must be an array of tables ([[views]] sections)"),
+    ("coefficients = [1, true, 1]", "coefficients must be a list of 3 numbers"),
+    ('[materials.m]\nks = "123"', "materials.m.ks must be a list of 3 numbers"),
+    ("[materials.m]\nopacity = 2", "materials.m: material 'm': field 'opacity' must be in [0.0, 1.0]"),
+    ("[materials]\nm = 1", "materials.m must be a table"),
+    ("regions = 4", "regions must be a table of name = "),
+    ('[regions]\nglass = "*glass*"', "regions.glass must be a non-empty list of name patterns"),
+    ("[regions]\nglass = []", "regions.glass must be a non-empty list of name patterns"),
+    ('[regions]\nglass = ["*glass*", 3]', "regions.glass: every pattern must be a non-empty string, got 3"),
+    ('[regions]\n"" = ["*"]', "regions: a region name must be a non-empty string, got ''"),
 ])
-def test_bad_scene_is_a_clear_error(tmp_path, text, message):
+def test_bad_scene_is_one_error_naming_file_and_key(tmp_path, text, message):
     f = tmp_path / "bad.toml"
     f.write_text(text)
-    with pytest.raises(ShadingError, match=message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")
-                       .replace("]", r"\]")) as err:
+    with pytest.raises(ShadingError) as err:
         load_scene(f)
-    assert "bad.toml" in str(err.value)
+    assert message in str(err.value) and str(f) in str(err.value) and "\n" not in str(err.value)
 
 
 def test_render_cli_with_a_scene(tmp_path, capsys):
