@@ -108,18 +108,22 @@ class SizeContext:
 
 
 # The run ------------------------------------------------------------------------------------------------------
-def run_sweep(config: RunConfig, *, log=print) -> Path:
+def run_sweep(config: RunConfig, *, log=print, gl: GLContext | None = None) -> Path:
     """Run the sweep into config.out; returns the folder. Rows are saved as each case finishes; answer.json is
-    written at the end."""
+    written at the end. `gl`: a context to draw with, which stays open (a suite worker's, made once per
+    process); default: one made and closed here."""
     started = time.perf_counter()
     lock = claim(config.out, resume=config.resume, force=config.force)  # refuse a busy folder before any work
     try:
-        return _sweep(config, started, lock, log)
+        if gl is not None:
+            return _sweep(config, started, lock, log, gl)
+        with GLContext() as own:
+            return _sweep(config, started, lock, log, own)
     finally:
         lock.close()
 
 
-def _sweep(config: RunConfig, started: float, lock, log) -> Path:
+def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
     scene = load_scene(config.scene) if config.scene else Scene()
     sizes = _unique("size", [tuple(int(v) for v in s) for s in (config.sizes or [scene.resolution])])
     samplings = parse_samplings(config.samplings)
@@ -135,27 +139,26 @@ def _sweep(config: RunConfig, started: float, lock, log) -> Path:
     if unknown:
         warnings.warn(f"{scene.source}: [materials] override(s) of no material of {model.name}, ignored: "
                       f"{', '.join(unknown)}", stacklevel=2)
-    with GLContext() as gl:
-        _check_samplings(gl, samplings)
-        header = _header(config, scene, model, levels, sizes, samplings, views, gl)
-        header["wall_seconds"] = {"total": 0.0, "timed_frames": 0.0, "regions": 0.0}
-        header["frame"] = {"frame": config.frame, "center": framed.center, "radius": framed.radius,
-                           "outside_parts": list(framed.outside_parts)}
-        store = ResultsStore(config.out, header, resume=config.resume, force=config.force, lock=lock)
-        try:
-            done = store.done
-            todo = [dict(zip(KEY, k)) for k in map(tuple, header["planned"]) if k not in done]
-            if config.resume:
-                log(f"resume: {len(store.doc['rows'])} rows kept, {len(todo) // 2} case(s) to run")
-            progress = Progress(len(todo) // 2, "sweep")
-            for size in sizes:
-                if _pending(todo, width=size[0], height=size[1]):
-                    _run_size(gl, scene, size, samplings, levels, views, todo, config, store, progress, framed[:2])
-            if config.ablate:
-                store.doc["ablation"] = _ablation(gl, scene, sizes[0], levels, config, framed[:2], progress_log=log)
-            _finish(store, config, started, log)
-        finally:
-            store.close()
+    _check_samplings(gl, samplings)
+    header = _header(config, scene, model, levels, sizes, samplings, views, gl)
+    header["wall_seconds"] = {"total": 0.0, "timed_frames": 0.0, "regions": 0.0}
+    header["frame"] = {"frame": config.frame, "center": framed.center, "radius": framed.radius,
+                       "outside_parts": list(framed.outside_parts)}
+    store = ResultsStore(config.out, header, resume=config.resume, force=config.force, lock=lock)
+    try:
+        done = store.done
+        todo = [dict(zip(KEY, k)) for k in map(tuple, header["planned"]) if k not in done]
+        if config.resume:
+            log(f"resume: {len(store.doc['rows'])} rows kept, {len(todo) // 2} case(s) to run")
+        progress = Progress(len(todo) // 2, "sweep")
+        for size in sizes:
+            if _pending(todo, width=size[0], height=size[1]):
+                _run_size(gl, scene, size, samplings, levels, views, todo, config, store, progress, framed[:2])
+        if config.ablate:
+            store.doc["ablation"] = _ablation(gl, scene, sizes[0], levels, config, framed[:2], progress_log=log)
+        _finish(store, config, started, log)
+    finally:
+        store.close()
     return store.folder
 
 
