@@ -67,6 +67,7 @@ class RunConfig:
     ablate: bool = False
     extra_defines: dict = field(default_factory=dict)  # test-only shader switches, recorded in the results
     normal_matrix_error: bool = False   # test-only: a wrong normal matrix, to check the accuracy gate
+    row_tags: dict = field(default_factory=dict)  # extra columns on every row (a suite's worker and host)
     clock: object = time.perf_counter
 
     @classmethod
@@ -294,7 +295,8 @@ def _run_sampling(gl, scene, context, sampling, levels, views, todo, config, sto
                         context.finest[v] = renderer.render(mesh, "fragment", v,
                                                             extra_defines=config.extra_defines).astype(np.float64)
                 for v in pending:
-                    rows = _case(renderer, context, mesh, level, v, sampling, config, store, finest)
+                    rows = [{**r, **config.row_tags}
+                            for r in _case(renderer, context, mesh, level, v, sampling, config, store, finest)]
                     store.add(rows)
                     progress.step(f"{level.label} {sampling.name} view {v} {w}x{h}: cost ratio "
                                   f"{rows[1]['cost_ratio']:.2f}, highlight SSIM vertex "
