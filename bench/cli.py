@@ -1,4 +1,5 @@
-"""The shadebench command line. Bad input prints one line `shadebench: error: ...` and exits 2."""
+"""The shadebench command line. Bad input prints one line `shadebench: error: ...` and exits 2; a bug prints its
+traceback, says it is a bug, and exits 1."""
 from __future__ import annotations
 
 import argparse
@@ -6,9 +7,14 @@ import sys
 import warnings
 from pathlib import Path
 
+from . import progress
 from .errors import BenchError  # noqa: F401  (re-exported: the CLI's error type)
+from .errors import is_user_error, one_line
 
 EXIT_BAD_INPUT = 2
+EXIT_BUG = 1
+#: Where a bug is reported (README: the repository's issue tracker).
+REPORT_BUGS = "the shadebench repository's issue tracker"
 
 
 def _targets(text: str) -> list[float]:
@@ -20,18 +26,10 @@ def _targets(text: str) -> list[float]:
 
 
 def cmd_fetch(args) -> int:
-    from meshes.fetch import fetch, print_progress
-    folder = fetch(args.name, args.dest, base_url=args.base_url, progress=print_progress)
+    from meshes.fetch import fetch
+    folder = fetch(args.name, args.dest, base_url=args.base_url, progress=progress.callback("fetch", lines=10))
     print(f"{args.name}: {folder} (use --model {args.name})")
     return 0
-
-
-def _progress_printer(what: str):
-    def report(i, n, label):
-        end = "\n" if (i == n or not sys.stderr.isatty()) else ""
-        sys.stderr.write(f"\r{what} {i}/{n}: {label:<12}{end}")
-        sys.stderr.flush()
-    return report
 
 
 def cmd_lod(args) -> int:
@@ -41,7 +39,7 @@ def cmd_lod(args) -> int:
     model = meshes.load(args.model)
     levels = meshes.lod_ladder(model, args.targets, method=args.method, fallback=not args.no_fallback,
                                subdivision=args.subdivision, use_cache=not args.no_cache,
-                               progress=_progress_printer("level"))
+                               progress=progress.callback("level"))
     table = pd.DataFrame([{
         "level": lv.label, "method": lv.method, "requested": lv.requested_triangles,
         "triangles": lv.achieved_triangles, "vertices": lv.vertices,
@@ -71,6 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("name", help="model name: nissan-gtr")
     p.add_argument("--dest", type=Path, help="folder to put the files in (default: ~/.local/share/shadebench/NAME)")
     p.add_argument("--base-url", help="fetch from this mirror instead of the public source")
+    progress.add_quiet_option(p)
     p.set_defaults(func=cmd_fetch)
 
     p = sub.add_parser("lod", help="build and print the LOD ladder of a model",
@@ -90,6 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--subdivision", choices=SUBDIVIDERS, default=SUBDIVIDERS[0],
                    help="subdivision above the original: midpoint keeps the geometry (default), loop smooths it")
     p.add_argument("--no-cache", action="store_true", help="recompute levels instead of reading the cache")
+    progress.add_quiet_option(p)
     p.set_defaults(func=cmd_lod)
 
     _add_later_commands(sub)
@@ -108,34 +108,25 @@ def _one_line_warnings() -> None:
     warnings.showwarning = show
 
 
-def _user_errors() -> tuple[type, ...]:
-    """The error types that mean bad input (each package's own, raised where data enters) or a machine problem
-    (OSError: a missing file, a full disk): printed as one line with exit 2. Anything else is a bug."""
-    from meshes import MeshError
-    from reports.schema import ResultsError
-    from shading import ShadingError
-    return (MeshError, ShadingError, BenchError, ResultsError, OSError)
-
-
 def main(argv: list[str] | None = None) -> int:
     _one_line_warnings()
     parser = build_parser()
     args = parser.parse_args(argv)
+    progress.set_quiet(getattr(args, "quiet", False))
     try:
         return args.func(args)
     except KeyboardInterrupt:
         sys.stderr.write("shadebench: interrupted; finished work is kept\n")
         return 130
-    except _user_errors() as e:
-        message = " ".join(str(e).split())
-        sys.stderr.write(f"shadebench: error: {message}\n")
+    except Exception as e:
+        if not is_user_error(e):
+            import traceback
+            traceback.print_exc()
+            sys.stderr.write(f"shadebench: this is a bug in shadebench, not in your input; please report it to "
+                             f"{REPORT_BUGS} with the traceback above and the command you ran\n")
+            return EXIT_BUG
+        sys.stderr.write(f"shadebench: error: {one_line(e)}\n")
         return EXIT_BAD_INPUT
-    except Exception:
-        import traceback
-        traceback.print_exc()
-        sys.stderr.write("shadebench: this is a bug in shadebench, not in your input; please report it with the "
-                         "traceback above and the command you ran\n")
-        return 1
 
 
 if __name__ == "__main__":

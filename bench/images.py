@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from meshes.cache import write_atomic
+from reports.files import write_atomic
 
 
 def save_png(path: Path, image: np.ndarray) -> None:

@@ -4,12 +4,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import warnings
 import zipfile
 from pathlib import Path
 
 import numpy as np
+
+from reports.files import write_atomic
 
 from .model import MeshWarning
 
@@ -28,23 +29,6 @@ def cache_dir() -> Path:
 def key(*parts) -> str:
     """A hex digest of the JSON form of `parts` and the cache version."""
     return hashlib.sha256(json.dumps([CACHE_VERSION, *parts], sort_keys=True, default=str).encode()).hexdigest()
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write bytes to path through a temporary file in the same folder, so a reader never sees half a file; the
-    file gets the mode the umask gives an ordinary new file (mkstemp's own is 0600, unreadable to others)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def save_arrays(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> None:

@@ -2,13 +2,15 @@
 from __future__ import annotations
 
 import hashlib
+import http.client
 import json
 import os
-import sys
 import urllib.error
 import urllib.request
 from dataclasses import dataclass
 from pathlib import Path
+
+from reports.files import write_atomic
 
 from .model import MeshError
 
@@ -61,7 +63,6 @@ def resolve_registered(name: str) -> Path | None:
 
 
 def _register(name: str, folder: Path) -> None:
-    from .cache import write_atomic
     try:
         table = json.loads(_registry().read_text())
     except (OSError, ValueError):
@@ -82,24 +83,38 @@ def _download(url: str, target: Path, expected: str, timeout: float) -> None:
     """Download url to target via a temporary file; verify length and SHA-256 before the file appears."""
     tmp = target.with_name(f".{target.name}.part")
     try:
+        digest, received, length = _receive(url, tmp, timeout)
+        if length is not None and received != length:
+            raise MeshError(f"{url}: download cut short ({received} of {length} bytes); run the fetch again")
+        if digest != expected:
+            raise MeshError(f"{url}: SHA-256 {digest[:16]}... does not match the expected "
+                            f"{expected[:16]}...; the file changed or the download broke, run the fetch again")
+        os.replace(tmp, target)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _receive(url: str, tmp: Path, timeout: float) -> tuple[str, int, int | None]:
+    """Stream url into tmp: (SHA-256 hex digest, bytes received, the Content-Length promised or None).
+
+    A network failure (refused, reset, timed out, an HTTP error status or a broken response) or a malformed URL
+    is one MeshError naming the URL. An error writing tmp (a full disk, no permission) is the OSError itself: it
+    names the file, and it is not the network's fault.
+    """
+    try:
         with urllib.request.urlopen(url, timeout=timeout) as response, open(tmp, "wb") as out:
-            length = response.headers.get("Content-Length")
+            header = (response.headers.get("Content-Length") or "").strip()
             digest, received = hashlib.sha256(), 0
             for block in iter(lambda: response.read(1 << 16), b""):
                 digest.update(block)
                 out.write(block)
                 received += len(block)
-        if length is not None and received != int(length):
-            raise MeshError(f"{url}: download cut short ({received} of {length} bytes); run the fetch again")
-        if digest.hexdigest() != expected:
-            raise MeshError(f"{url}: SHA-256 {digest.hexdigest()[:16]}... does not match the expected "
-                            f"{expected[:16]}...; the file changed or the download broke, run the fetch again")
-        os.replace(tmp, target)
-    except (urllib.error.URLError, OSError, ValueError) as e:
-        raise MeshError(f"{url}: download failed ({getattr(e, 'reason', e)}); check the network and run the "
-                        "fetch again") from None
-    finally:
-        tmp.unlink(missing_ok=True)
+    except (urllib.error.URLError, http.client.HTTPException, ConnectionError, TimeoutError) as e:
+        raise MeshError(f"{url}: download failed ({getattr(e, 'reason', None) or e}); check the network and "
+                        "run the fetch again") from None
+    except ValueError as e:  # urlopen's "unknown url type"
+        raise MeshError(f"{url}: not a URL to download from ({e}); check --base-url") from None
+    return digest.hexdigest(), received, int(header) if header.isdigit() else None
 
 
 def fetch(name: str, dest: Path | None = None, *, base_url: str | None = None, timeout: float = 60.0,
@@ -107,7 +122,8 @@ def fetch(name: str, dest: Path | None = None, *, base_url: str | None = None, t
     """Download a named model's files into dest (default data_dir()/name), verify each, and register the name.
 
     Files already present with the right SHA-256 are kept, so an interrupted fetch resumes. base_url
-    overrides the source (a mirror, or a local server in tests). progress(i, n, filename) is called per file.
+    overrides the source (a mirror, or a local server in tests). progress(i, n, filename) is called after each
+    file (the CLI passes bench.progress.callback: meshes/ draws no progress of its own).
     Returns the folder. Raises MeshError naming the file on a failed or mismatched download.
     """
     if name not in SOURCES:
@@ -126,14 +142,3 @@ def fetch(name: str, dest: Path | None = None, *, base_url: str | None = None, t
     _register(name, folder)
     return folder
 
-
-def print_progress(i: int, n: int, filename: str) -> None:
-    """A progress callback: a bar on a terminal, a line every 10% otherwise."""
-    if sys.stderr.isatty():
-        done = int(30 * i / n)
-        sys.stderr.write(f"\r[{'#' * done}{'.' * (30 - done)}] {i}/{n} {filename:<14}")
-        if i == n:
-            sys.stderr.write("\n")
-    elif i == n or i % max(1, n // 10) == 0:
-        sys.stderr.write(f"fetched {i}/{n} files\n")
-    sys.stderr.flush()

@@ -9,10 +9,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from reports.files import ShadebenchError
+
 from . import tolerances as tol
 
 
-class MeshError(ValueError):
+class MeshError(ShadebenchError):
     """Bad mesh input. The message names the file or part, the field, and the fix."""
 
 

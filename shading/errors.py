@@ -1,7 +1,8 @@
 """The error type of the shading package."""
+from reports.files import ShadebenchError
 
 
-class ShadingError(ValueError):
+class ShadingError(ShadebenchError):
     """Bad input to shading (a scene file, a matrix, a size) or no usable OpenGL; the message says the fix."""
 
 

@@ -1,4 +1,4 @@
-"""The CLI's lod and fetch commands, and its one-line errors with exit code 2."""
+"""The CLI's lod and fetch commands; its one-line errors with exit code 2, and a bug's traceback with exit 1."""
 import json
 
 import pytest
@@ -67,3 +67,48 @@ def test_nissan_ladder_from_2_to_400_percent(nissan_zip, capsys):
     for r in rows:
         requested, achieved = int(r[2]), int(r[3])
         assert abs(achieved - requested) <= 0.10 * requested, r
+
+
+def _failing(error):
+    def load(*args, **kwargs):
+        raise error
+    return load
+
+
+@pytest.mark.parametrize("error, line", [
+    (PermissionError(13, "Permission denied", "/data/car.zip"), "/data/car.zip: Permission denied"),
+    (IsADirectoryError(21, "Is a directory", "/data/car.obj"), "/data/car.obj: Is a directory"),
+    (NotADirectoryError(20, "Not a directory", "/data/file/x"), "/data/file/x: Not a directory"),
+    (FileExistsError(17, "File exists", "/out/x"), "/out/x: File exists"),
+    (FileNotFoundError(2, "No such file or directory", "/x"), "/x: No such file or directory"),
+    (OSError(28, "No space left on device", "/cache/entry.npz"), "/cache/entry.npz: No space left on device"),
+])
+def test_os_errors_about_the_users_files_are_one_line_and_exit_2(monkeypatch, capsys, error, line):
+    import meshes
+    monkeypatch.setattr(meshes, "load", _failing(error))
+    assert main(["lod", "--model", "any"]) == 2
+    assert capsys.readouterr().err == f"shadebench: error: {line}\n"
+
+
+def test_every_packages_error_is_a_user_error(monkeypatch, capsys):
+    import meshes
+    from bench.errors import BenchError
+    from reports.schema import ResultsError
+    from shading import ShadingError
+    for kind in (meshes.MeshError, ShadingError, BenchError, ResultsError):
+        monkeypatch.setattr(meshes, "load", _failing(kind("m.zip: field 'Kd' must be 3 numbers;\n  give Kd r g b")))
+        assert main(["lod", "--model", "any"]) == 2, kind
+        assert capsys.readouterr().err == "shadebench: error: m.zip: field 'Kd' must be 3 numbers; give Kd r g b\n"
+
+
+@pytest.mark.parametrize("error", [ValueError("setting an array element with a sequence"), KeyError("faces"),
+                                   OSError(9, "Bad file descriptor"), TypeError("unhashable type: 'list'")])
+def test_anything_else_is_a_bug_with_its_traceback_and_exit_1(monkeypatch, capsys, error):
+    import meshes
+    monkeypatch.setattr(meshes, "load", _failing(error))
+    assert main(["lod", "--model", "any"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback (most recent call last):") and type(error).__name__ in err
+    assert err.rstrip().splitlines()[-1].startswith("shadebench: this is a bug in shadebench, not in your input; "
+                                                   "please report it to the shadebench repository's issue tracker")
+    assert "shadebench: error:" not in err

@@ -1,4 +1,5 @@
-"""`shadebench fetch` against a local HTTP server on 127.0.0.1: success, checksum mismatch, cut download."""
+"""`shadebench fetch` against a local HTTP server on 127.0.0.1: success, checksum mismatch, cut download, and the
+CLI's progress lines and one-line errors."""
 import hashlib
 import http.server
 import threading
@@ -70,8 +71,10 @@ def test_checksum_mismatch_leaves_no_file(server, small_source, tmp_path):
     for name, data in small_source.items():
         (root / name).write_bytes(data)
     (root / "part2.json").write_bytes(b'{"vertices": [], "indices": []}')
-    with pytest.raises(MeshError, match="part2.json: SHA-256 .* does not match"):
+    with pytest.raises(MeshError, match=r"^http://127\.0\.0\.1:\d+/part2\.json: SHA-256 [0-9a-f]{16}\.\.\. does not "
+                                        r"match the expected [0-9a-f]{16}\.\.\.; the file changed") as caught:
         fetch.fetch("small", tmp_path / "dest", base_url=url)
+    assert "download failed" not in str(caught.value)  # said once, not wrapped in a network error
     assert sorted(p.name for p in (tmp_path / "dest").iterdir()) == ["part1.json"]
 
 
@@ -80,7 +83,9 @@ def test_cut_download_leaves_no_file(server, small_source, tmp_path):
     for name, data in small_source.items():
         (root / name).write_bytes(data)
     _Handler.cut = {"part3.json"}
-    with pytest.raises(MeshError, match="part3.json: download (cut short|failed)"):
+    size = len(small_source["part3.json"])
+    with pytest.raises(MeshError, match=r"part3\.json: download (cut short \(%d of %d bytes\)|failed \(.*Incomplete)"
+                                        % (size // 2, size)):
         fetch.fetch("small", tmp_path / "dest", base_url=url)
     assert sorted(p.name for p in (tmp_path / "dest").iterdir()) == ["part1.json", "part2.json"]
 
@@ -88,6 +93,42 @@ def test_cut_download_leaves_no_file(server, small_source, tmp_path):
 def test_unreachable_server_is_a_clear_error(small_source, tmp_path):
     with pytest.raises(MeshError, match="download failed"):
         fetch.fetch("small", tmp_path / "dest", base_url="http://127.0.0.1:9/", timeout=2)
+
+
+def test_a_folder_that_cannot_be_written_is_the_os_error_not_a_network_one(server, small_source, tmp_path):
+    root, url = server
+    for name, data in small_source.items():
+        (root / name).write_bytes(data)
+    dest = tmp_path / "dest"
+    dest.mkdir()
+    (dest / ".part1.json.part").mkdir()  # the temporary file's name is taken by a folder
+    with pytest.raises(IsADirectoryError):
+        fetch.fetch("small", dest, base_url=url)
+
+
+def test_the_cli_fetches_with_a_line_a_file_or_quietly(server, small_source, tmp_path, capsys):
+    from bench.cli import main
+    root, url = server
+    for name, data in small_source.items():
+        (root / name).write_bytes(data)
+    dest = tmp_path / "dest"
+    assert main(["fetch", "small", "--dest", str(dest), "--base-url", url]) == 0
+    out, err = capsys.readouterr()
+    assert out == f"small: {dest} (use --model small)\n"
+    assert [line.split(" (")[0] for line in err.splitlines()] == ["fetch 1/3", "fetch 2/3", "fetch 3/3"]
+    assert err.splitlines()[-1].endswith("s) part3.json")
+    assert main(["fetch", "small", "--dest", str(dest), "--base-url", url, "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_the_cli_says_a_failed_download_in_one_line(small_source, tmp_path, capsys):
+    from bench.cli import main
+    assert main(["fetch", "small", "--dest", str(tmp_path / "d"), "--base-url", "http://127.0.0.1:9/"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith("shadebench: error: http://127.0.0.1:9/part1.json: download failed (")
+    assert main(["fetch", "small", "--dest", str(tmp_path / "d"), "--base-url", "nowhere/"]) == 2
+    assert "nowhere/part1.json: not a URL to download from" in capsys.readouterr().err
 
 
 def test_unfetched_name_says_how_to_fetch(monkeypatch, tmp_path):

@@ -86,6 +86,46 @@ def test_crease_split_of_a_cube_gives_face_normals():
     np.testing.assert_allclose(n, vertex_normals(box.vertices, box.faces)[np.unique(box.faces)], atol=1e-6)
 
 
+def _perturbed_icosphere():
+    import trimesh
+    mesh = trimesh.creation.icosphere(subdivisions=3)
+    rng = np.random.default_rng(7)
+    return mesh.vertices * rng.uniform(0.9, 1.1, (len(mesh.vertices), 1)), mesh.faces
+
+
+def _torus():
+    part = torus().parts[0]
+    return part.positions, part.triangles
+
+
+def test_a_regular_icosahedron_agrees_with_trimesh():
+    # Every face is the same equilateral triangle, so trimesh's angle weighting and our area weighting give the
+    # same sums; and both are the unit vertex positions (the icosahedron is inscribed in a sphere).
+    import trimesh
+    ico = trimesh.creation.icosahedron()
+    ours = vertex_normals(ico.vertices, ico.faces)
+    assert np.allclose(ours, trimesh.Trimesh(ico.vertices, ico.faces, process=False).vertex_normals, atol=1e-6)
+    assert np.allclose(ours, ico.vertices / np.linalg.norm(ico.vertices, axis=1, keepdims=True), atol=1e-6)
+
+
+@pytest.mark.parametrize("make", [_perturbed_icosphere, _torus], ids=["perturbed-icosphere", "torus"])
+def test_normals_equal_trimeshs_weighted_by_area(make):
+    # trimesh weights each face by its corner angle at the vertex; given each face's area as the weight instead,
+    # its weighted_vertex_normals computes what ours claims to (test_normals_are_area_weighted) on any mesh
+    # without degenerate faces.
+    import trimesh
+    positions, triangles = make()
+    mesh = trimesh.Trimesh(positions, triangles, process=False)
+    assert mesh.area_faces.min() > 1e-4 * mesh.area_faces.max(), "the comparison needs a mesh without slivers"
+    by_area = trimesh.geometry.weighted_vertex_normals(len(positions), mesh.faces, mesh.face_normals,
+                                                       np.repeat(mesh.area_faces[:, None], 3, axis=1))
+    ours = vertex_normals(positions, triangles)
+    assert ours.shape == by_area.shape == (len(positions), 3)
+    assert np.allclose(ours, by_area, rtol=0, atol=2e-6)
+    # The oracle sees the weighting: on these meshes trimesh's own (angle-weighted) normals differ from ours.
+    assert not np.allclose(ours, mesh.vertex_normals, rtol=0, atol=2e-6)
+
+
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False, width=32)
 
 

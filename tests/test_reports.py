@@ -1,12 +1,15 @@
-"""The report: opened in headless Chromium, hostile names escaped, an interrupted run's missing cases."""
+"""The report: opened in headless Chromium, hostile names escaped, an interrupted run's missing cases; the
+pictures under renders/ decoded and checked against the numbers the results hold for them."""
+import html as html_text
 import json
 import shutil
 import subprocess
-import sys
 
+import numpy as np
 import pytest
 
 from bench.cli import main
+from reports.schema import read_results, render_name
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 SMALL = ["--lods", "0.25,1,4", "--sizes", "96x64", "--frames", "2", "--seconds", "0", "--samples", "1"]
@@ -60,9 +63,15 @@ def test_report_in_a_real_browser(hostile_run, tmp_path):
     window.addEventListener('load', function () {
       var imgs = Array.prototype.slice.call(document.images);
       var bad = imgs.filter(function (i) { return !(i.complete && i.naturalWidth > 0); }).length;
+      var answer = document.querySelector('.answer');
       var result = {images: imgs.length, undecoded: bad, errors: window.__errors,
+                    widths: imgs.map(function (i) { return i.naturalWidth; }),
                     answer: !!document.getElementById('answer-96x64'), results: !!document.getElementById('results'),
-                    tables: document.querySelectorAll('table').length};
+                    answer_rows: document.querySelectorAll('#answer-96x64 tr').length,
+                    headings: Array.prototype.map.call(document.querySelectorAll('h2'),
+                                                       function (h) { return h.textContent; }),
+                    answer_text: answer ? answer.textContent : null,
+                    title: document.title, tables: document.querySelectorAll('table').length};
       var pre = document.createElement('pre'); pre.id = 'probe'; pre.textContent = JSON.stringify(result);
       document.body.appendChild(pre);
     });
@@ -73,15 +82,66 @@ def test_report_in_a_real_browser(hostile_run, tmp_path):
                          timeout=120)
     start = dom.stdout.find('<pre id="probe">')
     assert start >= 0, dom.stderr[-2000:]
-    result = json.loads(dom.stdout[start + len('<pre id="probe">'):dom.stdout.find("</pre>", start)]
-                        .replace("&quot;", '"'))
+    probe_text = dom.stdout[start + len('<pre id="probe">'):dom.stdout.find("</pre>", start)]
+    result = json.loads(html_text.unescape(probe_text))
     assert result["errors"] == []
-    assert result["images"] >= 5 and result["undecoded"] == 0
+    # Every picture decoded: as many <img> as data URIs in the file, each with its width in pixels.
+    assert result["images"] == page.count('src="data:image/png;base64,') >= 5 and result["undecoded"] == 0
+    assert len(result["widths"]) == result["images"] and min(result["widths"]) > 0
+    assert 96 in result["widths"]  # the 96x64 pictures at their own size
     assert result["answer"] and result["results"] and result["tables"] >= 5
-    shot = tmp_path / "report.png"
-    subprocess.run([CHROMIUM, *flags, "--window-size=1300,2000", f"--screenshot={shot}", (out / "report.html").as_uri()],
-                   capture_output=True, timeout=120)
-    assert shot.exists() and shot.stat().st_size > 10_000
+    assert result["headings"][:1] == ["The answer"] and "LOD ladder" in result["headings"]
+    # The browser shows the answer that answer.json holds: each sentence, the names in it unescaped once.
+    answer = json.loads((out / "answer.json").read_text())
+    (size,) = answer["sizes"]
+    assert result["answer_rows"] == 1 + len(size["targets"])
+    shown = " ".join(result["answer_text"].split())
+    assert answer["sentences"] and all(" ".join(s.split()) in shown for s in answer["sentences"])
+    assert "<b onmouseover=alert(2)>" in result["title"]  # the model's name as text: escaped in HTML, not lost
+
+
+def _png(path):
+    from PIL import Image
+    return np.asarray(Image.open(path).convert("RGB"), dtype=np.float64) / 255
+
+
+def test_the_pictures_in_renders_are_the_ones_the_results_describe(hostile_run):
+    """Decode every picture and recompute from it what the results say of it. With one sample a pixel the GL
+    pictures are 8-bit, so their PNGs are exact and the metrics agree to float precision; the reference is
+    float64, its PNG rounded to 8 bits, so metrics against it agree to what that rounding allows."""
+    from bench import metrics
+    out, _ = hostile_run
+    doc = read_results(out)
+    renders = out / "renders"
+    rows = {(r["lod"], r["view"], r["mode"]): r for r in doc["rows"]}
+    assert {(r["sampling"], r["width"], r["height"]) for r in doc["rows"]} == {("1", 96, 64)}
+    references = {e["view"]: e for e in doc["references"]}
+    differing = 0
+    for view in sorted({r["view"] for r in doc["rows"]}):
+        name = dict(view=view, width=96, height=64)
+        reference = _png(renders / render_name("reference", **name))
+        highlights = _png(renders / render_name("highlights", **name))[..., 0] > 0.5
+        everything = _png(renders / render_name("region", region="all", **name))[..., 0] > 0.5
+        assert highlights.sum() == references[view]["pixels"] > 0
+        for lod in sorted({r["lod"] for r in doc["rows"]}):
+            vertex_row, fragment_row = rows[(lod, view, "vertex")], rows[(lod, view, "fragment")]
+            pictures = {mode: _png(renders / render_name(mode, lod=lod, sampling="1", **name))
+                        for mode in ("vertex", "fragment")}
+            for mode, row in (("vertex", vertex_row), ("fragment", fragment_row)):
+                assert row["highlight_pixels"] == highlights.sum()
+                assert row["regions"]["all"]["pixels"] == everything.sum()
+                assert abs(metrics.ssim(pictures[mode], reference) - row["ssim_ref"]) < 2e-3, (lod, view, mode)
+            pair = metrics.ssim_map(pictures["vertex"], pictures["fragment"])
+            assert vertex_row["ssim_pair"] == fragment_row["ssim_pair"]
+            assert pair.mean() == pytest.approx(vertex_row["ssim_pair"], abs=1e-6)
+            assert pair[highlights].mean() == pytest.approx(vertex_row["ssim_highlight_shading"], abs=1e-6)
+            # Where the results say the two modes differ, the pictures differ, and the other way round.
+            assert np.array_equal(pictures["vertex"], pictures["fragment"]) == (vertex_row["ssim_pair"] == 1.0)
+            differing += vertex_row["ssim_pair"] < 1.0
+            heatmap = metrics.difference_heatmap(pictures["vertex"], pictures["fragment"])
+            diff = _png(renders / render_name("diff", lod=lod, sampling="1", **name))
+            assert np.abs(diff - heatmap).max() <= 0.5 / 255 + 1e-9
+    assert differing > 0  # per-vertex and per-fragment differ somewhere, or the comparison above proves little
 
 
 def test_report_of_an_interrupted_run_lists_missing_cases(hostile_run, tmp_path, capsys):
@@ -96,6 +156,19 @@ def test_report_of_an_interrupted_run_lists_missing_cases(hostile_run, tmp_path,
     html = (partial / "report.html").read_text()
     assert "This run is incomplete: 13 planned case(s) are missing" in html
     assert "13 planned case(s) missing" in (partial / "summary.md").read_text()
+
+
+@pytest.mark.parametrize("content, says", [("{", "not a readable gate file"), ("[1, 2]", "not a gate file")])
+def test_a_damaged_gate_file_is_left_out_of_the_report_with_a_warning(hostile_run, tmp_path, capsys, content, says):
+    out, _ = hostile_run
+    folder = tmp_path / "gated"
+    shutil.copytree(out, folder)
+    (folder / "gate.json").write_text(content)
+    assert main(["report", str(folder)]) == 0
+    (warning,) = capsys.readouterr().err.splitlines()
+    assert warning.startswith(f"shadebench: warning: {folder / 'gate.json'}: {says}")
+    assert warning.endswith("the report leaves the gate's verdict out")
+    assert "Gate:" not in (folder / "summary.md").read_text()
 
 
 def test_report_of_a_folder_without_results(tmp_path, capsys):
@@ -146,3 +219,18 @@ def test_a_bug_is_a_traceback_with_exit_1_not_a_bad_input_line(monkeypatch, tmp_
     err = capsys.readouterr().err
     assert "Traceback" in err and "could not be broadcast" in err and "this is a bug in shadebench" in err
     assert "shadebench: error:" not in err
+
+
+def test_write_atomic_makes_the_folder_and_leaves_nothing_behind_when_writing_fails(tmp_path, monkeypatch):
+    import os
+    from reports import files
+    target = tmp_path / "new" / "answer.json"
+    files.write_atomic(target, b"first")
+    assert target.read_bytes() == b"first" and os.listdir(target.parent) == ["answer.json"]
+
+    def full_disk(*args):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(files.os, "replace", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        files.write_atomic(target, b"second")
+    assert target.read_bytes() == b"first" and os.listdir(target.parent) == ["answer.json"]  # no .tmp left

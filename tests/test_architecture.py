@@ -1,0 +1,225 @@
+"""The layering of docs/DESIGN.md, checked on the source: every import (module level and inside functions) of the
+four packages, parsed with ast, forms no cycle and goes only the allowed way; shared definitions exist once; no
+function is longer than MAX_FUNCTION_LINES."""
+from __future__ import annotations
+
+import ast
+from functools import cache
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PACKAGES = ("meshes", "shading", "bench", "reports")
+#: A function longer than this does too much to read at once: split it.
+MAX_FUNCTION_LINES = 50
+#: What each package may import of the others (DESIGN.md: bench -> shading -> meshes; reports reads files only).
+#: reports.files (the error base and the atomic writer, standard library only) is open to all.
+ALLOWED = {
+    "meshes": set(),
+    "shading": {"meshes"},
+    "bench": {"meshes", "shading", "reports"},
+    "reports": set(),
+}
+OPEN_TO_ALL = {"reports.files"}
+
+
+@cache
+def modules() -> dict[str, Path]:
+    """Dotted module name -> file, for every .py file of the four packages ('bench' is bench/__init__.py)."""
+    out = {}
+    for package in PACKAGES:
+        for path in sorted((REPO / package).rglob("*.py")):
+            parts = path.relative_to(REPO).with_suffix("").parts
+            out[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    return out
+
+
+@cache
+def trees() -> dict[str, ast.Module]:
+    return {name: ast.parse(path.read_text(), filename=str(path)) for name, path in modules().items()}
+
+
+def _absolute(module: str, node: ast.ImportFrom) -> str:
+    """The absolute name `from ...x import` refers to, inside `module`."""
+    if not node.level:
+        return node.module or ""
+    package = module.split(".") if modules()[module].name == "__init__.py" else module.split(".")[:-1]
+    base = package[:len(package) - (node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def imports_of(module: str) -> set[str]:
+    """The project modules `module` imports anywhere in its file. `from pkg import name` is an edge to pkg.name
+    where that is a module (a submodule import does not run more of pkg than its parent import already did),
+    else to pkg; imports of other libraries are left out."""
+    known = modules()
+    found = set()
+    for node in ast.walk(trees()[module]):
+        if isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = _absolute(module, node)
+            names = [f"{base}.{a.name}" if f"{base}.{a.name}" in known else base for a in node.names]
+        else:
+            continue
+        found.update(n for n in names if n in known and n != module)
+    return found
+
+
+@cache
+def graph() -> dict[str, frozenset[str]]:
+    return {m: frozenset(imports_of(m)) for m in modules()}
+
+
+def cycles(edges: dict[str, frozenset[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan), each as a closed path through it."""
+    index, low, stack, on_stack, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(edges[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                out.append(_path(sorted(component), edges))
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def _path(component: list[str], edges) -> list[str]:
+    """A shortest closed path from the component's first module back to itself, within the component."""
+    start, inside = component[0], set(component)
+    previous, frontier = {}, [start]
+    while frontier:
+        following = []
+        for v in frontier:
+            for w in sorted(edges[v] & inside):
+                if w == start:
+                    path = [v]
+                    while path[-1] != start:
+                        path.append(previous[path[-1]])
+                    return [*reversed(path), start]
+                if w not in previous:
+                    previous[w] = v
+                    following.append(w)
+        frontier = following
+    return component
+
+
+def function_lengths(tree: ast.Module, module: str) -> list[tuple[str, int]]:
+    """(module:qualified name, lines from `def` to its last line) of every function and method in tree; a
+    nested function counts on its own and inside its outer one."""
+    out = []
+
+    def walk(node, prefix):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                name = f"{prefix}{child.name}"
+                out.append((f"{module}:{name}", child.end_lineno - child.lineno + 1))
+                walk(child, name + ".")
+            elif isinstance(child, ast.ClassDef):
+                walk(child, f"{prefix}{child.name}.")
+            else:
+                walk(child, prefix)
+    walk(tree, "")
+    return out
+
+
+def functions() -> list[tuple[str, int]]:
+    return [entry for module, tree in trees().items() for entry in function_lengths(tree, module)]
+
+
+# The checker checks itself first: a test of a graph checker that cannot see a cycle passes on anything.
+def test_the_cycle_finder_finds_a_cycle_and_passes_a_tree():
+    tree = {"a": frozenset({"b", "c"}), "b": frozenset({"c"}), "c": frozenset()}
+    assert cycles(tree) == []
+    ring = {"a": frozenset({"b"}), "b": frozenset({"c"}), "c": frozenset({"a"}), "d": frozenset({"a"})}
+    assert cycles(ring) == [["a", "b", "c", "a"]]
+    assert cycles({"a": frozenset({"b"}), "b": frozenset({"a"})}) == [["a", "b", "a"]]
+
+
+def test_the_length_measure_counts_every_line_of_a_def():
+    source = """
+def short():
+    return 1
+
+
+class Box:
+    @property
+    def size(self):
+        def inner():
+            if True:
+                return 2
+        return inner()
+"""
+    assert function_lengths(ast.parse(source), "m") == [("m:short", 2), ("m:Box.size", 5), ("m:Box.size.inner", 3)]
+
+
+def test_the_import_reader_sees_function_level_and_relative_imports():
+    # bench/cli.py imports bench.commands inside a function, and bench.progress relatively at module level.
+    edges = graph()
+    assert "bench.commands" in edges["bench.cli"] and "bench.progress" in edges["bench.cli"]
+    assert "reports.files" in edges["meshes.cache"] and "meshes.model" in edges["meshes.cache"]
+    assert "bench.sweep" in edges["bench.commands"]  # `from .sweep import ...` inside cmd_run
+    assert len(modules()) > 30 and all(p.is_file() for p in modules().values())
+
+
+def test_no_import_cycle():
+    found = cycles(graph())
+    assert not found, "import cycles (module level or inside functions): " + "; ".join(" -> ".join(c) for c in found)
+
+
+def test_packages_import_only_downwards():
+    wrong = sorted(f"{m} imports {target}" for m, targets in graph().items() for target in targets
+                   if target.split(".")[0] != m.split(".")[0] and target not in OPEN_TO_ALL
+                   and target.split(".")[0] not in ALLOWED[m.split(".")[0]])
+    assert not wrong, "imports against the layering (bench -> shading -> meshes; reports imports none): " + \
+        "; ".join(wrong)
+
+
+def test_reports_files_is_standard_library_only():
+    tree = trees()["reports.files"]
+    imported = {alias.name.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.Import)
+                for alias in node.names}
+    imported |= {(node.module or "").split(".")[0] for node in ast.walk(tree)
+                 if isinstance(node, ast.ImportFrom) and not node.level}
+    import sys
+    assert imported <= set(sys.stdlib_module_names) | {"__future__"}, imported
+
+
+@pytest.mark.parametrize("name", ["write_atomic", "read_results", "render_name"])
+def test_one_definition(name):
+    where = sorted(module for module, tree in trees().items() for node in ast.walk(tree)
+                   if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name == name)
+    assert len(where) == 1, f"def {name} in {where or 'no module'}: there must be exactly one"
+
+
+def test_the_user_errors_share_one_base():
+    from bench.errors import BenchError
+    from meshes import MeshError
+    from reports.files import ShadebenchError
+    from reports.schema import ResultsError
+    from shading import ShaderCompileError, ShadingError
+    for error in (MeshError, ShadingError, ShaderCompileError, BenchError, ResultsError):
+        assert issubclass(error, ShadebenchError) and issubclass(error, ValueError), error
+
+
+def test_no_function_is_longer_than_the_limit():
+    long = sorted(((n, name) for name, n in functions() if n > MAX_FUNCTION_LINES), reverse=True)
+    assert not long, f"functions over {MAX_FUNCTION_LINES} lines: " + ", ".join(f"{name} ({n})" for n, name in long)
