@@ -8,7 +8,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
+from . import progress
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -91,6 +91,7 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, required=True, help="PNG file to write")
     p.set_defaults(func=cmd_render)
     register_run(sub)
+    register_batches(sub)
     register_report(sub)
     register_gate(sub)
 
@@ -145,12 +146,10 @@ def cmd_run(args) -> int:
                    samplings=args.samples, targets=args.targets)
     config = RunConfig.quick(**options) if args.quick else RunConfig(**{k: v for k, v in options.items()
                                                                         if v is not None})
-    if args.frames or args.seconds is not None:
-        config.plan = replace(config.plan, min_frames=args.frames or config.plan.min_frames,
-                              min_seconds=config.plan.min_seconds if args.seconds is None else args.seconds,
-                              max_frames=max(config.plan.max_frames, args.frames or 0))
+    config.plan = timing_plan(config.plan, precision=args.precision, budget=args.budget, batch=args.batch,
+                              rounds=args.rounds)
     start = time.perf_counter()
-    folder = run_sweep(config)
+    folder = run_sweep(config, log=(lambda message: None) if args.quiet else print)
     print(f"{folder}: results.json, results.csv, regions.csv, answer.json, renders/ in "
           f"{time.perf_counter() - start:.0f} s")
     if not args.no_report:
@@ -162,6 +161,30 @@ def cmd_run(args) -> int:
                              f"`shadebench report {folder}` retries it\n")
             raise
     return 0
+
+
+def _timing_arguments(p) -> None:
+    """run's options of the timing plan (bench/timing.py)."""
+    from .sweep import DEFAULT_PLAN, QUICK_PLAN
+    p.add_argument("--precision", type=_positive(float, "--precision"), metavar="P",
+                   help="time each case until the 95%% interval of its cost ratio is within +-P of it, or its "
+                        f"budget is spent (default {DEFAULT_PLAN.precision:g})")
+    p.add_argument("--budget", type=_positive(float, "--budget"), metavar="S",
+                   help=f"seconds of timed frames a case may spend (default {DEFAULT_PLAN.budget:g}; quick "
+                        f"{QUICK_PLAN.budget:g}); its first --rounds rounds are always run")
+    p.add_argument("--batch", type=_positive(int, "--batch"), metavar="N",
+                   help=f"frames of one mode in a row in each round (default {DEFAULT_PLAN.batch}; a case whose "
+                        "round would not fit its budget gets fewer); to check that the ratio does not depend on it")
+    p.add_argument("--rounds", "--frames", dest="rounds", type=_positive(int, "--rounds"), metavar="N",
+                   help=f"at least N timing rounds a case (default {DEFAULT_PLAN.min_rounds}, the fewest for a 95%% "
+                        "interval; the gate refuses runs with fewer); --frames is its old name")
+
+
+def timing_plan(plan, *, precision=None, budget=None, batch=None, rounds=None):
+    """The plan with --precision, --budget, --batch and --rounds applied (None: as the plan has it)."""
+    changes = {"precision": precision, "budget": budget, "batch": batch, "min_rounds": rounds}
+    plan = replace(plan, **{k: v for k, v in changes.items() if v is not None})
+    return replace(plan, max_rounds=max(plan.max_rounds, plan.min_rounds))
 
 
 def register_run(sub) -> None:
@@ -192,9 +215,7 @@ def register_run(sub) -> None:
     p.add_argument("--targets", type=_accuracy_targets, metavar="LIST",
                    help="highlight SSIMs against the reference to answer for "
                         f"(default {','.join(f'{t:g}' for t in TARGETS)})")
-    p.add_argument("--frames", type=_positive(int, "--frames"), help="at least this many timed frames per mode and case")
-    p.add_argument("--seconds", type=_positive(float, "--seconds", zero=True),
-                   help="at least this many seconds of frames per mode and case")
+    _timing_arguments(p)
     p.add_argument("--ablate", action="store_true", help="also measure what each lighting term costs")
     p.add_argument("--resume", action="store_true",
                    help="keep the finished cases in --out and run the rest (refused when the model, scene, method, "
@@ -202,6 +223,7 @@ def register_run(sub) -> None:
     p.add_argument("--force", action="store_true",
                    help="replace a run already in --out; its files move to --out/replaced-TIME/")
     p.add_argument("--no-report", action="store_true", help="do not write report.html")
+    progress.add_quiet_option(p)
     p.set_defaults(func=cmd_run)
 
 
@@ -255,6 +277,42 @@ def cmd_baseline(args) -> int:
     print(f"{args.out}: baseline of {baseline['model']}, {len(baseline['rows'])} rows, renderer "
           f"{baseline['environment']['gl_renderer']!r}")
     return 0
+
+
+def register_batches(sub) -> None:
+    from .batches import BATCHES, ROUNDS
+    p = sub.add_parser("batches", help="benchmark: one case's cost ratio at batch sizes 1, 2, 4 and 8 in one run",
+                       description="Time one case of the sweep (vertex, fragment and the calibration draw in "
+                                   "rounds, prepared as the sweep prepares them) at each batch size, twice over "
+                                   f"in alternating order, {ROUNDS} rounds a time, and print each cost ratio with "
+                                   "its 95%% interval. Steady-state frames give intervals that overlap; exit 1 "
+                                   "when they do not.")
+    p.add_argument("--model", default="builtin:car", help="model source (default builtin:car)")
+    p.add_argument("--lod", type=parse_lod, default=1.0, help="LOD level (default original)")
+    p.add_argument("--view", type=int, default=0, help="index of the scene's view (default 0)")
+    p.add_argument("--size", type=parse_size, default=(640, 360), help="WIDTHxHEIGHT (default 640x360)")
+    p.add_argument("--samples", default="1", help="one sampling: 1, msaa4, ssaa4 ... (default 1)")
+    p.add_argument("--scene", type=Path, help="scene TOML file (default: built-in scene)")
+    p.add_argument("--batches", type=lambda t: tuple(_positive(int, "--batches")(x) for x in t.split(",")),
+                   default=BATCHES, help="comma-separated batch sizes (default 1,2,4,8)")
+    p.add_argument("--no-lead-in", action="store_true",
+                   help="no untimed lead-in frame before each batch (to see what it fixes)")
+    p.add_argument("--json", type=Path, help="also write the result to this JSON file")
+    p.set_defaults(func=cmd_batches)
+
+
+def cmd_batches(args) -> int:
+    import json
+
+    from reports.files import write_atomic
+
+    from .batches import batch_benchmark, text
+    result = batch_benchmark(args.model, args.size, args.lod, view=args.view, sampling=args.samples,
+                             scene_path=args.scene, batches=args.batches, lead_in=not args.no_lead_in)
+    print(text(result))
+    if args.json:
+        write_atomic(args.json, (json.dumps(result, indent=1) + "\n").encode())
+    return 0 if result["overlap"] else 1
 
 
 def register_gate(sub) -> None:

@@ -13,10 +13,13 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from meshes.cache import write_atomic
+from reports.files import write_atomic
+
+from shading import MODES
 
 from .errors import BenchError
 from .stats import ratio_of_medians
+from .timing import MIN_ROUNDS
 from reports.schema import CASE, KEY, case_key, check_rows, row_key
 
 from .store import read_json, read_results
@@ -39,14 +42,23 @@ BASELINE_FIELDS = (*KEY, "view_name", "triangles", "vertices", "frames", "frame_
 GATED_METRICS = (("ssim_pair", "case", +1), ("ssim_highlight_shading", "mode", +1),
                  ("ssim_highlight_geometry", "case", +1), ("ssim_highlight_sampling", "case", +1),
                  ("ssim_ref", "mode", +1), ("ssim_highlight_ref", "mode", +1), ("flip_ref", "mode", -1))
-MODES = ("vertex", "fragment")
 
 
 # Baselines ---------------------------------------------------------------------------------------------------
 def switches_on(doc: dict) -> dict | None:
     """The run's test-only switches (shader defines, the wrong normal matrix) where any is on, else None."""
     switches = doc.get("test_switches") or {}
-    return switches if switches.get("defines") or switches.get("normal_matrix_error") else None
+    return switches if any(switches.get(k) for k in ("patches", "defines", "normal_matrix_error")) else None
+
+
+def check_rounds(rows, where) -> None:
+    """Refuse (BenchError) rows timed in fewer rounds than a 95% interval needs (timing.MIN_ROUNDS)."""
+    short = [r for r in rows if len(r.get("ratios") or []) < MIN_ROUNDS]
+    if short:
+        fewest = min(len(r.get("ratios") or []) for r in short)
+        raise BenchError(f"{where}: {len(short)} row(s) have fewer than {MIN_ROUNDS} timing rounds (fewest "
+                         f"{fewest}), too few for a 95% interval, so noise alone could fail the gate; rerun "
+                         f"with --rounds {MIN_ROUNDS} or more (the default)")
 
 
 def make_baseline(folder, out) -> dict:
@@ -66,6 +78,7 @@ def make_baseline(folder, out) -> dict:
                          f"with `shadebench run --resume --out {folder}` before making a baseline")
     if not (doc.get("environment") or {}).get("gl_renderer"):
         raise BenchError(f"{where}: environment.gl_renderer is missing; a baseline is keyed by renderer")
+    check_rounds(doc["rows"], where)
     baseline = {
         "kind": BASELINE_KIND, "schema_version": BASELINE_SCHEMA,
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"), "from": str(folder),
@@ -98,6 +111,7 @@ def read_baseline(path) -> dict:
     if not isinstance(rows, list) or not rows:
         raise BenchError(f"{path}: field 'rows' must be a non-empty list; {make}")
     check_rows(rows, path, (*KEY, "triangles", "ratios", "calibration_ratios"))
+    check_rounds(rows, path)
     return doc
 
 
@@ -276,6 +290,7 @@ def run_gate(baseline_path, current_dir, *, time_tolerance=DEFAULT_TIME_TOLERANC
     baseline = read_baseline(baseline_path)
     current_dir = Path(current_dir)
     current = read_results(current_dir)
+    check_rounds(current["rows"], current_dir / "results.json")
     check_comparable(baseline, current, baseline_path, current_dir)
     checks, notes = compare(baseline, current, time_tolerance=time_tolerance, ssim_tolerance=ssim_tolerance)
     verdict = "fail" if any(c.verdict in FAILING for c in checks) else "pass"

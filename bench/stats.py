@@ -1,5 +1,7 @@
-"""Statistics over raw timing samples: small pure functions (median, percentiles, bootstrap intervals)."""
+"""Statistics over raw timing samples: small pure functions (median, percentiles, intervals)."""
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -22,6 +24,25 @@ def bootstrap_ci(samples, statistic=np.median, *, level: float = 0.95, resamples
     return float(np.quantile(draws, alpha)), float(np.quantile(draws, 1.0 - alpha))
 
 
+def median_ci(samples, level: float = 0.95) -> tuple[float, float]:
+    """Distribution-free interval of the median from order statistics: (x_(k), x_(n+1-k)) with the largest k
+    whose coverage 1 - 2 P(Binomial(n, 1/2) < k) is at least `level` (the sign-test interval). Exact for any
+    continuous distribution, needs no resampling; with fewer than 6 values no k reaches 95%, and the range
+    (coverage 1 - 2^(1-n)) is returned. (nan, nan) for no samples."""
+    x = np.sort(np.asarray(samples, dtype=np.float64))
+    n = x.size
+    if n == 0:
+        return float("nan"), float("nan")
+    tail, k = 0.0, 0  # tail: P(Binomial(n, 1/2) < k + 1), k: the order statistic found so far (0-based)
+    for j in range(n // 2):
+        tail += math.comb(n, j) / 2.0 ** n
+        if 2 * tail > 1 - level:
+            break
+        k = j + 1
+    k = max(k, 1)
+    return float(x[k - 1]), float(x[n - k])
+
+
 def summarize(samples) -> dict:
     """median, p10, p90, iqr, ci_low, ci_high (95% bootstrap of the median) and n of the samples."""
     x = np.asarray(samples, dtype=np.float64)
@@ -35,9 +56,9 @@ def summarize(samples) -> dict:
 
 
 def ratio_summary(ratios) -> dict:
-    """Median and 95% bootstrap interval of pairwise ratios (each from one interleaved A/B batch pair)."""
+    """Median and 95% interval (median_ci) of per-round ratios (each from one interleaved round)."""
     r = np.asarray(ratios, dtype=np.float64)
-    low, high = bootstrap_ci(r)
+    low, high = median_ci(r)
     return dict(ratio=float(np.median(r)) if r.size else float("nan"), ci_low=low, ci_high=high, n=int(r.size))
 
 

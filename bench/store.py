@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from meshes.cache import write_atomic
+from reports.files import write_atomic
 from reports.schema import (COLUMNS, REGION_COLUMNS, SCHEMA_VERSION, clean, read_json, read_results, region_rows,
                             row_key)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 import time
 import warnings
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
@@ -16,9 +17,10 @@ from meshes.lod import DEFAULT_METHOD, DEFAULT_TARGETS
 from reports import analysis
 from reports.html import write_answer
 from reports.schema import KEY, render_name, row_key
-from shading import GLContext, Renderer, Scene, effects_for, load_scene
+from shading import MODES, GLContext, Renderer, Scene, effects_for, load_scene
 from shading import calibration as calibration_draw
 from shading.renderer import apply_overrides
+from shading.programs import installed_patches
 from shading.scene import region_parts, unknown_material_overrides
 from shading.sampling import DEFAULT_SAMPLINGS, SINGLE, Sampling, parse_samplings
 
@@ -31,15 +33,14 @@ from .stats import ratio_summary, summarize
 from .store import ResultsStore, claim
 from .timing import TimingPlan, measure_interleaved, measure_pair
 
-MODES = ("vertex", "fragment")
 QUICK_LODS = (0.05, 0.25, 1.0, 4.0)
 QUICK_SIZE = (640, 360)
 QUICK_SAMPLINGS = ("1", "ssaa4")
-#: Enough interleaved rounds (16 or more) for the time gate's intervals to be narrow; cheap cases get more.
-QUICK_PLAN = TimingPlan(warmup=2, min_frames=32, min_seconds=0.4, batch=2, max_seconds=3.0)
-#: The full sweep's plan: a slow case (a 6 s frame of x16 with MSAA on a software rasterizer) stops after three
-#: rounds once a side has 4 s of frames.
-DEFAULT_PLAN = TimingPlan(warmup=2, min_frames=10, min_seconds=0.5, batch=2, max_seconds=4.0)
+#: The quick sweep's plan: the same precision as the full sweep's, on a smaller budget a case.
+QUICK_PLAN = TimingPlan(budget=2.5)
+#: The full sweep's plan: each case until its cost ratio is known to +-2% (95%), at most 8 s of timed frames a
+#: case once min_rounds rounds are in (a 6 s frame of x16 with MSAA on a software rasterizer has just those).
+DEFAULT_PLAN = TimingPlan()
 #: The reference: per-fragment, finest level, REFERENCE_FACTOR^2 shaded samples a pixel; and the denser
 #: picture it is checked against.
 REFERENCE_FACTOR = 4
@@ -65,8 +66,6 @@ class RunConfig:
     force: bool = False                 # replace a run already in `out` (its files move aside)
     frame: str = "body"                 # what the camera frames: "body" (meshes.framing) or "all" parts
     ablate: bool = False
-    extra_defines: dict = field(default_factory=dict)  # test-only shader switches, recorded in the results
-    normal_matrix_error: bool = False   # test-only: a wrong normal matrix, to check the accuracy gate
     row_tags: dict = field(default_factory=dict)  # extra columns on every row (a suite's worker and host)
     clock: object = time.perf_counter
 
@@ -132,8 +131,10 @@ def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
     _check_memory(sizes, config)
     model = meshes.load(config.model)
     ladder_progress = Progress(len(set(config.lods)), "ladder")
+    ladder_started = time.perf_counter()
     levels = meshes.lod_ladder(model, config.lods, method=config.method,
                                progress=lambda i, n, label: ladder_progress.step(label))
+    ladder_s = time.perf_counter() - ladder_started
     views = list(range(len(scene.views)))
     framed = meshes.framing(model, frame=config.frame)
     unknown = unknown_material_overrides(scene, [p.material for p in model.parts])
@@ -142,7 +143,8 @@ def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
                       f"{', '.join(unknown)}", stacklevel=2)
     _check_samplings(gl, samplings)
     header = _header(config, scene, model, levels, sizes, samplings, views, gl)
-    header["wall_seconds"] = {"total": 0.0, "timed_frames": 0.0, "regions": 0.0}
+    header["wall_seconds"] = {"total": 0.0, "timed_frames": 0.0, "untimed_frames": 0.0, "references": 0.0,
+                              "metrics": 0.0, "regions": 0.0, "pictures": 0.0, "ladder": ladder_s}
     header["frame"] = {"frame": config.frame, "center": framed.center, "radius": framed.radius,
                        "outside_parts": list(framed.outside_parts)}
     store = ResultsStore(config.out, header, resume=config.resume, force=config.force, lock=lock)
@@ -243,7 +245,7 @@ def _header(config, scene, model, levels, sizes, samplings, views, gl) -> dict:
             "references": [],
             "regions": _regions(scene, model),
             "calibration": {"version": calibration_draw.VERSION, "draw": calibration_draw.DESCRIPTION},
-            "test_switches": {"defines": config.extra_defines, "normal_matrix_error": config.normal_matrix_error},
+            "test_switches": {"patches": installed_patches()},
             "parts": [{"name": p.name, "material": p.material.name, "triangles": p.triangle_count,
                        "opacity": p.material.opacity} for p in model.parts],
             "diagnostics": {"isolated_vertices": model.diagnostics.isolated_vertices,
@@ -263,15 +265,13 @@ def _regions(scene, model) -> dict:
 
 
 def _run_size(gl, scene, size, samplings, levels, views, todo, config, store, progress, frame) -> None:
-    references = _references(gl, scene, size, levels[-1], views, config, store, frame)
-    calibration = calibration_draw.Calibration(gl, size)
-    try:
+    with _spending(store.doc["wall_seconds"], "references"):
+        references = _references(gl, scene, size, levels[-1], views, config, store, frame)
+    with calibration_draw.Calibration(gl, size) as calibration:
         context = SizeContext(size, references, calibration, frame=frame)
         for sampling in samplings:
             if _pending(todo, sampling=sampling.name, width=size[0], height=size[1]):
                 _run_sampling(gl, scene, context, sampling, levels, views, todo, config, store, progress)
-    finally:
-        calibration.release()
 
 
 def _run_sampling(gl, scene, context, sampling, levels, views, todo, config, store, progress) -> None:
@@ -279,7 +279,6 @@ def _run_sampling(gl, scene, context, sampling, levels, views, todo, config, sto
     levels' geometry term is measured against."""
     w, h = context.size
     renderer = Renderer(gl, scene.with_resolution(w, h), context.size, sampling)
-    renderer.normal_matrix_error = config.normal_matrix_error
     context.finest, context.sampling_terms = {}, {}
     try:
         for level in reversed(levels):
@@ -292,8 +291,7 @@ def _run_sampling(gl, scene, context, sampling, levels, views, todo, config, sto
             try:
                 if finest:
                     for v in (v for v in views if v not in pending):
-                        context.finest[v] = renderer.render(mesh, "fragment", v,
-                                                            extra_defines=config.extra_defines).astype(np.float64)
+                        context.finest[v] = renderer.render(mesh, "fragment", v).astype(np.float64)
                 for v in pending:
                     rows = [{**r, **config.row_tags}
                             for r in _case(renderer, context, mesh, level, v, sampling, config, store, finest)]
@@ -312,17 +310,24 @@ def _finish(store: ResultsStore, config: RunConfig, started: float, log) -> None
     spent = store.doc["wall_seconds"]
     spent["total"] = time.perf_counter() - started
     if spent["timed_frames"] > 0:
-        log(f"wall time {spent['total']:.0f} s, {spent['total'] / spent['timed_frames']:.2f}x the "
-            f"{spent['timed_frames']:.0f} s of timed frames; regions (id pass and metrics) {spent['regions']:.1f} s")
-    store.doc["cost_model"] = {
-        mode: {s: costmodel.fit([r["frame_ms"] for r in sel], [r["triangles"] for r in sel],
-                                [r["width"] * r["height"] for r in sel])
-               for s in dict.fromkeys(r["sampling"] for r in rows)
-               for sel in [[r for r in rows if r["mode"] == mode and r["sampling"] == s]]}
-        for mode in MODES}
+        log(wall_line(spent))
+        short = [r for r in rows if r["mode"] == "fragment" and not r["precision"] <= r["precision_target"]]
+        if short:
+            log(f"{len(short)} case(s) did not reach the +-{100 * config.plan.precision:g}% precision asked for "
+                f"within their {config.plan.budget:g} s budget (the report lists them)")
+    store.doc["cost_model"] = costmodel.fit_rows(rows, MODES)
     store.doc["finished"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
     store.save()
     write_answer(store.folder, store.doc)
+
+
+def wall_line(spent: dict) -> str:
+    """Where a run's wall time went, in one line (results.json wall_seconds)."""
+    parts = ", ".join(f"{k.replace('_', ' ')} {spent.get(k, 0.0):.1f} s" for k in
+                      ("untimed_frames", "references", "metrics", "pictures", "ladder"))
+    return (f"wall time {spent['total']:.0f} s, {spent['total'] / spent['timed_frames']:.2f}x the "
+            f"{spent['timed_frames']:.0f} s of timed frames; besides those: {parts} (regions, within references "
+            f"and metrics, {spent.get('regions', 0.0):.1f} s)")
 
 
 # References ---------------------------------------------------------------------------------------------------
@@ -413,40 +418,46 @@ def _check_against_denser(gl, scene, size, finest, frame, views, references, con
 
 
 # One case -----------------------------------------------------------------------------------------------------
-def _frame(renderer, mesh, mode, view, defines, gpu_time: bool):
-    """One timed frame; with gpu_time, inside a timer query (skipped where it would time no GPU)."""
-    if not gpu_time:
+def _frame(renderer, mesh, mode, view, gpu_time: bool):
+    """One timed frame, prepared here so that the clock holds the frame only (GL calls and the wait for the
+    GPU); with gpu_time, inside the renderer's one reused timer query."""
+    prepared = renderer.prepare(mesh, mode, view)
+    finish = renderer.finish
+    query = renderer.timer_query() if gpu_time else None
+    if query is None:
         def run():
-            renderer.draw(mesh, mode, view, extra_defines=defines)
-            renderer.finish()
+            prepared.draw()
+            finish()
         return run
 
     def run_with_query():
-        with renderer.gpu_timer() as gpu:
-            renderer.draw(mesh, mode, view, extra_defines=defines)
-            renderer.finish()
-        return gpu["ns"]
+        with query:
+            prepared.draw()
+            finish()
+        return int(query.elapsed)
     return run_with_query
 
 
 def _case(renderer, context, mesh, level, view, sampling: Sampling, config, store, finest: bool) -> list[dict]:
     """Both modes and the calibration draw timed in interleaved rounds; the pictures are each mode's last timed
     frame; then their metrics."""
-    defines = config.extra_defines
     gpu_note = _gpu_note(renderer.gl.renderer)
-    timing = measure_interleaved([_frame(renderer, mesh, "vertex", view, defines, not gpu_note),
-                                  _frame(renderer, mesh, "fragment", view, defines, not gpu_note),
+    timing = measure_interleaved([_frame(renderer, mesh, "vertex", view, not gpu_note),
+                                  _frame(renderer, mesh, "fragment", view, not gpu_note),
                                   context.calibration.frame], config.plan, clock=config.clock)
     images = {mode: renderer.read(mode).astype(np.float64) for mode in MODES}
     if finest:
         context.finest[view] = images["fragment"]
     spent = store.doc["wall_seconds"]
-    spent["timed_frames"] += float(sum(sum(s) for s in timing.samples))
-    accuracy = _accuracy(images, context.references[view], context.finest[view], context.sampling_term(view), spent)
+    spent["timed_frames"] += timing.timed_s
+    spent["untimed_frames"] += timing.untimed_s
+    with _spending(spent, "metrics"):
+        accuracy = _accuracy(images, context.references[view], context.finest[view], context.sampling_term(view),
+                             spent)
     common = {"model": store.doc["model"], **_level_columns(level), "sampling": sampling.name,
               "samples": sampling.samples, "shaded_samples": sampling.shaded_samples, "view": view,
               "view_name": renderer.scene.views[view].name, "width": context.size[0], "height": context.size[1],
-              "effects": renderer.effects(mesh).label(), "batch": timing.batch,
+              "effects": renderer.effects(mesh).label(), **_timing_columns(timing, config.plan),
               "calibration_ms": float(np.median(timing.samples[2]) * 1e3)}
     cost = ratio_summary(timing.ratios(1, 0))
     rows = []
@@ -464,8 +475,26 @@ def _case(renderer, context, mesh, level, view, sampling: Sampling, config, stor
                      "frame_per_calibration_ci_high": relative["ci_high"], **accuracy[mode],
                      "samples_ms": [s * 1e3 for s in timing.samples[index]], "ratios": timing.ratios(1, 0),
                      "calibration_ratios": timing.ratios(index, 2)})
-    _save_pictures(store, images, level.label, sampling.name, view, context.size)
+    with _spending(spent, "pictures"):
+        _save_pictures(store, images, level.label, sampling.name, view, context.size)
     return rows
+
+
+def _timing_columns(timing, plan: TimingPlan) -> dict:
+    """How the case was timed: rounds, batch, lead-in, why it stopped and the precision its cost ratio reached
+    (relative half-width of its 95% interval) against the one asked for."""
+    return {"rounds": len(timing.rounds), "batch": timing.batch, "lead_in": timing.lead_in,
+            "timing_stop": timing.stop, "precision": timing.precision, "precision_target": plan.precision}
+
+
+@contextmanager
+def _spending(spent: dict, what: str):
+    """Add the wall time of the block to spent[what] (results.json wall_seconds)."""
+    start = time.perf_counter()
+    try:
+        yield
+    finally:
+        spent[what] = spent.get(what, 0.0) + time.perf_counter() - start
 
 
 def _level_columns(level) -> dict:
@@ -566,31 +595,32 @@ def _ablation(gl, scene, size, levels, config, frame, progress_log=print) -> lis
     """What each effect costs: full shader against the variant without it, interleaved, per mode, at the level
     nearest the original, view 0, one sample a pixel."""
     level = min(levels, key=lambda lv: abs(np.log(lv.fraction)))
-    renderer = Renderer(gl, scene.with_resolution(*size), size)
-    mesh = renderer.upload(level.model, frame)
-    fx = renderer.effects(mesh)
     out = []
-    try:
+    with Renderer(gl, scene.with_resolution(*size), size) as renderer, renderer.upload(level.model, frame) as mesh:
+        fx = renderer.effects(mesh)
         for term in fx.names:
-            variant = fx.without(term)
             for mode in MODES:
-                def frame(effects, mode=mode):
-                    def run():
-                        renderer.draw(mesh, mode, 0, effects=effects)
-                        renderer.finish()
-                    return run
-                timing = measure_pair(frame(variant), frame(fx), config.plan, clock=config.clock)
+                without, full = (_prepared(renderer, mesh, mode, effects) for effects in (fx.without(term), fx))
+                timing = measure_pair(without, full, config.plan, clock=config.clock)
                 ratio = ratio_summary(timing.ratios)
                 full_ms, without_ms = np.median(timing.b) * 1e3, np.median(timing.a) * 1e3
                 out.append({"term": term, "mode": mode, "lod": level.label, "width": size[0], "height": size[1],
                             "full_ms": full_ms, "without_ms": without_ms, "cost_ms": full_ms - without_ms,
                             "ratio": ratio["ratio"], "ratio_ci_low": ratio["ci_low"],
-                            "ratio_ci_high": ratio["ci_high"]})
+                            "ratio_ci_high": ratio["ci_high"], "rounds": len(timing.ratios),
+                            "precision": timing.timing.precision})
                 progress_log(f"ablation {term} ({mode}): {full_ms - without_ms:+.2f} ms, {ratio['ratio']:.3f}x")
-    finally:
-        mesh.release()
-        renderer.release()
     return out
+
+
+def _prepared(renderer, mesh, mode, effects):
+    """A timed frame of `mode` with these effects: prepared here, drawn and waited for in the clock."""
+    prepared = renderer.prepare(mesh, mode, 0, effects=effects)
+
+    def run():
+        prepared.draw()
+        renderer.finish()
+    return run
 
 
 __all__ = ["MODES", "RunConfig", "run_sweep"]

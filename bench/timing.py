@@ -1,4 +1,12 @@
-"""Frame timing: warm-up apart, frames interleaved in rounds (A A B B, ...), GC off, an injectable clock."""
+"""Frame timing: frames interleaved in rounds (A A B B C C, ...) until a ratio has the precision asked for or the
+case's time budget is spent; warm-up and lead-in frames apart, GC off, an injectable clock.
+
+What makes a steady-state frame (measured on llvmpipe, README "Timing"): the first frame drawn after a
+different draw (another program, framebuffer or the calibration's buffers) costs about 0.2 ms more than the next
+ones. A batch median over that first frame and its followers mixes the two, which is why a ratio measured at
+batch 1 differed from one at batch 4 by 3-4% on 3 ms frames. Each batch of a short frame therefore starts with
+one untimed lead-in frame, so that every recorded frame follows a frame like itself, whatever the batch size.
+"""
 from __future__ import annotations
 
 import gc
@@ -9,57 +17,76 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .stats import median_ci
+
 #: A frame: draws, waits for the GPU, and returns its GPU time in ns (or None where there are no timer queries).
 Frame = Callable[[], "int | None"]
+#: How a case's timing stopped.
+STOPS = ("precision", "budget", "max_rounds")
+#: The fewest rounds whose median has a 95% interval (stats.median_ci: 6 values give 96.9%); the gate refuses
+#: runs with fewer.
+MIN_ROUNDS = 6
 
 
 @dataclass(frozen=True)
 class TimingPlan:
-    """warmup frames per side (excluded); then batches of `batch` frames alternate A, B, A, B ... until each side
-    has at least `min_frames` frames and `min_seconds` of frames, or has `max_frames`, or, once `min_rounds`
-    rounds are in, one side has `max_seconds` of frames (a slow case: a 6 s frame cannot have 10 of them).
-    A case whose first warm-up frame shows it would pass max_seconds within min_rounds batches is slow: it
-    has that one warm-up frame per side and batches of one frame."""
+    """warmup: frames per side before timing (not recorded). Then rounds: each frame `batch` times in a row,
+    preceded by one untimed lead-in frame where the frame is shorter than `lead_in_below` seconds. Rounds go on
+    until, once `min_rounds` are in, the 95% interval of the target ratio (per round: one frame's batch median
+    over another's) is within +-precision of it, or the case has `budget` seconds of timed frames, or
+    `max_rounds` rounds. min_rounds is also what the gate needs for a real interval: no rule stops sooner.
+    A round may take at most budget / min_rounds: a slower case gets smaller batches (down to one frame)."""
 
     warmup: int = 2
-    min_frames: int = 10
-    min_seconds: float = 0.5
-    batch: int = 2
-    max_frames: int = 400
-    max_seconds: float = math.inf
-    min_rounds: int = 3
+    batch: int = 4
+    precision: float = 0.02
+    budget: float = 8.0
+    min_rounds: int = MIN_ROUNDS
+    max_rounds: int = 400
+    lead_in_below: float = 0.05
 
     def __post_init__(self):
-        if (self.batch < 1 or self.min_frames < 1 or self.max_frames < self.min_frames or self.warmup < 0
-                or self.min_rounds < 1 or not self.max_seconds > 0):
-            raise ValueError(f"timing plan needs batch >= 1, 1 <= min_frames <= max_frames, warmup >= 0, "
-                             f"min_rounds >= 1, max_seconds > 0: {self}")
+        if (self.batch < 1 or self.warmup < 0 or self.min_rounds < 1 or self.max_rounds < self.min_rounds
+                or not self.precision > 0 or not self.budget > 0 or self.lead_in_below < 0):
+            raise ValueError(f"timing plan needs batch >= 1, warmup >= 0, 1 <= min_rounds <= max_rounds, "
+                             f"precision > 0, budget > 0, lead_in_below >= 0: {self}")
 
 
 @dataclass
 class Interleaved:
-    """Raw samples of each frame (seconds), GPU samples (ns, may be empty), and per round the median of each
-    frame's batch: ratios within a round are ratios of things measured side by side."""
+    """Raw samples of each frame (seconds), GPU samples (ns, may be empty), per round the median of each frame's
+    batch (ratios within a round are ratios of things measured side by side), and how the timing went: the
+    batch, whether batches had a lead-in frame, why it stopped, the relative half-width of the target ratio's
+    95% interval, and the seconds of frames drawn but not recorded (warm-up and lead-in)."""
 
     samples: list[list[float]]
     gpu: list[list[int]]
     rounds: list[list[float]] = field(default_factory=list)
     batch: int = 1
+    lead_in: bool = False
+    stop: str = ""
+    precision: float = math.nan
+    untimed_s: float = 0.0
 
     def ratios(self, numerator: int, denominator: int) -> list[float]:
         """One ratio per round: frame `numerator`'s batch median over frame `denominator`'s."""
         return [float(r[numerator] / max(r[denominator], 1e-12)) for r in self.rounds]
 
+    @property
+    def timed_s(self) -> float:
+        return float(sum(sum(s) for s in self.samples))
+
 
 @dataclass
 class PairTiming:
-    """Raw samples of both sides (seconds), GPU samples (ns, may be empty), and one ratio B/A per batch pair."""
+    """Raw samples of both sides (seconds), GPU samples (ns, may be empty), and one ratio B/A per round."""
 
     a: list[float] = field(default_factory=list)
     b: list[float] = field(default_factory=list)
     a_gpu: list[int] = field(default_factory=list)
     b_gpu: list[int] = field(default_factory=list)
     ratios: list[float] = field(default_factory=list)
+    timing: Interleaved | None = None
 
 
 def _timed(frame: Frame, clock) -> tuple[float, int | None]:
@@ -68,43 +95,75 @@ def _timed(frame: Frame, clock) -> tuple[float, int | None]:
     return clock() - start, gpu
 
 
-def _warm_up(frames: Sequence[Frame], plan: TimingPlan, clock) -> int:
-    """Run the warm-up frames (not recorded) and return the batch size: plan.batch, or 1 for a slow case,
-    which also skips the rest of its warm-up."""
+def relative_halfwidth(ratios: Sequence[float]) -> float:
+    """The larger distance from the median to an end of its 95% interval, over the median (nan if undefined)."""
+    if not len(ratios):
+        return math.nan
+    median = float(np.median(ratios))
+    low, high = median_ci(ratios)
+    return max(median - low, high - median) / median if median > 0 else math.nan
+
+
+def _warm_up(frames: Sequence[Frame], plan: TimingPlan, clock) -> tuple[int, bool, float]:
+    """Run the warm-up (not recorded); returns (batch, lead_in, seconds spent). A case whose first warm-up round
+    alone would make min_rounds rounds overrun the budget skips the rest of its warm-up."""
+    spent, times = 0.0, []
     for i in range(plan.warmup):
-        slowest = max(_timed(frame, clock)[0] for frame in frames)
-        if i == 0 and slowest * plan.batch * plan.min_rounds > plan.max_seconds:
-            return 1
-    return plan.batch
+        times = [_timed(frame, clock)[0] for frame in frames]
+        spent += sum(times)
+        if i == 0 and sum(times) * plan.min_rounds > plan.budget:
+            break
+    if not times:  # no warm-up: plan as for a fast frame
+        return plan.batch, plan.lead_in_below > 0, spent
+    per_round = plan.budget / plan.min_rounds
+    batch = max(1, min(plan.batch, int(per_round // max(sum(times), 1e-12))))
+    return batch, max(times) < plan.lead_in_below, spent
+
+
+def _round(frames, out: Interleaved, clock) -> None:
+    medians = []
+    for frame, samples, gpu in zip(frames, out.samples, out.gpu):
+        if out.lead_in:
+            out.untimed_s += _timed(frame, clock)[0]
+        times = []
+        for _ in range(out.batch):
+            seconds, gpu_ns = _timed(frame, clock)
+            times.append(seconds)
+            if gpu_ns is not None:
+                gpu.append(gpu_ns)
+        samples.extend(times)
+        medians.append(float(np.median(times)))
+    out.rounds.append(medians)
+
+
+def _stop(out: Interleaved, plan: TimingPlan, target: tuple[int, int] | None) -> str:
+    """Why to stop after this round, or '' to go on."""
+    if len(out.rounds) < plan.min_rounds:
+        return ""
+    if target is not None:
+        out.precision = relative_halfwidth(out.ratios(*target))
+        if out.precision <= plan.precision:
+            return "precision"
+    if out.timed_s >= plan.budget:
+        return "budget"
+    return "max_rounds" if len(out.rounds) >= plan.max_rounds else ""
 
 
 def measure_interleaved(frames: Sequence[Frame], plan: TimingPlan = TimingPlan(), *,
-                        clock: Callable[[], float] = time.perf_counter) -> Interleaved:
+                        clock: Callable[[], float] = time.perf_counter,
+                        target: tuple[int, int] | None = (1, 0)) -> Interleaved:
     """Time several frames in rounds of one batch each (A A B B C C, A A B B C C, ...), so that drift of the
-    machine hits all of them alike, until every frame has `min_frames` frames and `min_seconds` of them, or
-    `max_frames`; a slow case stops earlier (see TimingPlan)."""
-    batch = _warm_up(frames, plan, clock)
-    out = Interleaved([[] for _ in frames], [[] for _ in frames], batch=batch)
+    machine hits all of them alike, until the ratio frame target[0] / frame target[1] is as precise as the plan
+    asks, or the budget is spent (see TimingPlan). target None: until the budget or max_rounds."""
+    batch, lead_in, warm = _warm_up(frames, plan, clock)
+    out = Interleaved([[] for _ in frames], [[] for _ in frames], batch=batch, lead_in=lead_in, untimed_s=warm)
     was_enabled = gc.isenabled()
     gc.disable()
     try:
-        while True:
-            medians = []
-            for frame, samples, gpu in zip(frames, out.samples, out.gpu):
-                times = []
-                for _ in range(batch):
-                    seconds, gpu_ns = _timed(frame, clock)
-                    times.append(seconds)
-                    if gpu_ns is not None:
-                        gpu.append(gpu_ns)
-                samples.extend(times)
-                medians.append(float(np.median(times)))
-            out.rounds.append(medians)
-            n = len(out.samples[0])
-            enough = n >= plan.min_frames and min(sum(s) for s in out.samples) >= plan.min_seconds
-            spent = len(out.rounds) >= plan.min_rounds and max(sum(s) for s in out.samples) >= plan.max_seconds
-            if enough or spent or n >= plan.max_frames:
-                return out
+        while not out.stop:
+            _round(frames, out, clock)
+            out.stop = _stop(out, plan, target)
+        return out
     finally:
         if was_enabled:
             gc.enable()
@@ -112,7 +171,7 @@ def measure_interleaved(frames: Sequence[Frame], plan: TimingPlan = TimingPlan()
 
 def measure_pair(frame_a: Frame, frame_b: Frame, plan: TimingPlan = TimingPlan(), *,
                  clock: Callable[[], float] = time.perf_counter) -> PairTiming:
-    """Time two frames interleaved in alternating batches. The ratio of a batch pair is
-    median(B batch) / median(A batch); its median over pairs is the cost ratio."""
+    """Time two frames interleaved in alternating batches. The ratio of a round is
+    median(B batch) / median(A batch); its median over rounds is the cost ratio."""
     t = measure_interleaved([frame_a, frame_b], plan, clock=clock)
-    return PairTiming(t.samples[0], t.samples[1], t.gpu[0], t.gpu[1], t.ratios(1, 0))
+    return PairTiming(t.samples[0], t.samples[1], t.gpu[0], t.gpu[1], t.ratios(1, 0), t)

@@ -306,3 +306,14 @@ def decimation_behaviour(configs: pd.DataFrame) -> str:
     return (f"Highlight SSIM of per-vertex against per-fragment (the shading term) with {sampling_words(first)}, "
             "coarse to fine: " + ", ".join(parts) + ". Above the original (midpoint subdivision) the geometry stays the "
             "same and only the sampling of the lighting grows, so per-vertex converges to per-fragment.")
+
+
+def timing_summary(doc: dict) -> dict:
+    """How the run's timing went: the precision asked for, the cases (fragment rows carry each case's cost
+    ratio) that did not reach it, and where the wall time went (results.json wall_seconds)."""
+    cases = [r for r in doc.get("rows", []) if r.get("mode") == "fragment"]
+    target = next((r.get("precision_target") for r in cases if r.get("precision_target")), None)
+    short = [r for r in cases if target is not None and not (r.get("precision") or math.inf) <= target]
+    wall = doc.get("wall_seconds") or {}
+    ratio = wall["total"] / wall["timed_frames"] if wall.get("timed_frames") else math.nan
+    return {"precision": target, "cases": len(cases), "short": short, "wall": wall, "wall_ratio": ratio}

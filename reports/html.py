@@ -5,38 +5,20 @@ import base64
 import html as html_text
 import io
 import json
-import os
-import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from . import analysis, plots
-from .schema import read_results, render_name
+from .files import write_atomic
+from .schema import ResultsError, read_json, read_results, render_name
 
 TEMPLATES = Path(__file__).parent / "templates"
 SUMMARY_COLUMNS = ["width", "height", "lod", "sampling", "mode", "triangles", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high",
                    "ssim_highlight_ref", "ssim_highlight_shading", "ssim_highlight_geometry",
                    "ssim_highlight_sampling", "bounded_by", "cost_ratio"]
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    """Through a temporary file, so a reader never sees half a report; removed again when writing fails (a full
-    disk); readable as the umask allows, as an ordinary file would be (reports/ imports no mesh code, so
-    meshes.cache.write_atomic is not used here)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _data_uri(png: bytes) -> str:
@@ -165,7 +147,7 @@ def write_answer(folder, doc: dict, answer: dict | None = None) -> Path:
     """DIR/answer.json: reports.analysis.answer of the results (given, or worked out here), machine-readable."""
     path = Path(folder) / "answer.json"
     answer = analysis.answer(doc) if answer is None else answer
-    _write_atomic(path, (json.dumps(analysis.clean(answer), indent=1) + "\n").encode())
+    write_atomic(path, (json.dumps(analysis.clean(answer), indent=1) + "\n").encode())
     return path
 
 
@@ -190,7 +172,7 @@ def _charts(doc: dict, df: pd.DataFrame, configs: pd.DataFrame) -> list[tuple[st
 
 
 FULL_COLUMNS = ("lod", "sampling", "mode", "view", "width", "height", "triangles", "vertices", "effects", "frames",
-                "batch", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high", "gpu_ms", "cost_ratio", "ssim_pair",
+                "rounds", "batch", "precision", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high", "gpu_ms", "cost_ratio", "ssim_pair",
                 "ssim_ref", "ssim_highlight_ref", "ssim_highlight_shading", "ssim_highlight_geometry",
                 "ssim_highlight_sampling", "bounded_by", "psnr_ref", "flip_ref", "geometric_error",
                 "highlight_note", "gpu_note")
@@ -206,12 +188,7 @@ def build_report(folder) -> Path:
     configs = analysis.per_configuration(doc, df)
     answer = analysis.answer(doc)
     missing = analysis.missing_cases(doc)
-    gate = None
-    if (folder / "gate.json").exists():
-        try:
-            gate = json.loads((folder / "gate.json").read_text())
-        except ValueError:
-            gate = None
+    gate = _gate(folder)
     full_columns = [c for c in FULL_COLUMNS if c in df.columns]
     summary = summary_table(configs)
     ladder = pd.DataFrame(doc.get("ladder", []))
@@ -229,11 +206,30 @@ def build_report(folder) -> Path:
         ladder=ladder.to_dict("records"), ladder_columns=list(ladder.columns), env_rows=env_rows,
         behaviour=analysis.decimation_behaviour(configs), cost_model=_cost_model_rows(doc), gate=gate,
         references=doc.get("references") or [], regions=_region_pictures(folder, df, analysis.region_names(df)),
-        region_parts=doc.get("regions") or {}, parts=list(doc.get("diagnostics", {}).get("skipped_parts", [])))
-    _write_atomic(folder / "report.html", html.encode())
-    _write_atomic(folder / "summary.md", _markdown(doc, answer, summary, missing, gate).encode())
+        region_parts=doc.get("regions") or {}, parts=list(doc.get("diagnostics", {}).get("skipped_parts", [])),
+        timing=analysis.timing_summary(doc))
+    write_atomic(folder / "report.html", html.encode())
+    write_atomic(folder / "summary.md", _markdown(doc, answer, summary, missing, gate).encode())
     write_answer(folder, doc, answer)
     return folder / "report.html"
+
+
+def _gate(folder: Path) -> dict | None:
+    """DIR/gate.json, or None where there is none; a damaged one is left out of the report with a warning (the
+    gate's verdict is an extra: the report stands without it)."""
+    path = folder / "gate.json"
+    if not path.exists():
+        return None
+    try:
+        gate = read_json(path, "gate", f"rerun `shadebench gate --current {folder}` to write it again")
+    except ResultsError as e:
+        warnings.warn(f"{e}; the report leaves the gate's verdict out", stacklevel=3)
+        return None
+    if not isinstance(gate, dict):
+        warnings.warn(f"{path}: not a gate file (a JSON object); the report leaves the gate's verdict out",
+                      stacklevel=3)
+        return None
+    return gate
 
 
 def _cost_model_rows(doc: dict) -> list[dict]:
@@ -253,6 +249,13 @@ def _markdown(doc, answer, summary: pd.DataFrame, missing, gate) -> str:
     if not summary.empty:
         lines.append(summary.to_markdown(index=False, floatfmt=".3f") if _has_tabulate() else
                      "```\n" + summary.to_string(index=False) + "\n```")
+    timing = analysis.timing_summary(doc)
+    if timing["short"]:
+        lines += ["", f"{len(timing['short'])} of {timing['cases']} case(s) did not reach the +-"
+                      f"{100 * timing['precision']:g}% precision asked for: " +
+                  ", ".join(f"{r['lod']} {r['sampling']} view {r['view']} ("
+                            + (f"+-{100 * r['precision']:.1f}%)" if r.get("precision") is not None else "n/a)")
+                            for r in timing["short"][:20])]
     if missing:
         lines += ["", f"**{len(missing)} planned case(s) missing** (interrupted run): " + ", ".join(missing[:20])]
     if gate:

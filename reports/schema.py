@@ -10,7 +10,9 @@ import math
 import re
 from pathlib import Path
 
-SCHEMA_VERSION = 3
+from .files import ShadebenchError
+
+SCHEMA_VERSION = 4
 #: What makes a case row unique. `sampling` names the samples ('1', 'msaa4', 'ssaa4'); `samples` is its count.
 KEY = ("model", "lod", "mode", "sampling", "samples", "view", "width", "height")
 #: A case is the key without the mode: its two rows (vertex, fragment) are timed together.
@@ -19,7 +21,8 @@ CASE = tuple(k for k in KEY if k != "mode")
 CAUSES = ("shading", "geometry", "sampling")
 #: Columns of results.csv, in order; results.json rows carry these and the raw samples.
 COLUMNS = ("model", "lod", "fraction", "method", "triangles", "vertices", "mode", "sampling", "samples",
-           "shaded_samples", "view", "view_name", "width", "height", "effects", "frames", "batch", "frame_ms",
+           "shaded_samples", "view", "view_name", "width", "height", "effects", "frames", "rounds", "batch",
+           "lead_in", "timing_stop", "precision", "precision_target", "frame_ms",
            "frame_ms_p10", "frame_ms_p90", "frame_ms_iqr", "frame_ms_ci_low", "frame_ms_ci_high", "gpu_ms",
            "gpu_note", "submit_ms", "cost_ratio", "cost_ratio_ci_low", "cost_ratio_ci_high", "frame_per_calibration",
            "frame_per_calibration_ci_low", "frame_per_calibration_ci_high", "calibration_ms", "ssim_pair", "ssim_ref",
@@ -83,7 +86,7 @@ def render_name(kind: str, *, view: int, width: int, height: int, lod: str | Non
     return f"{lod}_{sampling}_{kind}_{stem}"
 
 
-class ResultsError(ValueError):
+class ResultsError(ShadebenchError):
     """A results (or baseline) file that is missing or malformed; the message names the file and the fix."""
 
 

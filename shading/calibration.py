@@ -91,3 +91,9 @@ class Calibration:
     def release(self) -> None:
         for obj in (self._vao, self._vbo, self._ibo, self.program, self.fbo, self._color, self._depth):
             obj.release()
+
+    def __enter__(self) -> "Calibration":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()

@@ -2,12 +2,34 @@
 from __future__ import annotations
 
 import re
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Callable
 
 from .errors import ShaderCompileError, ShadingError
 
 GLSL_DIR = Path(__file__).parent / "glsl"
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
+#: Shader source patches: name -> function(file name, expanded source) -> source, applied to every program
+#: built while installed. The shipped code installs none; tests install them (tests/hooks.py) to plant a known
+#: slowdown or bug and check that the gates catch it. A run records the names installed (results.json
+#: test_switches) and a baseline refuses a run that had any. A patch must keep the source's line count.
+_PATCHES: dict[str, Callable[[str, str], str]] = {}
+
+
+@contextmanager
+def source_patch(name: str, patch: Callable[[str, str], str]):
+    """Install a source patch for the block (for tests)."""
+    _PATCHES[name] = patch
+    try:
+        yield
+    finally:
+        _PATCHES.pop(name, None)
+
+
+def installed_patches() -> list[str]:
+    """The names of the source patches installed now (none outside tests)."""
+    return sorted(_PATCHES)
 
 
 def _expand(name: str, defines: dict | None) -> tuple[list[str], dict[int, tuple[str, int]]]:
@@ -66,7 +88,7 @@ class ProgramCache:
         self._programs: dict[tuple, object] = {}
 
     def get(self, vertex: str, fragment: str, defines: dict | None = None):
-        key = (vertex, fragment, tuple(sorted((defines or {}).items())))
+        key = (vertex, fragment, tuple(sorted((defines or {}).items())), tuple(installed_patches()))
         program = self._programs.get(key)
         if program is None:
             program = self._programs[key] = self._build(vertex, fragment, defines or {})
@@ -75,6 +97,8 @@ class ProgramCache:
     def _build(self, vertex: str, fragment: str, defines: dict):
         (vs, vs_map), (fs, fs_map) = _expand(vertex, defines), _expand(fragment, defines)
         vs, fs = "\n".join(vs) + "\n", "\n".join(fs) + "\n"
+        for patch in _PATCHES.values():
+            vs, fs = patch(vertex, vs), patch(fragment, fs)
         try:
             return self.ctx.program(vertex_shader=vs, fragment_shader=fs)
         except Exception as e:  # moderngl.Error: the compiler's log

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import time
 import weakref
-from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -104,6 +103,12 @@ class GPUMesh:
         self._vaos.clear()
         self._sorted.clear()
 
+    def __enter__(self) -> "GPUMesh":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
 
 @dataclass(frozen=True)
 class FrameSetup:
@@ -129,6 +134,68 @@ def _check_model_matrix(model_matrix) -> np.ndarray:
         raise ShadingError(f"model matrix is singular (det {det:.3g}): it flattens the model, so normals are "
                            "undefined; give an invertible matrix")
     return m
+
+
+def _material_uniforms(program, group: _Group) -> list:
+    """(uniform, value) of the group's material for the uniforms this program has."""
+    m = group.material
+    values = (("u_ka", m.ka), ("u_kd", m.kd), ("u_ks", m.ks), ("u_ns", m.ns), ("u_opacity", m.opacity),
+              ("u_material_index", float(group.index)))
+    return [(program[name], value) for name, value in values if name in program]
+
+
+@dataclass(eq=False)
+class PreparedFrame:
+    """A frame ready to draw (Renderer.prepare): draw() clears the target, draws each group with its material
+    uniforms (opaque, then translucent back to front, blended, without depth writes) and resolves the samples;
+    it works nothing out. The per-frame uniforms are written when another frame used the program since."""
+
+    renderer: "Renderer"
+    mode: str
+    program: object
+    uniforms: list             # (uniform, bytes)
+    own: "_Target | None"      # the renderer's target for the mode, or None when drawing into a given fbo
+    target: object             # the framebuffer drawn into
+    clear: tuple
+    mirrored: bool
+    opaque: list               # (vertex array, index count, [(uniform, value)])
+    translucent: list          # likewise, back to front
+
+    def draw(self) -> None:
+        import moderngl
+        start = time.perf_counter()
+        r, ctx = self.renderer, self.renderer.ctx
+        if r._uniform_owner.get(id(self.program)) is not self:
+            for uniform, data in self.uniforms:
+                uniform.write(data)
+            r._uniform_owner[id(self.program)] = self
+        self.target.use()
+        self.target.depth_mask = True
+        self.target.clear(*self.clear, depth=1.0)
+        ctx.enable_only(moderngl.DEPTH_TEST)
+        ctx.front_face = "cw" if self.mirrored else "ccw"
+        _draw_groups(self.opaque)
+        if self.translucent:
+            ctx.enable(moderngl.BLEND)
+            ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+            self.target.depth_mask = False
+            _draw_groups(self.translucent)
+            self.target.depth_mask = True
+            ctx.disable(moderngl.BLEND)
+        ctx.front_face = "ccw"
+        if self.own is not None:
+            self.own.resolve()
+            r._last_mode = self.mode
+        r.last_draw_calls = len(self.opaque) + len(self.translucent)
+        r.last_submit_s = r.submit_s[self.mode] = time.perf_counter() - start
+
+
+def _draw_groups(groups: list) -> None:
+    import moderngl
+    for vao, count, materials in groups:
+        for uniform, value in materials:
+            uniform.value = value
+        vao.render(moderngl.TRIANGLES, vertices=count)
 
 
 class _Target:
@@ -209,14 +276,13 @@ class Renderer:
         self._last_mode = MODES[0]
         self._gbuffer = self._ids = None
         self._gbuffer_objects: list = []
+        self._query = None
+        self._uniform_owner: dict[int, object] = {}  # id(program) -> the prepared frame whose uniforms it holds
         self.last_draw_calls = 0
         self.last_submit_s = 0.0
         self.submit_s: dict[str, float] = {}  # mode -> CPU time to issue its last frame
         # Per mesh (weakly: a released mesh's id() can come back for the next one), per view and model matrix.
         self._setups: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-        #: Test-only: upload the normal matrix transposed (the inverse instead of the inverse-transpose), a
-        #: classic bug, so that tests can check that the accuracy gate catches it.
-        self.normal_matrix_error = False
 
     # Setup -------------------------------------------------------------------------------------------------
     def upload(self, model: Model, frame: tuple | None = None) -> GPUMesh:
@@ -233,7 +299,7 @@ class Renderer:
         if not 0 <= view < len(self.scene.views):
             raise ShadingError(f"view {view} does not exist; the scene has views 0..{len(self.scene.views) - 1}")
         m = _check_model_matrix(model_matrix)
-        key = (view, m.tobytes(), self.normal_matrix_error)
+        key = (view, m.tobytes())
         cached = self._setups.setdefault(mesh, {}).get(key)
         if cached is not None:
             return cached
@@ -243,8 +309,6 @@ class Renderer:
         camera = camera_for(self.scene.views[view], center, radius, self.size[0] / self.size[1])
         modelview = camera.view @ m  # float64: a model far from the origin meets a camera just as far
         normal_matrix = np.linalg.inv(modelview[:3, :3]).T
-        if self.normal_matrix_error:
-            normal_matrix = normal_matrix.T
         eye_distance = np.linalg.norm(camera.eye - center)
         positions, colors = [], []
         for light in self.scene.lights:
@@ -276,66 +340,39 @@ class Renderer:
         return self.programs.get(*_PROGRAM_FILES[mode], defines)
 
     # Drawing -----------------------------------------------------------------------------------------------
-    def draw(self, mesh: GPUMesh, mode: str, view: int = 0, *, effects: Effects | None = None,
-             model_matrix=None, extra_defines: dict | None = None, fbo=None, background=None) -> None:
-        """Clear and draw one frame (not waiting for the GPU) and resolve its samples. Opaque groups first, then
-        translucent ones back to front with their triangles sorted, blended and without depth writes. Sets
-        last_draw_calls and last_submit_s (CPU time to issue the frame). `background` replaces the scene's
-        (black for a specular-only pass, whose picture must hold nothing but the specular term)."""
-        import moderngl
-        start = time.perf_counter()
+    def prepare(self, mesh: GPUMesh, mode: str, view: int = 0, *, effects: Effects | None = None,
+                model_matrix=None, extra_defines: dict | None = None, fbo=None, background=None) -> "PreparedFrame":
+        """One frame with everything that does not change between its draws worked out (effects, matrices,
+        program and uniforms, target, vertex arrays, translucent order): its draw() issues GL calls only, which
+        is what a timed frame must hold. `background` replaces the scene's (black for a specular-only pass,
+        whose picture must hold nothing but the specular term)."""
         fx = effects or self.effects(mesh)
         setup = self.setup(mesh, view, model_matrix)
         program = self.program(mode, fx, extra_defines)
-        for name, data in setup.uniforms.items():
-            if name in program:
-                program[name].write(data)
         own = self._target_of(mode) if fbo is None else None
-        target = own.draw_fbo if own is not None else fbo
-        target.use()
-        target.depth_mask = True
         if mode == "gbuffer":  # coverage is the position's w: clear everything to 0
-            target.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+            clear = (0.0, 0.0, 0.0, 0.0)
         else:
             bg = self.scene.background if background is None else background
-            target.clear(bg[0], bg[1], bg[2], 1.0, depth=1.0)
-        ctx = self.ctx
-        ctx.enable_only(moderngl.DEPTH_TEST)
-        ctx.front_face = "cw" if setup.mirrored else "ccw"
+            clear = (bg[0], bg[1], bg[2], 1.0)
         opaque = [g for g in mesh.groups if g.material.opacity >= 1.0 or mode == "gbuffer"]
         translucent = [g for g in mesh.groups if g.material.opacity < 1.0 and mode != "gbuffer"]
         if not fx.blend:  # a variant without blending draws them as opaque
             opaque, translucent = opaque + translucent, []
-        for group in opaque:
-            self._material_uniforms(program, group)
-            mesh.vao(program, group).render(moderngl.TRIANGLES, vertices=group.count)
-        if translucent:
-            self._draw_translucent(mesh, program, translucent, setup, view, target)
-        calls = len(opaque) + len(translucent)
-        ctx.front_face = "ccw"
-        if own is not None:
-            own.resolve()
-            self._last_mode = mode
-        self.last_draw_calls = calls
-        self.last_submit_s = time.perf_counter() - start
-        self.submit_s[mode] = self.last_submit_s
-
-    def _draw_translucent(self, mesh: GPUMesh, program, groups, setup: FrameSetup, view: int, target) -> None:
-        """Translucent groups back to front (by mean view depth), each with its triangles sorted for this view,
-        blended and without depth writes."""
-        import moderngl
         mv = setup.modelview
+        depth = {g.index: float(np.mean(g.centroids @ mv[2, :3] + mv[2, 3])) for g in translucent}
+        back_to_front = sorted(translucent, key=lambda g: depth[g.index])
         key = (view, mv.tobytes())
-        depth = {g.index: float(np.mean(g.centroids @ mv[2, :3] + mv[2, 3])) for g in groups}
-        self.ctx.enable(moderngl.BLEND)
-        self.ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
-        target.depth_mask = False
-        for group in sorted(groups, key=lambda g: depth[g.index]):
-            self._material_uniforms(program, group)
-            mesh.vao(program, group, mesh.sorted_ibo(group, mv, key)).render(moderngl.TRIANGLES,
-                                                                              vertices=group.count)
-        target.depth_mask = True
-        self.ctx.disable(moderngl.BLEND)
+        return PreparedFrame(
+            self, mode, program, [(program[n], data) for n, data in setup.uniforms.items() if n in program],
+            own, own.draw_fbo if own is not None else fbo, clear, setup.mirrored,
+            [(mesh.vao(program, g), g.count, _material_uniforms(program, g)) for g in opaque],
+            [(mesh.vao(program, g, mesh.sorted_ibo(g, mv, key)), g.count, _material_uniforms(program, g))
+             for g in back_to_front])
+
+    def draw(self, mesh: GPUMesh, mode: str, view: int = 0, **kwargs) -> None:
+        """Clear and draw one frame (not waiting for the GPU) and resolve its samples: prepare(...).draw()."""
+        self.prepare(mesh, mode, view, **kwargs).draw()
 
     def _target_of(self, mode: str) -> _Target:
         if mode not in MODES:
@@ -345,32 +382,18 @@ class Renderer:
             target = self._targets[mode] = _Target(self.ctx, self.programs, self.size, self.sampling)
         return target
 
-    @staticmethod
-    def _material_uniforms(program, group: _Group) -> None:
-        m = group.material
-        for name, value in (("u_ka", m.ka), ("u_kd", m.kd), ("u_ks", m.ks), ("u_ns", m.ns),
-                            ("u_opacity", m.opacity), ("u_material_index", float(group.index))):
-            if name in program:
-                program[name].value = value
-
     def finish(self) -> None:
         self.ctx.finish()
 
-    @contextmanager
-    def gpu_timer(self):
-        """Time the GL work issued inside the block with a timer query; yields a dict whose 'ns' is filled on
-        exit (None where the driver has no timer queries)."""
-        result = {"ns": None}
-        try:
-            query = self.ctx.query(time=True)
-        except Exception:
-            query = None
-        if query is None:
-            yield result
-            return
-        with query:
-            yield result
-        result["ns"] = int(query.elapsed)
+    def timer_query(self):
+        """The renderer's one GL timer query (made on first use, reused by every frame, released with the
+        renderer), or None where the driver has none."""
+        if self._query is None:
+            try:
+                self._query = self.ctx.query(time=True)
+            except Exception:
+                self._query = False
+        return self._query or None
 
     @property
     def fbo(self):
@@ -434,6 +457,7 @@ class Renderer:
         program = self.programs.get(_PROGRAM_FILES["fragment"][0], "part_id.frag", {})
         for name in ("u_modelview", "u_projection"):
             program[name].write(setup.uniforms[name])
+        self._uniform_owner.pop(id(program), None)
         self._ids.use()
         self._ids.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         self.ctx.enable_only(moderngl.DEPTH_TEST)
@@ -476,4 +500,13 @@ class Renderer:
         self.programs.release()
         for obj in self._gbuffer_objects:
             obj.release()
-        self._gbuffer_objects, self._gbuffer, self._ids = [], None, None
+        if self._query:
+            self._query.release()
+        self._gbuffer_objects, self._gbuffer, self._ids, self._query = [], None, None, None
+        self._uniform_owner.clear()
+
+    def __enter__(self) -> "Renderer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()

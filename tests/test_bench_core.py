@@ -4,8 +4,8 @@ import pytest
 
 from bench import costmodel, metrics
 from bench.errors import BenchError
-from bench.stats import bootstrap_ci, ratio_summary, summarize
-from bench.timing import TimingPlan, measure_interleaved, measure_pair
+from bench.stats import bootstrap_ci, median_ci, ratio_summary, summarize
+from bench.timing import TimingPlan, measure_interleaved, measure_pair, relative_halfwidth
 
 
 class FakeClock:
@@ -28,36 +28,64 @@ class FakeClock:
 
 def test_interleaved_batches_and_pairwise_ratio():
     clock, log = FakeClock(), []
-    plan = TimingPlan(warmup=2, min_frames=6, min_seconds=0.0, batch=3)
+    plan = TimingPlan(warmup=2, batch=3, min_rounds=2, lead_in_below=0)
     t = measure_pair(clock.frame(0.010, 5_000_000, log, "A"), clock.frame(0.030, None, log, "B"), plan, clock=clock)
     assert log[:4] == ["A", "B", "A", "B"]  # warm-up, not timed
     assert log[4:] == ["A"] * 3 + ["B"] * 3 + ["A"] * 3 + ["B"] * 3
     assert t.a == pytest.approx([0.010] * 6) and t.b == pytest.approx([0.030] * 6)
     assert t.ratios == pytest.approx([3.0, 3.0])
     assert t.a_gpu == [5_000_000] * 6 and t.b_gpu == []
+    # Exact frames: the interval has no width, so the precision rule stops at min_rounds.
+    assert t.timing.stop == "precision" and t.timing.precision == pytest.approx(0.0, abs=1e-12) and t.timing.untimed_s == pytest.approx(0.08)
 
 
 def test_drift_hits_both_sides_alike():
-    # The machine slows down 10% a batch; interleaving keeps each pair's ratio exact.
+    # The machine slows down 10% every 4 frames; interleaving keeps each round's ratio within that step.
     clock = FakeClock()
-    state = {"batch": 0, "calls": 0}
+    state = {"calls": 0}
 
     def frame(base):
         def run():
             state["calls"] += 1
             clock.now += base * (1.1 ** (state["calls"] // 4))
         return run
-    t = measure_pair(frame(0.01), frame(0.02), TimingPlan(warmup=0, min_frames=8, min_seconds=0, batch=2),
+    t = measure_pair(frame(0.01), frame(0.02), TimingPlan(warmup=0, batch=2, min_rounds=4, lead_in_below=0),
                      clock=clock)
     assert np.allclose(t.ratios, 2.0, rtol=0.11)
     assert max(t.a) > 1.3 * min(t.a)  # the drift is there in the raw samples
 
 
-def test_minimum_seconds_extends_the_run():
+def noisy(clock, base, noise):
+    """A frame whose duration is base times the next factor of `noise` (cycled)."""
+    state = {"i": 0}
+
+    def run():
+        clock.now += base * noise[state["i"] % len(noise)]
+        state["i"] += 1
+    return run
+
+
+def test_rounds_go_on_until_the_ratio_has_the_precision_asked_for():
+    # +-5% noise on B: the sign-test interval of the per-round ratio narrows as rounds come in; the run stops at
+    # the first round where it is within +-2% of the median, after more than min_rounds rounds.
     clock = FakeClock()
-    t = measure_pair(clock.frame(0.1), clock.frame(0.1), TimingPlan(warmup=0, min_frames=2, min_seconds=1.0, batch=1),
-                     clock=clock)
-    assert len(t.a) == 10
+    noise = list(1 + 0.05 * np.sin(np.arange(97) * 2.4))
+    plan = TimingPlan(warmup=0, batch=1, min_rounds=6, precision=0.02, budget=100, lead_in_below=0)
+    t = measure_interleaved([clock.frame(0.01), noisy(clock, 0.02, noise)], plan, clock=clock)
+    assert t.stop == "precision" and len(t.rounds) > 6
+    assert t.precision <= 0.02 and relative_halfwidth(t.ratios(1, 0)[:-1]) > 0.02  # not one round earlier
+    low, high = median_ci(t.ratios(1, 0))
+    median = float(np.median(t.ratios(1, 0)))
+    assert max(median - low, high - median) / median == pytest.approx(t.precision)
+
+
+def test_the_budget_stops_a_case_that_cannot_reach_the_precision():
+    clock = FakeClock()
+    noise = list(1 + 0.5 * np.sin(np.arange(97) * 2.4))  # +-50%: 2% would take thousands of rounds
+    plan = TimingPlan(warmup=0, batch=1, min_rounds=6, precision=0.02, budget=1.0, lead_in_below=0)
+    t = measure_interleaved([clock.frame(0.01), noisy(clock, 0.02, noise)], plan, clock=clock)
+    assert t.stop == "budget" and t.precision > 0.02
+    assert 1.0 <= t.timed_s < 1.0 + 0.03 + 1e-9  # stops at the first round past the budget
 
 
 def test_three_frames_interleaved_in_rounds():
@@ -65,12 +93,46 @@ def test_three_frames_interleaved_in_rounds():
     clock, log = FakeClock(), []
     frames = [clock.frame(0.010, None, log, "V"), clock.frame(0.015, None, log, "F"),
               clock.frame(0.005, None, log, "C")]
-    t = measure_interleaved(frames, TimingPlan(warmup=1, min_frames=4, min_seconds=0, batch=2), clock=clock)
+    t = measure_interleaved(frames, TimingPlan(warmup=1, batch=2, min_rounds=2, lead_in_below=0), clock=clock)
     assert log == ["V", "F", "C"] + ["V", "V", "F", "F", "C", "C"] * 2
     assert [len(s) for s in t.samples] == [4, 4, 4] and t.samples[2] == pytest.approx([0.005] * 4)
     assert t.rounds == [pytest.approx([0.010, 0.015, 0.005])] * 2
     assert t.ratios(1, 0) == pytest.approx([1.5, 1.5]) and t.ratios(0, 2) == pytest.approx([2.0, 2.0])
     assert clock.now == pytest.approx(0.030 * 5)  # one warm-up round and four timed frames of each
+
+
+class SwitchingClock(FakeClock):
+    """A frame after a different frame costs `switch` seconds more (llvmpipe's first frame after another
+    program, framebuffer or buffers, README "Timing")."""
+
+    def __init__(self, switch):
+        super().__init__()
+        self.switch, self.last = switch, None
+
+    def frame(self, seconds, gpu_ns=None, log=None, name=""):
+        def run():
+            self.now += seconds + (self.switch if self.last != name else 0.0)
+            self.last = name
+        return run
+
+
+@pytest.mark.parametrize("batch", [1, 2, 4, 8])
+def test_lead_in_frames_make_the_ratio_independent_of_the_batch(batch):
+    # True frames 3 ms and 4.5 ms (ratio 1.5) with a 0.2 ms switch cost. Without lead-in, batch 1 measures
+    # (4.7 / 3.2) = 1.469 and batch 8's median frame follows its own kind: 1.5. With a lead-in every recorded
+    # frame follows its own kind: 1.5 at every batch.
+    plan = TimingPlan(warmup=1, batch=batch, min_rounds=6, lead_in_below=0.05)
+    clock = SwitchingClock(0.0002)
+    frames = [clock.frame(0.003, name="V"), clock.frame(0.0045, name="F"), clock.frame(0.006, name="C")]
+    t = measure_interleaved(frames, plan, clock=clock)
+    assert t.lead_in and t.batch == batch and len(t.samples[0]) == batch * len(t.rounds)
+    assert t.ratios(1, 0) == pytest.approx([1.5] * len(t.rounds))
+    assert t.untimed_s == pytest.approx((0.0032 + 0.0047 + 0.0062) * (1 + len(t.rounds)))
+    clock = SwitchingClock(0.0002)
+    frames = [clock.frame(0.003, name="V"), clock.frame(0.0045, name="F"), clock.frame(0.006, name="C")]
+    t = measure_interleaved(frames, TimingPlan(warmup=1, batch=batch, min_rounds=6, lead_in_below=0), clock=clock)
+    expected = 4.7 / 3.2 if batch == 1 else (4.7 + 4.5) / (3.2 + 3.0) if batch == 2 else 1.5
+    assert not t.lead_in and np.median(t.ratios(1, 0)) == pytest.approx(expected)
 
 
 def test_summary_statistics_exact():
@@ -172,17 +234,18 @@ def test_cost_model_recovers_known_coefficients():
     assert one_size["ms_per_mtri"] == pytest.approx(3.0)
 
 
-def test_a_slow_case_stops_at_its_time_budget():
-    # 2 s frames under a 5 s budget: one warm-up frame each (2 * 2 * 3 > 5), batches of one, and the run stops
-    # after min_rounds rounds once a side has 5 s of frames, far short of min_frames.
+def test_a_slow_case_gets_batches_of_one_and_min_rounds_rounds():
+    # 2 s and 1 s frames under a 5 s budget with min_rounds 3: the first warm-up round (3 s) times 3 rounds is
+    # over the budget, so the warm-up stops there and batches hold one frame (a round may take 5 / 3 s); the
+    # rounds still go to min_rounds, the gate's floor, and exact frames stop there.
     clock, log = FakeClock(), []
     frames = [clock.frame(2.0, None, log, "V"), clock.frame(1.0, None, log, "F")]
-    plan = TimingPlan(warmup=2, min_frames=10, min_seconds=0, batch=2, max_seconds=5.0, min_rounds=3)
+    plan = TimingPlan(warmup=2, batch=2, budget=5.0, min_rounds=3)
     t = measure_interleaved(frames, plan, clock=clock)
     assert log == ["V", "F"] + ["V", "F"] * 3
-    assert t.batch == 1 and [len(s) for s in t.samples] == [3, 3] and len(t.rounds) == 3
-    # A fast case under the same plan keeps its batches and runs to min_frames.
+    assert t.batch == 1 and not t.lead_in and [len(s) for s in t.samples] == [3, 3] and len(t.rounds) == 3
+    # A fast case under the same plan keeps its batches, and has its lead-in frames.
     clock, log = FakeClock(), []
     t = measure_interleaved([clock.frame(0.01, None, log, "V"), clock.frame(0.01, None, log, "F")], plan,
                             clock=clock)
-    assert t.batch == 2 and [len(s) for s in t.samples] == [10, 10] and log[:4] == ["V", "F", "V", "F"]
+    assert t.batch == 2 and t.lead_in and log[:4] == ["V", "F", "V", "F"] and log[4:7] == ["V"] * 3

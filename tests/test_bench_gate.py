@@ -13,6 +13,7 @@ from bench.errors import BenchError
 from bench.gate import accuracy_check, make_baseline, read_baseline, run_gate, time_check
 from bench.store import SCHEMA_VERSION
 from reports.schema import row_key
+from tests import hooks
 
 RENDERER = "llvmpipe (LLVM 15.0.6, 256 bits)"
 
@@ -37,7 +38,7 @@ def results(folder: Path, rows, *, renderer=RENDERER, scene=None, switches=None,
            "scene": scene or {"source": "defaults", "ambient": [0.1, 0.1, 0.1]},
            "environment": {"gl_renderer": renderer, "git_commit": "abc"}, "calibration": {"version": 1},
            "timing_plan": {"batch": 2}, "planned": [list(row_key(r)) for r in rows],
-           "test_switches": switches or {"defines": {}, "normal_matrix_error": False},
+           "test_switches": switches or {"patches": []},
            "finished": "2026-12-13T00:00:00+00:00" if finished else None, "rows": rows}
     (folder / "results.json").write_text(json.dumps(doc))
     return folder
@@ -192,7 +193,7 @@ def test_baseline_refuses_unfinished_or_switched_runs(tmp_path, capsys):
     unfinished = results(tmp_path / "half", pair(), finished=False)
     assert main(["baseline", "--from", str(unfinished), "--out", str(tmp_path / "b.json")]) == 2
     assert "not finished" in capsys.readouterr().err
-    switched = results(tmp_path / "slow", pair(), switches={"defines": {"SLOW_FRAGMENT": 4}})
+    switched = results(tmp_path / "slow", pair(), switches={"patches": ["slow_fragment(4)"]})
     assert main(["baseline", "--from", str(switched), "--out", str(tmp_path / "b.json")]) == 2
     assert "test-only switches" in capsys.readouterr().err
     assert not (tmp_path / "b.json").exists()
@@ -205,7 +206,7 @@ def test_baseline_refuses_unfinished_or_switched_runs(tmp_path, capsys):
 
 # Real runs on this renderer ----------------------------------------------------------------------------------
 GATE_LODS = (0.05, 0.25)  # the levels where the fragment shader is a large part of a frame on llvmpipe
-SLOW = {"SLOW_FRAGMENT": 4}  # 4 more lighting evaluations a fragment: ~+25-40% a fragment frame at these levels
+SLOW = 4  # 4 more lighting evaluations a fragment (tests/hooks.py): ~+25-40% a fragment frame at these levels
 
 
 def sweep(out, **kwargs):
@@ -231,7 +232,8 @@ def test_same_code_twice_passes(car_baseline, tmp_path):
 
 
 def test_slower_fragment_shader_fails_the_time_gate(car_baseline, tmp_path, capsys):
-    current = sweep(tmp_path / "slow", extra_defines=SLOW)
+    with hooks.slow_fragment(SLOW):
+        current = sweep(tmp_path / "slow")
     assert main(["gate", "--baseline", str(car_baseline), "--current", str(current)]) == 1
     assert "this run had test-only switches on" in capsys.readouterr().out
     result = run_gate(car_baseline, current)
@@ -250,10 +252,25 @@ def test_slower_fragment_shader_fails_the_time_gate(car_baseline, tmp_path, caps
 
 def test_wrong_normal_matrix_fails_the_accuracy_gate(car_baseline, tmp_path):
     from bench.timing import TimingPlan
-    current = sweep(tmp_path / "normals", normal_matrix_error=True,
-                    plan=TimingPlan(warmup=1, min_frames=4, min_seconds=0))
+    with hooks.wrong_normal_matrix():
+        current = sweep(tmp_path / "normals", plan=TimingPlan(warmup=1, budget=0.5))
     result = run_gate(car_baseline, current)
     assert result.verdict == "fail"
+    # The patch reaches every program, the reference's too, so whole pictures against the reference move little;
+    # the highlights move where the wrong normals turn them, and their masks with them.
     wrong = {c.metric for c in result.checks if c.verdict == "regressed" and c.kind == "accuracy"}
-    assert {"ssim_ref [vertex]", "ssim_ref [fragment]"} <= wrong
+    assert {"ssim_highlight_ref [fragment]", "ssim_highlight_geometry"} <= wrong, wrong
     assert all(c.verdict == "ok" for c in result.checks if c.metric == "triangles")
+
+
+def test_runs_with_too_few_rounds_are_refused(tmp_path, baseline, capsys):
+    # `run --frames 2` gives two rounds a case: no 95% interval, so the gate refuses it (and its baseline) in one
+    # line rather than let noise decide. Six rounds (timing.MIN_ROUNDS) are enough.
+    short = results(tmp_path / "short", pair(ratios=[1.2, 1.21], cal=[3.0, 3.1]))
+    assert main(["gate", "--baseline", str(baseline), "--current", str(short)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "fewer than 6 timing rounds (fewest 2)" in err and "--rounds 6" in err
+    assert main(["baseline", "--from", str(short), "--out", str(tmp_path / "b.json")]) == 2
+    assert "fewer than 6 timing rounds" in capsys.readouterr().err and not (tmp_path / "b.json").exists()
+    enough = results(tmp_path / "six", pair(ratios=[1.2] * 6, cal=[3.0] * 6))
+    assert main(["baseline", "--from", str(enough), "--out", str(tmp_path / "b.json")]) == 0

@@ -11,12 +11,5 @@ void main() {
 #ifdef TWO_SIDED
     if (!gl_FrontFacing) n = -n;
 #endif
-#ifdef SLOW_FRAGMENT
-    // Test-only: SLOW_FRAGMENT more evaluations of the lighting, each on its own nudged normal so that the
-    // compiler cannot hoist them out of the loop; the picture stays the same to far below one 8-bit step.
-    vec3 acc = vec3(0.0);
-    for (int i = 0; i < SLOW_FRAGMENT; ++i) acc += shade(v_position, normalize(n + vec3(float(i) * 1e-4)));
-    n = normalize(n + acc * 1e-12);
-#endif
     f_color = vec4(shade(v_position, n), u_opacity);
 }

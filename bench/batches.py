@@ -1,0 +1,89 @@
+"""The batch benchmark: one case's cost ratio measured at several batch sizes in one run. Steady-state frames
+give the same ratio at every batch; intervals that do not overlap mean the batch changes what is measured
+(README "Timing")."""
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+import meshes
+from shading import GLContext, Renderer, Scene, load_scene
+from shading import calibration as calibration_draw
+from shading.sampling import parse_sampling
+
+from .stats import ratio_summary
+from .timing import TimingPlan, measure_interleaved
+
+BATCHES = (1, 2, 4, 8)
+#: Rounds a batch size gets: enough for a sign-test interval of a few per cent at any batch.
+ROUNDS = 24
+
+
+def measure_batches(frames, batches=BATCHES, plan: TimingPlan | None = None, *, repeats: int = 2,
+                    clock=time.perf_counter) -> list[dict]:
+    """The cost ratio frames[1] / frames[0] (frames[2:] drawn in each round too, as the sweep's calibration) at
+    each batch size, measured in turn, `repeats` times over in alternating order (1 2 4 8 8 4 2 1) so that drift
+    does not favour one; per batch the ratio and 95% interval over all its rounds."""
+    plan = plan or TimingPlan(min_rounds=ROUNDS, max_rounds=ROUNDS, budget=1e9)
+    ratios: dict[int, list[float]] = {b: [] for b in batches}
+    timings: dict[int, list] = {b: [] for b in batches}
+    order = list(batches)
+    for i in range(repeats):
+        for b in (order if i % 2 == 0 else order[::-1]):
+            t = measure_interleaved(frames, replace(plan, batch=b), clock=clock)
+            ratios[b] += t.ratios(1, 0)
+            timings[b].append(t)
+    out = []
+    for b in batches:
+        s = ratio_summary(ratios[b])
+        out.append({"batch": b, "ratio": s["ratio"], "ci_low": s["ci_low"], "ci_high": s["ci_high"],
+                    "rounds": s["n"], "lead_in": timings[b][0].lead_in,
+                    "vertex_ms": float(np.median([x for t in timings[b] for x in t.samples[0]]) * 1e3),
+                    "fragment_ms": float(np.median([x for t in timings[b] for x in t.samples[1]]) * 1e3)})
+    return out
+
+
+def overlap(rows: list[dict]) -> bool:
+    """Whether every interval overlaps every other (the largest low end is below the smallest high end)."""
+    return max(r["ci_low"] for r in rows) <= min(r["ci_high"] for r in rows)
+
+
+def batch_benchmark(model: str, size: tuple[int, int], lod: float = 1.0, *, view: int = 0, sampling: str = "1",
+                    scene_path=None, batches=BATCHES, repeats: int = 2, lead_in: bool = True) -> dict:
+    """One case of the sweep (model at level `lod`, view, sampling, size; vertex, fragment and the calibration
+    draw in each round, prepared as the sweep prepares them) timed at each batch size. lead_in False turns the
+    lead-in frames off, to see what they fix."""
+    scene = load_scene(scene_path) if scene_path else Scene()
+    source = meshes.load(model)
+    level = meshes.lod_ladder(source, [lod])[0]
+    plan = TimingPlan(min_rounds=ROUNDS, max_rounds=ROUNDS, budget=1e9, lead_in_below=0.05 if lead_in else 0.0)
+    with GLContext() as gl, Renderer(gl, scene.with_resolution(*size), size, parse_sampling(sampling)) as renderer, \
+            renderer.upload(level.model, source.frame[:2]) as mesh, calibration_draw.Calibration(gl, size) as cal:
+        frames = [_timed_frame(renderer, renderer.prepare(mesh, mode, view)) for mode in ("vertex", "fragment")]
+        rows = measure_batches(frames + [cal.frame], batches, plan, repeats=repeats)
+        return {"model": source.name, "lod": level.label, "triangles": level.achieved_triangles, "view": view,
+                "sampling": sampling, "width": size[0], "height": size[1], "renderer": gl.renderer,
+                "rows": rows, "overlap": overlap(rows)}
+
+
+def _timed_frame(renderer, prepared):
+    def run():
+        prepared.draw()
+        renderer.finish()
+    return run
+
+
+def text(result: dict) -> str:
+    """The benchmark's table and verdict, for the terminal."""
+    head = (f"{result['model']} {result['lod']} ({result['triangles']:,} triangles) view {result['view']} "
+            f"{result['sampling']} {result['width']}x{result['height']} on {result['renderer']}")
+    lines = [head, "batch  rounds  lead-in  vertex ms  fragment ms  cost ratio [95% interval]"]
+    for r in result["rows"]:
+        lines.append(f"{r['batch']:>5}  {r['rounds']:>6}  {'yes' if r['lead_in'] else 'no':>7}  "
+                     f"{r['vertex_ms']:>9.2f}  {r['fragment_ms']:>11.2f}  {r['ratio']:.3f} "
+                     f"[{r['ci_low']:.3f}, {r['ci_high']:.3f}]")
+    lines.append("intervals overlap: the batch does not change the ratio" if result["overlap"] else
+                 "intervals do NOT overlap: the batch changes what is measured")
+    return "\n".join(lines)
