@@ -14,8 +14,8 @@ import pytest
 from bench.cli import main
 from bench.store import COLUMNS, SCHEMA_VERSION, read_results
 
-SMALL = ["--model", "builtin:sphere:16", "--lods", "0.25,1,4", "--sizes", "96x64", "--frames", "40",
-         "--seconds", "0", "--samples", "1,ssaa4", "--no-report"]
+SMALL = ["--model", "builtin:sphere:16", "--lods", "0.25,1,4", "--sizes", "96x64", "--rounds", "40",
+         "--budget", "0.001", "--samples", "1,ssaa4", "--no-report"]
 ACCURACY = ["triangles", "ssim_pair", "ssim_highlight_shading", "ssim_highlight_geometry", "ssim_highlight_sampling",
             "ssim_ref", "ssim_highlight_ref", "flip_ref"]
 ORDER = ["lod", "sampling", "view", "mode"]
@@ -96,7 +96,7 @@ def test_bad_run_input_is_one_line(capsys, tmp_path):
 @pytest.mark.slow
 def test_quick_run_with_ablation(tmp_path):
     assert main(["run", "--quick", "--out", str(tmp_path), "--ablate", "--no-report", "--frames", "6",
-                 "--seconds", "0"]) == 0
+                 "--budget", "0.001"]) == 0
     doc = read_results(tmp_path)
     assert len(doc["rows"]) == 4 * 2 * 3 * 2  # levels x samplings (1, ssaa4) x views x modes
     terms = {(a["term"], a["mode"]) for a in doc["ablation"]}
@@ -108,7 +108,7 @@ def test_quick_run_with_ablation(tmp_path):
     assert frag["x4"] > frag["original"] > frag["5%"]
 
 
-TINY = ["--model", "builtin:sphere:8", "--lods", "1", "--sizes", "96x64", "--frames", "2", "--seconds", "0",
+TINY = ["--model", "builtin:sphere:8", "--lods", "1", "--sizes", "96x64", "--frames", "2", "--budget", "0.001",
         "--samples", "1", "--no-report"]
 
 
@@ -188,3 +188,39 @@ def test_an_stl_without_highlights_ablates_and_reports(tmp_path, capsys):
     assert doc["finished"] and {a["term"] for a in doc["ablation"]} == {"diffuse", "two_sided"}
     assert all(r["ssim_highlight_ref"] is None and "no specular term" in r["highlight_note"] for r in doc["rows"])
     assert "no highlights to judge" in (tmp_path / "o" / "report.html").read_text()
+
+
+FACTORIES = ("buffer", "vertex_array", "simple_vertex_array", "program", "texture", "depth_texture", "renderbuffer",
+             "depth_renderbuffer", "framebuffer", "query", "sampler")
+
+
+def test_every_gl_object_a_sweep_makes_is_released(gl, tmp_path, monkeypatch):
+    # moderngl keeps no count of live objects, so count what is made: every factory of the context is wrapped, and
+    # after each sweep (many cases: levels x samplings x views, the references, the calibration, the id pass)
+    # every object made must have been released. Two sweeps: the count returns to zero after each, not only once.
+    from bench.sweep import RunConfig, run_sweep
+    from bench.timing import TimingPlan
+    made = []
+
+    def counting(name):
+        factory = getattr(gl.ctx, name)
+
+        def make(*args, **kwargs):
+            obj = factory(*args, **kwargs)
+            made.append((name, obj))
+            return obj
+        return make
+    for name in FACTORIES:
+        monkeypatch.setattr(gl.ctx, name, counting(name))
+
+    def live():
+        return sorted({name for name, obj in made if type(obj.mglo).__name__ != "InvalidObject"})
+    for run in ("first", "second"):
+        config = RunConfig(model="builtin:torus:8", lods=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / run,
+                           samplings=("1", "msaa4", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001, min_rounds=1),
+                           ablate=True)
+        run_sweep(config, log=lambda *a: None, gl=gl)
+        assert len(read_results(tmp_path / run)["rows"]) == 2 * 3 * 3 * 2
+        assert len(made) > 100 and not live(), live()
+    kinds = {name for name, _ in made}
+    assert {"buffer", "vertex_array", "program", "framebuffer", "renderbuffer", "texture"} <= kinds

@@ -38,8 +38,10 @@ def check_against_reference(renderer, mesh, view=0, **kwargs):
 
 
 def test_context_records_the_renderer(gl):
-    assert gl.renderer and gl.vendor and gl.version
-    assert set(gl.fingerprint) == {"gl_renderer", "gl_vendor", "gl_version"}
+    info = gl.ctx.info
+    assert (gl.renderer, gl.vendor, gl.version) == (info["GL_RENDERER"], info["GL_VENDOR"], info["GL_VERSION"])
+    assert gl.fingerprint == {"gl_renderer": info["GL_RENDERER"], "gl_vendor": info["GL_VENDOR"],
+                              "gl_version": info["GL_VERSION"]}
 
 
 def test_both_modes_draw_the_car_with_one_draw_per_material(ctx_gl, tmp_path):
