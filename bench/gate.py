@@ -320,12 +320,12 @@ def table_rows(checks) -> list[list[str]]:
     return [[c.case, c.metric, _value(c, "baseline"), _value(c, "current"), c.change, c.verdict] for c in checks]
 
 
-COLUMNS = ("case", "metric", "baseline", "current", "change", "verdict")
+CHECK_COLUMNS = ("case", "metric", "baseline", "current", "change", "verdict")
 
 
 def text_table(checks) -> str:
-    rows = [list(COLUMNS)] + table_rows(checks)
-    widths = [max(len(r[i]) for r in rows) for i in range(len(COLUMNS))]
+    rows = [list(CHECK_COLUMNS)] + table_rows(checks)
+    widths = [max(len(r[i]) for r in rows) for i in range(len(CHECK_COLUMNS))]
     return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in rows)
 
 
@@ -346,7 +346,7 @@ def markdown(result: GateResult) -> str:
     lines += [f"- {n}" for n in result.notes]
 
     def md(checks):
-        out = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+        out = ["| " + " | ".join(CHECK_COLUMNS) + " |", "|" + "---|" * len(CHECK_COLUMNS)]
         out += ["| " + " | ".join(cell.replace("|", "\\|") for cell in r) + " |" for r in table_rows(checks)]
         return out
     notable = [c for c in result.checks if c.verdict != "ok"]

@@ -130,14 +130,49 @@ def psnr(reference, test) -> float:
 def flip(reference, test) -> float:
     """Mean LDR-FLIP error (0 = identical). Inputs are checked here first: flip-evaluator exits the process
     on bad input instead of raising."""
-    import flip_evaluator
+    return _flip32(*_flip_inputs(reference, test))
+
+
+def flip_each(reference, tests) -> list[float]:
+    """flip(reference, t) for each t. flip-evaluator runs on one core and holds the GIL; with two or more
+    pictures the first goes to a helper process while this one does the rest, which halves the wall time on
+    two cores (it runs between timed cases, never beside a timed frame)."""
+    import multiprocessing
+    inputs = [_flip_inputs(reference, t) for t in tests]
+    if len(inputs) < 2 or multiprocessing.current_process().daemon:  # a daemon (a Dask worker) has no children
+        return [_flip32(*i) for i in inputs]
+    pending = _flip_pool().submit(_flip32, *inputs[0])
+    rest = [_flip32(*i) for i in inputs[1:]]
+    return [pending.result()] + rest
+
+
+def _flip_inputs(reference, test) -> tuple[np.ndarray, np.ndarray]:
     a, b = _check_pair(reference, test, "flip")
     if a.min() < 0 or a.max() > 1 or b.min() < 0 or b.max() > 1:
         raise BenchError("flip: LDR pictures must be in [0, 1]")
-    a32, b32 = np.ascontiguousarray(a, dtype=np.float32), np.ascontiguousarray(b, dtype=np.float32)
+    return np.ascontiguousarray(a, dtype=np.float32), np.ascontiguousarray(b, dtype=np.float32)
+
+
+def _flip32(a32: np.ndarray, b32: np.ndarray) -> float:
+    import flip_evaluator
     _, mean_error, _ = flip_evaluator.evaluate(a32, b32, "LDR", inputsRGB=True, applyMagma=False,
                                                computeMeanError=True)
     return float(mean_error)
+
+
+_POOL = None
+
+
+def _flip_pool():
+    """One helper process for the life of this one (spawned, so that it shares no GL state), shut at exit."""
+    global _POOL
+    if _POOL is None:
+        import atexit
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        _POOL = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        atexit.register(_POOL.shutdown, cancel_futures=True)
+    return _POOL
 
 
 def downsample(image, factor: int) -> np.ndarray:

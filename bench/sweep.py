@@ -33,11 +33,11 @@ from .stats import ratio_summary, summarize
 from .store import ResultsStore, claim
 from .timing import TimingPlan, measure_interleaved, measure_pair
 
-QUICK_LODS = (0.05, 0.25, 1.0, 4.0)
+QUICK_LODS = (0.05, 0.25, 1.0)
 QUICK_SIZE = (640, 360)
 QUICK_SAMPLINGS = ("1", "ssaa4")
 #: The quick sweep's plan: the same precision as the full sweep's, on a smaller budget a case.
-QUICK_PLAN = TimingPlan(budget=2.5)
+QUICK_PLAN = TimingPlan(budget=2.0)
 #: The full sweep's plan: each case until its cost ratio is known to +-2% (95%), at most 8 s of timed frames a
 #: case once min_rounds rounds are in (a 6 s frame of x16 with MSAA on a software rasterizer has just those).
 DEFAULT_PLAN = TimingPlan()
@@ -541,6 +541,7 @@ def _accuracy(images: dict, reference: Reference, finest_fragment: np.ndarray, s
     pair = metrics.ssim_map(images["vertex"], fragment)
     shading = {"vertex": metrics.masked_mean(pair, found.mask, empty_reason=found.reason).value, "fragment": 1.0}
     geometry = highlight(fragment, finest_fragment).value
+    flips = dict(zip(images, metrics.flip_each(reference.image, list(images.values()))))
     out = {}
     for mode, image in images.items():
         ref_map = metrics.ssim_map(image, reference.image)
@@ -557,7 +558,7 @@ def _accuracy(images: dict, reference: Reference, finest_fragment: np.ndarray, s
                      "ssim_highlight_ref": total.value,
                      **{f"ssim_highlight_{c}": v for c, v in causes.items()},
                      "bounded_by": min(finite, key=finite.get) if finite else "",
-                     "psnr_ref": metrics.psnr(reference.image, image), "flip_ref": metrics.flip(reference.image, image),
+                     "psnr_ref": metrics.psnr(reference.image, image), "flip_ref": flips[mode],
                      "highlight_pixels": total.pixels, "highlight_threshold": found.threshold,
                      "highlight_note": total.reason}
     return out

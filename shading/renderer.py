@@ -469,7 +469,7 @@ class Renderer:
         data = np.frombuffer(self._ids.read(components=3, dtype="f1"), dtype=np.uint8).reshape(h, w, 3)[::-1]
         return data.astype(np.int32) @ np.array([1, 256, 65536], dtype=np.int32) - 1
 
-    def reference(self, mesh: GPUMesh, view: int = 0, *, model_matrix=None, effects: Effects | None = None):
+    def float64_shading(self, mesh: GPUMesh, view: int = 0, *, model_matrix=None, effects: Effects | None = None):
         """The float64 evaluation of the lighting at every covered pixel of the G-buffer.
 
         Returns (image (height, width, 3) float64 clamped to [0, 1] with the background elsewhere, covered).

@@ -249,3 +249,13 @@ def test_a_slow_case_gets_batches_of_one_and_min_rounds_rounds():
     t = measure_interleaved([clock.frame(0.01, None, log, "V"), clock.frame(0.01, None, log, "F")], plan,
                             clock=clock)
     assert t.batch == 2 and t.lead_in and log[:4] == ["V", "F", "V", "F"] and log[4:7] == ["V"] * 3
+
+
+def test_flip_each_gives_what_flip_gives_one_by_one():
+    # flip_each sends the first picture to a helper process: the numbers must be those of flip itself, in order.
+    a = _picture(1)
+    tests = [np.clip(a + d, 0, 1) for d in (0.0, 0.02, 0.1)]
+    assert metrics.flip_each(a, tests) == [metrics.flip(a, t) for t in tests]
+    assert metrics.flip_each(a, tests[:1]) == [pytest.approx(0.0, abs=1e-6)]
+    with pytest.raises(BenchError, match="LDR pictures must be in"):
+        metrics.flip_each(a, [a, np.full(a.shape, 2.0)])

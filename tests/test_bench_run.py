@@ -98,14 +98,14 @@ def test_quick_run_with_ablation(tmp_path):
     assert main(["run", "--quick", "--out", str(tmp_path), "--ablate", "--no-report", "--frames", "6",
                  "--budget", "0.001"]) == 0
     doc = read_results(tmp_path)
-    assert len(doc["rows"]) == 4 * 2 * 3 * 2  # levels x samplings (1, ssaa4) x views x modes
+    assert len(doc["rows"]) == 3 * 2 * 3 * 2  # levels x samplings (1, ssaa4) x views x modes
     terms = {(a["term"], a["mode"]) for a in doc["ablation"]}
     assert ("specular", "fragment") in terms and ("blend", "vertex") in terms
     assert set(doc["cost_model"]) == {"vertex", "fragment"} and set(doc["cost_model"]["vertex"]) == {"1", "ssaa4"}
     assert np.isfinite(doc["cost_model"]["fragment"]["1"]["ms_per_mtri"])
     table = pd.DataFrame(doc["rows"])
     frag = table[(table["mode"] == "vertex") & (table.sampling == "1")].groupby("lod")["ssim_highlight_shading"].mean()
-    assert frag["x4"] > frag["original"] > frag["5%"]
+    assert frag["original"] > frag["25%"] > frag["5%"]
 
 
 TINY = ["--model", "builtin:sphere:8", "--lods", "1", "--sizes", "96x64", "--frames", "2", "--budget", "0.001",

@@ -29,7 +29,7 @@ def check_against_reference(renderer, mesh, view=0, **kwargs):
     """Per-fragment GL against float64 on the same pixels: finite, within 2/255 on >= 99.9% of covered."""
     fx = kwargs.pop("effects", None) or renderer.effects(mesh).without("blend")
     image = renderer.render(mesh, "fragment", view, effects=fx, **kwargs)
-    ref, covered = renderer.reference(mesh, view, effects=fx, **kwargs)
+    ref, covered = renderer.float64_shading(mesh, view, effects=fx, **kwargs)
     assert np.isfinite(image).all()
     assert covered.sum() > 100, "the model is not in the picture"
     err = np.abs(image - ref).max(axis=2)[covered]
