@@ -37,3 +37,17 @@ def fit(frame_ms, triangles, pixels) -> dict:
     total = float(((t - t.mean()) ** 2).sum())
     out["r2"] = 1.0 - float(residual @ residual) / total if total > 0 else float("nan")
     return out
+
+
+def fit_rows(rows, modes=("vertex", "fragment")) -> dict:
+    """The cost model of case rows (results.json's `cost_model`): {mode: {sampling: fit(...)}}, fitted over the
+    rows of each mode and sampling; samplings in the rows' order."""
+    samplings = list(dict.fromkeys(r["sampling"] for r in rows))
+    out = {}
+    for mode in modes:
+        out[mode] = {}
+        for s in samplings:
+            sel = [r for r in rows if r["mode"] == mode and r["sampling"] == s]
+            out[mode][s] = fit([r["frame_ms"] for r in sel], [r["triangles"] for r in sel],
+                               [r["width"] * r["height"] for r in sel])
+    return out
