@@ -98,8 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _add_later_commands(sub) -> None:
     """Commands whose code lives in other modules of bench/ register themselves here."""
-    from . import commands
+    from . import commands, suite
     commands.register(sub)
+    suite.register(sub)
 
 
 def _one_line_warnings() -> None:

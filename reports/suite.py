@@ -1,0 +1,263 @@
+"""The suite report: DIR/report.html (self-contained: plots as base64 PNG, styles inline) and DIR/summary.md,
+comparing a suite's models side by side. Read from DIR/suite.json (the index bench/suite.py writes: the suite's
+model folders and runs) and each model folder's results.json and answer.json only.
+
+What it shows: the answer per model (per size and target: the cheapest configuration, its frame time with the
+95% interval, and the other mode's cheapest with the difference); frame time against triangles for every model
+and both modes on one plot; and how the per-vertex/per-fragment trade moves with the model (the fragment/vertex
+cost ratio and the highlight SSIM gap, fragment minus vertex, against triangles, and per model at the level
+nearest the original). A model timed on several machines has a folder per machine, shown as separate entries.
+"""
+from __future__ import annotations
+
+import html as html_text
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import analysis
+from .files import write_atomic
+from .html import _data_uri, _fmt, _has_tabulate
+from .plots import COLORS, LABELS, _figure, _png
+from .schema import ResultsError, read_json, read_results
+
+SUITE_INDEX = "suite.json"
+MODEL_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22")
+MODE_STYLES = {"vertex": "--", "fragment": "-"}
+SAMPLING_MARKERS = ("o", "s", "^", "D", "v")
+
+
+def read_suite_index(folder) -> dict:
+    """DIR/suite.json, checked: one ResultsError for a missing, unreadable or foreign file."""
+    path = Path(folder) / SUITE_INDEX
+    doc = read_json(path, "suite index", f"run `shadebench suite SUITE.toml --out {Path(folder)}` first")
+    if not isinstance(doc, dict) or doc.get("kind") != "shadebench-suite" or not isinstance(doc.get("models"), list):
+        raise ResultsError(f"{path}: not a shadebench suite index (no kind 'shadebench-suite' with models); rerun "
+                           "`shadebench suite`")
+    return doc
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One model folder of the suite: its label (folder name), results, answer and configurations."""
+
+    label: str
+    folder: Path
+    doc: dict
+    answer: dict
+    configs: pd.DataFrame
+    main: bool
+
+    @property
+    def machine(self) -> str:
+        hosts = sorted({str(r["host"]) for r in self.doc["rows"] if r.get("host")})
+        renderer = (self.doc.get("environment") or {}).get("gl_renderer", "unknown renderer")
+        return renderer + (f" on {', '.join(hosts)}" if hosts else "")
+
+
+def entries(folder: Path, index: dict) -> list[Entry]:
+    """Every model folder the index names that holds results, in the suite's order (main folder first)."""
+    out = []
+    for model in index["models"]:
+        for f in model.get("folders", []):
+            path = folder / f["folder"]
+            if not (path / "results.json").exists():
+                continue
+            doc = read_results(path)
+            answer = json.loads((path / "answer.json").read_text()) if (path / "answer.json").exists() \
+                else analysis.answer(doc)
+            out.append(Entry(f["folder"], path, doc, analysis.clean(answer), analysis.per_configuration(doc),
+                             bool(f.get("main"))))
+    return out
+
+
+def _other(t: dict) -> str:
+    o = t.get("other_mode")
+    if not o:
+        return t.get("other_mode_note", "")
+    lo, hi = o["difference_ms_ci"]
+    return (f"{analysis.MODE_WORDS[o['mode']]} at {o['lod']}, {o['sampling']}: {o['frame_ms']:.2f} ms, "
+            f"{o['difference_ms']:+.2f} ms [{lo:+.2f}, {hi:+.2f}]")
+
+
+def answer_rows(items: list[Entry]) -> list[dict]:
+    """Per model, size and target: the cheapest configuration and its time, or what bounds the best one."""
+    rows = []
+    for e in items:
+        for size in e.answer.get("sizes", []):
+            for t in size["targets"]:
+                row = {"model": e.label, "size": f"{size['width']}x{size['height']}", "target": t["target"]}
+                if t.get("reached"):
+                    c = t["configuration"]
+                    row.update(cheapest=f"{analysis.MODE_WORDS[c['mode']]}, {c['lod']}, {c['sampling']}",
+                               mode=c["mode"], triangles=c["triangles"], frame_ms=c["frame_ms"],
+                               ci=f"{c['frame_ms_ci'][0]:.2f} - {c['frame_ms_ci'][1]:.2f}",
+                               ssim=c["ssim_highlight_ref"], other=_other(t))
+                else:
+                    best = t.get("best") or {}
+                    row.update(cheapest="not reached", mode="", other=(
+                        f"best {best.get('ssim_highlight_ref', float('nan')):.3f} ({best.get('mode')}, "
+                        f"{best.get('lod')}, {best.get('sampling')}), bounded by {t.get('bounded_by')}"
+                        if best else "no highlights to judge"))
+                rows.append(row)
+    return rows
+
+
+def _first_size(configs: pd.DataFrame) -> pd.DataFrame:
+    if configs.empty:
+        return configs
+    w, h = configs.width.iloc[0], configs.height.iloc[0]
+    return configs[(configs.width == w) & (configs.height == h)]
+
+
+def _pairs(e: Entry) -> pd.DataFrame:
+    """Per level and sampling (first size): triangles, the cost ratio (median over views, widest 95% interval
+    of the views), per-vertex and per-fragment highlight SSIM and their gap (fragment minus vertex)."""
+    c = _first_size(e.configs)
+    if c.empty:
+        return pd.DataFrame()
+    v = c[c["mode"] == "vertex"].set_index(["lod", "sampling"])
+    f = c[c["mode"] == "fragment"].set_index(["lod", "sampling"])
+    rows = pd.DataFrame(e.doc["rows"])
+    rows = rows[(rows["mode"] == "fragment") & (rows.width == c.width.iloc[0]) & (rows.height == c.height.iloc[0])]
+    ci = rows.groupby(["lod", "sampling"]).agg(low=("cost_ratio_ci_low", "min"), high=("cost_ratio_ci_high", "max"))
+    out = f[["triangles", "fraction", "cost_ratio"]].join(ci).copy()
+    out["ssim_vertex"] = v[analysis.ACCURACY].reindex(out.index)
+    out["ssim_fragment"] = f[analysis.ACCURACY]
+    out["ssim_gap"] = out.ssim_fragment - out.ssim_vertex
+    return out.reset_index().sort_values(["sampling", "triangles"], kind="stable")
+
+
+def trade_rows(items: list[Entry]) -> list[dict]:
+    """Per model and sampling, at the level nearest the original (first size): the cost ratio with its
+    interval, both modes' highlight SSIM and their gap, and the answer's sentence on matching per-fragment."""
+    out = []
+    for e in items:
+        pairs = _pairs(e)
+        sentences = {s["sampling"]: s["sentence"] for size in e.answer.get("sizes", [])[:1]
+                     for s in size.get("per_sampling", [])}
+        for sampling, p in (pairs.groupby("sampling", sort=False) if not pairs.empty else []):
+            r = p.iloc[int(np.argmin(np.abs(np.log(p.fraction.astype(float)))))]
+            out.append({"model": e.label, "sampling": sampling, "lod": r["lod"], "triangles": int(r.triangles),
+                        "cost_ratio": r.cost_ratio, "cost_ratio_ci": f"{_fmt(r.low, 2)} - {_fmt(r.high, 2)}",
+                        "ssim_vertex": r.ssim_vertex, "ssim_fragment": r.ssim_fragment, "ssim_gap": r.ssim_gap,
+                        "sentence": sentences.get(sampling, "")})
+    return out
+
+
+def _legend(ax, items: list[Entry], samplings: list[str], modes: bool = True) -> None:
+    """One legend: colours are models, line styles modes (where `modes`), markers samplings."""
+    from matplotlib.lines import Line2D
+    handles = [Line2D([], [], color=MODEL_COLORS[i % len(MODEL_COLORS)], lw=2, label=e.label)
+               for i, e in enumerate(items)]
+    handles += [Line2D([], [], color="#444", ls=MODE_STYLES[m], label=LABELS[m]) for m in MODE_STYLES if modes]
+    handles += [Line2D([], [], color="#444", ls="", marker=SAMPLING_MARKERS[i % len(SAMPLING_MARKERS)],
+                       label=f"sampling {s}") for i, s in enumerate(samplings)]
+    ax.legend(handles=handles, fontsize=7)
+
+
+def _samplings(items: list[Entry]) -> list[str]:
+    return list(dict.fromkeys(s for e in items if not e.configs.empty for s in e.configs.sampling))
+
+
+def frame_time_plot(items: list[Entry]) -> bytes | None:
+    """Frame time (mean of views, 95% interval) against triangles: every model, both modes, every sampling, at
+    each model's first size."""
+    samplings = _samplings(items)
+    if not samplings:
+        return None
+    fig, ax = _figure(7.6, 4.6)
+    for i, e in enumerate(items):
+        for (mode, sampling), c in _first_size(e.configs).groupby(["mode", "sampling"], sort=False):
+            c = c.sort_values("triangles")
+            ax.errorbar(c.triangles, c.frame_ms, yerr=[c.frame_ms - c.frame_ms_ci_low, c.frame_ms_ci_high - c.frame_ms],
+                        color=MODEL_COLORS[i % len(MODEL_COLORS)], ls=MODE_STYLES[mode], capsize=2,
+                        marker=SAMPLING_MARKERS[samplings.index(sampling) % len(SAMPLING_MARKERS)], ms=4)
+    ax.set(xscale="log", yscale="log", xlabel="triangles", ylabel="frame time (ms, mean of views, 95% CI)",
+           title="Frame time against triangles, every model")
+    _legend(ax, items, samplings)
+    return _png(fig)
+
+
+def trade_plot(items: list[Entry]) -> bytes | None:
+    """Two panels against triangles, one line per model and sampling: the fragment/vertex cost ratio (band: the
+    widest 95% interval of the views) and the highlight SSIM gap (per-fragment minus per-vertex)."""
+    import matplotlib.pyplot as plt
+    samplings = _samplings(items)
+    if not samplings:
+        return None
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4), dpi=100)
+    for i, e in enumerate(items):
+        color = MODEL_COLORS[i % len(MODEL_COLORS)]
+        pairs = _pairs(e)
+        for sampling, p in (pairs.groupby("sampling", sort=False) if not pairs.empty else []):
+            marker = SAMPLING_MARKERS[samplings.index(sampling) % len(SAMPLING_MARKERS)]
+            left.plot(p.triangles, p.cost_ratio, marker=marker, color=color, ms=4)
+            left.fill_between(p.triangles, p.low, p.high, color=color, alpha=0.12)
+            right.plot(p.triangles, p.ssim_gap, marker=marker, color=color, ms=4)
+    left.axhline(1.0, color="#555", lw=0.8)
+    right.axhline(0.0, color="#555", lw=0.8)
+    left.set(xscale="log", xlabel="triangles", ylabel="cost ratio (fragment / vertex)",
+             title="What per-fragment costs over per-vertex")
+    right.set(xscale="log", xlabel="triangles", ylabel="highlight SSIM: fragment minus vertex",
+              title="What per-fragment gains in the highlights")
+    for ax in (left, right):
+        ax.grid(True, alpha=0.3)
+    _legend(right, items, samplings, modes=False)
+    return _png(fig)
+
+
+def build_suite_report(folder) -> Path:
+    """Write DIR/report.html and DIR/summary.md from DIR/suite.json and the model folders; returns the HTML."""
+    import jinja2
+    folder = Path(folder)
+    index = read_suite_index(folder)
+    items = entries(folder, index)
+    charts = [(title, png) for title, png in (
+        ("Frame time against triangles (each model's first size)", frame_time_plot(items)),
+        ("The per-vertex / per-fragment trade against triangles, per model", trade_plot(items))) if png]
+    context = dict(index=index, items=items, answers=answer_rows(items), trade=trade_rows(items),
+                   run=(index.get("runs") or [{}])[-1], charts=[(t, _data_uri(p)) for t, p in charts])
+    loader = jinja2.Environment(loader=jinja2.FileSystemLoader(Path(__file__).parent / "templates"), autoescape=True)
+    loader.filters["fmt"] = _fmt
+    html = loader.get_template("suite.html.j2").render(**context)
+    write_atomic(folder / "report.html", html.encode())
+    write_atomic(folder / "summary.md", _markdown(index, items, context).encode())
+    return folder / "report.html"
+
+
+def _table(rows: list[dict], columns: list[str]) -> str:
+    frame = pd.DataFrame(rows, columns=columns).round(3)
+    if frame.empty:
+        return "(none)"
+    if "triangles" in frame:
+        frame["triangles"] = frame["triangles"].astype("Int64")  # NaN where a target is not reached
+    return frame.to_markdown(index=False, floatfmt=".3f") if _has_tabulate() else \
+        "```\n" + frame.to_string(index=False) + "\n```"
+
+
+def _markdown(index: dict, items: list[Entry], context: dict) -> str:
+    run = context["run"]
+    lines = [f"# shadebench suite: {html_text.escape(str(index.get('name')))}", "",
+             f"{len(items)} model folder(s); last run on {run.get('cluster', 'no cluster')}, "
+             f"wall time {run.get('wall_seconds', 0):.0f} s", ""]
+    lines += [f"- `{e.label}/`: {e.doc.get('model')}, {len(e.doc['rows']) // 2} of {len(e.doc.get('planned', [])) // 2}"
+              f" case(s), {e.machine}" for e in items] + [""]
+    if index.get("skipped"):
+        lines += [f"Skipped (optional, absent): {', '.join(index['skipped'])}", ""]
+    lines += ["## The answer per model", "", _table(context["answers"], ["model", "size", "target", "cheapest",
+                                                                         "triangles", "frame_ms", "ci", "ssim",
+                                                                         "other"]), ""]
+    lines += ["## The per-vertex / per-fragment trade, per model (level nearest the original)", "",
+              _table(context["trade"], ["model", "sampling", "lod", "triangles", "cost_ratio", "cost_ratio_ci",
+                                        "ssim_vertex", "ssim_fragment", "ssim_gap"]), ""]
+    lines += [f"- {r['model']}: {r['sentence']}" for r in context["trade"] if r["sentence"]] + [""]
+    lines += ["## Cases per worker (last run)", "", _table(run.get("workers", []), ["worker", "host", "cases",
+                                                                                  "slices", "attempts",
+                                                                                  "interrupted", "failed"]), "",
+              f"Reruns: {len(run.get('reruns', []))}; failures: {len(run.get('failures', []))}"]
+    lines += [f"- failed {f['task']}: {f['error']}" for f in run.get("failures", [])]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,363 @@
+"""`shadebench suite`: the suite file's checks; two tiny models on the embedded cluster, and --resume; the same
+suite on a scheduler and two `dask worker` processes on 127.0.0.1, and with one of them killed mid-slice."""
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from bench.errors import BenchError
+from bench.suite import main
+from bench.suite_file import load_suite
+from reports.schema import case_key, read_results, row_key
+
+DASK = Path(sys.executable).parent / "dask"
+MODELS = ("car", "torus")
+#: Two tiny models, one size, one sampling, two levels, a short timing plan: 6 cases a model.
+TINY = """\
+[suite]
+name = "tiny"
+sizes = [[160, 90]]
+samples = ["1"]
+levels = [0.25, 1.0]
+quick = true
+[suite.timing]
+warmup = 1
+batch = 1
+min_rounds = 2
+max_rounds = 4
+budget = 0.3
+
+[[model]]
+source = "builtin:car"
+[[model]]
+source = "builtin:torus"
+"""
+
+
+def write(folder: Path, text: str, name: str = "suite.toml") -> Path:
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+# The suite file -----------------------------------------------------------------------------------------------
+CAR = '\n[[model]]\nsource = "builtin:car"\n'
+BAD = [
+    ("modle = 1" + CAR, "unknown key(s) modle in the file's top level; valid keys are model, suite"),
+    ("[suite]\nlevls = [1]" + CAR, "[suite]: unknown key(s) levls in [suite]; valid keys are frame, levels"),
+    ('[[model]]\nsorce = "builtin:car"', "[[model]] 1: unknown key(s) sorce in [[model]]; valid keys are name, "
+                                         "optional, scene, source"),
+    ("[suite.timing]\nbugdet = 1" + CAR, "[suite.timing]: unknown key(s) bugdet"),
+    ('[suite]\nsizes = "640x360"' + CAR, "[suite] sizes must be a non-empty list"),
+    ("[suite]\nsizes = [[640]]" + CAR, "[suite] sizes must be a list of [width, height] pairs"),
+    ("[suite]\nsizes = [[8, 8]]" + CAR, "16..16384 pixels a side"),
+    ('[suite]\nsizes = [[64, 64], "64x64"]' + CAR, "[suite] sizes: (64, 64) given more than once"),
+    ('[suite]\nsamples = ["bogus"]' + CAR, "[suite] samples: samples 'bogus' is not a sampling"),
+    ('[suite]\nsamples = ["ssaa16"]' + CAR, "as many as the reference (16)"),
+    ("[suite]\nsamples = [true]" + CAR, "[suite] samples: True is not a sampling"),
+    ("[suite]\nlevels = [0]" + CAR, "[suite] levels: 0 is not a level"),
+    ("[suite]\nlevels = [3]" + CAR, "above the original a level is a power of 4"),
+    ("[suite]\nlevels = [0.25, 0.25]" + CAR, "0.25 given more than once"),
+    ("[suite]\nlevels = [nan]" + CAR, "levels[0] is nan; every number in a suite must be finite"),
+    ('[suite]\nquick = "yes"' + CAR, "[suite] quick must be true or false"),
+    ('[suite]\nmethod = "magic"' + CAR, "[suite] method must be one of meshoptimizer"),
+    ('[suite]\nframe = "some"' + CAR, "[suite] frame must be one of body, all"),
+    ("[suite]\ntargets = [1.5]" + CAR, "[suite] targets must be highlight SSIMs in (0, 1]"),
+    ("[suite]\nname = 3" + CAR, "[suite] name must be a non-empty string"),
+    ("[suite]\ntiming = 3" + CAR, "[suite] timing must be a [suite.timing] table"),
+    ("[suite.timing]\nbatch = 1.5" + CAR, "[suite] timing.batch must be an integer"),
+    ('[suite.timing]\nbudget = "1"' + CAR, "[suite] timing.budget must be a number"),
+    ("[suite.timing]\nbatch = 0" + CAR, "[suite] timing: timing plan needs"),
+    ('[[model]]\nsource = "builtin:boat"', "[[model]] 1 source 'builtin:boat': no such builtin"),
+    ('[[model]]\nsource = "missing.zip"', "missing.zip does not exist"),
+    ("[[model]]\nsource = 3", "[[model]] 1 source must be a non-empty string"),
+    ('[[model]]\nname = "car"', "[[model]] 1: source is missing"),
+    ('[[model]]\nsource = "builtin:car"\noptional = "no"', "[[model]] 1 optional must be true or false"),
+    (CAR + CAR, "[[model]] 2 (builtin:car) and [[model]] 1 both go to the folder car/; give one of them a `name`"),
+    ('[[model]]\nsource = "builtin:car"\nname = "a/b"', "[[model]] 1 name 'a/b' cannot be a folder name"),
+    ('[[model]]\nsource = "builtin:car"\nscene = "nope.toml"', "[[model]] 1 scene: "),
+    ('[suite]\nname = "x"', "a suite needs at least one [[model]]"),
+    ("[suite\n", "invalid TOML"),
+]
+
+
+@pytest.mark.parametrize("text,message", BAD, ids=[m[:40] for _, m in BAD])
+def test_a_bad_suite_file_is_one_error_naming_the_file_and_the_key(tmp_path, text, message):
+    path = write(tmp_path, text)
+    with pytest.raises(BenchError) as error:
+        load_suite(path)
+    assert str(error.value).startswith(str(path)) and message in str(error.value), str(error.value)
+
+
+def test_a_bad_suite_file_on_the_command_line_is_one_line_and_exit_2(tmp_path, capsys):
+    path = write(tmp_path, "[suite]\nlevls = [1]" + CAR)
+    assert main([str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("shadebench: error: ") and "levls" in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_defaults_relative_paths_and_an_absent_optional_model(tmp_path):
+    from bench.sweep import QUICK_LODS, QUICK_PLAN, QUICK_SIZE
+    (tmp_path / "scenes").mkdir()
+    write(tmp_path / "scenes", "resolution = [320, 200]\n", "small.toml")
+    path = write(tmp_path, '[suite]\nquick = true\n[[model]]\nsource = "builtin:sphere:8"\nscene = "scenes/small.toml"'
+                           '\n[[model]]\nsource = "../nowhere/nissan-gtr.zip"\noptional = true\n'
+                           '[[model]]\nsource = "builtin:torus"\nname = "ring"\n[suite.timing]\nbudget = 1.5\n')
+    with pytest.warns(UserWarning, match="nissan-gtr.zip does not exist; skipped"):
+        suite = load_suite(path)
+    assert [m.name for m in suite.models] == ["sphere-8", "ring"] and suite.skipped == ("../nowhere/nissan-gtr.zip",)
+    assert suite.models[0].scene_path == (tmp_path / "scenes" / "small.toml").resolve()
+    assert suite.models[0].scene.resolution == (320, 200) and suite.models[1].scene_path is None
+    assert suite.sizes == (QUICK_SIZE,) and suite.levels == QUICK_LODS and suite.samplings == ("1", "ssaa4")
+    assert suite.plan.budget == 1.5 and suite.plan.batch == QUICK_PLAN.batch
+    assert suite.name == "suite"
+
+
+def test_the_example_suite_parses():
+    suite = load_suite(Path(__file__).resolve().parents[1] / "examples" / "suite.toml")
+    assert [m.name for m in suite.models][:2] == ["car", "torus"]
+
+
+# The worker's GL context --------------------------------------------------------------------------------------
+def test_the_worker_context_is_made_once_and_draws_on_any_thread():
+    import numpy as np
+    from bench import suite_tasks
+    seen, errors = [], []
+
+    def task():
+        try:
+            with suite_tasks.worker_gl() as gl:
+                fbo = gl.ctx.simple_framebuffer((8, 8))
+                fbo.use()
+                gl.ctx.clear(0.5, 0.25, 1.0)
+                seen.append((id(gl), tuple(np.frombuffer(fbo.read(), np.uint8)[:3])))
+                fbo.release()
+        except Exception as e:  # noqa: BLE001 (reported below)
+            errors.append(e)
+    for _ in range(3):  # each on a new thread, as a Dask worker's pool may run consecutive tasks
+        thread = threading.Thread(target=task)
+        thread.start()
+        thread.join()
+    assert not errors and len({g for g, _ in seen}) == 1 and {p for _, p in seen} == {(128, 64, 255)}
+
+
+# The embedded cluster -----------------------------------------------------------------------------------------
+def cases(out: Path, model: str) -> list[tuple]:
+    return [row_key(r) for r in read_results(out / model)["rows"]]
+
+
+@pytest.fixture(scope="module")
+def embedded(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("suite")
+    path = write(folder, TINY)
+    started = time.perf_counter()
+    assert main([str(path), "--out", str(folder / "out")]) == 0
+    return path, folder / "out", time.perf_counter() - started
+
+
+def test_the_embedded_suite_writes_each_model_as_run_does_and_a_suite_report(embedded):
+    _, out, seconds = embedded
+    for model in MODELS:
+        doc = read_results(out / model)
+        keys = cases(out, model)
+        assert len(keys) == len(set(keys)) == 2 * 2 * 3 == len(doc["planned"])  # levels x views x modes
+        assert set(keys) == {tuple(p) for p in doc["planned"]} and doc["finished"]
+        assert {r["worker"] for r in doc["rows"]} and all(r["host"] for r in doc["rows"])
+        assert (out / model / "answer.json").exists() and (out / model / "report.html").exists()
+        assert (out / model / "renders" / "reference_v0_160x90.png").exists()
+    html = (out / "report.html").read_text()
+    assert "car/report.html" in html and "torus/report.html" in html and html.count("data:image/png") == 2
+    summary = (out / "summary.md").read_text()
+    assert "| car" in summary or "  car" in summary
+    assert "torus" in summary and "Reruns: 0; failures: 0" in summary
+    assert seconds < 120
+
+
+def test_resume_on_a_complete_suite_runs_nothing(embedded, capsys):
+    path, out, _ = embedded
+    before = {m: (cases(out, m), (out / m / "tasks" / "160x90-1" / "attempts.jsonl").read_text()) for m in MODELS}
+    assert main([str(path), "--out", str(out), "--resume"]) == 0
+    printed = capsys.readouterr().out
+    assert "0 slice(s) to run, 2 complete" in printed and "no task ran" in printed
+    assert before == {m: (cases(out, m), (out / m / "tasks" / "160x90-1" / "attempts.jsonl").read_text())
+                      for m in MODELS}
+    assert main([str(path), "--out", str(out)]) == 2  # without --resume a folder holding a suite is refused
+    assert "already holds a suite" in capsys.readouterr().err
+
+
+def test_a_failed_slice_is_named_once_the_others_are_saved(tmp_path, capsys):
+    write(tmp_path, "[[views]]\ndistance = 9000.0\nfov = 170.0\n", "far.toml")  # the model is under a pixel
+    path = write(tmp_path, TINY.replace("levels = [0.25, 1.0]", "levels = [1.0]").replace(
+        'source = "builtin:torus"', 'source = "builtin:torus"\nscene = "far.toml"'))
+    out = tmp_path / "out"
+    assert main([str(path), "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert "failures: 1\n  torus 160x90 1: BenchError: view 0 (unnamed) shows nothing" in captured.out
+    assert captured.err.strip().splitlines()[-1].startswith("shadebench: error: 1 task(s) of the suite failed")
+    assert len(cases(out, "car")) == 2 * 3 and not (out / "torus" / "results.json").exists()
+    assert "car/report.html" in (out / "report.html").read_text()
+    (log,) = (out / "torus" / "tasks" / "160x90-1").glob("*/log.txt")
+    assert "Traceback" in log.read_text()
+
+
+def _rows(out: Path) -> set:
+    """Every case row key in the suite's slice folders."""
+    keys = set()
+    for results in out.glob("*/tasks/*/*/results.json"):
+        with contextlib.suppress(ValueError):
+            keys |= {row_key(r) for r in json.loads(results.read_text())["rows"]}
+    return keys
+
+
+def test_an_interrupted_suite_resumes_running_only_the_missing_cases(embedded, tmp_path):
+    path, reference, _ = embedded
+    out = tmp_path / "out"
+    suite = subprocess.Popen([sys.executable, "-m", "bench.suite", str(path), "--out", str(out)],
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ.copy())
+    try:
+        _wait(lambda: len(_rows(out)) >= 2, 120, "a first case row")
+        suite.send_signal(signal.SIGINT)  # Ctrl-C: the embedded cluster is closed, its worker with it
+        printed, _ = suite.communicate(timeout=120)
+    finally:
+        if suite.poll() is None:
+            suite.kill()
+    assert suite.returncode == 130 and "--resume runs the rest" in printed, printed
+    kept = _rows(out)
+    assert 0 < len(kept) < 24
+    assert main([str(path), "--out", str(out)]) == 2  # an interrupted suite is refused without --resume
+    assert main([str(path), "--out", str(out), "--resume"]) == 0
+    for model in MODELS:
+        keys = cases(out, model)
+        assert len(keys) == len(set(keys)) and sorted(keys) == sorted(cases(reference, model))
+    runs = json.loads((out / "suite.json").read_text())["runs"]
+    assert len(runs) == 2 and runs[0]["finished"] is None and runs[1]["finished"]  # interrupted, then resumed
+    assert sum(w["cases"] for w in runs[1]["workers"]) == 12 - len(kept) // 2  # only the missing cases ran
+
+
+def test_slices_of_two_machines_are_never_merged(embedded, tmp_path):
+    import shutil
+    from bench.suite_merge import merge_model
+    _, reference, _ = embedded
+    (mine,) = (reference / "car" / "tasks" / "160x90-1").glob("*/results.json")
+    slice_folder = tmp_path / "car" / "tasks" / "160x90-1"
+    shutil.copytree(mine.parent, slice_folder / mine.parent.name)
+    other = slice_folder / "gpu-box-nvidia-h100-0123abcd"
+    shutil.copytree(mine.parent, other)
+    doc = json.loads((other / "results.json").read_text())
+    doc["environment"]["gl_renderer"], doc["finished"] = "NVIDIA H100 PCIe/PCIe/SSE2", None
+    doc["rows"] = [{**r, "host": "gpu-box"} for r in doc["rows"][:4]]
+    (other / "results.json").write_text(json.dumps(doc))
+    (other / "machine.json").write_text(json.dumps({"slug": other.name, "host": "gpu-box"}))
+    main_folder, elsewhere = merge_model(tmp_path / "car", [slice_folder])
+    assert (main_folder.folder, main_folder.rows, main_folder.main) == (tmp_path / "car", 12, True)
+    assert elsewhere.folder == tmp_path / f"car@{other.name}" and (elsewhere.rows, elsewhere.planned) == (4, 12)
+    here, there = read_results(main_folder.folder), read_results(elsewhere.folder)
+    assert "gpu-box" not in {r["host"] for r in here["rows"]} and len(here["rows"]) == 12
+    assert there["environment"]["gl_renderer"].startswith("NVIDIA") and there["finished"] is None
+    assert here["finished"] and here["environment"]["gl_renderer"] != there["environment"]["gl_renderer"]
+
+
+# An existing cluster: a scheduler and two worker processes on 127.0.0.1 -----------------------------------------
+def _wait(condition, seconds: float, what: str):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"{what} did not happen within {seconds} s")
+
+
+@contextlib.contextmanager
+def dask_cluster(folder: Path, workers: int = 2):
+    """`dask scheduler` and `dask worker` subprocesses (no nanny: a worker's pid is its process), each bounded
+    in time (idle and death timeouts) and stopped on the way out; yields (address, worker processes)."""
+    file = folder / "scheduler.json"
+    logs = [open(folder / f"{name}.log", "w") for name in ["scheduler", *(f"w{i}" for i in range(workers))]]
+    procs = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                               "--scheduler-file", str(file), "--idle-timeout", "300"], stdout=logs[0],
+                              stderr=subprocess.STDOUT, env=os.environ.copy())]
+    try:
+        address = _wait(lambda: file.exists() and json.loads(file.read_text() or "{}").get("address"), 60,
+                        "the scheduler starting")
+        procs += [subprocess.Popen([str(DASK), "worker", "--scheduler-file", str(file), "--nthreads", "1",
+                                    "--resources", "GPU=1", "--no-dashboard", "--no-nanny", "--name", f"w{i}",
+                                    "--death-timeout", "30"], stdout=logs[i + 1], stderr=subprocess.STDOUT,
+                                   env=os.environ.copy()) for i in range(workers)]
+        from distributed import Client
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(workers, timeout=90)
+        yield address, procs[1:]
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=10)
+        for log in logs:
+            log.close()
+
+
+def test_an_existing_cluster_of_two_workers_runs_the_same_cases(embedded, tmp_path, capsys):
+    path, reference, _ = embedded
+    out = tmp_path / "out"
+    with dask_cluster(tmp_path) as (address, _):
+        assert main([str(path), "--out", str(out), "--scheduler", address]) == 0
+    printed = capsys.readouterr().out
+    for model in MODELS:
+        assert sorted(cases(out, model)) == sorted(cases(reference, model))
+    table = json.loads((out / "suite.json").read_text())["runs"][-1]["workers"]
+    assert sum(w["cases"] for w in table) == 12 and all(w["interrupted"] == 0 for w in table)
+    print(printed[printed.index("worker"):], file=sys.stderr)  # the table, for the record (pytest -s)
+
+
+def test_a_worker_killed_mid_slice_loses_only_that_case_and_the_suite_completes(embedded, tmp_path):
+    path, reference, _ = embedded
+    out = tmp_path / "out"
+    with dask_cluster(tmp_path) as (address, workers):
+        suite = subprocess.Popen([sys.executable, "-m", "bench.suite", str(path), "--out", str(out), "--scheduler",
+                                  address], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                 env=os.environ.copy())
+        try:
+            victim = _wait(lambda: _timing_worker(out), 120, "a first case row")
+            next(p for p in workers if p.pid == victim).send_signal(signal.SIGKILL)
+            printed, _ = suite.communicate(timeout=240)
+        finally:
+            if suite.poll() is None:
+                suite.kill()
+    assert suite.returncode == 0, printed
+    for model in MODELS:
+        keys = cases(out, model)
+        assert len(keys) == len(set(keys)) and sorted(keys) == sorted(cases(reference, model))
+    run = json.loads((out / "suite.json").read_text())["runs"][-1]
+    assert len(run["reruns"]) == 1 and sum(w["interrupted"] for w in run["workers"]) == 1
+    assert "reruns: 1" in printed
+    print(printed[printed.index("worker"):], file=sys.stderr)
+
+
+def _timing_worker(out: Path) -> int | None:
+    """The pid of a worker whose slice has its first case row but is not finished, or None."""
+    for attempts in out.glob("*/tasks/*/attempts.jsonl"):
+        starts = [json.loads(line) for line in attempts.read_text().splitlines() if '"start"' in line]
+        for results in attempts.parent.glob("*/results.json"):
+            try:
+                doc = json.loads(results.read_text())
+            except ValueError:
+                continue
+            if doc["rows"] and not doc.get("finished") and len({case_key(r) for r in doc["rows"]}) < 6 and starts:
+                return starts[-1]["pid"]
+    return None
