@@ -58,7 +58,8 @@ def batch_benchmark(model: str, size: tuple[int, int], lod: float = 1.0, *, view
     scene = load_scene(scene_path) if scene_path else Scene()
     source = meshes.load(model)
     level = meshes.lod_ladder(source, [lod])[0]
-    plan = TimingPlan(min_rounds=ROUNDS, max_rounds=ROUNDS, budget=1e9, lead_in_below=0.05 if lead_in else 0.0)
+    plan = TimingPlan(min_rounds=ROUNDS, max_rounds=ROUNDS, budget=1e9,
+                      lead_in_below=TimingPlan.lead_in_below if lead_in else 0.0)
     with GLContext() as gl, Renderer(gl, scene.with_resolution(*size), size, parse_sampling(sampling)) as renderer, \
             renderer.upload(level.model, source.frame[:2]) as mesh, calibration_draw.Calibration(gl, size) as cal:
         frames = [_timed_frame(renderer, renderer.prepare(mesh, mode, view)) for mode in ("vertex", "fragment")]

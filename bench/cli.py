@@ -110,6 +110,8 @@ def _one_line_warnings() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .environment import steady_software_rasterizer
+    steady_software_rasterizer()  # before any command makes a GL context
     _one_line_warnings()
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -30,6 +30,17 @@ def git_commit() -> str | None:
     return out.stdout.strip() or None
 
 
+#: llvmpipe's rendering threads where the user has not chosen (README "Timing"): with one, another process's
+#: burst on a shared machine takes the spare core instead of stalling half of every frame.
+SOFTWARE_THREADS = "1"
+
+
+def steady_software_rasterizer() -> None:
+    """Before any GL context of the process: give llvmpipe one rendering thread unless LP_NUM_THREADS is set.
+    GPU drivers ignore the variable. The value in use is recorded in the fingerprint."""
+    os.environ.setdefault("LP_NUM_THREADS", SOFTWARE_THREADS)
+
+
 def fingerprint(gl=None) -> dict:
     versions = {}
     for name in PACKAGES:
@@ -38,7 +49,8 @@ def fingerprint(gl=None) -> dict:
         except metadata.PackageNotFoundError:
             versions[name] = None
     env = {"cpu_model": cpu_model(), "cpu_count": os.cpu_count(), "os": platform.platform(),
-           "python": platform.python_version(), "packages": versions, "git_commit": git_commit()}
+           "python": platform.python_version(), "packages": versions, "git_commit": git_commit(),
+           "lp_num_threads": os.environ.get("LP_NUM_THREADS")}
     if gl is not None:
         env.update(gl.fingerprint)
     return env

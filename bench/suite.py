@@ -577,6 +577,8 @@ def _raise_failures(outcome: Outcome) -> None:
 def main(argv: list[str] | None = None) -> int:
     """`shadebench suite` on its own (for tests, and `python -m bench.suite`): errors as the CLI prints them."""
     from . import progress
+    from .environment import steady_software_rasterizer
+    steady_software_rasterizer()
     parser = argparse.ArgumentParser(prog="shadebench suite", description=__doc__.split("\n\n")[0])
     add_arguments(parser)
     args = parser.parse_args(argv)

@@ -25,6 +25,7 @@ from shading.scene import region_parts, unknown_material_overrides
 from shading.sampling import DEFAULT_SAMPLINGS, SINGLE, Sampling, parse_samplings
 
 from . import costmodel, metrics
+from .casework import CaseWork, Reference, free_core
 from .environment import fingerprint
 from .errors import BenchError
 from .images import save_png
@@ -37,7 +38,7 @@ QUICK_LODS = (0.05, 0.25, 1.0)
 QUICK_SIZE = (640, 360)
 QUICK_SAMPLINGS = ("1", "ssaa4")
 #: The quick sweep's plan: the same precision as the full sweep's, on a smaller budget a case.
-QUICK_PLAN = TimingPlan(budget=2.0)
+QUICK_PLAN = TimingPlan(budget=3.5)
 #: The full sweep's plan: each case until its cost ratio is known to +-2% (95%), at most 8 s of timed frames a
 #: case once min_rounds rounds are in (a 6 s frame of x16 with MSAA on a software rasterizer has just those).
 DEFAULT_PLAN = TimingPlan()
@@ -76,35 +77,17 @@ class RunConfig:
         return cls(**base)
 
 
-@dataclass(frozen=True, eq=False)
-class Reference:
-    """The ground truth of one view at one size: the picture (h, w, 3) float64 in [0, 1], its highlights, and
-    per region the (h, w) bool mask of the pixels its parts cover in it."""
-
-    image: np.ndarray
-    highlights: metrics.Highlights
-    regions: dict = field(default_factory=dict)
-
-
 @dataclass
 class SizeContext:
     """What every case of one size shares: the references per view, the finest level's per-fragment picture per
-    view at the sampling being run, and the calibration draw."""
+    view (uint8) at the sampling being run, the calibration draw, and where the cases' work runs."""
 
     size: tuple[int, int]
     references: dict
     calibration: object
+    work: CaseWork
     finest: dict = field(default_factory=dict)
     frame: tuple | None = None          # (center, radius) of the original model: every level is seen alike
-    sampling_terms: dict = field(default_factory=dict)  # view -> the sampling cause's highlight SSIM
-
-    def sampling_term(self, view: int) -> float:
-        """Per-fragment at the finest level with this sampling against the reference: one value per view."""
-        if view not in self.sampling_terms:
-            found = self.references[view].highlights
-            ssim = metrics.ssim_map(self.finest[view], self.references[view].image)
-            self.sampling_terms[view] = metrics.masked_mean(ssim, found.mask, empty_reason=found.reason).value
-        return self.sampling_terms[view]
 
 
 # The run ------------------------------------------------------------------------------------------------------
@@ -123,46 +106,71 @@ def run_sweep(config: RunConfig, *, log=print, gl: GLContext | None = None) -> P
         lock.close()
 
 
+@dataclass
+class Plan:
+    """What a sweep runs, worked out before any case: the scene, sizes, samplings, model, ladder, views and
+    framing, and the results header."""
+
+    scene: Scene
+    sizes: list
+    samplings: list
+    model: object
+    levels: list
+    views: list
+    frame: tuple
+    header: dict
+
+
 def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
+    plan = _plan(config, gl)
+    store = ResultsStore(config.out, plan.header, resume=config.resume, force=config.force, lock=lock)
+    try:
+        with CaseWork(plan.header["case_work"]["beside_timing"]) as work:
+            todo = [dict(zip(KEY, k)) for k in map(tuple, plan.header["planned"]) if k not in store.done]
+            if config.resume:
+                log(f"resume: {len(store.doc['rows'])} rows kept, {len(todo) // 2} case(s) to run")
+            progress = Progress(len(todo) // 2, "sweep")
+            for size in plan.sizes:
+                if _pending(todo, width=size[0], height=size[1]):
+                    _run_size(gl, plan, size, todo, config, store, progress, work)
+        if config.ablate:
+            store.doc["ablation"] = _ablation(gl, plan.scene, plan.sizes[0], plan.levels, config, plan.frame,
+                                              progress_log=log)
+        _finish(store, config, started, log)
+    finally:
+        store.close()
+    return store.folder
+
+
+def _plan(config: RunConfig, gl: GLContext) -> Plan:
+    """Read and check everything the sweep needs, build the ladder, and make the results header."""
     scene = load_scene(config.scene) if config.scene else Scene()
     sizes = _unique("size", [tuple(int(v) for v in s) for s in (config.sizes or [scene.resolution])])
     samplings = parse_samplings(config.samplings)
     _check_reference(config, samplings)
     _check_memory(sizes, config)
+    _check_samplings(gl, samplings)
     model = meshes.load(config.model)
     ladder_progress = Progress(len(set(config.lods)), "ladder")
     ladder_started = time.perf_counter()
     levels = meshes.lod_ladder(model, config.lods, method=config.method,
                                progress=lambda i, n, label: ladder_progress.step(label))
     ladder_s = time.perf_counter() - ladder_started
-    views = list(range(len(scene.views)))
-    framed = meshes.framing(model, frame=config.frame)
     unknown = unknown_material_overrides(scene, [p.material for p in model.parts])
     if unknown:
         warnings.warn(f"{scene.source}: [materials] override(s) of no material of {model.name}, ignored: "
-                      f"{', '.join(unknown)}", stacklevel=2)
-    _check_samplings(gl, samplings)
+                      f"{', '.join(unknown)}", stacklevel=3)
+    views = list(range(len(scene.views)))
+    framed = meshes.framing(model, frame=config.frame)
     header = _header(config, scene, model, levels, sizes, samplings, views, gl)
     header["wall_seconds"] = {"total": 0.0, "timed_frames": 0.0, "untimed_frames": 0.0, "references": 0.0,
-                              "metrics": 0.0, "regions": 0.0, "pictures": 0.0, "ladder": ladder_s}
+                              "metrics": 0.0, "metrics_waited": 0.0, "regions": 0.0, "pictures": 0.0,
+                              "ladder": ladder_s}
     header["frame"] = {"frame": config.frame, "center": framed.center, "radius": framed.radius,
                        "outside_parts": list(framed.outside_parts)}
-    store = ResultsStore(config.out, header, resume=config.resume, force=config.force, lock=lock)
-    try:
-        done = store.done
-        todo = [dict(zip(KEY, k)) for k in map(tuple, header["planned"]) if k not in done]
-        if config.resume:
-            log(f"resume: {len(store.doc['rows'])} rows kept, {len(todo) // 2} case(s) to run")
-        progress = Progress(len(todo) // 2, "sweep")
-        for size in sizes:
-            if _pending(todo, width=size[0], height=size[1]):
-                _run_size(gl, scene, size, samplings, levels, views, todo, config, store, progress, framed[:2])
-        if config.ablate:
-            store.doc["ablation"] = _ablation(gl, scene, sizes[0], levels, config, framed[:2], progress_log=log)
-        _finish(store, config, started, log)
-    finally:
-        store.close()
-    return store.folder
+    beside, why = free_core(gl.renderer, bool(SOFTWARE_RENDERERS.search(gl.renderer)))
+    header["case_work"] = {"beside_timing": beside, "why": why}
+    return Plan(scene, sizes, samplings, model, levels, views, framed[:2], header)
 
 
 def _pending(todo: list[dict], **match) -> list[dict]:
@@ -264,45 +272,63 @@ def _regions(scene, model) -> dict:
                    "part_names": [names[i] for i in indices]} for name, indices in parts.items()}
 
 
-def _run_size(gl, scene, size, samplings, levels, views, todo, config, store, progress, frame) -> None:
+def _run_size(gl, plan: Plan, size, todo, config, store, progress, work: CaseWork) -> None:
     with _spending(store.doc["wall_seconds"], "references"):
-        references = _references(gl, scene, size, levels[-1], views, config, store, frame)
+        references = _references(gl, plan.scene, size, plan.levels[-1], plan.views, config, store, plan.frame)
     with calibration_draw.Calibration(gl, size) as calibration:
-        context = SizeContext(size, references, calibration, frame=frame)
-        for sampling in samplings:
+        context = SizeContext(size, references, calibration, work, frame=plan.frame)
+        for sampling in plan.samplings:
             if _pending(todo, sampling=sampling.name, width=size[0], height=size[1]):
-                _run_sampling(gl, scene, context, sampling, levels, views, todo, config, store, progress)
+                _run_sampling(gl, plan, context, sampling, todo, config, store, progress)
 
 
-def _run_sampling(gl, scene, context, sampling, levels, views, todo, config, store, progress) -> None:
+def _run_sampling(gl, plan: Plan, context: SizeContext, sampling, todo, config, store, progress) -> None:
     """Every case of one size and sampling, finest level first: its per-fragment pictures are what the other
-    levels' geometry term is measured against."""
+    levels' geometry term is measured against. Each case's work (metrics, PNGs) may run beside the next case's
+    timing; its rows are saved when it is done, in order."""
     w, h = context.size
-    renderer = Renderer(gl, scene.with_resolution(w, h), context.size, sampling)
-    context.finest, context.sampling_terms = {}, {}
-    try:
-        for level in reversed(levels):
-            pending = sorted({c["view"] for c in _pending(todo, lod=level.label, sampling=sampling.name, width=w,
-                                                           height=h)})
-            finest = level is levels[-1]
-            if not pending and not finest:
-                continue
-            mesh = renderer.upload(level.model, context.frame)
-            try:
-                if finest:
-                    for v in (v for v in views if v not in pending):
-                        context.finest[v] = renderer.render(mesh, "fragment", v).astype(np.float64)
-                for v in pending:
-                    rows = [{**r, **config.row_tags}
-                            for r in _case(renderer, context, mesh, level, v, sampling, config, store, finest)]
-                    store.add(rows)
-                    progress.step(f"{level.label} {sampling.name} view {v} {w}x{h}: cost ratio "
-                                  f"{rows[1]['cost_ratio']:.2f}, highlight SSIM vertex "
-                                  f"{rows[0]['ssim_highlight_ref']:.3f} fragment {rows[1]['ssim_highlight_ref']:.3f}")
-            finally:
-                mesh.release()
-    finally:
-        renderer.release()
+    context.finest = {}
+    queue: list = []
+    with Renderer(gl, plan.scene.with_resolution(w, h), context.size, sampling) as renderer:
+        try:
+            for level in reversed(plan.levels):
+                pending = sorted({c["view"] for c in _pending(todo, lod=level.label, sampling=sampling.name,
+                                                               width=w, height=h)})
+                finest = level is plan.levels[-1]
+                if not pending and not finest:
+                    continue
+                with renderer.upload(level.model, context.frame) as mesh:
+                    if finest:
+                        for v in (v for v in plan.views if v not in pending):
+                            renderer.draw(mesh, "fragment", v)
+                            context.finest[v] = renderer.read_u8("fragment").copy()
+                    for v in pending:
+                        queue.append(_case(renderer, context, mesh, level, v, sampling, config, store, finest))
+                        _save_done(queue, store, progress, block=False)
+            _save_done(queue, store, progress, block=True)
+        finally:
+            _save_done(queue, store, progress, block=False, after_error=True)
+
+
+def _save_done(queue: list, store, progress, *, block: bool, after_error: bool = False) -> None:
+    """Save, in order, the cases at the head of the queue whose work is done (block: wait for all of them).
+    After an error only what is already done is kept; a failed job is not raised again."""
+    spent = store.doc["wall_seconds"]
+    while queue and (block or queue[0][1].done()):
+        rows, future = queue[0]
+        if after_error and (future.cancelled() or future.exception() is not None):
+            return
+        start = time.perf_counter()
+        accuracy, seconds = future.result()
+        spent["metrics_waited"] += time.perf_counter() - start
+        for key in ("metrics", "regions", "pictures"):
+            spent[key] += seconds[key]
+        queue.pop(0)
+        rows = [{**r, **accuracy[r["mode"]]} for r in rows]
+        store.add(rows)
+        progress.step(f"{rows[0]['lod']} {rows[0]['sampling']} view {rows[0]['view']} {rows[0]['width']}x"
+                      f"{rows[0]['height']}: cost ratio {rows[1]['cost_ratio']:.2f}, highlight SSIM vertex "
+                      f"{rows[0]['ssim_highlight_ref']:.3f} fragment {rows[1]['ssim_highlight_ref']:.3f}")
 
 
 def _finish(store: ResultsStore, config: RunConfig, started: float, log) -> None:
@@ -310,7 +336,7 @@ def _finish(store: ResultsStore, config: RunConfig, started: float, log) -> None
     spent = store.doc["wall_seconds"]
     spent["total"] = time.perf_counter() - started
     if spent["timed_frames"] > 0:
-        log(wall_line(spent))
+        log(wall_line(spent, store.doc["case_work"]["beside_timing"]))
         short = [r for r in rows if r["mode"] == "fragment" and not r["precision"] <= r["precision_target"]]
         if short:
             log(f"{len(short)} case(s) did not reach the +-{100 * config.plan.precision:g}% precision asked for "
@@ -321,13 +347,16 @@ def _finish(store: ResultsStore, config: RunConfig, started: float, log) -> None
     write_answer(store.folder, store.doc)
 
 
-def wall_line(spent: dict) -> str:
+def wall_line(spent: dict, beside: bool) -> str:
     """Where a run's wall time went, in one line (results.json wall_seconds)."""
     parts = ", ".join(f"{k.replace('_', ' ')} {spent.get(k, 0.0):.1f} s" for k in
-                      ("untimed_frames", "references", "metrics", "pictures", "ladder"))
+                      ("untimed_frames", "references", "ladder"))
+    work = (f"metrics and pictures {spent['metrics'] + spent['pictures']:.1f} s beside the timing (waited for "
+            f"{spent['metrics_waited']:.1f} s)" if beside else
+            f"metrics {spent['metrics']:.1f} s, pictures {spent['pictures']:.1f} s")
     return (f"wall time {spent['total']:.0f} s, {spent['total'] / spent['timed_frames']:.2f}x the "
-            f"{spent['timed_frames']:.0f} s of timed frames; besides those: {parts} (regions, within references "
-            f"and metrics, {spent.get('regions', 0.0):.1f} s)")
+            f"{spent['timed_frames']:.0f} s of timed frames; besides those: {parts}, {work} (regions, within "
+            f"references and metrics, {spent.get('regions', 0.0):.1f} s)")
 
 
 # References ---------------------------------------------------------------------------------------------------
@@ -438,46 +467,46 @@ def _frame(renderer, mesh, mode, view, gpu_time: bool):
     return run_with_query
 
 
-def _case(renderer, context, mesh, level, view, sampling: Sampling, config, store, finest: bool) -> list[dict]:
+def _case(renderer, context, mesh, level, view, sampling: Sampling, config, store, finest: bool) -> tuple:
     """Both modes and the calibration draw timed in interleaved rounds; the pictures are each mode's last timed
-    frame; then their metrics."""
+    frame. Returns the two rows without their metrics and the Future of the case's work (casework.work)."""
     gpu_note = _gpu_note(renderer.gl.renderer)
     timing = measure_interleaved([_frame(renderer, mesh, "vertex", view, not gpu_note),
                                   _frame(renderer, mesh, "fragment", view, not gpu_note),
                                   context.calibration.frame], config.plan, clock=config.clock)
-    images = {mode: renderer.read(mode).astype(np.float64) for mode in MODES}
+    images = {mode: renderer.read_u8(mode).copy() for mode in MODES}
     if finest:
         context.finest[view] = images["fragment"]
     spent = store.doc["wall_seconds"]
     spent["timed_frames"] += timing.timed_s
     spent["untimed_frames"] += timing.untimed_s
-    with _spending(spent, "metrics"):
-        accuracy = _accuracy(images, context.references[view], context.finest[view], context.sampling_term(view),
-                             spent)
+    (w, h), lod = context.size, level.label
+    pictures = {kind: store.folder / "renders" / render_name(kind, lod=lod, sampling=sampling.name, view=view,
+                                                             width=w, height=h) for kind in (*MODES, "diff")}
+    future = context.work.submit(images, (w, h, view), (w, h, sampling.name, view), pictures,
+                                 context.references[view], context.finest[view])
     common = {"model": store.doc["model"], **_level_columns(level), "sampling": sampling.name,
               "samples": sampling.samples, "shaded_samples": sampling.shaded_samples, "view": view,
-              "view_name": renderer.scene.views[view].name, "width": context.size[0], "height": context.size[1],
+              "view_name": renderer.scene.views[view].name, "width": w, "height": h,
               "effects": renderer.effects(mesh).label(), **_timing_columns(timing, config.plan),
-              "calibration_ms": float(np.median(timing.samples[2]) * 1e3)}
+              "calibration_ms": float(np.median(timing.samples[2]) * 1e3), **config.row_tags}
+    return [_mode_row(common, mode, index, timing, renderer, gpu_note) for index, mode in enumerate(MODES)], future
+
+
+def _mode_row(common: dict, mode: str, index: int, timing, renderer, gpu_note: str) -> dict:
+    """One mode's row of a case: its frame times, the case's cost ratio, its frame over the calibration."""
+    stats = summarize(np.asarray(timing.samples[index]) * 1e3)
     cost = ratio_summary(timing.ratios(1, 0))
-    rows = []
-    for index, mode in enumerate(MODES):
-        stats = summarize(np.asarray(timing.samples[index]) * 1e3)
-        relative = ratio_summary(timing.ratios(index, 2))
-        rows.append({**common, "mode": mode, "submit_ms": renderer.submit_s[mode] * 1e3, "frames": stats["n"],
-                     "frame_ms": stats["median"],
-                     "frame_ms_p10": stats["p10"], "frame_ms_p90": stats["p90"], "frame_ms_iqr": stats["iqr"],
-                     "frame_ms_ci_low": stats["ci_low"], "frame_ms_ci_high": stats["ci_high"],
-                     **_gpu_columns(timing.gpu[index], stats["median"], gpu_note),
-                     "cost_ratio": cost["ratio"], "cost_ratio_ci_low": cost["ci_low"],
-                     "cost_ratio_ci_high": cost["ci_high"], "frame_per_calibration": relative["ratio"],
-                     "frame_per_calibration_ci_low": relative["ci_low"],
-                     "frame_per_calibration_ci_high": relative["ci_high"], **accuracy[mode],
-                     "samples_ms": [s * 1e3 for s in timing.samples[index]], "ratios": timing.ratios(1, 0),
-                     "calibration_ratios": timing.ratios(index, 2)})
-    with _spending(spent, "pictures"):
-        _save_pictures(store, images, level.label, sampling.name, view, context.size)
-    return rows
+    relative = ratio_summary(timing.ratios(index, 2))
+    return {**common, "mode": mode, "submit_ms": renderer.submit_s[mode] * 1e3, "frames": stats["n"],
+            "frame_ms": stats["median"], "frame_ms_p10": stats["p10"], "frame_ms_p90": stats["p90"],
+            "frame_ms_iqr": stats["iqr"], "frame_ms_ci_low": stats["ci_low"], "frame_ms_ci_high": stats["ci_high"],
+            **_gpu_columns(timing.gpu[index], stats["median"], gpu_note),
+            "cost_ratio": cost["ratio"], "cost_ratio_ci_low": cost["ci_low"], "cost_ratio_ci_high": cost["ci_high"],
+            "frame_per_calibration": relative["ratio"], "frame_per_calibration_ci_low": relative["ci_low"],
+            "frame_per_calibration_ci_high": relative["ci_high"],
+            "samples_ms": [s * 1e3 for s in timing.samples[index]], "ratios": timing.ratios(1, 0),
+            "calibration_ratios": timing.ratios(index, 2)}
 
 
 def _timing_columns(timing, plan: TimingPlan) -> dict:
@@ -520,75 +549,6 @@ def _gpu_columns(gpu_ns, frame_ms: float, note: str) -> dict:
         return {"gpu_ms": float("nan"), "gpu_note": f"timer query said {gpu_ms:.2f} ms, more than the frame's "
                                                     f"{frame_ms:.2f} ms wall time: not a GPU time"}
     return {"gpu_ms": gpu_ms, "gpu_note": ""}
-
-
-def _accuracy(images: dict, reference: Reference, finest_fragment: np.ndarray, sampling: float,
-              spent: dict | None = None) -> dict:
-    """Per mode: the error against the reference (whole, highlights, PSNR, FLIP) and the highlight SSIM split by
-    cause, each on the reference's highlight mask:
-    shading  : this picture against per-fragment at the same level and samples (1 for per-fragment);
-    geometry : per-fragment at this level against per-fragment at the finest level, same samples;
-    sampling : per-fragment at the finest level with these samples against the reference (given: it is the
-      same for every level, SizeContext.sampling_term).
-    bounded_by names the cause with the lowest of the three. The region metrics' time is added to
-    spent["regions"]."""
-    found = reference.highlights
-
-    def highlight(a, b) -> metrics.Masked:
-        return metrics.masked_mean(metrics.ssim_map(a, b), found.mask, empty_reason=found.reason)
-
-    fragment = images["fragment"]
-    pair = metrics.ssim_map(images["vertex"], fragment)
-    shading = {"vertex": metrics.masked_mean(pair, found.mask, empty_reason=found.reason).value, "fragment": 1.0}
-    geometry = highlight(fragment, finest_fragment).value
-    flips = dict(zip(images, metrics.flip_each(reference.image, list(images.values()))))
-    out = {}
-    for mode, image in images.items():
-        ref_map = metrics.ssim_map(image, reference.image)
-        total = metrics.masked_mean(ref_map, found.mask, empty_reason=found.reason)
-        causes = {"shading": shading[mode] if found.pixels else float("nan"), "geometry": geometry,
-                  "sampling": sampling}
-        finite = {c: v for c, v in causes.items() if np.isfinite(v)}
-        start = time.perf_counter()
-        regions = {name: _region(name, mask, found, ref_map, pair if mode == "vertex" else None)
-                   for name, mask in reference.regions.items()}
-        if spent is not None:
-            spent["regions"] = spent.get("regions", 0.0) + time.perf_counter() - start
-        out[mode] = {"regions": regions, "ssim_pair": float(pair.mean()), "ssim_ref": float(ref_map.mean()),
-                     "ssim_highlight_ref": total.value,
-                     **{f"ssim_highlight_{c}": v for c, v in causes.items()},
-                     "bounded_by": min(finite, key=finite.get) if finite else "",
-                     "psnr_ref": metrics.psnr(reference.image, image), "flip_ref": flips[mode],
-                     "highlight_pixels": total.pixels, "highlight_threshold": found.threshold,
-                     "highlight_note": total.reason}
-    return out
-
-
-def _region(name: str, mask: np.ndarray, found: metrics.Highlights, ref_map, pair_map) -> dict:
-    """A region's highlight SSIMs against the reference and against per-fragment (pair_map None: this is the
-    per-fragment picture, 1), on the region's pixels that are highlights; NaN with the reason where the region
-    is not visible or holds no highlight."""
-    pixels = int(mask.sum())
-    inside = mask & found.mask
-    reason = (f"region {name} is not visible in this view" if not pixels else
-              f"region {name} holds no highlight in this view" if not inside.any() else "")
-    reason = reason or found.reason
-    total = metrics.masked_mean(ref_map, inside, empty_reason=reason)
-    if pair_map is None:
-        shading = 1.0 if total.pixels else float("nan")
-    else:
-        shading = metrics.masked_mean(pair_map, inside, empty_reason=reason).value
-    return {"ssim_highlight_ref": total.value, "ssim_highlight_shading": shading, "pixels": pixels,
-            "highlight_pixels": total.pixels, "note": total.reason}
-
-
-def _save_pictures(store, images, lod, sampling, view, size) -> None:
-    w, h = size
-    renders = store.folder / "renders"
-    for mode in MODES:
-        save_png(renders / render_name(mode, lod=lod, sampling=sampling, view=view, width=w, height=h), images[mode])
-    save_png(renders / render_name("diff", lod=lod, sampling=sampling, view=view, width=w, height=h),
-             metrics.difference_heatmap(images["vertex"], images["fragment"]))
 
 
 # Ablation -----------------------------------------------------------------------------------------------------

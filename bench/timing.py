@@ -38,12 +38,12 @@ class TimingPlan:
     A round may take at most budget / min_rounds: a slower case gets smaller batches (down to one frame)."""
 
     warmup: int = 2
-    batch: int = 4
+    batch: int = 2
     precision: float = 0.02
     budget: float = 8.0
     min_rounds: int = MIN_ROUNDS
     max_rounds: int = 400
-    lead_in_below: float = 0.05
+    lead_in_below: float = 0.02
 
     def __post_init__(self):
         if (self.batch < 1 or self.warmup < 0 or self.min_rounds < 1 or self.max_rounds < self.min_rounds

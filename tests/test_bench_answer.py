@@ -8,7 +8,7 @@ import pytest
 from bench import metrics
 from bench.cli import main
 from bench.store import read_results
-from bench.sweep import Reference, SizeContext, _accuracy
+from bench.casework import Job, Reference, work
 from meshes.procedural import sphere
 from shading import ShadingError
 from shading.sampling import Sampling, parse_sampling, parse_samplings
@@ -70,22 +70,27 @@ def test_ssaa_resolve_is_the_box_filter_of_the_larger_picture(gl):
     assert diff[covered & ~inside].max() > 0.1 and diff[inside].max() <= 4 / 255
 
 
-def test_cause_terms_are_one_where_they_must_be():
+def test_cause_terms_are_one_where_they_must_be(tmp_path):
     # The finest level's per-fragment picture at the reference's sampling against itself: every term is 1 exactly.
+    # Through the case's job (casework.work), as the sweep sends it: 8-bit pictures, the reference and the finest
+    # picture with the first job of their keys only.
     rng = np.random.default_rng(7)
-    picture = np.clip(rng.random((40, 60, 3)), 0, 1)
-    spec = np.zeros_like(picture)
+    picture = rng.integers(0, 256, (40, 60, 3), dtype=np.uint8)
+    spec = np.zeros(picture.shape)
     spec[15:25, 20:40] = 0.8
-    reference = Reference(picture, metrics.highlights(spec))
-    context = SizeContext((60, 40), {0: reference}, calibration=None, finest={0: picture})
-    same = _accuracy({"vertex": picture, "fragment": picture}, reference, picture, context.sampling_term(0))
+    reference = Reference(picture / 255.0, metrics.highlights(spec))
+    pngs = {kind: tmp_path / f"{kind}.png" for kind in ("vertex", "fragment", "diff")}
+    keys = dict(view_key=(60, 40, 0), finest_key=(60, 40, "1", 0), pictures=pngs)
+    same, spent = work(Job({"vertex": picture, "fragment": picture}, **keys, reference=reference, finest=picture))
     for mode in ("vertex", "fragment"):
         for cause in ("shading", "geometry", "sampling"):
             assert same[mode][f"ssim_highlight_{cause}"] == pytest.approx(1.0, abs=1e-12)
         assert same[mode]["ssim_highlight_ref"] == pytest.approx(1.0, abs=1e-12)
-    # A different per-vertex picture moves only its shading term and its total.
-    other = np.clip(picture + 0.2 * rng.standard_normal(picture.shape), 0, 1)
-    moved = _accuracy({"vertex": other, "fragment": picture}, reference, picture, context.sampling_term(0))
+    assert all(p.stat().st_size > 0 for p in pngs.values()) and spent["metrics"] > 0
+    # A different per-vertex picture moves only its shading term and its total (the reference and the finest
+    # picture are the ones the first job sent).
+    other = np.clip(picture + rng.normal(0, 50, picture.shape), 0, 255).astype(np.uint8)
+    moved, _ = work(Job({"vertex": other, "fragment": picture}, **keys))
     assert moved["vertex"]["ssim_highlight_shading"] < 0.9 and moved["vertex"]["bounded_by"] == "shading"
     assert moved["vertex"]["ssim_highlight_geometry"] == pytest.approx(1.0, abs=1e-12)
     assert moved["fragment"]["ssim_highlight_ref"] == pytest.approx(1.0, abs=1e-12)

@@ -149,8 +149,9 @@ def test_repeated_sizes_and_levels_run_once_with_a_warning(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--lods", "inf"], "--lod takes a level"), (["--frames", "0"], "--frames takes a finite number > 0"),
-    (["--seconds", "nan"], "--seconds takes a finite number >= 0"), (["--samples", "ssaa8"], "k\\*k samples"),
+    (["--lods", "inf"], "--lod takes a level"), (["--frames", "0"], "--rounds takes a finite number > 0"),
+    (["--budget", "nan"], "--budget takes a finite number > 0"),
+    (["--precision", "-1"], "--precision takes a finite number > 0"), (["--samples", "ssaa8"], "k\\*k samples"),
 ])
 def test_bad_numbers_are_refused_by_the_parser(argv, message, capsys, tmp_path):
     with pytest.raises(SystemExit) as exit_info:

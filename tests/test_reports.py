@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from bench.cli import main
-from reports.schema import read_results, render_name
+from reports.schema import SCHEMA_VERSION, read_results, render_name
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 SMALL = ["--lods", "0.25,1,4", "--sizes", "96x64", "--frames", "2", "--budget", "0.001", "--samples", "1"]
@@ -177,9 +177,10 @@ def test_report_of_a_folder_without_results(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("content, message", [
-    ({"schema_version": 3, "rows": [{"model": "m", "lod": "original"}]}, r"rows\[0\] lacks mode, sampling"),
-    ({"schema_version": 3, "rows": {"a": 1}}, "'rows' must be a list"),
-    ({"schema_version": 3, "rows": [], "environment": "llvmpipe"}, "'environment' must be an object"),
+    ({"schema_version": SCHEMA_VERSION, "rows": [{"model": "m", "lod": "original"}]},
+     r"rows\[0\] lacks mode, sampling"),
+    ({"schema_version": SCHEMA_VERSION, "rows": {"a": 1}}, "'rows' must be a list"),
+    ({"schema_version": SCHEMA_VERSION, "rows": [], "environment": "llvmpipe"}, "'environment' must be an object"),
 ])
 def test_damaged_results_are_one_line_for_report_gate_and_baseline(content, message, tmp_path, capsys):
     (tmp_path / "results.json").write_text(json.dumps(content))
@@ -191,7 +192,7 @@ def test_damaged_results_are_one_line_for_report_gate_and_baseline(content, mess
 
 
 def test_an_empty_run_still_reports(tmp_path, capsys):
-    (tmp_path / "results.json").write_text(json.dumps({"schema_version": 3, "rows": []}))
+    (tmp_path / "results.json").write_text(json.dumps({"schema_version": SCHEMA_VERSION, "rows": []}))
     assert main(["report", str(tmp_path)]) == 0
     assert "no finished case" in json.loads((tmp_path / "answer.json").read_text())["note"]
     assert main(["baseline", "--from", str(tmp_path), "--out", str(tmp_path / "b.json")]) == 2

@@ -1,0 +1,200 @@
+"""A case's work after its timing: the metrics of its two pictures against the reference (split by cause and by
+region) and its PNGs. Done beside the next case's timing, in a helper process, where the machine has a core the
+timing does not use; here otherwise.
+
+On a GPU the timing keeps a CPU core busy only issuing frames and waiting; on a software rasterizer the frame
+itself runs on the CPU, so the work goes beside it only where the rasterizer's threads leave a core free
+(llvmpipe with LP_NUM_THREADS below the core count: bench.environment.steady_software_rasterizer). The helper
+process is spawned (it shares no GL state) and keeps, per size and view, the reference and, per sampling, the
+finest level's per-fragment picture, so that each is sent once.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import metrics
+from .images import save_png
+
+
+@dataclass(frozen=True, eq=False)
+class Reference:
+    """The ground truth of one view at one size: the picture (h, w, 3) float64 in [0, 1], its highlights, and
+    per region the (h, w) bool mask of the pixels its parts cover in it."""
+
+    image: np.ndarray
+    highlights: metrics.Highlights
+    regions: dict = field(default_factory=dict)
+
+
+@dataclass
+class Job:
+    """One case's pictures (mode -> (h, w, 3) uint8, each mode's last timed frame) and where its PNGs go.
+    `view_key` (width, height, view) names the reference, `finest_key` (width, height, sampling, view) the finest
+    level's per-fragment picture at this sampling; each array travels with the first job that needs it only."""
+
+    images: dict
+    view_key: tuple
+    finest_key: tuple
+    pictures: dict                          # vertex, fragment, diff -> PNG path
+    reference: Reference | None = None
+    finest: np.ndarray | None = None        # uint8
+    parallel_flip: bool = True
+
+
+# What the helper process (or this one) keeps between jobs.
+_REFERENCES: dict = {}
+_FINEST: dict = {}
+_SAMPLING_TERMS: dict = {}
+
+
+def work(job: Job) -> tuple[dict, dict]:
+    """The job's metrics per mode (accuracy) and the seconds spent: metrics, regions (within metrics),
+    pictures."""
+    start = time.perf_counter()
+    if job.reference is not None:
+        for key in [k for k in _REFERENCES if k[:2] != job.view_key[:2]]:  # a new size: drop the old one's
+            _REFERENCES.pop(key)
+        _REFERENCES[job.view_key] = job.reference
+    if job.finest is not None:
+        _FINEST[job.finest_key] = job.finest.astype(np.float64) / 255.0
+        _SAMPLING_TERMS.pop(job.finest_key, None)
+    reference = _REFERENCES[job.view_key]
+    images = {mode: image.astype(np.float64) / 255.0 for mode, image in job.images.items()}
+    spent = {"regions": 0.0}
+    out = accuracy(images, reference, _FINEST[job.finest_key], _sampling_term(job.finest_key, reference), spent,
+                   parallel_flip=job.parallel_flip)
+    spent["metrics"] = time.perf_counter() - start
+    start = time.perf_counter()
+    for mode in ("vertex", "fragment"):
+        save_png(job.pictures[mode], images[mode])
+    save_png(job.pictures["diff"], metrics.difference_heatmap(images["vertex"], images["fragment"]))
+    spent["pictures"] = time.perf_counter() - start
+    return out, spent
+
+
+def _sampling_term(key: tuple, reference: Reference) -> float:
+    """Per-fragment at the finest level with this sampling against the reference: one value per view."""
+    if key not in _SAMPLING_TERMS:
+        found = reference.highlights
+        ssim = metrics.ssim_map(_FINEST[key], reference.image)
+        _SAMPLING_TERMS[key] = metrics.masked_mean(ssim, found.mask, empty_reason=found.reason).value
+    return _SAMPLING_TERMS[key]
+
+
+def accuracy(images: dict, reference: Reference, finest_fragment: np.ndarray, sampling: float,
+             spent: dict | None = None, *, parallel_flip: bool = True) -> dict:
+    """Per mode: the error against the reference (whole, highlights, PSNR, FLIP) and the highlight SSIM split by
+    cause, each on the reference's highlight mask:
+    shading  : this picture against per-fragment at the same level and samples (1 for per-fragment);
+    geometry : per-fragment at this level against per-fragment at the finest level, same samples;
+    sampling : per-fragment at the finest level with these samples against the reference (given: it is the
+      same for every level).
+    bounded_by names the cause with the lowest of the three. The region metrics' time is added to
+    spent["regions"]."""
+    found = reference.highlights
+    fragment = images["fragment"]
+    pair = metrics.ssim_map(images["vertex"], fragment)
+    shading = {"vertex": metrics.masked_mean(pair, found.mask, empty_reason=found.reason).value, "fragment": 1.0}
+    geometry = metrics.masked_mean(metrics.ssim_map(fragment, finest_fragment), found.mask,
+                                   empty_reason=found.reason).value
+    pictures = list(images.values())
+    flips = metrics.flip_each(reference.image, pictures) if parallel_flip else \
+        [metrics.flip(reference.image, p) for p in pictures]
+    out = {}
+    for (mode, image), flip in zip(images.items(), flips):
+        ref_map = metrics.ssim_map(image, reference.image)
+        total = metrics.masked_mean(ref_map, found.mask, empty_reason=found.reason)
+        causes = {"shading": shading[mode] if found.pixels else float("nan"), "geometry": geometry,
+                  "sampling": sampling}
+        finite = {c: v for c, v in causes.items() if np.isfinite(v)}
+        start = time.perf_counter()
+        regions = {name: _region(name, mask, found, ref_map, pair if mode == "vertex" else None)
+                   for name, mask in reference.regions.items()}
+        if spent is not None:
+            spent["regions"] = spent.get("regions", 0.0) + time.perf_counter() - start
+        out[mode] = {"regions": regions, "ssim_pair": float(pair.mean()), "ssim_ref": float(ref_map.mean()),
+                     "ssim_highlight_ref": total.value,
+                     **{f"ssim_highlight_{c}": v for c, v in causes.items()},
+                     "bounded_by": min(finite, key=finite.get) if finite else "",
+                     "psnr_ref": metrics.psnr(reference.image, image), "flip_ref": flip,
+                     "highlight_pixels": total.pixels, "highlight_threshold": found.threshold,
+                     "highlight_note": total.reason}
+    return out
+
+
+def _region(name: str, mask: np.ndarray, found: metrics.Highlights, ref_map, pair_map) -> dict:
+    """A region's highlight SSIMs against the reference and against per-fragment (pair_map None: this is the
+    per-fragment picture, 1), on the region's pixels that are highlights; NaN with the reason where the region
+    is not visible or holds no highlight."""
+    pixels = int(mask.sum())
+    inside = mask & found.mask
+    reason = (f"region {name} is not visible in this view" if not pixels else
+              f"region {name} holds no highlight in this view" if not inside.any() else "")
+    reason = reason or found.reason
+    total = metrics.masked_mean(ref_map, inside, empty_reason=reason)
+    if pair_map is None:
+        shading = 1.0 if total.pixels else float("nan")
+    else:
+        shading = metrics.masked_mean(pair_map, inside, empty_reason=reason).value
+    return {"ssim_highlight_ref": total.value, "ssim_highlight_shading": shading, "pixels": pixels,
+            "highlight_pixels": total.pixels, "note": total.reason}
+
+
+def free_core(gl_renderer: str, software: bool) -> tuple[bool, str]:
+    """Whether a case's work can go beside the timing on this machine, and why (recorded in results.json)."""
+    cores = os.cpu_count() or 1
+    if multiprocessing.current_process().daemon:
+        return False, "a daemon process (a Dask worker) cannot start the helper process"
+    if cores < 2:
+        return False, "one CPU core: the work waits for the timing"
+    if not software:
+        return True, f"{gl_renderer} draws on its own device; {cores} CPU cores"
+    threads = os.environ.get("LP_NUM_THREADS", "")
+    if threads.isdigit() and int(threads) < cores:
+        return True, f"{gl_renderer} draws with LP_NUM_THREADS={threads} of {cores} cores"
+    return False, (f"{gl_renderer} draws on every core (LP_NUM_THREADS {threads or 'unset'}, {cores} cores): the "
+                   "work would slow the frames, so it runs between cases")
+
+
+class CaseWork:
+    """Where the jobs run: a helper process beside the timing (`beside`), or here. submit() returns a Future of
+    work(job); arrays already sent are not sent again."""
+
+    def __init__(self, beside: bool):
+        self.beside = beside
+        self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) if beside else None
+        self._sent: set = set()
+
+    def submit(self, images: dict, view_key: tuple, finest_key: tuple, pictures: dict, reference: Reference,
+               finest: np.ndarray) -> Future:
+        job = Job(images, view_key, finest_key, {k: Path(v) for k, v in pictures.items()},
+                  parallel_flip=not self.beside)
+        if ("view", view_key) not in self._sent:
+            job.reference = reference
+            self._sent.add(("view", view_key))
+        if ("finest", finest_key) not in self._sent:
+            job.finest = finest
+            self._sent.add(("finest", finest_key))
+        if self._pool is not None:
+            return self._pool.submit(work, job)
+        done: Future = Future()
+        done.set_result(work(job))
+        return done
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self) -> "CaseWork":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
