@@ -8,7 +8,6 @@ import warnings
 from pathlib import Path
 
 from . import progress
-from .errors import BenchError  # noqa: F401  (re-exported: the CLI's error type)
 from .errors import is_user_error, one_line
 
 EXIT_BAD_INPUT = 2

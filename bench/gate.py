@@ -130,6 +130,12 @@ def check_comparable(baseline: dict, current: dict, baseline_path, current_path)
         raise BenchError(f"{baseline_path} was measured on renderer {b_gl!r} but {current_path} on {c_gl!r}; "
                          "a run is gated only against a baseline of its own renderer: make one with "
                          f"`shadebench baseline --from {current_path} --out bench/baselines/NAME.json`")
+    b_lp = baseline["environment"].get("lp_num_threads")
+    c_lp = (current.get("environment") or {}).get("lp_num_threads")
+    if b_lp != c_lp:
+        raise BenchError(f"{baseline_path} was timed with LP_NUM_THREADS={b_lp} and {current_path} with "
+                         f"LP_NUM_THREADS={c_lp}; llvmpipe's thread count changes frame times and ratios: run with "
+                         f"LP_NUM_THREADS={b_lp}, or make a baseline of this setting")
     if baseline.get("model") != current.get("model"):
         raise BenchError(f"{baseline_path} is a baseline of model {baseline.get('model')!r}, {current_path} a run "
                          f"of {current.get('model')!r}; pass the baseline of that model")

@@ -113,8 +113,8 @@ def _lock(folder: Path):
     return handle
 
 
-def _move_aside(folder: Path) -> Path:
-    """Move a previous run's outputs into DIR/replaced-TIME/ (nothing is deleted)."""
+def aside_folder(folder: Path) -> Path:
+    """A new, empty DIR/replaced-TIME/ (with -2, -3 ... where that exists) for outputs being replaced."""
     from datetime import datetime
     stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
     aside = folder / f"replaced-{stamp}"
@@ -123,6 +123,12 @@ def _move_aside(folder: Path) -> Path:
         n += 1
         aside = folder / f"replaced-{stamp}-{n}"
     aside.mkdir()
+    return aside
+
+
+def _move_aside(folder: Path) -> Path:
+    """Move a previous run's outputs into DIR/replaced-TIME/ (nothing is deleted)."""
+    aside = aside_folder(folder)
     for name in OUTPUTS:
         if (folder / name).exists():
             (folder / name).rename(aside / name)

@@ -322,12 +322,9 @@ def _check_same(out: Path, previous: dict, suite: Suite) -> None:
 def _move_aside(out: Path, previous: dict) -> Path:
     """The previous suite's outputs (its index, report, summary and model folders) into DIR/replaced-TIME/."""
     from reports.suite import SUITE_INDEX
-    aside = out / f"replaced-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
-    n = 1
-    while aside.exists():
-        n += 1
-        aside = out / f"replaced-{datetime.now().strftime('%Y%m%d-%H%M%S')}-{n}"
-    aside.mkdir()
+
+    from .store import aside_folder
+    aside = aside_folder(out)
     names = {SUITE_INDEX, "report.html", "summary.md"} | {m["name"] for m in previous.get("models", [])}
     for entry in sorted(out.iterdir()):
         if entry.name in names or entry.name.split("@")[0] in names:

@@ -34,7 +34,6 @@ from __future__ import annotations
 import argparse
 import math
 import re
-import tomllib
 import warnings
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -126,14 +125,8 @@ def _build(path: Path, table: dict, model_tables) -> Suite:
 
 
 def _read(path: Path) -> dict:
-    try:
-        return tomllib.loads(path.read_text())
-    except OSError as e:
-        raise BenchError(f"{path}: cannot read the suite file ({e.strerror})") from None
-    except UnicodeDecodeError:
-        raise BenchError(f"{path}: not UTF-8 text; a suite file is TOML text") from None
-    except tomllib.TOMLDecodeError as e:
-        raise BenchError(f"{path}: invalid TOML ({e})") from None
+    from shading.scene import read_toml
+    return read_toml(path, "suite", BenchError)
 
 
 def _check_keys(table: dict, known, where: str, what: str) -> None:

@@ -11,7 +11,7 @@ import numpy as np
 
 from . import cache
 from . import tolerances as tol
-from .model import Material, MeshError, MeshWarning, Model, Part, name_list
+from .model import MeshError, MeshWarning, Model, Part, name_list
 from .normals import face_cross, vertex_normals
 
 DECIMATORS = ("meshoptimizer", "fast-simplification", "pymeshlab")

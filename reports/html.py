@@ -29,10 +29,12 @@ def _file_uri(path: Path) -> str | None:
     return _data_uri(path.read_bytes()) if path.exists() else None
 
 
-def _encode(image: np.ndarray) -> bytes:
-    import matplotlib.image
+def encode_png(image: np.ndarray) -> bytes:
+    """(h, w, 3) float in [0, 1] as 8-bit PNG bytes (rounded to the nearest step): the one PNG encoder, for the
+    report's inline pictures and the harness's files (bench.images)."""
+    from PIL import Image
     buffer = io.BytesIO()
-    matplotlib.image.imsave(buffer, np.clip(image, 0, 1), format="png")
+    Image.fromarray((np.clip(image, 0, 1) * 255).round().astype(np.uint8)).save(buffer, format="PNG")
     return buffer.getvalue()
 
 
@@ -63,7 +65,7 @@ def _crop(path: Path, center, box: int, zoom: int = 3, outline: np.ndarray | Non
     r0 = int(np.clip(center[0] - b // 2, 0, h - b))
     c0 = int(np.clip(center[1] - b // 2, 0, w - b))
     crop = image[r0:r0 + b, c0:c0 + b]
-    return _data_uri(_encode(np.repeat(np.repeat(crop, zoom, 0), zoom, 1)))
+    return _data_uri(encode_png(np.repeat(np.repeat(crop, zoom, 0), zoom, 1)))
 
 
 def _pictures(folder: Path, doc: dict, df: pd.DataFrame) -> list[dict]:

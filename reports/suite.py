@@ -21,7 +21,7 @@ import pandas as pd
 from . import analysis
 from .files import write_atomic
 from .html import _data_uri, _fmt, _has_tabulate
-from .plots import COLORS, LABELS, _figure, _png
+from .plots import LABELS, _figure, _png
 from .schema import ResultsError, read_json, read_results
 
 SUITE_INDEX = "suite.json"

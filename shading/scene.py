@@ -202,18 +202,23 @@ def _non_finite(data, where: str) -> None:
         _non_finite(value, at)
 
 
+def read_toml(path: Path, what: str, error: type[Exception] = ShadingError) -> dict:
+    """A TOML file (a scene file, a suite file: `what`), or `error` naming the file and what is wrong."""
+    try:
+        return tomllib.loads(path.read_text())
+    except OSError as e:
+        raise error(f"{path}: cannot read the {what} file ({e.strerror})") from None
+    except UnicodeDecodeError:
+        raise error(f"{path}: not UTF-8 text; a {what} file is TOML text") from None
+    except tomllib.TOMLDecodeError as e:
+        raise error(f"{path}: invalid TOML ({e})") from None
+
+
 def load_scene(path) -> Scene:
     """A Scene from a TOML file (see the module docstring); unknown keys, wrong types and non-finite numbers
     are an error naming the file and the key."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as e:
-        raise ShadingError(f"{path}: cannot read the scene file ({e.strerror})") from None
-    except UnicodeDecodeError:
-        raise ShadingError(f"{path}: not UTF-8 text; a scene file is TOML text") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ShadingError(f"{path}: invalid TOML ({e})") from None
+    data = read_toml(path, "scene")
     known = {f.name for f in fields(Scene)} - {"source"}
     unknown = sorted(set(data) - known)
     if unknown:

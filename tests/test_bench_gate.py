@@ -32,11 +32,12 @@ def row(lod="original", mode="fragment", view=0, *, ratios=None, cal=None, **met
     return base
 
 
-def results(folder: Path, rows, *, renderer=RENDERER, scene=None, switches=None, finished=True) -> Path:
+def results(folder: Path, rows, *, renderer=RENDERER, scene=None, switches=None, finished=True, lp=None) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     doc = {"schema_version": SCHEMA_VERSION, "model": "car", "source": "builtin:car",
            "scene": scene or {"source": "defaults", "ambient": [0.1, 0.1, 0.1]},
-           "environment": {"gl_renderer": renderer, "git_commit": "abc"}, "calibration": {"version": 1},
+           "environment": {"gl_renderer": renderer, "git_commit": "abc", "lp_num_threads": lp},
+           "calibration": {"version": 1},
            "timing_plan": {"batch": 2}, "planned": [list(row_key(r)) for r in rows],
            "test_switches": switches or {"patches": []},
            "finished": "2026-12-13T00:00:00+00:00" if finished else None, "rows": rows}
@@ -274,3 +275,15 @@ def test_runs_with_too_few_rounds_are_refused(tmp_path, baseline, capsys):
     assert "fewer than 6 timing rounds" in capsys.readouterr().err and not (tmp_path / "b.json").exists()
     enough = results(tmp_path / "six", pair(ratios=[1.2] * 6, cal=[3.0] * 6))
     assert main(["baseline", "--from", str(enough), "--out", str(tmp_path / "b.json")]) == 0
+
+
+def test_another_llvmpipe_thread_count_is_refused(tmp_path, capsys):
+    # LP_NUM_THREADS changes llvmpipe's frame times and ratios: a run is held only against a baseline timed with
+    # the same setting.
+    base = results(tmp_path / "base", pair(), lp="1")
+    assert main(["baseline", "--from", str(base), "--out", str(tmp_path / "b.json")]) == 0
+    other = results(tmp_path / "two", pair(), lp="2")
+    assert main(["gate", "--baseline", str(tmp_path / "b.json"), "--current", str(other)]) == 2
+    err = capsys.readouterr().err
+    assert "timed with LP_NUM_THREADS=1" in err and "LP_NUM_THREADS=2" in err and len(err.strip().splitlines()) == 1
+    assert main(["gate", "--baseline", str(tmp_path / "b.json"), "--current", str(base)]) == 0

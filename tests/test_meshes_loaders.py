@@ -1,7 +1,5 @@
 """Loaders: the JSON part format and its bad inputs, trimesh formats, builtins, the cache."""
 import json
-import time
-import warnings
 import zipfile
 
 import numpy as np
