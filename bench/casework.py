@@ -5,21 +5,21 @@ timing does not use; here otherwise.
 On a GPU the timing keeps a CPU core busy only issuing frames and waiting; on a software rasterizer the frame
 itself runs on the CPU, so the work goes beside it only where the rasterizer's threads leave a core free
 (llvmpipe with LP_NUM_THREADS below the core count: bench.environment.steady_software_rasterizer). The helper
-process is spawned (it shares no GL state) and keeps, per size and view, the reference and, per sampling, the
+process (`python -m bench.casework`, sharing no GL state) keeps, per size and view, the reference and, per sampling, the
 finest level's per-fragment picture, so that each is sent once.
 """
 from __future__ import annotations
 
-import multiprocessing
 import os
 import time
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import metrics
+from .helper import Helper
 from .images import save_png
 
 
@@ -150,8 +150,6 @@ def _region(name: str, mask: np.ndarray, found: metrics.Highlights, ref_map, pai
 def free_core(gl_renderer: str, software: bool) -> tuple[bool, str]:
     """Whether a case's work can go beside the timing on this machine, and why (recorded in results.json)."""
     cores = os.cpu_count() or 1
-    if multiprocessing.current_process().daemon:
-        return False, "a daemon process (a Dask worker) cannot start the helper process"
     if cores < 2:
         return False, "one CPU core: the work waits for the timing"
     if not software:
@@ -169,7 +167,7 @@ class CaseWork:
 
     def __init__(self, beside: bool):
         self.beside = beside
-        self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) if beside else None
+        self._helper = Helper() if beside else None
         self._sent: set = set()
 
     def submit(self, images: dict, view_key: tuple, finest_key: tuple, pictures: dict, reference: Reference,
@@ -182,16 +180,16 @@ class CaseWork:
         if ("finest", finest_key) not in self._sent:
             job.finest = finest
             self._sent.add(("finest", finest_key))
-        if self._pool is not None:
-            return self._pool.submit(work, job)
+        if self._helper is not None:
+            return self._helper.submit(work, job)
         done: Future = Future()
         done.set_result(work(job))
         return done
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(cancel_futures=True)
-            self._pool = None
+        if self._helper is not None:
+            self._helper.close()
+            self._helper = None
 
     def __enter__(self) -> "CaseWork":
         return self

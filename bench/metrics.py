@@ -135,13 +135,12 @@ def flip(reference, test) -> float:
 
 def flip_each(reference, tests) -> list[float]:
     """flip(reference, t) for each t. flip-evaluator runs on one core and holds the GIL; with two or more
-    pictures the first goes to a helper process while this one does the rest, which halves the wall time on
-    two cores (it runs between timed cases, never beside a timed frame)."""
-    import multiprocessing
+    pictures the first goes to a helper process (bench.helper) while this one does the rest, which halves the
+    wall time on two cores (it runs between timed cases, never beside a timed frame)."""
     inputs = [_flip_inputs(reference, t) for t in tests]
-    if len(inputs) < 2 or multiprocessing.current_process().daemon:  # a daemon (a Dask worker) has no children
+    if len(inputs) < 2:
         return [_flip32(*i) for i in inputs]
-    pending = _flip_pool().submit(_flip32, *inputs[0])
+    pending = _flip_helper().submit(_flip32, *inputs[0])
     rest = [_flip32(*i) for i in inputs[1:]]
     return [pending.result()] + rest
 
@@ -160,19 +159,19 @@ def _flip32(a32: np.ndarray, b32: np.ndarray) -> float:
     return float(mean_error)
 
 
-_POOL = None
+_HELPER = None
 
 
-def _flip_pool():
-    """One helper process for the life of this one (spawned, so that it shares no GL state), shut at exit."""
-    global _POOL
-    if _POOL is None:
+def _flip_helper():
+    """One helper process for the life of this one, ended at exit."""
+    global _HELPER
+    if _HELPER is None:
         import atexit
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-        _POOL = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-        atexit.register(_POOL.shutdown, cancel_futures=True)
-    return _POOL
+
+        from .helper import Helper
+        _HELPER = Helper()
+        atexit.register(_HELPER.close)
+    return _HELPER
 
 
 def downsample(image, factor: int) -> np.ndarray:

@@ -225,3 +225,26 @@ def test_every_gl_object_a_sweep_makes_is_released(gl, tmp_path, monkeypatch):
         assert len(made) > 100 and not live(), live()
     kinds = {name for name, _ in made}
     assert {"buffer", "vertex_array", "program", "framebuffer", "renderbuffer", "texture"} <= kinds
+
+
+def test_case_work_beside_the_timing_gives_the_same_rows(gl, tmp_path, monkeypatch):
+    # The metrics and PNGs of a case run in a helper process beside the next case's timing where a core is free
+    # (LP_NUM_THREADS below the cores), between cases otherwise. Pictures are deterministic, so every metric and
+    # every PNG must be the same both ways, and the rows in the same order.
+    from bench.sweep import RunConfig, run_sweep
+    from bench.timing import TimingPlan
+    docs = {}
+    for name, threads in (("between", "2"), ("beside", "1")):
+        monkeypatch.setenv("LP_NUM_THREADS", threads)
+        config = RunConfig(model="builtin:sphere:8", lods=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / name,
+                           samplings=("1", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001, min_rounds=1))
+        run_sweep(config, log=lambda *a: None, gl=gl)
+        docs[name] = read_results(tmp_path / name)
+    assert docs["beside"]["case_work"]["beside_timing"] and not docs["between"]["case_work"]["beside_timing"]
+    assert "LP_NUM_THREADS=1 of" in docs["beside"]["case_work"]["why"]
+    metrics = ACCURACY + ["psnr_ref", "bounded_by", "highlight_pixels", "regions"]
+    rows = {name: [{k: r[k] for k in ["lod", "sampling", "view", "mode", *metrics]} for r in doc["rows"]]
+            for name, doc in docs.items()}
+    assert len(rows["beside"]) == 2 * 2 * 3 * 2 and rows["beside"] == rows["between"]
+    for png in sorted((tmp_path / "between" / "renders").glob("*.png")):
+        assert png.read_bytes() == (tmp_path / "beside" / "renders" / png.name).read_bytes(), png.name

@@ -401,3 +401,42 @@ def test_the_calibration_draw_frees_what_it_made(ctx_gl):
             calibration._color, calibration._depth]
     calibration.release()
     assert all(type(obj.mglo).__name__ == "InvalidObject" for obj in made)
+
+
+def test_a_timed_frame_does_no_set_up_work(ctx_gl, monkeypatch):
+    # The sweep's timed callable (bench.sweep._frame) is prepared before the clock: drawing it must not work out
+    # effects, matrices or programs again, nor make any GL object. Every such entry point is replaced by a
+    # counting fake after preparation; 20 timed frames of each mode must call none, and still draw the picture an
+    # unprepared draw gives (the car has translucent glass, so the sorted path is drawn too).
+    from bench.sweep import _frame
+    from shading import renderer as renderer_module
+    car = meshes.load("builtin:car")
+    r = Renderer(ctx_gl, Scene(), SIZE)
+    mesh = r.upload(car)
+    assert any(g.material.opacity < 1 for g in mesh.groups)
+    expected = {mode: r.render(mesh, mode, 0) for mode in ("vertex", "fragment")}
+    frames = {mode: _frame(r, mesh, mode, 0, gpu_time=False) for mode in ("vertex", "fragment")}
+    calls = []
+
+    def counting(name):
+        def fake(*args, **kwargs):
+            calls.append(name)
+            raise AssertionError(f"{name} called inside a timed frame")
+        return fake
+    for name in ("effects", "setup", "program", "prepare", "timer_query"):
+        monkeypatch.setattr(r, name, counting(f"Renderer.{name}"))
+    monkeypatch.setattr(renderer_module, "effects_for", counting("effects_for"))
+    monkeypatch.setattr(r.programs, "get", counting("ProgramCache.get"))
+    monkeypatch.setattr(mesh, "vao", counting("GPUMesh.vao"))
+    monkeypatch.setattr(mesh, "sorted_ibo", counting("GPUMesh.sorted_ibo"))
+    for name in ("buffer", "vertex_array", "program", "framebuffer", "renderbuffer", "texture", "query"):
+        monkeypatch.setattr(ctx_gl.ctx, name, counting(f"ctx.{name}"))
+    for _ in range(20):
+        for run in frames.values():
+            run()
+    assert calls == []
+    for mode in ("vertex", "fragment"):
+        np.testing.assert_array_equal(r.read(mode), expected[mode])
+    monkeypatch.undo()
+    mesh.release()
+    r.release()
