@@ -17,11 +17,12 @@ from .stats import ratio_summary
 from .timing import TimingPlan, measure_interleaved
 
 BATCHES = (1, 2, 4, 8)
-#: Rounds a batch size gets: enough for a sign-test interval of a few per cent at any batch.
-ROUNDS = 24
+#: Rounds a batch size gets each time it is measured (REPEATS times, in alternating order: 1 2 4 8 8 4 2 1 ...).
+ROUNDS = 12
+REPEATS = 4
 
 
-def measure_batches(frames, batches=BATCHES, plan: TimingPlan | None = None, *, repeats: int = 2,
+def measure_batches(frames, batches=BATCHES, plan: TimingPlan | None = None, *, repeats: int = REPEATS,
                     clock=time.perf_counter) -> list[dict]:
     """The cost ratio frames[1] / frames[0] (frames[2:] drawn in each round too, as the sweep's calibration) at
     each batch size, measured in turn, `repeats` times over in alternating order (1 2 4 8 8 4 2 1) so that drift
@@ -39,10 +40,16 @@ def measure_batches(frames, batches=BATCHES, plan: TimingPlan | None = None, *, 
     for b in batches:
         s = ratio_summary(ratios[b])
         out.append({"batch": b, "ratio": s["ratio"], "ci_low": s["ci_low"], "ci_high": s["ci_high"],
-                    "rounds": s["n"], "lead_in": timings[b][0].lead_in,
+                    "rounds": s["n"], "lead_in": _lead_in(timings[b]),
                     "vertex_ms": float(np.median([x for t in timings[b] for x in t.samples[0]]) * 1e3),
                     "fragment_ms": float(np.median([x for t in timings[b] for x in t.samples[1]]) * 1e3)})
     return out
+
+
+def _lead_in(timings) -> str:
+    """Whether the two modes' batches had lead-in frames: yes, no, or some (of the measurements)."""
+    flags = [flag for t in timings for flag in t.lead_in[:2]]
+    return "yes" if all(flags) else "no" if not any(flags) else "some"
 
 
 def overlap(rows: list[dict]) -> bool:
@@ -51,7 +58,7 @@ def overlap(rows: list[dict]) -> bool:
 
 
 def batch_benchmark(model: str, size: tuple[int, int], lod: float = 1.0, *, view: int = 0, sampling: str = "1",
-                    scene_path=None, batches=BATCHES, repeats: int = 2, lead_in: bool = True) -> dict:
+                    scene_path=None, batches=BATCHES, repeats: int = REPEATS, lead_in: bool = True) -> dict:
     """One case of the sweep (model at level `lod`, view, sampling, size; vertex, fragment and the calibration
     draw in each round, prepared as the sweep prepares them) timed at each batch size. lead_in False turns the
     lead-in frames off, to see what they fix."""
@@ -82,7 +89,7 @@ def text(result: dict) -> str:
             f"{result['sampling']} {result['width']}x{result['height']} on {result['renderer']}")
     lines = [head, "batch  rounds  lead-in  vertex ms  fragment ms  cost ratio [95% interval]"]
     for r in result["rows"]:
-        lines.append(f"{r['batch']:>5}  {r['rounds']:>6}  {'yes' if r['lead_in'] else 'no':>7}  "
+        lines.append(f"{r['batch']:>5}  {r['rounds']:>6}  {r['lead_in']:>7}  "
                      f"{r['vertex_ms']:>9.2f}  {r['fragment_ms']:>11.2f}  {r['ratio']:.3f} "
                      f"[{r['ci_low']:.3f}, {r['ci_high']:.3f}]")
     lines.append("intervals overlap: the batch does not change the ratio" if result["overlap"] else

@@ -280,11 +280,12 @@ def cmd_baseline(args) -> int:
 
 
 def register_batches(sub) -> None:
-    from .batches import BATCHES, ROUNDS
+    from .batches import BATCHES, REPEATS, ROUNDS
     p = sub.add_parser("batches", help="benchmark: one case's cost ratio at batch sizes 1, 2, 4 and 8 in one run",
                        description="Time one case of the sweep (vertex, fragment and the calibration draw in "
-                                   "rounds, prepared as the sweep prepares them) at each batch size, twice over "
-                                   f"in alternating order, {ROUNDS} rounds a time, and print each cost ratio with "
+                                   f"rounds, prepared as the sweep prepares them) at each batch size, {REPEATS} "
+                                   f"times over in alternating order, {ROUNDS} rounds a time, and print each cost "
+                                   "ratio with "
                                    "its 95%% interval. Steady-state frames give intervals that overlap; exit 1 "
                                    "when they do not.")
     p.add_argument("--model", default="builtin:car", help="model source (default builtin:car)")

@@ -498,7 +498,8 @@ def _mode_row(common: dict, mode: str, index: int, timing, renderer, gpu_note: s
     stats = summarize(np.asarray(timing.samples[index]) * 1e3)
     cost = ratio_summary(timing.ratios(1, 0))
     relative = ratio_summary(timing.ratios(index, 2))
-    return {**common, "mode": mode, "submit_ms": renderer.submit_s[mode] * 1e3, "frames": stats["n"],
+    return {**common, "mode": mode, "lead_in": timing.lead_in[index], "submit_ms": renderer.submit_s[mode] * 1e3,
+            "frames": stats["n"],
             "frame_ms": stats["median"], "frame_ms_p10": stats["p10"], "frame_ms_p90": stats["p90"],
             "frame_ms_iqr": stats["iqr"], "frame_ms_ci_low": stats["ci_low"], "frame_ms_ci_high": stats["ci_high"],
             **_gpu_columns(timing.gpu[index], stats["median"], gpu_note),
@@ -512,7 +513,7 @@ def _mode_row(common: dict, mode: str, index: int, timing, renderer, gpu_note: s
 def _timing_columns(timing, plan: TimingPlan) -> dict:
     """How the case was timed: rounds, batch, lead-in, why it stopped and the precision its cost ratio reached
     (relative half-width of its 95% interval) against the one asked for."""
-    return {"rounds": len(timing.rounds), "batch": timing.batch, "lead_in": timing.lead_in,
+    return {"rounds": len(timing.rounds), "batch": timing.batch,
             "timing_stop": timing.stop, "precision": timing.precision, "precision_target": plan.precision}
 
 

@@ -5,7 +5,8 @@ What makes a steady-state frame (measured on llvmpipe, README "Timing"): the fir
 different draw (another program, framebuffer or the calibration's buffers) costs about 0.2 ms more than the next
 ones. A batch median over that first frame and its followers mixes the two, which is why a ratio measured at
 batch 1 differed from one at batch 4 by 3-4% on 3 ms frames. Each batch of a short frame therefore starts with
-one untimed lead-in frame, so that every recorded frame follows a frame like itself, whatever the batch size.
+one untimed lead-in frame, so that every recorded frame follows a frame like itself, whatever the batch size
+(frames of 20 ms or more skip it: the 0.2 ms is then under 0.5% of the ratio).
 """
 from __future__ import annotations
 
@@ -56,14 +57,14 @@ class TimingPlan:
 class Interleaved:
     """Raw samples of each frame (seconds), GPU samples (ns, may be empty), per round the median of each frame's
     batch (ratios within a round are ratios of things measured side by side), and how the timing went: the
-    batch, whether batches had a lead-in frame, why it stopped, the relative half-width of the target ratio's
+    batch, which frames' batches had a lead-in frame, why it stopped, the relative half-width of the target ratio's
     95% interval, and the seconds of frames drawn but not recorded (warm-up and lead-in)."""
 
     samples: list[list[float]]
     gpu: list[list[int]]
     rounds: list[list[float]] = field(default_factory=list)
     batch: int = 1
-    lead_in: bool = False
+    lead_in: tuple = ()         # per frame: whether each of its batches starts with an untimed lead-in frame
     stop: str = ""
     precision: float = math.nan
     untimed_s: float = 0.0
@@ -104,26 +105,27 @@ def relative_halfwidth(ratios: Sequence[float]) -> float:
     return max(median - low, high - median) / median if median > 0 else math.nan
 
 
-def _warm_up(frames: Sequence[Frame], plan: TimingPlan, clock) -> tuple[int, bool, float]:
-    """Run the warm-up (not recorded); returns (batch, lead_in, seconds spent). A case whose first warm-up round
-    alone would make min_rounds rounds overrun the budget skips the rest of its warm-up."""
+def _warm_up(frames: Sequence[Frame], plan: TimingPlan, clock) -> tuple[int, tuple, float]:
+    """Run the warm-up (not recorded); returns (batch, lead-in per frame, seconds spent). A case whose first
+    warm-up round alone would make min_rounds rounds overrun the budget skips the rest of its warm-up. Each frame
+    shorter than lead_in_below in the last warm-up round gets lead-in frames."""
     spent, times = 0.0, []
     for i in range(plan.warmup):
         times = [_timed(frame, clock)[0] for frame in frames]
         spent += sum(times)
         if i == 0 and sum(times) * plan.min_rounds > plan.budget:
             break
-    if not times:  # no warm-up: plan as for a fast frame
-        return plan.batch, plan.lead_in_below > 0, spent
+    if not times:  # no warm-up: plan as for fast frames
+        return plan.batch, tuple(plan.lead_in_below > 0 for _ in frames), spent
     per_round = plan.budget / plan.min_rounds
     batch = max(1, min(plan.batch, int(per_round // max(sum(times), 1e-12))))
-    return batch, max(times) < plan.lead_in_below, spent
+    return batch, tuple(t < plan.lead_in_below for t in times), spent
 
 
 def _round(frames, out: Interleaved, clock) -> None:
     medians = []
-    for frame, samples, gpu in zip(frames, out.samples, out.gpu):
-        if out.lead_in:
+    for frame, samples, gpu, lead_in in zip(frames, out.samples, out.gpu, out.lead_in):
+        if lead_in:
             out.untimed_s += _timed(frame, clock)[0]
         times = []
         for _ in range(out.batch):

@@ -125,14 +125,14 @@ def test_lead_in_frames_make_the_ratio_independent_of_the_batch(batch):
     clock = SwitchingClock(0.0002)
     frames = [clock.frame(0.003, name="V"), clock.frame(0.0045, name="F"), clock.frame(0.006, name="C")]
     t = measure_interleaved(frames, plan, clock=clock)
-    assert t.lead_in and t.batch == batch and len(t.samples[0]) == batch * len(t.rounds)
+    assert t.lead_in == (True, True, True) and t.batch == batch and len(t.samples[0]) == batch * len(t.rounds)
     assert t.ratios(1, 0) == pytest.approx([1.5] * len(t.rounds))
     assert t.untimed_s == pytest.approx((0.0032 + 0.0047 + 0.0062) * (1 + len(t.rounds)))
     clock = SwitchingClock(0.0002)
     frames = [clock.frame(0.003, name="V"), clock.frame(0.0045, name="F"), clock.frame(0.006, name="C")]
     t = measure_interleaved(frames, TimingPlan(warmup=1, batch=batch, min_rounds=6, lead_in_below=0), clock=clock)
     expected = 4.7 / 3.2 if batch == 1 else (4.7 + 4.5) / (3.2 + 3.0) if batch == 2 else 1.5
-    assert not t.lead_in and np.median(t.ratios(1, 0)) == pytest.approx(expected)
+    assert not any(t.lead_in) and np.median(t.ratios(1, 0)) == pytest.approx(expected)
 
 
 def test_summary_statistics_exact():
@@ -243,12 +243,12 @@ def test_a_slow_case_gets_batches_of_one_and_min_rounds_rounds():
     plan = TimingPlan(warmup=2, batch=2, budget=5.0, min_rounds=3)
     t = measure_interleaved(frames, plan, clock=clock)
     assert log == ["V", "F"] + ["V", "F"] * 3
-    assert t.batch == 1 and not t.lead_in and [len(s) for s in t.samples] == [3, 3] and len(t.rounds) == 3
+    assert t.batch == 1 and not any(t.lead_in) and [len(s) for s in t.samples] == [3, 3] and len(t.rounds) == 3
     # A fast case under the same plan keeps its batches, and has its lead-in frames.
     clock, log = FakeClock(), []
     t = measure_interleaved([clock.frame(0.01, None, log, "V"), clock.frame(0.01, None, log, "F")], plan,
                             clock=clock)
-    assert t.batch == 2 and t.lead_in and log[:4] == ["V", "F", "V", "F"] and log[4:7] == ["V"] * 3
+    assert t.batch == 2 and t.lead_in == (True, True) and log[:4] == ["V", "F", "V", "F"] and log[4:7] == ["V"] * 3
 
 
 def test_flip_each_gives_what_flip_gives_one_by_one():
@@ -259,3 +259,30 @@ def test_flip_each_gives_what_flip_gives_one_by_one():
     assert metrics.flip_each(a, tests[:1]) == [pytest.approx(0.0, abs=1e-6)]
     with pytest.raises(BenchError, match="LDR pictures must be in"):
         metrics.flip_each(a, [a, np.full(a.shape, 2.0)])
+
+
+def test_the_batch_benchmark_tells_steady_frames_from_switch_costs():
+    # bench.batches on the fake switching clock (0.2 ms more for a frame after a different one): with lead-in
+    # frames every batch measures the true 1.5 and the intervals overlap; without, batch 1 measures 4.7 / 3.2 and
+    # batch 8 1.5, and the benchmark says the batch changes what is measured.
+    from bench.batches import measure_batches, overlap
+    for lead_in, expect in ((0.05, True), (0.0, False)):
+        clock = SwitchingClock(0.0002)
+        frames = [clock.frame(0.003, name="V"), clock.frame(0.0045, name="F"), clock.frame(0.006, name="C")]
+        plan = TimingPlan(warmup=1, min_rounds=12, max_rounds=12, budget=1e9, lead_in_below=lead_in)
+        rows = measure_batches(frames, (1, 2, 4, 8), plan, repeats=2, clock=clock)
+        assert [r["batch"] for r in rows] == [1, 2, 4, 8] and all(r["rounds"] == 24 for r in rows)
+        assert overlap(rows) is expect
+        assert rows[-1]["ratio"] == pytest.approx(1.5)
+        assert rows[0]["ratio"] == pytest.approx(1.5 if lead_in else 4.7 / 3.2)
+
+
+def test_only_short_frames_get_lead_in_frames():
+    # A 10 ms frame and a 30 ms one under the 20 ms rule: the first's batches start with an untimed frame, the
+    # second's do not (its first frame after a switch is under 0.5% of its ratio).
+    clock, log = FakeClock(), []
+    frames = [clock.frame(0.010, None, log, "A"), clock.frame(0.030, None, log, "B")]
+    t = measure_interleaved(frames, TimingPlan(warmup=1, batch=2, min_rounds=2, lead_in_below=0.02), clock=clock)
+    assert t.lead_in == (True, False)
+    assert log == ["A", "B"] + ["A", "A", "A", "B", "B"] * 2
+    assert t.untimed_s == pytest.approx(0.040 + 2 * 0.010)
