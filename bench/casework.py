@@ -5,8 +5,8 @@ timing does not use; here otherwise.
 On a GPU the timing keeps a CPU core busy only issuing frames and waiting; on a software rasterizer the frame
 itself runs on the CPU, so the work goes beside it only where the rasterizer's threads leave a core free
 (llvmpipe with LP_NUM_THREADS below the core count: bench.environment.steady_software_rasterizer). The helper
-process (`python -m bench.casework`, sharing no GL state) keeps, per size and view, the reference and, per sampling, the
-finest level's per-fragment picture, so that each is sent once.
+process (bench.helper, sharing no GL state) keeps, per size and view, the reference and, per sampling, the finest
+level's per-fragment picture, so that each is sent once.
 """
 from __future__ import annotations
 
