@@ -69,6 +69,7 @@ class Helper:
             self._process.kill()
             self._process.wait()
         self._reader.join(timeout=5)
+        self._process.stdout.close()
 
 
 def _send(stream, obj) -> None:
