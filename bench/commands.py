@@ -203,7 +203,7 @@ def register_run(sub) -> None:
     _frame_argument(p)
     p.add_argument("--out", type=Path, default=Path("out"), help="results folder (default out)")
     p.add_argument("--quick", action="store_true",
-                   help="a short sweep: 3 levels (5%%, 25%%, original), samples 1 and ssaa4, 640x360, 2 s a case")
+                   help="a short sweep: 3 levels (5%%, 25%%, original), samples 1 and ssaa4, 640x360, 3.5 s a case")
     p.add_argument("--sizes", type=_sizes, help="comma-separated WIDTHxHEIGHT (default: the scene's resolution)")
     p.add_argument("--lods", type=_fractions, help="comma-separated levels, e.g. 0.02,0.1,1,4,16 or 2%%,original,x4")
     p.add_argument("--method", choices=DECIMATORS, default=None,
