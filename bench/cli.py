@@ -7,6 +7,8 @@ import sys
 import warnings
 from pathlib import Path
 
+from reports.files import ShadebenchError
+
 from . import progress
 from .errors import is_user_error, one_line
 
@@ -120,7 +122,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("shadebench: interrupted; finished work is kept\n")
         return 130
-    except Exception as e:
+    except ShadebenchError as e:  # bad input, raised where it entered
+        sys.stderr.write(f"shadebench: error: {one_line(e)}\n")
+        return EXIT_BAD_INPUT
+    except Exception as e:  # the user's files or disk (bench.errors.is_user_error), or a bug
         if not is_user_error(e):
             import traceback
             traceback.print_exc()

@@ -25,7 +25,7 @@ class Helper:
                                          stdout=subprocess.PIPE, cwd=Path(__file__).resolve().parents[1])
         self._pending: deque = deque()
         self._lock = threading.Lock()
-        self._reader = threading.Thread(target=self._read, name="bench-helper-results", daemon=True)
+        self._reader = threading.Thread(target=self._collect, name="bench-helper-results", daemon=True)
         self._reader.start()
 
     def submit(self, function, *args) -> Future:
@@ -39,7 +39,7 @@ class Helper:
                 future.set_exception(RuntimeError(f"the helper process has ended ({e})"))
         return future
 
-    def _read(self) -> None:
+    def _collect(self) -> None:
         while True:
             message = _receive(self._process.stdout)
             with self._lock:

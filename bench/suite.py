@@ -100,7 +100,7 @@ class Tracker:
         self._seen: dict[Path, tuple[float, set, Counter]] = {}
         self.start = self.done()
 
-    def _read(self, folder: Path) -> tuple[set, Counter]:
+    def _rows_in(self, folder: Path) -> tuple[set, Counter]:
         path = folder / "results.json"
         try:
             mtime = path.stat().st_mtime
@@ -118,14 +118,14 @@ class Tracker:
         return cases, mine
 
     def done(self) -> int:
-        return sum(len(set().union(*[self._read(f)[0] for f in machine_folders(s.folder)] or [set()]))
+        return sum(len(set().union(*[self._rows_in(f)[0] for f in machine_folders(s.folder)] or [set()]))
                    for s in self.slices)
 
     def per_worker(self) -> Counter:
         total = Counter()
         for s in self.slices:
             for folder in machine_folders(s.folder):
-                total.update(self._read(folder)[1])
+                total.update(self._rows_in(folder)[1])
         return total
 
 

@@ -93,7 +93,7 @@ def _scene_identity(scene) -> dict:
 def load_suite(path) -> Suite:
     """A Suite from a TOML file (see the module docstring); every bad key is one BenchError naming it."""
     path = Path(path)
-    data = _read(path)
+    data = _read_toml(path)
     _check_keys(data, ("suite", "model"), f"{path}", "the file's top level")
     table = data.get("suite", {})
     if not isinstance(table, dict):
@@ -124,7 +124,7 @@ def _build(path: Path, table: dict, model_tables) -> Suite:
                  targets=targets, frame=frame, quick=quick)
 
 
-def _read(path: Path) -> dict:
+def _read_toml(path: Path) -> dict:
     from shading.scene import read_toml
     return read_toml(path, "suite", BenchError)
 
