@@ -9,11 +9,12 @@ from dataclasses import replace
 import numpy as np
 
 import meshes
-from shading import GLContext, Renderer, Scene, load_scene
+from shading import MODES, GLContext, Renderer, Scene, load_scene
 from shading import calibration as calibration_draw
 from shading.sampling import parse_sampling
 
 from .stats import ratio_summary
+from .sweep import timed_frame
 from .timing import TimingPlan, measure_interleaved
 
 BATCHES = (1, 2, 4, 8)
@@ -69,18 +70,11 @@ def batch_benchmark(model: str, size: tuple[int, int], lod: float = 1.0, *, view
                       lead_in_below=TimingPlan.lead_in_below if lead_in else 0.0)
     with GLContext() as gl, Renderer(gl, scene.with_resolution(*size), size, parse_sampling(sampling)) as renderer, \
             renderer.upload(level.model, source.frame[:2]) as mesh, calibration_draw.Calibration(gl, size) as cal:
-        frames = [_timed_frame(renderer, renderer.prepare(mesh, mode, view)) for mode in ("vertex", "fragment")]
+        frames = [timed_frame(renderer, renderer.prepare(mesh, mode, view)) for mode in MODES]
         rows = measure_batches(frames + [cal.frame], batches, plan, repeats=repeats)
         return {"model": source.name, "lod": level.label, "triangles": level.achieved_triangles, "view": view,
                 "sampling": sampling, "width": size[0], "height": size[1], "renderer": gl.renderer,
                 "rows": rows, "overlap": overlap(rows)}
-
-
-def _timed_frame(renderer, prepared):
-    def run():
-        prepared.draw()
-        renderer.finish()
-    return run
 
 
 def text(result: dict) -> str:

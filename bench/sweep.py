@@ -447,10 +447,10 @@ def _check_against_denser(gl, scene, size, finest, frame, views, references, con
 
 
 # One case -----------------------------------------------------------------------------------------------------
-def _frame(renderer, mesh, mode, view, gpu_time: bool):
-    """One timed frame, prepared here so that the clock holds the frame only (GL calls and the wait for the
-    GPU); with gpu_time, inside the renderer's one reused timer query."""
-    prepared = renderer.prepare(mesh, mode, view)
+def timed_frame(renderer, prepared, gpu_time: bool = False):
+    """The callable a timing round calls: a prepared frame (Renderer.prepare, made before the clock) drawn and
+    waited for, so that the clock holds the frame only; with gpu_time, inside the renderer's one reused timer
+    query, returning its GPU nanoseconds."""
     finish = renderer.finish
     query = renderer.timer_query() if gpu_time else None
     if query is None:
@@ -471,9 +471,8 @@ def _case(renderer, context, mesh, level, view, sampling: Sampling, config, stor
     """Both modes and the calibration draw timed in interleaved rounds; the pictures are each mode's last timed
     frame. Returns the two rows without their metrics and the Future of the case's work (casework.work)."""
     gpu_note = _gpu_note(renderer.gl.renderer)
-    timing = measure_interleaved([_frame(renderer, mesh, "vertex", view, not gpu_note),
-                                  _frame(renderer, mesh, "fragment", view, not gpu_note),
-                                  context.calibration.frame], config.plan, clock=config.clock)
+    frames = [timed_frame(renderer, renderer.prepare(mesh, mode, view), not gpu_note) for mode in MODES]
+    timing = measure_interleaved(frames + [context.calibration.frame], config.plan, clock=config.clock)
     images = {mode: renderer.read_u8(mode).copy() for mode in MODES}
     if finest:
         context.finest[view] = images["fragment"]
@@ -562,7 +561,8 @@ def _ablation(gl, scene, size, levels, config, frame, progress_log=print) -> lis
         fx = renderer.effects(mesh)
         for term in fx.names:
             for mode in MODES:
-                without, full = (_prepared(renderer, mesh, mode, effects) for effects in (fx.without(term), fx))
+                without, full = (timed_frame(renderer, renderer.prepare(mesh, mode, 0, effects=effects))
+                                 for effects in (fx.without(term), fx))
                 timing = measure_pair(without, full, config.plan, clock=config.clock)
                 ratio = ratio_summary(timing.ratios)
                 full_ms, without_ms = np.median(timing.b) * 1e3, np.median(timing.a) * 1e3
@@ -573,16 +573,6 @@ def _ablation(gl, scene, size, levels, config, frame, progress_log=print) -> lis
                             "precision": timing.timing.precision})
                 progress_log(f"ablation {term} ({mode}): {full_ms - without_ms:+.2f} ms, {ratio['ratio']:.3f}x")
     return out
-
-
-def _prepared(renderer, mesh, mode, effects):
-    """A timed frame of `mode` with these effects: prepared here, drawn and waited for in the clock."""
-    prepared = renderer.prepare(mesh, mode, 0, effects=effects)
-
-    def run():
-        prepared.draw()
-        renderer.finish()
-    return run
 
 
 __all__ = ["MODES", "RunConfig", "run_sweep"]

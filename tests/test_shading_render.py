@@ -404,18 +404,18 @@ def test_the_calibration_draw_frees_what_it_made(ctx_gl):
 
 
 def test_a_timed_frame_does_no_set_up_work(ctx_gl, monkeypatch):
-    # The sweep's timed callable (bench.sweep._frame) is prepared before the clock: drawing it must not work out
+    # The sweep's timed callable (bench.sweep.timed_frame of a Renderer.prepare) is prepared before the clock: drawing it must not work out
     # effects, matrices or programs again, nor make any GL object. Every such entry point is replaced by a
     # counting fake after preparation; 20 timed frames of each mode must call none, and still draw the picture an
     # unprepared draw gives (the car has translucent glass, so the sorted path is drawn too).
-    from bench.sweep import _frame
+    from bench.sweep import timed_frame
     from shading import renderer as renderer_module
     car = meshes.load("builtin:car")
     r = Renderer(ctx_gl, Scene(), SIZE)
     mesh = r.upload(car)
     assert any(g.material.opacity < 1 for g in mesh.groups)
     expected = {mode: r.render(mesh, mode, 0) for mode in ("vertex", "fragment")}
-    frames = {mode: _frame(r, mesh, mode, 0, gpu_time=False) for mode in ("vertex", "fragment")}
+    frames = {mode: timed_frame(r, r.prepare(mesh, mode, 0)) for mode in ("vertex", "fragment")}
     calls = []
 
     def counting(name):
