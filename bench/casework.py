@@ -1,10 +1,10 @@
 """A case's work after its timing: the metrics of its two pictures against the reference (split by cause and by
-region) and its PNGs. Done beside the next case's timing, in a helper process, where the machine has a core the
-timing does not use; here otherwise.
+region) and its PNGs. Done beside the next case's timing, in a helper process, where the frames draw on a GPU;
+here, between cases, on a software rasterizer (free_core says why).
 
 On a GPU the timing keeps a CPU core busy only issuing frames and waiting; on a software rasterizer the frame
-itself runs on the CPU, so the work goes beside it only where the rasterizer's threads leave a core free
-(llvmpipe with LP_NUM_THREADS below the core count: bench.environment.steady_software_rasterizer). The helper
+itself runs on the CPU, and work beside it widens the timing's intervals even where the rasterizer's threads
+leave a core free (measured: free_core). The helper
 process (bench.helper, sharing no GL state) keeps, per size and view, the reference and, per sampling, the finest
 level's per-fragment picture, so that each is sent once.
 """
@@ -148,17 +148,18 @@ def _region(name: str, mask: np.ndarray, found: metrics.Highlights, ref_map, pai
 
 
 def free_core(gl_renderer: str, software: bool) -> tuple[bool, str]:
-    """Whether a case's work can go beside the timing on this machine, and why (recorded in results.json)."""
+    """Whether a case's work can go beside the timing on this machine, and why (recorded in results.json).
+    Never on a software rasterizer: measured with `python -m bench.studies beside` (README "Timing"), the work
+    beside the timing widened the cost ratio's interval by +262% (median half-width 22.9% against 6.3%, llvmpipe
+    with LP_NUM_THREADS=1 on 2 cores), though the frames drew on the other core: the two share the memory
+    bandwidth and caches the rasterizer needs."""
     cores = os.cpu_count() or 1
     if cores < 2:
         return False, "one CPU core: the work waits for the timing"
-    if not software:
-        return True, f"{gl_renderer} draws on its own device; {cores} CPU cores"
-    threads = os.environ.get("LP_NUM_THREADS", "")
-    if threads.isdigit() and int(threads) < cores:
-        return True, f"{gl_renderer} draws with LP_NUM_THREADS={threads} of {cores} cores"
-    return False, (f"{gl_renderer} draws on every core (LP_NUM_THREADS {threads or 'unset'}, {cores} cores): the "
-                   "work would slow the frames, so it runs between cases")
+    if software:
+        return False, (f"{gl_renderer} draws on the CPU: work beside the timing widens its intervals (README "
+                       "\"Timing\"), so it runs between cases")
+    return True, f"{gl_renderer} draws on its own device; {cores} CPU cores"
 
 
 class CaseWork:

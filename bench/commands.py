@@ -143,7 +143,7 @@ def cmd_run(args) -> int:
     from .sweep import RunConfig, run_sweep
     options = dict(model=args.model, scene=args.scene, out=args.out, sizes=args.sizes, lods=args.lods,
                    method=args.method, resume=args.resume, force=args.force, frame=args.frame, ablate=args.ablate,
-                   samplings=args.samples, targets=args.targets)
+                   samplings=args.samples, targets=args.targets, total_budget=args.total_budget)
     config = RunConfig.quick(**options) if args.quick else RunConfig(**{k: v for k, v in options.items()
                                                                         if v is not None})
     config.plan = timing_plan(config.plan, precision=args.precision, budget=args.budget, batch=args.batch,
@@ -165,13 +165,17 @@ def cmd_run(args) -> int:
 
 def _timing_arguments(p) -> None:
     """run's options of the timing plan (bench/timing.py)."""
-    from .sweep import DEFAULT_PLAN, QUICK_PLAN
+    from .sweep import DEFAULT_PLAN, QUICK_PLAN, QUICK_TOTAL_BUDGET, TOTAL_PER_CASE
     p.add_argument("--precision", type=_positive(float, "--precision"), metavar="P",
-                   help="time each case until the 95%% interval of its cost ratio is within +-P of it, or its "
-                        f"budget is spent (default {DEFAULT_PLAN.precision:g})")
+                   help="first pass: time each case until the 95%% interval of its cost ratio is within +-P of it, "
+                        f"or its budget is spent (default {DEFAULT_PLAN.precision:g})")
     p.add_argument("--budget", type=_positive(float, "--budget"), metavar="S",
-                   help=f"seconds of timed frames a case may spend (default {DEFAULT_PLAN.budget:g}; quick "
-                        f"{QUICK_PLAN.budget:g}); its first --rounds rounds are always run")
+                   help=f"first pass: seconds of timed frames a case may spend (default {DEFAULT_PLAN.budget:g}; "
+                        f"quick {QUICK_PLAN.budget:g}); its first --rounds rounds are always run")
+    p.add_argument("--total-budget", type=_positive(float, "--total-budget"), metavar="S",
+                   help="seconds of timed frames for the whole run: after the first pass, the cases of the "
+                        "comparisons the answer has not decided get more rounds until every one is decided or "
+                        f"this is spent (default {TOTAL_PER_CASE:g} s a case; quick {QUICK_TOTAL_BUDGET:g} s)")
     p.add_argument("--batch", type=_positive(int, "--batch"), metavar="N",
                    help=f"frames of one mode in a row in each round (default {DEFAULT_PLAN.batch}; a case whose "
                         "round would not fit its budget gets fewer); to check that the ratio does not depend on it")
@@ -203,7 +207,8 @@ def register_run(sub) -> None:
     _frame_argument(p)
     p.add_argument("--out", type=Path, default=Path("out"), help="results folder (default out)")
     p.add_argument("--quick", action="store_true",
-                   help="a short sweep: 3 levels (5%%, 25%%, original), samples 1 and ssaa4, 640x360, 3.5 s a case")
+                   help="a short sweep: 3 levels (5%%, 25%%, original), samples 1 and ssaa4, 640x360; 0.7 s a case in the "
+                        "first pass, 22 s of timed frames in all")
     p.add_argument("--sizes", type=_sizes, help="comma-separated WIDTHxHEIGHT (default: the scene's resolution)")
     p.add_argument("--lods", type=_fractions, help="comma-separated levels, e.g. 0.02,0.1,1,4,16 or 2%%,original,x4")
     p.add_argument("--method", choices=DECIMATORS, default=None,

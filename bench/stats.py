@@ -5,23 +5,11 @@ import math
 
 import numpy as np
 
+from reports.decisions import hull
+
 #: Bootstrap resamples; the generator is seeded so that the same samples give the same interval.
 BOOTSTRAP = 2000
 SEED = 20041
-
-
-def bootstrap_ci(samples, statistic=np.median, *, level: float = 0.95, resamples: int = BOOTSTRAP,
-                 seed: int = SEED) -> tuple[float, float]:
-    """Percentile bootstrap interval of `statistic` over `samples` (1-D); (nan, nan) for no samples."""
-    x = np.asarray(samples, dtype=np.float64)
-    if x.size == 0:
-        return float("nan"), float("nan")
-    if x.size == 1:
-        return float(x[0]), float(x[0])
-    rng = np.random.default_rng(seed)
-    draws = statistic(x[rng.integers(0, x.size, size=(resamples, x.size))], axis=1)
-    alpha = (1.0 - level) / 2.0
-    return float(np.quantile(draws, alpha)), float(np.quantile(draws, 1.0 - alpha))
 
 
 def median_ci(samples, level: float = 0.95) -> tuple[float, float]:
@@ -44,13 +32,14 @@ def median_ci(samples, level: float = 0.95) -> tuple[float, float]:
 
 
 def summarize(samples) -> dict:
-    """median, p10, p90, iqr, ci_low, ci_high (95% bootstrap of the median) and n of the samples."""
+    """median, p10, p90, iqr, ci_low, ci_high (the median's 95% interval, median_ci: order statistics of the same
+    samples, so it always holds the median) and n of the samples."""
     x = np.asarray(samples, dtype=np.float64)
     if x.size == 0:
         nan = float("nan")
         return dict(median=nan, p10=nan, p90=nan, iqr=nan, ci_low=nan, ci_high=nan, n=0)
     q10, q25, q50, q75, q90 = np.quantile(x, [0.10, 0.25, 0.50, 0.75, 0.90])
-    low, high = bootstrap_ci(x)
+    low, high = median_ci(x)
     return dict(median=float(q50), p10=float(q10), p90=float(q90), iqr=float(q75 - q25), ci_low=low,
                 ci_high=high, n=int(x.size))
 
@@ -64,8 +53,8 @@ def ratio_summary(ratios) -> dict:
 
 def ratio_of_medians(current, baseline, *, level: float = 0.95, resamples: int = BOOTSTRAP,
                      seed: int = SEED) -> dict:
-    """median(current) / median(baseline) with a percentile bootstrap interval, the two sample sets resampled
-    independently (they come from two runs). ratio, ci_low, ci_high are nan when either side is empty."""
+    """median(current) / median(baseline) with a percentile bootstrap interval (widened to hold the ratio), the
+    two sample sets resampled independently (they come from two runs). ratio, ci_low, ci_high are nan when either side is empty."""
     c = np.asarray(current, dtype=np.float64)
     b = np.asarray(baseline, dtype=np.float64)
     if c.size == 0 or b.size == 0:
@@ -75,5 +64,6 @@ def ratio_of_medians(current, baseline, *, level: float = 0.95, resamples: int =
     draws = (np.median(c[rng.integers(0, c.size, size=(resamples, c.size))], axis=1)
              / np.median(b[rng.integers(0, b.size, size=(resamples, b.size))], axis=1))
     alpha = (1.0 - level) / 2.0
-    return dict(ratio=float(np.median(c) / np.median(b)), ci_low=float(np.quantile(draws, alpha)),
-                ci_high=float(np.quantile(draws, 1.0 - alpha)))
+    ratio = float(np.median(c) / np.median(b))
+    low, high = hull(ratio, float(np.quantile(draws, alpha)), float(np.quantile(draws, 1.0 - alpha)))
+    return dict(ratio=ratio, ci_low=low, ci_high=high)

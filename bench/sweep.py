@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 import time
 import warnings
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
@@ -16,7 +16,7 @@ import meshes
 from meshes.lod import DEFAULT_METHOD, DEFAULT_TARGETS
 from reports import analysis
 from reports.html import write_answer
-from reports.schema import KEY, render_name, row_key
+from reports.schema import CASE, KEY, case_key, render_name, row_key
 from shading import MODES, GLContext, Renderer, Scene, effects_for, load_scene
 from shading import calibration as calibration_draw
 from shading.renderer import apply_overrides
@@ -24,24 +24,29 @@ from shading.programs import installed_patches
 from shading.scene import region_parts, unknown_material_overrides
 from shading.sampling import DEFAULT_SAMPLINGS, SINGLE, Sampling, parse_samplings
 
-from . import costmodel, metrics
+from . import costmodel, metrics, racing, rounds
 from .casework import CaseWork, Reference, free_core
 from .environment import fingerprint
 from .errors import BenchError
 from .images import save_png
 from .progress import Progress
-from .stats import ratio_summary, summarize
+from .stats import ratio_summary
 from .store import ResultsStore, claim
 from .timing import TimingPlan, measure_interleaved, measure_pair
 
 QUICK_LODS = (0.05, 0.25, 1.0)
 QUICK_SIZE = (640, 360)
 QUICK_SAMPLINGS = ("1", "ssaa4")
-#: The quick sweep's plan: the same precision as the full sweep's, on a smaller budget a case.
-QUICK_PLAN = TimingPlan(budget=3.5)
-#: The full sweep's plan: each case until its cost ratio is known to +-2% (95%), at most 8 s of timed frames a
-#: case once min_rounds rounds are in (a 6 s frame of x16 with MSAA on a software rasterizer has just those).
-DEFAULT_PLAN = TimingPlan()
+#: The first pass of the quick sweep: the same precision as the full sweep's, on a smaller budget a case; and
+#: the whole quick run's seconds of timed frames, first pass and racing (60 s of wall time on this kind of
+#: machine: README "Timing").
+QUICK_PLAN = TimingPlan(budget=0.7)
+QUICK_TOTAL_BUDGET = 22.0
+#: The full sweep's first pass: each case until its cost ratio is known to +-2% (95%), at most 3 s of timed
+#: frames a case once min_rounds rounds are in (a 6 s frame of x16 with MSAA on a software rasterizer has just
+#: those); then racing, up to TOTAL_PER_CASE seconds of timed frames a case on average over the run.
+DEFAULT_PLAN = TimingPlan(budget=3.0)
+TOTAL_PER_CASE = 6.0
 #: The reference: per-fragment, finest level, REFERENCE_FACTOR^2 shaded samples a pixel; and the denser
 #: picture it is checked against.
 REFERENCE_FACTOR = 4
@@ -61,6 +66,7 @@ class RunConfig:
     samplings: tuple = DEFAULT_SAMPLINGS
     targets: tuple = analysis.TARGETS
     plan: TimingPlan = field(default_factory=lambda: DEFAULT_PLAN)
+    total_budget: float | None = None   # seconds of timed frames for the run (None: TOTAL_PER_CASE a case)
     reference_factor: int = REFERENCE_FACTOR   # the reference has reference_factor^2 shaded samples a pixel
     check_factor: int = CHECK_FACTOR           # the denser picture the reference is checked against; 0: none
     resume: bool = False
@@ -72,7 +78,8 @@ class RunConfig:
 
     @classmethod
     def quick(cls, **kwargs) -> "RunConfig":
-        base = dict(lods=QUICK_LODS, sizes=[QUICK_SIZE], plan=QUICK_PLAN, samplings=QUICK_SAMPLINGS)
+        base = dict(lods=QUICK_LODS, sizes=[QUICK_SIZE], plan=QUICK_PLAN, samplings=QUICK_SAMPLINGS,
+                    total_budget=QUICK_TOTAL_BUDGET)
         base.update({k: v for k, v in kwargs.items() if v is not None})
         return cls(**base)
 
@@ -133,6 +140,7 @@ def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
             for size in plan.sizes:
                 if _pending(todo, width=size[0], height=size[1]):
                     _run_size(gl, plan, size, todo, config, store, progress, work)
+        _race(gl, plan, config, store, log)
         if config.ablate:
             store.doc["ablation"] = _ablation(gl, plan.scene, plan.sizes[0], plan.levels, config, plan.frame,
                                               progress_log=log)
@@ -163,6 +171,7 @@ def _plan(config: RunConfig, gl: GLContext) -> Plan:
     views = list(range(len(scene.views)))
     framed = meshes.framing(model, frame=config.frame)
     header = _header(config, scene, model, levels, sizes, samplings, views, gl)
+    header["timing_plan"]["total_budget"] = _total_budget(config, len(header["planned"]) // 2)
     header["wall_seconds"] = {"total": 0.0, "timed_frames": 0.0, "untimed_frames": 0.0, "references": 0.0,
                               "metrics": 0.0, "metrics_waited": 0.0, "regions": 0.0, "pictures": 0.0,
                               "ladder": ladder_s}
@@ -171,6 +180,11 @@ def _plan(config: RunConfig, gl: GLContext) -> Plan:
     beside, why = free_core(gl.renderer, bool(SOFTWARE_RENDERERS.search(gl.renderer)))
     header["case_work"] = {"beside_timing": beside, "why": why}
     return Plan(scene, sizes, samplings, model, levels, views, framed[:2], header)
+
+
+def _total_budget(config: RunConfig, cases: int) -> float:
+    """The run's seconds of timed frames, first pass and racing: the config's, or TOTAL_PER_CASE a case."""
+    return float(config.total_budget if config.total_budget is not None else TOTAL_PER_CASE * cases)
 
 
 def _pending(todo: list[dict], **match) -> list[dict]:
@@ -359,6 +373,75 @@ def wall_line(spent: dict, beside: bool) -> str:
             f"references and metrics, {spent.get('regions', 0.0):.1f} s)")
 
 
+# Racing -------------------------------------------------------------------------------------------------------
+def _race(gl, plan: Plan, config: RunConfig, store: ResultsStore, log) -> None:
+    """The answer's open comparisons get the rest of the run's timing budget (bench.racing); each case is timed
+    again as the first pass prepared it, and the seconds count as timed (and untimed) frames."""
+    budget = store.doc["timing_plan"]["total_budget"]
+    spent = store.doc["wall_seconds"]
+    before = (spent["timed_frames"], spent["untimed_frames"])
+
+    def retime(cases, left, n):
+        return _retime(gl, plan, cases, (config, store), (left, n))
+    decided = racing.race(store.doc, retime, racing.Race(budget, _gpu_note(gl.renderer)), save=store.save, log=log)
+    race = decided["race"]
+    spent["timed_frames"], spent["untimed_frames"] = before[0] + race["timed_s"], before[1] + race["untimed_s"]
+    first, final = decided["first_pass"], decided["final"]
+    log(f"decisions: the first pass ({first['timed_s']:.0f} s) left {first['tied']} of "
+        f"{first['decided'] + first['tied']} comparison(s) open; racing ({race['steps']} step(s), "
+        f"{race['timed_s']:.0f} s) ends with {final['tied']} of {final['decided'] + final['tied']} open "
+        f"({decided['stopped']})")
+
+
+def _retime(gl, plan: Plan, cases: list, run: tuple, spend: tuple) -> dict:
+    """Time each case again (vertex, fragment and the calibration draw, `spend` = (seconds left, rounds)
+    rounds with the case's own batch and lead-in frames), in order, until the seconds of timed frames are spent;
+    one renderer per size and sampling, one upload per level, as the first pass had. run: (config, store)."""
+    (config, store), (left, n) = run, spend
+    rows = {case_key(r): r for r in store.doc["rows"] if r["mode"] == "vertex"}
+    frag = {case_key(r): r for r in store.doc["rows"] if r["mode"] == "fragment"}
+    levels = {lv.label: lv for lv in plan.levels}
+    by_sampling = {s.name: s for s in plan.samplings}
+    out: dict = {}
+    gpu_time = not _gpu_note(gl.renderer)
+    order = sorted(cases, key=lambda k: (k[5], k[6], k[2], k[1]))  # width, height, sampling, lod, as first
+    with ExitStack() as stack:
+        held: dict = {}
+        for key in order:
+            budget = left - sum(t.timed_s for t in out.values())
+            if budget <= 0 or key not in rows:
+                continue
+            c = dict(zip(CASE, key))
+            size = (c["width"], c["height"])
+            calibration = _held(stack, held, "calibration", size, lambda: calibration_draw.Calibration(gl, size))
+            renderer = _held(stack, held, "renderer", (size, c["sampling"]), lambda: Renderer(
+                gl, plan.scene.with_resolution(*size), size, by_sampling[c["sampling"]]))
+            mesh = _held(stack, held, "mesh", (size, c["sampling"], c["lod"]),
+                         lambda: renderer.upload(levels[c["lod"]].model, plan.frame))
+            frames = [timed_frame(renderer, renderer.prepare(mesh, m, c["view"]), gpu_time) for m in MODES]
+            v, f = rows[key], frag[key]
+            like = (v["batch"], (v["lead_in"], f["lead_in"], v.get("calibration_lead_in", True)))
+            race_plan = replace(config.plan, min_rounds=1, max_rounds=n, budget=budget)
+            out[key] = measure_interleaved(frames + [calibration.frame], race_plan, clock=config.clock, target=None,
+                                           like=like)
+    return out
+
+
+def _held(stack: ExitStack, held: dict, kind: str, key, make):
+    """The GL object of `kind` for `key`, made (and entered on the stack) when the key changes; the one it
+    replaces is released first."""
+    if kind in held and held[kind][0] == key:
+        return held[kind][1]
+    for inner in ("mesh", "renderer", "calibration")[:("mesh", "renderer", "calibration").index(kind) + 1]:
+        if inner in held:
+            held.pop(inner)[2].close()
+    sub = ExitStack()
+    obj = sub.enter_context(make())
+    stack.callback(sub.close)
+    held[kind] = (key, obj, sub)
+    return obj
+
+
 # References ---------------------------------------------------------------------------------------------------
 def _supersampled(gl, scene, size, factor: int, model, frame, views, specular_only=None, regions=None,
                   spent: dict | None = None) -> dict:
@@ -487,33 +570,23 @@ def _case(renderer, context, mesh, level, view, sampling: Sampling, config, stor
     common = {"model": store.doc["model"], **_level_columns(level), "sampling": sampling.name,
               "samples": sampling.samples, "shaded_samples": sampling.shaded_samples, "view": view,
               "view_name": renderer.scene.views[view].name, "width": w, "height": h,
-              "effects": renderer.effects(mesh).label(), **_timing_columns(timing, config.plan),
-              "calibration_ms": float(np.median(timing.samples[2]) * 1e3), **config.row_tags}
+              "effects": renderer.effects(mesh).label(), **_timing_columns(timing, config.plan), **config.row_tags}
     return [_mode_row(common, mode, index, timing, renderer, gpu_note) for index, mode in enumerate(MODES)], future
 
 
 def _mode_row(common: dict, mode: str, index: int, timing, renderer, gpu_note: str) -> dict:
-    """One mode's row of a case: its frame times, the case's cost ratio, its frame over the calibration."""
-    stats = summarize(np.asarray(timing.samples[index]) * 1e3)
-    cost = ratio_summary(timing.ratios(1, 0))
-    relative = ratio_summary(timing.ratios(index, 2))
+    """One mode's row of a case: its raw samples and the columns computed from them (bench.rounds)."""
+    raw = rounds.raw_lists(timing, index)
+    other = [s * 1e3 for s in timing.samples[1 - index]]
     return {**common, "mode": mode, "lead_in": timing.lead_in[index], "submit_ms": renderer.submit_s[mode] * 1e3,
-            "frames": stats["n"],
-            "frame_ms": stats["median"], "frame_ms_p10": stats["p10"], "frame_ms_p90": stats["p90"],
-            "frame_ms_iqr": stats["iqr"], "frame_ms_ci_low": stats["ci_low"], "frame_ms_ci_high": stats["ci_high"],
-            **_gpu_columns(timing.gpu[index], stats["median"], gpu_note),
-            "cost_ratio": cost["ratio"], "cost_ratio_ci_low": cost["ci_low"], "cost_ratio_ci_high": cost["ci_high"],
-            "frame_per_calibration": relative["ratio"], "frame_per_calibration_ci_low": relative["ci_low"],
-            "frame_per_calibration_ci_high": relative["ci_high"],
-            "samples_ms": [s * 1e3 for s in timing.samples[index]], "ratios": timing.ratios(1, 0),
-            "calibration_ratios": timing.ratios(index, 2)}
+            **rounds.columns(raw, timing.batch, gpu_note, other), **raw, "rounds_raced": 0}
 
 
 def _timing_columns(timing, plan: TimingPlan) -> dict:
-    """How the case was timed: rounds, batch, lead-in, why it stopped and the precision its cost ratio reached
-    (relative half-width of its 95% interval) against the one asked for."""
-    return {"rounds": len(timing.rounds), "batch": timing.batch,
-            "timing_stop": timing.stop, "precision": timing.precision, "precision_target": plan.precision}
+    """How the case was timed in the first pass: its batch, whether the calibration draw had lead-in frames,
+    why it stopped, and the precision asked for (the precision reached is computed with the other columns)."""
+    return {"batch": timing.batch, "calibration_lead_in": timing.lead_in[2], "timing_stop": timing.stop,
+            "precision_target": plan.precision}
 
 
 @contextmanager
@@ -536,19 +609,6 @@ def _gpu_note(gl_renderer: str) -> str:
     if SOFTWARE_RENDERERS.search(gl_renderer or ""):
         return f"no GPU time: {gl_renderer} is a software rasterizer, its timer query times no GPU work"
     return ""
-
-
-def _gpu_columns(gpu_ns, frame_ms: float, note: str) -> dict:
-    """gpu_ms where the timer query measured GPU work; NaN with the reason elsewhere."""
-    if note:
-        return {"gpu_ms": float("nan"), "gpu_note": note}
-    if not gpu_ns:
-        return {"gpu_ms": float("nan"), "gpu_note": "no timer query on this driver"}
-    gpu_ms = float(np.median(gpu_ns) / 1e6)
-    if gpu_ms > frame_ms:
-        return {"gpu_ms": float("nan"), "gpu_note": f"timer query said {gpu_ms:.2f} ms, more than the frame's "
-                                                    f"{frame_ms:.2f} ms wall time: not a GPU time"}
-    return {"gpu_ms": gpu_ms, "gpu_note": ""}
 
 
 # Ablation -----------------------------------------------------------------------------------------------------

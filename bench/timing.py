@@ -153,11 +153,16 @@ def _stop(out: Interleaved, plan: TimingPlan, target: tuple[int, int] | None) ->
 
 def measure_interleaved(frames: Sequence[Frame], plan: TimingPlan = TimingPlan(), *,
                         clock: Callable[[], float] = time.perf_counter,
-                        target: tuple[int, int] | None = (1, 0)) -> Interleaved:
+                        target: tuple[int, int] | None = (1, 0), like: tuple[int, tuple] | None = None
+                        ) -> Interleaved:
     """Time several frames in rounds of one batch each (A A B B C C, A A B B C C, ...), so that drift of the
     machine hits all of them alike, until the ratio frame target[0] / frame target[1] is as precise as the plan
-    asks, or the budget is spent (see TimingPlan). target None: until the budget or max_rounds."""
+    asks, or the budget is spent (see TimingPlan). target None: until the budget or max_rounds. like: (batch,
+    lead-in per frame) of an earlier timing of the same frames, kept so that more rounds pool with its rounds
+    (the warm-up still runs)."""
     batch, lead_in, warm = _warm_up(frames, plan, clock)
+    if like is not None:
+        batch, lead_in = like
     out = Interleaved([[] for _ in frames], [[] for _ in frames], batch=batch, lead_in=lead_in, untimed_s=warm)
     was_enabled = gc.isenabled()
     gc.disable()

@@ -13,7 +13,8 @@ import zlib
 import numpy as np
 import pandas as pd
 
-from .schema import CAUSES, KEY, clean, region_column, row_key
+from . import decisions
+from .schema import CASE, CAUSES, KEY, clean, region_column, row_key
 
 __all__ = ["ACCURACY", "TARGETS", "answer", "clean", "per_configuration", "table"]
 
@@ -27,7 +28,7 @@ CAUSE_WORDS = {"shading": "shading (per-vertex interpolates colours)",
                "geometry": "geometry (the level moves the surface)",
                "sampling": "sampling (too few samples a pixel for the highlights)"}
 MODE_WORDS = {"vertex": "per-vertex", "fragment": "per-fragment"}
-_RAW = ("samples_ms", "ratios", "calibration_ratios")
+_RAW = ("samples_ms", "ratios", "calibration_ratios", "calibration_samples_ms", "gpu_ns")
 REGION_SSIMS = ("ssim_highlight_ref", "ssim_highlight_shading")
 _BOOTSTRAP, _SEED = 2000, 20041
 
@@ -51,17 +52,19 @@ def region_names(df: pd.DataFrame) -> list[str]:
     return [c[len(prefix):-1] for c in df.columns if c.startswith(prefix)]
 
 
-def _time_draws(samples_per_view: list, key: str) -> np.ndarray:
-    """Bootstrap draws of the mean over views of each view's median frame (ms). Each configuration (`key`)
-    resamples with its own seed, so two configurations' draws are independent, as their timings were."""
+def frame_time(samples_per_view: list, key: str) -> tuple[float, float, float]:
+    """A configuration's frame time (ms) for display: the mean over views of each view's median frame, and a 95%
+    percentile bootstrap of that same statistic (each view's frames resampled; seeded by `key`), widened to hold
+    the estimate. (nan, nan, nan) where a view has no samples."""
+    views = [np.asarray(s, dtype=np.float64) for s in samples_per_view]
+    views = [x[np.isfinite(x)] for x in views]
+    if not views or any(x.size == 0 for x in views):
+        return math.nan, math.nan, math.nan
+    estimate = float(np.mean([np.median(x) for x in views]))
     rng = np.random.default_rng([_SEED, zlib.crc32(key.encode())])
-    total = np.zeros(_BOOTSTRAP)
-    for samples in samples_per_view:
-        x = np.asarray(samples, dtype=np.float64)
-        if x.size == 0:
-            return np.full(_BOOTSTRAP, np.nan)
-        total += np.median(x[rng.integers(0, x.size, size=(_BOOTSTRAP, x.size))], axis=1)
-    return total / max(len(samples_per_view), 1)
+    total = sum(np.median(x[rng.integers(0, x.size, size=(_BOOTSTRAP, x.size))], axis=1) for x in views)
+    low, high = np.quantile(total / len(views), [0.025, 0.975])
+    return (estimate, *decisions.hull(estimate, float(low), float(high)))
 
 
 def _mean(values) -> float:
@@ -70,24 +73,28 @@ def _mean(values) -> float:
 
 
 def per_configuration(doc: dict, df: pd.DataFrame | None = None) -> pd.DataFrame:
-    """One row per (mode, lod, sampling, size): triangles, frame time over views with its interval, accuracy
-    and the three cause terms averaged over the views that have highlights, and the cause that bounds it.
-    The column `draws` holds the bootstrap draws of the frame time (for differences between configurations)."""
+    """One row per (mode, lod, sampling, size): triangles, frame time over views with its interval (frame_time,
+    from each view's timed frames), accuracy and the three cause terms averaged over the views that have
+    highlights, and the cause that bounds it. The column `timed` holds the configuration's per-round frames over
+    the calibration draw per view (decisions.Timed), `cost` its drift-free rank (decisions.geometric_cost)."""
     df = table(doc) if df is None else df
     if df.empty:
         return df
-    raw = {row_key(r): r.get("samples_ms") or [] for r in doc["rows"]}
+    raw = {row_key(r): r for r in doc["rows"]}
     out = []
     for (mode, lod, sampling, w, h), g in df.groupby(["mode", "lod", "sampling", "width", "height"], sort=False):
-        draws = _time_draws([raw.get(row_key(r), []) for _, r in g.iterrows()], f"{mode} {lod} {sampling} {w}x{h}")
+        name = f"{mode} {lod} {sampling} {w}x{h}"
+        rows = [raw[row_key(r)] for _, r in g.iterrows()]
+        timed = decisions.Timed(name, {r["view"]: (tuple(r[k] for k in CASE), r.get("calibration_ratios") or [])
+                                       for r in rows})
+        ms, low, high = frame_time([r.get("samples_ms") or [] for r in rows], name)
         row = {"mode": mode, "lod": lod, "fraction": float(g["fraction"].iloc[0]), "sampling": sampling,
                "samples": int(g["samples"].iloc[0]), "width": w,
                "height": h, "triangles": int(g["triangles"].iloc[0]), "views": int(g["view"].nunique()),
-               "frame_ms": float(g["frame_ms"].mean()), "frame_ms_ci_low": float(np.nanquantile(draws, 0.025))
-               if np.isfinite(draws).any() else math.nan, "frame_ms_ci_high": float(np.nanquantile(draws, 0.975))
-               if np.isfinite(draws).any() else math.nan, "cost_ratio": float(g["cost_ratio"].median()),
+               "frame_ms": ms, "frame_ms_ci_low": low, "frame_ms_ci_high": high,
+               "cost_ratio": float(g["cost_ratio"].median()), "cost": decisions.geometric_cost(timed),
                "ssim_ref": _mean(g["ssim_ref"]), "flip_ref": _mean(g["flip_ref"]), ACCURACY: _mean(g[ACCURACY]),
-               **{f"ssim_highlight_{c}": _mean(g[f"ssim_highlight_{c}"]) for c in CAUSES}, "draws": draws,
+               **{f"ssim_highlight_{c}": _mean(g[f"ssim_highlight_{c}"]) for c in CAUSES}, "timed": timed,
                **{region_column(m, r): _mean(g[region_column(m, r)]) for r in region_names(df) for m in REGION_SSIMS}}
         terms = {c: row[f"ssim_highlight_{c}"] for c in CAUSES if np.isfinite(row[f"ssim_highlight_{c}"])}
         row["bounded_by"] = min(terms, key=terms.get) if terms else ""
@@ -100,15 +107,45 @@ def _config(r, column: str = ACCURACY) -> dict:
             "triangles": int(r["triangles"]), "width": int(r["width"]), "height": int(r["height"]),
             ACCURACY: float(r[ACCURACY]), "accuracy": float(r[column]), "frame_ms": float(r["frame_ms"]),
             "frame_ms_ci": [float(r["frame_ms_ci_low"]), float(r["frame_ms_ci_high"])],
-            "bounded_by": r["bounded_by"]}
+            "bounded_by": r["bounded_by"], "cases": [list(case) for case, _ in r["timed"].views.values()]}
 
 
-def _difference(a, b) -> dict:
-    """Frame time of b minus a (ms), with the 95% interval of the difference of their bootstrap draws."""
-    d = np.asarray(b["draws"]) - np.asarray(a["draws"])
-    ok = np.isfinite(d)
-    ci = [float(np.quantile(d[ok], 0.025)), float(np.quantile(d[ok], 0.975))] if ok.any() else [math.nan] * 2
-    return {"difference_ms": float(b["frame_ms"] - a["frame_ms"]), "difference_ms_ci": ci}
+def _versus(pick, other, column: str, verdict: dict) -> dict:
+    """`other` as compared with the pick: its configuration, time ratio to the pick with the interval, decision."""
+    return {**_config(other, column), "ratio": verdict["ratio"], "ratio_ci": verdict["ci"],
+            "decision": verdict["decision"], "level": verdict["level"], "bound": verdict["bound"],
+            "paired_views": verdict["paired_views"], "difference_ms": float(other["frame_ms"] - pick["frame_ms"])}
+
+
+def _family(reach: pd.DataFrame, alpha: float) -> tuple[int, dict]:
+    """The pick among configurations that reach a target, and every other's decision against it (Holm over the
+    family). The pick is the cheapest by drift-free cost; where a comparison says another is cheaper (two modes
+    of one case, compared per round, can disagree with the cross-case rank), that one is picked instead."""
+    order = list(reach.sort_values("cost", na_position="last").index)
+    pick, seen = order[0], set()
+    while True:
+        seen.add(pick)
+        others = [j for j in order if j != pick]
+        verdicts = decisions.decide([decisions.compare(reach.loc[pick, "timed"], reach.loc[j, "timed"])
+                                     for j in others], alpha)
+        by_other = dict(zip(others, verdicts))
+        cheaper = [j for j in others if by_other[j]["ratio"] < 1]
+        if not cheaper:
+            return pick, by_other
+        nxt = min(cheaper, key=lambda j: by_other[j]["ratio"])
+        if nxt in seen:
+            return pick, by_other
+        pick = nxt
+
+
+def _ratio_words(v: dict) -> str:
+    lo, hi = v["ratio_ci"]
+    return f"{v['ratio']:.3f}x [{lo:.3f}, {hi:.3f}]"
+
+
+def _bound(verdicts) -> float:
+    bounds = [v["bound"] for v in verdicts if v["decision"] == "tied" and np.isfinite(v["bound"])]
+    return float(max(bounds)) if bounds else math.nan
 
 
 def sampling_words(name: str) -> str:
@@ -130,7 +167,8 @@ def _ms(c: dict) -> str:
     return f"{c['frame_ms']:.2f} ms [{lo:.2f}, {hi:.2f}]"
 
 
-def _target(configs: pd.DataFrame, target: float, column: str = ACCURACY, where: str = "") -> dict:
+def _target(configs: pd.DataFrame, target: float, column: str = ACCURACY, where: str = "", *,
+            alpha: float = decisions.ALPHA) -> dict:
     """The cheapest configuration whose `column` reaches `target`, and the cheapest of the other mode; or the
     best one and (for the whole picture) the cause that bounds it. `where` starts the sentence ('On the
     headlights, ')."""
@@ -149,25 +187,47 @@ def _target(configs: pd.DataFrame, target: float, column: str = ACCURACY, where:
         return {"target": target, "reached": False, "bounded_by": cause or None, "best": c,
                 "sentence": _capital(f"{where}no configuration reaches highlight SSIM {target}: the best, "
                                      f"{_name(c)}, reaches {c['accuracy']:.3f}{because}.")}
-    best = reach.iloc[0]
-    c = _config(best, column)
-    out = {"target": target, "reached": True, "configuration": c, "other_mode": None}
-    sentence = f"{where}highlight SSIM {target}: cheapest is {_name(c)}, {_ms(c)} a frame ({c['accuracy']:.3f})"
-    other = reach[reach["mode"] != best["mode"]]
-    if other.empty:
+    index, verdicts = _family(reach, alpha)
+    pick = reach.loc[index]
+    c = _config(pick, column)
+    versus = [_versus(pick, reach.loc[j], column, v) for j, v in verdicts.items()]
+    ties = [v for v in versus if v["decision"] != "slower"]
+    bound = _bound(ties)
+    out = {"target": target, "reached": True, "configuration": c, "comparisons": versus,
+           "tie_set": [c] + ties, "decided": not ties, "bound": bound, "other_mode": None,
+           "status": "decided" if not ties else f"tied within +-{100 * bound:.1f}%" if np.isfinite(bound)
+           else "tied (not measured)"}
+    other = [v for v in versus if v["mode"] != c["mode"]]
+    if other:
+        out["other_mode"] = min(other, key=lambda v: v["ratio"] if np.isfinite(v["ratio"]) else math.inf)
+    else:
         out["other_mode_note"] = f"{MODE_WORDS['vertex' if c['mode'] == 'fragment' else 'fragment']} shading " \
                                  "does not reach it in this sweep"
-        sentence += f"; {out['other_mode_note']}."
-    else:
-        o = other.iloc[0]
-        oc = {**_config(o, column), **_difference(best, o)}
-        out["other_mode"] = oc
-        lo, hi = oc["difference_ms_ci"]
-        sentence += (f"; the cheapest {MODE_WORDS[oc['mode']]} is level {oc['lod']} with "
-                     f"{sampling_words(oc['sampling'])}, {_ms(oc)}, {oc['difference_ms']:+.2f} ms "
-                     f"[{lo:+.2f}, {hi:+.2f}].")
-    out["sentence"] = _capital(sentence)
+    out["sentence"] = _capital(f"{where}highlight SSIM {target}: " + _target_words(out))
     return out
+
+
+def _target_words(t: dict) -> str:
+    """The sentence of a reached target: the pick, decided against the others or tied with some, and the
+    other mode's cheapest."""
+    c, versus, ties = t["configuration"], t["comparisons"], t["tie_set"][1:]
+    slower = len(versus) - len(ties)
+    if not ties:
+        words = (f"cheapest is {_name(c)}, {_ms(c)} a frame ({c['accuracy']:.3f}); decided: "
+                 + (f"the {len(versus)} other configuration(s) that reach it are slower at 95% (Holm)"
+                    if versus else "no other configuration reaches it"))
+    else:
+        listed = "; ".join(f"{_name(v)} {_ratio_words(v)}" for v in ties[:3])
+        more = f" and {len(ties) - 3} more" if len(ties) > 3 else ""
+        words = (f"no single cheapest at this precision: {_name(c)} ({_ms(c)} a frame, {c['accuracy']:.3f}) is "
+                 f"{t['status']} with {len(ties)} other(s), time ratio to it {listed}{more}"
+                 + (f"; the other {slower} are slower at 95% (Holm)" if slower else ""))
+    o = t["other_mode"]
+    if o is None:
+        return words + f"; {t['other_mode_note']}."
+    relation = {"slower": "slower", "faster": "faster", "tied": "tied with it"}[o["decision"]]
+    return words + (f"; the cheapest {MODE_WORDS[o['mode']]} is level {o['lod']} with "
+                    f"{sampling_words(o['sampling'])}, {_ms(o)}, {_ratio_words(o)} the time: {relation}.")
 
 
 def _match_level(configs: pd.DataFrame) -> str | None:
@@ -178,7 +238,8 @@ def _match_level(configs: pd.DataFrame) -> str | None:
     return levels.iloc[int(np.argmin(np.abs(np.log(levels["fraction"].to_numpy(dtype=float)))))]["lod"]
 
 
-def _seed_question(configs: pd.DataFrame, sampling: str, column: str = ACCURACY, where: str = "") -> dict:
+def _seed_question(configs: pd.DataFrame, sampling: str, column: str = ACCURACY, where: str = "", *,
+                   alpha: float = decisions.ALPHA) -> dict:
     """To match per-fragment's highlight accuracy (`column`) at level L, how many triangles per-vertex needs,
     and what that costs a frame."""
     at = configs[configs["sampling"] == sampling]
@@ -191,7 +252,7 @@ def _seed_question(configs: pd.DataFrame, sampling: str, column: str = ACCURACY,
     f = frag.iloc[0]
     goal = float(f[column])
     vertex = at[(at["mode"] == "vertex") & np.isfinite(at[column])]
-    match = vertex[vertex[column] >= goal - MATCH_TOLERANCE].sort_values("frame_ms")
+    match = vertex[vertex[column] >= goal - MATCH_TOLERANCE].sort_values("cost", na_position="last")
     out = {"sampling": sampling, "level": level, "fragment": _config(f, column), "matched": not match.empty}
     lead = (f"{words}: to match per-fragment's highlight accuracy at level {level} "
             f"({goal:.3f}, {_ms(_config(f, column))})")
@@ -202,15 +263,23 @@ def _seed_question(configs: pd.DataFrame, sampling: str, column: str = ACCURACY,
             f" (best {b[column]:.3f} at {b['lod']})." if b is not None else "."))
         return out
     v = match.iloc[0]
-    vc = {**_config(v, column), **_difference(f, v)}
+    verdict = decisions.decide([decisions.compare(f["timed"], v["timed"])], alpha)[0]
+    vc = _versus(f, v, column, verdict)
     times = v["triangles"] / f["triangles"]
-    lo, hi = vc["difference_ms_ci"]
-    out.update(vertex=vc, triangles_ratio=float(times), percent=float(100 * vc["difference_ms"] / f["frame_ms"]))
+    out.update(vertex=vc, triangles_ratio=float(times), decision=verdict["decision"],
+               percent=float(100 * (verdict["ratio"] - 1)))
     needs = "needs" if times > 1 else "already matches it with"
-    effect = "costs" if vc["difference_ms"] >= 0 else "saves"
+    lo, hi = (100 * (x - 1) for x in verdict["ci"])
+    if verdict["decision"] == "tied":
+        effect = (f"with no difference in time measurable at this precision (+-{100 * verdict['bound']:.1f}%: "
+                  f"{out['percent']:+.1f}% [{lo:+.1f}, {hi:+.1f}])" if np.isfinite(verdict["bound"]) else
+                  "with no difference in time measured (no timing to compare)")
+    else:
+        word = "costs" if verdict["decision"] == "slower" else "saves"
+        effect = (f"which {word} {abs(out['percent']):.1f}% [{lo:+.1f}, {hi:+.1f}] of the frame time, about "
+                  f"{abs(vc['difference_ms']):.2f} ms a frame (decided at 95%)")
     out["sentence"] = _capital(lead + f", per-vertex {needs} {times:.3g} times the triangles (level {v['lod']}, "
-                               f"{v[column]:.3f}), which {effect} {abs(vc['difference_ms']):.2f} ms "
-                               f"[{lo:+.2f}, {hi:+.2f}] ({out['percent']:+.0f}%) a frame.")
+                               f"{v[column]:.3f}), {effect}.")
     return out
 
 
@@ -218,15 +287,15 @@ def _capital(text: str) -> str:
     return text[0].upper() + text[1:] if text else text
 
 
-def _regions(configs: pd.DataFrame, targets, region_list) -> list[dict]:
+def _regions(configs: pd.DataFrame, targets, region_list, alpha: float) -> list[dict]:
     """Per region: the cheapest configuration reaching each target on the region's highlights, and the seed's
     question there per sampling (the lab's remark about the headlights, measured)."""
     out = []
     for region in region_list:
         column = region_column(ACCURACY, region)
         where = "on all parts, " if region == "all" else f"on the {region}, "
-        out.append({"region": region, "targets": [_target(configs, t, column, where) for t in targets],
-                    "per_sampling": [_seed_question(configs, s, column, where)
+        out.append({"region": region, "targets": [_target(configs, t, column, where, alpha=alpha) for t in targets],
+                    "per_sampling": [_seed_question(configs, s, column, where, alpha=alpha)
                                      for s in dict.fromkeys(configs["sampling"])]})
     return out
 
@@ -256,9 +325,14 @@ def reference_check(doc: dict, targets) -> dict:
 
 def answer(doc: dict, targets=None) -> dict:
     """The answer of a run, per picture size: every target's cheapest configuration (or bounding cause), and
-    the seed's question per sampling. JSON-able once passed through clean()."""
+    the seed's question per sampling. JSON-able once passed through clean(). Its timing claims are decided at
+    the level decisions.look_alpha gives the number of times the run's racing looked at them (doc "decisions"
+    "looks"; 0 for the first pass)."""
     targets = list(targets or doc.get("targets") or TARGETS)
-    out = {"metric": ACCURACY, "targets": targets, "reference": doc.get("reference"),
+    looks = int((doc.get("decisions") or {}).get("looks") or 0)
+    alpha = decisions.look_alpha(looks)
+    out = {"metric": ACCURACY, "targets": targets, "reference": doc.get("reference"), "looks": looks,
+           "alpha": alpha,
            "match_tolerance": MATCH_TOLERANCE, "reference_check": reference_check(doc, targets), "sizes": [],
            "sentences": []}
     configs = per_configuration(doc)
@@ -272,9 +346,9 @@ def answer(doc: dict, targets=None) -> dict:
         out["note"] = "no highlights to judge" + (f": {notes[0]}" if notes else "")
         out["sentences"].append(out["note"][0].upper() + out["note"][1:] + ".")
     for (w, h), at in configs.groupby(["width", "height"], sort=False):
-        size = {"width": int(w), "height": int(h), "targets": [_target(at, t) for t in targets],
-                "per_sampling": [_seed_question(at, s) for s in dict.fromkeys(at["sampling"])],
-                "regions": _regions(at, targets, regions)}
+        size = {"width": int(w), "height": int(h), "targets": [_target(at, t, alpha=alpha) for t in targets],
+                "per_sampling": [_seed_question(at, s, alpha=alpha) for s in dict.fromkeys(at["sampling"])],
+                "regions": _regions(at, targets, regions, alpha)}
         out["sizes"].append(size)
         prefix = f"{w}x{h}: " if configs[["width", "height"]].drop_duplicates().shape[0] > 1 else ""
         if "note" not in out:
@@ -282,7 +356,39 @@ def answer(doc: dict, targets=None) -> dict:
             out["sentences"] += [prefix + s["sentence"] for s in size["per_sampling"]]
             out["region_sentences"] = out.get("region_sentences", []) + [
                 prefix + s["sentence"] for r in size["regions"] for s in r["per_sampling"]]
+    out["decisions"] = decision_summary(out)
     return out
+
+
+def _claims(answer_doc: dict):
+    """Every claim of an answer that rests on timing: (kind, the claim's dict), over sizes, targets, the seed
+    question and the regions."""
+    for size in answer_doc.get("sizes", []):
+        groups = [(size["targets"], size["per_sampling"])] + [(r["targets"], r["per_sampling"])
+                                                              for r in size.get("regions", [])]
+        for targets, per_sampling in groups:
+            yield from (("target", t) for t in targets if t.get("reached"))
+            yield from (("question", q) for q in per_sampling if q.get("decision"))
+
+
+def decision_summary(answer_doc: dict) -> dict:
+    """How many of the answer's timing claims are decided and how many tied, and the cases an open one rests
+    on (the sweep's racing gives those more rounds): {"decided", "tied", "open_cases": [case key lists]}."""
+    decided = tied = 0
+    cases: dict = {}
+    for kind, claim in _claims(answer_doc):
+        if kind == "target":
+            for v in claim["comparisons"]:
+                open_ = v["decision"] == "tied"
+                decided, tied = decided + (not open_), tied + open_
+                if open_:
+                    cases.update(dict.fromkeys(map(tuple, v["cases"] + claim["configuration"]["cases"])))
+        else:
+            open_ = claim["decision"] == "tied"
+            decided, tied = decided + (not open_), tied + open_
+            if open_:
+                cases.update(dict.fromkeys(map(tuple, claim["vertex"]["cases"] + claim["fragment"]["cases"])))
+    return {"decided": decided, "tied": tied, "open_cases": [list(c) for c in cases]}
 
 
 def missing_cases(doc: dict) -> list[str]:
@@ -310,10 +416,13 @@ def decimation_behaviour(configs: pd.DataFrame) -> str:
 
 def timing_summary(doc: dict) -> dict:
     """How the run's timing went: the precision asked for, the cases (fragment rows carry each case's cost
-    ratio) that did not reach it, and where the wall time went (results.json wall_seconds)."""
+    ratio) that did not reach it, the cases whose speed changed part way through (`steps`: their timing_note),
+    and where the wall time went (results.json wall_seconds)."""
     cases = [r for r in doc.get("rows", []) if r.get("mode") == "fragment"]
     target = next((r.get("precision_target") for r in cases if r.get("precision_target")), None)
     short = [r for r in cases if target is not None and not (r.get("precision") or math.inf) <= target]
     wall = doc.get("wall_seconds") or {}
     ratio = wall["total"] / wall["timed_frames"] if wall.get("timed_frames") else math.nan
-    return {"precision": target, "cases": len(cases), "short": short, "wall": wall, "wall_ratio": ratio}
+    steps = [r for r in cases if r.get("timing_note")]
+    return {"precision": target, "cases": len(cases), "short": short, "steps": steps, "wall": wall,
+            "wall_ratio": ratio}

@@ -200,7 +200,7 @@ def build_report(folder) -> Path:
     loader = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=True)
     loader.filters["fmt"] = _fmt
     html = loader.get_template("report.html.j2").render(
-        doc=doc, answer=answer, missing=missing, environment=env, scene=doc.get("scene") or {},
+        doc=doc, answer=answer, decisions=doc.get("decisions"), missing=missing, environment=env, scene=doc.get("scene") or {},
         reference=doc.get("reference") or {},
         charts=[(t, _data_uri(p)) for t, p in _charts(doc, df, configs)],
         pictures=_pictures(folder, doc, df), summary=summary.to_dict("records"), summary_columns=list(summary.columns),
@@ -246,6 +246,13 @@ def _markdown(doc, answer, summary: pd.DataFrame, missing, gate) -> str:
              f"GL: {doc.get('environment', {}).get('gl_renderer', 'unknown')}; started {doc.get('started')}, "
              f"finished {doc.get('finished') or 'not finished'}", ""]
     lines += ["## The answer", ""] + [f"- {s}" for s in answer["sentences"]] + [""]
+    decided = doc.get("decisions") or {}
+    if decided.get("final"):
+        first, race, final = decided["first_pass"], decided["race"], decided["final"]
+        lines += [f"Decisions at 95% family-wise (Holm, over {decided['looks'] + 1} look(s)): the first pass "
+                  f"({first['timed_s']:.0f} s of timed frames) left {first['tied']} of "
+                  f"{first['decided'] + first['tied']} comparison(s) open; racing ({race['steps']} step(s), "
+                  f"{race['timed_s']:.0f} s) ended with {final['tied']} open ({decided['stopped']}).", ""]
     if answer.get("region_sentences"):
         lines += ["## Regions", ""] + [f"- {s}" for s in answer["region_sentences"]] + [""]
     if not summary.empty:
@@ -258,6 +265,8 @@ def _markdown(doc, answer, summary: pd.DataFrame, missing, gate) -> str:
                   ", ".join(f"{r['lod']} {r['sampling']} view {r['view']} ("
                             + (f"+-{100 * r['precision']:.1f}%)" if r.get("precision") is not None else "n/a)")
                             for r in timing["short"][:20])]
+    for r in timing["steps"]:
+        lines += ["", f"Timing note, {r['lod']} {r['sampling']} view {r['view']}: {r['timing_note']}"]
     if missing:
         lines += ["", f"**{len(missing)} planned case(s) missing** (interrupted run): " + ", ".join(missing[:20])]
     if gate:

@@ -12,7 +12,14 @@ from pathlib import Path
 
 from .files import ShadebenchError
 
-SCHEMA_VERSION = 4
+#: Schema history (results.json "schema_version"):
+#: 3: sampling as an axis, the error split by cause, answer.json.
+#: 4: the timing columns (rounds, batch, lead_in, timing_stop, precision, precision_target).
+#: 5: racing and decisions: rows keep calibration_samples_ms and gpu_ns beside their other raw lists, and have
+#:    rounds_raced (rounds added after the first pass), calibration_lead_in and timing_note (a step in the
+#:    machine's speed inside the case); the document has "decisions" (what the answer decided and where the
+#:    timed seconds went). A schema-4 file is read by upgrading it (upgrade_4); older ones are refused.
+SCHEMA_VERSION = 5
 #: What makes a case row unique. `sampling` names the samples ('1', 'msaa4', 'ssaa4'); `samples` is its count.
 KEY = ("model", "lod", "mode", "sampling", "samples", "view", "width", "height")
 #: A case is the key without the mode: its two rows (vertex, fragment) are timed together.
@@ -22,7 +29,7 @@ CAUSES = ("shading", "geometry", "sampling")
 #: Columns of results.csv, in order; results.json rows carry these and the raw samples.
 COLUMNS = ("model", "lod", "fraction", "method", "triangles", "vertices", "mode", "sampling", "samples",
            "shaded_samples", "view", "view_name", "width", "height", "effects", "frames", "rounds", "batch",
-           "lead_in", "timing_stop", "precision", "precision_target", "frame_ms",
+           "lead_in", "timing_stop", "precision", "precision_target", "rounds_raced", "timing_note", "frame_ms",
            "frame_ms_p10", "frame_ms_p90", "frame_ms_iqr", "frame_ms_ci_low", "frame_ms_ci_high", "gpu_ms",
            "gpu_note", "submit_ms", "cost_ratio", "cost_ratio_ci_low", "cost_ratio_ci_high", "frame_per_calibration",
            "frame_per_calibration_ci_low", "frame_per_calibration_ci_high", "calibration_ms", "ssim_pair", "ssim_ref",
@@ -113,14 +120,24 @@ def check_rows(rows, path, fields=KEY) -> None:
                                "another tool, rerun `shadebench run`")
 
 
+def upgrade_4(doc: dict) -> dict:
+    """A schema-4 document as schema 5: no racing (rounds_raced 0), no timing note, the raw lists it did not
+    keep empty (the calibration time and GPU time keep their columns), no decisions recorded."""
+    rows = [{"rounds_raced": 0, "timing_note": "", "calibration_samples_ms": [], "gpu_ns": [], **r}
+            if isinstance(r, dict) else r for r in doc["rows"]]
+    return {**doc, "schema_version": SCHEMA_VERSION, "rows": rows, "upgraded_from": 4}
+
+
 def read_results(folder) -> dict:
     """DIR/results.json (or the file itself), checked: one ResultsError for a missing or malformed file, an
-    unknown schema, rows without their case key, or an environment that is not an object."""
+    unknown schema (schema 4 is upgraded), rows without their case key, or an environment that is not an object."""
     path = Path(folder)
     path = path / "results.json" if path.is_dir() else path
     doc = read_json(path, "results", f"run `shadebench run --out {path.parent}` first")
     if not isinstance(doc, dict) or "rows" not in doc:
         raise ResultsError(f"{path}: not a shadebench results file (no 'rows')")
+    if doc.get("schema_version") == 4 and isinstance(doc["rows"], list):
+        doc = upgrade_4(doc)
     if doc.get("schema_version") != SCHEMA_VERSION:
         raise ResultsError(f"{path}: schema version {doc.get('schema_version')!r}, this shadebench reads "
                            f"{SCHEMA_VERSION}; rerun with this version")

@@ -2,8 +2,8 @@
 comparing a suite's models side by side. Read from DIR/suite.json (the index bench/suite.py writes: the suite's
 model folders and runs) and each model folder's results.json and answer.json only.
 
-What it shows: the answer per model (per size and target: the cheapest configuration, its frame time with the
-95% interval, and the other mode's cheapest with the difference); frame time against triangles for every model
+What it shows: the answer per model (per size and target: the cheapest configuration or its tie set, its frame
+time with the 95% interval, and the other mode's cheapest with its time ratio); frame time against triangles for every model
 and both modes on one plot; and how the per-vertex/per-fragment trade moves with the model (the fragment/vertex
 cost ratio and the highlight SSIM gap, fragment minus vertex, against triangles, and per model at the level
 nearest the original). A model timed on several machines has a folder per machine, shown as separate entries.
@@ -78,9 +78,9 @@ def _other(t: dict) -> str:
     o = t.get("other_mode")
     if not o:
         return t.get("other_mode_note", "")
-    lo, hi = o["difference_ms_ci"]
+    lo, hi = o["ratio_ci"]
     return (f"{analysis.MODE_WORDS[o['mode']]} at {o['lod']}, {o['sampling']}: {o['frame_ms']:.2f} ms, "
-            f"{o['difference_ms']:+.2f} ms [{lo:+.2f}, {hi:+.2f}]")
+            f"{o['ratio']:.3f}x [{lo:.3f}, {hi:.3f}] the time ({o['decision']})")
 
 
 def answer_rows(items: list[Entry]) -> list[dict]:
@@ -92,7 +92,10 @@ def answer_rows(items: list[Entry]) -> list[dict]:
                 row = {"model": e.label, "size": f"{size['width']}x{size['height']}", "target": t["target"]}
                 if t.get("reached"):
                     c = t["configuration"]
-                    row.update(cheapest=f"{analysis.MODE_WORDS[c['mode']]}, {c['lod']}, {c['sampling']}",
+                    tied = "".join(f"; tied: {analysis.MODE_WORDS[v['mode']]}, {v['lod']}, {v['sampling']}"
+                                   for v in t["tie_set"][1:])
+                    row.update(cheapest=f"{analysis.MODE_WORDS[c['mode']]}, {c['lod']}, {c['sampling']}{tied}",
+                               decision=t["status"],
                                mode=c["mode"], triangles=c["triangles"], frame_ms=c["frame_ms"],
                                ci=f"{c['frame_ms_ci'][0]:.2f} - {c['frame_ms_ci'][1]:.2f}",
                                ssim=c["ssim_highlight_ref"], other=_other(t))
@@ -248,7 +251,7 @@ def _markdown(index: dict, items: list[Entry], context: dict) -> str:
               f" case(s), {e.machine}" for e in items] + [""]
     if index.get("skipped"):
         lines += [f"Skipped (optional, absent): {', '.join(index['skipped'])}", ""]
-    lines += ["## The answer per model", "", _table(context["answers"], ["model", "size", "target", "cheapest",
+    lines += ["## The answer per model", "", _table(context["answers"], ["model", "size", "target", "decision", "cheapest",
                                                                          "triangles", "frame_ms", "ci", "ssim",
                                                                          "other"]), ""]
     lines += ["## The per-vertex / per-fragment trade, per model (level nearest the original)", "",

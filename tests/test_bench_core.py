@@ -4,7 +4,7 @@ import pytest
 
 from bench import costmodel, metrics
 from bench.errors import BenchError
-from bench.stats import bootstrap_ci, median_ci, ratio_summary, summarize
+from bench.stats import median_ci, ratio_of_medians, ratio_summary, summarize
 from bench.timing import TimingPlan, measure_interleaved, measure_pair, relative_halfwidth
 
 
@@ -144,11 +144,13 @@ def test_summary_statistics_exact():
     assert np.isnan(summarize([])["median"])
 
 
-def test_bootstrap_is_deterministic_and_narrows_with_more_samples():
+def test_intervals_are_deterministic_and_narrow_with_more_samples():
     rng = np.random.default_rng(1)
     small, large = rng.normal(10, 1, 10), rng.normal(10, 1, 1000)
-    assert bootstrap_ci(small) == bootstrap_ci(small)
-    assert np.diff(bootstrap_ci(large))[0] < np.diff(bootstrap_ci(small))[0]
+    assert median_ci(small) == median_ci(small)
+    assert np.diff(median_ci(large))[0] < np.diff(median_ci(small))[0]
+    two = ratio_of_medians(large * 1.1, large)
+    assert two == ratio_of_medians(large * 1.1, large) and two["ci_low"] <= two["ratio"] <= two["ci_high"]
     r = ratio_summary([1.9, 2.0, 2.1])
     assert r["ratio"] == 2.0 and r["ci_low"] >= 1.9 and r["ci_high"] <= 2.1
 

@@ -1,7 +1,7 @@
 """`shadebench run`: the files it writes, a run killed mid-sweep and resumed, the quick sweep."""
 import json
-import re
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -228,20 +228,23 @@ def test_every_gl_object_a_sweep_makes_is_released(gl, tmp_path, monkeypatch):
 
 
 def test_case_work_beside_the_timing_gives_the_same_rows(gl, tmp_path, monkeypatch):
-    # The metrics and PNGs of a case run in a helper process beside the next case's timing where a core is free
-    # (LP_NUM_THREADS below the cores), between cases otherwise. Pictures are deterministic, so every metric and
+    # The metrics and PNGs of a case run in a helper process beside the next case's timing where the frames draw
+    # on a GPU, between cases on a software rasterizer (free_core). Pictures are deterministic, so every metric and
     # every PNG must be the same both ways, and the rows in the same order.
+    from bench import sweep
+    from bench.casework import free_core
     from bench.sweep import RunConfig, run_sweep
     from bench.timing import TimingPlan
+    assert free_core("llvmpipe (LLVM 15)", True)[0] is False and "between cases" in free_core("llvmpipe", True)[1]
+    assert free_core("NVIDIA H100", False)[0] is (os.cpu_count() > 1)
     docs = {}
-    for name, threads in (("between", "2"), ("beside", "1")):
-        monkeypatch.setenv("LP_NUM_THREADS", threads)
+    for name, where in (("between", free_core(gl.renderer, True)), ("beside", (True, "beside, for this test"))):
+        monkeypatch.setattr(sweep, "free_core", lambda *args, where=where: where)
         config = RunConfig(model="builtin:sphere:8", lods=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / name,
                            samplings=("1", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001, min_rounds=1))
         run_sweep(config, log=lambda *a: None, gl=gl)
         docs[name] = read_results(tmp_path / name)
     assert docs["beside"]["case_work"]["beside_timing"] and not docs["between"]["case_work"]["beside_timing"]
-    assert "LP_NUM_THREADS=1 of" in docs["beside"]["case_work"]["why"]
     metrics = ACCURACY + ["psnr_ref", "bounded_by", "highlight_pixels", "regions"]
     rows = {name: [{k: r[k] for k in ["lod", "sampling", "view", "mode", *metrics]} for r in doc["rows"]]
             for name, doc in docs.items()}

@@ -1,0 +1,97 @@
+"""Racing: after the first pass, the run's remaining timing budget goes to the cases that the answer's open
+comparisons rest on, a few rounds at a time, round robin, until every comparison is decided or the budget is
+spent (README "Reading the answer"). Knows nothing of GL: the sweep passes a `retime` that times cases again as
+they were prepared, and tests pass one on a fake clock.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+from reports import analysis, decisions
+from reports.schema import CASE, case_key
+
+from . import rounds
+from .timing import MIN_ROUNDS, Interleaved
+
+#: Rounds an open case gets in the first step of the race (the fewest with a 95% interval of their own); each
+#: step doubles it, so that the looks at the answer (each spends some of its error rate: decisions.look_alpha)
+#: grow with the logarithm of the rounds, not with the rounds.
+RACE_ROUNDS = MIN_ROUNDS
+
+#: retime(cases, seconds left, rounds) -> {case key: Interleaved of its vertex, fragment and calibration
+#: frames}: times the cases in order, `rounds` rounds each, and none once the seconds of timed frames given are
+#: spent (a case stops after the round that spends them).
+Retime = Callable[[list, float, int], dict]
+
+
+@dataclass(frozen=True)
+class Race:
+    """What the race may spend: the run's budget of timed frames (seconds; first pass included) and the GPU note
+    of the rows' GPU columns."""
+
+    total_budget: float
+    gpu_note: str = ""
+
+
+def timed_seconds(rows: list[dict]) -> float:
+    """Seconds of timed frames the rows hold: every mode's frames and each case's calibration frames once."""
+    seen, total = set(), 0.0
+    for r in rows:
+        total += sum(r.get("samples_ms") or [])
+        if case_key(r) not in seen:
+            seen.add(case_key(r))
+            total += sum(r.get("calibration_samples_ms") or [])
+    return total / 1e3
+
+
+def _tally(doc: dict, looks: int) -> dict:
+    """The answer's decisions at this look (reports.decisions.look_alpha)."""
+    doc["decisions"] = {**(doc.get("decisions") or {}), "looks": looks}
+    summary = analysis.answer(doc)["decisions"]
+    return {"decided": summary["decided"], "tied": summary["tied"],
+            "open_cases": [tuple(c) for c in summary["open_cases"]]}
+
+
+def race(doc: dict, retime: Retime, race: Race, *, save: Callable[[], None] = lambda: None,
+         log: Callable[[str], None] = lambda message: None) -> dict:
+    """Give the open cases of `doc` (a results document; its rows are updated in place) more rounds until the
+    answer decides every comparison or the budget is spent. Records and returns doc["decisions"]: the decided
+    and tied comparisons after the first pass and at the end, the timed seconds of each phase, the steps, how
+    many rounds each raced case got, and why the race stopped."""
+    first_s = timed_seconds(doc["rows"])
+    tally = first = _tally(doc, 0)
+    raced: dict = {}
+    steps, race_s, untimed_s, offset = 0, 0.0, 0.0, 0
+    while tally["open_cases"] and first_s + race_s < race.total_budget:
+        cases = tally["open_cases"]
+        cases = cases[offset % len(cases):] + cases[:offset % len(cases)]  # who goes first turns each step
+        timings = retime(cases, race.total_budget - first_s - race_s, RACE_ROUNDS * 2 ** steps)
+        if not timings:
+            break
+        for key, timing in timings.items():
+            _pool(doc["rows"], key, timing, race.gpu_note)
+            raced[key] = raced.get(key, 0) + len(timing.rounds)
+            race_s += timing.timed_s
+            untimed_s += timing.untimed_s
+        steps, offset = steps + 1, offset + len(timings)
+        save()
+        tally = _tally(doc, steps)
+        log(f"race step {steps}: {len(timings)} case(s) timed again, {tally['tied']} comparison(s) still open, "
+            f"{first_s + race_s:.0f} s of the {race.total_budget:g} s timing budget spent")
+    stopped = ("every comparison decided" if not tally["open_cases"] else
+               "timing budget spent" if first_s + race_s >= race.total_budget else "nothing left to time")
+    doc["decisions"] = {
+        "looks": steps, "alpha": decisions.look_alpha(steps), "first_pass": {"decided": first["decided"], "tied": first["tied"], "timed_s": first_s},
+        "race": {"steps": steps, "timed_s": race_s, "untimed_s": untimed_s, "first_step_rounds": RACE_ROUNDS,
+                 "cases": [{**dict(zip(CASE, key)), "rounds": n} for key, n in raced.items()]},
+        "final": {"decided": tally["decided"], "tied": tally["tied"]},
+        "total_budget": race.total_budget, "stopped": stopped}
+    return doc["decisions"]
+
+
+def _pool(rows: list[dict], key: tuple, timing: Interleaved, gpu_note: str) -> None:
+    """Append the timing's rounds to the case's two rows in place (vertex row first, as the sweep times them)."""
+    at = sorted((i for i, r in enumerate(rows) if case_key(r) == key), key=lambda i: rows[i]["mode"] != "vertex")
+    for i, row in zip(at, rounds.pooled([rows[i] for i in at], timing, gpu_note)):
+        rows[i] = row

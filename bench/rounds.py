@@ -1,0 +1,104 @@
+"""A case's timing as the columns of its two rows, computed from the raw per-round samples the rows keep, so
+that more rounds (the sweep's racing) pool into a case by appending samples and computing the columns again.
+
+Every value and its interval come from the same samples by the same statistic: a frame time is the median of
+that mode's timed frames with the order-statistic interval of that median; a ratio is the median of the
+per-round ratios with theirs (stats.median_ci, which always holds its median).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .stats import median_ci, ratio_summary, summarize
+from .timing import Interleaved, relative_halfwidth
+
+#: The raw lists of a row (results.json only; results.csv keeps the columns computed from them).
+RAW = ("samples_ms", "ratios", "calibration_ratios", "calibration_samples_ms", "gpu_ns")
+#: Fewest rounds a half needs before a step between the first and the last half of a case is looked for.
+STEP_HALF = 6
+#: A change of the rounds' median time between the halves larger than this, with intervals apart, is a step.
+STEP_CHANGE = 0.05
+
+
+def raw_lists(timing: Interleaved, index: int) -> dict:
+    """The raw lists of mode `index` (0 vertex, 1 fragment; frame 2 is the calibration draw) of one timing."""
+    return {"samples_ms": [s * 1e3 for s in timing.samples[index]], "ratios": timing.ratios(1, 0),
+            "calibration_ratios": timing.ratios(index, 2),
+            "calibration_samples_ms": [s * 1e3 for s in timing.samples[2]], "gpu_ns": list(timing.gpu[index])}
+
+
+def columns(raw: dict, batch: int, gpu_note: str, other_samples_ms: list) -> dict:
+    """A row's timing columns from its raw lists: frame time (median, p10, p90, IQR, interval), GPU time, cost
+    ratio, frame per calibration draw, calibration time, rounds, the precision the cost ratio reached, and a
+    timing note where the case's speed changed part way through (step_note). `other_samples_ms`: the other
+    mode's frames (the note looks at whole rounds)."""
+    stats = summarize(raw["samples_ms"])
+    cost = ratio_summary(raw["ratios"])
+    relative = ratio_summary(raw["calibration_ratios"])
+    return {"rounds": len(raw["ratios"]), "frames": stats["n"], "frame_ms": stats["median"],
+            "frame_ms_p10": stats["p10"], "frame_ms_p90": stats["p90"], "frame_ms_iqr": stats["iqr"],
+            "frame_ms_ci_low": stats["ci_low"], "frame_ms_ci_high": stats["ci_high"],
+            **gpu_columns(raw["gpu_ns"], stats["median"], gpu_note),
+            "cost_ratio": cost["ratio"], "cost_ratio_ci_low": cost["ci_low"], "cost_ratio_ci_high": cost["ci_high"],
+            "frame_per_calibration": relative["ratio"], "frame_per_calibration_ci_low": relative["ci_low"],
+            "frame_per_calibration_ci_high": relative["ci_high"],
+            "calibration_ms": float(np.median(raw["calibration_samples_ms"])) if raw["calibration_samples_ms"]
+            else float("nan"), "precision": relative_halfwidth(raw["ratios"]),
+            "timing_note": step_note([raw["samples_ms"], other_samples_ms, raw["calibration_samples_ms"]], batch)}
+
+
+def gpu_columns(gpu_ns, frame_ms: float, note: str) -> dict:
+    """gpu_ms where the timer query measured GPU work; NaN with the reason elsewhere."""
+    if note:
+        return {"gpu_ms": float("nan"), "gpu_note": note}
+    if not gpu_ns:
+        return {"gpu_ms": float("nan"), "gpu_note": "no timer query on this driver"}
+    gpu_ms = float(np.median(gpu_ns) / 1e6)
+    if gpu_ms > frame_ms:
+        return {"gpu_ms": float("nan"), "gpu_note": f"timer query said {gpu_ms:.2f} ms, more than the frame's "
+                                                    f"{frame_ms:.2f} ms wall time: not a GPU time"}
+    return {"gpu_ms": gpu_ms, "gpu_note": ""}
+
+
+def round_times(frames_ms: list, batch: int) -> np.ndarray:
+    """Per round, the sum over the frames (each a list of samples, `batch` a round, in order) of the round's
+    batch median: how long one round of the case took, frame by frame (ms)."""
+    n = min(len(f) for f in frames_ms) // max(batch, 1)
+    if n == 0:
+        return np.zeros(0)
+    return sum(np.median(np.asarray(f[:n * batch], dtype=np.float64).reshape(n, batch), axis=1)
+               for f in frames_ms)
+
+
+def step_note(frames_ms: list, batch: int) -> str:
+    """'' or a sentence saying that the case's rounds got faster or slower part way through: the median time
+    of a round in the first and the last half differ by more than STEP_CHANGE and their 95% intervals
+    (median_ci) do not overlap. The per-round ratios the answer uses are unaffected (both sides of a ratio are
+    drawn in the same round); the frame times mix the two speeds."""
+    t = round_times(frames_ms, batch)
+    half = t.size // 2
+    if half < STEP_HALF:
+        return ""
+    first, last = t[:half], t[t.size - half:]
+    a, b = float(np.median(first)), float(np.median(last))
+    (a_low, a_high), (b_low, b_high) = median_ci(first), median_ci(last)
+    if abs(b / a - 1) <= STEP_CHANGE or (a_low <= b_high and b_low <= a_high):
+        return ""
+    word = "faster" if b < a else "slower"
+    return (f"the machine got {word} part way through this case: a round took {a:.2f} ms [{a_low:.2f}, "
+            f"{a_high:.2f}] in the first {half} rounds and {b:.2f} ms [{b_low:.2f}, {b_high:.2f}] in the last "
+            f"{half} ({100 * (b / a - 1):+.0f}%); the per-round ratios are drift-free, the frame times mix both")
+
+
+def pooled(rows: list[dict], timing: Interleaved, gpu_note: str) -> list[dict]:
+    """The case's two rows (vertex, fragment) with `timing`'s rounds appended to their raw lists and their
+    columns computed again; rounds_raced counts the appended rounds."""
+    raws = []
+    for index, row in enumerate(rows):
+        more = raw_lists(timing, index)
+        raws.append({k: list(row.get(k) or []) + more[k] for k in RAW})
+    out = []
+    for index, row in enumerate(rows):
+        cols = columns(raws[index], row["batch"], gpu_note, raws[1 - index]["samples_ms"])
+        out.append({**row, **raws[index], **cols, "rounds_raced": row.get("rounds_raced", 0) + len(timing.rounds)})
+    return out

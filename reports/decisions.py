@@ -1,0 +1,155 @@
+"""Decisions between timed configurations: a time ratio with its interval, decided at a family-wise 95% (Holm) or
+named a tie with the bound reached. Pure functions over per-round samples (numpy); the answer (reports.analysis)
+builds its claims from these only.
+
+What is compared (README "Reading the answer"): each case times its two modes and a calibration draw in
+interleaved rounds, and stores per round each mode's frame over the calibration draw (`calibration_ratios`).
+- Two configurations that share their cases (the two modes of one level and sampling) are compared per view by
+  the median of their per-round ratio: frames drawn side by side, no drift between them.
+- Configurations from different cases (another level or sampling, timed at other moments) are compared per view
+  by the ratio of the medians of their frames-per-calibration: the calibration draw of each case's own rounds
+  cancels the machine's drift between cases (README "Timing" has the study that chose it over milliseconds).
+- Over views: the geometric mean of the per-view ratios.
+The interval is a percentile bootstrap of that same statistic (rounds resampled, in pairs where a case is shared),
+widened to hold its estimate where the percentiles miss it (which only widens it); a value and its interval
+always come from the same samples by the same statistic.
+"""
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ALPHA", "Timed", "compare", "decide", "geometric_cost", "hull", "look_alpha"]
+
+#: The family-wise error rate of one target's comparisons (and of the seed question's one comparison), over
+#: every look the racing takes (look_alpha).
+ALPHA = 0.05
+#: Bootstrap draws of a comparison; seeded by the two configurations' names, so a report is reproducible.
+DRAWS = 4000
+_SEED = 20041
+
+
+@dataclass(frozen=True)
+class Timed:
+    """One configuration's timing: per view, the case it was timed in (any hashable id: configurations with the
+    same id at a view were timed in the same rounds) and its per-round frame over the calibration draw,
+    (n,) float64 > 0."""
+
+    name: str
+    views: dict          # view -> (case id, per-round ratios)
+
+    def samples(self, view) -> np.ndarray:
+        return np.asarray(self.views[view][1], dtype=np.float64)
+
+
+def look_alpha(looks: int, alpha: float = ALPHA) -> float:
+    """The error rate of a decision made at look `looks` (0: after the first pass; k: after k racing steps):
+    alpha / ((k + 1)(k + 2)), which sums to alpha over all looks. The racing stops once a comparison is decided,
+    which tried at a fixed level would decide ties by chance (each look another chance); spending alpha over the
+    looks keeps the chance that any look decides a tie below alpha (measured on a fake clock:
+    tests/test_racing.py)."""
+    return alpha / ((looks + 1) * (looks + 2))
+
+
+def hull(estimate: float, low: float, high: float) -> tuple[float, float]:
+    """The interval widened to hold its estimate (nan stays nan)."""
+    if not (math.isfinite(estimate) and math.isfinite(low) and math.isfinite(high)):
+        return low, high
+    return min(low, estimate), max(high, estimate)
+
+
+def geometric_cost(t: Timed) -> float:
+    """The drift-free cost of a configuration: the geometric mean over views of the median frame over the
+    calibration draw (nan where a view has no positive sample). Ranks configurations; ratios of two are the
+    cross-case comparison's estimate."""
+    logs = []
+    for v in t.views:
+        x = t.samples(v)
+        x = x[np.isfinite(x) & (x > 0)]
+        if not x.size:
+            return math.nan
+        logs.append(math.log(float(np.median(x))))
+    return math.exp(sum(logs) / len(logs)) if logs else math.nan
+
+
+def _per_view(a: np.ndarray, b: np.ndarray, paired: bool, rng, draws: int) -> tuple[float, np.ndarray]:
+    """log of the per-view statistic of b against a, and its bootstrap draws."""
+    if paired:
+        r = np.log(b / a)
+        idx = rng.integers(0, r.size, size=(draws, r.size))
+        return float(np.median(r)), np.median(r[idx], axis=1)
+    la, lb = np.log(a), np.log(b)
+    da = np.median(la[rng.integers(0, la.size, size=(draws, la.size))], axis=1)
+    db = np.median(lb[rng.integers(0, lb.size, size=(draws, lb.size))], axis=1)
+    return float(np.median(lb) - np.median(la)), db - da
+
+
+def compare(a: Timed, b: Timed, *, draws: int = DRAWS) -> dict:
+    """b's time over a's: {"ratio", "log_draws" ((draws,) bootstrap of the log ratio), "paired" (views where the
+    two share a case), "views"}; ratio nan (and no draws) where they share no view with samples."""
+    seed = [_SEED, zlib.crc32(f"{a.name}|{b.name}".encode())]
+    rng = np.random.default_rng(seed)
+    est, total, paired, views = 0.0, np.zeros(draws), 0, 0
+    for v in a.views:
+        if v not in b.views:
+            continue
+        xa, xb = a.samples(v), b.samples(v)
+        same = a.views[v][0] == b.views[v][0] and xa.size == xb.size
+        keep = np.isfinite(xa) & (xa > 0) if same else None
+        if same:
+            keep &= np.isfinite(xb) & (xb > 0)
+            xa, xb = xa[keep], xb[keep]
+        else:
+            xa, xb = xa[np.isfinite(xa) & (xa > 0)], xb[np.isfinite(xb) & (xb > 0)]
+        if not xa.size or not xb.size:
+            return {"ratio": math.nan, "log_draws": None, "paired": paired, "views": 0}
+        e, d = _per_view(xa, xb, same, rng, draws)
+        est, total, paired, views = est + e, total + d, paired + same, views + 1
+    if not views:
+        return {"ratio": math.nan, "log_draws": None, "paired": 0, "views": 0}
+    return {"ratio": math.exp(est / views), "log_draws": total / views, "paired": paired, "views": views}
+
+
+def _interval(c: dict, alpha: float) -> tuple[float, float]:
+    d = c["log_draws"]
+    lo, hi = np.quantile(d, [alpha / 2, 1 - alpha / 2])
+    return hull(c["ratio"], math.exp(lo), math.exp(hi))
+
+
+def _p_value(c: dict) -> float:
+    """Two-sided bootstrap p-value of 'no difference' (used to order Holm's steps)."""
+    d = c["log_draws"]
+    return min(1.0, 2 * min(float(np.mean(d <= 0)), float(np.mean(d >= 0))))
+
+
+def decide(comparisons: list[dict], alpha: float = ALPHA) -> list[dict]:
+    """Holm's step-down over one family: the comparisons ordered by p-value, the i-th (from 0) of m tested at
+    alpha / (m - i), stopping at the first that is not decided; later ones are tied at the level of that one.
+    Each comparison gets its interval at the level it was tested at, so that "decided" is exactly "the interval
+    excludes 1": {"ratio", "ci": [low, high], "level", "decision": "slower" | "faster" | "tied", "bound" (tied:
+    the largest relative distance from 1 of the interval's ends, the precision the tie was reached at)}.
+    A comparison without draws is "tied" with a nan interval."""
+    m = len(comparisons)
+    out: list[dict] = [{} for _ in comparisons]
+    order = sorted(range(m), key=lambda j: _p_value(comparisons[j]) if comparisons[j]["log_draws"] is not None
+                   else math.inf)
+    stopped = None
+    for rank, j in enumerate(order):
+        c = comparisons[j]
+        level = alpha / (m - rank) if stopped is None else stopped
+        if c["log_draws"] is None:
+            out[j] = {"ratio": c["ratio"], "ci": [math.nan, math.nan], "level": 1 - level, "decision": "tied",
+                      "bound": math.nan, "paired_views": c["paired"]}
+            stopped = level if stopped is None else stopped
+            continue
+        lo, hi = _interval(c, level)
+        decision = "tied" if stopped is not None else "slower" if lo > 1 else "faster" if hi < 1 else "tied"
+        if decision == "tied" and stopped is None:
+            stopped = level
+        bound = max(hi - 1, 1 - lo) if decision == "tied" else math.nan
+        out[j] = {"ratio": c["ratio"], "ci": [lo, hi], "level": 1 - level, "decision": decision, "bound": bound,
+                  "paired_views": c["paired"]}
+    return out
