@@ -165,7 +165,7 @@ def cmd_run(args) -> int:
 
 def _timing_arguments(p) -> None:
     """run's options of the timing plan (bench/timing.py)."""
-    from .sweep import DEFAULT_PLAN, QUICK_PLAN, QUICK_TOTAL_BUDGET, TOTAL_PER_CASE
+    from .sweep import DEFAULT_PLAN, QUICK_PLAN, QUICK_TOTAL_BUDGET, TOTAL_PER_BUDGET
     p.add_argument("--precision", type=_positive(float, "--precision"), metavar="P",
                    help="first pass: time each case until the 95%% interval of its cost ratio is within +-P of it, "
                         f"or its budget is spent (default {DEFAULT_PLAN.precision:g})")
@@ -175,7 +175,8 @@ def _timing_arguments(p) -> None:
     p.add_argument("--total-budget", type=_positive(float, "--total-budget"), metavar="S",
                    help="seconds of timed frames for the whole run: after the first pass, the cases of the "
                         "comparisons the answer has not decided get more rounds until every one is decided or "
-                        f"this is spent (default {TOTAL_PER_CASE:g} s a case; quick {QUICK_TOTAL_BUDGET:g} s)")
+                        f"this is spent (default {TOTAL_PER_BUDGET:g} x --budget a case; quick "
+                        f"{QUICK_TOTAL_BUDGET:g} s)")
     p.add_argument("--batch", type=_positive(int, "--batch"), metavar="N",
                    help=f"frames of one mode in a row in each round (default {DEFAULT_PLAN.batch}; a case whose "
                         "round would not fit its budget gets fewer); to check that the ratio does not depend on it")

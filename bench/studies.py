@@ -1,4 +1,5 @@
-"""Timing studies of one case: raw A B frames against the sweep's rounds, and case work beside the timing or not."""
+"""Timing studies: raw A B frames against the sweep's rounds, case work beside the timing or not (one case each),
+and which quantity compares configurations of different cases (over a finished run's results)."""
 from __future__ import annotations
 
 import argparse
@@ -420,12 +421,72 @@ def _beside_text(result: dict) -> str:
     return "\n".join(lines)
 
 
+def quantity_study(doc: dict) -> dict:
+    """Which quantity compares two configurations timed in different cases: for every pair of one size whose
+    cases differ at every view, the relative half-width of the 95% interval of their time ratio from frames per
+    calibration draw (what the answer uses) and from milliseconds (reports.decisions.compare on either);
+    and, for each raced case, how far its racing rounds' estimate lies from its first pass's (the same case, so
+    the truth is 1): |log(race / first)| of the median frame per calibration and of the median milliseconds.
+    Medians over the pairs and cases; a drift-free quantity has the smaller phase gap."""
+    from reports import analysis, decisions
+    from reports.schema import case_key
+    configs = analysis.per_configuration(doc)
+    ms = {name: decisions.Timed(name, {r["view"]: (case_key(r), r.get("samples_ms") or [])
+                                       for r in doc["rows"] if _config_name(r) == name})
+          for name in configs["timed"].map(lambda t: t.name)}
+    widths = {"frame_per_calibration": [], "frame_ms": []}
+    timed = list(configs.itertuples())
+    for i, a in enumerate(timed):
+        for b in timed[i + 1:]:
+            if (a.width, a.height) != (b.width, b.height) or a.lod == b.lod and a.sampling == b.sampling:
+                continue
+            for key, (x, y) in (("frame_per_calibration", (a.timed, b.timed)),
+                                ("frame_ms", (ms[a.timed.name], ms[b.timed.name]))):
+                v = decisions.decide([decisions.compare(x, y)])[0]
+                widths[key].append(max(v["ci"][1] - v["ratio"], v["ratio"] - v["ci"][0]) / v["ratio"])
+    gaps = _phase_gaps(doc["rows"])
+    return {"pairs": len(widths["frame_ms"]), "raced_cases": len(gaps["frame_ms"]),
+            **{f"halfwidth_{k}": float(np.median(w)) if w else math.nan for k, w in widths.items()},
+            **{f"phase_gap_{k}": float(np.median(g)) if g else math.nan for k, g in gaps.items()}}
+
+
+def _config_name(r: dict) -> str:
+    return f"{r['mode']} {r['lod']} {r['sampling']} {r['width']}x{r['height']}"
+
+
+def _phase_gaps(rows: list[dict]) -> dict:
+    """Per raced row: |log| of the racing rounds' median over the first pass's, in ms and frames/calibration."""
+    out = {"frame_per_calibration": [], "frame_ms": []}
+    for r in rows:
+        raced = r.get("rounds_raced") or 0
+        first = len(r.get("ratios") or []) - raced
+        if not raced or first < 1:
+            continue
+        cal, frames = np.asarray(r["calibration_ratios"]), np.asarray(r["samples_ms"])
+        split = first * r["batch"]
+        out["frame_per_calibration"].append(abs(math.log(np.median(cal[first:]) / np.median(cal[:first]))))
+        out["frame_ms"].append(abs(math.log(np.median(frames[split:]) / np.median(frames[:split]))))
+    return out
+
+
+def _quantity_text(result: dict) -> str:
+    return "\n".join([
+        f"{result['pairs']} pair(s) of configurations from different cases, {result['raced_cases']} raced row(s)",
+        "quantity                median 95% half-width of a ratio   median |log| racing / first pass (same case)",
+        f"frame per calibration   {100 * result['halfwidth_frame_per_calibration']:>6.2f}%"
+        f"                            {100 * result['phase_gap_frame_per_calibration']:>6.2f}%",
+        f"milliseconds            {100 * result['halfwidth_frame_ms']:>6.2f}%"
+        f"                            {100 * result['phase_gap_frame_ms']:>6.2f}%"])
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .commands import parse_lod, parse_size
     p = argparse.ArgumentParser(prog="python -m bench.studies", description=__doc__)
-    p.add_argument("study", choices=("abab", "beside"),
+    p.add_argument("study", choices=("abab", "beside", "quantity"),
                    help="abab: raw A B frames against the sweep's rounds; beside: case work beside the timing "
-                        "against between cases")
+                        "against between cases; quantity: frames per calibration against milliseconds for "
+                        "comparisons across cases, over --results DIR")
+    p.add_argument("--results", type=Path, help="quantity: a finished run's folder (or results.json)")
     p.add_argument("--model", default="builtin:car", help="model source (default builtin:car)")
     p.add_argument("--lod", type=parse_lod, default=1.0, help="LOD level: 5%%, 0.05, original (default)")
     p.add_argument("--view", type=int, default=0, help="index of the scene's view (default 0)")
@@ -441,6 +502,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.study == "quantity":
+        from reports.schema import read_results
+        if args.results is None:
+            build_parser().error("quantity needs --results DIR")
+        print(_quantity_text(quantity_study(read_results(args.results))))
+        return 0
     case = dict(model=args.model, size=args.size, lod=args.lod, view=args.view, sampling=args.samples)
     if args.study == "abab":
         result = abab_against_sweep(**case, seconds=args.seconds)

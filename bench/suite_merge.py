@@ -85,7 +85,8 @@ def check_agree(docs: list[tuple[Path, dict]]) -> None:
 
 def merged_doc(docs: list[tuple[Path, dict]], planned: list | None = None) -> dict:
     """One results document of the slices of one machine: rows concatenated, references and samplings united,
-    wall_seconds summed, the cost model fitted again over all rows, the rest from the slices (which agree)."""
+    wall_seconds summed, the cost model fitted again over all rows, the slices' decisions (_decisions), the rest
+    from the slices (which agree)."""
     check_agree(docs)
     first = docs[0][1]
     rows = [r for _, d in docs for r in d["rows"]]
@@ -106,8 +107,17 @@ def merged_doc(docs: list[tuple[Path, dict]], planned: list | None = None) -> di
             "wall_seconds": _summed(d.get("wall_seconds") or {} for _, d in docs),
             "started": min(d.get("started") or "" for _, d in docs) or None,
             "finished": max(finished) if complete else None, "cost_model": costmodel.fit_rows(rows),
+            "decisions": _decisions(docs),
             "suite": {"machine": machine.get("slug"), "host": machine.get("host"),
                       "slices": [str(Path(f.parent.name) / f.name) for f, _ in docs]}}
+
+
+def _decisions(docs) -> dict:
+    """The slices' racing records, and the most looks any slice took at the answer: the merged answer decides at
+    that look's level (reports.decisions.look_alpha), the strictest of any slice's. Each slice raced only its own
+    comparisons; one across slices (another sampling or size) rests on the rounds its slices gave it."""
+    slices = [d.get("decisions") or {} for _, d in docs]
+    return {"looks": max((s.get("looks") or 0 for s in slices), default=0), "slices": slices}
 
 
 def _union(items) -> list:

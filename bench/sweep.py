@@ -44,9 +44,9 @@ QUICK_PLAN = TimingPlan(budget=0.7)
 QUICK_TOTAL_BUDGET = 22.0
 #: The full sweep's first pass: each case until its cost ratio is known to +-2% (95%), at most 3 s of timed
 #: frames a case once min_rounds rounds are in (a 6 s frame of x16 with MSAA on a software rasterizer has just
-#: those); then racing, up to TOTAL_PER_CASE seconds of timed frames a case on average over the run.
+#: those); then racing, the run's timed frames up to TOTAL_PER_BUDGET times the first pass's budget a case.
 DEFAULT_PLAN = TimingPlan(budget=3.0)
-TOTAL_PER_CASE = 6.0
+TOTAL_PER_BUDGET = 2.0
 #: The reference: per-fragment, finest level, REFERENCE_FACTOR^2 shaded samples a pixel; and the denser
 #: picture it is checked against.
 REFERENCE_FACTOR = 4
@@ -66,7 +66,7 @@ class RunConfig:
     samplings: tuple = DEFAULT_SAMPLINGS
     targets: tuple = analysis.TARGETS
     plan: TimingPlan = field(default_factory=lambda: DEFAULT_PLAN)
-    total_budget: float | None = None   # seconds of timed frames for the run (None: TOTAL_PER_CASE a case)
+    total_budget: float | None = None   # seconds of timed frames for the run (None: TOTAL_PER_BUDGET x budget a case)
     reference_factor: int = REFERENCE_FACTOR   # the reference has reference_factor^2 shaded samples a pixel
     check_factor: int = CHECK_FACTOR           # the denser picture the reference is checked against; 0: none
     resume: bool = False
@@ -183,8 +183,11 @@ def _plan(config: RunConfig, gl: GLContext) -> Plan:
 
 
 def _total_budget(config: RunConfig, cases: int) -> float:
-    """The run's seconds of timed frames, first pass and racing: the config's, or TOTAL_PER_CASE a case."""
-    return float(config.total_budget if config.total_budget is not None else TOTAL_PER_CASE * cases)
+    """The run's seconds of timed frames, first pass and racing: the config's, or TOTAL_PER_BUDGET times the
+    first pass's budget a case."""
+    if config.total_budget is not None:
+        return float(config.total_budget)
+    return TOTAL_PER_BUDGET * config.plan.budget * cases
 
 
 def _pending(todo: list[dict], **match) -> list[dict]:

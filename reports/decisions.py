@@ -127,9 +127,10 @@ def _p_value(c: dict) -> float:
 
 def decide(comparisons: list[dict], alpha: float = ALPHA) -> list[dict]:
     """Holm's step-down over one family: the comparisons ordered by p-value, the i-th (from 0) of m tested at
-    alpha / (m - i), stopping at the first that is not decided; later ones are tied at the level of that one.
-    Each comparison gets its interval at the level it was tested at, so that "decided" is exactly "the interval
-    excludes 1": {"ratio", "ci": [low, high], "level", "decision": "slower" | "faster" | "tied", "bound" (tied:
+    alpha / (m - i), until the first that is not decided; the later ones are tested at the level of that one
+    (stricter than their own step's, so they are tied unless the bootstrap's p-value and its quantiles disagree
+    by a draw). Each comparison gets its interval at the level it was tested at, and "decided" is exactly "the
+    interval excludes 1": {"ratio", "ci": [low, high], "level", "decision": "slower" | "faster" | "tied", "bound" (tied:
     the largest relative distance from 1 of the interval's ends, the precision the tie was reached at)}.
     A comparison without draws is "tied" with a nan interval."""
     m = len(comparisons)
@@ -146,7 +147,7 @@ def decide(comparisons: list[dict], alpha: float = ALPHA) -> list[dict]:
             stopped = level if stopped is None else stopped
             continue
         lo, hi = _interval(c, level)
-        decision = "tied" if stopped is not None else "slower" if lo > 1 else "faster" if hi < 1 else "tied"
+        decision = "slower" if lo > 1 else "faster" if hi < 1 else "tied"
         if decision == "tied" and stopped is None:
             stopped = level
         bound = max(hi - 1, 1 - lo) if decision == "tied" else math.nan

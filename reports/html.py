@@ -160,7 +160,13 @@ def _charts(doc: dict, df: pd.DataFrame, configs: pd.DataFrame) -> list[tuple[st
     w, h = configs.width.iloc[0], configs.height.iloc[0]
     first = configs[(configs.width == w) & (configs.height == h)]
     size = f" ({w}x{h})"
-    charts = [("Frame time against triangles, with the fitted cost model" + size,
+    outside = plots.outside_intervals(first)
+    if outside:
+        warnings.warn(f"{len(outside)} frame time(s) outside their own interval, drawn at the estimate: "
+                      f"{'; '.join(outside[:5])}", stacklevel=3)
+    note = f" (NOTE: {len(outside)} frame time(s) outside their own interval; their bars end at the estimate: " \
+           f"{'; '.join(outside[:3])})" if outside else ""
+    charts = [("Frame time against triangles, with the fitted cost model" + size + note,
                plots.frame_time(first, doc.get("cost_model") or {})),
               ("Accuracy against triangles" + size, plots.accuracy(first)),
               ("Frame time against highlight accuracy (Pareto front)" + size, plots.pareto(first)),

@@ -44,12 +44,28 @@ def _by_sampling(configs: pd.DataFrame):
         yield sampling, _MARKERS[i % len(_MARKERS)], _STYLES[i % len(_STYLES)], c
 
 
+def outside_intervals(configs: pd.DataFrame) -> list[str]:
+    """The configurations whose frame time lies outside its own interval, one phrase each (none should: the
+    answer's estimates and intervals come from the same samples; a hand-made or damaged file may still)."""
+    low, high = configs["frame_ms_ci_low"], configs["frame_ms_ci_high"]
+    bad = configs[(configs["frame_ms"] < low) | (configs["frame_ms"] > high)]
+    return [f"{r['mode']} {r['lod']} {r['sampling']}: {r['frame_ms']:.3g} ms outside [{r['frame_ms_ci_low']:.3g}, "
+            f"{r['frame_ms_ci_high']:.3g}]" for _, r in bad.iterrows()]
+
+
+def error_bars(value: pd.Series, low: pd.Series, high: pd.Series) -> list:
+    """matplotlib's yerr of intervals around values, an end on the wrong side of its value drawn at the value
+    (outside_intervals names those; matplotlib refuses negative lengths), a missing end as no bar."""
+    return [np.clip((value - low).fillna(0).to_numpy(dtype=float), 0, None),
+            np.clip((high - value).fillna(0).to_numpy(dtype=float), 0, None)]
+
+
 def frame_time(configs: pd.DataFrame, cost_model: dict) -> bytes:
     fig, ax = _figure()
     for sampling, marker, style, s in _by_sampling(configs):
         for mode, c in s.groupby("mode"):
             c = c.sort_values("triangles")
-            err = [c.frame_ms - c.frame_ms_ci_low, c.frame_ms_ci_high - c.frame_ms]
+            err = error_bars(c.frame_ms, c.frame_ms_ci_low, c.frame_ms_ci_high)
             ax.errorbar(c.triangles, c.frame_ms, yerr=err, fmt=marker, color=COLORS[mode], capsize=3,
                         label=f"{LABELS[mode]}, {sampling}")
             fit = (cost_model.get(mode) or {}).get(sampling) or {}

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import analysis
+from . import analysis, plots
 from .files import write_atomic
 from .html import _data_uri, _fmt, _has_tabulate
 from .plots import LABELS, _figure, _png
@@ -176,7 +176,7 @@ def frame_time_plot(items: list[Entry]) -> bytes | None:
     for i, e in enumerate(items):
         for (mode, sampling), c in _first_size(e.configs).groupby(["mode", "sampling"], sort=False):
             c = c.sort_values("triangles")
-            ax.errorbar(c.triangles, c.frame_ms, yerr=[c.frame_ms - c.frame_ms_ci_low, c.frame_ms_ci_high - c.frame_ms],
+            ax.errorbar(c.triangles, c.frame_ms, yerr=plots.error_bars(c.frame_ms, c.frame_ms_ci_low, c.frame_ms_ci_high),
                         color=MODEL_COLORS[i % len(MODEL_COLORS)], ls=MODE_STYLES[mode], capsize=2,
                         marker=SAMPLING_MARKERS[samplings.index(sampling) % len(SAMPLING_MARKERS)], ms=4)
     ax.set(xscale="log", yscale="log", xlabel="triangles", ylabel="frame time (ms, mean of views, 95% CI)",
