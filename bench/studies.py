@@ -450,6 +450,54 @@ def quantity_study(doc: dict) -> dict:
             **{f"phase_gap_{k}": float(np.median(g)) if g else math.nan for k, g in gaps.items()}}
 
 
+def aa_study(model: str = "builtin:car", levels: tuple = (0.25, 1.0), *, reps: int = 14,
+             size: tuple[int, int] = (640, 360)) -> dict:
+    """A/A on the real renderer: each level's per-fragment configuration (views 0-2, one sample) timed as `reps`
+    separate cases, one after another as the sweep's first pass times them (sweep.QUICK_PLAN), and every pair of
+    repetitions compared as the answer compares configurations of different cases, at the first look's level
+    (decisions.look_alpha(0)). The truth is a tie: the share of pairs decided is the false-decision rate, to
+    hold against that level (pairs share repetitions, so they are not independent)."""
+    import itertools
+
+    from reports import decisions
+
+    from .sweep import QUICK_PLAN
+    steady_software_rasterizer()
+    source = meshes.load(model)
+    ladder = meshes.lod_ladder(source, levels)
+    runs: dict = {lv.label: [] for lv in ladder}
+    with GLContext() as gl, calibration_draw.Calibration(gl, size) as cal, \
+            Renderer(gl, Scene().with_resolution(*size), size) as renderer, ExitStack() as stack:
+        uploaded = {lv.label: stack.enter_context(renderer.upload(lv.model, meshes.framing(source)[:2]))
+                    for lv in ladder}
+        for rep in range(reps):
+            for label, mesh in uploaded.items():
+                views = {}
+                for v in (0, 1, 2):
+                    frames = [timed_frame(renderer, renderer.prepare(mesh, m, v)) for m in MODES]
+                    t = measure_interleaved(frames + [cal.frame], QUICK_PLAN)
+                    views[v] = ((label, rep, v), t.ratios(1, 2))
+                runs[label].append(decisions.Timed(f"{label} {rep}", views))
+        renderer_name = gl.renderer
+    alpha = decisions.look_alpha(0)
+    out = {"model": source.name, "renderer": renderer_name, "alpha": alpha, "levels": []}
+    for label, timed in runs.items():
+        verdicts = [decisions.decide([decisions.compare(a, b)], alpha)[0] for a, b in itertools.combinations(timed, 2)]
+        out["levels"].append({"lod": label, "pairs": len(verdicts),
+                              "decided": sum(v["decision"] != "tied" for v in verdicts),
+                              "ratio_min": min(v["ratio"] for v in verdicts),
+                              "ratio_max": max(v["ratio"] for v in verdicts)})
+    return out
+
+
+def _aa_text(result: dict) -> str:
+    lines = [f"{result['model']} on {result['renderer']}: A/A pairs decided at {result['alpha']:.3f} (should be "
+             "about that share)"]
+    lines += [f"{r['lod']}: {r['decided']} of {r['pairs']} pairs decided ({100 * r['decided'] / r['pairs']:.1f}%); "
+              f"ratios {r['ratio_min']:.3f}-{r['ratio_max']:.3f}" for r in result["levels"]]
+    return "\n".join(lines)
+
+
 def _config_name(r: dict) -> str:
     return f"{r['mode']} {r['lod']} {r['sampling']} {r['width']}x{r['height']}"
 
@@ -482,10 +530,11 @@ def _quantity_text(result: dict) -> str:
 def build_parser() -> argparse.ArgumentParser:
     from .commands import parse_lod, parse_size
     p = argparse.ArgumentParser(prog="python -m bench.studies", description=__doc__)
-    p.add_argument("study", choices=("abab", "beside", "quantity"),
+    p.add_argument("study", choices=("abab", "beside", "quantity", "aa"),
                    help="abab: raw A B frames against the sweep's rounds; beside: case work beside the timing "
                         "against between cases; quantity: frames per calibration against milliseconds for "
-                        "comparisons across cases, over --results DIR")
+                        "comparisons across cases, over --results DIR; aa: one configuration timed as many "
+                        "cases, compared pairwise (false decisions)")
     p.add_argument("--results", type=Path, help="quantity: a finished run's folder (or results.json)")
     p.add_argument("--model", default="builtin:car", help="model source (default builtin:car)")
     p.add_argument("--lod", type=parse_lod, default=1.0, help="LOD level: 5%%, 0.05, original (default)")
@@ -496,7 +545,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="abab: seconds of timed frames each way (default 10)")
     p.add_argument("--rounds", type=int, default=ROUNDS, help=f"beside: rounds a block (default {ROUNDS})")
     p.add_argument("--repeats", type=int, default=REPEATS,
-                   help=f"beside: blocks of each condition (default {REPEATS})")
+                   help=f"beside: blocks of each condition (default {REPEATS}); aa: repetitions of each "
+                        "configuration")
     return p
 
 
@@ -507,6 +557,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.results is None:
             build_parser().error("quantity needs --results DIR")
         print(_quantity_text(quantity_study(read_results(args.results))))
+        return 0
+    if args.study == "aa":
+        print(_aa_text(aa_study(args.model, reps=args.repeats, size=args.size)))
         return 0
     case = dict(model=args.model, size=args.size, lod=args.lod, view=args.view, sampling=args.samples)
     if args.study == "abab":
