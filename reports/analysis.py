@@ -1,9 +1,10 @@
 """The answers a report gives, computed from the results table only (pandas).
 
 A configuration is (mode, level, sampling) at one picture size; its accuracy is the mean over views of the
-highlight SSIM against the reference, its frame time the mean over views of each view's median frame, with a
-95% bootstrap interval (each view's timed frames resampled). For each target the answer is the cheapest
-configuration that reaches it, or the cause that bounds the best one.
+highlight SSIM against the reference, its frame time (for display) the mean over views of each view's median
+frame with a 95% bootstrap interval of that statistic. For each target the answer is the set of configurations
+that reach it and are not decided slower than the cheapest (reports.decisions: time ratios on drift-free
+quantities, Holm over each target's comparisons), or the cause that bounds the best one.
 """
 from __future__ import annotations
 
@@ -275,9 +276,10 @@ def _seed_question(configs: pd.DataFrame, sampling: str, column: str = ACCURACY,
                   f"{out['percent']:+.1f}% [{lo:+.1f}, {hi:+.1f}])" if np.isfinite(verdict["bound"]) else
                   "with no difference in time measured (no timing to compare)")
     else:
-        word = "costs" if verdict["decision"] == "slower" else "saves"
-        effect = (f"which {word} {abs(out['percent']):.1f}% [{lo:+.1f}, {hi:+.1f}] of the frame time, about "
-                  f"{abs(vc['difference_ms']):.2f} ms a frame (decided at 95%)")
+        word = "costs {:.1f}% more time a frame" if verdict["decision"] == "slower" else \
+            "saves {:.1f}% of the frame time"
+        effect = (f"which {word.format(abs(out['percent']))} [{lo:+.1f}%, {hi:+.1f}%], about "
+                  f"{abs(vc['difference_ms']):.2f} ms (decided at 95%)")
     out["sentence"] = _capital(lead + f", per-vertex {needs} {times:.3g} times the triangles (level {v['lod']}, "
                                f"{v[column]:.3f}), {effect}.")
     return out
