@@ -196,7 +196,7 @@ def _target(configs: pd.DataFrame, target: float, column: str = ACCURACY, where:
     bound = _bound(ties)
     out = {"target": target, "reached": True, "configuration": c, "comparisons": versus,
            "tie_set": [c] + ties, "decided": not ties, "bound": bound, "other_mode": None,
-           "status": "decided" if not ties else f"tied within +-{100 * bound:.1f}%" if np.isfinite(bound)
+           "status": "decided" if not ties else f"tied within ±{100 * bound:.1f}%" if np.isfinite(bound)
            else "tied (not measured)"}
     other = [v for v in versus if v["mode"] != c["mode"]]
     if other:
@@ -272,7 +272,7 @@ def _seed_question(configs: pd.DataFrame, sampling: str, column: str = ACCURACY,
     needs = "needs" if times > 1 else "already matches it with"
     lo, hi = (100 * (x - 1) for x in verdict["ci"])
     if verdict["decision"] == "tied":
-        effect = (f"with no difference in time measurable at this precision (+-{100 * verdict['bound']:.1f}%: "
+        effect = (f"with no difference in time measurable at this precision (±{100 * verdict['bound']:.1f}%: "
                   f"{out['percent']:+.1f}% [{lo:+.1f}, {hi:+.1f}])" if np.isfinite(verdict["bound"]) else
                   "with no difference in time measured (no timing to compare)")
     else:
