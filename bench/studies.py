@@ -10,7 +10,7 @@ import tempfile
 import threading
 import time
 from contextlib import ExitStack, contextmanager
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -195,11 +195,23 @@ class BusyWork:
 
 
 # The GL side ----------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StudyCase:
+    """The case a study times: model, picture size, LOD level (a fraction), view and sampling."""
+
+    model: str = "builtin:car"
+    size: tuple[int, int] = (640, 360)
+    lod: float = 1.0
+    view: int = 0
+    sampling: str = "1"
+
+
 @contextmanager
-def _case(model: str, size: tuple[int, int], lod: float, view: int, sampling: str, gl: GLContext | None = None):
+def _case(case: StudyCase, gl: GLContext | None = None):
     """One case of the sweep set up as the sweep sets it up: yields (renderer, mesh, frames, info), frames being
     the sweep's timed vertex and fragment frames and the calibration draw. Without `gl` it makes the context,
     after steady_software_rasterizer (LP_NUM_THREADS=1 unless set)."""
+    model, size, lod, view, sampling = case.model, case.size, case.lod, case.view, case.sampling
     with ExitStack() as stack:
         if gl is None:
             steady_software_rasterizer()
@@ -330,8 +342,7 @@ def _case_job(renderer: Renderer, mesh, view: int, folder: Path, sampling: str) 
     return images, (w, h, view), (w, h, sampling, view), pictures, reference, images["fragment"]
 
 
-def abab_against_sweep(model: str = "builtin:car", size: tuple[int, int] = (640, 360), lod: float = 1.0, *,
-                       view: int = 0, sampling: str = "1", seconds: float = 10.0,
+def abab_against_sweep(case: StudyCase = StudyCase(), *, seconds: float = 10.0,
                        clock: Callable[[], float] = time.perf_counter, gl: GLContext | None = None) -> dict:
     """One case of the sweep timed two ways in one run, for about `seconds` of frames each, in alternating blocks
     (abab_core): a plain A B A B loop of raw moderngl frames (RawLoop: the same picture as the sweep's, drawn
@@ -341,15 +352,13 @@ def abab_against_sweep(model: str = "builtin:car", size: tuple[int, int] = (640,
     frames, the cost ratio fragment / vertex (median), its 95% interval, the relative half-width and
     halfwidth_a_second (relative half-width x sqrt(seconds): lower is more efficient). raw_matches_sweep: per
     mode, whether the raw loop's last picture equals the sweep's to the last bit."""
-    with _case(model, size, lod, view, sampling, gl) as (renderer, mesh, frames, info), \
-            RawLoop(renderer, mesh, view) as raw:
+    with _case(case, gl) as (renderer, mesh, frames, info), RawLoop(renderer, mesh, case.view) as raw:
         out = abab_core(raw.frames, frames, seconds, clock=clock)
         same = {mode: bool(np.array_equal(raw.read(mode), renderer.read_u8(mode))) for mode in MODES}
     return {**info, "seconds_asked": float(seconds), **out, "raw_matches_sweep": same}
 
 
-def beside_against_between(model: str = "builtin:car", size: tuple[int, int] = (640, 360), lod: float = 1.0, *,
-                           view: int = 0, sampling: str = "1", rounds: int = ROUNDS, repeats: int = REPEATS,
+def beside_against_between(case: StudyCase = StudyCase(), *, rounds: int = ROUNDS, repeats: int = REPEATS,
                            clock: Callable[[], float] = time.perf_counter, gl: GLContext | None = None) -> dict:
     """Does the case work (metrics and PNGs in the helper process, CaseWork(beside=True)) running beside the
     timing widen the timing's interval, against the same work done between cases? The case's vertex, fragment
@@ -362,9 +371,9 @@ def beside_against_between(model: str = "builtin:car", size: tuple[int, int] = (
     between half-width - 1, in percent. Beside work only has a core of its own where LP_NUM_THREADS < cores
     (lp_num_threads, free_core and free_core_note record the case)."""
     plan = TimingPlan(min_rounds=rounds, max_rounds=rounds, budget=1e9)
-    with _case(model, size, lod, view, sampling, gl) as (renderer, mesh, frames, info), \
+    with _case(case, gl) as (renderer, mesh, frames, info), \
             tempfile.TemporaryDirectory(prefix="shadebench-study-") as folder, CaseWork(beside=True) as work:
-        job = _case_job(renderer, mesh, view, Path(folder), sampling)
+        job = _case_job(renderer, mesh, case.view, Path(folder), case.sampling)
         work.submit(*job).result()
         busy = BusyWork(work, job)
         out = beside_core(frames, busy.start, busy.stop, plan, repeats=repeats, clock=clock)
@@ -561,11 +570,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.study == "aa":
         print(_aa_text(aa_study(args.model, reps=args.repeats, size=args.size)))
         return 0
-    case = dict(model=args.model, size=args.size, lod=args.lod, view=args.view, sampling=args.samples)
+    case = StudyCase(args.model, args.size, args.lod, args.view, args.samples)
     if args.study == "abab":
-        result = abab_against_sweep(**case, seconds=args.seconds)
+        result = abab_against_sweep(case, seconds=args.seconds)
     else:
-        result = beside_against_between(**case, rounds=args.rounds, repeats=args.repeats)
+        result = beside_against_between(case, rounds=args.rounds, repeats=args.repeats)
     print(text(result))
     return 0
 
