@@ -1,11 +1,16 @@
 """Loading models: the multi-part JSON car format (.zip, folder, one file), trimesh formats, builtins.
 
 Every problem in the data raises MeshError where it is read, naming the file (and zip entry), the field and
-the fix. Empty or triangle-less parts are skipped with a warning that names them.
+the fix. Empty or triangle-less parts are skipped with a warning that names them. Only regular files are read,
+each once, within meshes.limits (bytes per file and per model, an archive's inflated total, the memory parsing
+takes); the cache key is a digest of those bytes.
 """
 from __future__ import annotations
 
+import hashlib
+import io
 import json
+import os
 import re
 import warnings
 import zipfile
@@ -15,7 +20,7 @@ from pathlib import Path, PurePosixPath
 
 import numpy as np
 
-from . import cache
+from . import cache, limits
 from . import tolerances as tol
 from .model import Diagnostics, Material, MeshError, MeshWarning, Model, Part, conditioned, name_list
 from .normals import normals_and_valid, split_corner_normals
@@ -25,7 +30,8 @@ TRIMESH_SUFFIXES = (".obj", ".ply", ".stl", ".gltf", ".glb", ".off")
 #: Defaults for a JSON part that does not say, and for trimesh files without materials.
 DEFAULT_MATERIAL = dict(ka=(0.0, 0.0, 0.0), kd=(0.8, 0.8, 0.8), ks=(0.0, 0.0, 0.0), ns=1.0, opacity=1.0)
 
-_LOADER_VERSION = 2  # 2: positions re-centred and rescaled in float64 (Model.origin, Model.scale)
+_LOADER_VERSION = 3  # 2: positions re-centred and rescaled in float64 (Model.origin, Model.scale); 3: JSON
+#                       numbers typed strictly (no strings or booleans), cache keyed by content
 
 
 def _warn(message: str, kind: str = "", subject: str = "") -> None:
@@ -70,38 +76,75 @@ def _grouped_warnings(source):
             warnings.warn(message, category, stacklevel=4)
 
 
+#: The Python types json.loads gives a JSON number of each kind: bool is an int subclass, and refused.
+_JSON_NUMBERS = {"float": {int, float}, "int": {int}}
+
+
+def shown(value) -> str:
+    """A JSON value as a message shows it: true/false named as booleans, strings as strings, a number too long
+    to print by its first digits and its length; anything else its repr, cut at 40 characters."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return f"{str(value).lower()} (a JSON boolean)"
+    if isinstance(value, str):
+        return f"{value[:40]!r} (a string; write numbers without quotes)"
+    if isinstance(value, int) and abs(value).bit_length() > 64:
+        digits = str(abs(value))
+        return f"{'-' if value < 0 else ''}{digits[:12]}... (a number of {len(digits)} digits)"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def _numbers(value, where: str, field: str, kind: str) -> np.ndarray:
-    """A flat JSON list as a numpy array of `kind` ('float' or 'int'), checked element-wise."""
+    """A flat JSON list as a numpy array of `kind` ('float': float64, or 'int': int64), checked element-wise:
+    only JSON numbers (no booleans, strings or nested lists), each within the dtype's range."""
     if not isinstance(value, list):
         raise MeshError(f"{where}: field {field!r} must be a flat list of numbers, got {type(value).__name__}")
-    try:
-        a = np.asarray(value)
-    except ValueError:
-        raise MeshError(f"{where}: field {field!r} must be a flat list of numbers (it holds nested lists)") from None
-    if a.size == 0:
-        return np.zeros(0, dtype=np.float64 if kind == "float" else np.int64)
-    if a.ndim != 1:
-        raise MeshError(f"{where}: field {field!r} must be a flat list of numbers, got nesting of shape {a.shape}")
-    allowed = "iuf" if kind == "float" else "iu"
-    if a.dtype.kind not in allowed:
-        bad = next((v for v in value if isinstance(v, bool) or not isinstance(v, (int, float))
-                    or (kind == "int" and isinstance(v, float))), None)
+    dtype = np.float64 if kind == "float" else np.int64
+    if not value:
+        return np.zeros(0, dtype=dtype)
+    allowed = _JSON_NUMBERS[kind]
+    types = set(map(type, value))
+    if list in types:
+        raise MeshError(f"{where}: field {field!r} must be a flat list of numbers (it holds nested lists)")
+    if not types <= allowed:
+        bad = next(v for v in value if type(v) not in allowed)
         want = "numbers" if kind == "float" else "integers"
-        raise MeshError(f"{where}: field {field!r} must hold only {want}; found {bad!r}")
+        raise MeshError(f"{where}: field {field!r} must hold only {want}; found {shown(bad)}")
+    try:
+        a = np.array(value, dtype=dtype)
+    except OverflowError:
+        bad = next(v for v in value if type(v) is int and (abs(v).bit_length() > (1023 if kind == "float" else 63)))
+        raise MeshError(f"{where}: field {field!r} holds {shown(bad)}, a number too large for "
+                        f"{np.dtype(dtype).name}; fix or remove it") from None
     if len(a) % 3:
         raise MeshError(f"{where}: field {field!r} has length {len(a)}, not a multiple of 3 (x y z triples)")
     return a
 
 
+def _json_number(value, where: str, field: str) -> float:
+    """One JSON number of a material (Ns, d, one of Ka's three): a float, or one clear error."""
+    if type(value) not in (int, float):
+        raise MeshError(f"{where}: field {field!r} must be a number, got {shown(value)}")
+    try:
+        return float(value)
+    except OverflowError:
+        raise MeshError(f"{where}: field {field!r} holds {shown(value)}, a number too large for float64") from None
+
+
 def _material(obj: dict, where: str, name: str) -> Material:
     values = dict(DEFAULT_MATERIAL)
-    for src, dst in (("Ka", "ka"), ("Kd", "kd"), ("Ks", "ks"), ("Ns", "ns"), ("d", "opacity")):
+    for src, dst in (("Ka", "ka"), ("Kd", "kd"), ("Ks", "ks")):
+        if src not in obj:
+            continue
+        v = obj[src]
+        if not isinstance(v, list) or len(v) != 3:
+            raise MeshError(f"{where}: field {src!r} must be a list of 3 numbers, got {shown(v)}")
+        values[dst] = tuple(_json_number(x, where, src) for x in v)
+    for src, dst in (("Ns", "ns"), ("d", "opacity")):
         if src in obj:
-            values[dst] = obj[src]
-    for src in ("Ka", "Kd", "Ks"):
-        v = obj.get(src)
-        if v is not None and (not isinstance(v, list) or len(v) != 3):
-            raise MeshError(f"{where}: field {src!r} must be a list of 3 numbers, got {v!r}")
+            values[dst] = _json_number(obj[src], where, src)
     try:
         return Material(name, **values)
     except MeshError as e:
@@ -133,6 +176,9 @@ def _json_object(data: bytes, where: str):
                         "broken or cut short, fetch it again") from None
     except RecursionError:
         raise MeshError(f"{where}: JSON nested too deeply; the file is not a JSON part") from None
+    except ValueError as e:  # an integer of more digits than Python converts (sys.get_int_max_str_digits)
+        raise MeshError(f"{where}: {e.args[0].split(':')[0]}, a number too long to be a coordinate; fix or "
+                        "remove it") from None
     if not isinstance(obj, dict):
         raise MeshError(f"{where}: a part must be a JSON object with 'vertices' and 'indices', got "
                         f"{type(obj).__name__}")
@@ -213,42 +259,57 @@ def _natural_key(name: str):
     return [int(s) if s.isdigit() else s for s in re.split(r"(\d+)", name)]
 
 
-def _zip_entries(path: Path) -> list[tuple[str, bytes]]:
+def _json_infos(path: Path, archive: zipfile.ZipFile) -> list[zipfile.ZipInfo]:
+    """The archive's JSON entries: zip-slip refused, other entries skipped with a warning, each entry held to
+    limits.MAX_FILE_BYTES and (over limits.ZIP_RATIO_FLOOR_BYTES) to limits.MAX_ZIP_RATIO as it declares."""
+    infos = []
+    for info in archive.infolist():
+        name = info.filename
+        pure = PurePosixPath(name.replace("\\", "/"))
+        if pure.is_absolute() or ".." in pure.parts or re.match(r"^[A-Za-z]:", name):
+            raise MeshError(f"{path}: entry {name!r} points outside the archive (zip-slip); refusing to read "
+                            "it, rebuild the archive with relative paths")
+        if info.is_dir():
+            continue
+        if not name.lower().endswith(".json") or pure.name.startswith("._") or "__MACOSX" in pure.parts:
+            _warn(f"{path}: entry {name!r} is not a JSON part, skipped", "entry is not a JSON part, skipped", name)
+            continue
+        fix = "rebuild the archive with smaller entries"
+        if info.file_size > limits.MAX_FILE_BYTES.value():
+            raise limits.MAX_FILE_BYTES.refuse(f"{path}: entry {name!r} would inflate to", info.file_size, fix)
+        ratio = info.file_size / max(info.compress_size, 1)
+        if info.file_size > limits.ZIP_RATIO_FLOOR_BYTES and ratio > limits.MAX_ZIP_RATIO.value():
+            raise limits.MAX_ZIP_RATIO.refuse(f"{path}: entry {name!r} would inflate to {info.file_size} bytes "
+                                              "from its compressed size, a ratio of", ratio, fix)
+        infos.append(info)
+    return infos
+
+
+def _inflate(path: Path, archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> bytes:
+    """One entry's bytes, at most the size it declares (zipfile stops there and checks the CRC)."""
     try:
-        archive = zipfile.ZipFile(path)
-    except zipfile.BadZipFile:
+        with archive.open(info) as f:
+            data = f.read(info.file_size + 1)
+    except (zipfile.BadZipFile, EOFError, OSError, NotImplementedError, RuntimeError) as e:
+        raise MeshError(f"{path}: entry {info.filename!r} cannot be read ({e}); the archive is damaged, fetch it "
+                        "again") from None
+    if len(data) > info.file_size:  # zipfile bounds the read by the declared size; never trust it alone
+        raise MeshError(f"{path}: entry {info.filename!r} inflates past the {info.file_size} bytes it declares; "
+                        "the archive is damaged, fetch it again")
+    return data
+
+
+def _zip_entries(path: Path, data: bytes) -> list[tuple[str, bytes]]:
+    """The JSON entries of the zip archive whose bytes are `data`, as (where, bytes): their total inflated size
+    checked against the limits (limits.check_archive) before any is inflated."""
+    try:
+        archive = zipfile.ZipFile(io.BytesIO(data))
+    except (zipfile.BadZipFile, EOFError, ValueError):
         raise MeshError(f"{path}: not a valid zip archive (cut short or not a zip); fetch it again") from None
-    entries, total = [], 0
     with archive:
-        for info in archive.infolist():
-            name = info.filename
-            pure = PurePosixPath(name.replace("\\", "/"))
-            if pure.is_absolute() or ".." in pure.parts or re.match(r"^[A-Za-z]:", name):
-                raise MeshError(f"{path}: entry {name!r} points outside the archive (zip-slip); refusing to read "
-                                "it, rebuild the archive with relative paths")
-            if info.is_dir():
-                continue
-            if not name.lower().endswith(".json") or pure.name.startswith("._") or "__MACOSX" in pure.parts:
-                _warn(f"{path}: entry {name!r} is not a JSON part, skipped", "entry is not a JSON part, skipped",
-                      name)
-                continue
-            ratio = info.file_size / max(info.compress_size, 1)
-            if info.file_size > tol.MAX_ZIP_ENTRY_BYTES or (info.file_size > 1 << 20 and ratio > tol.MAX_ZIP_RATIO):
-                raise MeshError(f"{path}: entry {name!r} would inflate to {info.file_size} bytes ({ratio:.0f}x); "
-                                f"refusing (limit {tol.MAX_ZIP_ENTRY_BYTES} bytes, {tol.MAX_ZIP_RATIO:.0f}x)")
-            try:
-                with archive.open(info) as f:
-                    data = f.read(tol.MAX_ZIP_ENTRY_BYTES + 1)
-            except (zipfile.BadZipFile, EOFError, OSError) as e:
-                raise MeshError(f"{path}: entry {name!r} cannot be read ({e}); the archive is damaged, fetch it "
-                                "again") from None
-            if len(data) > tol.MAX_ZIP_ENTRY_BYTES:
-                raise MeshError(f"{path}: entry {name!r} inflates past {tol.MAX_ZIP_ENTRY_BYTES} bytes; refusing")
-            total += len(data)
-            if total > tol.MAX_ZIP_TOTAL_BYTES:
-                raise MeshError(f"{path}: archive inflates past {tol.MAX_ZIP_TOTAL_BYTES} bytes; refusing")
-            entries.append((f"{path.name}:{name}", data))
-    return entries
+        infos = _json_infos(path, archive)
+        limits.check_archive(str(path), sum(i.file_size for i in infos), sum(i.compress_size for i in infos))
+        return [(f"{path.name}:{info.filename}", _inflate(path, archive, info)) for info in infos]
 
 
 def _from_parts(name: str, entries: list[tuple[str, bytes]], source: Path) -> Model:
@@ -363,9 +424,8 @@ def parse_mtl(text: str, where: str) -> dict[str, Material]:
     return out
 
 
-def _obj_text(path: Path) -> str:
-    """An OBJ or OFF file's text; binary data is refused, non-UTF-8 text read as Latin-1."""
-    data = path.read_bytes()
+def _obj_text(path: Path, data: bytes) -> str:
+    """An OBJ or OFF file's text from its bytes; binary data is refused, non-UTF-8 text read as Latin-1."""
     nul = data.find(b"\0")
     if nul >= 0:
         raise MeshError(f"{path}: binary data (a NUL byte at offset {nul}), not a text {path.suffix[1:].upper()} "
@@ -376,57 +436,139 @@ def _obj_text(path: Path) -> str:
         return data.decode("latin-1")
 
 
-def _obj_materials(path: Path, text: str) -> dict[str, Material]:
-    """The materials of every MTL file an OBJ names (mtllib), read exactly (parse_mtl); a missing one warns."""
-    out: dict[str, Material] = {}
+def _mtl_names(path: Path, text: str) -> list[str]:
+    """The MTL file names an OBJ's mtllib lines give (one name with spaces where that file exists)."""
+    names = []
     for line in text.splitlines():
-        if not line.startswith("mtllib"):
-            continue
-        rest = line[len("mtllib"):].split("#", 1)[0].strip()
-        names = [rest] if (path.parent / rest).is_file() else rest.split()
-        for name in names:
-            mtl = path.parent / name
-            if not mtl.is_file():
-                _warn(f"{path}: MTL file {mtl} (mtllib) is absent; its materials take the default values")
-                continue
-            try:
-                mtl_text = mtl.read_bytes().decode("utf-8", errors="replace")
-            except OSError as e:
-                raise MeshError(f"{mtl}: cannot read the MTL file ({e.strerror})") from None
-            out.update(parse_mtl(mtl_text, str(mtl)))
+        if line.startswith("mtllib"):
+            rest = line[len("mtllib"):].split("#", 1)[0].strip()
+            names += [rest] if (path.parent / rest).exists() else rest.split()
+    return names
+
+
+def _inside(folder: Path, name: str) -> Path | None:
+    """The file a glTF names (as trimesh's FilePathResolver finds it), inside folder, or None."""
+    root = folder.resolve()
+    for candidate in (name.strip(), name.strip().lstrip("/"), os.path.basename(name)):
+        found = (root / candidate).resolve()
+        if found.is_relative_to(root) and found.exists():
+            return found
+    return None
+
+
+def _referenced(path: Path, data: bytes, budget: limits.ReadBudget) -> dict[str, bytes]:
+    """The bytes of the files a mesh file names and the model depends on, by the name it gives: an OBJ's MTL
+    files, a glTF's buffers (textures are not read: no material here uses them). Absent ones are left out."""
+    suffix, out = path.suffix.lower(), {}
+    if suffix == ".obj":
+        for name in _mtl_names(path, _obj_text(path, data)):
+            if (path.parent / name).exists():
+                out[name] = budget.read(path.parent / name)
+    elif suffix == ".gltf":
+        try:
+            buffers = json.loads(data).get("buffers") or []
+            uris = [b["uri"] for b in buffers if isinstance(b.get("uri"), str) and "base64," not in b["uri"]]
+        except (ValueError, AttributeError, TypeError):
+            uris = []  # trimesh says what is wrong with the file
+        for uri in uris:
+            found = _inside(path.parent, uri)
+            if found is not None:
+                out[uri] = budget.read(found)
     return out
 
 
-def _resolver(path: Path, material_names):
-    """A trimesh resolver that hands the OBJ loader a clean MTL naming our materials (their values come from
-    parse_mtl): trimesh drops every material of an MTL it cannot parse, names and all."""
+@dataclass
+class Inputs:
+    """The bytes a model is made from, each file read once within the limits (meshes.limits): for the cache
+    key (digest) and for parsing, so that what is parsed is what was keyed.
+
+    files : (name, bytes) of what the model is read from, in order: a folder's .json parts, one .json part,
+      the zip archive (as stored; its entries inflate when parsed, counted then), or the mesh file
+    referenced : the files the mesh file names, by the name it gives (an OBJ's MTL files, a glTF's buffers)
+    budget : the model's byte budget (limits.MAX_MODEL_BYTES), still counting
+    """
+
+    files: list[tuple[str, bytes]]
+    referenced: dict[str, bytes]
+    budget: limits.ReadBudget
+
+    def digest(self) -> str:
+        """SHA-256 over every input file's name, length and bytes (7.2 MB of nissan-gtr.zip: about 5 ms)."""
+        digest = hashlib.sha256()
+        for name, data in [*self.files, *sorted(self.referenced.items())]:
+            digest.update(f"{name}\0{len(data)}\0".encode())
+            digest.update(data)
+        return digest.hexdigest()
+
+
+def read_inputs(path: Path) -> Inputs:
+    """Read the files of the model at path (a folder, a .zip, a .json or a mesh file): only regular files, each
+    within limits.MAX_FILE_BYTES and all within limits.MAX_MODEL_BYTES. Raises MeshError (LimitError) naming
+    the file, for an unknown file type too."""
+    budget = limits.ReadBudget(path)
+    if path.is_dir():
+        return Inputs([(f"{path.name}/{f.name}", budget.read(f)) for f in sorted(path.glob("*.json"))], {}, budget)
+    suffix = path.suffix.lower()
+    if suffix == ".zip":
+        return Inputs([(path.name, limits.read_regular(path))], {}, budget)
+    if suffix == ".json" or suffix in TRIMESH_SUFFIXES:
+        data = budget.read(path)
+        return Inputs([(path.name, data)], _referenced(path, data, budget), budget)
+    raise MeshError(f"{path}: unknown file type {path.suffix!r}; give a .zip or folder of JSON parts, a .json "
+                    f"part, one of {', '.join(TRIMESH_SUFFIXES)}, or builtin:car")
+
+
+def _obj_materials(path: Path, text: str, referenced: dict[str, bytes]) -> dict[str, Material]:
+    """The materials of every MTL file an OBJ names (mtllib), read exactly (parse_mtl); a missing one warns."""
+    out: dict[str, Material] = {}
+    for name in _mtl_names(path, text):
+        mtl = path.parent / name
+        if name not in referenced:
+            _warn(f"{path}: MTL file {mtl} (mtllib) is absent; its materials take the default values")
+            continue
+        out.update(parse_mtl(referenced[name].decode("utf-8", errors="replace"), str(mtl)))
+    return out
+
+
+def _resolver(path: Path, material_names, inputs: Inputs):
+    """A trimesh resolver that reads only what read_inputs read or, for other names inside the model's folder
+    (textures), regular files within the limits; for an OBJ it hands the loader a clean MTL naming our
+    materials (their values come from parse_mtl): trimesh drops every material of an MTL it cannot parse."""
     import trimesh
+    obj = path.suffix.lower() == ".obj"
 
-    class CleanMtl(trimesh.resolvers.FilePathResolver):
+    class Bounded(trimesh.resolvers.FilePathResolver):
         def get(self, name):
-            if str(name).lower().endswith(".mtl"):
+            name = str(name)
+            if obj and name.lower().endswith(".mtl"):
                 return "".join(f"newmtl {n}\nKd 0.8 0.8 0.8\n" for n in material_names).encode()
-            return super().get(name)
-    return CleanMtl(str(path))
+            if name in inputs.referenced:
+                return inputs.referenced[name]
+            found = _inside(path.parent, name)
+            if found is None:
+                raise FileNotFoundError(name)
+            return inputs.budget.read(found)
+    return Bounded(str(path))
 
 
-def _trimesh_scene(path: Path, text: str | None, material_names=()):
-    import io
+def _trimesh_scene(path: Path, data: bytes, resolver):
+    """The trimesh scene of a mesh file's bytes. A library trimesh needs and cannot import is a packaging bug,
+    raised as it is (pyproject.toml declares what the listed formats need); our own limits pass through."""
     import trimesh
     try:
-        if text is None:
-            return trimesh.load(str(path), force="scene")
-        return trimesh.load(io.BytesIO(text.encode("utf-8")), file_type=path.suffix[1:].lower(), force="scene",
-                            resolver=_resolver(path, material_names))
+        return trimesh.load(io.BytesIO(data), file_type=path.suffix[1:].lower(), force="scene", resolver=resolver)
+    except (ImportError, MeshError):
+        raise
     except Exception as e:  # trimesh raises many types for broken files
         raise MeshError(f"{path}: cannot be read as {path.suffix[1:].upper()} ({type(e).__name__}: {e})") from None
 
 
-def _load_trimesh(path: Path) -> Model:
+def _load_trimesh(path: Path, inputs: Inputs) -> Model:
     import trimesh
-    text = _obj_text(path) if path.suffix.lower() in (".obj", ".off") else None
-    mtl = _obj_materials(path, text) if path.suffix.lower() == ".obj" else {}
-    scene = _trimesh_scene(path, text, list(mtl))
+    data = inputs.files[0][1]
+    text = _obj_text(path, data) if path.suffix.lower() in (".obj", ".off") else None
+    mtl = _obj_materials(path, text, inputs.referenced) if path.suffix.lower() == ".obj" else {}
+    scene = _trimesh_scene(path, data if text is None else text.encode("utf-8"), _resolver(path, list(mtl), inputs))
     raws = []
     for node in scene.graph.nodes_geometry:
         transform, geometry_name = scene.graph[node]
@@ -447,10 +589,10 @@ def _load_trimesh(path: Path) -> Model:
     return Model(path.name, tuple(parts), diagnostics, origin, scale)
 
 
-def _cache_key(path: Path) -> str:
-    files = [path] if path.is_file() else sorted(path.glob("*.json"))
-    stamp = [(f.name, f.stat().st_size, f.stat().st_mtime_ns) for f in files]
-    return cache.key("model", _LOADER_VERSION, str(path.resolve()), stamp)
+def _cache_key(path: Path, inputs: Inputs) -> str:
+    """The model's cache key: the loader's version, the path (names in the model and its messages come from
+    it) and the digest of every byte read (not names, sizes and times: an edit that keeps them is seen)."""
+    return cache.key("model", _LOADER_VERSION, str(path.resolve()), inputs.digest())
 
 
 def _save_model(path: Path, model: Model, messages: list[str]) -> None:
@@ -488,24 +630,21 @@ def _cached_model(path: Path) -> Model | None:
     return model
 
 
-def _load_path(path: Path) -> Model:
+def _load_path(path: Path, inputs: Inputs) -> Model:
     with _grouped_warnings(path):
-        return _read_path(path)
+        return _read_path(path, inputs)
 
 
-def _read_path(path: Path) -> Model:
+def _read_path(path: Path, inputs: Inputs) -> Model:
+    """The model parsed from what read_inputs read at path, after checking that parsing fits in memory."""
+    if path.suffix.lower() == ".zip" and not path.is_dir():
+        return _from_parts(path.stem, _zip_entries(path, inputs.files[0][1]), path)
+    limits.check_model_memory(str(path), inputs.budget.used)
     if path.is_dir():
-        files = sorted(path.glob("*.json"))
-        return _from_parts(path.name, [(f"{path.name}/{f.name}", f.read_bytes()) for f in files], path)
-    suffix = path.suffix.lower()
-    if suffix == ".zip":
-        return _from_parts(path.stem, _zip_entries(path), path)
-    if suffix == ".json":
-        return _from_parts(path.stem, [(path.name, path.read_bytes())], path)
-    if suffix in TRIMESH_SUFFIXES:
-        return _load_trimesh(path)
-    raise MeshError(f"{path}: unknown file type {path.suffix!r}; give a .zip or folder of JSON parts, a .json "
-                    f"part, one of {', '.join(TRIMESH_SUFFIXES)}, or builtin:car")
+        return _from_parts(path.name, inputs.files, path)
+    if path.suffix.lower() == ".json":
+        return _from_parts(path.stem, inputs.files, path)
+    return _load_trimesh(path, inputs)
 
 
 def load(source, *, use_cache: bool = True) -> Model:
@@ -514,8 +653,11 @@ def load(source, *, use_cache: bool = True) -> Model:
     source : str or Path. 'builtin:car' | 'builtin:sphere' | 'builtin:torus' (optionally ':DETAIL');
       a registered name ('nissan-gtr', after `shadebench fetch nissan-gtr`); a .zip archive or folder of
       partN.json files, one .json part; or an OBJ, PLY, STL, glTF/GLB or OFF file.
-    use_cache : reuse the parsed model from the on-disk cache (meshes.cache) when the files are unchanged.
-    Raises MeshError for bad input; skipped parts and repaired fields are reported as MeshWarning.
+    use_cache : reuse the parsed model from the on-disk cache (meshes.cache), keyed by the digest of every byte
+      the model is read from (read_inputs), so any edit is seen whatever it does to sizes and times.
+    Only regular files are read, within meshes.limits (bytes per file and per model, archives inflated, the
+    memory parsing takes). Raises MeshError (limits.LimitError for a limit) for bad input; skipped parts and
+    repaired fields are reported as MeshWarning.
     """
     text = str(source)
     if text.startswith("builtin:"):
@@ -526,15 +668,16 @@ def load(source, *, use_cache: bool = True) -> Model:
     if not path.exists():
         raise MeshError(f"{path}: no such file or folder; give a model path, a fetched name such as nissan-gtr "
                         "(see `shadebench fetch`), or builtin:car")
+    inputs = read_inputs(path)
     if not use_cache:
-        return _load_path(path)
-    entry = cache.cache_dir() / "models" / f"{_cache_key(path)}.npz"
+        return _load_path(path, inputs)
+    entry = cache.cache_dir() / "models" / f"{_cache_key(path, inputs)}.npz"
     model = _cached_model(entry)
     if model is not None:
         return model
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MeshWarning)
-        model = _load_path(path)
+        model = _load_path(path, inputs)
     messages = [str(w.message) for w in caught if issubclass(w.category, MeshWarning)]
     for w in caught:
         warnings.warn(w.message, w.category, stacklevel=2)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import cache
+from . import cache, limits
 from . import tolerances as tol
 from .model import MeshError, MeshWarning, Model, Part, name_list
 from .normals import face_cross, vertex_normals
@@ -230,6 +230,11 @@ def _hausdorff(a: Model, b: Model, diagonal: float, samples: int) -> tuple[float
     return (max(r["max"] for r in results) / diagonal, float(np.mean([r["mean"] for r in results])) / diagonal)
 
 
+def _steps(fraction: float) -> int:
+    """Subdivision steps of a target above 1 (a power of 4)."""
+    return int(round(np.log(fraction) / np.log(4.0)))
+
+
 def _label(fraction: float) -> str:
     if fraction == 1.0:
         return "original"
@@ -335,7 +340,7 @@ def _build_level(model: Model, fraction: float, method: str, fallback: str | Non
     if fraction < 1:
         parts, kept, fell_back = _decimated(model, fraction, method, fallback)
     elif fraction > 1:
-        parts = _subdivided(model, int(round(np.log(fraction) / np.log(4.0))), subdivision)
+        parts = _subdivided(model, _steps(fraction), subdivision)
     else:
         parts = list(model.parts)
     made = Model(model.name, tuple(parts), model.diagnostics, model.origin, model.scale)
@@ -402,10 +407,16 @@ def _load(path, model: Model) -> Level | None:
 def _check_targets(targets) -> list[float]:
     out = []
     for f in targets:
+        if isinstance(f, bool):
+            raise MeshError(f"LOD target {f!r} is not a number; give fractions of the original such as 0.1 or 4")
         try:
             f = float(f)
-        except (TypeError, ValueError):
-            raise MeshError(f"LOD target {f!r} is not a number; give fractions of the original such as 0.1 or 4")
+        except (TypeError, ValueError, OverflowError):
+            raise MeshError(f"LOD target {str(f)[:40]!r} is not a number; give fractions of the original such as "
+                            "0.1 or 4") from None
+        if not np.isfinite(f):
+            raise MeshError(f"LOD target {f} is not a finite number; give fractions of the original such as 0.1 "
+                            "or 4")
         if not 0.0 < f:
             raise MeshError(f"LOD target {f} must be > 0 (a fraction of the original triangle count)")
         if f > 1.0:
@@ -414,6 +425,8 @@ def _check_targets(targets) -> list[float]:
                 raise MeshError(f"LOD target {f:g}: above 1 each subdivision multiplies triangles by 4, so give "
                                 "4, 16 or 64")
         out.append(f)
+    if not out:
+        raise MeshError("no LOD target given; give fractions of the original triangle count such as 0.05,0.25,1,4")
     repeats = sorted({f for f in out if out.count(f) > 1})
     if repeats:  # e.g. "5%,0.05": a label and a fraction of one level
         warnings.warn(f"a level given more than once runs once: {', '.join(f'{f:g}' for f in repeats)}",
@@ -433,6 +446,8 @@ def lod_ladder(model: Model, targets=DEFAULT_TARGETS, *, method: str = DEFAULT_M
       closer result (counted in Level.fallback_parts); False keeps the method's own result.
     use_cache : reuse levels stored on disk under the model's content hash and these parameters.
     progress(i, n, label) : called after each level.
+    Subdivided levels over limits.MAX_TRIANGLES, or that would not fit in free memory together
+    (limits.check_ladder), are refused before any level is made.
     A decimated level further from the original (hausdorff_max) than a coarser one says so in its note.
     """
     if method not in DECIMATORS:
@@ -440,6 +455,10 @@ def lod_ladder(model: Model, targets=DEFAULT_TARGETS, *, method: str = DEFAULT_M
     if subdivision not in SUBDIVIDERS:
         raise MeshError(f"unknown subdivision {subdivision!r}; choose one of {', '.join(SUBDIVIDERS)}")
     fractions = _check_targets(targets)
+    subdivided = [f for f in fractions if f > 1]
+    limits.check_ladder(f"model {model.name!r} at LOD target(s) {', '.join(_label(f) for f in subdivided)}",
+                        model.triangle_count, max(p.triangle_count for p in model.parts),
+                        [_steps(f) for f in subdivided], subdivision)
     to = FALLBACK.get(method) if fallback else None
     levels = []
     for i, fraction in enumerate(fractions, 1):

@@ -40,6 +40,19 @@ def _readonly(array: np.ndarray, dtype, shape_tail: tuple, what: str) -> np.ndar
     return out
 
 
+def _short(value) -> str:
+    """repr(value), cut at 40 characters (a 400-digit number is shown by its first digits and its length)."""
+    text = repr(value)
+    return text if len(text) <= 40 else f"{text[:30]}... ({len(text)} characters)"
+
+
+def _real(value) -> float:
+    """A number as float; a string ("32"), bytes or a boolean is not one (float() would take them)."""
+    if isinstance(value, (str, bytes, bool, np.bool_)):
+        raise TypeError(f"{type(value).__name__} is not a number")
+    return float(value)
+
+
 @dataclass(frozen=True)
 class Material:
     """Phong material of the lab: ambient, diffuse and specular reflectance, exponent and opacity.
@@ -60,20 +73,27 @@ class Material:
         for key in ("ka", "kd", "ks"):
             value = getattr(self, key)
             try:
-                triple = tuple(float(v) for v in value)
-            except (TypeError, ValueError):
-                raise MeshError(f"material {self.name!r}: field {key!r} must be 3 numbers, got {value!r}") from None
+                triple = tuple(_real(v) for v in value)
+            except (TypeError, ValueError, OverflowError):
+                raise MeshError(f"material {self.name!r}: field {key!r} must be 3 numbers, got "
+                                f"{_short(value)}") from None
             if len(triple) != 3 or not all(np.isfinite(triple)) or min(triple) < 0:
-                raise MeshError(f"material {self.name!r}: field {key!r} must be 3 finite numbers >= 0, got {value!r}")
+                raise MeshError(f"material {self.name!r}: field {key!r} must be 3 finite numbers >= 0, got "
+                                f"{_short(value)}")
             object.__setattr__(self, key, triple)
         for key, low, high in (("ns", 0.0, np.inf), ("opacity", 0.0, 1.0)):
             value = getattr(self, key)
             try:
-                number = float(value)
+                number = _real(value)
+            except OverflowError:
+                raise MeshError(f"material {self.name!r}: field {key!r} is {_short(value)}, a number too large for "
+                                "float64") from None
             except (TypeError, ValueError):
-                raise MeshError(f"material {self.name!r}: field {key!r} must be a number, got {value!r}") from None
+                raise MeshError(f"material {self.name!r}: field {key!r} must be a number, got "
+                                f"{_short(value)}") from None
             if not (low <= number <= high) or not np.isfinite(number):
-                raise MeshError(f"material {self.name!r}: field {key!r} must be in [{low}, {high}], got {value!r}")
+                raise MeshError(f"material {self.name!r}: field {key!r} must be in [{low}, {high}], got "
+                                f"{_short(value)}")
             object.__setattr__(self, key, number)
 
     @property

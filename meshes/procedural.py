@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import tolerances as tol
+from . import limits
 from .model import Material, MeshError, Model, Part
 from .normals import vertex_normals
 
@@ -150,22 +150,35 @@ _DETAIL = {"car": (1, lambda k: 141_216 * k * k), "sphere": (2, lambda s: 4 * s 
            "torus": (3, lambda v: 4 * v * v)}
 
 
+def _largest(low: int, fits) -> int:
+    """The largest k >= low with fits(k), for a fits that holds up to some k and not after (bisection)."""
+    high = low
+    while fits(2 * high):
+        high *= 2
+    top = 2 * high  # fits(high), not fits(top)
+    while top - high > 1:
+        mid = (high + top) // 2
+        high, top = (mid, top) if fits(mid) else (high, mid)
+    return high
+
+
 def _check_detail(name: str, base: str, value: int) -> None:
     """Refuse a detail too small to make the surface, or so large it would not fit in memory, up front."""
     low, triangles = _DETAIL[base]
     if value < low:
         raise MeshError(f"builtin:{name}: detail must be >= {low} (fewer cannot close the surface), got {value}")
     count = triangles(value)
-    if count > tol.MAX_BUILTIN_TRIANGLES:
-        high = next(k for k in range(low, 1 << 20) if triangles(k + 1) > tol.MAX_BUILTIN_TRIANGLES)
+    most = limits.MAX_TRIANGLES.value()
+    if count > most:
+        high = _largest(low, lambda k: triangles(k) <= most)
         raise MeshError(f"builtin:{name}: detail {value} makes about {count:.3g} triangles, over the "
-                        f"{tol.MAX_BUILTIN_TRIANGLES:,} allowed (tolerances.MAX_BUILTIN_TRIANGLES); give a detail "
-                        f"of at most {high}")
+                        f"{int(most):,} allowed ({limits.MAX_TRIANGLES.variable}); give a detail of at most {high}, "
+                        f"or raise {limits.MAX_TRIANGLES.variable}")
 
 
 def builtin(name: str) -> Model:
     """builtin:NAME or builtin:NAME:DETAIL (an int: subdivisions for sphere, detail for car, tube segments for
-    torus), refused when too small for the surface or over tolerances.MAX_BUILTIN_TRIANGLES."""
+    torus), refused when too small for the surface or over limits.MAX_TRIANGLES."""
     base, _, arg = name.partition(":")
     if base not in BUILTINS:
         raise MeshError(f"unknown builtin model {name!r}; choose one of "

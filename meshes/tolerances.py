@@ -1,4 +1,4 @@
-"""Numerical tolerances and size limits shared by the mesh code, in one place."""
+"""Numerical tolerances shared by the mesh code, in one place (size and memory limits: meshes.limits)."""
 
 #: A triangle whose doubled area (|cross|) is below this, relative to the square of its longest edge, is
 #: degenerate (a sliver of aspect ratio 1e6 or worse, collinear, or with a repeated index) and contributes
@@ -17,15 +17,6 @@ FALLBACK_NORMAL = (0.0, 0.0, 1.0)
 
 #: Supplied normals are accepted when every one has a length within this of 1.
 UNIT_NORMAL_TOL = 1e-3
-
-#: Largest uncompressed size a single zip entry may inflate to (bytes); larger is refused as a zip bomb.
-MAX_ZIP_ENTRY_BYTES = 512 * 1024 * 1024
-
-#: Largest total uncompressed size of an archive (bytes).
-MAX_ZIP_TOTAL_BYTES = 2 * 1024 * 1024 * 1024
-
-#: Largest compression ratio of one entry; real JSON compresses ~4-10x, a bomb by 1000x and more.
-MAX_ZIP_RATIO = 200.0
 
 #: A part with fewer triangles than this at a decimation target is kept as it is.
 MIN_PART_TRIANGLES = 8
@@ -59,10 +50,6 @@ FRAME_QUANTILE = 0.01
 
 #: The bulk box is widened on every side by this fraction of its diagonal before parts are tested against it.
 FRAME_MARGIN = 0.1
-
-#: Largest triangle count a builtin model may be asked for (builtin:sphere:DETAIL and the like), checked before
-#: anything is allocated: 16M triangles take about 0.6 GB as float32 positions, normals and indices.
-MAX_BUILTIN_TRIANGLES = 16_000_000
 
 #: Per-corner normals (one per index) that agree within this (the largest component difference) share a vertex
 #: when the loader splits vertices where corners disagree.

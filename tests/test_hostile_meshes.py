@@ -99,8 +99,9 @@ def test_an_unwritable_cache_only_warns(tmp_path, monkeypatch):
 # 3. One-line errors ------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("source, message", [
     ("builtin:sphere:1", "builtin:sphere:1: detail must be >= 2"),
-    ("builtin:sphere:99999999", "over the 16,000,000 allowed (tolerances.MAX_BUILTIN_TRIANGLES); give a detail of "
-                                "at most 2000"),
+    # 16,000,000: limits.MAX_TRIANGLES's default; 2000: 4 * 2000**2 = 16M triangles, the largest sphere detail under it
+    ("builtin:sphere:99999999", "over the 16,000,000 allowed (SHADEBENCH_MAX_TRIANGLES); give a detail of "
+                                "at most 2000, or raise SHADEBENCH_MAX_TRIANGLES"),
     ("builtin:car:0", "builtin:car:0: detail must be >= 1"),
     ("builtin:torus:1", "builtin:torus:1: detail must be >= 3"),
 ])

@@ -1,8 +1,14 @@
-"""`shadebench fetch` against a local HTTP server on 127.0.0.1: success, checksum mismatch, cut download, and the
-CLI's progress lines and one-line errors."""
+"""`shadebench fetch` against a local HTTP server on 127.0.0.1: success, checksum mismatch, cut download, the
+CLI's progress lines and one-line errors, and (issue 20) downloads bounded by the manifest's sizes that leave no
+partial file on any exit."""
 import hashlib
 import http.server
+import os
+import signal
+import subprocess
+import sys
 import threading
+import time
 import zipfile
 from pathlib import Path
 
@@ -10,6 +16,7 @@ import pytest
 
 import meshes
 from meshes import MeshError, fetch
+from meshes.limits import LimitError
 
 
 class _Handler(http.server.SimpleHTTPRequestHandler):
@@ -147,3 +154,128 @@ def test_fetch_nissan_gtr_from_a_mirror(server, nissan_zip, tmp_path, monkeypatc
     assert len(list(folder.glob("part*.json"))) == 178
     model = meshes.load("nissan-gtr")
     assert (len(model.parts), model.triangle_count) == (178, 639_446)
+
+
+# Issue 20: downloads stop at the manifest's size (plus a margin) and leave no partial file on any exit ------------
+class _Endless(http.server.BaseHTTPRequestHandler):
+    """A server that never stops sending (no Content-Length), for at most 10 s; "promise" promises a terabyte;
+    "trickle" sends 4 KiB every 20 ms."""
+
+    def log_message(self, *args):
+        pass
+
+    def do_GET(self):
+        self.send_response(200)
+        if "promise" in self.path:
+            self.send_header("Content-Length", str(1 << 40))
+        self.end_headers()
+        block, pause = (b"\0" * 4096, 0.02) if "trickle" in self.path else (b"\0" * (1 << 16), 0.0)
+        deadline = time.monotonic() + 10
+        try:
+            while time.monotonic() < deadline:
+                self.wfile.write(block)
+                time.sleep(pause)
+        except OSError:  # the client stopped reading, as it should
+            pass
+
+
+@pytest.fixture
+def endless():
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _Endless)
+    httpd.daemon_threads = True
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    yield f"http://127.0.0.1:{httpd.server_address[1]}/"
+    httpd.shutdown()
+    httpd.server_close()
+
+
+def _source(tmp_path, monkeypatch, lines: str, name="big"):
+    manifest = tmp_path / f"{name}.sha256"  # an absolute manifest path is taken as it is
+    manifest.write_text(lines)
+    monkeypatch.setitem(fetch.SOURCES, name, fetch.Source(name, "http://unused/", str(manifest)))
+
+
+def test_a_server_that_never_stops_is_cut_at_the_manifests_size_and_leaves_nothing(endless, tmp_path, monkeypatch):
+    _source(tmp_path, monkeypatch, f"{'0' * 64}  100  endless.bin\n")
+    start = time.monotonic()
+    with pytest.raises(LimitError, match=r"endless\.bin: the server sent more than 65636 bytes, more than the 65636 "
+                                         r"bytes this file may have \(its size in the manifest plus 65536 bytes"):
+        fetch.fetch("big", tmp_path / "dest", base_url=endless)
+    assert time.monotonic() - start < 5  # it stopped, rather than waiting for the server's 10 s
+    assert list((tmp_path / "dest").iterdir()) == []  # no .part file
+
+
+def test_a_manifest_without_sizes_caps_a_download_at_the_file_limit(endless, tmp_path, monkeypatch):
+    _source(tmp_path, monkeypatch, f"{'0' * 64}  endless.bin\n")
+    monkeypatch.setenv("SHADEBENCH_MAX_FILE_BYTES", "100000")
+    with pytest.raises(LimitError, match=r"the server sent more than 100000 bytes, .*or SHADEBENCH_MAX_FILE_BYTES "
+                                         r"where it gives none\); stopped, check --base-url$"):
+        fetch.fetch("big", tmp_path / "dest", base_url=endless)
+    assert list((tmp_path / "dest").iterdir()) == []
+
+
+def test_a_promise_of_more_than_the_manifests_size_is_refused_before_reading(endless, tmp_path, monkeypatch):
+    _source(tmp_path, monkeypatch, f"{'0' * 64}  100  promise.bin\n")
+    with pytest.raises(LimitError, match=r"promise\.bin: the server promises 1099511627776 bytes, more than the 65636"):
+        fetch.fetch("big", tmp_path / "dest", base_url=endless)
+    assert list((tmp_path / "dest").iterdir()) == []
+
+
+def test_a_file_of_another_size_than_the_manifests_is_refused(server, tmp_path, monkeypatch):
+    root, url = server
+    (root / "a.json").write_bytes(b"12345")
+    _source(tmp_path, monkeypatch, f"{hashlib.sha256(b'12345').hexdigest()}  4  a.json\n")
+    with pytest.raises(MeshError, match=r"a\.json: 5 bytes received where the manifest expects 4; the file changed"):
+        fetch.fetch("big", tmp_path / "dest", base_url=url)
+
+
+def test_a_stale_part_file_left_by_sigkill_is_removed(server, small_source, tmp_path):
+    root, url = server
+    for name, data in small_source.items():
+        (root / name).write_bytes(data)
+    dest = tmp_path / "dest"
+    dest.mkdir()
+    os.mkfifo(dest / ".part1.json.part")  # what a killed fetch left, or worse: opening a FIFO would block
+    fetch.fetch("small", dest, base_url=url)
+    assert sorted(p.name for p in dest.iterdir()) == ["part1.json", "part2.json", "part3.json"]
+
+
+_FETCH = """
+import sys
+from pathlib import Path
+from meshes import fetch
+fetch.SOURCES["big"] = fetch.Source("big", "http://unused/", sys.argv[1])
+try:
+    fetch.fetch("big", Path(sys.argv[2]), base_url=sys.argv[3], timeout=30)
+except KeyboardInterrupt:
+    print("interrupted")
+    sys.exit(130)
+"""
+
+
+def test_sigterm_during_a_download_deletes_its_partial_file(endless, tmp_path):
+    manifest = tmp_path / "big.sha256"
+    manifest.write_text(f"{'0' * 64}  1000000000  trickle.bin\n")  # a large file: the cap is not what stops it
+    dest = tmp_path / "dest"
+    env = {**os.environ, "SHADEBENCH_DATA": str(tmp_path / "data")}
+    process = subprocess.Popen([sys.executable, "-c", _FETCH, str(manifest), str(dest), endless],
+                               cwd=Path(__file__).resolve().parents[1], env=env, stdout=subprocess.PIPE, text=True)
+    part = dest / ".trickle.bin.part"
+    try:
+        deadline = time.monotonic() + 20
+        while not (part.exists() and part.stat().st_size > 0):
+            assert time.monotonic() < deadline and process.poll() is None, "the download never started"
+            time.sleep(0.05)
+        process.send_signal(signal.SIGTERM)
+        out, _ = process.communicate(timeout=20)
+    finally:
+        process.kill()
+    assert (process.returncode, out) == (130, "interrupted\n")
+    assert not part.exists() and list(dest.iterdir()) == []
+
+
+def test_the_nissan_manifest_gives_every_files_size():
+    entries = fetch.SOURCES["nissan-gtr"].files()
+    # 178 parts, 22,610,820 bytes: the entries of ../shared/meshes/nissan-gtr.zip, whose SHA-256s match
+    assert len(entries) == 178 and sum(e.size for e in entries) == 22_610_820
+    assert max(e.size for e in entries) == 1_761_765

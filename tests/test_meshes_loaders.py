@@ -7,7 +7,6 @@ import pytest
 
 import meshes
 from meshes import MeshError, MeshWarning
-from meshes import tolerances as tol
 
 TRI = {"alias": "tri", "vertices": [0, 0, 0, 1, 0, 0, 0, 1, 0], "indices": [0, 1, 2],
        "Ka": [0, 0, 0], "Kd": [0.5, 0.5, 0.5], "Ks": [0.2, 0.2, 0.2], "Ns": 10, "d": 1.0}
@@ -79,7 +78,7 @@ def test_valid_normals_key_is_used_and_invalid_is_replaced(tmp_path):
     (json.dumps(part(indices=[0, 1.5, 2])), r"field 'indices' must hold only integers; found 1.5"),
     (json.dumps(part(vertices="0 0 0")), r"field 'vertices' must be a flat list of numbers, got str"),
     (json.dumps(part(Kd=[1, 2])), r"field 'Kd' must be a list of 3 numbers"),
-    (json.dumps(part(Ns="shiny")), r"field 'ns' must be a number"),
+    (json.dumps(part(Ns="shiny")), r"field 'Ns' must be a number"),
 ])
 def test_bad_part_is_one_clear_error_naming_file_and_field(tmp_path, data, message):
     z = write_zip(tmp_path / "bad.zip", {"part1.json": data})
@@ -114,7 +113,7 @@ def test_zip_slip_is_refused(tmp_path, name):
 
 
 def test_zip_bomb_is_refused(tmp_path, monkeypatch):
-    monkeypatch.setattr(tol, "MAX_ZIP_ENTRY_BYTES", 1 << 20)
+    monkeypatch.setenv("SHADEBENCH_MAX_FILE_BYTES", str(1 << 20))
     bomb = b'{"vertices": [' + b"0," * (1 << 20) + b"0]}"
     z = write_zip(tmp_path / "bomb.zip", {"part1.json": bomb})
     with pytest.raises(MeshError, match="would inflate to"):
