@@ -3,9 +3,10 @@ traceback, says it is a bug, and exits 1."""
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import warnings
-from pathlib import Path
 
 from reports.files import ShadebenchError
 
@@ -14,16 +15,20 @@ from .errors import is_user_error, one_line
 
 EXIT_BAD_INPUT = 2
 EXIT_BUG = 1
+#: Ctrl-C (SIGINT) and SIGTERM end a command with the shell's codes for them: 128 + the signal's number.
+EXIT_INTERRUPTED = 128 + signal.SIGINT
+EXIT_TERMINATED = 128 + signal.SIGTERM
 #: Where a bug is reported (README: the repository's issue tracker).
 REPORT_BUGS = "the shadebench repository's issue tracker"
 
 
-def _targets(text: str) -> list[float]:
-    try:
-        return [float(t) for t in text.split(",") if t.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--targets takes comma-separated fractions such as 0.02,0.1,1,4; "
-                                         f"got {text!r}") from None
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread as Ctrl-C is, so that the same clean-up runs (finished work is kept)."""
+
+
+def _terminate(signum, frame) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second SIGTERM during the clean-up ends the process
+    raise Terminated()
 
 
 def cmd_fetch(args) -> int:
@@ -59,6 +64,8 @@ def cmd_lod(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from meshes.lod import DECIMATORS, DEFAULT_METHOD, DEFAULT_TARGETS, FALLBACK, SUBDIVIDERS
+
+    from . import commands
     parser = argparse.ArgumentParser(
         prog="shadebench", description="What does shading accuracy cost? Per-vertex against per-fragment lighting "
                                        "across a ladder of mesh resolutions.")
@@ -68,7 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Download a named model's files from their public source at a pinned commit, "
                                    "verify the SHA-256 of each, and make --model NAME resolve to them.")
     p.add_argument("name", help="model name: nissan-gtr")
-    p.add_argument("--dest", type=Path, help="folder to put the files in (default: ~/.local/share/shadebench/NAME)")
+    p.add_argument("--dest", type=commands.absolute,
+                   help="folder to put the files in (default: ~/.local/share/shadebench/NAME)")
     p.add_argument("--base-url", help="fetch from this mirror instead of the public source")
     progress.add_quiet_option(p)
     p.set_defaults(func=cmd_fetch)
@@ -77,10 +85,11 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Weld and decimate below and subdivide above the original; print each "
                                    "level's requested and achieved triangles, vertices, geometric error, time "
                                    "and the parts that fell back to another method.")
-    p.add_argument("--model", default="builtin:car",
+    p.add_argument("--model", type=commands.model_source, default="builtin:car",
                    help="model: a .zip/folder/.json of parts, OBJ/PLY/STL/glTF, nissan-gtr, builtin:car (default)")
-    p.add_argument("--targets", type=_targets, default=list(DEFAULT_TARGETS),
-                   help="comma-separated fractions of the original triangle count; above 1 powers of 4 "
+    p.add_argument("--targets", type=commands.level_list("--targets"), default=tuple(DEFAULT_TARGETS),
+                   help="comma-separated fractions of the original triangle count (or labels: 2%%, original, "
+                        f"x4); above 1 powers of 4, at most x{commands.MAX_LEVEL:g} "
                         f"(default {','.join(f'{t:g}' for t in DEFAULT_TARGETS)})")
     p.add_argument("--method", choices=DECIMATORS, default=DEFAULT_METHOD,
                    help=f"decimation backend (default {DEFAULT_METHOD})")
@@ -117,11 +126,25 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     progress.set_quiet(getattr(args, "quiet", False))
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
+    try:
+        return _run(args)
+    finally:
+        if main_thread and previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run(args) -> int:
+    """The command, with every way it can end made one line and an exit code (see the module docstring)."""
     try:
         return args.func(args)
+    except Terminated:
+        sys.stderr.write("shadebench: interrupted (SIGTERM); finished work is kept\n")
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         sys.stderr.write("shadebench: interrupted; finished work is kept\n")
-        return 130
+        return EXIT_INTERRUPTED
     except ShadebenchError as e:  # bad input, raised where it entered
         sys.stderr.write(f"shadebench: error: {one_line(e)}\n")
         return EXIT_BAD_INPUT

@@ -3,12 +3,70 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
 
 from . import progress
+
+#: The largest LOD level a parser takes: x4096, six subdivision steps (each makes 4 triangles of one); whether
+#: a level fits is meshes.limits' to say (MAX_TRIANGLES, the free memory).
+MAX_LEVEL = 4096.0
+#: The most frames of one mode in a row a round (--batch, --batches), and the most rounds a case must have
+#: (--rounds): past these a case's first pass never ends on any renderer this runs on.
+MAX_BATCH = 1024
+MAX_ROUNDS = 10_000
+
+
+def absolute(text: str) -> Path:
+    """A path as the user gave it, made absolute where it enters (a relative one from the working folder): every
+    process that later reads it (the case-work helper, a Dask worker) then names the same file. Links are kept
+    as named (messages name what the user gave), and so is '..' (which the system resolves after a link)."""
+    try:
+        return Path(text).expanduser().absolute()
+    except (RuntimeError, OSError) as e:  # ~nobody (no such user), a working folder that is gone
+        raise argparse.ArgumentTypeError(f"{text!r} is not a usable path ({e})") from None
+
+
+def model_source(text: str) -> str:
+    """--model: a builtin or a fetched name as it is, any other text a path made absolute (absolute())."""
+    from meshes.fetch import SOURCES
+    if text.startswith("builtin:") or text in SOURCES:
+        return text
+    return str(absolute(text))
+
+
+def output_file(flag: str):
+    """A parser of a file to write (--out FILE.png, --json FILE): absolute, not a folder, and in a folder this
+    process can write in, checked before any work so that a long benchmark's result is not lost at the end."""
+    def parse(text: str) -> Path:
+        path = absolute(text)
+        if path.is_dir():
+            raise argparse.ArgumentTypeError(f"{path} is a folder; give a file name in it, e.g. {path / 'out'}")
+        _check_writable(path)
+        return path
+    parse.__name__ = flag.lstrip("-")  # argparse names the type in its own messages
+    return parse
+
+
+def _check_writable(path: Path) -> None:
+    """Refuse a file that could not be made: its nearest existing folder must be a folder this process can make
+    a file in (tried: a probe file is made and removed), as write_atomic would."""
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise argparse.ArgumentTypeError(f"cannot write {path}: {folder} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".shadebench-probe-")
+    except OSError as e:
+        raise argparse.ArgumentTypeError(f"cannot write {path}: no file can be made in {folder} "
+                                         f"({e.strerror or e})") from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -16,23 +74,40 @@ def parse_size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT such as 1280x720, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT such as 1280x720, got {_shown(text)}") from None
     if not (16 <= w <= 16384 and 16 <= h <= 16384):
-        raise argparse.ArgumentTypeError(f"size must be 16..16384 pixels a side, got {text!r}")
+        raise argparse.ArgumentTypeError(f"size must be 16..16384 pixels a side, got {_shown(text)}")
     return w, h
 
 
 def parse_lod(text: str) -> float:
-    """A level as its label ('2%', 'original', 'x4') or a fraction ('0.02', '1', '4'); finite and > 0."""
+    """A level as its label ('2%', 'original', 'x4') or a fraction ('0.02', '1', '4'); finite, > 0 and at most
+    MAX_LEVEL."""
     t = text.strip().lower()
     try:
         value = 1.0 if t == "original" else float(t[:-1]) / 100 if t.endswith("%") else \
             float(t[1:]) if t.startswith("x") else float(t)
     except ValueError:
         value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"--lod takes a level such as 2%, 0.02, original or x4; got {text!r}")
+    if not (math.isfinite(value) and 0 < value <= MAX_LEVEL):
+        raise argparse.ArgumentTypeError(f"--lod takes a level such as 2%, 0.02, original or x4 (> 0, at most "
+                                         f"x{MAX_LEVEL:g}); got {text!r}")
     return value
+
+
+def level_list(flag: str):
+    """A parser of comma-separated levels (each as parse_lod takes it), at least one."""
+    def parse(text: str) -> tuple[float, ...]:
+        items = [t for t in text.split(",") if t.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError(f"{flag} takes comma-separated levels such as 0.02,0.1,1,4 or "
+                                             f"2%,original,x4; got {text!r}")
+        try:
+            return tuple(parse_lod(t) for t in items)
+        except argparse.ArgumentTypeError as e:
+            raise argparse.ArgumentTypeError(f"{flag} {text!r}: {e}") from None
+    parse.__name__ = flag.lstrip("-")
+    return parse
 
 
 def load_scene_arg(path):
@@ -45,7 +120,10 @@ def cmd_render(args) -> int:
 
     from .images import save_png
     from shading import GLContext, Renderer
+    from shading.renderer import check_picture_memory
+    from shading.sampling import SINGLE
     scene = load_scene_arg(args.scene)
+    check_picture_memory(args.size or scene.resolution, SINGLE)  # before the model is read
     model = meshes.load(args.model)
     framed = meshes.framing(model, frame=args.frame)  # the original's, as the sweep frames every level
     if args.lod != 1.0:
@@ -77,7 +155,7 @@ def register(sub) -> None:
     from meshes.lod import DECIMATORS, DEFAULT_METHOD
     p = sub.add_parser("render", help="render one picture of a model to PNG",
                        description="Render a model headless with per-vertex or per-fragment lighting.")
-    p.add_argument("--model", default="builtin:car", help="model source (default builtin:car)")
+    p.add_argument("--model", type=model_source, default="builtin:car", help="model source (default builtin:car)")
     p.add_argument("--mode", choices=("vertex", "fragment"), required=True,
                    help="vertex: lighting per vertex (Gouraud); fragment: per fragment (Phong)")
     p.add_argument("--lod", type=parse_lod, default=1.0,
@@ -86,9 +164,9 @@ def register(sub) -> None:
                    help=f"decimation backend for --lod (default {DEFAULT_METHOD})")
     p.add_argument("--view", type=int, default=0, help="index of the scene's view (default 0)")
     p.add_argument("--size", type=parse_size, help="WIDTHxHEIGHT (default: the scene's resolution)")
-    p.add_argument("--scene", type=Path, help="scene TOML file (default: built-in scene, see shading/scene.py)")
+    p.add_argument("--scene", type=absolute, help="scene TOML file (default: built-in scene, see shading/scene.py)")
     _frame_argument(p)
-    p.add_argument("--out", type=Path, required=True, help="PNG file to write")
+    p.add_argument("--out", type=output_file("--out"), required=True, help="PNG file to write")
     p.set_defaults(func=cmd_render)
     register_run(sub)
     register_batches(sub)
@@ -96,27 +174,35 @@ def register(sub) -> None:
     register_gate(sub)
 
 
-def _positive(kind, name: str, *, zero: bool = False):
-    """A parser of a finite number > 0 (or >= 0)."""
+def _positive(kind, name: str, *, zero: bool = False, maximum=None):
+    """A parser of a finite number > 0 (or >= 0), at most `maximum` where given."""
     def parse(text: str):
         try:
             value = kind(text)
         except ValueError:
             value = None
-        if value is None or not math.isfinite(value) or value < 0 or (value == 0 and not zero):
+        # ints compare exactly (math.isfinite of a 400-digit int overflows); floats must be finite
+        if value is None or (isinstance(value, float) and not math.isfinite(value)) or value < 0 or \
+                (value == 0 and not zero):
             raise argparse.ArgumentTypeError(f"{name} takes a finite number {'>= 0' if zero else '> 0'}, got "
-                                             f"{text!r}")
+                                             f"{_shown(text)}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"{name} takes at most {maximum:,}, got {_shown(text)}")
         return value
     return parse
 
 
+def _shown(text: str) -> str:
+    """A command-line value as a message quotes it: a long one by its start and its length."""
+    return repr(text) if len(text) <= 40 else f"{text[:24]!r}... ({len(text)} characters)"
+
+
 def _sizes(text: str) -> list[tuple[int, int]]:
-    return [parse_size(t) for t in text.split(",") if t.strip()]
-
-
-def _fractions(text: str) -> tuple[float, ...]:
-    """Levels as fractions; a level given twice is merged, with a warning, by the ladder."""
-    return tuple(parse_lod(t) for t in text.split(",") if t.strip())
+    items = [t for t in text.split(",") if t.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError(f"--sizes takes comma-separated WIDTHxHEIGHT such as 640x360,1280x720; "
+                                         f"got {text!r}")
+    return [parse_size(t) for t in items]
 
 
 def _samplings(text: str) -> tuple[str, ...]:
@@ -150,6 +236,8 @@ def cmd_run(args) -> int:
                               rounds=args.rounds)
     start = time.perf_counter()
     folder = run_sweep(config, log=(lambda message: None) if args.quiet else print)
+    if args.batch is not None:
+        _warn_cut_batches(folder, config.plan)
     print(f"{folder}: results.json, results.csv, regions.csv, answer.json, renders/ in "
           f"{time.perf_counter() - start:.0f} s")
     if not args.no_report:
@@ -161,6 +249,21 @@ def cmd_run(args) -> int:
                              f"`shadebench report {folder}` retries it\n")
             raise
     return 0
+
+
+def _warn_cut_batches(folder: Path, plan) -> None:
+    """One warning where cases were timed with fewer frames a round than --batch asked for, and why (a round may
+    take at most --budget / --rounds seconds: bench.timing)."""
+    import warnings
+
+    from reports.schema import read_results
+    batches = [r.get("batch") for r in read_results(folder)["rows"] if r.get("mode") == "vertex"]
+    cut = [b for b in batches if isinstance(b, int) and b < plan.batch]
+    if cut:
+        span = f"{min(cut)}" if min(cut) == max(cut) else f"{min(cut)} to {max(cut)}"
+        warnings.warn(f"--batch {plan.batch}: {len(cut)} of {len(batches)} case(s) ran with a batch of {span}: a "
+                      f"round may take at most --budget / --rounds = {plan.budget / plan.min_rounds:.3g} s, so "
+                      "slower frames get fewer; raise --budget for larger batches", stacklevel=2)
 
 
 def _timing_arguments(p) -> None:
@@ -177,19 +280,23 @@ def _timing_arguments(p) -> None:
                         "comparisons the answer has not decided get more rounds until every one is decided or "
                         f"this is spent (default {TOTAL_PER_BUDGET:g} x --budget a case; quick "
                         f"{QUICK_TOTAL_BUDGET:g} s)")
-    p.add_argument("--batch", type=_positive(int, "--batch"), metavar="N",
-                   help=f"frames of one mode in a row in each round (default {DEFAULT_PLAN.batch}; a case whose "
-                        "round would not fit its budget gets fewer); to check that the ratio does not depend on it")
-    p.add_argument("--rounds", "--frames", dest="rounds", type=_positive(int, "--rounds"), metavar="N",
-                   help=f"at least N timing rounds a case (default {DEFAULT_PLAN.min_rounds}, the fewest for a 95%% "
-                        "interval; the gate refuses runs with fewer); --frames is its old name")
+    p.add_argument("--batch", type=_positive(int, "--batch", maximum=MAX_BATCH), metavar="N",
+                   help=f"frames of one mode in a row in each round (default {DEFAULT_PLAN.batch}, at most "
+                        f"{MAX_BATCH}; a case whose round would not fit its budget gets fewer, with a warning); to "
+                        "check that the ratio does not depend on it")
+    p.add_argument("--rounds", "--frames", dest="rounds", type=_positive(int, "--rounds", maximum=MAX_ROUNDS),
+                   metavar="N", help=f"at least N timing rounds a case (default {DEFAULT_PLAN.min_rounds}, the fewest "
+                                     f"for a 95%% interval, at most {MAX_ROUNDS:,}; the gate refuses runs with "
+                                     "fewer); --frames is its old name")
 
 
 def timing_plan(plan, *, precision=None, budget=None, batch=None, rounds=None):
-    """The plan with --precision, --budget, --batch and --rounds applied (None: as the plan has it)."""
+    """The plan with --precision, --budget, --batch and --rounds applied (None: as the plan has it); max_rounds
+    rises with --rounds, in the same step (a plan with min_rounds over max_rounds is refused)."""
     changes = {"precision": precision, "budget": budget, "batch": batch, "min_rounds": rounds}
-    plan = replace(plan, **{k: v for k, v in changes.items() if v is not None})
-    return replace(plan, max_rounds=max(plan.max_rounds, plan.min_rounds))
+    changes = {k: v for k, v in changes.items() if v is not None}
+    changes["max_rounds"] = max(plan.max_rounds, changes.get("min_rounds", plan.min_rounds))
+    return replace(plan, **changes)
 
 
 def register_run(sub) -> None:
@@ -203,15 +310,16 @@ def register_run(sub) -> None:
                                    "reference of the finest level, split each error by cause (shading, geometry, "
                                    "sampling), and write DIR/results.json, results.csv, answer.json, renders/, "
                                    "report.html and summary.md. Results are saved as each case finishes.")
-    p.add_argument("--model", default=None, help="model source (default builtin:car)")
-    p.add_argument("--scene", type=Path, help="scene TOML file (default: built-in scene)")
+    p.add_argument("--model", type=model_source, default=None, help="model source (default builtin:car)")
+    p.add_argument("--scene", type=absolute, help="scene TOML file (default: built-in scene)")
     _frame_argument(p)
-    p.add_argument("--out", type=Path, default=Path("out"), help="results folder (default out)")
+    p.add_argument("--out", type=absolute, default="out", help="results folder (default out)")
     p.add_argument("--quick", action="store_true",
                    help="a short sweep: 3 levels (5%%, 25%%, original), samples 1 and ssaa4, 640x360; 0.7 s a case in the "
                         "first pass, 22 s of timed frames in all")
     p.add_argument("--sizes", type=_sizes, help="comma-separated WIDTHxHEIGHT (default: the scene's resolution)")
-    p.add_argument("--lods", type=_fractions, help="comma-separated levels, e.g. 0.02,0.1,1,4,16 or 2%%,original,x4")
+    p.add_argument("--lods", type=level_list("--lods"),
+                   help=f"comma-separated levels, e.g. 0.02,0.1,1,4,16 or 2%%,original,x4 (at most x{MAX_LEVEL:g})")
     p.add_argument("--method", choices=DECIMATORS, default=None,
                    help=f"decimation backend (default {DEFAULT_METHOD}, falling back to pymeshlab per stalled part)")
     p.add_argument("--samples", type=_samplings, metavar="LIST",
@@ -244,7 +352,7 @@ def register_report(sub) -> None:
                        description="Turn DIR/results.json and DIR/renders/ into a self-contained HTML page "
                                    "(pictures embedded, no network) and a markdown summary. An interrupted run's "
                                    "report lists the cases that are missing.")
-    p.add_argument("folder", type=Path, help="results folder written by `shadebench run`")
+    p.add_argument("folder", type=absolute, help="results folder written by `shadebench run`")
     p.set_defaults(func=cmd_report)
 
 
@@ -294,17 +402,18 @@ def register_batches(sub) -> None:
                                    "ratio with "
                                    "its 95%% interval. Steady-state frames give intervals that overlap; exit 1 "
                                    "when they do not.")
-    p.add_argument("--model", default="builtin:car", help="model source (default builtin:car)")
+    p.add_argument("--model", type=model_source, default="builtin:car", help="model source (default builtin:car)")
     p.add_argument("--lod", type=parse_lod, default=1.0, help="LOD level (default original)")
     p.add_argument("--view", type=int, default=0, help="index of the scene's view (default 0)")
     p.add_argument("--size", type=parse_size, default=(640, 360), help="WIDTHxHEIGHT (default 640x360)")
     p.add_argument("--samples", default="1", help="one sampling: 1, msaa4, ssaa4 ... (default 1)")
-    p.add_argument("--scene", type=Path, help="scene TOML file (default: built-in scene)")
-    p.add_argument("--batches", type=lambda t: tuple(_positive(int, "--batches")(x) for x in t.split(",")),
+    p.add_argument("--scene", type=absolute, help="scene TOML file (default: built-in scene)")
+    p.add_argument("--batches", type=lambda t: tuple(_positive(int, "--batches", maximum=MAX_BATCH)(x)
+                                                     for x in t.split(",")),
                    default=BATCHES, help="comma-separated batch sizes (default 1,2,4,8)")
     p.add_argument("--no-lead-in", action="store_true",
                    help="no untimed lead-in frame before each batch (to see what it fixes)")
-    p.add_argument("--json", type=Path, help="also write the result to this JSON file")
+    p.add_argument("--json", type=output_file("--json"), help="also write the result to this JSON file")
     p.set_defaults(func=cmd_batches)
 
 
@@ -333,8 +442,8 @@ def register_gate(sub) -> None:
                                    "the table and writes DIR/gate.md and DIR/gate.json. Exit 0: nothing "
                                    "regressed; 1: something did; 2: bad input or a baseline of another renderer "
                                    "or scene.")
-    p.add_argument("--baseline", type=Path, required=True, metavar="FILE", help="baseline file, e.g. bench/baselines/NAME.json")
-    p.add_argument("--current", type=Path, required=True, metavar="DIR", help="results folder of the run to gate")
+    p.add_argument("--baseline", type=absolute, required=True, metavar="FILE", help="baseline file, e.g. bench/baselines/NAME.json")
+    p.add_argument("--current", type=absolute, required=True, metavar="DIR", help="results folder of the run to gate")
     p.add_argument("--time-tolerance", type=_fraction("--time-tolerance"), default=DEFAULT_TIME_TOLERANCE,
                    metavar="FRACTION", help=f"relative slow-down allowed beyond noise (default {DEFAULT_TIME_TOLERANCE})")
     p.add_argument("--ssim-tolerance", type=_fraction("--ssim-tolerance"), default=DEFAULT_SSIM_TOLERANCE,
@@ -345,6 +454,6 @@ def register_gate(sub) -> None:
                        description="Keep what the gate needs of a finished run (the cases, accuracy metrics, "
                                    "per-round timing ratios, renderer string and scene) in one JSON file, to "
                                    "commit under bench/baselines/.")
-    p.add_argument("--from", dest="source", type=Path, required=True, metavar="DIR", help="results folder of a finished run")
-    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="baseline file to write, e.g. bench/baselines/NAME.json")
+    p.add_argument("--from", dest="source", type=absolute, required=True, metavar="DIR", help="results folder of a finished run")
+    p.add_argument("--out", type=output_file("--out"), required=True, metavar="FILE", help="baseline file to write, e.g. bench/baselines/NAME.json")
     p.set_defaults(func=cmd_baseline)

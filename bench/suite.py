@@ -21,6 +21,7 @@ import argparse
 import contextlib
 import json
 import logging
+import os
 import sys
 import time
 import uuid
@@ -39,10 +40,15 @@ from .suite_tasks import build_ladder, read_attempts, run_slice
 
 #: Seconds between looks at the slices' results (the progress bar) and at the cluster.
 POLL_SECONDS = 0.5
-#: Seconds to reach a --scheduler, and for a GPU worker to join.
+#: Seconds to reach a --scheduler (its answer included: a server that accepts and never speaks is refused in
+#: this time), and for a GPU worker to join.
 CONNECT_TIMEOUT = 20
 WORKER_TIMEOUT = 60
 SUITE_KIND = "shadebench-suite"
+#: The schemes of a scheduler on other machines (distributed.comm); inproc:// lives inside one process.
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss")
+#: The most worker processes an embedded cluster gets: one a CPU core (each draws and times on its own).
+MAX_WORKERS = max(os.cpu_count() or 1, 1)
 
 
 @dataclass(frozen=True)
@@ -136,18 +142,62 @@ def _has_bokeh() -> bool:
     return importlib.util.find_spec("bokeh") is not None
 
 
+def scheduler_address(text: str) -> str:
+    """--scheduler: a Dask scheduler's address, SCHEME://HOST:PORT (HOST:PORT means tcp://), checked before
+    anything is made; returned with its scheme."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+    form = f"a Dask scheduler's address such as tcp://10.0.0.5:8786 (SCHEME://HOST:PORT, SCHEME one of " \
+           f"{', '.join(SCHEDULER_SCHEMES)})"
+    try:
+        scheme, location = parse_address(text.strip(), strict=False)
+        if scheme not in SCHEDULER_SCHEMES:
+            raise ValueError(f"{scheme}:// is not a scheme of a scheduler on other machines")
+        host, port = parse_host_port(location)
+    except (ValueError, TypeError) as e:
+        raise argparse.ArgumentTypeError(f"--scheduler takes {form}; got {text!r} ({e})") from None
+    if not host or not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(f"--scheduler takes {form}; got {text!r} (no host, or a port outside "
+                                         "1..65535)")
+    return f"{scheme}://{location}"
+
+
+_HOW_TO_START = ("start one with `dask scheduler` and its workers with `dask worker ADDRESS --resources GPU=1 "
+                 "--nthreads 1`")
+
+
+def probe_scheduler(address: str, timeout: float) -> None:
+    """Refuse (BenchError), within `timeout` seconds, an address where no Dask scheduler answers: Client's own
+    timeout bounds the connection, not a server that accepts it and never speaks."""
+    import asyncio
+
+    from distributed.core import rpc
+
+    async def identity():
+        async with rpc(address) as remote:
+            return await remote.identity()
+    try:
+        found = asyncio.run(asyncio.wait_for(identity(), timeout))
+    except Exception as e:  # refused, timed out, or not the Dask protocol: all mean no scheduler there
+        why = f"no answer in {timeout:g} s" if isinstance(e, TimeoutError) else one_line(e) or type(e).__name__
+        raise BenchError(f"--scheduler {address}: no Dask scheduler answers there ({why}); {_HOW_TO_START}") \
+            from None
+    if not isinstance(found, dict) or found.get("type") != "Scheduler":
+        raise BenchError(f"--scheduler {address}: a Dask {found.get('type') if isinstance(found, dict) else '?'} "
+                         f"answers there, not a scheduler; give the scheduler's address")
+
+
 @contextlib.contextmanager
 def cluster(scheduler: str | None, workers: int):
     """A Dask client: of the cluster at `scheduler`, else of an embedded LocalCluster of `workers` worker
     processes, one thread each, each with the resource GPU=1. Yields (client, description)."""
     from distributed import Client, LocalCluster
     if scheduler:
+        probe_scheduler(scheduler, CONNECT_TIMEOUT)
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT)
-        except (OSError, TimeoutError) as e:
-            raise BenchError(f"--scheduler {scheduler}: no Dask scheduler answers there ({e}); start one with "
-                             "`dask scheduler` and its workers with `dask worker ADDRESS --resources GPU=1 "
-                             "--nthreads 1`") from None
+        except (OSError, TimeoutError, ValueError) as e:
+            raise BenchError(f"--scheduler {scheduler}: no Dask scheduler answers there ({one_line(e)}); "
+                             f"{_HOW_TO_START}") from None
         with client:
             yield client, f"the Dask cluster at {scheduler}"
         return
@@ -244,23 +294,38 @@ def _short(worker: str | None) -> str:
     return str(worker).replace("tcp://", "")
 
 
-def execute(suite: Suite, todo: list[Slice], run: str, *, scheduler, workers: int, out: Path, log) -> Executed:
-    """Run the slices on the cluster and wait for them; failures are collected, not raised."""
+@dataclass
+class Connection:
+    """A Dask client ready for a suite's tasks: its description, its GPU workers, and the LOD cache the workers
+    share (DIR/cache on an existing cluster, whose machines share DIR's disk; this machine's otherwise)."""
+
+    client: object
+    described: str
+    cache: Path
+
+
+@contextlib.contextmanager
+def connected(scheduler: str | None, workers: int, out: Path, log):
+    """The cluster (cluster()) once a GPU worker is there, as a Connection; nothing is written before."""
     import meshes.cache
-    cache = out / "cache" if scheduler else meshes.cache.cache_dir().resolve()
-    done = Executed()
     with cluster(scheduler, workers) as (client, described):
-        done.cluster = described
         found = gpu_workers(client)
         log(f"{described}: {len(found)} GPU worker(s): {', '.join(sorted(found))}")
         log(dashboard_line(client))
-        tracker = Tracker(todo, run)  # before the tasks start: the cases already there are not this run's
-        ladders, slices = submit(client, suite, todo, run, cache)
-        follow(client, {**ladders, **slices}, tracker, sum(s.cases for s in todo) - tracker.start)
-        done.cases = tracker.per_worker()
-        done.ladders = _gather({f"ladder of {m}": f for m, f in ladders.items()}, done.failures)
-        done.ladders = {name[len("ladder of "):]: result for name, result in done.ladders.items()}
-        done.results = list(_gather(slices, done.failures).values())
+        yield Connection(client, described, out / "cache" if scheduler else meshes.cache.cache_dir().resolve())
+
+
+def execute(connection: Connection, suite: Suite, todo: list[Slice], run: str, log) -> Executed:
+    """Run the slices on the cluster and wait for them; failures are collected, not raised."""
+    client = connection.client
+    done = Executed(cluster=connection.described)
+    tracker = Tracker(todo, run)  # before the tasks start: the cases already there are not this run's
+    ladders, slices = submit(client, suite, todo, run, connection.cache)
+    follow(client, {**ladders, **slices}, tracker, sum(s.cases for s in todo) - tracker.start)
+    done.cases = tracker.per_worker()
+    done.ladders = _gather({f"ladder of {m}": f for m, f in ladders.items()}, done.failures)
+    done.ladders = {name[len("ladder of "):]: result for name, result in done.ladders.items()}
+    done.results = list(_gather(slices, done.failures).values())
     for model, ladder in done.ladders.items():
         levels = ", ".join(f"{lv['lod']} {lv['triangles']:,}" for lv in ladder["levels"])
         log(f"ladder of {model} ({levels} triangles): {ladder['seconds']:.1f} s on {ladder['worker']}")
@@ -414,9 +479,12 @@ class Outcome:
 def run_suite(suite: Suite, out, *, scheduler: str | None = None, workers: int = 1, resume: bool = False,
               force: bool = False, log=print) -> Outcome:
     """Run the suite into `out` (see the module docstring); returns what happened. Failed tasks do not raise:
-    they are in Outcome.failures (the cases that finished are merged and reported all the same)."""
+    they are in Outcome.failures (the cases that finished are merged and reported all the same). The folder
+    holds the suite (DIR/suite.json) only once the cluster answers: a refused or silent --scheduler leaves it
+    as it was, and a folder made for this run is removed again."""
     started, when = time.perf_counter(), datetime.now(timezone.utc).isoformat(timespec="seconds")
     out = Path(out).expanduser().resolve()
+    made = not out.exists()
     lock = prepare(out, suite, resume=resume, force=force)
     try:
         slices = plan_slices(suite, out)
@@ -424,12 +492,16 @@ def run_suite(suite: Suite, out, *, scheduler: str | None = None, workers: int =
         run = f"{datetime.now(timezone.utc):%Y%m%dT%H%M%S}-{uuid.uuid4().hex[:6]}"
         cases = sum(s.cases for s in slices)
         record = {"id": run, "started": when, "finished": None, "cases": cases}
-        write_index(out, suite, record)  # at once: an interrupted suite is a suite, which --resume finishes
         log(f"suite {suite.name}: {len(suite.models)} model(s), {len(slices)} slice(s), {cases} case(s); "
             f"{len(todo)} slice(s) to run" + (f", {len(slices) - len(todo)} complete" if len(todo) < len(slices)
                                               else ""))
-        executed = execute(suite, todo, run, scheduler=scheduler, workers=workers, out=out, log=log) if todo \
-            else Executed()
+        executed = Executed()
+        if not todo:
+            write_index(out, suite, record)
+        else:
+            with connected(scheduler, workers, out, log) as connection:
+                write_index(out, suite, record)  # at once: an interrupted suite is a suite, which --resume finishes
+                executed = execute(connection, suite, todo, run, log)
         _show_warnings(executed)
         merged = merge_all(suite, slices, executed.ladders, out)
         table, reruns = worker_table(todo, run, executed)
@@ -439,9 +511,22 @@ def run_suite(suite: Suite, out, *, scheduler: str | None = None, workers: int =
                           executed.cluster, cases, time.perf_counter() - started, executed.ladders)
         write_index(out, suite, {**record, **_record(outcome)}, outcome.merged)
         write_reports(outcome)
-    finally:
+    except BaseException:
         lock.close()
+        if made:
+            _remove_if_unused(out)
+        raise
+    lock.close()
     return outcome
+
+
+def _remove_if_unused(out: Path) -> None:
+    """Remove a folder this run made and left holding nothing but its lock (the cluster never answered)."""
+    from reports.suite import SUITE_INDEX
+    with contextlib.suppress(OSError):
+        if not (out / SUITE_INDEX).exists() and {p.name for p in out.iterdir()} <= {".lock"}:
+            (out / ".lock").unlink(missing_ok=True)
+            out.rmdir()
 
 
 def _show_warnings(executed: Executed) -> None:
@@ -492,18 +577,19 @@ def write_reports(outcome: Outcome) -> None:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The `suite` command's arguments, on its (sub)parser."""
     from .progress import add_quiet_option
-    parser.add_argument("suite", type=Path, help="suite file (TOML; see examples/suite.toml and bench/suite_file.py)")
-    parser.add_argument("--out", type=Path, required=True, metavar="DIR",
+    parser.add_argument("suite", type=_path, help="suite file (TOML; see examples/suite.toml and bench/suite_file.py)")
+    parser.add_argument("--out", type=_path, required=True, metavar="DIR",
                         help="suite folder: DIR/<model>/ per model as `run` writes it, DIR/report.html and "
                              "DIR/summary.md comparing them, DIR/suite.json (on the workers' shared disk with "
                              "--scheduler)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
+    parser.add_argument("--scheduler", type=scheduler_address, metavar="ADDRESS",
                         help="run the cases on the existing Dask cluster at ADDRESS (tcp://HOST:PORT), whose GPU "
                              "workers were started with `dask worker ADDRESS --resources GPU=1 --nthreads 1` "
                              "(default: an embedded cluster on this machine)")
     parser.add_argument("--workers", type=_count, metavar="N",
                         help="worker processes of the embedded cluster, each timing one case at a time with its "
-                             "own GL context (default 1: one per GPU; more share this machine's GPU)")
+                             f"own GL context (default 1: one per GPU; more share this machine's GPU; at most "
+                             f"{MAX_WORKERS}, one a CPU core)")
     parser.add_argument("--resume", action="store_true",
                         help="keep the finished cases in --out and run only the missing ones (refused when the "
                              "suite's models, scenes, sizes, samplings, levels or timing differ)")
@@ -530,9 +616,17 @@ def _count(text: str) -> int:
         value = int(text)
     except ValueError:
         value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"--workers takes a whole number >= 1, got {text!r}")
+    if not 1 <= value <= MAX_WORKERS:
+        shown = repr(text) if len(text) <= 40 else f"{text[:24]!r}... ({len(text)} characters)"
+        raise argparse.ArgumentTypeError(f"--workers takes a whole number from 1 to {MAX_WORKERS} (this machine's "
+                                         f"CPU cores: each worker draws and times on its own), got {shown}")
     return value
+
+
+def _path(text: str) -> Path:
+    """A path argument made absolute where it enters (bench.commands.absolute): the workers run elsewhere."""
+    from .commands import absolute
+    return absolute(text)
 
 
 def cmd_suite(args) -> int:

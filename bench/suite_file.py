@@ -91,8 +91,10 @@ def _scene_identity(scene) -> dict:
 
 
 def load_suite(path) -> Suite:
-    """A Suite from a TOML file (see the module docstring); every bad key is one BenchError naming it."""
-    path = Path(path)
+    """A Suite from a TOML file (see the module docstring); every bad key is one BenchError naming it. The path
+    is made absolute where it enters, and so is every path in the file (from the file's folder): the workers
+    that read them run elsewhere."""
+    path = Path(path).expanduser().resolve()
     data = _read_toml(path)
     _check_keys(data, ("suite", "model"), f"{path}", "the file's top level")
     table = data.get("suite", {})
@@ -218,7 +220,7 @@ def _samplings(value, where: str) -> tuple[str, ...]:
 
 
 def _levels(value, where: str) -> tuple[float, ...]:
-    from .commands import parse_lod
+    from .commands import MAX_LEVEL, parse_lod
     out = []
     for item in _list(value, f"{where} levels", "fractions or labels such as 0.05, \"5%\", \"x4\""):
         if isinstance(item, bool) or not isinstance(item, (str, int, float)):
@@ -227,7 +229,7 @@ def _levels(value, where: str) -> tuple[float, ...]:
             level = parse_lod(str(item))
         except argparse.ArgumentTypeError:
             raise BenchError(f"{where} levels: {item!r} is not a level; give a fraction > 0 such as 0.05, or "
-                             "\"5%\", \"original\", \"x4\"") from None
+                             f"\"5%\", \"original\", \"x4\" (at most x{MAX_LEVEL:g})") from None
         if level > 1 and abs(math.log(level, 4) - round(math.log(level, 4))) > 1e-9:
             raise BenchError(f"{where} levels: {item!r}: above the original a level is a power of 4 (x4, x16)")
         out.append(level)
@@ -241,6 +243,11 @@ def _targets(value, where: str) -> tuple[float, ...]:
     return tuple(sorted(set(float(v) for v in items)))
 
 
+def _timing_maxima() -> dict:
+    from .commands import MAX_BATCH, MAX_ROUNDS
+    return {"batch": MAX_BATCH, "min_rounds": MAX_ROUNDS, "warmup": MAX_BATCH}
+
+
 def _plan(timing, quick: bool, where: str):
     """The timing plan: quick's or the full one, with [suite.timing]'s fields replaced."""
     from .sweep import DEFAULT_PLAN, QUICK_PLAN
@@ -249,11 +256,15 @@ def _plan(timing, quick: bool, where: str):
     base = QUICK_PLAN if quick else DEFAULT_PLAN
     kinds = {f.name: type(getattr(base, f.name)) for f in fields(base)}
     _check_keys(timing, kinds, f"{where.replace('[suite]', '[suite.timing]')}", "[suite.timing]")
+    maxima = _timing_maxima()
     for key, value in timing.items():
         number = not isinstance(value, bool) and isinstance(value, (int, float))
         if not number or (kinds[key] is int and not isinstance(value, int)):
             raise BenchError(f"{where} timing.{key} must be {'an integer' if kinds[key] is int else 'a number'}, "
                              f"got {value!r}")
+        if key in maxima and value > maxima[key]:
+            raise BenchError(f"{where} timing.{key} is {value:,}; at most {maxima[key]:,} (as on the "
+                             "command line: past it a case's first pass would not end)")
     try:
         return replace(base, **timing)
     except ValueError as e:
@@ -325,7 +336,7 @@ def _source(text: str, path: Path, where: str) -> tuple[str, str]:
         registered = resolve_registered(text)
     except MeshError as e:
         return text, str(e)
-    found = registered or _path(text, path, f"{where} source")
+    found = registered.expanduser().resolve() if registered else _path(text, path, f"{where} source")
     return str(found), "" if found.exists() else f"{found} does not exist"
 
 

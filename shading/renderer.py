@@ -256,6 +256,26 @@ class _Target:
         self._objects.clear()
 
 
+def picture_memory(size: tuple[int, int], sampling: Sampling) -> int:
+    """Bytes a Renderer of `size` at `sampling` allocates for its pictures: per mode a target (a native-size
+    RGBA8 + depth framebuffer, and the multisampled or supersampled one it is drawn in), at
+    meshes.limits.PICTURE_BYTES_PER_SAMPLE a sample (which counts the read-back too), and a float64 RGB copy
+    of the read-back picture (24 bytes a pixel)."""
+    from meshes.limits import PICTURE_BYTES_PER_SAMPLE
+    w, h = (int(v) for v in size)
+    drawn = 1 + (sampling.samples if sampling.kind != "single" else 0)
+    return w * h * (len(MODES) * drawn * PICTURE_BYTES_PER_SAMPLE + 3 * 8)
+
+
+def check_picture_memory(size: tuple[int, int], sampling: Sampling = SINGLE) -> None:
+    """Refuse (meshes.limits.LimitError, one line naming the size and the figures), before any GL work, a
+    picture whose framebuffers (picture_memory) would not fit in the memory this machine has free."""
+    from meshes.limits import check_memory
+    w, h = (int(v) for v in size)
+    check_memory(picture_memory((w, h), sampling), f"a {w}x{h} picture at sampling {sampling.name}",
+                 "give a smaller size or fewer samples")
+
+
 class Renderer:
     """Draws GPUMeshes of a scene into an offscreen RGBA8 framebuffer of `size` (width, height), with
     `sampling` samples a pixel (shading.sampling: one, MSAA or SSAA; read() returns the resolved picture)."""
@@ -267,6 +287,7 @@ class Renderer:
         self.size = tuple(int(v) for v in (size or scene.resolution))
         if min(self.size) < 1 or max(self.size) > 16384:
             raise ShadingError(f"render size must be 1..16384 pixels a side, got {self.size[0]}x{self.size[1]}")
+        check_picture_memory(self.size, sampling)
         self.sampling = sampling
         self.programs = ProgramCache(self.ctx)
         # One target per mode, made on its first frame, so that each mode's last frame stays readable after

@@ -203,11 +203,19 @@ def _non_finite(data, where: str) -> None:
 
 
 def read_toml(path: Path, what: str, error: type[Exception] = ShadingError) -> dict:
-    """A TOML file (a scene file, a suite file: `what`), or `error` naming the file and what is wrong."""
+    """A TOML file (a scene file, a suite file: `what`), or `error` naming the file and what is wrong. Only a
+    regular file is read, and at most meshes.limits.MAX_FILE_BYTES of it (a FIFO or /dev/zero is refused, not
+    waited on or read without end)."""
+    from meshes import MeshError
+    from meshes.limits import read_regular
     try:
-        return tomllib.loads(path.read_text())
+        data = read_regular(path)
     except OSError as e:
-        raise error(f"{path}: cannot read the {what} file ({e.strerror})") from None
+        raise error(f"{path}: cannot read the {what} file ({e.strerror or e})") from None
+    except MeshError as e:  # meshes.limits.LimitError: not a regular file, or too large
+        raise error(f"cannot read the {what} file: {e}") from None
+    try:
+        return tomllib.loads(data.decode("utf-8"))
     except UnicodeDecodeError:
         raise error(f"{path}: not UTF-8 text; a {what} file is TOML text") from None
     except tomllib.TOMLDecodeError as e:
@@ -216,8 +224,9 @@ def read_toml(path: Path, what: str, error: type[Exception] = ShadingError) -> d
 
 def load_scene(path) -> Scene:
     """A Scene from a TOML file (see the module docstring); unknown keys, wrong types and non-finite numbers
-    are an error naming the file and the key."""
-    path = Path(path)
+    are an error naming the file and the key. The path is made absolute where it enters (a relative one is taken
+    from the working folder), so that the scene's `source` names the same file from any process."""
+    path = Path(path).expanduser().absolute()
     data = read_toml(path, "scene")
     known = {f.name for f in fields(Scene)} - {"source"}
     unknown = sorted(set(data) - known)
@@ -330,6 +339,24 @@ def region_parts(scene: Scene, part_names) -> tuple[dict[str, list[int]], list[s
         if not (default and regions[region]):
             unmatched += [f"{region}: {p}" for p, found in hits.items() if not found]
     return regions, unmatched
+
+
+def regions_warning(scene: Scene, model_name: str, parts: dict, unmatched: list[str]) -> str | None:
+    """The one warning about regions that match nothing on a model, or None.
+
+    parts, unmatched : what region_parts returned. With the default regions (DEFAULT_REGIONS, as the default
+    scene has them), a model that has none of a car's part names (builtin:sphere) is told so once, briefly,
+    and a model that has some is told which default regions it lacks; a scene's own regions name each pattern
+    that matched no part."""
+    if scene.regions == DEFAULT_REGIONS:
+        empty = [name for name in DEFAULT_REGIONS if name != "all" and not parts.get(name)]
+        if len(empty) == len(DEFAULT_REGIONS) - 1:
+            return (f"{model_name} has none of the default regions (a car's part names); only `all` is measured "
+                    "(a scene file's [regions] names its parts)")
+        return f"{model_name} has no part of the default region(s) {', '.join(empty)}" if empty else None
+    if unmatched:
+        return f"region pattern(s) matching no part of {model_name}: {', '.join(unmatched)}"
+    return None
 
 
 def _make(cls, values: dict, where: str):

@@ -77,6 +77,10 @@ BAD = [
     ("[suite.timing]\nbatch = 1.5" + CAR, "[suite] timing.batch must be an integer"),
     ('[suite.timing]\nbudget = "1"' + CAR, "[suite] timing.budget must be a number"),
     ("[suite.timing]\nbatch = 0" + CAR, "[suite] timing: timing plan needs"),
+    ("[suite.timing]\nbatch = 100000" + CAR, "[suite] timing.batch is 100,000; at most 1,024"),  # MAX_BATCH
+    ("[suite.timing]\nmin_rounds = 10001" + CAR, "[suite] timing.min_rounds is 10,001; at most 10,000"),
+    ("[suite]\nlevels = [1048576]" + CAR, "[suite] levels: 1048576 is not a level; give a fraction > 0 such as "
+                                          "0.05, or \"5%\", \"original\", \"x4\" (at most x4096)"),
     ('[[model]]\nsource = "builtin:boat"', "[[model]] 1 source 'builtin:boat': no such builtin"),
     ('[[model]]\nsource = "missing.zip"', "missing.zip does not exist"),
     ("[[model]]\nsource = 3", "[[model]] 1 source must be a non-empty string"),
