@@ -20,9 +20,8 @@ from shading import MODES
 from .errors import BenchError
 from .stats import ratio_of_medians
 from .timing import MIN_ROUNDS
-from reports.schema import CASE, KEY, case_key, check_rows, row_key
-
-from .store import read_json, read_results
+from reports.schema import (CASE, DOCUMENT_FIELDS, GATE_FIELDS, KEY, case_key, check, check_rows, obj, read_json,
+                            read_results, row_key)
 
 BASELINE_KIND = "shadebench baseline"
 BASELINE_SCHEMA = 2
@@ -65,7 +64,7 @@ def make_baseline(folder, out) -> dict:
     """Write a baseline of the finished run in `folder` to `out`; returns it. A baseline must be a whole, clean
     run: not interrupted, no test-only switch on."""
     folder = Path(folder)
-    doc = read_results(folder)
+    doc = read_results(folder, GATE_FIELDS)
     where = folder / "results.json"
     switches = switches_on(doc)
     if switches:
@@ -86,7 +85,7 @@ def make_baseline(folder, out) -> dict:
         **{k: doc.get(k) for k in ("model", "source", "scene", "environment", "calibration", "timing_plan",
                                    "reference", "frame", "started", "finished")},
         "ladder": [{"lod": lv["lod"], "triangles": lv["triangles"]} for lv in doc.get("ladder", [])],
-        "rows": [{k: r.get(k) for k in BASELINE_FIELDS} for r in doc["rows"]],
+        "rows": [{k: r[k] for k in BASELINE_FIELDS if k in r} for r in doc["rows"]],
     }
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -94,8 +93,15 @@ def make_baseline(folder, out) -> dict:
     return baseline
 
 
+#: What a baseline keeps of the results document, and the kind of each (reports.schema.DOCUMENT_FIELDS).
+BASELINE_DOCUMENT = obj({k: DOCUMENT_FIELDS[k] for k in ("model", "source", "scene", "environment", "calibration",
+                                                        "started", "finished", "ladder")})
+
+
 def read_baseline(path) -> dict:
-    """A baseline file, checked: a clear error naming the file and the field for anything malformed."""
+    """A baseline file, checked: a clear error naming the file and the field for anything malformed (every
+    field the gate reads, rows as reports.schema.check_rows checks a run's: a negative ratio is refused, not read
+    as an improvement)."""
     path = Path(path)
     make = "make one with `shadebench baseline --from DIR --out FILE`"
     doc = read_json(path, "baseline", make)
@@ -110,7 +116,8 @@ def read_baseline(path) -> dict:
     rows = doc.get("rows")
     if not isinstance(rows, list) or not rows:
         raise BenchError(f"{path}: field 'rows' must be a non-empty list; {make}")
-    check_rows(rows, path, (*KEY, "triangles", "ratios", "calibration_ratios"))
+    check_rows(rows, path, GATE_FIELDS, fix=f"the file is damaged or was edited by hand: {make}")
+    check(BASELINE_DOCUMENT, doc, "", path, f"the file is damaged or was edited by hand: {make}")
     check_rounds(rows, path)
     return doc
 
@@ -295,7 +302,7 @@ def run_gate(baseline_path, current_dir, *, time_tolerance=DEFAULT_TIME_TOLERANC
         raise BenchError(f"--ssim-tolerance must be between 0 and 1 such as 0.002, got {ssim_tolerance}")
     baseline = read_baseline(baseline_path)
     current_dir = Path(current_dir)
-    current = read_results(current_dir)
+    current = read_results(current_dir, GATE_FIELDS)
     check_rounds(current["rows"], current_dir / "results.json")
     check_comparable(baseline, current, baseline_path, current_dir)
     checks, notes = compare(baseline, current, time_tolerance=time_tolerance, ssim_tolerance=ssim_tolerance)
@@ -309,7 +316,7 @@ def run_gate(baseline_path, current_dir, *, time_tolerance=DEFAULT_TIME_TOLERANC
     doc = {"verdict": verdict, **header, "counts": result.counts, "notes": notes,
            "checks": [c.__dict__ for c in checks]}
     write_atomic(current_dir / "gate.json", (json.dumps(doc, indent=1) + "\n").encode())
-    write_atomic(current_dir / "gate.md", markdown(result).encode())
+    write_atomic(current_dir / "gate.md", markdown(result).encode(errors="backslashreplace"))
     return result
 
 
@@ -342,22 +349,24 @@ def summary_line(result: GateResult) -> str:
 
 
 def markdown(result: GateResult) -> str:
+    """gate.md: every piece of text from the files (paths, names, labels) through reports.html.markdown_text."""
+    from reports.html import markdown_text as md
     h = result.header
     tol = h["tolerances"]
     lines = [f"## shadebench gate: {result.verdict.upper()}", "",
-             f"Baseline `{h['baseline']}` against run `{h['current']}` of {h['model']} on `{h['renderer']}`. "
-             f"Time: same-run ratios, regressed only when the 95% interval of current/baseline lies wholly above "
-             f"+{100 * tol['time']:.0f}%. Accuracy: absolute, tolerance {tol['ssim']}.", "",
+             f"Baseline {md(h['baseline'])} against run {md(h['current'])} of {md(h['model'])} on "
+             f"{md(h['renderer'])}. Time: same-run ratios, regressed only when the 95% interval of current/baseline "
+             f"lies wholly above +{100 * tol['time']:.0f}%. Accuracy: absolute, tolerance {tol['ssim']}.", "",
              summary_line(result), ""]
-    lines += [f"- {n}" for n in result.notes]
+    lines += [f"- {md(n)}" for n in result.notes]
 
-    def md(checks):
+    def table(checks):
         out = ["| " + " | ".join(CHECK_COLUMNS) + " |", "|" + "---|" * len(CHECK_COLUMNS)]
-        out += ["| " + " | ".join(cell.replace("|", "\\|") for cell in r) + " |" for r in table_rows(checks)]
+        out += ["| " + " | ".join(md(cell) for cell in r) + " |" for r in table_rows(checks)]
         return out
     notable = [c for c in result.checks if c.verdict != "ok"]
     if notable:
-        lines += ["", "### Not ok", ""] + md(notable)
-    lines += ["", f"<details><summary>All {len(result.checks)} checks</summary>", ""] + md(result.checks) + \
+        lines += ["", "### Not ok", ""] + table(notable)
+    lines += ["", f"<details><summary>All {len(result.checks)} checks</summary>", ""] + table(result.checks) + \
              ["", "</details>"]
     return "\n".join(lines) + "\n"

@@ -5,6 +5,7 @@ import base64
 import html as html_text
 import io
 import json
+import re
 import warnings
 from pathlib import Path
 
@@ -13,7 +14,8 @@ import pandas as pd
 
 from . import analysis, plots
 from .files import write_atomic
-from .schema import ResultsError, read_json, read_results, render_name
+from .schema import (GATE_DOCUMENT, ResultsError, byte_limit, problem, read_bytes, read_json, read_results,
+                     render_name)
 
 TEMPLATES = Path(__file__).parent / "templates"
 SUMMARY_COLUMNS = ["width", "height", "lod", "sampling", "mode", "triangles", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high",
@@ -25,8 +27,58 @@ def _data_uri(png: bytes) -> str:
     return "data:image/png;base64," + base64.b64encode(png).decode()
 
 
+#: Bytes read from one picture of renders/ (a PNG the run wrote: 1280x720 takes about 1 MB); the environment
+#: variable raises it. A larger file, one that is not a regular file, or not a PNG, is left out with a warning.
+MAX_PICTURE_BYTES = 256 << 20
+PICTURE_BYTES_VARIABLE = "SHADEBENCH_MAX_PICTURE_BYTES"
+#: Pixels of one picture decoded: the largest framebuffer GL draws (16384 x 16384).
+MAX_PICTURE_PIXELS = 16384 * 16384
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _png_bytes(path: Path) -> bytes | None:
+    """A picture's PNG bytes, None where there is none (an interrupted run's, say), or None with a warning where
+    the file is not a regular file, larger than the limit or not a PNG."""
+    if not path.exists():
+        return None
+    try:
+        data = read_bytes(path, "picture", byte_limit(PICTURE_BYTES_VARIABLE, MAX_PICTURE_BYTES),
+                          PICTURE_BYTES_VARIABLE)
+    except (ResultsError, OSError) as e:
+        warnings.warn(f"{_folded(e)}; the report leaves this picture out", stacklevel=3)
+        return None
+    if not data.startswith(PNG_SIGNATURE):
+        warnings.warn(f"{path}: not a PNG file; the report leaves this picture out", stacklevel=3)
+        return None
+    return data
+
+
+def _picture(path: Path) -> np.ndarray | None:
+    """A picture of renders/ as (h, w, 3) float in [0, 1], or None (see _png_bytes; a PNG that does not decode,
+    or of more than MAX_PICTURE_PIXELS, is left out with a warning)."""
+    from PIL import Image
+    data = _png_bytes(path)
+    if data is None:
+        return None
+    try:
+        with Image.open(io.BytesIO(data)) as image:
+            if image.width * image.height > MAX_PICTURE_PIXELS:
+                raise ValueError(f"{image.width}x{image.height} pixels, more than {MAX_PICTURE_PIXELS}")
+            return np.asarray(image.convert("RGB"), dtype=np.float64) / 255
+    except (OSError, ValueError, SyntaxError, Image.DecompressionBombError) as e:
+        warnings.warn(f"{path}: not a picture the report can read ({_folded(e)}); the report leaves it out",
+                      stacklevel=3)
+        return None
+
+
+def _folded(error: BaseException) -> str:
+    """An error's message on one line."""
+    return " ".join(str(error).split())
+
+
 def _file_uri(path: Path) -> str | None:
-    return _data_uri(path.read_bytes()) if path.exists() else None
+    data = _png_bytes(path)
+    return None if data is None else _data_uri(data)
 
 
 def encode_png(image: np.ndarray) -> bytes:
@@ -52,12 +104,12 @@ def _strongest_highlight(mask_path: Path, box: int) -> tuple[int, int] | None:
 
 
 def _crop(path: Path, center, box: int, zoom: int = 3, outline: np.ndarray | None = None) -> str | None:
-    """A box x box crop around `center` (row, col), zoomed; with `outline` (h, w) bool, its edge drawn yellow."""
-    import matplotlib.image
-    if not path.exists() or center is None:
+    """A box x box crop around `center` (row, col), zoomed; with `outline` (h, w) bool, its edge drawn yellow
+    (where the picture has the outline's size)."""
+    image = _picture(path) if center is not None else None
+    if image is None:
         return None
-    image = matplotlib.image.imread(str(path))[..., :3].copy()
-    if outline is not None:
+    if outline is not None and outline.shape == image.shape[:2]:
         from scipy.ndimage import binary_erosion
         image[outline & ~binary_erosion(outline)] = (1.0, 0.85, 0.0)
     h, w = image.shape[:2]
@@ -97,9 +149,9 @@ def _pictures(folder: Path, doc: dict, df: pd.DataFrame) -> list[dict]:
 
 
 def _mask(path: Path) -> np.ndarray | None:
-    """A mask PNG of renders/ (white where set) as (h, w) bool, or None where the file is absent."""
-    import matplotlib.image
-    return matplotlib.image.imread(str(path))[..., 0] > 0.5 if path.exists() else None
+    """A mask PNG of renders/ (white where set) as (h, w) bool, or None where the file is absent (_picture)."""
+    picture = _picture(path)
+    return None if picture is None else picture[..., 0] > 0.5
 
 
 def _region_pictures(folder: Path, df: pd.DataFrame, regions: list[str]) -> list[dict]:
@@ -216,8 +268,8 @@ def build_report(folder) -> Path:
         references=doc.get("references") or [], regions=_region_pictures(folder, df, analysis.region_names(df)),
         region_parts=doc.get("regions") or {}, parts=list(doc.get("diagnostics", {}).get("skipped_parts", [])),
         timing=analysis.timing_summary(doc))
-    write_atomic(folder / "report.html", html.encode())
-    write_atomic(folder / "summary.md", _markdown(doc, answer, summary, missing, gate).encode())
+    write_atomic(folder / "report.html", html.encode(errors="backslashreplace"))
+    write_atomic(folder / "summary.md", _markdown(doc, answer, summary, missing, gate).encode(errors="backslashreplace"))
     write_answer(folder, doc, answer)
     return folder / "report.html"
 
@@ -237,6 +289,11 @@ def _gate(folder: Path) -> dict | None:
         warnings.warn(f"{path}: not a gate file (a JSON object); the report leaves the gate's verdict out",
                       stacklevel=3)
         return None
+    found = problem(GATE_DOCUMENT, gate, "")
+    if found:
+        warnings.warn(f"{path}: not a gate file as `shadebench gate` writes it ({found}); the report leaves the "
+                      "gate's verdict out", stacklevel=3)
+        return None
     return gate
 
 
@@ -247,38 +304,72 @@ def _cost_model_rows(doc: dict) -> list[dict]:
             for sampling, fit in (by_sampling or {}).items()]
 
 
+#: What markdown would read as markup in text from a file: its inline punctuation, an '_' that is not inside a
+#: word ('cost_ratio' cannot start emphasis), and the ']' that closes a link's text ('](', '][', ']:'). HTML
+#: (<, >, &) is escaped as HTML.
+MARKDOWN_SPECIAL = re.compile(r"[\\`*~|#]|(?<!\w)_|_(?!\w)|\](?=[(\[:])")
+
+
+def markdown_text(value) -> str:
+    """Text from a file (a model, region, view or level name, a note, a sentence that holds one) as markdown
+    that shows it as it is: on one line, HTML escaped (no tags), markdown's markup backslash-escaped (no
+    emphasis, links, code or table cells). Plain words, numbers and intervals such as [0.9, 1.1] are unchanged."""
+    escaped = html_text.escape(re.sub(r"\s", " ", str(value)), quote=False)
+    return MARKDOWN_SPECIAL.sub(lambda m: "\\" + m.group(0), escaped)
+
+
+def markdown_table(frame: pd.DataFrame, **options) -> str:
+    """A table as markdown: tabulate's, its text cells markdown_text, where tabulate is installed; else
+    pandas' text in a fenced block (where nothing is markup), its fence longer than any run of backticks in it."""
+    if not _has_tabulate():
+        body = frame.to_string(index=False)
+        fence = "`" * max(3, 1 + max((len(run) for run in re.findall(r"`+", body)), default=0))
+        return f"{fence}\n{body}\n{fence}"
+    frame = frame.copy()
+    for column in frame.columns:
+        if frame[column].dtype == object:
+            frame[column] = [markdown_text(v) if isinstance(v, str) else v for v in frame[column]]
+    return frame.to_markdown(index=False, **options)
+
+
 def _markdown(doc, answer, summary: pd.DataFrame, missing, gate) -> str:
-    lines = [f"# shadebench: {html_text.escape(str(doc.get('model')))}", "",
-             f"GL: {doc.get('environment', {}).get('gl_renderer', 'unknown')}; started {doc.get('started')}, "
-             f"finished {doc.get('finished') or 'not finished'}", ""]
-    lines += ["## The answer", ""] + [f"- {s}" for s in answer["sentences"]] + [""]
-    decided = doc.get("decisions") or {}
-    if decided.get("final"):
-        first, race, final = decided["first_pass"], decided["race"], decided["final"]
-        lines += [f"Decisions at 95% family-wise (Holm, over {decided['looks'] + 1} look(s)): the first pass "
-                  f"({first['timed_s']:.0f} s of timed frames) left {first['tied']} of "
-                  f"{first['decided'] + first['tied']} comparison(s) open; racing ({race['steps']} step(s), "
-                  f"{race['timed_s']:.0f} s) ended with {final['tied']} open ({decided['stopped']}).", ""]
+    """summary.md: every piece of text from the results file goes through markdown_text."""
+    md = markdown_text
+    lines = [f"# shadebench: {md(doc.get('model'))}", "",
+             f"GL: {md((doc.get('environment') or {}).get('gl_renderer', 'unknown'))}; started "
+             f"{md(doc.get('started'))}, finished {md(doc.get('finished') or 'not finished')}", ""]
+    lines += ["## The answer", ""] + [f"- {md(s)}" for s in answer["sentences"]] + [""]
+    lines += _decisions_lines(doc.get("decisions") or {})
     if answer.get("region_sentences"):
-        lines += ["## Regions", ""] + [f"- {s}" for s in answer["region_sentences"]] + [""]
+        lines += ["## Regions", ""] + [f"- {md(s)}" for s in answer["region_sentences"]] + [""]
     if not summary.empty:
-        lines.append(summary.to_markdown(index=False, floatfmt=".3f") if _has_tabulate() else
-                     "```\n" + summary.to_string(index=False) + "\n```")
+        lines.append(markdown_table(summary, floatfmt=".3f"))
     timing = analysis.timing_summary(doc)
     if timing["short"]:
         lines += ["", f"{len(timing['short'])} of {timing['cases']} case(s) did not reach the +-"
                       f"{100 * timing['precision']:g}% precision asked for: " +
-                  ", ".join(f"{r['lod']} {r['sampling']} view {r['view']} ("
+                  ", ".join(md(f"{r['lod']} {r['sampling']} view {r['view']} (")
                             + (f"+-{100 * r['precision']:.1f}%)" if r.get("precision") is not None else "n/a)")
                             for r in timing["short"][:20])]
     for r in timing["steps"]:
-        lines += ["", f"Timing note, {r['lod']} {r['sampling']} view {r['view']}: {r['timing_note']}"]
+        lines += ["", md(f"Timing note, {r['lod']} {r['sampling']} view {r['view']}: {r['timing_note']}")]
     if missing:
-        lines += ["", f"**{len(missing)} planned case(s) missing** (interrupted run): " + ", ".join(missing[:20])]
+        lines += ["", f"**{len(missing)} planned case(s) missing** (interrupted run): " + md(", ".join(missing[:20]))]
     if gate:
         counts = ", ".join(f"{n} {v}" for v, n in sorted((gate.get("counts") or {}).items()))
-        lines += ["", f"Gate: {gate.get('verdict')} against `{gate.get('baseline')}` ({counts})"]
+        lines += ["", f"Gate: {md(gate.get('verdict'))} against {md(gate.get('baseline'))} ({md(counts)})"]
     return "\n".join(lines) + "\n"
+
+
+def _decisions_lines(decided: dict) -> list[str]:
+    """What the answer decided and where the timed seconds went, where the run raced (results 'decisions')."""
+    if not decided.get("final"):
+        return []
+    first, race, final = decided["first_pass"], decided["race"], decided["final"]
+    return [f"Decisions at 95% family-wise (Holm, over {decided.get('looks', 0) + 1} look(s)): the first pass "
+            f"({first['timed_s']:.0f} s of timed frames) left {first['tied']} of "
+            f"{first['decided'] + first['tied']} comparison(s) open; racing ({race['steps']} step(s), "
+            f"{race['timed_s']:.0f} s) ended with {final['tied']} open ({markdown_text(decided['stopped'])}).", ""]
 
 
 def _has_tabulate() -> bool:

@@ -1,14 +1,20 @@
-"""The results format: schema version, the case key, the columns of a case row, and the names of render files.
+"""The results format: schema version, the case key, the columns of a case row, the kind of every field that
+report and gate read, and the names of render files.
 
 reports/ reads results files only and bench/ writes them; both import these definitions from here (bench may
 import reports, never the other way), so the format has one definition.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import os
 import re
+import stat
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from .files import ShadebenchError
 
@@ -74,12 +80,29 @@ def case_key(row: dict) -> tuple:
     return tuple(row[k] for k in CASE)
 
 
+# File names --------------------------------------------------------------------------------------------------
+#: A region name that is its own file name: lowercase letters, digits, '_' and '-', at most this long.
+PLAIN_REGION = re.compile(r"[a-z0-9_-]{1,40}")
+
+
+def region_file_name(region: str) -> str:
+    """A region's name as it goes into file names, one to one: the name itself where it is plain (PLAIN_REGION),
+    else its slug (each other character '_', cut to 40) with '.' and the first 8 hex digits of the blake2b hash
+    of the exact name ('a b' -> 'a_b.2c1ea0f4', while 'a_b' stays 'a_b'). A plain name has no '.', so no other
+    name can take its file, on a case-insensitive file system too."""
+    if PLAIN_REGION.fullmatch(region):
+        return region
+    digest = hashlib.blake2b(region.encode("utf-8", "surrogatepass"), digest_size=4).hexdigest()
+    return f"{re.sub(r'[^A-Za-z0-9_-]', '_', region)[:40]}.{digest}"
+
+
 def render_name(kind: str, *, view: int, width: int, height: int, lod: str | None = None,
                 sampling: str | None = None, region: str | None = None) -> str:
     """The file name under DIR/renders/ of one picture.
 
     kind : 'vertex', 'fragment', 'diff' (|vertex - fragment|, needs lod and sampling), 'reference',
-    'highlights' (one per view and size) or 'region' (the pixels a region covers in the reference, needs region).
+    'highlights' (one per view and size) or 'region' (the pixels a region covers in the reference, needs region;
+    its name goes in as region_file_name, so two regions never share a file).
     """
     stem = f"v{view}_{width}x{height}.png"
     if kind in ("reference", "highlights"):
@@ -87,9 +110,11 @@ def render_name(kind: str, *, view: int, width: int, height: int, lod: str | Non
     if kind == "region":
         if not region:
             raise ValueError("render 'region' needs the region's name")
-        return f"region-{re.sub(r'[^A-Za-z0-9_-]', '_', region)}_{stem}"
+        return f"region-{region_file_name(region)}_{stem}"
     if lod is None or sampling is None:
         raise ValueError(f"render {kind!r} needs its level and sampling")
+    if not LEVEL.test(lod):
+        raise ValueError(f"render {kind!r}: level {lod!r} cannot be part of a file name")
     return f"{lod}_{sampling}_{kind}_{stem}"
 
 
@@ -97,27 +122,341 @@ class ResultsError(ShadebenchError):
     """A results (or baseline) file that is missing or malformed; the message names the file and the fix."""
 
 
+# Field kinds -------------------------------------------------------------------------------------------------
+#: A number in a results file is a measurement: finite and at most this large (larger is damage, and would
+#: overflow the statistics and plots made from it).
+LARGEST = 1e15
+#: The smallest time or ratio taken as a measurement (1e-12 ms is a femtosecond); 0 and less are refused.
+SMALLEST = 1e-12
+#: Counts are integers up to 2^53, which float64 (pandas, numpy) holds exactly.
+MOST = 2 ** 53
+#: The widest picture side a row may name (the renderer's own limit is far below).
+WIDEST = 65536
+
+
+def _anything(value) -> bool:
+    return True
+
+
+@dataclass(frozen=True)
+class Kind:
+    """What one field of a results file holds. expected: its words in an error ('a number > 0'); test: whether
+    a value other than null holds it; null: whether null (NaN or inf, as results JSON writes them) is allowed.
+    A list: `items`, the kind of every item, or `positions`, the kind of each (exactly that many). An object:
+    `fields`, the kinds of the fields it has (`required`: those it must have; others are let through), or
+    `each`, the kind of every value, `keys` the kind of every name."""
+
+    expected: str
+    test: Callable = _anything
+    null: bool = False
+    items: "Kind | None" = None
+    positions: tuple = ()
+    fields: "dict | None" = None
+    required: tuple = ()
+    each: "Kind | None" = None
+    keys: "Kind | None" = None
+
+
+_NUMBER_TYPES = (int, float)  # as json.loads makes them; bool is not a number here
+
+
+def _is_number(value) -> bool:
+    return type(value) in _NUMBER_TYPES and -LARGEST <= value <= LARGEST  # NaN and inf fail the comparison
+
+
+def number(low: float = -LARGEST, high: float = LARGEST, words: str = "a finite number", *,
+           null: bool = False) -> Kind:
+    """A number from low to high (within +-LARGEST, so finite: NaN fails every comparison)."""
+    low, high = max(low, -LARGEST), min(high, LARGEST)
+    return Kind(words + (" or null" if null else ""), lambda v: type(v) in _NUMBER_TYPES and low <= v <= high,
+                null)
+
+
+def count(low: int = 0, high: int = MOST, *, null: bool = False) -> Kind:
+    words = f"an integer from {low} to {high}" if high != MOST else f"an integer >= {low}"
+    return Kind(words + (" or null" if null else ""),
+                lambda v: isinstance(v, int) and not isinstance(v, bool) and low <= v <= high, null)
+
+
+def text(*, null: bool = False) -> Kind:
+    return Kind("a string" + (" or null" if null else ""), lambda v: isinstance(v, str), null)
+
+
+def one_of(values, *, null: bool = False) -> Kind:
+    values = tuple(values)
+    return Kind("one of " + ", ".join(json.dumps(v) for v in values) + (" or null" if null else ""),
+                lambda v: isinstance(v, str) and v in values, null)
+
+
+def list_of(item: Kind, *, null: bool = False, test: Callable = _anything, words: str | None = None) -> Kind:
+    return Kind((words or f"a list, each item {item.expected}") + (" or null" if null else ""),
+                lambda v: isinstance(v, list) and test(v), null, items=item)
+
+
+def obj(fields: dict | None = None, required=(), *, null: bool = False, test: Callable = _anything,
+        words: str = "an object") -> Kind:
+    return Kind(words + (" or null" if null else ""), lambda v: isinstance(v, dict) and test(v), null,
+                fields=fields or {}, required=tuple(required))
+
+
+def mapping(each: Kind, keys: Kind | None = None, *, null: bool = False) -> Kind:
+    return Kind("an object" + (" or null" if null else ""), lambda v: isinstance(v, dict), null, each=each,
+                keys=keys)
+
+
+def _sampling(name) -> bool:
+    """'1', 'msaaN' (N >= 2) or 'ssaaK' (K = k*k >= 4): the names shading.sampling gives."""
+    m = re.fullmatch(r"(msaa|ssaa)([1-9][0-9]{0,3})", name) if isinstance(name, str) else None
+    if name == "1":
+        return True
+    if m is None:
+        return False
+    n = int(m.group(2))
+    return n >= 2 if m.group(1) == "msaa" else n >= 4 and math.isqrt(n) ** 2 == n
+
+
+def _file_part(name) -> bool:
+    """A string that can be one part of a path, and no more: not empty, '.' or '..', no '/', '\\' or NUL."""
+    return isinstance(name, str) and name not in ("", ".", "..") and not re.search(r"[/\\\x00]", name)
+
+
+ANY = Kind("anything", null=True)
+TEXT = text()
+FLAG = Kind("true or false", lambda v: isinstance(v, bool))
+POSITIVE = number(SMALLEST, LARGEST, "a number > 0 (1e-12 to 1e15)")
+NON_NEGATIVE = number(0, LARGEST, "a number >= 0 (at most 1e15)")
+SSIM = number(-1, 1, "a number from -1 to 1")
+SSIM_OR_NAN = number(-1, 1, "a number from -1 to 1", null=True)
+MODE = one_of(("vertex", "fragment"))
+#: A level's label ('original', '25%', '400%') goes into file names (render_name), so it holds no path.
+LEVEL = Kind("a level's label (a string without / or \\)", _file_part)
+#: A folder inside another (a suite's model folder): one part of a path.
+FOLDER = Kind("a folder name (a string without / or \\, not . or ..)", _file_part)
+SAMPLING = Kind("a sampling name: 1, msaaN (N >= 2) or ssaaK (K a square >= 4)", _sampling)
+REGION_NAME = Kind("a region's name (a non-empty string)", lambda v: isinstance(v, str) and v != "")
+#: One region's metrics in a row (regions.NAME); NaN (null) where the region is not visible or has no highlight.
+REGION = obj({"ssim_highlight_ref": SSIM_OR_NAN, "ssim_highlight_shading": SSIM_OR_NAN, "pixels": count(),
+              "highlight_pixels": count(), "note": text(null=True)})
+_RATIOS = list_of(POSITIVE)
+#: Every field of a case row that report or gate reads, and its kind. Columns documented to hold NaN (no GPU
+#: time, no highlight, identical pictures' PSNR, a fit or statistic without data) allow null. Fields not named
+#: here (a suite's worker and host tags, fields of a later version) are let through.
+ROW_FIELDS = {
+    "model": TEXT, "lod": LEVEL, "fraction": POSITIVE, "method": TEXT, "triangles": count(1), "vertices": count(),
+    "geometric_error": number(0, LARGEST, "a number >= 0", null=True),
+    "geometric_error_mean": number(0, LARGEST, "a number >= 0", null=True),
+    "mode": MODE, "sampling": SAMPLING, "samples": count(1), "shaded_samples": count(1), "view": count(),
+    "view_name": TEXT, "width": count(1, WIDEST), "height": count(1, WIDEST), "effects": TEXT,
+    "frames": count(), "rounds": count(), "batch": count(1), "lead_in": FLAG, "calibration_lead_in": FLAG,
+    "timing_stop": one_of(("precision", "budget", "max_rounds", "")),
+    "precision": number(0, LARGEST, "a number >= 0", null=True),
+    "precision_target": number(SMALLEST, LARGEST, "a number > 0", null=True), "rounds_raced": count(),
+    "timing_note": TEXT, "frame_ms": POSITIVE, "frame_ms_p10": POSITIVE, "frame_ms_p90": POSITIVE,
+    "frame_ms_iqr": NON_NEGATIVE, "frame_ms_ci_low": POSITIVE, "frame_ms_ci_high": POSITIVE,
+    "gpu_ms": number(SMALLEST, LARGEST, "a number > 0", null=True), "gpu_note": TEXT, "submit_ms": NON_NEGATIVE,
+    **{f"{ratio}{end}": POSITIVE for ratio in ("cost_ratio", "frame_per_calibration")
+       for end in ("", "_ci_low", "_ci_high")},
+    "calibration_ms": number(SMALLEST, LARGEST, "a number > 0", null=True),
+    "ssim_pair": SSIM, "ssim_ref": SSIM, "ssim_highlight_ref": SSIM_OR_NAN,
+    **{f"ssim_highlight_{c}": SSIM_OR_NAN for c in CAUSES}, "bounded_by": one_of(("", *CAUSES)),
+    "psnr_ref": number(null=True), "flip_ref": number(0, 1, "a number from 0 to 1", null=True),
+    "highlight_pixels": count(), "highlight_threshold": number(0, LARGEST, "a number >= 0", null=True),
+    "highlight_note": TEXT,
+    "samples_ms": _RATIOS, "ratios": _RATIOS, "calibration_ratios": _RATIOS, "calibration_samples_ms": _RATIOS,
+    "gpu_ns": list_of(NON_NEGATIVE), "regions": mapping(REGION, REGION_NAME, null=True),
+    "worker": TEXT, "host": text(null=True), "machine": TEXT,
+}
+#: The fields every results row has (KEY first, so a refusal names the case key's first): what a run writes,
+#: less a suite's tags, `calibration_lead_in` and `regions` (a schema-4 file's rows have neither). report reads
+#: them; read_results refuses a row without one, as damaged.
+REPORT_FIELDS = (*KEY, *(k for k in ROW_FIELDS if k not in (*KEY, "worker", "host", "machine", "calibration_lead_in",
+                                                          "regions")))
+#: What the gate needs of each row (of a run, or of a baseline; bench.gate).
+GATE_FIELDS = (*KEY, "triangles", "ratios", "calibration_ratios")
+
+
+def _has_the_race(decisions: dict) -> bool:
+    return "final" not in decisions or all(k in decisions for k in ("first_pass", "race", "stopped"))
+
+
+def _fit_is_whole(fit: dict) -> bool:
+    return fit.get("ms_per_mtri") is None or _is_number(fit.get("a_ms"))
+
+
+def _one_per_term(items: list) -> bool:
+    pairs = [(a.get("term"), a.get("mode")) for a in items if isinstance(a, dict)]
+    return len(pairs) == len(set(pairs))
+
+
+_COUNTS = {"decided": count(), "tied": count()}
+#: Every field of a results document (beside "rows") that report or gate read, and its kind.
+DOCUMENT_FIELDS = {
+    "model": TEXT, "source": text(null=True), "started": text(null=True), "finished": text(null=True),
+    "environment": obj({"gl_renderer": text(null=True), "packages": mapping(ANY, null=True)}, null=True),
+    "planned": list_of(Kind(f"a case key: a list of its {len(KEY)} values ({', '.join(KEY)})",
+                            lambda v: isinstance(v, list), positions=tuple(ROW_FIELDS[k] for k in KEY))),
+    "targets": list_of(number(SMALLEST, 1, "a number > 0 and at most 1")),
+    "ladder": list_of(obj({"lod": LEVEL, "triangles": count()}, ("lod", "triangles"))),
+    "regions": mapping(obj({"part_names": list_of(TEXT)}), REGION_NAME, null=True),
+    "reference": obj(), "references": list_of(obj({"check_ssim_highlight": SSIM_OR_NAN})),
+    "diagnostics": obj({"skipped_parts": list_of(ANY)}), "parts": list_of(obj(), null=True),
+    "decisions": obj({"looks": count(), "first_pass": obj({**_COUNTS, "timed_s": NON_NEGATIVE}, (*_COUNTS, "timed_s")),
+                      "race": obj({"steps": count(), "timed_s": NON_NEGATIVE}, ("steps", "timed_s")),
+                      "final": obj(_COUNTS, tuple(_COUNTS)), "stopped": TEXT}, null=True, test=_has_the_race,
+                     words="an object (with first_pass, race and stopped where it has final)"),
+    "cost_model": mapping(mapping(obj({k: number(null=True) for k in ("a_ms", "ms_per_mtri", "ms_per_mpix")},
+                                      null=True, test=_fit_is_whole,
+                                      words="an object (a_ms a number where ms_per_mtri is)"), null=True),
+                          null=True),
+    "ablation": list_of(obj({"term": TEXT, "mode": MODE, "cost_ms": number()}, ("term", "mode", "cost_ms")),
+                        null=True, test=_one_per_term, words="a list of {term, mode, cost_ms}, one per term and mode"),
+    "wall_seconds": Kind("an object of seconds >= 0 (total, timed_frames, metrics and pictures among them)",
+                         lambda v: isinstance(v, dict) and {"total", "timed_frames", "metrics", "pictures"} <= set(v),
+                         null=True, each=NON_NEGATIVE),
+    "case_work": obj({"beside_timing": FLAG, "why": TEXT}, null=True),
+    "scene": obj({"views": list_of(ANY), "lights": list_of(ANY)}, null=True),
+    "calibration": obj(null=True), "test_switches": obj(null=True),
+}
+
+
+#: DIR/gate.json as bench.gate writes it and the report reads it.
+GATE_DOCUMENT = obj({"verdict": TEXT, "baseline": TEXT, "renderer": text(null=True), "counts": mapping(count()),
+                     "notes": list_of(TEXT), "tolerances": obj({"time": number(), "ssim": number()}),
+                     "checks": list_of(obj({k: TEXT for k in ("case", "metric", "change", "verdict")}
+                                           | {k: number(null=True) for k in ("baseline", "current")}))},
+                    ("verdict",))
+
+
+def _found(value) -> str:
+    """A value as the file has it (JSON), cut to 60 characters."""
+    shown = json.dumps(value)
+    return shown if len(shown) <= 60 else shown[:57] + "..."
+
+
+def _listed(names) -> str:
+    names = list(names)
+    return ", ".join(names[:6]) + (f" and {len(names) - 6} more" if len(names) > 6 else "")
+
+
+def _parts(kind: Kind, value, where: str):
+    """(kind, value, where) of each part of a list or object that holds its own kind."""
+    if kind.positions:
+        yield from ((k, v, f"{where}[{i}]") for i, (k, v) in enumerate(zip(kind.positions, value)))
+    item = kind.items
+    if item is not None:
+        leaf = item.items is None and item.fields is None and item.each is None and not item.positions
+        if not (leaf and all(v is not None and item.test(v) or v is None and item.null for v in value)):
+            yield from ((item, v, f"{where}[{i}]") for i, v in enumerate(value))
+    if kind.fields is not None:
+        yield from ((k, value[name], f"{where}.{name}" if where else name) for name, k in kind.fields.items()
+                    if name in value)
+    if kind.each is not None:
+        if kind.keys is not None:
+            yield from ((kind.keys, name, f"{where} name {_found(name)}") for name in value)
+        yield from ((kind.each, v, f"{where}[{_found(name)}]") for name, v in value.items())
+
+
+def problem(kind: Kind, value, where: str) -> str | None:
+    """Where `value` first fails to hold `kind`, in words ('rows[3].frame_ms is not a number > 0: found "abc"'),
+    or None where it holds it."""
+    if value is None:
+        return None if kind.null else f"{where} is not {kind.expected}: found null"
+    if not kind.test(value):
+        return f"{where} is not {kind.expected}: found {_found(value)}"
+    if kind.positions and len(value) != len(kind.positions):
+        return f"{where} is not {kind.expected}: found {len(value)} values"
+    absent = [k for k in kind.required if k not in value]
+    if absent:
+        return f"{where} lacks {_listed(absent)}"
+    return next((p for k, v, at in _parts(kind, value, where) if (p := problem(k, v, at))), None)
+
+
+# Reading -----------------------------------------------------------------------------------------------------
+#: What to do about a results file that fails a check.
+RERUN = "the file is damaged or was edited by hand: rerun `shadebench run` to write it again"
+
+
+#: Bytes read from one results, baseline, gate or suite-index file (JSON): a quick run's results.json is about
+#: 4.5 KB a row, so this holds some 50,000 rows; the environment variable raises it.
+MAX_RESULTS_BYTES = 256 << 20
+RESULTS_BYTES_VARIABLE = "SHADEBENCH_MAX_RESULTS_BYTES"
+
+
+def byte_limit(variable: str, default: int) -> int:
+    """A limit in bytes: the environment variable's value where set (an integer, or one with K, M or G: 512M),
+    else `default`; a value that is not a positive number of bytes is one ResultsError naming the variable."""
+    text = os.environ.get(variable, "").strip()
+    if not text:
+        return default
+    m = re.fullmatch(r"([0-9]{1,15})\s*([KMG]?)(?:i?B)?", text, flags=re.IGNORECASE)
+    value = int(m.group(1)) << {"": 0, "K": 10, "M": 20, "G": 30}[m.group(2).upper()] if m else 0
+    if value <= 0:
+        raise ResultsError(f"environment variable {variable}={text!r}: must be a positive number of bytes such as "
+                           f"268435456 or 256M (default {default})")
+    return value
+
+
+def read_bytes(path, what: str, limit: int, variable: str) -> bytes:
+    """The bytes of a regular file, at most `limit` (a FIFO, a device or a folder is refused before it is opened,
+    a larger file once `limit` bytes are read); one ResultsError naming the file, the limit and its variable."""
+    path = Path(path)
+    info = path.stat()  # FileNotFoundError: the caller's message
+    if not stat.S_ISREG(info.st_mode):
+        raise ResultsError(f"{path}: not a regular file (a folder, device or pipe), so not a {what} file")
+    with path.open("rb") as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise ResultsError(f"{path}: more than {limit} bytes, the limit of a {what} file; set {variable} to read "
+                           "a larger one")
+    return data
+
+
 def read_json(path, what: str, fix: str):
-    """A JSON file's content, or one ResultsError naming the file: missing (with `fix`) or unreadable."""
+    """A JSON file's content (a regular file of at most MAX_RESULTS_BYTES), or one ResultsError naming the
+    file: missing (with `fix`), too large, or unreadable."""
     try:
-        return json.loads(Path(path).read_text())
+        data = read_bytes(path, what, byte_limit(RESULTS_BYTES_VARIABLE, MAX_RESULTS_BYTES), RESULTS_BYTES_VARIABLE)
+        return json.loads(data)
     except FileNotFoundError:
         raise ResultsError(f"{path}: no {what} file; {fix}") from None
-    except (OSError, ValueError) as e:
+    except (OSError, ValueError, RecursionError) as e:
+        if isinstance(e, ResultsError):
+            raise
         raise ResultsError(f"{path}: not a readable {what} file ({e}); {fix}") from None
 
 
-def check_rows(rows, path, fields=KEY) -> None:
-    """Every row is an object with the case key's fields, or one ResultsError naming the first that is not."""
+def check(kind: Kind, value, where: str, path, fix: str = RERUN) -> None:
+    """One ResultsError naming the file, the place, what is there and the fix, where `value` does not hold
+    `kind`."""
+    found = problem(kind, value, where)
+    if found:
+        raise ResultsError(f"{path}: {found}; {fix}")
+
+
+def check_rows(rows, path, required=KEY, *, fix: str = RERUN) -> None:
+    """Every row is an object with the `required` fields, every field of ROW_FIELDS it has holds its kind, no
+    field looks like a region's flat column, and no two rows are one case row; or one ResultsError naming the
+    file, rows[i], the field, what was found and the fix."""
     if not isinstance(rows, list):
         raise ResultsError(f"{path}: 'rows' must be a list of case rows, got {type(rows).__name__}")
+    row_kind = obj(ROW_FIELDS, required)
+    seen: dict = {}
     for i, row in enumerate(rows):
         if not isinstance(row, dict):
-            raise ResultsError(f"{path}: rows[{i}] is not an object")
-        absent = [k for k in fields if k not in row]
+            raise ResultsError(f"{path}: rows[{i}] is not an object: found {_found(row)}; {fix}")
+        absent = [k for k in required if k not in row]
         if absent:
-            raise ResultsError(f"{path}: rows[{i}] lacks {', '.join(absent)}; the file is damaged or from "
-                               "another tool, rerun `shadebench run`")
+            raise ResultsError(f"{path}: rows[{i}] lacks {_listed(absent)}; {fix}")
+        check(row_kind, row, f"rows[{i}]", path, fix)
+        flat = next((name for name in row if "[" in name), None)
+        if flat is not None:
+            raise ResultsError(f"{path}: rows[{i}] has a field {_found(flat)}, a region's column of a table: region "
+                               f"metrics belong under 'regions'; {fix}")
+        if all(k in row for k in KEY):
+            first = seen.setdefault(row_key(row), i)
+            if first != i:
+                raise ResultsError(f"{path}: rows[{i}] is the same case row as rows[{first}] ({_found(row_key(row))}); "
+                                   f"{fix}")
 
 
 def upgrade_4(doc: dict) -> dict:
@@ -128,9 +467,10 @@ def upgrade_4(doc: dict) -> dict:
     return {**doc, "schema_version": SCHEMA_VERSION, "rows": rows, "upgraded_from": 4}
 
 
-def read_results(folder) -> dict:
+def read_results(folder, required=REPORT_FIELDS) -> dict:
     """DIR/results.json (or the file itself), checked: one ResultsError for a missing or malformed file, an
-    unknown schema (schema 4 is upgraded), rows without their case key, or an environment that is not an object."""
+    unknown schema (schema 4 is upgraded), a row without a `required` field (default: every one report and gate
+    read), or any field of a row (ROW_FIELDS) or of the document (DOCUMENT_FIELDS) that does not hold its kind."""
     path = Path(folder)
     path = path / "results.json" if path.is_dir() else path
     doc = read_json(path, "results", f"run `shadebench run --out {path.parent}` first")
@@ -139,11 +479,12 @@ def read_results(folder) -> dict:
     if doc.get("schema_version") == 4 and isinstance(doc["rows"], list):
         doc = upgrade_4(doc)
     if doc.get("schema_version") != SCHEMA_VERSION:
-        raise ResultsError(f"{path}: schema version {doc.get('schema_version')!r}, this shadebench reads "
+        raise ResultsError(f"{path}: schema version {_found(doc.get('schema_version'))}, this shadebench reads "
                            f"{SCHEMA_VERSION}; rerun with this version")
-    check_rows(doc["rows"], path)
+    check_rows(doc["rows"], path, required)
     for key, kind in (("environment", dict), ("planned", list), ("scene", dict)):
         if key in doc and doc[key] is not None and not isinstance(doc[key], kind):
             raise ResultsError(f"{path}: '{key}' must be a{'n object' if kind is dict else ' list'}, got "
                                f"{type(doc[key]).__name__}; the file is damaged, rerun `shadebench run`")
+    check(obj(DOCUMENT_FIELDS), doc, "", path)
     return doc

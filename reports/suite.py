@@ -10,8 +10,6 @@ nearest the original). A model timed on several machines has a folder per machin
 """
 from __future__ import annotations
 
-import html as html_text
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,23 +18,35 @@ import pandas as pd
 
 from . import analysis, plots
 from .files import write_atomic
-from .html import _data_uri, _fmt, _has_tabulate
+from .html import _data_uri, _fmt, markdown_table, markdown_text
 from .plots import LABELS, _figure, _png
-from .schema import ResultsError, read_json, read_results
+from .schema import (ANY, FOLDER, NON_NEGATIVE, ResultsError, check, list_of, obj, read_json, read_results,
+                     text)
 
 SUITE_INDEX = "suite.json"
 MODEL_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22")
 MODE_STYLES = {"vertex": "--", "fragment": "-"}
 SAMPLING_MARKERS = ("o", "s", "^", "D", "v")
+#: What the suite report reads of DIR/suite.json (bench/suite.py writes it), and the kind of each field: a model
+#: folder is one name inside DIR, never a path out of it.
+SUITE_INDEX_FIELDS = obj({
+    "name": ANY, "skipped": list_of(ANY),
+    "models": list_of(obj({"folders": list_of(obj({"folder": FOLDER}, ("folder",)))})),
+    "runs": list_of(obj({"cluster": text(null=True), "wall_seconds": NON_NEGATIVE, "workers": list_of(obj()),
+                         "reruns": list_of(obj({"workers": list_of(ANY)})),
+                         "failures": list_of(obj({"task": ANY, "error": ANY}, ("task", "error")))}), null=True)})
 
 
 def read_suite_index(folder) -> dict:
-    """DIR/suite.json, checked: one ResultsError for a missing, unreadable or foreign file."""
+    """DIR/suite.json, checked: one ResultsError for a missing, unreadable or foreign file, or a field the
+    suite report reads that does not hold its kind (SUITE_INDEX_FIELDS)."""
     path = Path(folder) / SUITE_INDEX
     doc = read_json(path, "suite index", f"run `shadebench suite SUITE.toml --out {Path(folder)}` first")
     if not isinstance(doc, dict) or doc.get("kind") != "shadebench-suite" or not isinstance(doc.get("models"), list):
         raise ResultsError(f"{path}: not a shadebench suite index (no kind 'shadebench-suite' with models); rerun "
                            "`shadebench suite`")
+    check(SUITE_INDEX_FIELDS, doc, "", path, "the file is damaged or was edited by hand: rerun `shadebench suite "
+                                             "--resume` to write it again")
     return doc
 
 
@@ -59,18 +69,17 @@ class Entry:
 
 
 def entries(folder: Path, index: dict) -> list[Entry]:
-    """Every model folder the index names that holds results, in the suite's order (main folder first)."""
+    """Every model folder the index names that holds results, in the suite's order (main folder first). The
+    answer is worked out from the checked results (not read from answer.json, a file derived from them)."""
     out = []
     for model in index["models"]:
-        for f in model.get("folders", []):
+        for f in model.get("folders") or []:
             path = folder / f["folder"]
             if not (path / "results.json").exists():
                 continue
             doc = read_results(path)
-            answer = json.loads((path / "answer.json").read_text()) if (path / "answer.json").exists() \
-                else analysis.answer(doc)
-            out.append(Entry(f["folder"], path, doc, analysis.clean(answer), analysis.per_configuration(doc),
-                             bool(f.get("main"))))
+            out.append(Entry(f["folder"], path, doc, analysis.clean(analysis.answer(doc)),
+                             analysis.per_configuration(doc), bool(f.get("main"))))
     return out
 
 
@@ -227,8 +236,8 @@ def build_suite_report(folder) -> Path:
     loader = jinja2.Environment(loader=jinja2.FileSystemLoader(Path(__file__).parent / "templates"), autoescape=True)
     loader.filters["fmt"] = _fmt
     html = loader.get_template("suite.html.j2").render(**context)
-    write_atomic(folder / "report.html", html.encode())
-    write_atomic(folder / "summary.md", _markdown(index, items, context).encode())
+    write_atomic(folder / "report.html", html.encode(errors="backslashreplace"))
+    write_atomic(folder / "summary.md", _markdown(index, items, context).encode(errors="backslashreplace"))
     return folder / "report.html"
 
 
@@ -238,29 +247,29 @@ def _table(rows: list[dict], columns: list[str]) -> str:
         return "(none)"
     if "triangles" in frame:
         frame["triangles"] = frame["triangles"].astype("Int64")  # NaN where a target is not reached
-    return frame.to_markdown(index=False, floatfmt=".3f") if _has_tabulate() else \
-        "```\n" + frame.to_string(index=False) + "\n```"
+    return markdown_table(frame, floatfmt=".3f")
 
 
 def _markdown(index: dict, items: list[Entry], context: dict) -> str:
-    run = context["run"]
-    lines = [f"# shadebench suite: {html_text.escape(str(index.get('name')))}", "",
-             f"{len(items)} model folder(s); last run on {run.get('cluster', 'no cluster')}, "
-             f"wall time {run.get('wall_seconds', 0):.0f} s", ""]
-    lines += [f"- `{e.label}/`: {e.doc.get('model')}, {len(e.doc['rows']) // 2} of {len(e.doc.get('planned', [])) // 2}"
-              f" case(s), {e.machine}" for e in items] + [""]
+    """summary.md: every piece of text from the files (names, labels, machines, errors) through markdown_text."""
+    md, run = markdown_text, context["run"]
+    lines = [f"# shadebench suite: {md(index.get('name'))}", "",
+             f"{len(items)} model folder(s); last run on {md(run.get('cluster') or 'no cluster')}, "
+             f"wall time {run.get('wall_seconds') or 0:.0f} s", ""]
+    lines += [f"- {md(e.label)}/: {md(e.doc.get('model'))}, {len(e.doc['rows']) // 2} of "
+              f"{len(e.doc.get('planned') or []) // 2} case(s), {md(e.machine)}" for e in items] + [""]
     if index.get("skipped"):
-        lines += [f"Skipped (optional, absent): {', '.join(index['skipped'])}", ""]
+        lines += [f"Skipped (optional, absent): {md(', '.join(map(str, index['skipped'])))}", ""]
     lines += ["## The answer per model", "", _table(context["answers"], ["model", "size", "target", "decision", "cheapest",
                                                                          "triangles", "frame_ms", "ci", "ssim",
                                                                          "other"]), ""]
     lines += ["## The per-vertex / per-fragment trade, per model (level nearest the original)", "",
               _table(context["trade"], ["model", "sampling", "lod", "triangles", "cost_ratio", "cost_ratio_ci",
                                         "ssim_vertex", "ssim_fragment", "ssim_gap"]), ""]
-    lines += [f"- {r['model']}: {r['sentence']}" for r in context["trade"] if r["sentence"]] + [""]
-    lines += ["## Cases per worker (last run)", "", _table(run.get("workers", []), ["worker", "host", "cases",
-                                                                                  "slices", "attempts",
-                                                                                  "interrupted", "failed"]), "",
-              f"Reruns: {len(run.get('reruns', []))}; failures: {len(run.get('failures', []))}"]
-    lines += [f"- failed {f['task']}: {f['error']}" for f in run.get("failures", [])]
+    lines += [f"- {md(r['model'])}: {md(r['sentence'])}" for r in context["trade"] if r["sentence"]] + [""]
+    lines += ["## Cases per worker (last run)", "", _table(run.get("workers") or [], ["worker", "host", "cases",
+                                                                                    "slices", "attempts",
+                                                                                    "interrupted", "failed"]), "",
+              f"Reruns: {len(run.get('reruns') or [])}; failures: {len(run.get('failures') or [])}"]
+    lines += [f"- failed {md(f['task'])}: {md(f['error'])}" for f in run.get("failures") or []]
     return "\n".join(lines) + "\n"
