@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 import meshes
+from meshes import limits
 from meshes.lod import DEFAULT_METHOD, DEFAULT_TARGETS
 from reports import analysis
 from reports.html import write_answer
@@ -21,7 +22,7 @@ from shading import MODES, GLContext, Renderer, Scene, effects_for, load_scene
 from shading import calibration as calibration_draw
 from shading.renderer import apply_overrides
 from shading.programs import installed_patches
-from shading.scene import region_parts, unknown_material_overrides
+from shading.scene import region_parts, regions_warning, unknown_material_overrides
 from shading.sampling import DEFAULT_SAMPLINGS, SINGLE, Sampling, parse_samplings
 
 from . import costmodel, metrics, racing, rounds
@@ -207,30 +208,10 @@ def _unique(what: str, values: list) -> list:
 
 def _check_memory(sizes, config: RunConfig) -> None:
     """Refuse, before any work, a size whose reference GL cannot draw, or whose pictures and metric maps would
-    not fit in the memory this machine has free (the denser check is skipped, with a note, where GL cannot)."""
-    k = config.reference_factor
+    not fit in the memory this machine has free (meshes.limits, the one place of such estimates; the denser
+    check is skipped, with a note, where GL cannot)."""
     for w, h in sizes:
-        if max(w, h) * k > 16384:
-            raise BenchError(f"size {w}x{h}: its reference is drawn {k}x{k} times larger, {w * k}x{h * k}, over "
-                             f"the 16384 a side GL allows; the largest size is {16384 // k} pixels a side")
-    # The reference's framebuffer (RGBA8 + depth) and its read-back, then about 40 float64 maps of the picture
-    # in the metrics (SSIM keeps ~10 arrays per call, FLIP its own).
-    need = max(w * h * (k * k * 11 + 40 * 8 * 3) for w, h in sizes)
-    free = _available_memory()
-    if free is not None and need > free:
-        w, h = max(sizes, key=lambda s: s[0] * s[1])
-        raise BenchError(f"size {w}x{h} needs about {need / 2**30:.1f} GiB and "
-                         f"{free / 2**30:.1f} GiB is free; give a smaller --sizes")
-
-
-def _available_memory() -> int | None:
-    try:
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemAvailable:"):
-                return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return None
+        limits.check_picture(w, h, config.reference_factor, subject=f"size {w}x{h}", fix="give a smaller --sizes")
 
 
 def _check_reference(config: RunConfig, samplings) -> None:
@@ -279,12 +260,13 @@ def _header(config, scene, model, levels, sizes, samplings, views, gl) -> dict:
 
 
 def _regions(scene, model) -> dict:
-    """The scene's regions on this model: {name: {patterns, parts (indices), part_names}}; a pattern that
-    matches no part is one warning naming it."""
+    """The scene's regions on this model: {name: {patterns, parts (indices), part_names}}; regions that match
+    nothing are one warning (shading.scene.regions_warning)."""
     names = [p.name for p in model.parts]
     parts, unmatched = region_parts(scene, names)
-    if unmatched:
-        warnings.warn(f"region pattern(s) matching no part of {model.name}: {', '.join(unmatched)}", stacklevel=3)
+    message = regions_warning(scene, model.name, parts, unmatched)
+    if message:
+        warnings.warn(message, stacklevel=3)
     return {name: {"patterns": list(scene.regions[name]), "parts": indices,
                    "part_names": [names[i] for i in indices]} for name, indices in parts.items()}
 
@@ -518,9 +500,9 @@ def _check_against_denser(gl, scene, size, finest, frame, views, references, con
     w, h = size
     if not k:
         return {v: {"check_note": "not checked (check_factor 0)"} for v in views}
-    if max(w, h) * k > 16384:
-        return {v: {"check_note": f"not checked: {w * k}x{h * k} is over the 16384 a side GL allows"}
-                for v in views}
+    if max(w, h) * k > limits.MAX_FRAMEBUFFER_SIDE:
+        return {v: {"check_note": f"not checked: {w * k}x{h * k} is over the {limits.MAX_FRAMEBUFFER_SIDE} a side "
+                                  "GL allows"} for v in views}
     denser = _supersampled(gl, scene, size, k, finest.model, frame, views)
     out = {}
     for v in views:

@@ -161,7 +161,7 @@ def test_bad_numbers_are_refused_by_the_parser(argv, message, capsys, tmp_path):
 
 def test_sizes_the_reference_cannot_draw_are_refused_up_front(tmp_path, capsys):
     assert main(["run", *TINY, "--sizes", "8192x4608", "--out", str(tmp_path)]) == 2
-    assert "over the 16384 a side GL allows; the largest size is 4096" in capsys.readouterr().err
+    assert "over the 16384 pixels a side GL allows; give a smaller --sizes (at most 4096 pixels" in capsys.readouterr().err
     assert not (tmp_path / "results.json").exists()
 
 
