@@ -104,6 +104,7 @@ def run_sweep(config: RunConfig, *, log=print, gl: GLContext | None = None) -> P
     written at the end. `gl`: a context to draw with, which stays open (a suite worker's, made once per
     process); default: one made and closed here."""
     started = time.perf_counter()
+    config = replace(config, out=Path(config.out).expanduser().absolute())  # the helper writes there too
     lock = claim(config.out, resume=config.resume, force=config.force)  # refuse a busy folder before any work
     try:
         if gl is not None:

@@ -22,7 +22,7 @@ def cache_dir() -> Path:
     """$SHADEBENCH_CACHE, else $XDG_CACHE_HOME/shadebench, else ~/.cache/shadebench."""
     root = os.environ.get("SHADEBENCH_CACHE")
     if root:
-        return Path(root)
+        return Path(root).expanduser().absolute()  # a relative one names the same folder in every process
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "shadebench"
 
 

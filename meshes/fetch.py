@@ -59,7 +59,7 @@ def data_dir() -> Path:
     """$SHADEBENCH_DATA, else $XDG_DATA_HOME/shadebench, else ~/.local/share/shadebench."""
     root = os.environ.get("SHADEBENCH_DATA")
     if root:
-        return Path(root)
+        return Path(root).expanduser().absolute()  # a relative one names the same folder in every process
     return Path(os.environ.get("XDG_DATA_HOME", Path.home() / ".local" / "share")) / "shadebench"
 
 

@@ -406,3 +406,14 @@ def test_trimeshs_text_decoder_is_installed():
     # Declared in pyproject.toml: trimesh decodes an ASCII STL that is not UTF-8 with it (util.decode_text).
     import charset_normalizer
     assert charset_normalizer.detect("caf\xe9".encode("latin-1"))["encoding"]
+
+
+def test_relative_cache_and_data_folders_are_made_absolute(monkeypatch, tmp_path):
+    # A relative SHADEBENCH_CACHE or SHADEBENCH_DATA names the folder under the working folder of the process
+    # that read it, so that a helper or a Dask worker started elsewhere uses the same one.
+    from meshes.cache import cache_dir
+    from meshes.fetch import data_dir
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("SHADEBENCH_CACHE", "rel-cache")
+    monkeypatch.setenv("SHADEBENCH_DATA", "rel-data")
+    assert cache_dir() == tmp_path / "rel-cache" and data_dir() == tmp_path / "rel-data"
