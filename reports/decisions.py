@@ -98,12 +98,10 @@ def compare(a: Timed, b: Timed, *, draws: int = DRAWS) -> dict:
             continue
         xa, xb = a.samples(v), b.samples(v)
         same = a.views[v][0] == b.views[v][0] and xa.size == xb.size
-        keep = np.isfinite(xa) & (xa > 0) if same else None
-        if same:
-            keep &= np.isfinite(xb) & (xb > 0)
-            xa, xb = xa[keep], xb[keep]
-        else:
-            xa, xb = xa[np.isfinite(xa) & (xa > 0)], xb[np.isfinite(xb) & (xb > 0)]
+        ok_a, ok_b = np.isfinite(xa) & (xa > 0), np.isfinite(xb) & (xb > 0)
+        if same:  # rounds in pairs: a round is kept where both of its ratios are
+            ok_a = ok_b = ok_a & ok_b
+        xa, xb = xa[ok_a], xb[ok_b]
         if not xa.size or not xb.size:
             return {"ratio": math.nan, "log_draws": None, "paired": paired, "views": 0}
         e, d = _per_view(xa, xb, same, rng, draws)
