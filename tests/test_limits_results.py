@@ -227,7 +227,7 @@ def _no_traceback(code: int, err: str, allowed: tuple) -> None:
         one_error_line(err)
 
 
-def _report_and_gate(mutable, mutation) -> None:
+def check_report_and_gate(mutable, mutation) -> None:
     """Write the mutated results to both copies; `report` gives a report or one line (exit 2), `gate` a verdict
     or one line; neither a traceback."""
     valid, report_dir, gate_dir, baseline = mutable
@@ -254,7 +254,7 @@ _SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 def test_a_mutated_results_file_gives_a_report_a_verdict_or_one_line(mutable, data):
     from unittest import mock
     with mock.patch("reports.html._charts", return_value=[]):
-        _report_and_gate(mutable, data.draw(mutations(mutable[0])))
+        check_report_and_gate(mutable, data.draw(mutations(mutable[0])))
 
 
 # 60 examples of the whole report, its plots included (about 0.9 s each accepted): 15-30 s on 2 cores. More
@@ -262,7 +262,7 @@ def test_a_mutated_results_file_gives_a_report_a_verdict_or_one_line(mutable, da
 @settings(max_examples=60, **_SETTINGS)
 @given(data=st.data())
 def test_a_mutated_results_file_gives_a_report_with_its_plots_or_one_line(mutable, data):
-    _report_and_gate(mutable, data.draw(mutations(mutable[0])))
+    check_report_and_gate(mutable, data.draw(mutations(mutable[0])))
 
 
 def test_the_unmutated_run_reports_and_passes_its_own_gate(mutable):
