@@ -63,20 +63,25 @@ def small_source(tmp_path, monkeypatch):
     (Path(fetch.__file__).parent / "small-test.sha256").unlink()
 
 
-def test_fetch_verifies_and_registers(server, small_source, tmp_path):
+@pytest.fixture
+def served(server, small_source):
+    """The server with the small source's files in its folder: (folder, url)."""
     root, url = server
     for name, data in small_source.items():
         (root / name).write_bytes(data)
+    return root, url
+
+
+def test_fetch_verifies_and_registers(served, tmp_path):
+    root, url = served
     folder = fetch.fetch("small", tmp_path / "dest", base_url=url)
     assert sorted(p.name for p in folder.iterdir()) == ["part1.json", "part2.json", "part3.json"]
     assert fetch.resolve_registered("small") == folder.resolve()
     assert meshes.load("small").triangle_count == 3
 
 
-def test_checksum_mismatch_leaves_no_file(server, small_source, tmp_path):
-    root, url = server
-    for name, data in small_source.items():
-        (root / name).write_bytes(data)
+def test_checksum_mismatch_leaves_no_file(served, tmp_path):
+    root, url = served
     (root / "part2.json").write_bytes(b'{"vertices": [], "indices": []}')
     with pytest.raises(MeshError, match=r"^http://127\.0\.0\.1:\d+/part2\.json: SHA-256 [0-9a-f]{16}\.\.\. does not "
                                         r"match the expected [0-9a-f]{16}\.\.\.; the file changed") as caught:
@@ -85,10 +90,8 @@ def test_checksum_mismatch_leaves_no_file(server, small_source, tmp_path):
     assert sorted(p.name for p in (tmp_path / "dest").iterdir()) == ["part1.json"]
 
 
-def test_cut_download_leaves_no_file(server, small_source, tmp_path):
-    root, url = server
-    for name, data in small_source.items():
-        (root / name).write_bytes(data)
+def test_cut_download_leaves_no_file(served, small_source, tmp_path):
+    root, url = served
     _Handler.cut = {"part3.json"}
     size = len(small_source["part3.json"])
     with pytest.raises(MeshError, match=r"part3\.json: download (cut short \(%d of %d bytes\)|failed \(.*Incomplete)"
@@ -102,10 +105,8 @@ def test_unreachable_server_is_a_clear_error(small_source, tmp_path):
         fetch.fetch("small", tmp_path / "dest", base_url="http://127.0.0.1:9/", timeout=2)
 
 
-def test_a_folder_that_cannot_be_written_is_the_os_error_not_a_network_one(server, small_source, tmp_path):
-    root, url = server
-    for name, data in small_source.items():
-        (root / name).write_bytes(data)
+def test_a_folder_that_cannot_be_written_is_the_os_error_not_a_network_one(served, tmp_path):
+    root, url = served
     dest = tmp_path / "dest"
     dest.mkdir()
     (dest / ".part1.json.part").mkdir()  # the temporary file's name is taken by a folder
@@ -113,11 +114,9 @@ def test_a_folder_that_cannot_be_written_is_the_os_error_not_a_network_one(serve
         fetch.fetch("small", dest, base_url=url)
 
 
-def test_the_cli_fetches_with_a_line_a_file_or_quietly(server, small_source, tmp_path, capsys):
+def test_the_cli_fetches_with_a_line_a_file_or_quietly(served, tmp_path, capsys):
     from bench.cli import main
-    root, url = server
-    for name, data in small_source.items():
-        (root / name).write_bytes(data)
+    root, url = served
     dest = tmp_path / "dest"
     assert main(["fetch", "small", "--dest", str(dest), "--base-url", url]) == 0
     out, err = capsys.readouterr()
@@ -229,10 +228,8 @@ def test_a_file_of_another_size_than_the_manifests_is_refused(server, tmp_path, 
         fetch.fetch("big", tmp_path / "dest", base_url=url)
 
 
-def test_a_stale_part_file_left_by_sigkill_is_removed(server, small_source, tmp_path):
-    root, url = server
-    for name, data in small_source.items():
-        (root / name).write_bytes(data)
+def test_a_stale_part_file_left_by_sigkill_is_removed(served, tmp_path):
+    root, url = served
     dest = tmp_path / "dest"
     dest.mkdir()
     os.mkfifo(dest / ".part1.json.part")  # what a killed fetch left, or worse: opening a FIFO would block
