@@ -441,7 +441,7 @@ def quantity_study(doc: dict) -> dict:
     from reports.schema import case_key
     configs = analysis.per_configuration(doc)
     ms = {name: decisions.Timed(name, {r["view"]: (case_key(r), r.get("samples_ms") or [])
-                                       for r in doc["rows"] if _config_name(r) == name})
+                                       for r in doc["rows"] if analysis.configuration_name(r) == name})
           for name in configs["timed"].map(lambda t: t.name)}
     widths = {"frame_per_calibration": [], "frame_ms": []}
     timed = list(configs.itertuples())
@@ -505,10 +505,6 @@ def _aa_text(result: dict) -> str:
     lines += [f"{r['lod']}: {r['decided']} of {r['pairs']} pairs decided ({100 * r['decided'] / r['pairs']:.1f}%); "
               f"ratios {r['ratio_min']:.3f}-{r['ratio_max']:.3f}" for r in result["levels"]]
     return "\n".join(lines)
-
-
-def _config_name(r: dict) -> str:
-    return f"{r['mode']} {r['lod']} {r['sampling']} {r['width']}x{r['height']}"
 
 
 def _phase_gaps(rows: list[dict]) -> dict:

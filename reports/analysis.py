@@ -73,6 +73,11 @@ def _mean(values) -> float:
     return float(v.mean()) if len(v) else float("nan")
 
 
+def configuration_name(row) -> str:
+    """A configuration's name, from any of its rows: 'fragment 5% 1 640x360' (the name of its decisions.Timed)."""
+    return f"{row['mode']} {row['lod']} {row['sampling']} {row['width']}x{row['height']}"
+
+
 def per_configuration(doc: dict, df: pd.DataFrame | None = None) -> pd.DataFrame:
     """One row per (mode, lod, sampling, size): triangles, frame time over views with its interval (frame_time,
     from each view's timed frames), accuracy and the three cause terms averaged over the views that have
@@ -84,7 +89,7 @@ def per_configuration(doc: dict, df: pd.DataFrame | None = None) -> pd.DataFrame
     raw = {row_key(r): r for r in doc["rows"]}
     out = []
     for (mode, lod, sampling, w, h), g in df.groupby(["mode", "lod", "sampling", "width", "height"], sort=False):
-        name = f"{mode} {lod} {sampling} {w}x{h}"
+        name = configuration_name(g.iloc[0])
         rows = [raw[row_key(r)] for _, r in g.iterrows()]
         timed = decisions.Timed(name, {r["view"]: (tuple(r[k] for k in CASE), r.get("calibration_ratios") or [])
                                        for r in rows})
