@@ -390,7 +390,12 @@ def _retime(gl, plan: Plan, cases: list, run: tuple, spend: tuple) -> dict:
     by_sampling = {s.name: s for s in plan.samplings}
     out: dict = {}
     gpu_time = not _gpu_note(gl.renderer)
-    order = sorted(cases, key=lambda k: (k[5], k[6], k[2], k[1]))  # width, height, sampling, lod, as first
+    # Cases of one size, sampling and level together (one renderer, one upload), the groups in the order the
+    # race gave (it turns who goes first each step, so that a budget spent mid-step does not starve one group).
+    group = {}
+    for k in cases:
+        group.setdefault((k[5], k[6], k[2], k[1]), len(group))  # width, height, sampling, lod
+    order = sorted(cases, key=lambda k: group[(k[5], k[6], k[2], k[1])])
     with ExitStack() as stack:
         held: dict = {}
         for key in order:

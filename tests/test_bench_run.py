@@ -251,3 +251,34 @@ def test_case_work_beside_the_timing_gives_the_same_rows(gl, tmp_path, monkeypat
     assert len(rows["beside"]) == 2 * 2 * 3 * 2 and rows["beside"] == rows["between"]
     for png in sorted((tmp_path / "between" / "renders").glob("*.png")):
         assert png.read_bytes() == (tmp_path / "beside" / "renders" / png.name).read_bytes(), png.name
+
+
+def test_the_sweep_races_open_comparisons_through_gl_until_its_budget(gl, tmp_path):
+    # A clock on which every frame takes exactly 1 ms: every ratio is 1, so every comparison is a tie and stays
+    # open, and the racing times the open cases again through GL (sweep._retime) until the run's budget of timed
+    # frames is spent. The rounds pool into the rows, and results.json records each phase.
+    from bench.sweep import RunConfig, run_sweep
+    from bench.timing import TimingPlan
+
+    class Ticks:
+        now = 0.0
+
+        def __call__(self):
+            self.now += 0.001  # a frame reads the clock at its start and at its end: 1 ms apart
+            return self.now
+    config = RunConfig(model="builtin:sphere:8", lods=(0.25, 1.0), sizes=[(48, 32)], samplings=("1",),
+                       out=tmp_path / "race", plan=TimingPlan(warmup=1, budget=0.01, min_rounds=6),
+                       total_budget=0.4, clock=Ticks())
+    run_sweep(config, log=lambda *a: None, gl=gl)
+    doc = read_results(tmp_path / "race")
+    record = doc["decisions"]
+    assert record["first_pass"]["tied"] > 0 and record["race"]["steps"] >= 1
+    assert record["stopped"] == "timing budget spent" and record["final"]["tied"] > 0
+    assert 0.4 <= record["first_pass"]["timed_s"] + record["race"]["timed_s"] < 0.4 + 0.01
+    raced = [r for r in doc["rows"] if r["rounds_raced"]]
+    assert raced and sum(c["rounds"] for c in record["race"]["cases"]) * 2 == sum(r["rounds_raced"] for r in raced)
+    for r in doc["rows"]:
+        assert len(r["ratios"]) == len(r["calibration_ratios"]) == r["rounds"] and r["frames"] == r["rounds"] * r["batch"]
+        assert r["frame_ms"] == pytest.approx(1.0) and r["cost_ratio"] == pytest.approx(1.0)
+    answer = json.loads((tmp_path / "race" / "answer.json").read_text())
+    assert all("tied within" in t["status"] for s in answer["sizes"] for t in s["targets"] if t["reached"])
