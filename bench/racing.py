@@ -53,7 +53,7 @@ def _tally(doc: dict, looks: int) -> dict:
             "open_cases": [tuple(c) for c in summary["open_cases"]]}
 
 
-def race(doc: dict, retime: Retime, race: Race, *, save: Callable[[], None] = lambda: None,
+def race(doc: dict, retime: Retime, plan: Race, *, save: Callable[[], None] = lambda: None,
          log: Callable[[str], None] = lambda message: None) -> dict:
     """Give the open cases of `doc` (a results document; its rows are updated in place) more rounds until the
     answer decides every comparison or the budget is spent. Records and returns doc["decisions"]: the decided
@@ -63,14 +63,14 @@ def race(doc: dict, retime: Retime, race: Race, *, save: Callable[[], None] = la
     tally = first = _tally(doc, 0)
     raced: dict = {}
     steps, race_s, untimed_s, offset = 0, 0.0, 0.0, 0
-    while tally["open_cases"] and first_s + race_s < race.total_budget:
+    while tally["open_cases"] and first_s + race_s < plan.total_budget:
         cases = tally["open_cases"]
         cases = cases[offset % len(cases):] + cases[:offset % len(cases)]  # who goes first turns each step
-        timings = retime(cases, race.total_budget - first_s - race_s, RACE_ROUNDS * 2 ** steps)
+        timings = retime(cases, plan.total_budget - first_s - race_s, RACE_ROUNDS * 2 ** steps)
         if not timings:
             break
         for key, timing in timings.items():
-            _pool(doc["rows"], key, timing, race.gpu_note)
+            _pool(doc["rows"], key, timing, plan.gpu_note)
             raced[key] = raced.get(key, 0) + len(timing.rounds)
             race_s += timing.timed_s
             untimed_s += timing.untimed_s
@@ -78,15 +78,15 @@ def race(doc: dict, retime: Retime, race: Race, *, save: Callable[[], None] = la
         save()
         tally = _tally(doc, steps)
         log(f"race step {steps}: {len(timings)} case(s) timed again, {tally['tied']} comparison(s) still open, "
-            f"{first_s + race_s:.0f} s of the {race.total_budget:g} s timing budget spent")
+            f"{first_s + race_s:.0f} s of the {plan.total_budget:g} s timing budget spent")
     stopped = ("every comparison decided" if not tally["open_cases"] else
-               "timing budget spent" if first_s + race_s >= race.total_budget else "nothing left to time")
+               "timing budget spent" if first_s + race_s >= plan.total_budget else "nothing left to time")
     doc["decisions"] = {
         "looks": steps, "alpha": decisions.look_alpha(steps), "first_pass": {"decided": first["decided"], "tied": first["tied"], "timed_s": first_s},
         "race": {"steps": steps, "timed_s": race_s, "untimed_s": untimed_s, "first_step_rounds": RACE_ROUNDS,
                  "cases": [{**dict(zip(CASE, key)), "rounds": n} for key, n in raced.items()]},
         "final": {"decided": tally["decided"], "tied": tally["tied"]},
-        "total_budget": race.total_budget, "stopped": stopped}
+        "total_budget": plan.total_budget, "stopped": stopped}
     return doc["decisions"]
 
 
