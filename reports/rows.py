@@ -158,6 +158,8 @@ class CaseRow:
     accuracy: Accuracy = field(default_factory=Accuracy)
     regions: Regions = field(default_factory=Regions)
     tags: tuple = ()
+    #: The fields the row was read without (a baseline's row keeps some): as_record leaves them out.
+    absent: frozenset = field(default=frozenset(), compare=False)
 
     # The key --------------------------------------------------------------------------------------------------
     @property
@@ -196,15 +198,14 @@ class CaseRow:
 
     def as_record(self) -> dict:
         """The row of results.json: its columns, the raw lists, the calibration's lead-in, the regions and the
-        tags. A field it lacks (None, or NaN where its kind allows no null) is left out: a baseline's row,
-        a schema-4 file's."""
+        tags; without the fields it was read without (`absent`)."""
         out = {}
         for name in (*COLUMNS, *_RAW_FIELDS):
             value = self._value(name)
             if isinstance(value, tuple):
                 value = list(value)
-            if not ROW_FIELDS[name].null and (value is None or isinstance(value, float) and math.isnan(value)):
-                continue  # a field the row lacks (a value the kind allows no null for cannot be NaN)
+            if name in self.absent:
+                continue
             out[name] = value
         if self.regions.items:
             out["regions"] = {name: {m: getattr(metrics, m) for m in REGION_METRICS} for name, metrics in self.regions}
@@ -230,7 +231,8 @@ class CaseRow:
                                 for name, v in (values.get("regions") or {}).items()))
         known = {*_CASE_FIELDS, *_PART_OF, "regions"}
         return cls(**{k: values[k] for k in _CASE_FIELDS if k in values}, **parts, regions=regions,
-                   tags=tuple((k, v) for k, v in values.items() if k not in known))
+                   tags=tuple((k, v) for k, v in values.items() if k not in known),
+                   absent=frozenset(k for k in (*COLUMNS, *_RAW_FIELDS) if k not in values))
 
 
 _PARTS = {"level": Level, "timing": Timing, "accuracy": Accuracy}

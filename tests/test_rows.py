@@ -1,0 +1,89 @@
+"""reports.rows: a case row read into its typed parts and written back is the same row, column for column; a
+field that breaks its kind is refused in one line that names the file, the row and the field."""
+from __future__ import annotations
+
+import json
+import math
+
+import pandas as pd
+import pytest
+
+from reports import rows, schema
+from reports.rows import CaseRow
+
+
+def full_row(**changes) -> dict:
+    """A row of results.json as a run writes it (values chosen by hand, each within its kind)."""
+    row = {"model": "builtin:car", "lod": "25%", "fraction": 0.25, "method": "quadric", "triangles": 1200,
+           "vertices": 640, "geometric_error": 0.01, "geometric_error_mean": 0.002, "mode": "vertex",
+           "sampling": "msaa4", "samples": 4, "shaded_samples": 1, "view": 1, "view_name": "front", "width": 64,
+           "height": 36, "effects": "ambient+diffuse+specular", "frames": 40, "rounds": 8, "batch": 5,
+           "lead_in": True, "timing_stop": "precision", "precision": 0.02, "precision_target": 0.03,
+           "rounds_raced": 0, "timing_note": "", "frame_ms": 2.0, "frame_ms_p10": 1.8, "frame_ms_p90": 2.4,
+           "frame_ms_iqr": 0.3, "frame_ms_ci_low": 1.9, "frame_ms_ci_high": 2.1, "gpu_ms": None,
+           "gpu_note": "software rasterizer", "submit_ms": 0.1, "cost_ratio": 0.9, "cost_ratio_ci_low": 0.85,
+           "cost_ratio_ci_high": 0.95, "frame_per_calibration": 1.5, "frame_per_calibration_ci_low": 1.4,
+           "frame_per_calibration_ci_high": 1.6, "calibration_ms": 1.3, "ssim_pair": 0.97, "ssim_ref": 0.95,
+           "ssim_highlight_ref": 0.8, "ssim_highlight_shading": 0.82, "ssim_highlight_geometry": 0.99,
+           "ssim_highlight_sampling": None, "bounded_by": "shading", "psnr_ref": 31.5, "flip_ref": 0.05,
+           "highlight_pixels": 120, "highlight_threshold": 0.6, "highlight_note": "",
+           "samples_ms": [2.0, 2.1], "ratios": [0.9, 0.91], "calibration_ratios": [1.5, 1.6],
+           "calibration_samples_ms": [1.3, 1.31], "gpu_ns": [], "calibration_lead_in": False,
+           "regions": {"headlights": {"ssim_highlight_ref": 0.7, "ssim_highlight_shading": None, "pixels": 300,
+                                      "highlight_pixels": 20, "note": None}},
+           "worker": "w1", "machine": "host-a"}
+    return {**row, **changes}
+
+
+def test_a_row_read_and_written_back_is_the_same_row():
+    row = full_row()
+    typed = CaseRow.from_columns(row, required=schema.REPORT_FIELDS)
+    assert json.dumps(schema.clean(typed.as_record()), sort_keys=True) == json.dumps(row, sort_keys=True)
+    assert list(typed.as_columns()) == list(schema.COLUMNS)
+    # Each field lands in its part, typed as the dataclass says: null numbers NaN, lists tuples, tags kept.
+    assert typed.key == ("builtin:car", "25%", "vertex", "msaa4", 4, 1, 64, 36) == schema.row_key(row)
+    assert typed.case == schema.case_key(row)
+    assert typed.level.triangles == 1200 and typed.timing.ratios == (0.9, 0.91)
+    assert math.isnan(typed.timing.gpu_ms) and math.isnan(typed.accuracy.term("sampling"))
+    assert typed.accuracy.term("shading") == 0.82
+    assert typed.regions.names == ["headlights"] and math.isnan(typed.regions.get("headlights").ssim_highlight_shading)
+    assert typed.tag("worker") == "w1" and typed.tag("host") is None
+
+
+def test_the_flat_columns_are_the_csv_a_run_writes():
+    """The store writes results.csv from as_columns(): NaN and null are both an empty cell, as before."""
+    table = pd.DataFrame([CaseRow.from_columns(full_row()).as_columns()], columns=list(schema.COLUMNS))
+    line = table.to_csv(index=False).splitlines()[1].split(",")
+    at = dict(zip(schema.COLUMNS, line))
+    assert at["gpu_ms"] == "" and at["ssim_highlight_sampling"] == "" and at["frame_ms"] == "2.0"
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("frame_ms", "abc", 'rows[3].frame_ms is not a number > 0'),
+    ("triangles", 1.5, "rows[3].triangles is not an integer >= 1"),
+    ("mode", "per-pixel", 'rows[3].mode is not one of "vertex", "fragment"'),
+    ("ssim_ref", 1.5, "rows[3].ssim_ref is not a number from -1 to 1"),
+    ("ratios", [1.0, -2.0], "rows[3].ratios[1] is not a number > 0"),
+])
+def test_a_field_out_of_its_kind_is_refused_in_one_line(field, value, words):
+    with pytest.raises(schema.ResultsError) as e:
+        CaseRow.from_columns(full_row(**{field: value}), where="rows[3]", path="DIR/results.json")
+    message = str(e.value)
+    assert message.startswith("DIR/results.json: " + words) and "\n" not in message and "rerun" in message
+
+
+def test_a_partial_row_reads_with_what_it_needs_and_is_written_without_what_it_lacks():
+    """A baseline keeps some fields: it reads with the gate's required fields, and writes back only those."""
+    kept = {k: v for k, v in full_row().items() if k in (*schema.GATE_FIELDS, "cost_ratio")}
+    typed = CaseRow.from_columns(kept, required=schema.GATE_FIELDS)
+    assert math.isnan(typed.level.fraction) and typed.timing.frames is None
+    assert set(typed.as_record()) == set(kept)
+    with pytest.raises(schema.ResultsError, match="rows\\[0\\] lacks ratios"):
+        rows.case_rows({"rows": [{k: v for k, v in kept.items() if k != "ratios"}]}, required=schema.GATE_FIELDS)
+
+
+def test_rows_are_frozen():
+    typed = CaseRow.from_columns(full_row())
+    with pytest.raises(AttributeError):
+        typed.mode = "fragment"
+    assert rows.replace(typed, mode="fragment").mode == "fragment" and typed.mode == "vertex"
