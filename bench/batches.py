@@ -13,7 +13,7 @@ from shading import MODES, GLContext, Renderer, Scene, load_scene
 from shading import calibration as calibration_draw
 from shading.sampling import parse_sampling
 
-from .stats import ratio_summary
+from .timing.stats import ratio_summary
 from .sweep import timed_frame
 from .timing import TimingPlan, measure_interleaved
 

@@ -18,7 +18,7 @@ from reports.files import write_atomic
 from shading import MODES
 
 from .errors import BenchError
-from .stats import ratio_of_medians
+from .timing.stats import ratio_of_medians
 from .timing import MIN_ROUNDS
 from reports.schema import (CASE, DOCUMENT_FIELDS, GATE_FIELDS, KEY, case_key, check, check_rows, obj, read_json,
                             read_results, row_key)

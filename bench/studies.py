@@ -25,7 +25,7 @@ from . import metrics
 from .casework import CaseWork, Reference, free_core
 from .environment import steady_software_rasterizer
 from .errors import BenchError
-from .stats import median_ci
+from .timing.stats import median_ci
 from .sweep import SOFTWARE_RENDERERS, timed_frame
 from .timing import Frame, Interleaved, TimingPlan, measure_interleaved, relative_halfwidth
 
@@ -438,13 +438,12 @@ def quantity_study(doc: dict) -> dict:
     the truth is 1): |log(race / first)| of the median frame per calibration and of the median milliseconds.
     Medians over the pairs and cases; a drift-free quantity has the smaller phase gap."""
     from reports import analysis, decisions
-    from reports.schema import case_key
-    configs = analysis.per_configuration(doc)
-    ms = {name: decisions.Timed(name, {r["view"]: (case_key(r), r.get("samples_ms") or [])
-                                       for r in doc["rows"] if analysis.configuration_name(r) == name})
-          for name in configs["timed"].map(lambda t: t.name)}
+    from reports.rows import case_rows
+    timed, rows = analysis.configurations(doc), case_rows(doc)
+    ms = {c.timed.name: decisions.Timed(c.timed.name, {r.view: (r.case, list(r.timing.samples_ms)) for r in rows
+                                                       if analysis.configuration_name(r) == c.timed.name})
+          for c in timed}
     widths = {"frame_per_calibration": [], "frame_ms": []}
-    timed = list(configs.itertuples())
     for i, a in enumerate(timed):
         for b in timed[i + 1:]:
             if (a.width, a.height) != (b.width, b.height) or a.lod == b.lod and a.sampling == b.sampling:
@@ -453,7 +452,7 @@ def quantity_study(doc: dict) -> dict:
                                 ("frame_ms", (ms[a.timed.name], ms[b.timed.name]))):
                 v = decisions.decide([decisions.compare(x, y)])[0]
                 widths[key].append(max(v["ci"][1] - v["ratio"], v["ratio"] - v["ci"][0]) / v["ratio"])
-    gaps = _phase_gaps(doc["rows"])
+    gaps = _phase_gaps(rows)
     return {"pairs": len(widths["frame_ms"]), "raced_cases": len(gaps["frame_ms"]),
             **{f"halfwidth_{k}": float(np.median(w)) if w else math.nan for k, w in widths.items()},
             **{f"phase_gap_{k}": float(np.median(g)) if g else math.nan for k, g in gaps.items()}}
@@ -507,16 +506,18 @@ def _aa_text(result: dict) -> str:
     return "\n".join(lines)
 
 
-def _phase_gaps(rows: list[dict]) -> dict:
-    """Per raced row: |log| of the racing rounds' median over the first pass's, in ms and frames/calibration."""
+def _phase_gaps(rows: list) -> dict:
+    """Per raced row (reports.rows.CaseRow): |log| of the racing rounds' median over the first pass's, in ms and
+    frames/calibration."""
     out = {"frame_per_calibration": [], "frame_ms": []}
     for r in rows:
-        raced = r.get("rounds_raced") or 0
-        first = len(r.get("ratios") or []) - raced
+        t = r.timing
+        raced = t.rounds_raced or 0
+        first = len(t.ratios) - raced
         if not raced or first < 1:
             continue
-        cal, frames = np.asarray(r["calibration_ratios"]), np.asarray(r["samples_ms"])
-        split = first * r["batch"]
+        cal, frames = np.asarray(t.calibration_ratios), np.asarray(t.samples_ms)
+        split = first * t.batch
         out["frame_per_calibration"].append(abs(math.log(np.median(cal[first:]) / np.median(cal[:first]))))
         out["frame_ms"].append(abs(math.log(np.median(frames[split:]) / np.median(frames[:split]))))
     return out

@@ -4,7 +4,7 @@ import pytest
 
 from bench import costmodel, metrics
 from bench.errors import BenchError
-from bench.stats import median_ci, ratio_of_medians, ratio_summary, summarize
+from bench.timing.stats import median_ci, ratio_of_medians, ratio_summary, summarize
 from bench.timing import TimingPlan, measure_interleaved, measure_pair, relative_halfwidth
 
 

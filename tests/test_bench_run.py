@@ -231,7 +231,7 @@ def test_case_work_beside_the_timing_gives_the_same_rows(gl, tmp_path, monkeypat
     # The metrics and PNGs of a case run in a helper process beside the next case's timing where the frames draw
     # on a GPU, between cases on a software rasterizer (free_core). Pictures are deterministic, so every metric and
     # every PNG must be the same both ways, and the rows in the same order.
-    from bench import sweep
+    from bench.sweep import plan as sweep  # where the sweep calls free_core
     from bench.casework import free_core
     from bench.sweep import RunConfig, run_sweep
     from bench.timing import TimingPlan

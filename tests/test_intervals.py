@@ -9,9 +9,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from bench import rounds
+from bench.timing import rounds
 from bench.cli import main
-from bench.stats import median_ci, ratio_of_medians, summarize
+from bench.timing.stats import median_ci, ratio_of_medians, summarize
 from bench.timing import Interleaved
 from reports import analysis, decisions
 

@@ -58,7 +58,7 @@ def _files(folder: Path) -> set[Path]:
 def test_a_sweep_from_another_folder_writes_every_picture_under_its_relative_out(tmp_path, monkeypatch, capsys):
     # The per-case PNGs are written by the helper process (here beside the timing, as on a GPU): it used to start
     # in the checkout, so a relative --out put them in <checkout>/relout/renders/ and the report lost them.
-    from bench import sweep
+    from bench.sweep import plan as sweep  # where the sweep calls free_core
     monkeypatch.setattr(sweep, "free_core", lambda *args: (True, "beside, for this test"))
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
@@ -233,7 +233,8 @@ def test_default_regions_on_a_model_without_car_parts_are_one_short_warning():
 
 # SIGTERM and the helper ------------------------------------------------------------------------------------------
 def test_sigterm_of_run_keeps_the_finished_rows_and_says_interrupted(tmp_path, monkeypatch, capfd):
-    from bench import store, sweep
+    from bench import store
+    from bench.sweep import plan as sweep  # where the sweep calls free_core
     monkeypatch.setattr(sweep, "free_core", lambda *args: (True, "beside, for this test"))
     add = store.ResultsStore.add
     sent = []

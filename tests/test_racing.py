@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from bench import racing, rounds
+from bench.timing import racing, rounds
 from bench.timing import TimingPlan, measure_interleaved
 from reports import analysis, decisions
 from reports.schema import case_key

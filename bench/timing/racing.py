@@ -12,7 +12,7 @@ from reports import analysis, decisions
 from reports.schema import CASE, case_key
 
 from . import rounds
-from .timing import MIN_ROUNDS, Interleaved
+from .interleaved import MIN_ROUNDS, Interleaved
 
 #: Rounds an open case gets in the first step of the race (the fewest with a 95% interval of their own); each
 #: step doubles it, so that the looks at the answer (each spends some of its error rate: decisions.look_alpha)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .stats import median_ci, ratio_summary, summarize
-from .timing import Interleaved, relative_halfwidth
+from .interleaved import Interleaved, relative_halfwidth
 
 #: The raw lists of a row (results.json only; results.csv keeps the columns computed from them).
 RAW = ("samples_ms", "ratios", "calibration_ratios", "calibration_samples_ms", "gpu_ns")

@@ -1,0 +1,16 @@
+"""The sweep: LOD levels x samplings x modes x views x sizes, timed interleaved, compared with a supersampled
+reference, with each picture's error split by cause (shading, geometry, sampling).
+
+config (RunConfig and the defaults), plan (what a run will do, checked before any case), run (the cases, size by
+size and sampling by sampling), cases (one case timed and its rows), references (the supersampled pictures),
+race (the open comparisons' extra rounds through GL), ablation (each lighting term's cost)."""
+from shading import MODES
+
+from .cases import timed_frame
+from .config import (CHECK_FACTOR, DEFAULT_PLAN, QUICK_LODS, QUICK_PLAN, QUICK_SAMPLINGS, QUICK_SIZE,
+                     QUICK_TOTAL_BUDGET, REFERENCE_FACTOR, SOFTWARE_RENDERERS, TOTAL_PER_BUDGET, RunConfig)
+from .run import run_sweep, wall_line
+
+__all__ = ["CHECK_FACTOR", "DEFAULT_PLAN", "MODES", "QUICK_LODS", "QUICK_PLAN", "QUICK_SAMPLINGS", "QUICK_SIZE",
+           "QUICK_TOTAL_BUDGET", "REFERENCE_FACTOR", "SOFTWARE_RENDERERS", "TOTAL_PER_BUDGET", "RunConfig",
+           "run_sweep", "timed_frame", "wall_line"]

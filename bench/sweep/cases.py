@@ -1,0 +1,102 @@
+"""One case: both modes and the calibration draw timed in interleaved rounds, and the case's rows."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from reports.schema import render_name
+from shading import MODES
+from shading.sampling import Sampling
+
+from ..casework import CaseWork
+from ..timing import TimingPlan, measure_interleaved, rounds
+from .config import SOFTWARE_RENDERERS
+
+
+@dataclass
+class SizeContext:
+    """What every case of one size shares: the references per view, the finest level's per-fragment picture per
+    view (uint8) at the sampling being run, the calibration draw, and where the cases' work runs."""
+
+    size: tuple[int, int]
+    references: dict
+    calibration: object
+    work: CaseWork
+    finest: dict = field(default_factory=dict)
+    frame: tuple | None = None          # (center, radius) of the original model: every level is seen alike
+
+
+
+def timed_frame(renderer, prepared, gpu_time: bool = False):
+    """The callable a timing round calls: a prepared frame (Renderer.prepare, made before the clock) drawn and
+    waited for, so that the clock holds the frame only; with gpu_time, inside the renderer's one reused timer
+    query, returning its GPU nanoseconds."""
+    finish = renderer.finish
+    query = renderer.timer_query() if gpu_time else None
+    if query is None:
+        def run():
+            prepared.draw()
+            finish()
+        return run
+
+    def run_with_query():
+        with query:
+            prepared.draw()
+            finish()
+        return int(query.elapsed)
+    return run_with_query
+
+
+
+def _case(renderer, context, mesh, level, view, sampling: Sampling, config, store, finest: bool) -> tuple:
+    """Both modes and the calibration draw timed in interleaved rounds; the pictures are each mode's last timed
+    frame. Returns the two rows without their metrics and the Future of the case's work (casework.work)."""
+    gpu_note = _gpu_note(renderer.gl.renderer)
+    frames = [timed_frame(renderer, renderer.prepare(mesh, mode, view), not gpu_note) for mode in MODES]
+    timing = measure_interleaved(frames + [context.calibration.frame], config.plan, clock=config.clock)
+    images = {mode: renderer.read_u8(mode).copy() for mode in MODES}
+    if finest:
+        context.finest[view] = images["fragment"]
+    spent = store.doc["wall_seconds"]
+    spent["timed_frames"] += timing.timed_s
+    spent["untimed_frames"] += timing.untimed_s
+    (w, h), lod = context.size, level.label
+    pictures = {kind: store.folder / "renders" / render_name(kind, lod=lod, sampling=sampling.name, view=view,
+                                                             width=w, height=h) for kind in (*MODES, "diff")}
+    future = context.work.submit(images, (w, h, view), (w, h, sampling.name, view), pictures,
+                                 context.references[view], context.finest[view])
+    common = {"model": store.doc["model"], **_level_columns(level), "sampling": sampling.name,
+              "samples": sampling.samples, "shaded_samples": sampling.shaded_samples, "view": view,
+              "view_name": renderer.scene.views[view].name, "width": w, "height": h,
+              "effects": renderer.effects(mesh).label(), **_timing_columns(timing, config.plan), **config.row_tags}
+    return [_mode_row(common, mode, index, timing, renderer, gpu_note) for index, mode in enumerate(MODES)], future
+
+
+
+def _mode_row(common: dict, mode: str, index: int, timing, renderer, gpu_note: str) -> dict:
+    """One mode's row of a case: its raw samples and the columns computed from them (bench.timing.rounds)."""
+    raw = rounds.raw_lists(timing, index)
+    other = [s * 1e3 for s in timing.samples[1 - index]]
+    return {**common, "mode": mode, "lead_in": timing.lead_in[index], "submit_ms": renderer.submit_s[mode] * 1e3,
+            **rounds.columns(raw, timing.batch, gpu_note, other), **raw, "rounds_raced": 0}
+
+
+
+def _timing_columns(timing, plan: TimingPlan) -> dict:
+    """How the case was timed in the first pass: its batch, whether the calibration draw had lead-in frames,
+    why it stopped, and the precision asked for (the precision reached is computed with the other columns)."""
+    return {"batch": timing.batch, "calibration_lead_in": timing.lead_in[2], "timing_stop": timing.stop,
+            "precision_target": plan.precision}
+
+
+
+def _level_columns(level) -> dict:
+    return {"lod": level.label, "fraction": level.fraction, "method": level.method,
+            "triangles": level.achieved_triangles, "vertices": level.vertices,
+            "geometric_error": level.hausdorff_max, "geometric_error_mean": level.hausdorff_mean}
+
+
+
+def _gpu_note(gl_renderer: str) -> str:
+    if SOFTWARE_RENDERERS.search(gl_renderer or ""):
+        return f"no GPU time: {gl_renderer} is a software rasterizer, its timer query times no GPU work"
+    return ""

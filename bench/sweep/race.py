@@ -1,0 +1,91 @@
+"""Racing through GL: the answer's open comparisons get the run's remaining timing budget (bench.timing.racing),
+each case timed again as the first pass prepared it."""
+from __future__ import annotations
+
+from contextlib import ExitStack
+from dataclasses import replace
+
+from reports.schema import CASE, case_key
+from shading import MODES, Renderer
+from shading import calibration as calibration_draw
+
+from ..store import ResultsStore
+from ..timing import measure_interleaved, racing
+from .cases import _gpu_note, timed_frame
+from .config import RunConfig
+from .plan import Plan
+
+
+def _race(gl, plan: Plan, config: RunConfig, store: ResultsStore, log) -> None:
+    """The answer's open comparisons get the rest of the run's timing budget (bench.timing.racing); each case is timed
+    again as the first pass prepared it, and the seconds count as timed (and untimed) frames."""
+    budget = store.doc["timing_plan"]["total_budget"]
+    spent = store.doc["wall_seconds"]
+    before = (spent["timed_frames"], spent["untimed_frames"])
+
+    def retime(cases, left, n):
+        return _retime(gl, plan, cases, (config, store), (left, n))
+    decided = racing.race(store.doc, retime, racing.Race(budget, _gpu_note(gl.renderer)), save=store.save, log=log)
+    race = decided["race"]
+    spent["timed_frames"], spent["untimed_frames"] = before[0] + race["timed_s"], before[1] + race["untimed_s"]
+    first, final = decided["first_pass"], decided["final"]
+    log(f"decisions: the first pass ({first['timed_s']:.0f} s) left {first['tied']} of "
+        f"{first['decided'] + first['tied']} comparison(s) open; racing ({race['steps']} step(s), "
+        f"{race['timed_s']:.0f} s) ends with {final['tied']} of {final['decided'] + final['tied']} open "
+        f"({decided['stopped']})")
+
+
+
+def _retime(gl, plan: Plan, cases: list, run: tuple, spend: tuple) -> dict:
+    """Time each case again (vertex, fragment and the calibration draw, `spend` = (seconds left, rounds)
+    rounds with the case's own batch and lead-in frames), in order, until the seconds of timed frames are spent;
+    one renderer per size and sampling, one upload per level, as the first pass had. run: (config, store)."""
+    (config, store), (left, n) = run, spend
+    rows = {case_key(r): r for r in store.doc["rows"] if r["mode"] == "vertex"}
+    frag = {case_key(r): r for r in store.doc["rows"] if r["mode"] == "fragment"}
+    levels = {lv.label: lv for lv in plan.levels}
+    by_sampling = {s.name: s for s in plan.samplings}
+    out: dict = {}
+    gpu_time = not _gpu_note(gl.renderer)
+    # Cases of one size, sampling and level together (one renderer, one upload), the groups in the order the
+    # race gave (it turns who goes first each step, so that a budget spent mid-step does not starve one group).
+    group = {}
+    for k in cases:
+        group.setdefault((k[5], k[6], k[2], k[1]), len(group))  # width, height, sampling, lod
+    order = sorted(cases, key=lambda k: group[(k[5], k[6], k[2], k[1])])
+    with ExitStack() as stack:
+        held: dict = {}
+        for key in order:
+            budget = left - sum(t.timed_s for t in out.values())
+            if budget <= 0 or key not in rows:
+                continue
+            c = dict(zip(CASE, key))
+            size = (c["width"], c["height"])
+            calibration = _held(stack, held, "calibration", size, lambda: calibration_draw.Calibration(gl, size))
+            renderer = _held(stack, held, "renderer", (size, c["sampling"]), lambda: Renderer(
+                gl, plan.scene.with_resolution(*size), size, by_sampling[c["sampling"]]))
+            mesh = _held(stack, held, "mesh", (size, c["sampling"], c["lod"]),
+                         lambda: renderer.upload(levels[c["lod"]].model, plan.frame))
+            frames = [timed_frame(renderer, renderer.prepare(mesh, m, c["view"]), gpu_time) for m in MODES]
+            v, f = rows[key], frag[key]
+            like = (v["batch"], (v["lead_in"], f["lead_in"], v.get("calibration_lead_in", True)))
+            race_plan = replace(config.plan, min_rounds=1, max_rounds=n, budget=budget)
+            out[key] = measure_interleaved(frames + [calibration.frame], race_plan, clock=config.clock, target=None,
+                                           like=like)
+    return out
+
+
+
+def _held(stack: ExitStack, held: dict, kind: str, key, make):
+    """The GL object of `kind` for `key`, made (and entered on the stack) when the key changes; the one it
+    replaces is released first."""
+    if kind in held and held[kind][0] == key:
+        return held[kind][1]
+    for inner in ("mesh", "renderer", "calibration")[:("mesh", "renderer", "calibration").index(kind) + 1]:
+        if inner in held:
+            held.pop(inner)[2].close()
+    sub = ExitStack()
+    obj = sub.enter_context(make())
+    stack.callback(sub.close)
+    held[kind] = (key, obj, sub)
+    return obj
