@@ -10,14 +10,16 @@ from __future__ import annotations
 
 import math
 import zlib
+from dataclasses import dataclass, fields
 
 import numpy as np
 import pandas as pd
 
 from . import decisions
-from .schema import CASE, CAUSES, KEY, clean, region_column, row_key
+from .rows import CaseRow, case_rows
+from .schema import CAUSES, KEY, clean, region_column
 
-__all__ = ["ACCURACY", "TARGETS", "answer", "clean", "per_configuration", "table"]
+__all__ = ["ACCURACY", "TARGETS", "Configuration", "answer", "clean", "configurations", "per_configuration", "table"]
 
 #: Default targets: highlight SSIM against the reference.
 TARGETS = (0.90, 0.95, 0.98, 0.99)
@@ -29,22 +31,17 @@ CAUSE_WORDS = {"shading": "shading (per-vertex interpolates colours)",
                "geometry": "geometry (the level moves the surface)",
                "sampling": "sampling (too few samples a pixel for the highlights)"}
 MODE_WORDS = {"vertex": "per-vertex", "fragment": "per-fragment"}
-_RAW = ("samples_ms", "ratios", "calibration_ratios", "calibration_samples_ms", "gpu_ns")
 REGION_SSIMS = ("ssim_highlight_ref", "ssim_highlight_shading")
 _BOOTSTRAP, _SEED = 2000, 20041
 
 
 def table(doc: dict) -> pd.DataFrame:
-    """The case rows without the raw per-frame lists; each region's metrics as columns
-    'ssim_highlight_ref[REGION]' and 'ssim_highlight_shading[REGION]'."""
-    def flat(r):
-        out = {k: v for k, v in r.items() if k not in _RAW and k != "regions"}
-        for name, metrics in (r.get("regions") or {}).items():
-            for m in REGION_SSIMS:
-                value = metrics.get(m)
-                out[region_column(m, name)] = math.nan if value is None else value
-        return out
-    return pd.DataFrame([flat(r) for r in doc["rows"]])
+    """The case rows (reports.rows) as a table of results.csv's columns, without the raw per-frame lists; each
+    region's metrics as columns 'ssim_highlight_ref[REGION]' and 'ssim_highlight_shading[REGION]'."""
+    def flat(r: CaseRow):
+        return {**r.as_columns(), **{region_column(m, name): getattr(metrics, m) for name, metrics in r.regions
+                                     for m in REGION_SSIMS}}
+    return pd.DataFrame([flat(r) for r in case_rows(doc)])
 
 
 def region_names(df: pd.DataFrame) -> list[str]:
@@ -69,78 +66,161 @@ def frame_time(samples_per_view: list, key: str) -> tuple[float, float, float]:
 
 
 def _mean(values) -> float:
-    v = pd.to_numeric(pd.Series(values), errors="coerce").dropna()
-    return float(v.mean()) if len(v) else float("nan")
+    """The mean of the finite values; NaN where there is none."""
+    v = [float(x) for x in values if x is not None and math.isfinite(x)]
+    return float(np.mean(v)) if v else math.nan
 
 
-def configuration_name(row) -> str:
+def _median(values) -> float:
+    v = [float(x) for x in values if x is not None and math.isfinite(x)]
+    return float(np.median(v)) if v else math.nan
+
+
+def configuration_name(row: CaseRow) -> str:
     """A configuration's name, from any of its rows: 'fragment 5% 1 640x360' (the name of its decisions.Timed)."""
-    return f"{row['mode']} {row['lod']} {row['sampling']} {row['width']}x{row['height']}"
+    return f"{row.mode} {row.lod} {row.sampling} {row.width}x{row.height}"
 
 
-def per_configuration(doc: dict, df: pd.DataFrame | None = None) -> pd.DataFrame:
-    """One row per (mode, lod, sampling, size): triangles, frame time over views with its interval (frame_time,
-    from each view's timed frames), accuracy and the three cause terms averaged over the views that have
-    highlights, and the cause that bounds it. The column `timed` holds the configuration's per-round frames over
-    the calibration draw per view (decisions.Timed), `cost` its drift-free rank (decisions.geometric_cost)."""
-    df = table(doc) if df is None else df
-    if df.empty:
-        return df
-    raw = {row_key(r): r for r in doc["rows"]}
-    out = []
-    for (mode, lod, sampling, w, h), g in df.groupby(["mode", "lod", "sampling", "width", "height"], sort=False):
-        name = configuration_name(g.iloc[0])
-        rows = [raw[row_key(r)] for _, r in g.iterrows()]
-        timed = decisions.Timed(name, {r["view"]: (tuple(r[k] for k in CASE), r.get("calibration_ratios") or [])
-                                       for r in rows})
-        ms, low, high = frame_time([r.get("samples_ms") or [] for r in rows], name)
-        row = {"mode": mode, "lod": lod, "fraction": float(g["fraction"].iloc[0]), "sampling": sampling,
-               "samples": int(g["samples"].iloc[0]), "width": w,
-               "height": h, "triangles": int(g["triangles"].iloc[0]), "views": int(g["view"].nunique()),
-               "frame_ms": ms, "frame_ms_ci_low": low, "frame_ms_ci_high": high,
-               "cost_ratio": float(g["cost_ratio"].median()), "cost": decisions.geometric_cost(timed),
-               "ssim_ref": _mean(g["ssim_ref"]), "flip_ref": _mean(g["flip_ref"]), ACCURACY: _mean(g[ACCURACY]),
-               **{f"ssim_highlight_{c}": _mean(g[f"ssim_highlight_{c}"]) for c in CAUSES}, "timed": timed,
-               **{region_column(m, r): _mean(g[region_column(m, r)]) for r in region_names(df) for m in REGION_SSIMS}}
-        terms = {c: row[f"ssim_highlight_{c}"] for c in CAUSES if np.isfinite(row[f"ssim_highlight_{c}"])}
-        row["bounded_by"] = min(terms, key=terms.get) if terms else ""
-        out.append(row)
-    return pd.DataFrame(out).sort_values(["width", "height", "mode", "sampling", "triangles"]).reset_index(drop=True)
+@dataclass(frozen=True)
+class Configuration:
+    """One (mode, level, sampling, size) over its views: the level's triangles, the frame time over views with
+    its interval (frame_time), the median cost ratio, the accuracy and its three cause terms averaged over the
+    views that have highlights, each region's mean highlight SSIM (`regions`: name -> (against the reference,
+    against per-fragment)), the cause that bounds it; `timed` its per-round frames over the calibration draw per
+    view (decisions.Timed), `cost` its drift-free rank (decisions.geometric_cost)."""
+
+    mode: str
+    lod: str
+    fraction: float
+    sampling: str
+    samples: int
+    width: int
+    height: int
+    triangles: int
+    views: int
+    frame_ms: float
+    frame_ms_ci_low: float
+    frame_ms_ci_high: float
+    cost_ratio: float
+    cost: float
+    ssim_ref: float
+    flip_ref: float
+    ssim_highlight_ref: float
+    ssim_highlight_shading: float
+    ssim_highlight_geometry: float
+    ssim_highlight_sampling: float
+    regions: tuple
+    timed: decisions.Timed
+    bounded_by: str
+
+    def term(self, cause: str) -> float:
+        return {"shading": self.ssim_highlight_shading, "geometry": self.ssim_highlight_geometry,
+                "sampling": self.ssim_highlight_sampling}[cause]
+
+    def region(self, name: str, metric: str = ACCURACY) -> float:
+        """A region's mean highlight SSIM: `metric` ssim_highlight_ref or ssim_highlight_shading."""
+        ref, shading = dict(self.regions).get(name, (math.nan, math.nan))
+        return ref if metric == ACCURACY else shading
+
+    def as_columns(self) -> dict:
+        """The configuration as a row of per_configuration's table (regions as 'metric[REGION]' columns)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "regions"}
+        out.update({region_column(m, name): self.region(name, m) for name, _ in self.regions for m in REGION_SSIMS})
+        return out
 
 
-def _config(r, column: str = ACCURACY) -> dict:
-    return {"mode": r["mode"], "lod": r["lod"], "sampling": r["sampling"], "samples": int(r["samples"]),
-            "triangles": int(r["triangles"]), "width": int(r["width"]), "height": int(r["height"]),
-            ACCURACY: float(r[ACCURACY]), "accuracy": float(r[column]), "frame_ms": float(r["frame_ms"]),
-            "frame_ms_ci": [float(r["frame_ms_ci_low"]), float(r["frame_ms_ci_high"])],
-            "bounded_by": r["bounded_by"], "cases": [list(case) for case, _ in r["timed"].views.values()]}
+def _configuration(rows: list[CaseRow], regions: list[str]) -> Configuration:
+    """The configuration of `rows`, its rows at every view."""
+    first = rows[0]
+    name = configuration_name(first)
+    timed = decisions.Timed(name, {r.view: (r.case, list(r.timing.calibration_ratios)) for r in rows})
+    ms, low, high = frame_time([r.timing.samples_ms for r in rows], name)
+    accuracy = [r.accuracy for r in rows]
+    terms = {c: _mean(a.term(c) for a in accuracy) for c in CAUSES}
+    finite = {c: t for c, t in terms.items() if np.isfinite(t)}
+
+    def region(name, metric):
+        return _mean(getattr(r.regions.get(name), metric, math.nan) for r in rows)
+    return Configuration(
+        mode=first.mode, lod=first.lod, fraction=float(first.level.fraction), sampling=first.sampling,
+        samples=int(first.samples), width=first.width, height=first.height, triangles=int(first.level.triangles),
+        views=len({r.view for r in rows}), frame_ms=ms, frame_ms_ci_low=low, frame_ms_ci_high=high,
+        cost_ratio=_median(r.timing.cost_ratio for r in rows), cost=decisions.geometric_cost(timed),
+        ssim_ref=_mean(a.ssim_ref for a in accuracy), flip_ref=_mean(a.flip_ref for a in accuracy),
+        ssim_highlight_ref=_mean(a.ssim_highlight_ref for a in accuracy),
+        ssim_highlight_shading=terms["shading"], ssim_highlight_geometry=terms["geometry"],
+        ssim_highlight_sampling=terms["sampling"],
+        regions=tuple((n, tuple(region(n, m) for m in REGION_SSIMS)) for n in regions), timed=timed,
+        bounded_by=min(finite, key=finite.get) if finite else "")
 
 
-def _versus(pick, other, column: str, verdict: dict) -> dict:
+def configurations(doc: dict) -> list[Configuration]:
+    """One Configuration per (mode, lod, sampling, size) of the results' typed rows, sorted by size, mode,
+    sampling and triangles."""
+    rows = case_rows(doc)
+    regions = list(dict.fromkeys(name for r in rows for name in r.regions.names))
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault((r.mode, r.lod, r.sampling, r.width, r.height), []).append(r)
+    out = [_configuration(g, regions) for g in groups.values()]
+    return sorted(out, key=lambda c: (c.width, c.height, c.mode, c.sampling, c.triangles))
+
+
+def per_configuration(doc: dict) -> pd.DataFrame:
+    """configurations() as a table (Configuration.as_columns), for display and plots."""
+    return pd.DataFrame([c.as_columns() for c in configurations(doc)])
+
+
+@dataclass(frozen=True)
+class Measure:
+    """The accuracy a target is judged on: the whole picture's highlight SSIM, or a region's."""
+
+    region: str | None = None
+
+    def __call__(self, c: Configuration) -> float:
+        return c.ssim_highlight_ref if self.region is None else c.region(self.region)
+
+
+WHOLE = Measure()
+
+
+def _config(c: Configuration, measure: Measure = WHOLE) -> dict:
+    return {"mode": c.mode, "lod": c.lod, "sampling": c.sampling, "samples": c.samples, "triangles": c.triangles,
+            "width": int(c.width), "height": int(c.height), ACCURACY: float(c.ssim_highlight_ref),
+            "accuracy": float(measure(c)), "frame_ms": float(c.frame_ms),
+            "frame_ms_ci": [float(c.frame_ms_ci_low), float(c.frame_ms_ci_high)], "bounded_by": c.bounded_by,
+            "cases": [list(case) for case, _ in c.timed.views.values()]}
+
+
+def _versus(pick: Configuration, other: Configuration, measure: Measure, verdict: dict) -> dict:
     """`other` as compared with the pick: its configuration, time ratio to the pick with the interval, decision."""
-    return {**_config(other, column), "ratio": verdict["ratio"], "ratio_ci": verdict["ci"],
+    return {**_config(other, measure), "ratio": verdict["ratio"], "ratio_ci": verdict["ci"],
             "decision": verdict["decision"], "level": verdict["level"], "bound": verdict["bound"],
-            "paired_views": verdict["paired_views"], "difference_ms": float(other["frame_ms"] - pick["frame_ms"])}
+            "paired_views": verdict["paired_views"], "difference_ms": float(other.frame_ms - pick.frame_ms)}
 
 
-def _family(reach: pd.DataFrame, alpha: float) -> tuple[int, dict]:
+def _by_cost(configs: list[Configuration]) -> list[Configuration]:
+    return sorted(configs, key=lambda c: (not np.isfinite(c.cost), c.cost if np.isfinite(c.cost) else 0.0))
+
+
+def _family(reach: list[Configuration], alpha: float) -> tuple[Configuration, list]:
     """The pick among configurations that reach a target, and every other's decision against it (Holm over the
-    family). The pick is the cheapest by drift-free cost; where a comparison says another is cheaper (two modes
-    of one case, compared per round, can disagree with the cross-case rank), that one is picked instead."""
-    order = list(reach.sort_values("cost", na_position="last").index)
+    family), as (other, verdict) pairs. The pick is the cheapest by drift-free cost; where a comparison says
+    another is cheaper (two modes of one case, compared per round, can disagree with the cross-case rank), that
+    one is picked instead."""
+    order = _by_cost(reach)
     pick, seen = order[0], set()
     while True:
-        seen.add(pick)
-        others = [j for j in order if j != pick]
-        verdicts = decisions.decide([decisions.compare(reach.loc[pick, "timed"], reach.loc[j, "timed"])
-                                     for j in others], alpha)
-        by_other = dict(zip(others, verdicts))
-        cheaper = [j for j in others if by_other[j]["ratio"] < 1]
+        seen.add(id(pick))
+        others = [c for c in order if c is not pick]
+        verdicts = decisions.decide([decisions.compare(pick.timed, c.timed) for c in others], alpha)
+        pairs = list(zip(others, verdicts))
+        cheaper = [(c, v) for c, v in pairs if v["ratio"] < 1]
         if not cheaper:
-            return pick, by_other
-        nxt = min(cheaper, key=lambda j: by_other[j]["ratio"])
-        if nxt in seen:
-            return pick, by_other
+            return pick, pairs
+        nxt = min(cheaper, key=lambda cv: cv[1]["ratio"])[0]
+        if id(nxt) in seen:
+            return pick, pairs
         pick = nxt
 
 
@@ -173,30 +253,29 @@ def _ms(c: dict) -> str:
     return f"{c['frame_ms']:.2f} ms [{lo:.2f}, {hi:.2f}]"
 
 
-def _target(configs: pd.DataFrame, target: float, column: str = ACCURACY, where: str = "", *,
+def _target(configs: list[Configuration], target: float, measure: Measure = WHOLE, where: str = "", *,
             alpha: float = decisions.ALPHA) -> dict:
-    """The cheapest configuration whose `column` reaches `target`, and the cheapest of the other mode; or the
-    best one and (for the whole picture) the cause that bounds it. `where` starts the sentence ('On the
-    headlights, ')."""
-    judged = configs[np.isfinite(configs[column])]
-    if judged.empty:
+    """The cheapest configuration whose accuracy (`measure`) reaches `target`, and the cheapest of the other
+    mode; or the best one and (for the whole picture) the cause that bounds it. `where` starts the sentence ('On
+    the headlights, ')."""
+    judged = [c for c in configs if np.isfinite(measure(c))]
+    if not judged:
         return {"target": target, "reached": False, "bounded_by": None,
                 "sentence": _capital(f"{where}highlight SSIM {target}: there are no highlights to judge.")}
-    reach = judged[judged[column] >= target].sort_values("frame_ms")
-    if reach.empty:
-        best = judged.sort_values(column, ascending=False).iloc[0]
-        c = _config(best, column)
-        cause = c["bounded_by"] if column == ACCURACY else ""
-        term = best[f"ssim_highlight_{cause}"] if cause else math.nan
+    reach = sorted((c for c in judged if measure(c) >= target), key=lambda c: c.frame_ms)
+    if not reach:
+        best = max(judged, key=measure)
+        c = _config(best, measure)
+        cause = c["bounded_by"] if measure is WHOLE else ""
+        term = best.term(cause) if cause else math.nan
         because = (f", bounded by {CAUSE_WORDS.get(cause, 'an unknown cause')}" if cause else "") + (
             f" (that term alone is {term:.3f})" if np.isfinite(term) else "")
         return {"target": target, "reached": False, "bounded_by": cause or None, "best": c,
                 "sentence": _capital(f"{where}no configuration reaches highlight SSIM {target}: the best, "
                                      f"{_name(c)}, reaches {c['accuracy']:.3f}{because}.")}
-    index, verdicts = _family(reach, alpha)
-    pick = reach.loc[index]
-    c = _config(pick, column)
-    versus = [_versus(pick, reach.loc[j], column, v) for j, v in verdicts.items()]
+    pick, verdicts = _family(reach, alpha)
+    c = _config(pick, measure)
+    versus = [_versus(pick, other, measure, v) for other, v in verdicts]
     ties = [v for v in versus if v["decision"] != "slower"]
     bound = _bound(ties)
     out = {"target": target, "reached": True, "configuration": c, "comparisons": versus,
@@ -236,42 +315,42 @@ def _target_words(t: dict) -> str:
                     f"{sampling_words(o['sampling'])}, {_ms(o)}, {_ratio_words(o)} the time: {relation}.")
 
 
-def _match_level(configs: pd.DataFrame) -> str | None:
+def _match_level(configs: list[Configuration]) -> str | None:
     """The level the seed's question starts from: the original, or the level nearest it."""
-    levels = configs.drop_duplicates("lod")
-    if levels.empty:
+    levels = list({c.lod: c.fraction for c in configs}.items())
+    if not levels:
         return None
-    return levels.iloc[int(np.argmin(np.abs(np.log(levels["fraction"].to_numpy(dtype=float)))))]["lod"]
+    return levels[int(np.argmin([abs(math.log(fraction)) for _, fraction in levels]))][0]
 
 
-def _seed_question(configs: pd.DataFrame, sampling: str, column: str = ACCURACY, where: str = "", *,
+def _seed_question(configs: list[Configuration], sampling: str, measure: Measure = WHOLE, where: str = "", *,
                    alpha: float = decisions.ALPHA) -> dict:
-    """To match per-fragment's highlight accuracy (`column`) at level L, how many triangles per-vertex needs,
+    """To match per-fragment's highlight accuracy (`measure`) at level L, how many triangles per-vertex needs,
     and what that costs a frame."""
-    at = configs[configs["sampling"] == sampling]
+    at = [c for c in configs if c.sampling == sampling]
     level = _match_level(at)
-    frag = at[(at["mode"] == "fragment") & (at["lod"] == level)]
+    frag = [c for c in at if c.mode == "fragment" and c.lod == level]
     words = f"{where}with {sampling_words(sampling)}"
-    if frag.empty or not np.isfinite(frag[column].iloc[0]):
+    if not frag or not np.isfinite(measure(frag[0])):
         return {"sampling": sampling, "level": level, "matched": False,
                 "sentence": _capital(f"{words}: no per-fragment highlight accuracy to match at {level}.")}
-    f = frag.iloc[0]
-    goal = float(f[column])
-    vertex = at[(at["mode"] == "vertex") & np.isfinite(at[column])]
-    match = vertex[vertex[column] >= goal - MATCH_TOLERANCE].sort_values("cost", na_position="last")
-    out = {"sampling": sampling, "level": level, "fragment": _config(f, column), "matched": not match.empty}
+    f = frag[0]
+    goal = float(measure(f))
+    vertex = [c for c in at if c.mode == "vertex" and np.isfinite(measure(c))]
+    match = _by_cost([c for c in vertex if measure(c) >= goal - MATCH_TOLERANCE])
+    out = {"sampling": sampling, "level": level, "fragment": _config(f, measure), "matched": bool(match)}
     lead = (f"{words}: to match per-fragment's highlight accuracy at level {level} "
-            f"({goal:.3f}, {_ms(_config(f, column))})")
-    if match.empty:
-        b = vertex.sort_values(column, ascending=False).iloc[0] if not vertex.empty else None
-        out["best_vertex"] = None if b is None else _config(b, column)
+            f"({goal:.3f}, {_ms(_config(f, measure))})")
+    if not match:
+        b = max(vertex, key=measure) if vertex else None
+        out["best_vertex"] = None if b is None else _config(b, measure)
         out["sentence"] = _capital(lead + ", per-vertex is not enough on any level of this sweep" + (
-            f" (best {b[column]:.3f} at {b['lod']})." if b is not None else "."))
+            f" (best {measure(b):.3f} at {b.lod})." if b is not None else "."))
         return out
-    v = match.iloc[0]
-    verdict = decisions.decide([decisions.compare(f["timed"], v["timed"])], alpha)[0]
-    vc = _versus(f, v, column, verdict)
-    times = v["triangles"] / f["triangles"]
+    v = match[0]
+    verdict = decisions.decide([decisions.compare(f.timed, v.timed)], alpha)[0]
+    vc = _versus(f, v, measure, verdict)
+    times = v.triangles / f.triangles
     out.update(vertex=vc, triangles_ratio=float(times), decision=verdict["decision"],
                percent=float(100 * (verdict["ratio"] - 1)))
     needs = "needs" if times > 1 else "already matches it with"
@@ -285,8 +364,8 @@ def _seed_question(configs: pd.DataFrame, sampling: str, column: str = ACCURACY,
             "saves {:.1f}% of the frame time"
         effect = (f"which {word.format(abs(out['percent']))} [{lo:+.1f}%, {hi:+.1f}%], about "
                   f"{abs(vc['difference_ms']):.2f} ms (decided at 95%)")
-    out["sentence"] = _capital(lead + f", per-vertex {needs} {times:.3g} times the triangles (level {v['lod']}, "
-                               f"{v[column]:.3f}), {effect}.")
+    out["sentence"] = _capital(lead + f", per-vertex {needs} {times:.3g} times the triangles (level {v.lod}, "
+                               f"{measure(v):.3f}), {effect}.")
     return out
 
 
@@ -294,16 +373,16 @@ def _capital(text: str) -> str:
     return text[0].upper() + text[1:] if text else text
 
 
-def _regions(configs: pd.DataFrame, targets, region_list, alpha: float) -> list[dict]:
+def _regions(configs: list[Configuration], targets, region_list, alpha: float) -> list[dict]:
     """Per region: the cheapest configuration reaching each target on the region's highlights, and the seed's
     question there per sampling (the lab's remark about the headlights, measured)."""
     out = []
     for region in region_list:
-        column = region_column(ACCURACY, region)
+        measure = Measure(region)
         where = "on all parts, " if region == "all" else f"on the {region}, "
-        out.append({"region": region, "targets": [_target(configs, t, column, where, alpha=alpha) for t in targets],
-                    "per_sampling": [_seed_question(configs, s, column, where, alpha=alpha)
-                                     for s in dict.fromkeys(configs["sampling"])]})
+        out.append({"region": region, "targets": [_target(configs, t, measure, where, alpha=alpha) for t in targets],
+                    "per_sampling": [_seed_question(configs, s, measure, where, alpha=alpha)
+                                     for s in dict.fromkeys(c.sampling for c in configs)]})
     return out
 
 
@@ -342,22 +421,25 @@ def answer(doc: dict, targets=None) -> dict:
            "alpha": alpha,
            "match_tolerance": MATCH_TOLERANCE, "reference_check": reference_check(doc, targets), "sizes": [],
            "sentences": []}
-    configs = per_configuration(doc)
-    regions = region_names(configs)
+    configs = configurations(doc)
+    regions = [name for name, _ in configs[0].regions] if configs else []
     out["regions"] = {name: (doc.get("regions") or {}).get(name, {}).get("part_names", []) for name in regions}
-    if configs.empty:
+    if not configs:
         out["note"] = "no finished case: nothing to answer"
         return out
-    if not np.isfinite(configs[ACCURACY]).any():
-        notes = [n for n in table(doc).get("highlight_note", pd.Series(dtype=str)).dropna().unique() if n]
+    if not any(np.isfinite(c.ssim_highlight_ref) for c in configs):
+        notes = list(dict.fromkeys(n for r in case_rows(doc) if (n := r.accuracy.highlight_note)))
         out["note"] = "no highlights to judge" + (f": {notes[0]}" if notes else "")
         out["sentences"].append(out["note"][0].upper() + out["note"][1:] + ".")
-    for (w, h), at in configs.groupby(["width", "height"], sort=False):
+    sizes: dict = {}
+    for c in configs:
+        sizes.setdefault((c.width, c.height), []).append(c)
+    for (w, h), at in sizes.items():
         size = {"width": int(w), "height": int(h), "targets": [_target(at, t, alpha=alpha) for t in targets],
-                "per_sampling": [_seed_question(at, s, alpha=alpha) for s in dict.fromkeys(at["sampling"])],
+                "per_sampling": [_seed_question(at, s, alpha=alpha) for s in dict.fromkeys(c.sampling for c in at)],
                 "regions": _regions(at, targets, regions, alpha)}
         out["sizes"].append(size)
-        prefix = f"{w}x{h}: " if configs[["width", "height"]].drop_duplicates().shape[0] > 1 else ""
+        prefix = f"{w}x{h}: " if len(sizes) > 1 else ""
         if "note" not in out:
             out["sentences"] += [prefix + t["sentence"] for t in size["targets"]]
             out["sentences"] += [prefix + s["sentence"] for s in size["per_sampling"]]
@@ -400,7 +482,7 @@ def decision_summary(answer_doc: dict) -> dict:
 
 def missing_cases(doc: dict) -> list[str]:
     """The planned cases that have no row, one line each."""
-    done = {row_key(r) for r in doc["rows"]}
+    done = {r.key for r in case_rows(doc)}
     out = []
     for key in sorted({tuple(p) for p in doc.get("planned", [])} - done):
         c = dict(zip(KEY, key))
@@ -408,14 +490,14 @@ def missing_cases(doc: dict) -> list[str]:
     return out
 
 
-def decimation_behaviour(configs: pd.DataFrame) -> str:
+def decimation_behaviour(configs: list[Configuration]) -> str:
     """How the shading term (per-vertex against per-fragment) moves across levels, at the first sampling."""
-    if configs.empty:
+    if not configs:
         return ""
-    first = configs["sampling"].iloc[0]
-    v = configs[(configs["mode"] == "vertex") & (configs["sampling"] == first)].sort_values("triangles")
-    parts = [f"{r['lod']} {r['ssim_highlight_shading']:.3f}" if np.isfinite(r["ssim_highlight_shading"])
-             else f"{r['lod']} n/a" for _, r in v.iterrows()]
+    first = configs[0].sampling
+    v = sorted((c for c in configs if c.mode == "vertex" and c.sampling == first), key=lambda c: c.triangles)
+    parts = [f"{c.lod} {c.ssim_highlight_shading:.3f}" if np.isfinite(c.ssim_highlight_shading) else f"{c.lod} n/a"
+             for c in v]
     return (f"Highlight SSIM of per-vertex against per-fragment (the shading term) with {sampling_words(first)}, "
             "coarse to fine: " + ", ".join(parts) + ". Above the original (midpoint subdivision) the geometry stays the "
             "same and only the sampling of the lighting grows, so per-vertex converges to per-fragment.")
@@ -424,12 +506,12 @@ def decimation_behaviour(configs: pd.DataFrame) -> str:
 def timing_summary(doc: dict) -> dict:
     """How the run's timing went: the precision asked for, the cases (fragment rows carry each case's cost
     ratio) that did not reach it, the cases whose speed changed part way through (`steps`: their timing_note),
-    and where the wall time went (results.json wall_seconds)."""
-    cases = [r for r in doc.get("rows", []) if r.get("mode") == "fragment"]
-    target = next((r.get("precision_target") for r in cases if r.get("precision_target")), None)
-    short = [r for r in cases if target is not None and not (r.get("precision") or math.inf) <= target]
+    and where the wall time went (results.json wall_seconds). `short` and `steps` are typed rows (reports.rows)."""
+    cases = [r for r in case_rows(doc) if r.mode == "fragment"]
+    target = next((r.timing.precision_target for r in cases if np.isfinite(r.timing.precision_target)), None)
+    short = [r for r in cases if target is not None and not r.timing.precision <= target]
     wall = doc.get("wall_seconds") or {}
     ratio = wall["total"] / wall["timed_frames"] if wall.get("timed_frames") else math.nan
-    steps = [r for r in cases if r.get("timing_note")]
+    steps = [r for r in cases if r.timing.timing_note]
     return {"precision": target, "cases": len(cases), "short": short, "steps": steps, "wall": wall,
             "wall_ratio": ratio}
