@@ -20,8 +20,8 @@ from shading import MODES
 from .errors import BenchError
 from .timing.stats import ratio_of_medians
 from .timing import MIN_ROUNDS
-from reports.schema import (CASE, DOCUMENT_FIELDS, GATE_FIELDS, KEY, case_key, check, check_rows, obj, read_json,
-                            read_results, row_key)
+from reports.rows import CaseRow, case_rows
+from reports.schema import CASE, DOCUMENT_FIELDS, GATE_FIELDS, KEY, check, check_rows, clean, obj, read_json, read_results
 
 BASELINE_KIND = "shadebench baseline"
 BASELINE_SCHEMA = 2
@@ -50,11 +50,11 @@ def switches_on(doc: dict) -> dict | None:
     return switches if any(switches.get(k) for k in ("patches", "defines", "normal_matrix_error")) else None
 
 
-def check_rounds(rows, where) -> None:
+def check_rounds(rows: list[CaseRow], where) -> None:
     """Refuse (BenchError) rows timed in fewer rounds than a 95% interval needs (timing.MIN_ROUNDS)."""
-    short = [r for r in rows if len(r.get("ratios") or []) < MIN_ROUNDS]
+    short = [r for r in rows if len(r.timing.ratios) < MIN_ROUNDS]
     if short:
-        fewest = min(len(r.get("ratios") or []) for r in short)
+        fewest = min(len(r.timing.ratios) for r in short)
         raise BenchError(f"{where}: {len(short)} row(s) have fewer than {MIN_ROUNDS} timing rounds (fewest "
                          f"{fewest}), too few for a 95% interval, so noise alone could fail the gate; rerun "
                          f"with --rounds {MIN_ROUNDS} or more (the default)")
@@ -70,14 +70,15 @@ def make_baseline(folder, out) -> dict:
     if switches:
         raise BenchError(f"{where}: this run had test-only switches on ({switches}); a baseline must come from "
                          "an unmodified run")
-    done = {row_key(r) for r in doc["rows"]}
+    rows = case_rows(doc, path=where, required=GATE_FIELDS)
+    done = {r.key for r in rows}
     missing = [p for p in doc.get("planned", []) if tuple(p) not in done]
-    if not doc["rows"] or missing or not doc.get("finished"):
+    if not rows or missing or not doc.get("finished"):
         raise BenchError(f"{where}: the run is not finished ({len(missing)} planned case(s) missing); finish it "
                          f"with `shadebench run --resume --out {folder}` before making a baseline")
     if not (doc.get("environment") or {}).get("gl_renderer"):
         raise BenchError(f"{where}: environment.gl_renderer is missing; a baseline is keyed by renderer")
-    check_rounds(doc["rows"], where)
+    check_rounds(rows, where)
     baseline = {
         "kind": BASELINE_KIND, "schema_version": BASELINE_SCHEMA,
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"), "from": str(folder),
@@ -85,12 +86,18 @@ def make_baseline(folder, out) -> dict:
         **{k: doc.get(k) for k in ("model", "source", "scene", "environment", "calibration", "timing_plan",
                                    "reference", "frame", "started", "finished")},
         "ladder": [{"lod": lv["lod"], "triangles": lv["triangles"]} for lv in doc.get("ladder", [])],
-        "rows": [{k: r[k] for k in BASELINE_FIELDS if k in r} for r in doc["rows"]],
+        "rows": [_kept(r) for r in rows],
     }
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(out, (json.dumps(baseline, indent=1) + "\n").encode())
     return baseline
+
+
+def _kept(row: CaseRow) -> dict:
+    """What a baseline keeps of a row (BASELINE_FIELDS), as JSON writes it."""
+    record = row.as_record()
+    return {k: clean(record[k]) for k in BASELINE_FIELDS if k in record}
 
 
 #: What a baseline keeps of the results document, and the kind of each (reports.schema.DOCUMENT_FIELDS).
@@ -118,7 +125,7 @@ def read_baseline(path) -> dict:
         raise BenchError(f"{path}: field 'rows' must be a non-empty list; {make}")
     check_rows(rows, path, GATE_FIELDS, fix=f"the file is damaged or was edited by hand: {make}")
     check(BASELINE_DOCUMENT, doc, "", path, f"the file is damaged or was edited by hand: {make}")
-    check_rounds(rows, path)
+    check_rounds(case_rows(doc, path=path, required=GATE_FIELDS), path)
     return doc
 
 
@@ -212,24 +219,24 @@ def time_check(case, metric, baseline_value, current_value, baseline_samples, cu
                  r["ci_low"], r["ci_high"])
 
 
-def _cases(rows) -> dict:
-    """The case key (reports.schema.CASE) -> {mode: row}, in the rows' order."""
+def _cases(doc: dict) -> dict:
+    """The case key (reports.schema.CASE) -> {mode: typed row}, in the rows' order."""
     out: dict = {}
-    for row in rows:
-        out.setdefault(case_key(row), {})[row["mode"]] = row
+    for row in case_rows(doc, required=GATE_FIELDS):
+        out.setdefault(row.case, {})[row.mode] = row
     return out
 
 
-def _label(key, rows) -> str:
+def _label(key, rows: dict) -> str:
     case = dict(zip(CASE, key))
-    name = next(iter(rows.values())).get("view_name") or f"view {case['view']}"
+    name = next(iter(rows.values())).view_name or f"view {case['view']}"
     return f"{case['lod']} {case['sampling']} {name} {case['width']}x{case['height']}"
 
 
 def compare(baseline: dict, current: dict, *, time_tolerance=DEFAULT_TIME_TOLERANCE,
             ssim_tolerance=DEFAULT_SSIM_TOLERANCE) -> tuple[list[Check], list[str]]:
     """Every check of every baseline case, and notes (cases not in the baseline, test switches, plans)."""
-    base_cases, cur_cases = _cases(baseline["rows"]), _cases(current["rows"])
+    base_cases, cur_cases = _cases(baseline), _cases(current)
     checks: list[Check] = []
     for key, b_rows in base_cases.items():
         label = _label(key, b_rows)
@@ -242,23 +249,25 @@ def compare(baseline: dict, current: dict, *, time_tolerance=DEFAULT_TIME_TOLERA
         # Per-case values (triangles, the pair SSIMs, the cost ratio) are the same in both modes' rows.
         b_any = b_rows.get("fragment") or next(iter(b_rows.values()))
         c_any = c_rows.get("fragment") or next(iter(c_rows.values()))
-        b_tri, c_tri = b_any["triangles"], c_any["triangles"]
+        b_tri, c_tri = b_any.level.triangles, c_any.level.triangles
         checks.append(Check(label, "triangles", "accuracy", b_tri, c_tri, f"{c_tri - b_tri:+d}",
                             "ok" if b_tri == c_tri else "changed"))
         for metric, scope, sign in GATED_METRICS:
             pairs = [(metric, b_any, c_any)] if scope == "case" else \
                     [(f"{metric} [{m}]", b_rows[m], c_rows[m]) for m in MODES if m in b_rows]
             for name, b, c in pairs:
-                checks.append(accuracy_check(label, name, b.get(metric), c.get(metric), ssim_tolerance, sign))
+                checks.append(accuracy_check(label, name, getattr(b.accuracy, metric), getattr(c.accuracy, metric),
+                                             ssim_tolerance, sign))
         if "fragment" in b_rows and "vertex" in b_rows:
-            checks.append(time_check(label, "cost_ratio", b_any.get("cost_ratio"), c_any.get("cost_ratio"),
-                                     b_any.get("ratios"), c_any.get("ratios"), time_tolerance))
+            b_t, c_t = b_any.timing, c_any.timing
+            checks.append(time_check(label, "cost_ratio", b_t.cost_ratio, c_t.cost_ratio, b_t.ratios, c_t.ratios,
+                                     time_tolerance))
         for m in MODES:
             if m in b_rows:
-                checks.append(time_check(label, f"frame_per_calibration [{m}]",
-                                         b_rows[m].get("frame_per_calibration"),
-                                         c_rows[m].get("frame_per_calibration"), b_rows[m].get("calibration_ratios"),
-                                         c_rows[m].get("calibration_ratios"), time_tolerance))
+                b_t, c_t = b_rows[m].timing, c_rows[m].timing
+                checks.append(time_check(label, f"frame_per_calibration [{m}]", b_t.frame_per_calibration,
+                                         c_t.frame_per_calibration, b_t.calibration_ratios, c_t.calibration_ratios,
+                                         time_tolerance))
     notes = []
     new = [_label(k, r) for k, r in cur_cases.items() if k not in base_cases]
     if new:
@@ -303,7 +312,7 @@ def run_gate(baseline_path, current_dir, *, time_tolerance=DEFAULT_TIME_TOLERANC
     baseline = read_baseline(baseline_path)
     current_dir = Path(current_dir)
     current = read_results(current_dir, GATE_FIELDS)
-    check_rounds(current["rows"], current_dir / "results.json")
+    check_rounds(case_rows(current, required=GATE_FIELDS), current_dir / "results.json")
     check_comparable(baseline, current, baseline_path, current_dir)
     checks, notes = compare(baseline, current, time_tolerance=time_tolerance, ssim_tolerance=ssim_tolerance)
     verdict = "fail" if any(c.verdict in FAILING for c in checks) else "pass"
