@@ -1,10 +1,9 @@
 """DIR/report.html (self-contained: pictures as base64 PNG, styles inline, no network) and DIR/summary.md."""
 from __future__ import annotations
 
-import base64
 import html as html_text
-import io
 import json
+import math
 import re
 import warnings
 from pathlib import Path
@@ -12,10 +11,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import analysis, plots
+from markupsafe import Markup
+
+from . import analysis, pictures, plots, rows
 from .files import write_atomic
-from .schema import (GATE_DOCUMENT, ResultsError, byte_limit, problem, read_bytes, read_json, read_results,
-                     render_name)
+from .schema import GATE_DOCUMENT, ResultsError, problem, read_json, read_results, render_name
 
 TEMPLATES = Path(__file__).parent / "templates"
 SUMMARY_COLUMNS = ["width", "height", "lod", "sampling", "mode", "triangles", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high",
@@ -23,101 +23,26 @@ SUMMARY_COLUMNS = ["width", "height", "lod", "sampling", "mode", "triangles", "f
                    "ssim_highlight_sampling", "bounded_by", "cost_ratio"]
 
 
-def _data_uri(png: bytes) -> str:
-    return "data:image/png;base64," + base64.b64encode(png).decode()
-
-
-#: Bytes read from one picture of renders/ (a PNG the run wrote: 1280x720 takes about 1 MB); the environment
-#: variable raises it. A larger file, one that is not a regular file, or not a PNG, is left out with a warning.
-MAX_PICTURE_BYTES = 256 << 20
-PICTURE_BYTES_VARIABLE = "SHADEBENCH_MAX_PICTURE_BYTES"
-#: Pixels of one picture decoded: the largest framebuffer GL draws (16384 x 16384).
-MAX_PICTURE_PIXELS = 16384 * 16384
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
-def _png_bytes(path: Path) -> bytes | None:
-    """A picture's PNG bytes, None where there is none (an interrupted run's, say), or None with a warning where
-    the file is not a regular file, larger than the limit or not a PNG."""
-    if not path.exists():
-        return None
-    try:
-        data = read_bytes(path, "picture", byte_limit(PICTURE_BYTES_VARIABLE, MAX_PICTURE_BYTES),
-                          PICTURE_BYTES_VARIABLE)
-    except (ResultsError, OSError) as e:
-        warnings.warn(f"{_folded(e)}; the report leaves this picture out", stacklevel=3)
-        return None
-    if not data.startswith(PNG_SIGNATURE):
-        warnings.warn(f"{path}: not a PNG file; the report leaves this picture out", stacklevel=3)
-        return None
-    return data
-
-
-def _picture(path: Path) -> np.ndarray | None:
-    """A picture of renders/ as (h, w, 3) float in [0, 1], or None (see _png_bytes; a PNG that does not decode,
-    or of more than MAX_PICTURE_PIXELS, is left out with a warning)."""
-    from PIL import Image
-    data = _png_bytes(path)
-    if data is None:
-        return None
-    try:
-        with Image.open(io.BytesIO(data)) as image:
-            if image.width * image.height > MAX_PICTURE_PIXELS:
-                raise ValueError(f"{image.width}x{image.height} pixels, more than {MAX_PICTURE_PIXELS}")
-            return np.asarray(image.convert("RGB"), dtype=np.float64) / 255
-    except (OSError, ValueError, SyntaxError, Image.DecompressionBombError) as e:
-        warnings.warn(f"{path}: not a picture the report can read ({_folded(e)}); the report leaves it out",
-                      stacklevel=3)
-        return None
-
-
-def _folded(error: BaseException) -> str:
-    """An error's message on one line."""
-    return " ".join(str(error).split())
-
-
-def _file_uri(path: Path) -> str | None:
-    data = _png_bytes(path)
-    return None if data is None else _data_uri(data)
-
-
-def encode_png(image: np.ndarray) -> bytes:
-    """(h, w, 3) float in [0, 1] as 8-bit PNG bytes (rounded to the nearest step): the one PNG encoder, for the
-    report's inline pictures and the harness's files (bench.images)."""
-    from PIL import Image
-    buffer = io.BytesIO()
-    Image.fromarray((np.clip(image, 0, 1) * 255).round().astype(np.uint8)).save(buffer, format="PNG")
-    return buffer.getvalue()
+_data_uri = pictures.data_uri
+_folded = pictures.folded
+_file_uri = pictures.file_uri
+_mask = pictures.mask
+encode_png = pictures.encode_png
 
 
 def _strongest_highlight(mask_path: Path, box: int) -> tuple[int, int] | None:
     """Centre (row, col) of the box x box window holding the most highlight pixels."""
-    mask = _mask(mask_path)
-    if mask is None or not mask.any():
-        return None
-    s = np.pad(mask.astype(np.int64).cumsum(0).cumsum(1), ((1, 0), (1, 0)))
-    h, w = mask.shape
-    b = min(box, h, w)
-    window = s[b:, b:] - s[:-b, b:] - s[b:, :-b] + s[:-b, :-b]
-    r, c = np.unravel_index(np.argmax(window), window.shape)
-    return int(r + b // 2), int(c + b // 2)
+    found = _mask(mask_path)
+    return None if found is None else pictures.densest_window(found, box)
 
 
-def _crop(path: Path, center, box: int, zoom: int = 3, outline: np.ndarray | None = None) -> str | None:
-    """A box x box crop around `center` (row, col), zoomed; with `outline` (h, w) bool, its edge drawn yellow
-    (where the picture has the outline's size)."""
-    image = _picture(path) if center is not None else None
+def _crop(path: Path, center, box: int, zoom: int = 3) -> str | None:
+    """A box x box crop around `center` (row, col), enlarged `zoom` times nearest-neighbour."""
+    image = pictures.picture(path) if center is not None else None
     if image is None:
         return None
-    if outline is not None and outline.shape == image.shape[:2]:
-        from scipy.ndimage import binary_erosion
-        image[outline & ~binary_erosion(outline)] = (1.0, 0.85, 0.0)
-    h, w = image.shape[:2]
-    b = min(box, h, w)
-    r0 = int(np.clip(center[0] - b // 2, 0, h - b))
-    c0 = int(np.clip(center[1] - b // 2, 0, w - b))
-    crop = image[r0:r0 + b, c0:c0 + b]
-    return _data_uri(encode_png(np.repeat(np.repeat(crop, zoom, 0), zoom, 1)))
+    window = pictures.Window.around(center, box, image.shape)
+    return _data_uri(encode_png(pictures.Window(window.row, window.col, window.side, zoom).cut(image)))
 
 
 def _pictures(folder: Path, doc: dict, df: pd.DataFrame) -> list[dict]:
@@ -148,37 +73,95 @@ def _pictures(folder: Path, doc: dict, df: pd.DataFrame) -> list[dict]:
     return out
 
 
-def _mask(path: Path) -> np.ndarray | None:
-    """A mask PNG of renders/ (white where set) as (h, w) bool, or None where the file is absent (_picture)."""
-    picture = _picture(path)
-    return None if picture is None else picture[..., 0] > 0.5
+def _first_size_rows(doc: dict) -> list:
+    """The typed rows of the first picture size (reports.rows), in the file's order."""
+    typed = rows.case_rows(doc, required=())
+    return [r for r in typed if r.size == typed[0].size] if typed else []
 
 
-def _region_pictures(folder: Path, df: pd.DataFrame, regions: list[str]) -> list[dict]:
-    """Per region and view of the first size where it is visible: the reference with the region outlined, and
-    per-vertex | per-fragment at the level nearest the original, first sampling, cropped around the region."""
-    if df.empty or not regions:
-        return []
-    renders = folder / "renders"
-    w, h = int(df.width.iloc[0]), int(df.height.iloc[0])
-    sampling = df.sampling.iloc[0]
-    lod = df.iloc[(np.log(df.fraction.astype(float))).abs().argsort().iloc[0]]["lod"]
+def _strongest(candidates: list, accuracy) -> tuple | None:
+    """The per-vertex row of the case where per-vertex falls furthest behind per-fragment (`accuracy`: row ->
+    highlight SSIM against the reference), and that gap: the view, level and sampling where per-vertex shading
+    goes wrong the most. None where no case has both modes judged."""
+    cases: dict = {}
+    for r in candidates:
+        cases.setdefault(r.case, {})[r.mode] = r
+    scored = [(accuracy(pair["fragment"]) - accuracy(pair["vertex"]), pair["vertex"], pair["fragment"])
+              for pair in cases.values() if {"vertex", "fragment"} <= set(pair)]
+    scored = [s for s in scored if np.isfinite(s[0])]
+    return max(scored, key=lambda s: s[0]) if scored else None
+
+
+def _trio_of(folder: Path, found: tuple, accuracy, side: int, **where) -> dict | None:
+    """pictures.trio of the case `found` (_strongest), with the two modes' accuracy for its caption."""
+    _, vertex, fragment = found
+    w, h = vertex.size
+    trio = pictures.trio(folder / "renders", view=int(vertex.view), width=w, height=h, lod=vertex.lod,
+                         sampling=vertex.sampling, window_side=side, **where)
+    return None if trio is None else {**trio, "view_name": vertex.view_name, "vertex_accuracy": accuracy(vertex),
+                                      "fragment_accuracy": accuracy(fragment)}
+
+
+def _where_vertex_fails(folder: Path, doc: dict) -> dict | None:
+    """The trio (reference | per-vertex | per-fragment) and error maps of the case where per-vertex's highlight
+    SSIM against the reference falls furthest below per-fragment's, at the first size."""
+    def accuracy(r):
+        return r.accuracy.ssim_highlight_ref
+    found = _strongest(_first_size_rows(doc), accuracy)
+    if found is None:
+        return None
+    w, h = found[1].size
+    return _trio_of(folder, found, accuracy, max(48, min(w, h) // 4))
+
+
+def _largest_part(found: np.ndarray) -> np.ndarray:
+    """The largest connected piece of a mask (a region in two places, the two headlights, is cropped around
+    one of them, so that it is enlarged as much as a region in one place)."""
+    from scipy.ndimage import label
+    labels, count = label(found)
+    if count <= 1:
+        return found
+    sizes = np.bincount(labels.ravel())[1:]
+    return labels == 1 + int(np.argmax(sizes))
+
+
+def _region_pictures(folder: Path, doc: dict, regions: list[str]) -> list[dict]:
+    """Per region, for its strongest view and level at the first size (where per-vertex's highlight SSIM on the
+    region falls furthest below per-fragment's, any sampling): the trio and error maps, cropped around the
+    region's largest piece (the whole region outlined), every region's crops at least pictures.CROP_WIDTH px wide
+    and shown at one width."""
+    candidates = _first_size_rows(doc)
     out = []
     for region in regions:
-        for view in sorted(df.view.unique()):
-            def path(kind, **kw):
-                return renders / render_name(kind, view=int(view), width=w, height=h, **kw)
-            mask = _mask(path("region", region=region))
-            if mask is None or not mask.any():
-                continue
-            rows, cols = np.nonzero(mask)
-            center = (int(rows.mean()), int(cols.mean()))
-            box = int(min(max(np.ptp(rows), np.ptp(cols), 32) * 1.2, min(w, h)))
-            zoom = max(1, 240 // box)
-            crops = {"reference": _crop(path("reference"), center, box, zoom, outline=mask)}
-            for mode in ("vertex", "fragment"):
-                crops[mode] = _crop(path(mode, lod=lod, sampling=sampling), center, box, zoom, outline=mask)
-            out.append({"region": region, "view": int(view), "lod": lod, "sampling": sampling, **crops})
+        def accuracy(r, region=region):
+            m = r.regions.get(region)
+            return m.ssim_highlight_ref if m is not None else math.nan
+        found = _strongest(candidates, accuracy)
+        if found is None:
+            continue
+        row = found[1]
+        w, h = row.size
+        region_mask = _mask(folder / "renders" / render_name("region", region=region, view=int(row.view), width=w,
+                                                               height=h))
+        if region_mask is None or not region_mask.any():
+            continue
+        r, c = np.nonzero(_largest_part(region_mask))
+        side = int(min(max(np.ptp(r), np.ptp(c), 40) * 1.3, min(w, h)))
+        trio = _trio_of(folder, found, accuracy, side, center=((r.min() + r.max()) // 2, (c.min() + c.max()) // 2),
+                        region_mask=region_mask)
+        if trio is not None:
+            out.append({**trio, "region": region})
+    return out
+
+
+def _headlines(answer: dict, configs: pd.DataFrame) -> list[dict]:
+    """The headline figure of each picture size: (size, SVG), in the answer's order."""
+    out = []
+    for size in answer.get("sizes", []):
+        at = configs[(configs.width == size["width"]) & (configs.height == size["height"])]
+        svg = plots.headline(at, size["targets"])
+        if svg is not None:
+            out.append({"size": f"{size['width']}x{size['height']}", "svg": Markup(svg)})
     return out
 
 
@@ -205,8 +188,9 @@ def write_answer(folder, doc: dict, answer: dict | None = None) -> Path:
     return path
 
 
-def _charts(doc: dict, df: pd.DataFrame, configs: pd.DataFrame) -> list[tuple[str, bytes]]:
-    """The plots of the first picture size, each (title, PNG); a plot with nothing to show is left out."""
+def _charts(doc: dict, df: pd.DataFrame, configs: pd.DataFrame) -> list[tuple[str, str]]:
+    """The plots of the first picture size, each (title, inline SVG); a plot with nothing to show is left out
+    (frame time against highlight accuracy is the headline figure, at the top)."""
     if configs.empty:
         return []
     w, h = configs.width.iloc[0], configs.height.iloc[0]
@@ -221,7 +205,6 @@ def _charts(doc: dict, df: pd.DataFrame, configs: pd.DataFrame) -> list[tuple[st
     charts = [("Frame time against triangles, with the fitted cost model" + size + note,
                plots.frame_time(first, doc.get("cost_model") or {})),
               ("Accuracy against triangles" + size, plots.accuracy(first)),
-              ("Frame time against highlight accuracy (Pareto front)" + size, plots.pareto(first)),
               ("What bounds each configuration: the error of each cause alone" + size, plots.causes(first)),
               ("Fragment / vertex cost ratio", plots.cost_ratio(df))]
     if df[["width", "height"]].drop_duplicates().shape[0] > 1:
@@ -245,7 +228,7 @@ def build_report(folder) -> Path:
     folder = Path(folder)
     doc = read_results(folder)
     df = analysis.table(doc)
-    configs = analysis.per_configuration(doc, df)
+    configs = analysis.per_configuration(doc)
     answer = analysis.answer(doc)
     missing = analysis.missing_cases(doc)
     gate = _gate(folder)
@@ -260,12 +243,13 @@ def build_report(folder) -> Path:
     html = loader.get_template("report.html.j2").render(
         doc=doc, answer=answer, decisions=doc.get("decisions"), missing=missing, environment=env, scene=doc.get("scene") or {},
         reference=doc.get("reference") or {},
-        charts=[(t, _data_uri(p)) for t, p in _charts(doc, df, configs)],
+        charts=[(t, Markup(svg)) for t, svg in _charts(doc, df, configs)], headlines=_headlines(answer, configs),
+        where_vertex_fails=_where_vertex_fails(folder, doc),
         pictures=_pictures(folder, doc, df), summary=summary.to_dict("records"), summary_columns=list(summary.columns),
         rows=df[full_columns].to_dict("records") if not df.empty else [], full_columns=full_columns,
         ladder=ladder.to_dict("records"), ladder_columns=list(ladder.columns), env_rows=env_rows,
-        behaviour=analysis.decimation_behaviour(configs), cost_model=_cost_model_rows(doc), gate=gate,
-        references=doc.get("references") or [], regions=_region_pictures(folder, df, analysis.region_names(df)),
+        behaviour=analysis.decimation_behaviour(analysis.configurations(doc)), cost_model=_cost_model_rows(doc), gate=gate,
+        references=doc.get("references") or [], regions=_region_pictures(folder, doc, analysis.region_names(df)),
         region_parts=doc.get("regions") or {}, parts=list(doc.get("diagnostics", {}).get("skipped_parts", [])),
         timing=analysis.timing_summary(doc))
     write_atomic(folder / "report.html", html.encode(errors="backslashreplace"))
@@ -348,11 +332,11 @@ def _markdown(doc, answer, summary: pd.DataFrame, missing, gate) -> str:
     if timing["short"]:
         lines += ["", f"{len(timing['short'])} of {timing['cases']} case(s) did not reach the +-"
                       f"{100 * timing['precision']:g}% precision asked for: " +
-                  ", ".join(md(f"{r['lod']} {r['sampling']} view {r['view']} (")
-                            + (f"+-{100 * r['precision']:.1f}%)" if r.get("precision") is not None else "n/a)")
+                  ", ".join(md(f"{r.lod} {r.sampling} view {r.view} (")
+                            + (f"+-{100 * r.timing.precision:.1f}%)" if math.isfinite(r.timing.precision) else "n/a)")
                             for r in timing["short"][:20])]
     for r in timing["steps"]:
-        lines += ["", md(f"Timing note, {r['lod']} {r['sampling']} view {r['view']}: {r['timing_note']}")]
+        lines += ["", md(f"Timing note, {r.lod} {r.sampling} view {r.view}: {r.timing.timing_note}")]
     if missing:
         lines += ["", f"**{len(missing)} planned case(s) missing** (interrupted run): " + md(", ".join(missing[:20]))]
     if gate:

@@ -1,4 +1,5 @@
-"""Plots from the results table (matplotlib, Agg), returned as PNG bytes. The same colour per mode everywhere."""
+"""Plots from the results table (matplotlib, Agg). The report's plots are inline SVG text (_svg: crisp at any
+zoom, text kept as text); the suite report's are PNG bytes (_png). The same colour per mode everywhere."""
 from __future__ import annotations
 
 import io
@@ -29,12 +30,29 @@ def _png(fig, layout: bool = True) -> bytes:
     return buffer.getvalue()
 
 
+def _svg(fig, layout: bool = True) -> str:
+    """The figure as an <svg> element to put inline in a page: no XML prologue, text as text (the page's
+    sans-serif), scaled down with its container (its width in pt is its largest size)."""
+    import matplotlib.pyplot as plt
+    buffer = io.StringIO()
+    if layout:
+        fig.tight_layout()
+    with plt.rc_context({"svg.fonttype": "none"}):
+        fig.savefig(buffer, format="svg", bbox_inches="tight")
+    plt.close(fig)
+    text = buffer.getvalue()
+    text = text[text.index("<svg"):]
+    return text.replace("<svg ", '<svg style="max-width: 100%; height: auto" ', 1)
+
+
 def _finite(value) -> bool:
     """A number that is there: results JSON writes NaN as null."""
     return value is not None and np.isfinite(value)
 
 
 _MARKERS = ("o", "s", "^", "D", "v", "P")
+#: The accuracy a configuration of the answer carries (reports.analysis.ACCURACY).
+ACCURACY_KEY = "ssim_highlight_ref"
 _STYLES = ("-", "--", ":", "-.")
 
 
@@ -60,7 +78,7 @@ def error_bars(value: pd.Series, low: pd.Series, high: pd.Series) -> list:
             np.clip((high - value).fillna(0).to_numpy(dtype=float), 0, None)]
 
 
-def frame_time(configs: pd.DataFrame, cost_model: dict) -> bytes:
+def frame_time(configs: pd.DataFrame, cost_model: dict) -> str:
     fig, ax = _figure()
     for sampling, marker, style, s in _by_sampling(configs):
         for mode, c in s.groupby("mode"):
@@ -78,10 +96,10 @@ def frame_time(configs: pd.DataFrame, cost_model: dict) -> bytes:
     ax.set(xscale="log", yscale="log", xlabel="triangles", ylabel="frame time (ms, mean of views, 95% CI)",
            title="Frame time against triangles (lines: fitted cost model)")
     ax.legend(fontsize=7)
-    return _png(fig)
+    return _svg(fig)
 
 
-def accuracy(configs: pd.DataFrame) -> bytes:
+def accuracy(configs: pd.DataFrame) -> str:
     import matplotlib.pyplot as plt
     plt.switch_backend("Agg")
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), dpi=100)
@@ -96,36 +114,96 @@ def accuracy(configs: pd.DataFrame) -> bytes:
         ax.set(xscale="log", xlabel="triangles", ylabel=label)
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=7)
-    return _png(fig)
+    return _svg(fig)
 
 
-def pareto(configs: pd.DataFrame) -> bytes | None:
-    """Frame time against highlight accuracy, with the front; None where no configuration has highlights."""
-    judged = configs[np.isfinite(configs.ssim_highlight_ref)]
-    if judged.empty:
-        return None
-    fig, ax = _figure()
-    for sampling, marker, _, s in _by_sampling(judged):
-        for mode, c in s.groupby("mode"):
-            ax.scatter(c.frame_ms, c.ssim_highlight_ref, color=COLORS[mode], marker=marker,
-                       label=f"{LABELS[mode]}, {sampling}")
-            for _, r in c.iterrows():
-                ax.annotate(r["lod"], (r.frame_ms, r.ssim_highlight_ref), fontsize=6, xytext=(3, 3),
-                            textcoords="offset points")
+#: One colour per target of the answer (its line, the ring of its pick and of those tied with it).
+TARGET_COLORS = ("#2b6cb0", "#7b3fa0", "#b83280", "#444444", "#2c7a7b", "#975a16")
+
+
+def pareto_front(judged: pd.DataFrame) -> pd.DataFrame:
+    """The configurations no other one beats on both frame time and highlight SSIM, fastest first."""
     front, best = [], -np.inf
     for _, r in judged.sort_values("frame_ms").iterrows():
         if r.ssim_highlight_ref > best:
             front.append(r)
             best = r.ssim_highlight_ref
-    f = pd.DataFrame(front)
-    ax.step(f.frame_ms, f.ssim_highlight_ref, where="post", color="#555", alpha=0.6, label="Pareto front")
-    ax.set(xscale="log", xlabel="frame time (ms, mean of views)", ylabel="highlight SSIM against reference",
-           title="What accuracy costs")
-    ax.legend(fontsize=7)
-    return _png(fig)
+    return pd.DataFrame(front)
 
 
-def causes(configs: pd.DataFrame) -> bytes | None:
+def headline(configs: pd.DataFrame, targets: list[dict]) -> str | None:
+    """The report's first figure, for one picture size: every configuration's frame time (log x, with its 95%
+    interval) against its highlight SSIM; colour the mode, marker the sampling, label the level; the Pareto
+    front; each target (answer's `targets` of the size) a line, its pick ringed and the configurations tied with
+    the pick ringed dashed, in the target's colour. None where no configuration has highlights."""
+    from matplotlib.lines import Line2D
+    judged = configs[np.isfinite(configs.ssim_highlight_ref)]
+    if judged.empty:
+        return None
+    fig, ax = _figure(11.0, 4.6)
+    handles = [Line2D([], [], ls="", marker="o", color=COLORS[m], label=LABELS[m]) for m in COLORS]
+    for sampling, marker, _, s in _by_sampling(judged):
+        handles.append(Line2D([], [], ls="", marker=marker, color="#666", mfc="none", label=f"sampling {sampling}"))
+        for mode, c in s.groupby("mode"):
+            ax.errorbar(c.frame_ms, c.ssim_highlight_ref, xerr=error_bars(c.frame_ms, c.frame_ms_ci_low,
+                                                                           c.frame_ms_ci_high),
+                        fmt=marker, ms=7, color=COLORS[mode], ecolor=COLORS[mode], elinewidth=0.8, capsize=2,
+                        zorder=3)
+            for _, r in c.iterrows():
+                ax.annotate(r["lod"], (r.frame_ms, r.ssim_highlight_ref), fontsize=7.5, xytext=(5, -3),
+                            textcoords="offset points", color="#333")
+    f = pareto_front(judged)
+    ax.step(f.frame_ms, f.ssim_highlight_ref, where="post", color="#999", lw=1.2, zorder=1)
+    handles.append(Line2D([], [], color="#999", lw=1.2, label="Pareto front"))
+    _draw_targets(ax, targets, handles)
+    low = min(judged.ssim_highlight_ref.min(), *(t["target"] for t in targets)) if targets else \
+        judged.ssim_highlight_ref.min()
+    high = max(judged.ssim_highlight_ref.max(), *(t["target"] for t in targets)) if targets else \
+        judged.ssim_highlight_ref.max()
+    pad = max(0.004, 0.06 * (high - low))
+    ax.set_ylim(low - pad, min(1.0 + pad / 3, high + pad))
+    ax.set(xscale="log", xlabel="frame time (ms, mean of views; bar: 95% interval)",
+           ylabel="highlight SSIM against reference")
+    _plain_log_ticks(ax.xaxis)
+    ax.legend(handles=handles, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    return _svg(fig)
+
+
+def _plain_log_ticks(axis) -> None:
+    """A log axis labelled with plain numbers (3, 10, 30) rather than powers of ten."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
+    axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    axis.set_minor_locator(LogLocator(base=10, subs=(3.0, 4.0, 6.0, 7.0, 8.0, 9.0)))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
+
+
+def _draw_targets(ax, targets: list[dict], handles: list) -> None:
+    """Each target's line and label, its pick ringed (solid) and its tie set ringed (dashed); rings of later
+    targets larger, so that one configuration picked for several targets shows every ring."""
+    from matplotlib.lines import Line2D
+    from matplotlib.transforms import blended_transform_factory
+    label_at = blended_transform_factory(ax.transAxes, ax.transData)
+    for i, t in enumerate(targets):
+        color = TARGET_COLORS[i % len(TARGET_COLORS)]
+        ax.axhline(t["target"], color=color, ls=(0, (4, 3)), lw=0.9, zorder=0)
+        ax.text(0.005, t["target"], f"\u2265 {t['target']:g}", transform=label_at, ha="left", va="bottom",
+                fontsize=7.5, color=color)
+        if not t.get("reached"):
+            continue
+        size = 150 + 110 * i
+        ties = t.get("tie_set") or [t["configuration"]]
+        pick = ties[0]
+        ax.scatter([pick["frame_ms"]], [pick[ACCURACY_KEY]], s=size, facecolors="none", edgecolors=color,
+                   linewidths=1.8, zorder=4)
+        if len(ties) > 1:
+            ax.scatter([v["frame_ms"] for v in ties[1:]], [v[ACCURACY_KEY] for v in ties[1:]], s=size,
+                       facecolors="none", edgecolors=color, linewidths=1.0, linestyles="--", zorder=4)
+        words = f"pick for \u2265 {t['target']:g}" + (f" (+{len(ties) - 1} tied, dashed)" if len(ties) > 1 else "")
+        handles.append(Line2D([], [], ls="", marker="o", ms=10, mfc="none", mec=color, mew=1.8, label=words))
+
+
+def causes(configs: pd.DataFrame) -> str | None:
     """Per sampling, per level: the error (1 - highlight SSIM) of each cause alone, as grouped bars, and the
     total error of both modes as markers; None where nothing has highlights."""
     import matplotlib.pyplot as plt
@@ -153,10 +231,10 @@ def causes(configs: pd.DataFrame) -> bytes | None:
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=5, fontsize=7, frameon=False)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
-    return _png(fig, layout=False)
+    return _svg(fig, layout=False)
 
 
-def cost_ratio(df: pd.DataFrame) -> bytes:
+def cost_ratio(df: pd.DataFrame) -> str:
     fig, ax = _figure()
     for sampling, marker, _, s in _by_sampling(df[df["mode"] == "fragment"]):
         f = s.groupby("lod").agg(triangles=("triangles", "first"), ratio=("cost_ratio", "median"),
@@ -168,10 +246,10 @@ def cost_ratio(df: pd.DataFrame) -> bytes:
     ax.set(xscale="log", xlabel="triangles", ylabel="cost ratio (fragment / vertex)",
            title="Cost ratio, measured pair by pair, interleaved (band: widest 95% CI of the views)")
     ax.legend(fontsize=7)
-    return _png(fig)
+    return _svg(fig)
 
 
-def ablation(items: list[dict]) -> bytes:
+def ablation(items: list[dict]) -> str:
     fig, ax = _figure()
     a = pd.DataFrame(items)
     terms = list(dict.fromkeys(a.term))
@@ -183,10 +261,10 @@ def ablation(items: list[dict]) -> bytes:
     ax.axhline(0, color="#555", lw=0.8)
     ax.set(ylabel="cost of the term (ms a frame)", title="What each effect costs (full minus without it)")
     ax.legend(fontsize=8)
-    return _png(fig)
+    return _svg(fig)
 
 
-def pixels(df: pd.DataFrame) -> bytes:
+def pixels(df: pd.DataFrame) -> str:
     fig, ax = _figure()
     for mode, c in df.groupby("mode"):
         g = c.groupby(["width", "height"]).frame_ms.median().reset_index()
@@ -194,4 +272,4 @@ def pixels(df: pd.DataFrame) -> bytes:
     ax.set(xscale="log", yscale="log", xlabel="pixels", ylabel="frame time (ms, median)",
            title="Frame time against pixels")
     ax.legend(fontsize=8)
-    return _png(fig)
+    return _svg(fig)
