@@ -223,3 +223,112 @@ def test_the_user_errors_share_one_base():
 def test_no_function_is_longer_than_the_limit():
     long = sorted(((n, name) for name, n in functions() if n > MAX_FUNCTION_LINES), reverse=True)
     assert not long, f"functions over {MAX_FUNCTION_LINES} lines: " + ", ".join(f"{name} ({n})" for n, name in long)
+
+
+# Parameters --------------------------------------------------------------------------------------------------
+#: A function that takes more than this many parameters passes around what one object should carry.
+MAX_PARAMETERS = 6
+
+
+def parameter_counts(tree: ast.Module, module: str) -> list[tuple[str, int]]:
+    """(module:qualified name, parameters) of every function and method: positional, keyword-only and the
+    * and ** catch-alls each count one; self and cls do not."""
+    out = []
+
+    def walk(node, prefix):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)) and not isinstance(
+                    child, ast.Lambda):
+                a = child.args
+                names = [p.arg for p in (*a.posonlyargs, *a.args, *a.kwonlyargs)]
+                count = len(names) + bool(a.vararg) + bool(a.kwarg) - (names[:1] in (["self"], ["cls"]))
+                out.append((f"{module}:{prefix}{child.name}", count))
+                walk(child, f"{prefix}{child.name}.")
+            elif isinstance(child, ast.ClassDef):
+                walk(child, f"{prefix}{child.name}.")
+            else:
+                walk(child, prefix)
+    walk(tree, "")
+    return out
+
+
+def test_the_parameter_count_counts_every_kind_of_parameter():
+    source = """
+def f(a, b=1, *rest, c, d=2, **more):
+    pass
+
+
+class K:
+    def m(self, x, /, y):
+        pass
+"""
+    assert parameter_counts(ast.parse(source), "m") == [("m:f", 6), ("m:K.m", 2)]
+
+
+def test_no_function_has_more_than_six_parameters():
+    many = sorted(f"{name} ({n})" for module, tree in trees().items() for name, n in parameter_counts(tree, module)
+                  if n > MAX_PARAMETERS)
+    assert not many, f"functions with more than {MAX_PARAMETERS} parameters: " + ", ".join(many)
+
+
+# Typed rows --------------------------------------------------------------------------------------------------
+#: Where a results row may be a dict: the format's definition (reports.schema), the typed rows made from it
+#: (reports.rows), and the store that writes results.json. Everywhere else a row is a reports.rows.CaseRow.
+ROW_DICT_MODULES = {"reports.schema", "reports.rows", "bench.store"}
+
+
+def row_only_names() -> set[str]:
+    """The field names only a case row has: results.csv's columns and results.json's raw lists, less the names
+    that other documents share as a word of their own (the case key, which planned cases and labels are made
+    of; the fields of the results document; the configurations of reports.analysis and answer.json, which are
+    typed and documented apart)."""
+    from dataclasses import fields
+
+    from reports import analysis, rows, schema
+    answer = {"accuracy", "frame_ms_ci", "cases", *schema.KEY, "triangles", "frame_ms", "bounded_by",
+              analysis.ACCURACY}
+    names = set(schema.COLUMNS) | {f.name for f in fields(rows.Timing)}
+    return names - set(schema.KEY) - set(schema.DOCUMENT_FIELDS) - {f.name for f in fields(analysis.Configuration)} \
+        - answer
+
+
+#: Where another document has a field of the same name as a row-only column: (module, name) and whose field it is.
+SAME_WORD_ELSEWHERE = {
+    ("meshes.loaders", "vertices"): "a part's vertex array in a lab JSON file",
+}
+
+
+def literal_lookups(tree: ast.Module, names: set[str]) -> list[tuple[int, str]]:
+    """(line, name) of every `x["name"]` and `x.get("name", ...)` whose name is in `names`."""
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Subscript) and isinstance(node.slice, ast.Constant):
+            key = node.slice.value
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "get" \
+                and node.args and isinstance(node.args[0], ast.Constant):
+            key = node.args[0].value
+        else:
+            continue
+        if isinstance(key, str) and key in names:
+            out.append((node.lineno, key))
+    return out
+
+
+def test_the_lookup_finder_finds_subscripts_and_gets():
+    source = 'a = r["ratios"]\nb = r.get("ratios", [])\nc = r.timing.ratios\nd = r["other"]\n'
+    assert literal_lookups(ast.parse(source), {"ratios"}) == [(1, "ratios"), (2, "ratios")]
+
+
+def test_rows_are_read_typed_not_by_literal_column_names():
+    """No module outside reports.schema and reports.rows looks a row's column up by a string literal, and only
+    the store touches a document's raw "rows": everywhere else a row is a reports.rows.CaseRow, read by
+    attribute. Checked on the source: every `x["col"]` and `x.get("col")` whose name only a case row has."""
+    names = row_only_names()
+    assert {"ratios", "frame_ms_p10", "calibration_ratios", "ssim_pair"} <= names  # the check checks something
+    found = sorted(f"{module}:{line} [{key!r}]" for module, tree in trees().items()
+                   if module not in {"reports.schema", "reports.rows"}
+                   for line, key in literal_lookups(tree, names) if (module, key) not in SAME_WORD_ELSEWHERE)
+    raw = sorted(f"{module}:{line}" for module, tree in trees().items() if module not in ROW_DICT_MODULES
+                 for line, _ in literal_lookups(tree, {"rows"}))
+    assert not found, "rows looked up by a literal column name (read the typed row's attribute): " + ", ".join(found)
+    assert not raw, "a document's raw rows read outside the store (use reports.rows.case_rows): " + ", ".join(raw)
