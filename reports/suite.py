@@ -20,6 +20,7 @@ from . import analysis, plots
 from .files import write_atomic
 from .html import _data_uri, _fmt, markdown_table, markdown_text
 from .plots import LABELS, _figure, _png
+from .rows import case_rows
 from .schema import (ANY, FOLDER, NON_NEGATIVE, ResultsError, check, list_of, obj, read_json, read_results,
                      text)
 
@@ -63,7 +64,7 @@ class Entry:
 
     @property
     def machine(self) -> str:
-        hosts = sorted({str(r["host"]) for r in self.doc["rows"] if r.get("host")})
+        hosts = sorted({str(host) for r in case_rows(self.doc) if (host := r.tag("host"))})
         renderer = (self.doc.get("environment") or {}).get("gl_renderer", "unknown renderer")
         return renderer + (f" on {', '.join(hosts)}" if hosts else "")
 
@@ -133,9 +134,11 @@ def _pairs(e: Entry) -> pd.DataFrame:
         return pd.DataFrame()
     v = c[c["mode"] == "vertex"].set_index(["lod", "sampling"])
     f = c[c["mode"] == "fragment"].set_index(["lod", "sampling"])
-    rows = pd.DataFrame(e.doc["rows"])
-    rows = rows[(rows["mode"] == "fragment") & (rows.width == c.width.iloc[0]) & (rows.height == c.height.iloc[0])]
-    ci = rows.groupby(["lod", "sampling"]).agg(low=("cost_ratio_ci_low", "min"), high=("cost_ratio_ci_high", "max"))
+    size = (c.width.iloc[0], c.height.iloc[0])
+    frag_rows = [r for r in case_rows(e.doc) if r.mode == "fragment" and r.size == size]
+    ci = pd.DataFrame([{"lod": r.lod, "sampling": r.sampling, "low": r.timing.cost_ratio_ci_low,
+                        "high": r.timing.cost_ratio_ci_high} for r in frag_rows], columns=["lod", "sampling", "low", "high"])
+    ci = ci.groupby(["lod", "sampling"]).agg(low=("low", "min"), high=("high", "max"))
     out = f[["triangles", "fraction", "cost_ratio"]].join(ci).copy()
     out["ssim_vertex"] = v[analysis.ACCURACY].reindex(out.index)
     out["ssim_fragment"] = f[analysis.ACCURACY]
