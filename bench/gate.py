@@ -203,9 +203,11 @@ def accuracy_check(case, metric, baseline, current, tolerance, sign) -> Check:
     return Check(case, metric, "accuracy", b, c, f"{delta:+.4f}", verdict)
 
 
-def time_check(case, metric, baseline_value, current_value, baseline_samples, current_samples, tolerance) -> Check:
+def time_check(case, metric, baseline: tuple, current: tuple, tolerance) -> Check:
     """Noise-aware: current/baseline of the per-round ratios, with a bootstrap interval; regressed only when
-    the whole interval lies above 1 + tolerance, improved only when it lies wholly below 1 - tolerance."""
+    the whole interval lies above 1 + tolerance, improved only when it lies wholly below 1 - tolerance.
+    `baseline` and `current` are each (the row's value, its per-round samples)."""
+    (baseline_value, baseline_samples), (current_value, current_samples) = baseline, current
     r = ratio_of_medians([] if current_samples is None else current_samples,
                          [] if baseline_samples is None else baseline_samples)
     if not math.isfinite(r["ratio"]):
@@ -260,14 +262,14 @@ def compare(baseline: dict, current: dict, *, time_tolerance=DEFAULT_TIME_TOLERA
                                              ssim_tolerance, sign))
         if "fragment" in b_rows and "vertex" in b_rows:
             b_t, c_t = b_any.timing, c_any.timing
-            checks.append(time_check(label, "cost_ratio", b_t.cost_ratio, c_t.cost_ratio, b_t.ratios, c_t.ratios,
+            checks.append(time_check(label, "cost_ratio", (b_t.cost_ratio, b_t.ratios), (c_t.cost_ratio, c_t.ratios),
                                      time_tolerance))
         for m in MODES:
             if m in b_rows:
                 b_t, c_t = b_rows[m].timing, c_rows[m].timing
-                checks.append(time_check(label, f"frame_per_calibration [{m}]", b_t.frame_per_calibration,
-                                         c_t.frame_per_calibration, b_t.calibration_ratios, c_t.calibration_ratios,
-                                         time_tolerance))
+                checks.append(time_check(label, f"frame_per_calibration [{m}]",
+                                         (b_t.frame_per_calibration, b_t.calibration_ratios),
+                                         (c_t.frame_per_calibration, c_t.calibration_ratios), time_tolerance))
     notes = []
     new = [_label(k, r) for k, r in cur_cases.items() if k not in base_cases]
     if new:

@@ -74,15 +74,15 @@ def test_time_rule_needs_the_whole_interval_beyond_the_tolerance():
     rng = np.random.default_rng(7)
     base = 1.2 * (1 + 0.03 * rng.standard_normal(30))
     same = 1.2 * (1 + 0.03 * rng.standard_normal(30))
-    assert time_check("c", "cost_ratio", 1.2, 1.2, base, same, 0.10).verdict == "ok"
-    slow = time_check("c", "cost_ratio", 1.2, 1.5, base, base * 1.25, 0.10)
+    assert time_check("c", "cost_ratio", (1.2, base), (1.2, same), 0.10).verdict == "ok"
+    slow = time_check("c", "cost_ratio", (1.2, base), (1.5, base * 1.25), 0.10)
     assert slow.verdict == "regressed" and slow.ci_low > 1.10 and slow.change.startswith("+25.0%")
-    assert time_check("c", "cost_ratio", 1.2, 0.8, base, base * 0.75, 0.10).verdict == "improved"
+    assert time_check("c", "cost_ratio", (1.2, base), (0.8, base * 0.75), 0.10).verdict == "improved"
     # 15% slower on average, but so noisy that the interval reaches below +10%: noise alone does not fail.
     noisy = 1.2 * 1.15 * (1 + 0.4 * rng.standard_normal(8))
-    wide = time_check("c", "cost_ratio", 1.2, 1.38, base, noisy, 0.10)
+    wide = time_check("c", "cost_ratio", (1.2, base), (1.38, noisy), 0.10)
     assert wide.verdict == "ok" and wide.ci_low < 1.10 < wide.ci_high
-    assert time_check("c", "cost_ratio", 1.2, None, base, [], 0.10).verdict == "missing"
+    assert time_check("c", "cost_ratio", (1.2, base), (None, []), 0.10).verdict == "missing"
 
 
 # Whole gate on made-up runs ----------------------------------------------------------------------------------
