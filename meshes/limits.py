@@ -132,8 +132,10 @@ SUBDIVISION_PEAK_BYTES_PER_TRIANGLE = {"midpoint": 96, "loop": 1140}
 #: A part's vertices are indexed by uint32: a part may not have more vertices than this.
 MAX_PART_VERTICES = (1 << 32) - 1
 
-#: The most pixels a side a supersampled framebuffer may have (the limit bench/sweep.py checked on its own).
+#: The most pixels a side a supersampled framebuffer may have (the limit bench/sweep/ checked on its own).
 MAX_FRAMEBUFFER_SIDE = 16384
+#: The fewest pixels a side a picture of a run may have (a smaller one holds no highlight worth measuring).
+MIN_PICTURE_SIDE = 16
 
 #: Memory of a picture per pixel: per sample of the k x k supersampled framebuffer RGBA8 colour (4), depth
 #: (4) and the RGB read-back (3); then about 40 float64 maps of the picture in the metrics, 3 channels

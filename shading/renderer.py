@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from meshes import Material, Model
+from meshes import Material, Model, limits
 
 from .context import GLContext
 from .effects import Effects, effects_for
@@ -213,9 +213,10 @@ class _Target:
                                f"{ctx.max_samples} MSAA samples; ask for msaa{ctx.max_samples} or fewer")
         k = sampling.factor
         big = (size[0] * k, size[1] * k)
-        if max(big) > 16384:
+        if max(big) > limits.MAX_FRAMEBUFFER_SIDE:
             raise ShadingError(f"{sampling.name} at {size[0]}x{size[1]} draws {big[0]}x{big[1]} pixels, over "
-                               "the 16384 a side GL allows; use a smaller size or fewer samples")
+                               f"the {limits.MAX_FRAMEBUFFER_SIDE} a side GL allows; use a smaller size or fewer "
+                               "samples")
         self._objects = []
         self.fbo = self._framebuffer(self._make(ctx.renderbuffer, size, 4), self._make(ctx.depth_renderbuffer, size))
         self.draw_fbo, self._resolve_vao, self._texture = self.fbo, None, None
@@ -285,8 +286,9 @@ class Renderer:
         self.gl, self.scene = gl, scene
         self.ctx = gl.ctx
         self.size = tuple(int(v) for v in (size or scene.resolution))
-        if min(self.size) < 1 or max(self.size) > 16384:
-            raise ShadingError(f"render size must be 1..16384 pixels a side, got {self.size[0]}x{self.size[1]}")
+        if min(self.size) < 1 or max(self.size) > limits.MAX_FRAMEBUFFER_SIDE:
+            raise ShadingError(f"render size must be 1..{limits.MAX_FRAMEBUFFER_SIDE} pixels a side, got "
+                               f"{self.size[0]}x{self.size[1]}")
         check_picture_memory(self.size, sampling)
         self.sampling = sampling
         self.programs = ProgramCache(self.ctx)

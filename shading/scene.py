@@ -43,6 +43,8 @@ from pathlib import Path
 
 import numpy as np
 
+from meshes import limits
+
 from .errors import ShadingError
 
 
@@ -181,8 +183,9 @@ class Scene:
         if not self.lights:
             raise ShadingError(f"{self.source}: a scene needs at least one light")
         w, h = self.resolution
-        if not (16 <= w <= 16384 and 16 <= h <= 16384):
-            raise ShadingError(f"{self.source}: resolution must be within 16..16384 pixels a side, got {w}x{h}")
+        low, high = limits.MIN_PICTURE_SIDE, limits.MAX_FRAMEBUFFER_SIDE
+        if not (low <= w <= high and low <= h <= high):
+            raise ShadingError(f"{self.source}: resolution must be within {low}..{high} pixels a side, got {w}x{h}")
 
     def to_dict(self) -> dict:
         """A JSON-able description, for results files."""
