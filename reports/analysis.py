@@ -1,4 +1,4 @@
-"""The answers a report gives, computed from the results table only (pandas).
+"""The answers a report gives, computed from the results' typed rows only (reports.rows).
 
 A configuration is (mode, level, sampling) at one picture size; its accuracy is the mean over views of the
 highlight SSIM against the reference, its frame time (for display) the mean over views of each view's median
