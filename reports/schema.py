@@ -18,13 +18,16 @@ from typing import Callable
 
 from .files import ShadebenchError
 
-#: Schema history (results.json "schema_version"):
+#: Schema history (results.json "schema_version"; docs/DESIGN.md "The results format" tells it at more length):
+#: 1: the first sweep: interleaved timing, SSIM, highlight SSIM, PSNR, FLIP, the cost model and the ablation.
+#: 2: the calibration draw timed in each round: frame_per_calibration from per-round ratios, with its interval.
 #: 3: sampling as an axis, the error split by cause, answer.json.
 #: 4: the timing columns (rounds, batch, lead_in, timing_stop, precision, precision_target).
 #: 5: racing and decisions: rows keep calibration_samples_ms and gpu_ns beside their other raw lists, and have
 #:    rounds_raced (rounds added after the first pass), calibration_lead_in and timing_note (a step in the
 #:    machine's speed inside the case); the document has "decisions" (what the answer decided and where the
-#:    timed seconds went). A schema-4 file is read by upgrading it (upgrade_4); older ones are refused.
+#:    timed seconds went). A schema-4 file is read by upgrading it (upgrade_4); older ones (1-3: rows
+#:    without the timing columns, so nothing can be decided from them) are refused in one line: rerun.
 SCHEMA_VERSION = 5
 #: What makes a case row unique. `sampling` names the samples ('1', 'msaa4', 'ssaa4'); `samples` is its count.
 KEY = ("model", "lod", "mode", "sampling", "samples", "view", "width", "height")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -87,3 +88,55 @@ def test_rows_are_frozen():
     with pytest.raises(AttributeError):
         typed.mode = "fragment"
     assert rows.replace(typed, mode="fragment").mode == "fragment" and typed.mode == "vertex"
+
+
+# Schema history: the previous version is read (upgraded), an older one refused in one line ---------------------
+def _run(folder, version: int):
+    """A finished two-row run (one case, both modes) written as schema `version`: 5 as a run writes it, 4
+    without what schema 5 added (reports.schema.upgrade_4 says which fields)."""
+    rng = np.random.default_rng(5)
+    rows_ = []
+    for mode in ("vertex", "fragment"):
+        r = full_row(mode=mode, ratios=list(0.9 + 0.01 * rng.standard_normal(20)),
+                     calibration_ratios=list(1.5 + 0.01 * rng.standard_normal(20)),
+                     samples_ms=list(2.0 + 0.02 * rng.standard_normal(100)))
+        if version == 4:
+            for added in ("rounds_raced", "timing_note", "calibration_samples_ms", "gpu_ns", "calibration_lead_in"):
+                r.pop(added)
+        rows_.append(r)
+    doc = {"schema_version": version, "model": "builtin:car", "source": "builtin:car",
+           "environment": {"gl_renderer": "llvmpipe (test)", "git_commit": "abc"}, "calibration": {"version": 1},
+           "planned": [list(schema.row_key(r)) for r in rows_], "finished": "2026-12-15T00:00:00+00:00",
+           "rows": rows_}
+    folder.mkdir(parents=True)
+    (folder / "results.json").write_text(json.dumps(doc))
+    return folder
+
+
+def test_report_gate_and_suite_read_the_previous_schema(tmp_path):
+    from bench.cli import main
+    from reports import suite
+    current, old = _run(tmp_path / "v5", 5), _run(tmp_path / "suite" / "m", 4)
+    assert main(["baseline", "--from", str(current), "--out", str(tmp_path / "b.json")]) == 0
+    assert main(["gate", "--baseline", str(tmp_path / "b.json"), "--current", str(old)]) == 0
+    assert json.loads((old / "gate.json").read_text())["verdict"] == "pass"
+    assert main(["report", str(old)]) == 0 and (old / "report.html").stat().st_size > 0
+    typed = rows.case_rows(schema.read_results(old))
+    assert [r.timing.rounds_raced for r in typed] == [0, 0] and typed[0].timing.gpu_ns == ()
+    entries = suite.entries(tmp_path / "suite", {"models": [{"folders": [{"folder": "m"}]}]})
+    assert [e.label for e in entries] == ["m"] and entries[0].doc["upgraded_from"] == 4
+
+
+@pytest.mark.parametrize("version", [3, 6])
+def test_report_and_gate_refuse_another_schema_in_one_line(tmp_path, capsys, version):
+    from bench.cli import main
+    current = _run(tmp_path / "v5", 5)
+    assert main(["baseline", "--from", str(current), "--out", str(tmp_path / "b.json")]) == 0
+    other = _run(tmp_path / "other", 5)
+    doc = json.loads((other / "results.json").read_text())
+    (other / "results.json").write_text(json.dumps({**doc, "schema_version": version}))
+    capsys.readouterr()
+    for argv in (["report", str(other)], ["gate", "--baseline", str(tmp_path / "b.json"), "--current", str(other)]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and f"schema version {version}, this shadebench reads 5" in err, err
