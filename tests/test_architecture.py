@@ -172,11 +172,12 @@ class Box:
 
 
 def test_the_import_reader_sees_function_level_and_relative_imports():
-    # bench/cli.py imports bench.commands inside a function, and bench.progress relatively at module level.
+    # bench/cli/__init__.py imports bench.cli.commands inside a function, and bench.progress relatively at module
+    # level.
     edges = graph()
-    assert "bench.commands" in edges["bench.cli"] and "bench.progress" in edges["bench.cli"]
+    assert "bench.cli.commands" in edges["bench.cli"] and "bench.progress" in edges["bench.cli"]
     assert "reports.files" in edges["meshes.cache"] and "meshes.model" in edges["meshes.cache"]
-    assert "bench.sweep" in edges["bench.commands"]  # `from .sweep import ...` inside cmd_run
+    assert "bench.sweep" in edges["bench.cli.commands"]  # `from ..sweep import ...` inside cmd_run
     assert len(modules()) > 30 and all(p.is_file() for p in modules().values())
 
 
@@ -332,3 +333,47 @@ def test_rows_are_read_typed_not_by_literal_column_names():
                  for line, _ in literal_lookups(tree, {"rows"}))
     assert not found, "rows looked up by a literal column name (read the typed row's attribute): " + ", ".join(found)
     assert not raw, "a document's raw rows read outside the store (use reports.rows.case_rows): " + ", ".join(raw)
+
+
+# The design document -----------------------------------------------------------------------------------------
+DESIGN = REPO / "docs" / "DESIGN.md"
+
+
+def design_table(header: str) -> list[list[str]]:
+    """The rows of the markdown table in docs/DESIGN.md whose header row starts with `header`, as cells."""
+    lines = DESIGN.read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"| {header} |"))
+    rows = []
+    for line in lines[start + 2:]:
+        if not line.startswith("|"):
+            break
+        rows.append([cell.strip() for cell in line.strip().strip("|").split("|")])
+    return rows
+
+
+def test_the_design_names_the_packages_and_their_arrows_as_the_code_has_them():
+    named = {}
+    for package, _, imports in design_table("package"):
+        name = package.strip("`/")
+        named[name] = set() if imports == "none" else {p.strip() for p in imports.split(",")}
+    assert named == ALLOWED
+
+
+def test_the_subpackages_exist_as_the_design_names_them():
+    """Every subpackage of bench/ that docs/DESIGN.md names exists with the modules it lists, and every
+    subpackage the code has is named there."""
+    import re
+    named = {}
+    for subpackage, modules_cell in design_table("subpackage"):
+        path = subpackage.strip("`").rstrip("/")
+        named[path] = re.findall(r"^`(\w+)`|[;,] `(\w+)`|\), `(\w+)`", modules_cell)
+        named[path] = [next(g for g in groups if g) for groups in named[path]]
+    assert named, "docs/DESIGN.md has no subpackage table"
+    for path, listed in named.items():
+        assert (REPO / path / "__init__.py").is_file(), f"docs/DESIGN.md names {path}/, which is not a package"
+        missing = [m for m in listed if not (REPO / path / f"{m}.py").is_file()]
+        assert not missing, f"docs/DESIGN.md lists {missing} in {path}/, which has no such module"
+        unlisted = sorted(p.stem for p in (REPO / path).glob("*.py") if p.stem != "__init__" and p.stem not in listed)
+        assert not unlisted, f"{path}/ has modules docs/DESIGN.md does not list: {unlisted}"
+    actual = {str(p.parent.relative_to(REPO)) for p in (REPO / "bench").glob("*/__init__.py")}
+    assert actual == set(named), f"subpackages of bench/ {sorted(actual)}, named in docs/DESIGN.md {sorted(named)}"
