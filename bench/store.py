@@ -8,7 +8,7 @@ from reports.files import write_atomic
 from reports.schema import (COLUMNS, REGION_COLUMNS, SCHEMA_VERSION, clean, read_json, read_results, region_rows,
                             row_key)
 
-from .errors import BenchError
+from . import folder as claims
 
 __all__ = ["COLUMNS", "SCHEMA_VERSION", "ResultsStore", "read_json", "read_results", "row_key"]
 
@@ -44,7 +44,7 @@ class ResultsStore:
                 if resume:
                     self._resume(header)
                 else:  # claim() refused it unless force
-                    _move_aside(self.folder)
+                    self._lock.move_aside(OUTPUTS)
             (self.folder / "renders").mkdir(exist_ok=True)
         except BaseException:
             self.close()
@@ -52,11 +52,7 @@ class ResultsStore:
 
     def _resume(self, header: dict) -> None:
         previous = read_results(self.folder)
-        before, now = _identity(previous), _identity(header)
-        differ = [k for k in now if before.get(k) != now[k]]
-        if differ:
-            raise BenchError(f"{self.folder}: --resume of a different run: {', '.join(differ)} differ(s) from the "
-                             "one in the folder; use another --out, or --force to replace it")
+        self._lock.check_same(_identity(previous), _identity(header))
         self.doc["rows"] = previous["rows"]
         self.doc["started"] = previous.get("started", header.get("started"))
         for key in ("ablation", "references"):
@@ -86,50 +82,7 @@ class ResultsStore:
         write_atomic(self.folder / "regions.csv", regions.to_csv(index=False).encode())
 
 
-def claim(folder: Path, *, resume: bool = False, force: bool = False):
+def claim(folder: Path, *, resume: bool = False, force: bool = False) -> claims.Claim:
     """Lock DIR for this run (before any long work), refusing a folder another run holds, or one that holds a
-    finished or interrupted run unless `resume` or `force`; returns the lock for ResultsStore."""
-    if resume and force:
-        raise BenchError("--resume keeps the run in the folder and --force replaces it: give one of them")
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    handle = _lock(folder)
-    if (folder / "results.json").exists() and not (resume or force):
-        handle.close()
-        raise BenchError(f"{folder} already holds a run; --resume finishes it, --force replaces it (the old files "
-                         "move to a replaced-TIME folder inside), or use another --out")
-    return handle
-
-
-def _lock(folder: Path):
-    """An exclusive lock on DIR/.lock for this process, or a BenchError when another run holds it."""
-    import fcntl
-    handle = open(folder / ".lock", "a+")
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        handle.close()
-        raise BenchError(f"{folder} is in use by another shadebench run; wait for it or use another --out") from None
-    return handle
-
-
-def aside_folder(folder: Path) -> Path:
-    """A new, empty DIR/replaced-TIME/ (with -2, -3 ... where that exists) for outputs being replaced."""
-    from datetime import datetime
-    stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
-    aside = folder / f"replaced-{stamp}"
-    n = 1
-    while aside.exists():
-        n += 1
-        aside = folder / f"replaced-{stamp}-{n}"
-    aside.mkdir()
-    return aside
-
-
-def _move_aside(folder: Path) -> Path:
-    """Move a previous run's outputs into DIR/replaced-TIME/ (nothing is deleted)."""
-    aside = aside_folder(folder)
-    for name in OUTPUTS:
-        if (folder / name).exists():
-            (folder / name).rename(aside / name)
-    return aside
+    finished or interrupted run unless `resume` or `force` (bench.folder); returns the lock for ResultsStore."""
+    return claims.claim(folder, "results.json", "run", resume=resume, force=force)

@@ -325,7 +325,7 @@ def _raw_frame(ctx, fbo, clear: tuple, uniforms: list, draws: tuple) -> Frame:
 
 def _case_job(renderer: Renderer, mesh, view: int, folder: Path, sampling: str) -> tuple:
     """CaseWork.submit's arguments for one case as the sweep submits them: each mode's picture (drawn once),
-    PNGs into `folder`, against a reference made as bench.sweep's _references makes one but without
+    PNGs into `folder`, against a reference made as bench.sweep.references' _references makes one but without
     supersampling: the plain per-fragment picture, its highlights (metrics.highlights) from a specular-only
     pass of it on black."""
     fx, (w, h) = renderer.effects(mesh), renderer.size
@@ -534,7 +534,7 @@ def _quantity_text(result: dict) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .commands import parse_lod, parse_size
+    from .values import parse_lod, parse_size
     p = argparse.ArgumentParser(prog="python -m bench.studies", description=__doc__)
     p.add_argument("study", choices=("abab", "beside", "quantity", "aa"),
                    help="abab: raw A B frames against the sweep's rounds; beside: case work beside the timing "

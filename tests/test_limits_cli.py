@@ -106,8 +106,9 @@ def test_paths_on_the_command_line_are_absolute_where_they_enter(tmp_path, monke
 
 
 def test_a_suite_file_and_its_paths_are_absolute_from_any_folder(tmp_path, monkeypatch):
-    from bench.suite import _task, plan_slices
-    from bench.suite_file import load_suite
+    from bench.suite.file import load_suite
+    from bench.suite.run import _task
+    from bench.suite.slices import plan_slices
     (tmp_path / "scenes").mkdir()
     (tmp_path / "scenes" / "small.toml").write_text("resolution = [64, 48]\n")
     (tmp_path / "suite.toml").write_text(SUITE + 'scene = "scenes/small.toml"\n')
@@ -155,7 +156,7 @@ def test_a_bad_argument_is_refused_by_the_parser_in_one_line(argv, message, caps
 
 def test_rounds_above_the_plans_old_maximum_raise_it():
     # TimingPlan's max_rounds (400) used to be raised after min_rounds was set, which the plan refused.
-    from bench.commands import timing_plan
+    from bench.cli.commands import timing_plan
     from bench.sweep import DEFAULT_PLAN
     plan = timing_plan(DEFAULT_PLAN, rounds=401)
     assert (plan.min_rounds, plan.max_rounds) == (401, 401)
@@ -175,7 +176,7 @@ def test_a_batch_cut_to_fit_the_budget_is_a_warning_saying_why(tmp_path, capsys)
 # Family 4: one line for what the command finds -------------------------------------------------------------------
 def test_a_scheduler_that_never_answers_is_one_line_and_leaves_out_unclaimed(tmp_path, monkeypatch, capsys):
     # A socket that accepts and never speaks: Dask's Client waits on it for ever, whatever its timeout.
-    from bench import suite
+    from bench.suite import cluster as suite  # where the cluster reads CONNECT_TIMEOUT
     monkeypatch.setattr(suite, "CONNECT_TIMEOUT", 1)
     (tmp_path / "s.toml").write_text(SUITE)
     silent = socket.socket()

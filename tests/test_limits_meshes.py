@@ -176,7 +176,7 @@ def test_parsing_a_model_that_would_not_fit_in_memory_is_refused(tmp_path, monke
 
 
 def test_picture_memory_is_the_sweeps_formula_and_refused_over_free_memory(monkeypatch):
-    # bench/sweep.py's _check_memory: w * h * (k * k * 11 + 40 * 8 * 3)
+    # bench/sweep/plan.py's _check_memory: w * h * (k * k * 11 + 40 * 8 * 3)
     assert limits.picture_bytes(640, 360, 4) == 640 * 360 * (16 * 11 + 960)
     assert limits.picture_bytes(16384, 16384) == 16384 * 16384 * (11 + 960)  # 242.75 GiB
     monkeypatch.setenv("SHADEBENCH_MEMORY_BYTES", "16G")

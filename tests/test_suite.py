@@ -14,10 +14,16 @@ from pathlib import Path
 
 import pytest
 
+from bench.cli import main as shadebench
 from bench.errors import BenchError
-from bench.suite import main
-from bench.suite_file import load_suite
+from bench.suite.file import load_suite
 from reports.schema import case_key, read_results, row_key
+
+
+def main(argv: list[str]) -> int:
+    """`shadebench suite ARGV...` in this process."""
+    return shadebench(["suite", *argv])
+
 
 DASK = Path(sys.executable).parent / "dask"
 MODELS = ("car", "torus")
@@ -135,7 +141,7 @@ def test_the_example_suite_parses():
 # The worker's GL context --------------------------------------------------------------------------------------
 def test_the_worker_context_is_made_once_and_draws_on_any_thread():
     import numpy as np
-    from bench import suite_tasks
+    from bench.suite import tasks as suite_tasks
     seen, errors = [], []
 
     def task():
@@ -226,7 +232,7 @@ def _rows(out: Path) -> set:
 def test_an_interrupted_suite_resumes_running_only_the_missing_cases(embedded, tmp_path):
     path, reference, _ = embedded
     out = tmp_path / "out"
-    suite = subprocess.Popen([sys.executable, "-m", "bench.suite", str(path), "--out", str(out)],
+    suite = subprocess.Popen([sys.executable, "-m", "bench.cli", "suite", str(path), "--out", str(out)],
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ.copy())
     try:
         _wait(lambda: len(_rows(out)) >= 2, 120, "a first case row")
@@ -250,7 +256,7 @@ def test_an_interrupted_suite_resumes_running_only_the_missing_cases(embedded, t
 
 def test_slices_of_two_machines_are_never_merged(embedded, tmp_path):
     import shutil
-    from bench.suite_merge import merge_model
+    from bench.suite.merge import merge_model
     _, reference, _ = embedded
     (mine,) = (reference / "car" / "tasks" / "160x90-1").glob("*/results.json")
     slice_folder = tmp_path / "car" / "tasks" / "160x90-1"
@@ -333,7 +339,7 @@ def test_a_worker_killed_mid_slice_loses_only_that_case_and_the_suite_completes(
     path, reference, _ = embedded
     out = tmp_path / "out"
     with dask_cluster(tmp_path) as (address, workers):
-        suite = subprocess.Popen([sys.executable, "-m", "bench.suite", str(path), "--out", str(out), "--scheduler",
+        suite = subprocess.Popen([sys.executable, "-m", "bench.cli", "suite", str(path), "--out", str(out), "--scheduler",
                                   address], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                  env=os.environ.copy())
         try:

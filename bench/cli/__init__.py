@@ -10,8 +10,8 @@ import warnings
 
 from reports.files import ShadebenchError
 
-from . import progress
-from .errors import is_user_error, one_line
+from .. import progress
+from ..errors import is_user_error, one_line
 
 EXIT_BAD_INPUT = 2
 EXIT_BUG = 1
@@ -65,7 +65,8 @@ def cmd_lod(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from meshes.lod import DECIMATORS, DEFAULT_METHOD, DEFAULT_TARGETS, FALLBACK, SUBDIVIDERS
 
-    from . import commands
+    from ..values import MAX_LEVEL
+    from .args import absolute, level_list, model_source
     parser = argparse.ArgumentParser(
         prog="shadebench", description="What does shading accuracy cost? Per-vertex against per-fragment lighting "
                                        "across a ladder of mesh resolutions.")
@@ -75,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Download a named model's files from their public source at a pinned commit, "
                                    "verify the SHA-256 of each, and make --model NAME resolve to them.")
     p.add_argument("name", help="model name: nissan-gtr")
-    p.add_argument("--dest", type=commands.absolute,
+    p.add_argument("--dest", type=absolute,
                    help="folder to put the files in (default: ~/.local/share/shadebench/NAME)")
     p.add_argument("--base-url", help="fetch from this mirror instead of the public source")
     progress.add_quiet_option(p)
@@ -85,11 +86,11 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Weld and decimate below and subdivide above the original; print each "
                                    "level's requested and achieved triangles, vertices, geometric error, time "
                                    "and the parts that fell back to another method.")
-    p.add_argument("--model", type=commands.model_source, default="builtin:car",
+    p.add_argument("--model", type=model_source, default="builtin:car",
                    help="model: a .zip/folder/.json of parts, OBJ/PLY/STL/glTF, nissan-gtr, builtin:car (default)")
-    p.add_argument("--targets", type=commands.level_list("--targets"), default=tuple(DEFAULT_TARGETS),
+    p.add_argument("--targets", type=level_list("--targets"), default=tuple(DEFAULT_TARGETS),
                    help="comma-separated fractions of the original triangle count (or labels: 2%%, original, "
-                        f"x4); above 1 powers of 4, at most x{commands.MAX_LEVEL:g} "
+                        f"x4); above 1 powers of 4, at most x{MAX_LEVEL:g} "
                         f"(default {','.join(f'{t:g}' for t in DEFAULT_TARGETS)})")
     p.add_argument("--method", choices=DECIMATORS, default=DEFAULT_METHOD,
                    help=f"decimation backend (default {DEFAULT_METHOD})")
@@ -107,7 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_later_commands(sub) -> None:
-    """Commands whose code lives in other modules of bench/ register themselves here."""
+    """Commands whose code lives in the other modules of bench/cli/ register themselves here."""
     from . import commands, suite
     commands.register(sub)
     suite.register(sub)
@@ -120,7 +121,7 @@ def _one_line_warnings() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .environment import steady_software_rasterizer
+    from ..environment import steady_software_rasterizer
     steady_software_rasterizer()  # before any command makes a GL context
     _one_line_warnings()
     parser = build_parser()
@@ -140,10 +141,10 @@ def _run(args) -> int:
     try:
         return args.func(args)
     except Terminated:
-        sys.stderr.write("shadebench: interrupted (SIGTERM); finished work is kept\n")
+        sys.stderr.write(f"shadebench: interrupted (SIGTERM); finished work is kept{_then(args)}\n")
         return EXIT_TERMINATED
     except KeyboardInterrupt:
-        sys.stderr.write("shadebench: interrupted; finished work is kept\n")
+        sys.stderr.write(f"shadebench: interrupted; finished work is kept{_then(args)}\n")
         return EXIT_INTERRUPTED
     except ShadebenchError as e:  # bad input, raised where it entered
         sys.stderr.write(f"shadebench: error: {one_line(e)}\n")
@@ -159,5 +160,8 @@ def _run(args) -> int:
         return EXIT_BAD_INPUT
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+
+def _then(args) -> str:
+    """What a command says to do after it was interrupted (its `interrupted` default, e.g. suite's), if anything."""
+    then = getattr(args, "interrupted", None)
+    return f", {then}" if then else ""

@@ -1,113 +1,15 @@
 """Subcommands beyond fetch and lod: render, run, report, gate, baseline."""
 from __future__ import annotations
 
-import argparse
-import math
-import os
 import sys
-import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
 
-from . import progress
-
-#: The largest LOD level a parser takes: x4096, six subdivision steps (each makes 4 triangles of one); whether
-#: a level fits is meshes.limits' to say (MAX_TRIANGLES, the free memory).
-MAX_LEVEL = 4096.0
-#: The most frames of one mode in a row a round (--batch, --batches), and the most rounds a case must have
-#: (--rounds): past these a case's first pass never ends on any renderer this runs on.
-MAX_BATCH = 1024
-MAX_ROUNDS = 10_000
-
-
-def absolute(text: str) -> Path:
-    """A path as the user gave it, made absolute where it enters (a relative one from the working folder): every
-    process that later reads it (the case-work helper, a Dask worker) then names the same file. Links are kept
-    as named (messages name what the user gave), and so is '..' (which the system resolves after a link)."""
-    try:
-        return Path(text).expanduser().absolute()
-    except (RuntimeError, OSError) as e:  # ~nobody (no such user), a working folder that is gone
-        raise argparse.ArgumentTypeError(f"{text!r} is not a usable path ({e})") from None
-
-
-def model_source(text: str) -> str:
-    """--model: a builtin or a fetched name as it is, any other text a path made absolute (absolute())."""
-    from meshes.fetch import SOURCES
-    if text.startswith("builtin:") or text in SOURCES:
-        return text
-    return str(absolute(text))
-
-
-def output_file(flag: str):
-    """A parser of a file to write (--out FILE.png, --json FILE): absolute, not a folder, and in a folder this
-    process can write in, checked before any work so that a long benchmark's result is not lost at the end."""
-    def parse(text: str) -> Path:
-        path = absolute(text)
-        if path.is_dir():
-            raise argparse.ArgumentTypeError(f"{path} is a folder; give a file name in it, e.g. {path / 'out'}")
-        _check_writable(path)
-        return path
-    parse.__name__ = flag.lstrip("-")  # argparse names the type in its own messages
-    return parse
-
-
-def _check_writable(path: Path) -> None:
-    """Refuse a file that could not be made: its nearest existing folder must be a folder this process can make
-    a file in (tried: a probe file is made and removed), as write_atomic would."""
-    folder = path.parent
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
-    if not folder.is_dir():
-        raise argparse.ArgumentTypeError(f"cannot write {path}: {folder} is a file, not a folder")
-    try:
-        fd, probe = tempfile.mkstemp(dir=folder, prefix=".shadebench-probe-")
-    except OSError as e:
-        raise argparse.ArgumentTypeError(f"cannot write {path}: no file can be made in {folder} "
-                                         f"({e.strerror or e})") from None
-    os.close(fd)
-    os.unlink(probe)
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """'1280x720' -> (1280, 720)."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT such as 1280x720, got {_shown(text)}") from None
-    if not (16 <= w <= 16384 and 16 <= h <= 16384):
-        raise argparse.ArgumentTypeError(f"size must be 16..16384 pixels a side, got {_shown(text)}")
-    return w, h
-
-
-def parse_lod(text: str) -> float:
-    """A level as its label ('2%', 'original', 'x4') or a fraction ('0.02', '1', '4'); finite, > 0 and at most
-    MAX_LEVEL."""
-    t = text.strip().lower()
-    try:
-        value = 1.0 if t == "original" else float(t[:-1]) / 100 if t.endswith("%") else \
-            float(t[1:]) if t.startswith("x") else float(t)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and 0 < value <= MAX_LEVEL):
-        raise argparse.ArgumentTypeError(f"--lod takes a level such as 2%, 0.02, original or x4 (> 0, at most "
-                                         f"x{MAX_LEVEL:g}); got {text!r}")
-    return value
-
-
-def level_list(flag: str):
-    """A parser of comma-separated levels (each as parse_lod takes it), at least one."""
-    def parse(text: str) -> tuple[float, ...]:
-        items = [t for t in text.split(",") if t.strip()]
-        if not items:
-            raise argparse.ArgumentTypeError(f"{flag} takes comma-separated levels such as 0.02,0.1,1,4 or "
-                                             f"2%,original,x4; got {text!r}")
-        try:
-            return tuple(parse_lod(t) for t in items)
-        except argparse.ArgumentTypeError as e:
-            raise argparse.ArgumentTypeError(f"{flag} {text!r}: {e}") from None
-    parse.__name__ = flag.lstrip("-")
-    return parse
+from .. import progress
+from ..values import MAX_BATCH, MAX_LEVEL, MAX_ROUNDS, parse_lod, parse_size
+from .args import (absolute, accuracy_targets, fraction, level_list, model_source, output_file, positive,
+                   samplings, sizes)
 
 
 def load_scene_arg(path):
@@ -118,7 +20,7 @@ def load_scene_arg(path):
 def cmd_render(args) -> int:
     import meshes
 
-    from .images import save_png
+    from ..images import save_png
     from shading import GLContext, Renderer
     from shading.renderer import check_picture_memory
     from shading.sampling import SINGLE
@@ -174,59 +76,8 @@ def register(sub) -> None:
     register_gate(sub)
 
 
-def _positive(kind, name: str, *, zero: bool = False, maximum=None):
-    """A parser of a finite number > 0 (or >= 0), at most `maximum` where given."""
-    def parse(text: str):
-        try:
-            value = kind(text)
-        except ValueError:
-            value = None
-        # ints compare exactly (math.isfinite of a 400-digit int overflows); floats must be finite
-        if value is None or (isinstance(value, float) and not math.isfinite(value)) or value < 0 or \
-                (value == 0 and not zero):
-            raise argparse.ArgumentTypeError(f"{name} takes a finite number {'>= 0' if zero else '> 0'}, got "
-                                             f"{_shown(text)}")
-        if maximum is not None and value > maximum:
-            raise argparse.ArgumentTypeError(f"{name} takes at most {maximum:,}, got {_shown(text)}")
-        return value
-    return parse
-
-
-def _shown(text: str) -> str:
-    """A command-line value as a message quotes it: a long one by its start and its length."""
-    return repr(text) if len(text) <= 40 else f"{text[:24]!r}... ({len(text)} characters)"
-
-
-def _sizes(text: str) -> list[tuple[int, int]]:
-    items = [t for t in text.split(",") if t.strip()]
-    if not items:
-        raise argparse.ArgumentTypeError(f"--sizes takes comma-separated WIDTHxHEIGHT such as 640x360,1280x720; "
-                                         f"got {text!r}")
-    return [parse_size(t) for t in items]
-
-
-def _samplings(text: str) -> tuple[str, ...]:
-    from shading import ShadingError
-    from shading.sampling import parse_samplings
-    try:
-        return tuple(s.name for s in parse_samplings(t for t in text.split(",") if t.strip()))
-    except ShadingError as e:
-        raise argparse.ArgumentTypeError(str(e)) from None
-
-
-def _accuracy_targets(text: str) -> tuple[float, ...]:
-    try:
-        values = tuple(float(t) for t in text.split(",") if t.strip())
-    except ValueError:
-        values = ()
-    if not values or not all(0.0 < v <= 1.0 for v in values):
-        raise argparse.ArgumentTypeError(f"--targets takes highlight SSIMs in (0, 1] such as 0.9,0.95,0.99; "
-                                         f"got {text!r}")
-    return tuple(sorted(set(values)))
-
-
 def cmd_run(args) -> int:
-    from .sweep import RunConfig, run_sweep
+    from ..sweep import RunConfig, run_sweep
     options = dict(model=args.model, scene=args.scene, out=args.out, sizes=args.sizes, lods=args.lods,
                    method=args.method, resume=args.resume, force=args.force, frame=args.frame, ablate=args.ablate,
                    samplings=args.samples, targets=args.targets, total_budget=args.total_budget)
@@ -267,24 +118,24 @@ def _warn_cut_batches(folder: Path, plan) -> None:
 
 
 def _timing_arguments(p) -> None:
-    """run's options of the timing plan (bench/timing.py)."""
-    from .sweep import DEFAULT_PLAN, QUICK_PLAN, QUICK_TOTAL_BUDGET, TOTAL_PER_BUDGET
-    p.add_argument("--precision", type=_positive(float, "--precision"), metavar="P",
+    """run's options of the timing plan (bench/timing/interleaved.py)."""
+    from ..sweep import DEFAULT_PLAN, QUICK_PLAN, QUICK_TOTAL_BUDGET, TOTAL_PER_BUDGET
+    p.add_argument("--precision", type=positive(float, "--precision"), metavar="P",
                    help="first pass: time each case until the 95%% interval of its cost ratio is within +-P of it, "
                         f"or its budget is spent (default {DEFAULT_PLAN.precision:g})")
-    p.add_argument("--budget", type=_positive(float, "--budget"), metavar="S",
+    p.add_argument("--budget", type=positive(float, "--budget"), metavar="S",
                    help=f"first pass: seconds of timed frames a case may spend (default {DEFAULT_PLAN.budget:g}; "
                         f"quick {QUICK_PLAN.budget:g}); its first --rounds rounds are always run")
-    p.add_argument("--total-budget", type=_positive(float, "--total-budget"), metavar="S",
+    p.add_argument("--total-budget", type=positive(float, "--total-budget"), metavar="S",
                    help="seconds of timed frames for the whole run: after the first pass, the cases of the "
                         "comparisons the answer has not decided get more rounds until every one is decided or "
                         f"this is spent (default {TOTAL_PER_BUDGET:g} x --budget a case; quick "
                         f"{QUICK_TOTAL_BUDGET:g} s)")
-    p.add_argument("--batch", type=_positive(int, "--batch", maximum=MAX_BATCH), metavar="N",
+    p.add_argument("--batch", type=positive(int, "--batch", maximum=MAX_BATCH), metavar="N",
                    help=f"frames of one mode in a row in each round (default {DEFAULT_PLAN.batch}, at most "
                         f"{MAX_BATCH}; a case whose round would not fit its budget gets fewer, with a warning); to "
                         "check that the ratio does not depend on it")
-    p.add_argument("--rounds", "--frames", dest="rounds", type=_positive(int, "--rounds", maximum=MAX_ROUNDS),
+    p.add_argument("--rounds", "--frames", dest="rounds", type=positive(int, "--rounds", maximum=MAX_ROUNDS),
                    metavar="N", help=f"at least N timing rounds a case (default {DEFAULT_PLAN.min_rounds}, the fewest "
                                      f"for a 95%% interval, at most {MAX_ROUNDS:,}; the gate refuses runs with "
                                      "fewer); --frames is its old name")
@@ -317,16 +168,16 @@ def register_run(sub) -> None:
     p.add_argument("--quick", action="store_true",
                    help="a short sweep: 3 levels (5%%, 25%%, original), samples 1 and ssaa4, 640x360; 0.7 s a case in the "
                         "first pass, 22 s of timed frames in all")
-    p.add_argument("--sizes", type=_sizes, help="comma-separated WIDTHxHEIGHT (default: the scene's resolution)")
+    p.add_argument("--sizes", type=sizes, help="comma-separated WIDTHxHEIGHT (default: the scene's resolution)")
     p.add_argument("--lods", type=level_list("--lods"),
                    help=f"comma-separated levels, e.g. 0.02,0.1,1,4,16 or 2%%,original,x4 (at most x{MAX_LEVEL:g})")
     p.add_argument("--method", choices=DECIMATORS, default=None,
                    help=f"decimation backend (default {DEFAULT_METHOD}, falling back to pymeshlab per stalled part)")
-    p.add_argument("--samples", type=_samplings, metavar="LIST",
+    p.add_argument("--samples", type=samplings, metavar="LIST",
                    help="comma-separated samplings: 1, msaa4 (4x MSAA: shaded once a pixel; a plain 4 means MSAA), "
                         f"ssaa4 (2x2 supersampling: shaded per sample) (default {','.join(DEFAULT_SAMPLINGS)}; "
                         "--quick: 1,ssaa4)")
-    p.add_argument("--targets", type=_accuracy_targets, metavar="LIST",
+    p.add_argument("--targets", type=accuracy_targets, metavar="LIST",
                    help="highlight SSIMs against the reference to answer for "
                         f"(default {','.join(f'{t:g}' for t in TARGETS)})")
     _timing_arguments(p)
@@ -356,17 +207,8 @@ def register_report(sub) -> None:
     p.set_defaults(func=cmd_report)
 
 
-def _fraction(name: str):
-    def parse(text: str) -> float:
-        try:
-            return float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} takes a number such as 0.10, got {text!r}") from None
-    return parse
-
-
 def cmd_gate(args) -> int:
-    from .gate import run_gate, summary_line, text_table
+    from ..gate import run_gate, summary_line, text_table
     result = run_gate(args.baseline, args.current, time_tolerance=args.time_tolerance,
                       ssim_tolerance=args.ssim_tolerance)
     print(f"{args.current} against {args.baseline} ({result.header['renderer']})")
@@ -386,7 +228,7 @@ def cmd_gate(args) -> int:
 
 
 def cmd_baseline(args) -> int:
-    from .gate import make_baseline
+    from ..gate import make_baseline
     baseline = make_baseline(args.source, args.out)
     print(f"{args.out}: baseline of {baseline['model']}, {len(baseline['rows'])} rows, renderer "
           f"{baseline['environment']['gl_renderer']!r}")
@@ -394,7 +236,7 @@ def cmd_baseline(args) -> int:
 
 
 def register_batches(sub) -> None:
-    from .batches import BATCHES, REPEATS, ROUNDS
+    from ..batches import BATCHES, REPEATS, ROUNDS
     p = sub.add_parser("batches", help="benchmark: one case's cost ratio at batch sizes 1, 2, 4 and 8 in one run",
                        description="Time one case of the sweep (vertex, fragment and the calibration draw in "
                                    f"rounds, prepared as the sweep prepares them) at each batch size, {REPEATS} "
@@ -408,7 +250,7 @@ def register_batches(sub) -> None:
     p.add_argument("--size", type=parse_size, default=(640, 360), help="WIDTHxHEIGHT (default 640x360)")
     p.add_argument("--samples", default="1", help="one sampling: 1, msaa4, ssaa4 ... (default 1)")
     p.add_argument("--scene", type=absolute, help="scene TOML file (default: built-in scene)")
-    p.add_argument("--batches", type=lambda t: tuple(_positive(int, "--batches", maximum=MAX_BATCH)(x)
+    p.add_argument("--batches", type=lambda t: tuple(positive(int, "--batches", maximum=MAX_BATCH)(x)
                                                      for x in t.split(",")),
                    default=BATCHES, help="comma-separated batch sizes (default 1,2,4,8)")
     p.add_argument("--no-lead-in", action="store_true",
@@ -422,7 +264,7 @@ def cmd_batches(args) -> int:
 
     from reports.files import write_atomic
 
-    from .batches import batch_benchmark, text
+    from ..batches import batch_benchmark, text
     result = batch_benchmark(args.model, args.size, args.lod, view=args.view, sampling=args.samples,
                              scene_path=args.scene, batches=args.batches, lead_in=not args.no_lead_in)
     print(text(result))
@@ -432,7 +274,7 @@ def cmd_batches(args) -> int:
 
 
 def register_gate(sub) -> None:
-    from .gate import DEFAULT_SSIM_TOLERANCE, DEFAULT_TIME_TOLERANCE
+    from ..gate import DEFAULT_SSIM_TOLERANCE, DEFAULT_TIME_TOLERANCE
     p = sub.add_parser("gate", help="fail (exit 1) when a run is slower or less accurate than a baseline",
                        description="Compare a results folder with a baseline of the same renderer and scene. "
                                    "Accuracy (triangles, ssim_pair, the three cause terms, ssim_ref, "
@@ -444,9 +286,9 @@ def register_gate(sub) -> None:
                                    "or scene.")
     p.add_argument("--baseline", type=absolute, required=True, metavar="FILE", help="baseline file, e.g. bench/baselines/NAME.json")
     p.add_argument("--current", type=absolute, required=True, metavar="DIR", help="results folder of the run to gate")
-    p.add_argument("--time-tolerance", type=_fraction("--time-tolerance"), default=DEFAULT_TIME_TOLERANCE,
+    p.add_argument("--time-tolerance", type=fraction("--time-tolerance"), default=DEFAULT_TIME_TOLERANCE,
                    metavar="FRACTION", help=f"relative slow-down allowed beyond noise (default {DEFAULT_TIME_TOLERANCE})")
-    p.add_argument("--ssim-tolerance", type=_fraction("--ssim-tolerance"), default=DEFAULT_SSIM_TOLERANCE,
+    p.add_argument("--ssim-tolerance", type=fraction("--ssim-tolerance"), default=DEFAULT_SSIM_TOLERANCE,
                    metavar="DELTA", help=f"absolute drop in SSIM (or rise in FLIP) allowed (default {DEFAULT_SSIM_TOLERANCE})")
     p.set_defaults(func=cmd_gate)
 

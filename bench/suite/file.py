@@ -38,7 +38,7 @@ import warnings
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
-from .errors import BenchError
+from ..errors import BenchError
 
 SUITE_KEYS = ("name", "sizes", "samples", "levels", "quick", "method", "targets", "frame", "scene", "timing")
 MODEL_KEYS = ("source", "name", "scene", "optional")
@@ -106,7 +106,7 @@ def load_suite(path) -> Suite:
 
 
 def _build(path: Path, table: dict, model_tables) -> Suite:
-    from .sweep import QUICK_LODS, QUICK_SAMPLINGS, QUICK_SIZE
+    from ..sweep import QUICK_LODS, QUICK_SAMPLINGS, QUICK_SIZE
     from meshes.lod import DEFAULT_METHOD, DEFAULT_TARGETS
     from reports.analysis import TARGETS
     from shading.sampling import DEFAULT_SAMPLINGS
@@ -185,7 +185,7 @@ def _once(values: list, where: str) -> tuple:
 
 
 def _sizes(value, where: str) -> tuple:
-    from .commands import parse_size
+    from ..values import parse_size
     form = "[width, height] pairs or \"WxH\" strings, e.g. [[640, 360]]"
     out = []
     for item in _list(value, f"{where} sizes", form):
@@ -203,7 +203,7 @@ def _sizes(value, where: str) -> tuple:
 def _samplings(value, where: str) -> tuple[str, ...]:
     from shading import ShadingError
     from shading.sampling import parse_sampling
-    from .sweep import REFERENCE_FACTOR
+    from ..sweep import REFERENCE_FACTOR
     out = []
     for item in _list(value, f"{where} samples", "samplings such as \"1\", \"msaa4\", \"ssaa4\""):
         if isinstance(item, bool) or not isinstance(item, (str, int)):
@@ -220,7 +220,7 @@ def _samplings(value, where: str) -> tuple[str, ...]:
 
 
 def _levels(value, where: str) -> tuple[float, ...]:
-    from .commands import MAX_LEVEL, parse_lod
+    from ..values import MAX_LEVEL, parse_lod
     out = []
     for item in _list(value, f"{where} levels", "fractions or labels such as 0.05, \"5%\", \"x4\""):
         if isinstance(item, bool) or not isinstance(item, (str, int, float)):
@@ -244,13 +244,13 @@ def _targets(value, where: str) -> tuple[float, ...]:
 
 
 def _timing_maxima() -> dict:
-    from .commands import MAX_BATCH, MAX_ROUNDS
+    from ..values import MAX_BATCH, MAX_ROUNDS
     return {"batch": MAX_BATCH, "min_rounds": MAX_ROUNDS, "warmup": MAX_BATCH}
 
 
 def _plan(timing, quick: bool, where: str):
     """The timing plan: quick's or the full one, with [suite.timing]'s fields replaced."""
-    from .sweep import DEFAULT_PLAN, QUICK_PLAN
+    from ..sweep import DEFAULT_PLAN, QUICK_PLAN
     if not isinstance(timing, dict):
         raise BenchError(f"{where} timing must be a [suite.timing] table of timing plan fields, got {timing!r}")
     base = QUICK_PLAN if quick else DEFAULT_PLAN

@@ -13,10 +13,10 @@ from pathlib import Path
 
 from reports.schema import clean, read_json, read_results, row_key
 
-from . import costmodel
-from .errors import BenchError
-from .store import IDENTITY, ResultsStore, claim
-from .suite_tasks import MACHINE
+from .. import costmodel
+from ..errors import BenchError
+from ..store import IDENTITY, ResultsStore, claim
+from .tasks import MACHINE
 
 #: What every slice merged into one folder must share (the scene without its file path, the ladder without the
 #: seconds it took to build).

@@ -50,7 +50,7 @@ def worker_gl():
 def machine_of(gl) -> dict:
     """The machine a row was timed on: host name and the environment fingerprint (GL renderer, vendor and
     version, CPU, OS, Python, packages, commit), with a slug to name its folders by."""
-    from .environment import fingerprint
+    from ..environment import fingerprint
     env = fingerprint(gl)
     host = socket.gethostname()
     digest = hashlib.sha256(json.dumps({"host": host, **env}, sort_keys=True, default=str).encode()).hexdigest()
@@ -145,7 +145,7 @@ def run_slice(task: dict, ladder: dict) -> dict:
 
 def _sweep(task: dict, out: Path, tags: dict, gl) -> None:
     """run_sweep of the slice into `out`, resuming; every row tagged with its worker and machine."""
-    from .sweep import RunConfig, run_sweep
+    from ..sweep import RunConfig, run_sweep
     config = RunConfig(model=task["source"], scene=Path(task["scene"]) if task["scene"] else None, out=out,
                        sizes=[tuple(task["size"])], lods=tuple(task["levels"]), method=task["method"],
                        samplings=(task["sampling"],), targets=tuple(task["targets"]),

@@ -1,0 +1,129 @@
+"""The CLI's argument types: paths made absolute where they enter, files checked writable before any work, and
+the parsers of numbers, sizes, levels, samplings and targets (argparse types: a bad value is argparse's one-line
+error with the usage)."""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import tempfile
+from pathlib import Path
+
+from ..values import parse_lod, parse_size, shown
+
+def absolute(text: str) -> Path:
+    """A path as the user gave it, made absolute where it enters (a relative one from the working folder): every
+    process that later reads it (the case-work helper, a Dask worker) then names the same file. Links are kept
+    as named (messages name what the user gave), and so is '..' (which the system resolves after a link)."""
+    try:
+        return Path(text).expanduser().absolute()
+    except (RuntimeError, OSError) as e:  # ~nobody (no such user), a working folder that is gone
+        raise argparse.ArgumentTypeError(f"{text!r} is not a usable path ({e})") from None
+
+
+def model_source(text: str) -> str:
+    """--model: a builtin or a fetched name as it is, any other text a path made absolute (absolute())."""
+    from meshes.fetch import SOURCES
+    if text.startswith("builtin:") or text in SOURCES:
+        return text
+    return str(absolute(text))
+
+
+def output_file(flag: str):
+    """A parser of a file to write (--out FILE.png, --json FILE): absolute, not a folder, and in a folder this
+    process can write in, checked before any work so that a long benchmark's result is not lost at the end."""
+    def parse(text: str) -> Path:
+        path = absolute(text)
+        if path.is_dir():
+            raise argparse.ArgumentTypeError(f"{path} is a folder; give a file name in it, e.g. {path / 'out'}")
+        _check_writable(path)
+        return path
+    parse.__name__ = flag.lstrip("-")  # argparse names the type in its own messages
+    return parse
+
+
+def _check_writable(path: Path) -> None:
+    """Refuse a file that could not be made: its nearest existing folder must be a folder this process can make
+    a file in (tried: a probe file is made and removed), as write_atomic would."""
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise argparse.ArgumentTypeError(f"cannot write {path}: {folder} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".shadebench-probe-")
+    except OSError as e:
+        raise argparse.ArgumentTypeError(f"cannot write {path}: no file can be made in {folder} "
+                                         f"({e.strerror or e})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def level_list(flag: str):
+    """A parser of comma-separated levels (each as parse_lod takes it), at least one."""
+    def parse(text: str) -> tuple[float, ...]:
+        items = [t for t in text.split(",") if t.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError(f"{flag} takes comma-separated levels such as 0.02,0.1,1,4 or "
+                                             f"2%,original,x4; got {text!r}")
+        try:
+            return tuple(parse_lod(t) for t in items)
+        except argparse.ArgumentTypeError as e:
+            raise argparse.ArgumentTypeError(f"{flag} {text!r}: {e}") from None
+    parse.__name__ = flag.lstrip("-")
+    return parse
+
+
+def positive(kind, name: str, *, zero: bool = False, maximum=None):
+    """A parser of a finite number > 0 (or >= 0), at most `maximum` where given."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        # ints compare exactly (math.isfinite of a 400-digit int overflows); floats must be finite
+        if value is None or (isinstance(value, float) and not math.isfinite(value)) or value < 0 or \
+                (value == 0 and not zero):
+            raise argparse.ArgumentTypeError(f"{name} takes a finite number {'>= 0' if zero else '> 0'}, got "
+                                             f"{shown(text)}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"{name} takes at most {maximum:,}, got {shown(text)}")
+        return value
+    return parse
+
+
+def sizes(text: str) -> list[tuple[int, int]]:
+    items = [t for t in text.split(",") if t.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError(f"--sizes takes comma-separated WIDTHxHEIGHT such as 640x360,1280x720; "
+                                         f"got {text!r}")
+    return [parse_size(t) for t in items]
+
+
+def samplings(text: str) -> tuple[str, ...]:
+    from shading import ShadingError
+    from shading.sampling import parsesamplings
+    try:
+        return tuple(s.name for s in parsesamplings(t for t in text.split(",") if t.strip()))
+    except ShadingError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def accuracy_targets(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        values = ()
+    if not values or not all(0.0 < v <= 1.0 for v in values):
+        raise argparse.ArgumentTypeError(f"--targets takes highlight SSIMs in (0, 1] such as 0.9,0.95,0.99; "
+                                         f"got {text!r}")
+    return tuple(sorted(set(values)))
+
+
+def fraction(name: str):
+    def parse(text: str) -> float:
+        try:
+            return float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} takes a number such as 0.10, got {text!r}") from None
+    return parse

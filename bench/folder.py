@@ -1,0 +1,91 @@
+"""A results folder's claim, one for `run` and `suite`: DIR is locked while a command works in it (a second one
+into it refuses), and a DIR that already holds a run (or a suite) is refused unless `resume` (finish it: refused
+where what it holds differs from what is asked) or `force` (replace it: its outputs move to DIR/replaced-TIME/,
+nothing is deleted)."""
+from __future__ import annotations
+
+from datetime import datetime
+from pathlib import Path
+
+from .errors import BenchError
+
+#: The lock file in a claimed folder (flock'ed while the claim lives; released when the process ends).
+LOCK = ".lock"
+
+
+class Claim:
+    """The lock on `folder` and what was asked of it: `index` is the file that says the folder holds a `what`
+    ("run": results.json, "suite": suite.json); resume and force as given to claim()."""
+
+    def __init__(self, folder: Path, index: str, what: str, *, resume: bool, force: bool, handle):
+        self.folder, self.index, self.what = folder, index, what
+        self.resume, self.force = resume, force
+        self._handle = handle
+
+    @property
+    def holds(self) -> bool:
+        """Whether the folder holds a run (or suite) now: its index file is there."""
+        return (self.folder / self.index).exists()
+
+    def check_same(self, before: dict, now: dict) -> None:
+        """Refuse a --resume where a field of `now` (what is asked) differs from `before` (what the folder
+        holds), naming the fields."""
+        differ = [k for k in now if before.get(k) != now[k]]
+        if differ:
+            raise BenchError(f"{self.folder}: --resume of a different {self.what}: {', '.join(differ)} differ(s) "
+                             "from the one in the folder; use another --out, or --force to replace it")
+
+    def move_aside(self, names) -> Path:
+        """Move the folder's entries named in `names` (and their NAME@MACHINE copies) into a new
+        DIR/replaced-TIME/; returns it."""
+        names = set(names)
+        aside = aside_folder(self.folder)
+        for entry in sorted(self.folder.iterdir()):
+            if entry.name in names or entry.name.split("@")[0] in names:
+                entry.rename(aside / entry.name)
+        return aside
+
+    def close(self) -> None:
+        """Release the lock (also released when the process ends); closing twice is harmless."""
+        if self._handle is not None:
+            self._handle.close()
+            self._handle = None
+
+
+def claim(folder: Path, index: str, what: str, *, resume: bool = False, force: bool = False) -> Claim:
+    """Lock DIR (made where it is missing) before any long work, refusing a folder another command holds, and
+    one that holds a `what` (its `index` file is there) unless `resume` or `force`; both at once are refused."""
+    if resume and force:
+        raise BenchError(f"--resume keeps the {what} in --out and --force replaces it: give one of them")
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    held = Claim(folder, index, what, resume=resume, force=force, handle=_lock(folder))
+    if held.holds and not (resume or force):
+        held.close()
+        raise BenchError(f"{folder} already holds a {what}; --resume finishes it, --force replaces it (the old "
+                         "files move to a replaced-TIME folder inside), or use another --out")
+    return held
+
+
+def _lock(folder: Path):
+    """An exclusive lock on DIR/.lock for this process, or a BenchError when another command holds it."""
+    import fcntl
+    handle = open(folder / LOCK, "a+")
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        raise BenchError(f"{folder} is in use by another shadebench run; wait for it or use another --out") from None
+    return handle
+
+
+def aside_folder(folder: Path) -> Path:
+    """A new, empty DIR/replaced-TIME/ (with -2, -3 ... where that exists) for outputs being replaced."""
+    stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
+    aside = folder / f"replaced-{stamp}"
+    n = 1
+    while aside.exists():
+        n += 1
+        aside = folder / f"replaced-{stamp}-{n}"
+    aside.mkdir()
+    return aside
