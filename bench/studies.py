@@ -3,7 +3,6 @@ and which quantity compares configurations of different cases (over a finished r
 from __future__ import annotations
 
 import argparse
-import gc
 import math
 import os
 import tempfile
@@ -25,9 +24,10 @@ from . import metrics
 from .casework import CaseWork, Reference, free_core
 from .environment import steady_software_rasterizer
 from .errors import BenchError
-from .timing.stats import median_ci
 from .sweep import SOFTWARE_RENDERERS, timed_frame
 from .timing import Frame, Interleaved, TimingPlan, measure_interleaved, relative_halfwidth
+from .timing.interleaved import gc_off
+from .timing.stats import median_ci
 
 #: Blocks each way in abab_against_sweep, in the order a b b a a b b a ... (a: raw frames, b: the sweep's rounds).
 BLOCKS = 4
@@ -66,17 +66,12 @@ def raw_pairs(vertex: Frame, fragment: Frame, seconds: float, *, warmup: int = 1
         vertex()
         fragment()
     out, spent = [], 0.0
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
+    with gc_off():
         while spent < seconds:
             pair = (_timed(vertex, clock), _timed(fragment, clock))
             out.append(pair)
             spent += sum(pair)
-        return out
-    finally:
-        if was_enabled:
-            gc.enable()
+    return out
 
 
 def abab_core(raw: Sequence[Frame], sweep: Sequence[Frame], seconds: float, plan: TimingPlan = TimingPlan(), *,

@@ -13,6 +13,7 @@ from __future__ import annotations
 import gc
 import math
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -151,6 +152,18 @@ def _stop(out: Interleaved, plan: TimingPlan, target: tuple[int, int] | None) ->
     return "max_rounds" if len(out.rounds) >= plan.max_rounds else ""
 
 
+@contextmanager
+def gc_off():
+    """The garbage collector off inside the block (no collection lands in a timed frame), as it was after."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def measure_interleaved(frames: Sequence[Frame], plan: TimingPlan = TimingPlan(), *,
                         clock: Callable[[], float] = time.perf_counter,
                         target: tuple[int, int] | None = (1, 0), like: tuple[int, tuple] | None = None
@@ -164,16 +177,11 @@ def measure_interleaved(frames: Sequence[Frame], plan: TimingPlan = TimingPlan()
     if like is not None:
         batch, lead_in = like
     out = Interleaved([[] for _ in frames], [[] for _ in frames], batch=batch, lead_in=lead_in, untimed_s=warm)
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
+    with gc_off():
         while not out.stop:
             _round(frames, out, clock)
             out.stop = _stop(out, plan, target)
-        return out
-    finally:
-        if was_enabled:
-            gc.enable()
+    return out
 
 
 def measure_pair(frame_a: Frame, frame_b: Frame, plan: TimingPlan = TimingPlan(), *,
