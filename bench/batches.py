@@ -4,7 +4,7 @@ give the same ratio at every batch; intervals that do not overlap mean the batch
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -23,8 +23,36 @@ ROUNDS = 12
 REPEATS = 4
 
 
+@dataclass(frozen=True)
+class BatchRow:
+    """One batch size's cost ratio with its 95% interval over all its rounds, whether the two modes' batches had
+    lead-in frames (yes, no, some), and each mode's median frame time."""
+
+    batch: int
+    ratio: float
+    ci_low: float
+    ci_high: float
+    rounds: int
+    lead_in: str
+    vertex_ms: float
+    fragment_ms: float
+
+
+@dataclass(frozen=True)
+class BatchCase:
+    """The case a batch benchmark times: a model (as --model names it) at level `lod`, one view and sampling, one
+    size, in a scene (None: the default one)."""
+
+    model: str
+    size: tuple[int, int]
+    lod: float = 1.0
+    view: int = 0
+    sampling: str = "1"
+    scene_path: object = None
+
+
 def measure_batches(frames, batches=BATCHES, plan: TimingPlan | None = None, *, repeats: int = REPEATS,
-                    clock=time.perf_counter) -> list[dict]:
+                    clock=time.perf_counter) -> list[BatchRow]:
     """The cost ratio frames[1] / frames[0] (frames[2:] drawn in each round too, as the sweep's calibration) at
     each batch size, measured in turn, `repeats` times over in alternating order (1 2 4 8 8 4 2 1) so that drift
     does not favour one; per batch the ratio and 95% interval over all its rounds."""
@@ -40,10 +68,9 @@ def measure_batches(frames, batches=BATCHES, plan: TimingPlan | None = None, *, 
     out = []
     for b in batches:
         s = ratio_summary(ratios[b])
-        out.append({"batch": b, "ratio": s["ratio"], "ci_low": s["ci_low"], "ci_high": s["ci_high"],
-                    "rounds": s["n"], "lead_in": _lead_in(timings[b]),
-                    "vertex_ms": float(np.median([x for t in timings[b] for x in t.samples[0]]) * 1e3),
-                    "fragment_ms": float(np.median([x for t in timings[b] for x in t.samples[1]]) * 1e3)})
+        out.append(BatchRow(b, s["ratio"], s["ci_low"], s["ci_high"], s["n"], _lead_in(timings[b]),
+                            float(np.median([x for t in timings[b] for x in t.samples[0]]) * 1e3),
+                            float(np.median([x for t in timings[b] for x in t.samples[1]]) * 1e3)))
     return out
 
 
@@ -53,17 +80,17 @@ def _lead_in(timings) -> str:
     return "yes" if all(flags) else "no" if not any(flags) else "some"
 
 
-def overlap(rows: list[dict]) -> bool:
+def overlap(rows: list[BatchRow]) -> bool:
     """Whether every interval overlaps every other (the largest low end is below the smallest high end)."""
-    return max(r["ci_low"] for r in rows) <= min(r["ci_high"] for r in rows)
+    return max(r.ci_low for r in rows) <= min(r.ci_high for r in rows)
 
 
-def batch_benchmark(model: str, size: tuple[int, int], lod: float = 1.0, *, view: int = 0, sampling: str = "1",
-                    scene_path=None, batches=BATCHES, repeats: int = REPEATS, lead_in: bool = True) -> dict:
-    """One case of the sweep (model at level `lod`, view, sampling, size; vertex, fragment and the calibration
-    draw in each round, prepared as the sweep prepares them) timed at each batch size. lead_in False turns the
+def batch_benchmark(case: BatchCase, *, batches=BATCHES, repeats: int = REPEATS, lead_in: bool = True) -> dict:
+    """One case of the sweep (vertex, fragment and the calibration draw in each round, prepared as the sweep
+    prepares them) timed at each batch size; JSON-able (its rows as BatchRow's fields). lead_in False turns the
     lead-in frames off, to see what they fix."""
-    scene = load_scene(scene_path) if scene_path else Scene()
+    model, size, lod, view, sampling = case.model, case.size, case.lod, case.view, case.sampling
+    scene = load_scene(case.scene_path) if case.scene_path else Scene()
     source = meshes.load(model)
     level = meshes.lod_ladder(source, [lod])[0]
     plan = TimingPlan(min_rounds=ROUNDS, max_rounds=ROUNDS, budget=1e9,
@@ -74,7 +101,7 @@ def batch_benchmark(model: str, size: tuple[int, int], lod: float = 1.0, *, view
         rows = measure_batches(frames + [cal.frame], batches, plan, repeats=repeats)
         return {"model": source.name, "lod": level.label, "triangles": level.achieved_triangles, "view": view,
                 "sampling": sampling, "width": size[0], "height": size[1], "renderer": gl.renderer,
-                "rows": rows, "overlap": overlap(rows)}
+                "rows": [asdict(r) for r in rows], "overlap": overlap(rows)}
 
 
 def text(result: dict) -> str:
@@ -82,10 +109,9 @@ def text(result: dict) -> str:
     head = (f"{result['model']} {result['lod']} ({result['triangles']:,} triangles) view {result['view']} "
             f"{result['sampling']} {result['width']}x{result['height']} on {result['renderer']}")
     lines = [head, "batch  rounds  lead-in  vertex ms  fragment ms  cost ratio [95% interval]"]
-    for r in result["rows"]:
-        lines.append(f"{r['batch']:>5}  {r['rounds']:>6}  {r['lead_in']:>7}  "
-                     f"{r['vertex_ms']:>9.2f}  {r['fragment_ms']:>11.2f}  {r['ratio']:.3f} "
-                     f"[{r['ci_low']:.3f}, {r['ci_high']:.3f}]")
+    for r in (BatchRow(**row) for row in result["rows"]):
+        lines.append(f"{r.batch:>5}  {r.rounds:>6}  {r.lead_in:>7}  {r.vertex_ms:>9.2f}  {r.fragment_ms:>11.2f}  "
+                     f"{r.ratio:.3f} [{r.ci_low:.3f}, {r.ci_high:.3f}]")
     lines.append("intervals overlap: the batch does not change the ratio" if result["overlap"] else
                  "intervals do NOT overlap: the batch changes what is measured")
     return "\n".join(lines)

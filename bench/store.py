@@ -5,8 +5,9 @@ import json
 from pathlib import Path
 
 from reports.files import write_atomic
-from reports.schema import (COLUMNS, REGION_COLUMNS, SCHEMA_VERSION, clean, read_json, read_results, region_rows,
-                            row_key)
+from reports.rows import CaseRow, case_rows
+from reports.schema import (COLUMNS, KEY, REGION_COLUMNS, REGION_METRICS, SCHEMA_VERSION, clean, read_json,
+                            read_results, row_key)
 
 from . import folder as claims
 
@@ -28,8 +29,10 @@ def _identity(doc: dict) -> dict:
 
 
 class ResultsStore:
-    """Holds one run's document; every save rewrites both files through a temporary file, so an interrupted
-    run leaves complete files holding every case that finished.
+    """Holds one run's document: `doc` its header and what the run adds to it (references, decisions, the cost
+    model...), `rows` its typed case rows (reports.rows.CaseRow). Every save rewrites results.json, results.csv
+    and regions.csv through a temporary file, so an interrupted run leaves complete files holding every case
+    that finished.
 
     The folder is locked while the store lives (a second run into it refuses). A folder that already holds a
     run is refused unless `resume` (which keeps its rows, and refuses where the run's identity differs) or
@@ -38,7 +41,8 @@ class ResultsStore:
     def __init__(self, folder: Path, header: dict, *, resume: bool = False, force: bool = False, lock=None):
         self.folder = Path(folder)
         self._lock = lock or claim(self.folder, resume=resume, force=force)
-        self.doc = {"schema_version": SCHEMA_VERSION, **header, "rows": [], "finished": None}
+        self.doc = {"schema_version": SCHEMA_VERSION, **header, "finished": None}
+        self.rows: list[CaseRow] = []
         try:
             if (self.folder / "results.json").exists():
                 if resume:
@@ -53,7 +57,7 @@ class ResultsStore:
     def _resume(self, header: dict) -> None:
         previous = read_results(self.folder)
         self._lock.check_same(_identity(previous), _identity(header))
-        self.doc["rows"] = previous["rows"]
+        self.rows = case_rows(previous, path=self.folder / "results.json")
         self.doc["started"] = previous.get("started", header.get("started"))
         for key in ("ablation", "references"):
             if key in previous:
@@ -67,19 +71,30 @@ class ResultsStore:
 
     @property
     def done(self) -> set[tuple]:
-        return {row_key(r) for r in self.doc["rows"]}
+        """The keys (reports.schema.KEY) of the rows the store holds."""
+        return {r.key for r in self.rows}
 
-    def add(self, rows: list[dict]) -> None:
-        self.doc["rows"].extend(rows)
+    def add(self, rows: list[CaseRow]) -> None:
+        self.rows.extend(rows)
         self.save()
 
+    def document(self) -> dict:
+        """The run's document as results.json holds it: the header, then the rows as records, then the rest."""
+        return {**self.doc, "rows": [r.as_record() for r in self.rows]}
+
     def save(self) -> None:
-        write_atomic(self.folder / "results.json", json.dumps(clean(self.doc), indent=1).encode())
+        write_atomic(self.folder / "results.json", json.dumps(clean(self.document()), indent=1).encode())
         import pandas as pd
-        table = pd.DataFrame([{c: r.get(c) for c in COLUMNS} for r in self.doc["rows"]], columns=list(COLUMNS))
+        table = pd.DataFrame([r.as_columns() for r in self.rows], columns=list(COLUMNS))
         write_atomic(self.folder / "results.csv", table.to_csv(index=False).encode())
-        regions = pd.DataFrame(region_rows(self.doc["rows"]), columns=list(REGION_COLUMNS))
+        regions = pd.DataFrame(_region_rows(self.rows), columns=list(REGION_COLUMNS))
         write_atomic(self.folder / "regions.csv", regions.to_csv(index=False).encode())
+
+
+def _region_rows(rows: list[CaseRow]) -> list[dict]:
+    """regions.csv: one row per (case row, region), REGION_COLUMNS."""
+    return [{**dict(zip(KEY, r.key)), "region": name, **{m: getattr(metrics, m) for m in REGION_METRICS}}
+            for r in rows for name, metrics in r.regions]
 
 
 def claim(folder: Path, *, resume: bool = False, force: bool = False) -> claims.Claim:

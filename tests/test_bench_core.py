@@ -273,10 +273,10 @@ def test_the_batch_benchmark_tells_steady_frames_from_switch_costs():
         frames = [clock.frame(0.003, name="V"), clock.frame(0.0045, name="F"), clock.frame(0.006, name="C")]
         plan = TimingPlan(warmup=1, min_rounds=12, max_rounds=12, budget=1e9, lead_in_below=lead_in)
         rows = measure_batches(frames, (1, 2, 4, 8), plan, repeats=2, clock=clock)
-        assert [r["batch"] for r in rows] == [1, 2, 4, 8] and all(r["rounds"] == 24 for r in rows)
+        assert [r.batch for r in rows] == [1, 2, 4, 8] and all(r.rounds == 24 for r in rows)
         assert overlap(rows) is expect
-        assert rows[-1]["ratio"] == pytest.approx(1.5)
-        assert rows[0]["ratio"] == pytest.approx(1.5 if lead_in else 4.7 / 3.2)
+        assert rows[-1].ratio == pytest.approx(1.5)
+        assert rows[0].ratio == pytest.approx(1.5 if lead_in else 4.7 / 3.2)
 
 
 def test_only_short_frames_get_lead_in_frames():

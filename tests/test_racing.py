@@ -14,6 +14,7 @@ import pytest
 from bench.timing import racing, rounds
 from bench.timing import TimingPlan, measure_interleaved
 from reports import analysis, decisions
+from reports.rows import case_rows
 from reports.schema import case_key
 
 NOISE, STALL_P, STALL = 0.03, 0.05, (1.3, 1.5)
@@ -67,7 +68,7 @@ def _rows(lod, spec, view, timing):
                     "timing_stop": timing.stop, "precision_target": FIRST.precision, "rounds_raced": 0,
                     "ssim_ref": ssim, "flip_ref": 0.1, "ssim_highlight_ref": ssim,
                     "ssim_highlight_shading": 1.0 if mode == "fragment" else ssim, "ssim_highlight_geometry": 1.0,
-                    "ssim_highlight_sampling": 1.0, **rounds.columns(raw, timing.batch, "", other), **raw})
+                    "ssim_highlight_sampling": 1.0, **rounds.columns(raw, timing.batch, "", other), **raw.as_dict()})
     return out
 
 
@@ -106,7 +107,9 @@ def raced_answer(seed, gap, budget=6.0):
     machine = Machine(seed)
     spec = levels(gap)
     doc = first_pass(machine, spec)
-    racing.race(doc, retimer(machine, spec, doc), racing.Race(budget))
+    rows = case_rows(doc)
+    racing.race(doc, rows, retimer(machine, spec, doc), racing.Race(budget))
+    doc["rows"] = [r.as_record() for r in rows]
     return doc, analysis.answer(doc)["sizes"][0]
 
 
@@ -145,8 +148,11 @@ def test_the_race_spends_no_more_than_its_budget_and_records_its_phases():
     machine = Machine(3)
     spec = levels(0.0)
     doc = first_pass(machine, spec)
-    first = racing.timed_seconds(doc["rows"])
-    record = racing.race(doc, retimer(machine, spec, doc), racing.Race(first + 1.0))
+    rows = case_rows(doc)
+    first = racing.timed_seconds(rows)
+    record = racing.race(doc, rows, retimer(machine, spec, doc), racing.Race(first + 1.0))
+    assert racing.timed_seconds(rows) == pytest.approx(first + record["race"]["timed_s"])
+    doc["rows"] = [r.as_record() for r in rows]
     assert record["first_pass"]["timed_s"] == pytest.approx(first)
     # The last step may overrun by at most one round (the budget is checked after each).
     one_round = max(sum(r["samples_ms"]) / r["rounds"] for r in doc["rows"]) / 1e3 * 3
@@ -157,7 +163,6 @@ def test_the_race_spends_no_more_than_its_budget_and_records_its_phases():
         assert r["rounds_raced"] == raced.get((r["lod"], r["view"]), 0)
         assert r["rounds"] == len(r["ratios"]) == len(r["calibration_ratios"])
         assert r["frames"] == len(r["samples_ms"]) == r["rounds"] * r["batch"]
-    assert racing.timed_seconds(doc["rows"]) == pytest.approx(first + record["race"]["timed_s"])
 
 
 def test_comparisons_use_per_round_ratios_within_a_case_and_calibration_across_cases():

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .. import progress
 from ..values import MAX_BATCH, MAX_LEVEL, MAX_ROUNDS, parse_lod, parse_size
-from .args import (absolute, accuracy_targets, fraction, level_list, model_source, output_file, positive,
+from .args import (absolute, accuracy_targets, fraction, level_list, model_source, output_file, positive, renamed,
                    samplings, sizes)
 
 
@@ -27,7 +27,7 @@ def cmd_render(args) -> int:
     scene = load_scene_arg(args.scene)
     check_picture_memory(args.size or scene.resolution, SINGLE)  # before the model is read
     model = meshes.load(args.model)
-    framed = meshes.framing(model, frame=args.frame)  # the original's, as the sweep frames every level
+    framed = meshes.framing(model, frame=args.framing)  # the original's, as the sweep frames every level
     if args.lod != 1.0:
         model = meshes.lod_ladder(model, (args.lod,), method=args.method)[0].model
     size = args.size or scene.resolution
@@ -46,10 +46,11 @@ def cmd_render(args) -> int:
     return 0
 
 
-def _frame_argument(p) -> None:
-    p.add_argument("--frame", choices=("body", "all"), default="body",
+def _framing_argument(p) -> None:
+    p.add_argument("--framing", choices=("body", "all"), default="body",
                    help="what the views frame: body (default; the parts around the bulk of the surface, a stray "
                         "part far away is left out and named) or all (every part's bounding box)")
+    renamed(p, "--frame", "--framing")
 
 
 def register(sub) -> None:
@@ -67,7 +68,7 @@ def register(sub) -> None:
     p.add_argument("--view", type=int, default=0, help="index of the scene's view (default 0)")
     p.add_argument("--size", type=parse_size, help="WIDTHxHEIGHT (default: the scene's resolution)")
     p.add_argument("--scene", type=absolute, help="scene TOML file (default: built-in scene, see shading/scene.py)")
-    _frame_argument(p)
+    _framing_argument(p)
     p.add_argument("--out", type=output_file("--out"), required=True, help="PNG file to write")
     p.set_defaults(func=cmd_render)
     register_run(sub)
@@ -78,8 +79,8 @@ def register(sub) -> None:
 
 def cmd_run(args) -> int:
     from ..sweep import RunConfig, run_sweep
-    options = dict(model=args.model, scene=args.scene, out=args.out, sizes=args.sizes, lods=args.lods,
-                   method=args.method, resume=args.resume, force=args.force, frame=args.frame, ablate=args.ablate,
+    options = dict(model=args.model, scene=args.scene, out=args.out, sizes=args.sizes, lods=args.levels,
+                   method=args.method, resume=args.resume, force=args.force, frame=args.framing, ablate=args.ablate,
                    samplings=args.samples, targets=args.targets, total_budget=args.total_budget)
     config = RunConfig.quick(**options) if args.quick else RunConfig(**{k: v for k, v in options.items()
                                                                         if v is not None})
@@ -107,8 +108,9 @@ def _warn_cut_batches(folder: Path, plan) -> None:
     take at most --budget / --rounds seconds: bench.timing)."""
     import warnings
 
+    from reports.rows import case_rows
     from reports.schema import read_results
-    batches = [r.get("batch") for r in read_results(folder)["rows"] if r.get("mode") == "vertex"]
+    batches = [r.timing.batch for r in case_rows(read_results(folder)) if r.mode == "vertex"]
     cut = [b for b in batches if isinstance(b, int) and b < plan.batch]
     if cut:
         span = f"{min(cut)}" if min(cut) == max(cut) else f"{min(cut)} to {max(cut)}"
@@ -135,10 +137,11 @@ def _timing_arguments(p) -> None:
                    help=f"frames of one mode in a row in each round (default {DEFAULT_PLAN.batch}, at most "
                         f"{MAX_BATCH}; a case whose round would not fit its budget gets fewer, with a warning); to "
                         "check that the ratio does not depend on it")
-    p.add_argument("--rounds", "--frames", dest="rounds", type=positive(int, "--rounds", maximum=MAX_ROUNDS),
+    p.add_argument("--rounds", dest="rounds", type=positive(int, "--rounds", maximum=MAX_ROUNDS),
                    metavar="N", help=f"at least N timing rounds a case (default {DEFAULT_PLAN.min_rounds}, the fewest "
                                      f"for a 95%% interval, at most {MAX_ROUNDS:,}; the gate refuses runs with "
-                                     "fewer); --frames is its old name")
+                                     "fewer)")
+    renamed(p, "--frames", "--rounds")
 
 
 def timing_plan(plan, *, precision=None, budget=None, batch=None, rounds=None):
@@ -163,14 +166,15 @@ def register_run(sub) -> None:
                                    "report.html and summary.md. Results are saved as each case finishes.")
     p.add_argument("--model", type=model_source, default=None, help="model source (default builtin:car)")
     p.add_argument("--scene", type=absolute, help="scene TOML file (default: built-in scene)")
-    _frame_argument(p)
+    _framing_argument(p)
     p.add_argument("--out", type=absolute, default="out", help="results folder (default out)")
     p.add_argument("--quick", action="store_true",
                    help="a short sweep: 3 levels (5%%, 25%%, original), samples 1 and ssaa4, 640x360; 0.7 s a case in the "
                         "first pass, 22 s of timed frames in all")
     p.add_argument("--sizes", type=sizes, help="comma-separated WIDTHxHEIGHT (default: the scene's resolution)")
-    p.add_argument("--lods", type=level_list("--lods"),
+    p.add_argument("--levels", type=level_list("--levels"),
                    help=f"comma-separated levels, e.g. 0.02,0.1,1,4,16 or 2%%,original,x4 (at most x{MAX_LEVEL:g})")
+    renamed(p, "--lods", "--levels")
     p.add_argument("--method", choices=DECIMATORS, default=None,
                    help=f"decimation backend (default {DEFAULT_METHOD}, falling back to pymeshlab per stalled part)")
     p.add_argument("--samples", type=samplings, metavar="LIST",
@@ -264,9 +268,9 @@ def cmd_batches(args) -> int:
 
     from reports.files import write_atomic
 
-    from ..batches import batch_benchmark, text
-    result = batch_benchmark(args.model, args.size, args.lod, view=args.view, sampling=args.samples,
-                             scene_path=args.scene, batches=args.batches, lead_in=not args.no_lead_in)
+    from ..batches import BatchCase, batch_benchmark, text
+    case = BatchCase(args.model, args.size, args.lod, view=args.view, sampling=args.samples, scene_path=args.scene)
+    result = batch_benchmark(case, batches=args.batches, lead_in=not args.no_lead_in)
     print(text(result))
     if args.json:
         write_atomic(args.json, (json.dumps(result, indent=1) + "\n").encode())

@@ -11,6 +11,7 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
+from reports.rows import case_rows
 from reports.schema import clean, read_json, read_results, row_key
 
 from .. import costmodel
@@ -147,8 +148,8 @@ def _write(target: Path, doc: dict, docs: list[tuple[Path, dict]]) -> None:
     (target / "results.json").unlink(missing_ok=True)
     store = ResultsStore(target, {k: v for k, v in doc.items() if k not in ("rows", "finished")}, lock=lock)
     try:
-        store.doc.update(doc)
-        store.save()
+        store.doc.update({k: v for k, v in doc.items() if k != "rows"})
+        store.add(case_rows(doc, path=target / "results.json"))  # the store holds typed rows; add() saves
         for folder, _ in docs:
             _link_renders(folder / "renders", target / "renders")
     finally:

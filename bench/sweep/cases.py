@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from reports.rows import CaseRow
 from reports.schema import render_name
 from shading import MODES
 from shading.sampling import Sampling
@@ -24,6 +25,19 @@ class SizeContext:
     finest: dict = field(default_factory=dict)
     frame: tuple | None = None          # (center, radius) of the original model: every level is seen alike
 
+
+@dataclass
+class PendingCase:
+    """A case timed, its work (casework.work: the accuracy of each mode's picture) not yet done: each mode's
+    columns so far and the Future of the work."""
+
+    columns: dict                       # mode -> the mode's row without its accuracy
+    future: object
+
+    def rows(self, accuracy: dict) -> list[CaseRow]:
+        """The case's typed rows (vertex, fragment), with the accuracy the work gave each mode."""
+        return [CaseRow.from_columns({**self.columns[mode], **accuracy[mode]}, where=f"the {mode} row")
+                for mode in MODES]
 
 
 def timed_frame(renderer, prepared, gpu_time: bool = False):
@@ -47,9 +61,9 @@ def timed_frame(renderer, prepared, gpu_time: bool = False):
 
 
 
-def _case(renderer, context, mesh, level, view, sampling: Sampling, config, store, finest: bool) -> tuple:
+def _case(renderer, context, mesh, level, view, sampling: Sampling, config, store, finest: bool) -> PendingCase:
     """Both modes and the calibration draw timed in interleaved rounds; the pictures are each mode's last timed
-    frame. Returns the two rows without their metrics and the Future of the case's work (casework.work)."""
+    frame. Returns the two modes' columns without their metrics and the Future of the case's work."""
     gpu_note = _gpu_note(renderer.gl.renderer)
     frames = [timed_frame(renderer, renderer.prepare(mesh, mode, view), not gpu_note) for mode in MODES]
     timing = measure_interleaved(frames + [context.calibration.frame], config.plan, clock=config.clock)
@@ -68,7 +82,8 @@ def _case(renderer, context, mesh, level, view, sampling: Sampling, config, stor
               "samples": sampling.samples, "shaded_samples": sampling.shaded_samples, "view": view,
               "view_name": renderer.scene.views[view].name, "width": w, "height": h,
               "effects": renderer.effects(mesh).label(), **_timing_columns(timing, config.plan), **config.row_tags}
-    return [_mode_row(common, mode, index, timing, renderer, gpu_note) for index, mode in enumerate(MODES)], future
+    return PendingCase({mode: _mode_row(common, mode, index, timing, renderer, gpu_note)
+                        for index, mode in enumerate(MODES)}, future)
 
 
 
@@ -77,7 +92,7 @@ def _mode_row(common: dict, mode: str, index: int, timing, renderer, gpu_note: s
     raw = rounds.raw_lists(timing, index)
     other = [s * 1e3 for s in timing.samples[1 - index]]
     return {**common, "mode": mode, "lead_in": timing.lead_in[index], "submit_ms": renderer.submit_s[mode] * 1e3,
-            **rounds.columns(raw, timing.batch, gpu_note, other), **raw, "rounds_raced": 0}
+            **rounds.columns(raw, timing.batch, gpu_note, other), **raw.as_dict(), "rounds_raced": 0}
 
 
 

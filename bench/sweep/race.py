@@ -2,10 +2,11 @@
 each case timed again as the first pass prepared it."""
 from __future__ import annotations
 
+from collections import namedtuple
 from contextlib import ExitStack
 from dataclasses import replace
 
-from reports.schema import CASE, case_key
+from reports.schema import CASE
 from shading import MODES, Renderer
 from shading import calibration as calibration_draw
 
@@ -14,6 +15,9 @@ from ..timing import measure_interleaved, racing
 from .cases import _gpu_note, timed_frame
 from .config import RunConfig
 from .plan import Plan
+
+#: A case's key (reports.schema.CASE) by name.
+Case = namedtuple("Case", CASE)
 
 
 def _race(gl, plan: Plan, config: RunConfig, store: ResultsStore, log) -> None:
@@ -25,7 +29,8 @@ def _race(gl, plan: Plan, config: RunConfig, store: ResultsStore, log) -> None:
 
     def retime(cases, left, n):
         return _retime(gl, plan, cases, (config, store), (left, n))
-    decided = racing.race(store.doc, retime, racing.Race(budget, _gpu_note(gl.renderer)), save=store.save, log=log)
+    decided = racing.race(store.doc, store.rows, retime, racing.Race(budget, _gpu_note(gl.renderer)),
+                          save=store.save, log=log)
     race = decided["race"]
     spent["timed_frames"], spent["untimed_frames"] = before[0] + race["timed_s"], before[1] + race["untimed_s"]
     first, final = decided["first_pass"], decided["final"]
@@ -41,34 +46,36 @@ def _retime(gl, plan: Plan, cases: list, run: tuple, spend: tuple) -> dict:
     rounds with the case's own batch and lead-in frames), in order, until the seconds of timed frames are spent;
     one renderer per size and sampling, one upload per level, as the first pass had. run: (config, store)."""
     (config, store), (left, n) = run, spend
-    rows = {case_key(r): r for r in store.doc["rows"] if r["mode"] == "vertex"}
-    frag = {case_key(r): r for r in store.doc["rows"] if r["mode"] == "fragment"}
+    rows = {r.case: r for r in store.rows if r.mode == "vertex"}
+    frag = {r.case: r for r in store.rows if r.mode == "fragment"}
     levels = {lv.label: lv for lv in plan.levels}
     by_sampling = {s.name: s for s in plan.samplings}
     out: dict = {}
     gpu_time = not _gpu_note(gl.renderer)
     # Cases of one size, sampling and level together (one renderer, one upload), the groups in the order the
     # race gave (it turns who goes first each step, so that a budget spent mid-step does not starve one group).
-    group = {}
-    for k in cases:
-        group.setdefault((k[5], k[6], k[2], k[1]), len(group))  # width, height, sampling, lod
-    order = sorted(cases, key=lambda k: group[(k[5], k[6], k[2], k[1])])
+    def together(c: Case) -> tuple:
+        return c.width, c.height, c.sampling, c.lod
+    group: dict = {}
+    for c in map(Case._make, cases):
+        group.setdefault(together(c), len(group))
+    order = sorted(map(Case._make, cases), key=lambda c: group[together(c)])
     with ExitStack() as stack:
         held: dict = {}
-        for key in order:
+        for c in order:
+            key = tuple(c)
             budget = left - sum(t.timed_s for t in out.values())
             if budget <= 0 or key not in rows:
                 continue
-            c = dict(zip(CASE, key))
-            size = (c["width"], c["height"])
+            size = (c.width, c.height)
             calibration = _held(stack, held, "calibration", size, lambda: calibration_draw.Calibration(gl, size))
-            renderer = _held(stack, held, "renderer", (size, c["sampling"]), lambda: Renderer(
-                gl, plan.scene.with_resolution(*size), size, by_sampling[c["sampling"]]))
-            mesh = _held(stack, held, "mesh", (size, c["sampling"], c["lod"]),
-                         lambda: renderer.upload(levels[c["lod"]].model, plan.frame))
-            frames = [timed_frame(renderer, renderer.prepare(mesh, m, c["view"]), gpu_time) for m in MODES]
-            v, f = rows[key], frag[key]
-            like = (v["batch"], (v["lead_in"], f["lead_in"], v.get("calibration_lead_in", True)))
+            renderer = _held(stack, held, "renderer", (size, c.sampling), lambda: Renderer(
+                gl, plan.scene.with_resolution(*size), size, by_sampling[c.sampling]))
+            mesh = _held(stack, held, "mesh", (size, c.sampling, c.lod),
+                         lambda: renderer.upload(levels[c.lod].model, plan.frame))
+            frames = [timed_frame(renderer, renderer.prepare(mesh, m, c.view), gpu_time) for m in MODES]
+            v, f = rows[key].timing, frag[key].timing
+            like = (v.batch, (v.lead_in, f.lead_in, True if v.calibration_lead_in is None else v.calibration_lead_in))
             race_plan = replace(config.plan, min_rounds=1, max_rounds=n, budget=budget)
             out[key] = measure_interleaved(frames + [calibration.frame], race_plan, clock=config.clock, target=None,
                                            like=like)

@@ -3,6 +3,7 @@ ablation and the answer."""
 from __future__ import annotations
 
 import time
+from collections import namedtuple
 from contextlib import contextmanager
 from dataclasses import replace
 from datetime import datetime, timezone
@@ -46,9 +47,9 @@ def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
     store = ResultsStore(config.out, plan.header, resume=config.resume, force=config.force, lock=lock)
     try:
         with CaseWork(plan.header["case_work"]["beside_timing"]) as work:
-            todo = [dict(zip(KEY, k)) for k in map(tuple, plan.header["planned"]) if k not in store.done]
+            todo = [Planned(*k) for k in map(tuple, plan.header["planned"]) if k not in store.done]
             if config.resume:
-                log(f"resume: {len(store.doc['rows'])} rows kept, {len(todo) // 2} case(s) to run")
+                log(f"resume: {len(store.rows)} rows kept, {len(todo) // 2} case(s) to run")
             progress = Progress(len(todo) // 2, "sweep")
             for size in plan.sizes:
                 if _pending(todo, width=size[0], height=size[1]):
@@ -63,9 +64,13 @@ def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
     return store.folder
 
 
-def _pending(todo: list[dict], **match) -> list[dict]:
-    """The planned cases still to run that match every given key field."""
-    return [c for c in todo if all(c[k] == v for k, v in match.items())]
+#: A planned case row: its key fields (reports.schema.KEY) by name.
+Planned = namedtuple("Planned", KEY)
+
+
+def _pending(todo: list[Planned], **match) -> list[Planned]:
+    """The planned case rows still to run that match every given key field."""
+    return [c for c in todo if all(getattr(c, k) == v for k, v in match.items())]
 
 
 def _run_size(gl, plan: Plan, size, todo, config, store, progress, work: CaseWork) -> None:
@@ -88,7 +93,7 @@ def _run_sampling(gl, plan: Plan, context: SizeContext, sampling, todo, config, 
     with Renderer(gl, plan.scene.with_resolution(w, h), context.size, sampling) as renderer:
         try:
             for level in reversed(plan.levels):
-                pending = sorted({c["view"] for c in _pending(todo, lod=level.label, sampling=sampling.name,
+                pending = sorted({c.view for c in _pending(todo, lod=level.label, sampling=sampling.name,
                                                                width=w, height=h)})
                 finest = level is plan.levels[-1]
                 if not pending and not finest:
@@ -107,11 +112,11 @@ def _run_sampling(gl, plan: Plan, context: SizeContext, sampling, todo, config, 
 
 
 def _save_done(queue: list, store, progress, *, block: bool, after_error: bool = False) -> None:
-    """Save, in order, the cases at the head of the queue whose work is done (block: wait for all of them).
-    After an error only what is already done is kept; a failed job is not raised again."""
+    """Save, in order, the cases at the head of the queue (PendingCase) whose work is done (block: wait for all
+    of them). After an error only what is already done is kept; a failed job is not raised again."""
     spent = store.doc["wall_seconds"]
-    while queue and (block or queue[0][1].done()):
-        rows, future = queue[0]
+    while queue and (block or queue[0].future.done()):
+        future = queue[0].future
         if after_error and (future.cancelled() or future.exception() is not None):
             return
         start = time.perf_counter()
@@ -119,28 +124,26 @@ def _save_done(queue: list, store, progress, *, block: bool, after_error: bool =
         spent["metrics_waited"] += time.perf_counter() - start
         for key in ("metrics", "regions", "pictures"):
             spent[key] += seconds[key]
-        queue.pop(0)
-        rows = [{**r, **accuracy[r["mode"]]} for r in rows]
+        vertex, fragment = rows = queue.pop(0).rows(accuracy)
         store.add(rows)
-        progress.step(f"{rows[0]['lod']} {rows[0]['sampling']} view {rows[0]['view']} {rows[0]['width']}x"
-                      f"{rows[0]['height']}: cost ratio {rows[1]['cost_ratio']:.2f}, highlight SSIM vertex "
-                      f"{rows[0]['ssim_highlight_ref']:.3f} fragment {rows[1]['ssim_highlight_ref']:.3f}")
+        progress.step(f"{vertex.lod} {vertex.sampling} view {vertex.view} {vertex.width}x{vertex.height}: cost "
+                      f"ratio {fragment.timing.cost_ratio:.2f}, highlight SSIM vertex "
+                      f"{vertex.accuracy.ssim_highlight_ref:.3f} fragment {fragment.accuracy.ssim_highlight_ref:.3f}")
 
 
 def _finish(store: ResultsStore, config: RunConfig, started: float, log) -> None:
-    rows = store.doc["rows"]
     spent = store.doc["wall_seconds"]
     spent["total"] = time.perf_counter() - started
     if spent["timed_frames"] > 0:
         log(wall_line(spent, store.doc["case_work"]["beside_timing"]))
-        short = [r for r in rows if r["mode"] == "fragment" and not r["precision"] <= r["precision_target"]]
+        short = [r for r in store.rows if r.mode == "fragment" and not r.timing.precision <= r.timing.precision_target]
         if short:
             log(f"{len(short)} case(s) did not reach the +-{100 * config.plan.precision:g}% precision asked for "
                 f"within their {config.plan.budget:g} s budget (the report lists them)")
-    store.doc["cost_model"] = costmodel.fit_rows(rows, MODES)
+    store.doc["cost_model"] = costmodel.fit_rows([r.as_columns() for r in store.rows], MODES)
     store.doc["finished"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
     store.save()
-    write_answer(store.folder, store.doc)
+    write_answer(store.folder, store.document())
 
 
 def wall_line(spent: dict, beside: bool) -> str:

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 from typing import Callable
 
 from reports import analysis, decisions
-from reports.schema import CASE, case_key
+from reports.rows import CaseRow
+from reports.schema import CASE
 
 from . import rounds
 from .interleaved import MIN_ROUNDS, Interleaved
@@ -34,33 +35,34 @@ class Race:
     gpu_note: str = ""
 
 
-def timed_seconds(rows: list[dict]) -> float:
+def timed_seconds(rows: list[CaseRow]) -> float:
     """Seconds of timed frames the rows hold: every mode's frames and each case's calibration frames once."""
     seen, total = set(), 0.0
     for r in rows:
-        total += sum(r.get("samples_ms") or [])
-        if case_key(r) not in seen:
-            seen.add(case_key(r))
-            total += sum(r.get("calibration_samples_ms") or [])
+        total += sum(r.timing.samples_ms)
+        if r.case not in seen:
+            seen.add(r.case)
+            total += sum(r.timing.calibration_samples_ms)
     return total / 1e3
 
 
-def _tally(doc: dict, looks: int) -> dict:
+def _tally(doc: dict, rows: list[CaseRow], looks: int) -> dict:
     """The answer's decisions at this look (reports.decisions.look_alpha)."""
     doc["decisions"] = {**(doc.get("decisions") or {}), "looks": looks}
-    summary = analysis.answer(doc)["decisions"]
+    summary = analysis.answer({**doc, "rows": [r.as_record() for r in rows]})["decisions"]
     return {"decided": summary["decided"], "tied": summary["tied"],
             "open_cases": [tuple(c) for c in summary["open_cases"]]}
 
 
-def race(doc: dict, retime: Retime, plan: Race, *, save: Callable[[], None] = lambda: None,
+def race(doc: dict, rows: list[CaseRow], retime: Retime, plan: Race, *, save: Callable[[], None] = lambda: None,
          log: Callable[[str], None] = lambda message: None) -> dict:
-    """Give the open cases of `doc` (a results document; its rows are updated in place) more rounds until the
-    answer decides every comparison or the budget is spent. Records and returns doc["decisions"]: the decided
+    """Give the open cases of `rows` (the typed rows of the results document `doc`, its header and what the run
+    added; the list is updated in place, each raced case's rows replaced) more rounds until the answer decides
+    every comparison or the budget is spent. Records and returns doc["decisions"]: the decided
     and tied comparisons after the first pass and at the end, the timed seconds of each phase, the steps, how
     many rounds each raced case got, and why the race stopped."""
-    first_s = timed_seconds(doc["rows"])
-    tally = first = _tally(doc, 0)
+    first_s = timed_seconds(rows)
+    tally = first = _tally(doc, rows, 0)
     raced: dict = {}
     steps, race_s, untimed_s, offset = 0, 0.0, 0.0, 0
     while tally["open_cases"] and first_s + race_s < plan.total_budget:
@@ -70,13 +72,13 @@ def race(doc: dict, retime: Retime, plan: Race, *, save: Callable[[], None] = la
         if not timings:
             break
         for key, timing in timings.items():
-            _pool(doc["rows"], key, timing, plan.gpu_note)
+            _pool(rows, key, timing, plan.gpu_note)
             raced[key] = raced.get(key, 0) + len(timing.rounds)
             race_s += timing.timed_s
             untimed_s += timing.untimed_s
         steps, offset = steps + 1, offset + len(timings)
         save()
-        tally = _tally(doc, steps)
+        tally = _tally(doc, rows, steps)
         log(f"race step {steps}: {len(timings)} case(s) timed again, {tally['tied']} comparison(s) still open, "
             f"{first_s + race_s:.0f} s of the {plan.total_budget:g} s timing budget spent")
     stopped = ("every comparison decided" if not tally["open_cases"] else
@@ -90,8 +92,9 @@ def race(doc: dict, retime: Retime, plan: Race, *, save: Callable[[], None] = la
     return doc["decisions"]
 
 
-def _pool(rows: list[dict], key: tuple, timing: Interleaved, gpu_note: str) -> None:
-    """Append the timing's rounds to the case's two rows in place (vertex row first, as the sweep times them)."""
-    at = sorted((i for i, r in enumerate(rows) if case_key(r) == key), key=lambda i: rows[i]["mode"] != "vertex")
+def _pool(rows: list[CaseRow], key: tuple, timing: Interleaved, gpu_note: str) -> None:
+    """Replace the case's two rows in the list by the rows with the timing's rounds appended (vertex row first, as
+    the sweep times them)."""
+    at = sorted((i for i, r in enumerate(rows) if r.case == key), key=lambda i: rows[i].mode != "vertex")
     for i, row in zip(at, rounds.pooled([rows[i] for i in at], timing, gpu_note)):
         rows[i] = row

@@ -7,7 +7,11 @@ per-round ratios with theirs (stats.median_ci, which always holds its median).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+from reports.rows import CaseRow, replace
 
 from .stats import median_ci, ratio_summary, summarize
 from .interleaved import Interleaved, relative_halfwidth
@@ -20,31 +24,50 @@ STEP_HALF = 6
 STEP_CHANGE = 0.05
 
 
-def raw_lists(timing: Interleaved, index: int) -> dict:
+@dataclass(frozen=True)
+class Raw:
+    """A row's raw lists (RAW): its frames (ms), the per-round ratios fragment / vertex and this mode / the
+    calibration draw, the calibration's frames (ms) and the GPU nanoseconds."""
+
+    samples_ms: tuple = ()
+    ratios: tuple = ()
+    calibration_ratios: tuple = ()
+    calibration_samples_ms: tuple = ()
+    gpu_ns: tuple = ()
+
+    def __add__(self, more: "Raw") -> "Raw":
+        return Raw(*(tuple(getattr(self, k)) + tuple(getattr(more, k)) for k in RAW))
+
+    def as_dict(self) -> dict:
+        """The lists by name, as a row of results.json holds them."""
+        return {k: list(getattr(self, k)) for k in RAW}
+
+
+def raw_lists(timing: Interleaved, index: int) -> Raw:
     """The raw lists of mode `index` (0 vertex, 1 fragment; frame 2 is the calibration draw) of one timing."""
-    return {"samples_ms": [s * 1e3 for s in timing.samples[index]], "ratios": timing.ratios(1, 0),
-            "calibration_ratios": timing.ratios(index, 2),
-            "calibration_samples_ms": [s * 1e3 for s in timing.samples[2]], "gpu_ns": list(timing.gpu[index])}
+    return Raw(tuple(s * 1e3 for s in timing.samples[index]), tuple(timing.ratios(1, 0)),
+               tuple(timing.ratios(index, 2)), tuple(s * 1e3 for s in timing.samples[2]), tuple(timing.gpu[index]))
 
 
-def columns(raw: dict, batch: int, gpu_note: str, other_samples_ms: list) -> dict:
+def columns(raw: Raw, batch: int, gpu_note: str, other_samples_ms) -> dict:
     """A row's timing columns from its raw lists: frame time (median, p10, p90, IQR, interval), GPU time, cost
     ratio, frame per calibration draw, calibration time, rounds, the precision the cost ratio reached, and a
     timing note where the case's speed changed part way through (step_note). `other_samples_ms`: the other
     mode's frames (the note looks at whole rounds)."""
-    stats = summarize(raw["samples_ms"])
-    cost = ratio_summary(raw["ratios"])
-    relative = ratio_summary(raw["calibration_ratios"])
-    return {"rounds": len(raw["ratios"]), "frames": stats["n"], "frame_ms": stats["median"],
+    stats = summarize(list(raw.samples_ms))
+    cost = ratio_summary(list(raw.ratios))
+    relative = ratio_summary(list(raw.calibration_ratios))
+    return {"rounds": len(raw.ratios), "frames": stats["n"], "frame_ms": stats["median"],
             "frame_ms_p10": stats["p10"], "frame_ms_p90": stats["p90"], "frame_ms_iqr": stats["iqr"],
             "frame_ms_ci_low": stats["ci_low"], "frame_ms_ci_high": stats["ci_high"],
-            **gpu_columns(raw["gpu_ns"], stats["median"], gpu_note),
+            **gpu_columns(list(raw.gpu_ns), stats["median"], gpu_note),
             "cost_ratio": cost["ratio"], "cost_ratio_ci_low": cost["ci_low"], "cost_ratio_ci_high": cost["ci_high"],
             "frame_per_calibration": relative["ratio"], "frame_per_calibration_ci_low": relative["ci_low"],
             "frame_per_calibration_ci_high": relative["ci_high"],
-            "calibration_ms": float(np.median(raw["calibration_samples_ms"])) if raw["calibration_samples_ms"]
-            else float("nan"), "precision": relative_halfwidth(raw["ratios"]),
-            "timing_note": step_note([raw["samples_ms"], other_samples_ms, raw["calibration_samples_ms"]], batch)}
+            "calibration_ms": float(np.median(raw.calibration_samples_ms)) if raw.calibration_samples_ms
+            else float("nan"), "precision": relative_halfwidth(list(raw.ratios)),
+            "timing_note": step_note([list(raw.samples_ms), list(other_samples_ms), list(raw.calibration_samples_ms)],
+                                     batch)}
 
 
 def gpu_columns(gpu_ns, frame_ms: float, note: str) -> dict:
@@ -90,15 +113,13 @@ def step_note(frames_ms: list, batch: int) -> str:
             f"{half} ({100 * (b / a - 1):+.0f}%); the per-round ratios are drift-free, the frame times mix both")
 
 
-def pooled(rows: list[dict], timing: Interleaved, gpu_note: str) -> list[dict]:
-    """The case's two rows (vertex, fragment) with `timing`'s rounds appended to their raw lists and their
+def pooled(rows: list[CaseRow], timing: Interleaved, gpu_note: str) -> list[CaseRow]:
+    """The case's two typed rows (vertex, fragment) with `timing`'s rounds appended to their raw lists and their
     columns computed again; rounds_raced counts the appended rounds."""
-    raws = []
-    for index, row in enumerate(rows):
-        more = raw_lists(timing, index)
-        raws.append({k: list(row.get(k) or []) + more[k] for k in RAW})
+    raws = [Raw(*(getattr(row.timing, k) for k in RAW)) + raw_lists(timing, index) for index, row in enumerate(rows)]
     out = []
     for index, row in enumerate(rows):
-        cols = columns(raws[index], row["batch"], gpu_note, raws[1 - index]["samples_ms"])
-        out.append({**row, **raws[index], **cols, "rounds_raced": row.get("rounds_raced", 0) + len(timing.rounds)})
+        cols = columns(raws[index], row.timing.batch, gpu_note, raws[1 - index].samples_ms)
+        raced = (row.timing.rounds_raced or 0) + len(timing.rounds)
+        out.append(replace(row, timing=replace(row.timing, **vars(raws[index]), **cols, rounds_raced=raced)))
     return out
