@@ -75,6 +75,8 @@ def register(sub) -> None:
     register_batches(sub)
     register_report(sub)
     register_gate(sub)
+    from .compare import register_compare
+    register_compare(sub)
 
 
 def cmd_run(args) -> int:
@@ -228,6 +230,9 @@ def cmd_gate(args) -> int:
     print(summary_line(result))
     print(f"wrote {args.current / 'gate.md'} and {args.current / 'gate.json'} (`shadebench report {args.current}` "
           "adds the verdict to the report)")
+    if args.html:
+        from .compare import gate_page
+        print(f"wrote {gate_page(args.baseline, args.current, result.header['tolerances'])}")
     return 1 if result.verdict == "fail" else 0
 
 
@@ -294,6 +299,8 @@ def register_gate(sub) -> None:
                    metavar="FRACTION", help=f"relative slow-down allowed beyond noise (default {DEFAULT_TIME_TOLERANCE})")
     p.add_argument("--ssim-tolerance", type=fraction("--ssim-tolerance"), default=DEFAULT_SSIM_TOLERANCE,
                    metavar="DELTA", help=f"absolute drop in SSIM (or rise in FLIP) allowed (default {DEFAULT_SSIM_TOLERANCE})")
+    p.add_argument("--html", action="store_true",
+                   help="also write DIR/compare.html: the baseline and the run side by side (`shadebench compare`)")
     p.set_defaults(func=cmd_gate)
 
     p = sub.add_parser("baseline", help="write a baseline file from a finished run",

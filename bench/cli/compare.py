@@ -1,0 +1,92 @@
+"""`shadebench compare OLD NEW --out compare.html`, and the page `shadebench gate --html` writes: the gate's
+checks (bench.gate.compare) of two runs, or of a baseline and a run, on one page (reports.compare)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .args import absolute, fraction, output_file
+
+COMPARE_PAGE = "compare.html"
+
+
+def read_side(path: Path, *, run_only: bool = False):
+    """One side of a comparison: a run folder (its results, with its pictures) or a baseline file."""
+    from reports.compare import Side
+    from reports.schema import GATE_FIELDS, read_results
+
+    from ..errors import BenchError
+    from ..gate import read_baseline
+    if path.is_file() and path.name != "results.json":
+        if run_only:
+            raise BenchError(f"{path}: NEW must be a run folder (written by `shadebench run`), not a file")
+        return Side(str(path), read_baseline(path), None)
+    folder = path.parent if path.name == "results.json" else path
+    return Side(str(path), read_results(folder, GATE_FIELDS), folder)
+
+
+def _comparable(old, new, across_machines: bool) -> str | None:
+    """Refuse (BenchError) two sides whose machine or renderer differ unless `across_machines`, and, always, two
+    sides the gate would not hold against each other for another reason (model, scene, reference, framing,
+    calibration); returns the machine difference allowed, if any."""
+    from reports.compare import machine_difference
+
+    from ..errors import BenchError
+    from ..gate import check_comparable
+    differs = machine_difference(old.doc, new.doc)
+    if differs and not across_machines:
+        raise BenchError(f"{old.name} and {new.name} were measured on different machines or renderers: {differs}; "
+                         "times from two machines do not compare (pass --across-machines to see them anyway)")
+    same_machine = {**new.doc, "environment": {**new.environment, **{k: old.environment.get(k) for k in
+                                                                     ("gl_renderer", "lp_num_threads")}}}
+    check_comparable(old.doc, same_machine if differs else new.doc, old.name, new.name)
+    return differs
+
+
+def write_page(old, new, out: Path, *, tolerances: dict, across_machines: bool = False) -> Path:
+    """The comparison page of two sides (read_side) at `out`, with the gate's checks at `tolerances`."""
+    from reports.compare import Verdicts, build_page
+
+    from ..gate import check_rounds, compare
+    for side in (old, new):
+        check_rounds(side.rows, side.name)
+    across = _comparable(old, new, across_machines)
+    checks, notes = compare(old.doc, new.doc, time_tolerance=tolerances["time"], ssim_tolerance=tolerances["ssim"])
+    verdicts = Verdicts([c.__dict__ for c in checks], notes, dict(tolerances))
+    return build_page(old, new, verdicts, out, across=across)
+
+
+def cmd_compare(args) -> int:
+    old, new = read_side(args.old), read_side(args.new, run_only=True)
+    tolerances = {"time": args.time_tolerance, "ssim": args.ssim_tolerance}
+    page = write_page(old, new, args.out, tolerances=tolerances, across_machines=args.across_machines)
+    print(f"wrote {page}: {args.new} against {args.old}")
+    return 0
+
+
+def gate_page(baseline: Path, current: Path, tolerances: dict) -> Path:
+    """`shadebench gate --html`: the comparison page of the baseline and the run, beside DIR/gate.json (the gate
+    has already refused another renderer; a baseline from another CPU is shown, with the difference named)."""
+    return write_page(read_side(baseline), read_side(current, run_only=True), current / COMPARE_PAGE,
+                      tolerances=tolerances, across_machines=True)
+
+
+def register_compare(sub) -> None:
+    from ..gate import DEFAULT_SSIM_TOLERANCE, DEFAULT_TIME_TOLERANCE
+    p = sub.add_parser("compare", help="a page comparing two runs (or a baseline and a run): answers, times, pictures",
+                       description="Write one self-contained HTML page comparing OLD (a run folder or a baseline "
+                                   "file) with NEW (a run folder): the answer of each side by side with what "
+                                   "changed; per case the cost ratio and frame time of each with the gate's verdict "
+                                   "on their ratio (slower or faster only when the 95%% interval lies wholly beyond "
+                                   "the tolerance, else same within noise); the pictures of the cases whose "
+                                   "accuracy changed, with their difference map. Runs of another machine or "
+                                   "renderer are refused unless --across-machines.")
+    p.add_argument("old", type=absolute, metavar="OLD", help="run folder or baseline file (bench/baselines/NAME.json)")
+    p.add_argument("new", type=absolute, metavar="NEW", help="run folder")
+    p.add_argument("--out", type=output_file("--out"), required=True, metavar="FILE", help="HTML file to write")
+    p.add_argument("--across-machines", action="store_true",
+                   help="compare runs of different machines or renderers (their times mix two machines' speeds)")
+    p.add_argument("--time-tolerance", type=fraction("--time-tolerance"), default=DEFAULT_TIME_TOLERANCE,
+                   metavar="FRACTION", help=f"as the gate's (default {DEFAULT_TIME_TOLERANCE})")
+    p.add_argument("--ssim-tolerance", type=fraction("--ssim-tolerance"), default=DEFAULT_SSIM_TOLERANCE,
+                   metavar="DELTA", help=f"as the gate's (default {DEFAULT_SSIM_TOLERANCE})")
+    p.set_defaults(func=cmd_compare)
