@@ -230,9 +230,9 @@ def _cases(doc: dict) -> dict:
 
 
 def _label(key, rows: dict) -> str:
-    case = dict(zip(CASE, key))
-    name = next(iter(rows.values())).view_name or f"view {case['view']}"
-    return f"{case['lod']} {case['sampling']} {name} {case['width']}x{case['height']}"
+    """The case's name in the checks (reports.compare.case_label: the comparison page finds its cases by it)."""
+    from reports.compare import case_label
+    return case_label(next(iter(rows.values())))
 
 
 def compare(baseline: dict, current: dict, *, time_tolerance=DEFAULT_TIME_TOLERANCE,
