@@ -14,7 +14,7 @@ import pytest
 from bench.cli import main
 from bench.store import COLUMNS, SCHEMA_VERSION, read_results
 
-SMALL = ["--model", "builtin:sphere:16", "--lods", "0.25,1,4", "--sizes", "96x64", "--rounds", "40",
+SMALL = ["--model", "builtin:sphere:16", "--levels", "0.25,1,4", "--sizes", "96x64", "--rounds", "40",
          "--budget", "0.001", "--samples", "1,ssaa4", "--no-report"]
 ACCURACY = ["triangles", "ssim_pair", "ssim_highlight_shading", "ssim_highlight_geometry", "ssim_highlight_sampling",
             "ssim_ref", "ssim_highlight_ref", "flip_ref"]
@@ -95,7 +95,7 @@ def test_bad_run_input_is_one_line(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_quick_run_with_ablation(tmp_path):
-    assert main(["run", "--quick", "--out", str(tmp_path), "--ablate", "--no-report", "--frames", "6",
+    assert main(["run", "--quick", "--out", str(tmp_path), "--ablate", "--no-report", "--rounds", "6",
                  "--budget", "0.001"]) == 0
     doc = read_results(tmp_path)
     assert len(doc["rows"]) == 3 * 2 * 3 * 2  # levels x samplings (1, ssaa4) x views x modes
@@ -108,7 +108,7 @@ def test_quick_run_with_ablation(tmp_path):
     assert frag["original"] > frag["25%"] > frag["5%"]
 
 
-TINY = ["--model", "builtin:sphere:8", "--lods", "1", "--sizes", "96x64", "--frames", "2", "--budget", "0.001",
+TINY = ["--model", "builtin:sphere:8", "--levels", "1", "--sizes", "96x64", "--rounds", "2", "--budget", "0.001",
         "--samples", "1", "--no-report"]
 
 
@@ -119,7 +119,7 @@ def test_a_folder_holding_a_run_is_refused_replaced_with_force_and_resumed_only_
     assert main(["run", *TINY, "--out", out]) == 2
     assert "already holds a run; --resume finishes it, --force replaces it" in capsys.readouterr().err
     for change, what in ((["--model", "builtin:torus:8"], "model, model_hash"), (["--method", "pymeshlab"], "method"),
-                         (["--frames", "3"], "timing_plan")):
+                         (["--rounds", "3"], "timing_plan")):
         assert main(["run", *TINY, *change, "--out", out, "--resume"]) == 2
         assert f"--resume of a different run: {what}" in capsys.readouterr().err
     assert main(["run", *TINY, "--out", out, "--resume"]) == 0
@@ -141,7 +141,7 @@ def test_a_second_run_into_a_locked_folder_refuses(tmp_path, capsys):
 
 
 def test_repeated_sizes_and_levels_run_once_with_a_warning(tmp_path, capsys):
-    argv = ["run", *TINY, "--sizes", "96x64,96x64", "--lods", "100%,1", "--out", str(tmp_path / "o")]
+    argv = ["run", *TINY, "--sizes", "96x64,96x64", "--levels", "100%,1", "--out", str(tmp_path / "o")]
     assert main(argv) == 0
     err = capsys.readouterr().err
     assert "size 96x64 given more than once" in err and "a level given more than once" in err
@@ -149,7 +149,7 @@ def test_repeated_sizes_and_levels_run_once_with_a_warning(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--lods", "inf"], "--lod takes a level"), (["--frames", "0"], "--rounds takes a finite number > 0"),
+    (["--levels", "inf"], "--lod takes a level"), (["--rounds", "0"], "--rounds takes a finite number > 0"),
     (["--budget", "nan"], "--budget takes a finite number > 0"),
     (["--precision", "-1"], "--precision takes a finite number > 0"), (["--samples", "ssaa8"], "k\\*k samples"),
 ])

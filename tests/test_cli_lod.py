@@ -7,7 +7,7 @@ from bench.cli import main
 
 
 def test_lod_prints_the_ladder(capsys):
-    assert main(["lod", "--model", "builtin:sphere", "--targets", "0.25,1,4"]) == 0
+    assert main(["lod", "--model", "builtin:sphere", "--levels", "0.25,1,4"]) == 0
     out = capsys.readouterr().out
     assert "builtin:sphere: 16128 triangles" in out
     assert out.splitlines()[1].split() == ["level", "method", "requested", "triangles", "vertices", "off",
@@ -21,7 +21,7 @@ def test_lod_prints_the_ladder(capsys):
 def test_lod_shows_parts_that_fell_back_and_the_note(capsys, monkeypatch):
     from meshes import lod
     monkeypatch.setitem(lod._DECIMATE, "fast-simplification", lambda p, t, target: (p, t))  # stalls
-    assert main(["lod", "--model", "builtin:sphere", "--targets", "0.25", "--method", "fast-simplification",
+    assert main(["lod", "--model", "builtin:sphere", "--levels", "0.25", "--method", "fast-simplification",
                  "--no-cache"]) == 0
     out = capsys.readouterr().out
     row = out.splitlines()[2].split()
@@ -32,7 +32,7 @@ def test_lod_shows_parts_that_fell_back_and_the_note(capsys, monkeypatch):
 def test_lod_without_fallback_labels_a_stalled_level_by_what_it_reached(capsys, monkeypatch):
     from meshes import lod
     monkeypatch.setitem(lod._DECIMATE, "meshoptimizer", lambda p, t, target: (p, t))
-    assert main(["lod", "--model", "builtin:sphere", "--targets", "0.25", "--no-fallback", "--no-cache"]) == 0
+    assert main(["lod", "--model", "builtin:sphere", "--levels", "0.25", "--no-fallback", "--no-cache"]) == 0
     out = capsys.readouterr().out
     row = out.splitlines()[2].split()
     assert row[0] == "100%" and row[2:4] == ["4032", "16128"] and row[-1] == "-"
@@ -41,7 +41,7 @@ def test_lod_without_fallback_labels_a_stalled_level_by_what_it_reached(capsys, 
 
 @pytest.mark.parametrize("argv, message", [
     (["lod", "--model", "missing.zip"], "missing.zip: no such file or folder"),
-    (["lod", "--model", "builtin:sphere", "--targets", "3"], "give 4, 16 or 64"),
+    (["lod", "--model", "builtin:sphere", "--levels", "3"], "give 4, 16 or 64"),
     (["fetch", "no-such-model"], "unknown model 'no-such-model' to fetch"),
 ])
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, message):
@@ -61,7 +61,7 @@ def test_bad_part_file_through_the_cli(tmp_path, capsys):
 @pytest.mark.slow
 def test_nissan_ladder_from_2_to_400_percent(nissan_zip, capsys):
     assert main(["lod", "--model", str(nissan_zip), "--method", "pymeshlab",
-                 "--targets", "0.02,0.05,0.15,0.4,1,4"]) == 0
+                 "--levels", "0.02,0.05,0.15,0.4,1,4"]) == 0
     rows = [line.split() for line in capsys.readouterr().out.splitlines()[2:8]]
     assert [r[0] for r in rows] == ["2%", "5%", "15%", "40%", "original", "x4"]
     for r in rows:
@@ -112,3 +112,27 @@ def test_anything_else_is_a_bug_with_its_traceback_and_exit_1(monkeypatch, capsy
     assert err.rstrip().splitlines()[-1].startswith("shadebench: this is a bug in shadebench, not in your input; "
                                                    "please report it to the shadebench repository's issue tracker")
     assert "shadebench: error:" not in err
+
+
+@pytest.mark.parametrize("argv, dest, value", [
+    (["lod", "--targets", "0.25,1"], "levels", (0.25, 1.0)),
+    (["run", "--lods", "5%,x4"], "levels", (0.05, 4.0)),
+    (["run", "--frame", "all"], "framing", "all"),
+    (["run", "--frames", "7"], "rounds", 7),
+])
+def test_old_spellings_still_work_for_a_release_and_name_the_new_one(argv, dest, value):
+    """The options renamed for one word per concept (levels are --levels, accuracy targets --targets, the views'
+    framing --framing, rounds --rounds): the old spelling sets the new option, with a warning naming it."""
+    from bench.cli import build_parser
+    old = argv[1]
+    new = {"levels": "--levels", "framing": "--framing", "rounds": "--rounds"}[dest]
+    with pytest.warns(FutureWarning, match=f"^{old} is now {new}; the old spelling goes in the next release$"):
+        args = build_parser().parse_args(argv)
+    assert getattr(args, dest) == value
+    assert old not in build_parser().format_help() + str(build_parser()._subparsers)  # hidden from the help
+
+
+def test_an_old_spelling_prints_one_warning_line(capsys):
+    assert main(["lod", "--model", "builtin:sphere", "--targets", "0.25,1"]) == 0
+    assert "shadebench: warning: --targets is now --levels; the old spelling goes in the next release\n" in \
+        capsys.readouterr().err

@@ -117,7 +117,7 @@ def test_a_step_inside_a_case_is_a_timing_note_and_the_ratios_stand():
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("step") / "out"
-    assert main(["run", "--model", "builtin:sphere:12", "--out", str(out), "--lods", "0.25,1", "--sizes", "48x32",
+    assert main(["run", "--model", "builtin:sphere:12", "--out", str(out), "--levels", "0.25,1", "--sizes", "48x32",
                  "--rounds", "6", "--budget", "0.001", "--total-budget", "0.001", "--samples", "1",
                  "--no-report", "--quiet"]) == 0
     return out

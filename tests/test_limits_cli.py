@@ -21,7 +21,7 @@ from reports.schema import read_results, render_name
 
 REPO = Path(__file__).resolve().parents[1]
 #: The smallest sweep: 224 triangles, two levels, one sampling, 48x32, the fewest rounds the gate takes.
-TINY = ["--model", "builtin:sphere:8", "--lods", "0.25,1", "--sizes", "48x32", "--samples", "1", "--rounds", "6",
+TINY = ["--model", "builtin:sphere:8", "--levels", "0.25,1", "--sizes", "48x32", "--samples", "1", "--rounds", "6",
         "--budget", "0.001", "--total-budget", "0.001"]
 SUITE = '[suite]\nsizes = [[48, 32]]\nsamples = ["1"]\nlevels = [1.0]\n[[model]]\nsource = "builtin:sphere:8"\n'
 
@@ -122,12 +122,12 @@ def test_a_suite_file_and_its_paths_are_absolute_from_any_folder(tmp_path, monke
 
 # Family 4: one line for every bad argument ----------------------------------------------------------------------
 BAD_ARGUMENTS = [
-    (["lod", "--targets", "inf"], r"argument --targets: --targets 'inf': --lod takes a level .* got 'inf'$"),
-    (["lod", "--targets", ""], r"argument --targets: --targets takes comma-separated levels .*; got ''$"),
-    (["lod", "--targets", "1099511627776"], r"at most x4096\); got '1099511627776'$"),
-    (["run", "--lods", ""], r"argument --lods: --lods takes comma-separated levels .*; got ''$"),
-    (["run", "--lods", ","], r"argument --lods: --lods takes comma-separated levels .*; got ','$"),
-    (["run", "--lods", "1048576"], r"argument --lods: --lods '1048576': --lod takes a level .*at most x4096"),
+    (["lod", "--levels", "inf"], r"argument --levels: --levels 'inf': --lod takes a level .* got 'inf'$"),
+    (["lod", "--levels", ""], r"argument --levels: --levels takes comma-separated levels .*; got ''$"),
+    (["lod", "--levels", "1099511627776"], r"at most x4096\); got '1099511627776'$"),
+    (["run", "--levels", ""], r"argument --levels: --levels takes comma-separated levels .*; got ''$"),
+    (["run", "--levels", ","], r"argument --levels: --levels takes comma-separated levels .*; got ','$"),
+    (["run", "--levels", "1048576"], r"argument --levels: --levels '1048576': --lod takes a level .*at most x4096"),
     (["run", "--sizes", ""], r"argument --sizes: --sizes takes comma-separated WIDTHxHEIGHT .*; got ''$"),
     (["run", "--batch", "100000"], r"argument --batch: --batch takes at most 1,024, got '100000'$"),
     (["run", "--rounds", "1" + "0" * 400], r"--rounds takes at most 10,000, got '1000+'\.\.\. \(401 characters\)$"),

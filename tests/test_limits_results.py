@@ -48,7 +48,7 @@ def run(tmp_path_factory):
     """A small finished run (the brief's) and a baseline of it."""
     root = tmp_path_factory.mktemp("limits-results")
     out = root / "run"
-    code, err = cli(["run", "--model", "builtin:sphere:8", "--lods", "0.25,1", "--sizes", "48x32", *SMALL,
+    code, err = cli(["run", "--model", "builtin:sphere:8", "--levels", "0.25,1", "--sizes", "48x32", *SMALL,
                      "--no-report", "--out", out])
     assert code == 0, err
     code, err = cli(["baseline", "--from", out, "--out", root / "baseline.json"])
@@ -307,7 +307,7 @@ def regions_run(tmp_path_factory):
     scene.write_text('background = [0.0, 0.0, 0.0]\n[regions]\n"a b" = ["*red*"]\n"a_b" = ["*blue*"]\n'
                      f'"x.y" = ["*blue*"]\n"x y" = ["*red*"]\n"{HOSTILE}" = ["*red*"]\n')
     out = root / "out"
-    code, err = cli(["run", "--model", _parts_model(root), "--scene", scene, "--lods", "1", "--sizes", "96x64",
+    code, err = cli(["run", "--model", _parts_model(root), "--scene", scene, "--levels", "1", "--sizes", "96x64",
                      *SMALL, "--out", out])
     assert code == 0, err
     return out

@@ -12,7 +12,7 @@ from bench.cli import main
 from reports.schema import SCHEMA_VERSION, read_results, render_name
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-SMALL = ["--lods", "0.25,1,4", "--sizes", "96x64", "--frames", "2", "--budget", "0.001", "--samples", "1"]
+SMALL = ["--levels", "0.25,1,4", "--sizes", "96x64", "--rounds", "2", "--budget", "0.001", "--samples", "1"]
 
 
 @pytest.fixture(scope="module")

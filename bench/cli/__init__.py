@@ -43,7 +43,7 @@ def cmd_lod(args) -> int:
 
     import meshes
     model = meshes.load(args.model)
-    levels = meshes.lod_ladder(model, args.targets, method=args.method, fallback=not args.no_fallback,
+    levels = meshes.lod_ladder(model, args.levels, method=args.method, fallback=not args.no_fallback,
                                subdivision=args.subdivision, use_cache=not args.no_cache,
                                progress=progress.callback("level"))
     table = pd.DataFrame([{
@@ -66,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     from meshes.lod import DECIMATORS, DEFAULT_METHOD, DEFAULT_TARGETS, FALLBACK, SUBDIVIDERS
 
     from ..values import MAX_LEVEL
-    from .args import absolute, level_list, model_source
+    from .args import absolute, level_list, model_source, renamed
     parser = argparse.ArgumentParser(
         prog="shadebench", description="What does shading accuracy cost? Per-vertex against per-fragment lighting "
                                        "across a ladder of mesh resolutions.")
@@ -88,10 +88,11 @@ def build_parser() -> argparse.ArgumentParser:
                                    "and the parts that fell back to another method.")
     p.add_argument("--model", type=model_source, default="builtin:car",
                    help="model: a .zip/folder/.json of parts, OBJ/PLY/STL/glTF, nissan-gtr, builtin:car (default)")
-    p.add_argument("--targets", type=level_list("--targets"), default=tuple(DEFAULT_TARGETS),
+    p.add_argument("--levels", type=level_list("--levels"), default=tuple(DEFAULT_TARGETS),
                    help="comma-separated fractions of the original triangle count (or labels: 2%%, original, "
                         f"x4); above 1 powers of 4, at most x{MAX_LEVEL:g} "
                         f"(default {','.join(f'{t:g}' for t in DEFAULT_TARGETS)})")
+    renamed(p, "--targets", "--levels")  # --targets are accuracy targets (run); levels are --levels everywhere
     p.add_argument("--method", choices=DECIMATORS, default=DEFAULT_METHOD,
                    help=f"decimation backend (default {DEFAULT_METHOD})")
     p.add_argument("--no-fallback", action="store_true",

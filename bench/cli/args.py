@@ -7,9 +7,32 @@ import argparse
 import math
 import os
 import tempfile
+import warnings
 from pathlib import Path
 
 from ..values import parse_lod, parse_size, shown
+
+
+class _Renamed(argparse.Action):
+    """An option's old spelling, kept for one release: it sets the new option's value and warns, naming the new
+    spelling."""
+
+    def __init__(self, option_strings, dest, *, new: str, **kwargs):
+        super().__init__(option_strings, dest, **kwargs)
+        self.new = new
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        warnings.warn(f"{option_string} is now {self.new}; the old spelling goes in the next release",
+                      FutureWarning, stacklevel=2)
+        setattr(namespace, self.dest, values)
+
+
+def renamed(p: argparse.ArgumentParser, old: str, new: str) -> None:
+    """Add `old` to parser `p` as the old spelling of its option `new` (added before): the same type and
+    destination, hidden from the help, a warning when used."""
+    action = next(a for a in p._actions if new in a.option_strings)
+    p.add_argument(old, dest=action.dest, type=action.type, choices=action.choices, action=_Renamed, new=new,
+                   metavar=action.metavar, help=argparse.SUPPRESS)
 
 def absolute(text: str) -> Path:
     """A path as the user gave it, made absolute where it enters (a relative one from the working folder): every
@@ -102,9 +125,9 @@ def sizes(text: str) -> list[tuple[int, int]]:
 
 def samplings(text: str) -> tuple[str, ...]:
     from shading import ShadingError
-    from shading.sampling import parsesamplings
+    from shading.sampling import parse_samplings
     try:
-        return tuple(s.name for s in parsesamplings(t for t in text.split(",") if t.strip()))
+        return tuple(s.name for s in parse_samplings(t for t in text.split(",") if t.strip()))
     except ShadingError as e:
         raise argparse.ArgumentTypeError(str(e)) from None
 
