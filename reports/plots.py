@@ -3,6 +3,7 @@ zoom, text kept as text); the suite report's are PNG bytes (_png). The same colo
 from __future__ import annotations
 
 import io
+import re
 
 import numpy as np
 import pandas as pd
@@ -38,10 +39,14 @@ def _svg(fig, layout: bool = True) -> str:
     if layout:
         fig.tight_layout()
     with plt.rc_context({"svg.fonttype": "none"}):
-        fig.savefig(buffer, format="svg", bbox_inches="tight")
+        fig.savefig(buffer, format="svg", bbox_inches="tight",
+                    metadata={"Creator": None, "Date": None, "Format": None, "Type": None})
     plt.close(fig)
     text = buffer.getvalue()
     text = text[text.index("<svg"):]
+    # Inline in HTML, the parser gives <svg> its namespace (and xlink:href its own): no declarations, so the
+    # page names no address at all.
+    text = re.sub(r'\s+xmlns(:xlink)?="[^"]*"', "", text, count=2)
     return text.replace("<svg ", '<svg style="max-width: 100%; height: auto" ', 1)
 
 
