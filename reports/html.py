@@ -96,8 +96,8 @@ def _trio_of(folder: Path, found: tuple, accuracy, side: int, **where) -> dict |
     """pictures.trio of the case `found` (_strongest), with the two modes' accuracy for its caption."""
     _, vertex, fragment = found
     w, h = vertex.size
-    trio = pictures.trio(folder / "renders", view=int(vertex.view), width=w, height=h, lod=vertex.lod,
-                         sampling=vertex.sampling, window_side=side, **where)
+    shot = pictures.Shot(int(vertex.view), w, h, vertex.lod, vertex.sampling)
+    trio = pictures.trio(folder / "renders", shot, side, **where)
     return None if trio is None else {**trio, "view_name": vertex.view_name, "vertex_accuracy": accuracy(vertex),
                                       "fragment_accuracy": accuracy(fragment)}
 

@@ -194,19 +194,33 @@ def colour_bar(vmax: float, label: str = "1 \u2212 SSIM against the reference") 
     return _svg(fig)
 
 
-def trio(renders: Path, *, view: int, width: int, height: int, lod: str, sampling: str, window_side: int,
-         center=None, region_mask: np.ndarray | None = None) -> dict | None:
-    """Reference, per-vertex and per-fragment (level `lod`, `sampling`) of one view, cropped to one window and
-    enlarged, the highlight mask (or `region_mask`) outlined; below them each mode's 1 - SSIM map against the
-    reference, on one scale, with the colour bar. The window is centred on `center`, else where per-vertex's
-    error is largest inside the outline. None where a picture is missing."""
-    def path(kind, **kw):
-        return renders / render_name(kind, view=view, width=width, height=height, **kw)
-    ref = picture(path("reference"))
-    modes = {m: picture(path(m, lod=lod, sampling=sampling)) for m in ("vertex", "fragment")}
+@dataclass(frozen=True)
+class Shot:
+    """The pictures of one case under renders/: its view, size, level and sampling."""
+
+    view: int
+    width: int
+    height: int
+    lod: str
+    sampling: str
+
+    def path(self, renders: Path, kind: str) -> Path:
+        """renders/ file of `kind`: 'vertex' or 'fragment' (this level and sampling), 'reference', 'highlights'."""
+        where = {"lod": self.lod, "sampling": self.sampling} if kind in ("vertex", "fragment", "diff") else {}
+        return renders / render_name(kind, view=self.view, width=self.width, height=self.height, **where)
+
+
+def trio(renders: Path, shot: Shot, window_side: int, *, center=None,
+         region_mask: np.ndarray | None = None) -> dict | None:
+    """Reference, per-vertex and per-fragment of one case (`shot`), cropped to one window and enlarged, the
+    highlight mask (or `region_mask`) outlined; below them each mode's 1 - SSIM map against the reference, on one
+    scale, with the colour bar. The window is centred on `center`, else where per-vertex's error most exceeds
+    per-fragment's inside the outline. None where a picture is missing."""
+    ref = picture(shot.path(renders, "reference"))
+    modes = {m: picture(shot.path(renders, m)) for m in ("vertex", "fragment")}
     if ref is None or any(p is None or p.shape != ref.shape for p in modes.values()):
         return None
-    outline = region_mask if region_mask is not None else mask(path("highlights"))
+    outline = region_mask if region_mask is not None else mask(shot.path(renders, "highlights"))
     if outline is not None and outline.shape != ref.shape[:2]:
         outline = None
     maps = {m: error_map(p, ref) for m, p in modes.items()}
@@ -220,7 +234,7 @@ def trio(renders: Path, *, view: int, width: int, height: int, lod: str, samplin
            **{m: data_uri(encode_png(win.outlined(p, outline))) for m, p in modes.items()},
            **{f"{m}_map": data_uri(encode_png(win.outlined(heat(e, vmax), outline, MAP_OUTLINE)))
               for m, e in maps.items()},
-           "colour_bar": colour_bar(vmax), "vmax": vmax, "view": view, "lod": lod, "sampling": sampling,
+           "colour_bar": colour_bar(vmax), "vmax": vmax, "view": shot.view, "lod": shot.lod, "sampling": shot.sampling,
            "window": win, "crop_px": win.side * win.zoom}
     inside = outline if outline is not None and outline.any() else np.ones(ref.shape[:2], dtype=bool)
     out.update({f"{m}_error": float(np.mean(e[inside])) for m, e in maps.items()})
