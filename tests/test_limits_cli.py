@@ -117,7 +117,7 @@ def test_a_suite_file_and_its_paths_are_absolute_from_any_folder(tmp_path, monke
     assert suite.path == tmp_path / "suite.toml"
     (first,) = plan_slices(suite, tmp_path / "out")
     task = _task(suite, first, "run", tmp_path / "cache")
-    assert Path(task["folder"]).is_absolute() and task["scene"] == str(tmp_path / "scenes" / "small.toml")
+    assert Path(task["folder"]).is_absolute() and task["config"].scene == tmp_path / "scenes" / "small.toml"
 
 
 # Family 4: one line for every bad argument ----------------------------------------------------------------------

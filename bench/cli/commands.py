@@ -80,14 +80,15 @@ def register(sub) -> None:
 
 
 def cmd_run(args) -> int:
-    from ..sweep import RunConfig, run_sweep
+    from ..sweep import DEFAULT_PLAN, QUICK_PLAN, RunConfig, run_sweep
+    plan = timing_plan(QUICK_PLAN if args.quick else DEFAULT_PLAN, precision=args.precision, budget=args.budget,
+                       batch=args.batch, rounds=args.rounds)
     options = dict(model=args.model, scene=args.scene, out=args.out, sizes=args.sizes, lods=args.levels,
-                   method=args.method, resume=args.resume, force=args.force, frame=args.framing, ablate=args.ablate,
-                   samplings=args.samples, targets=args.targets, total_budget=args.total_budget)
+                   method=args.method, resume=args.resume, force=args.force, framing=args.framing,
+                   ablate=args.ablate, samplings=args.samples, targets=args.targets, total_budget=args.total_budget,
+                   plan=plan)
     config = RunConfig.quick(**options) if args.quick else RunConfig(**{k: v for k, v in options.items()
                                                                         if v is not None})
-    config.plan = timing_plan(config.plan, precision=args.precision, budget=args.budget, batch=args.batch,
-                              rounds=args.rounds)
     start = time.perf_counter()
     folder = run_sweep(config, log=(lambda message: None) if args.quiet else print)
     if args.batch is not None:

@@ -18,12 +18,15 @@ from .tasks import build_ladder, run_slice
 
 
 def _task(suite: Suite, s: Slice, run: str, cache: Path) -> dict:
-    """What a slice task needs, all plain values (paths absolute: workers run elsewhere)."""
+    """What a slice task needs (paths absolute: workers run elsewhere): the slice's RunConfig as it is (the worker
+    sets its out folder and row tags), and the run, slice, model, folder and cache it belongs to."""
+    from ..sweep import RunConfig
     m = s.model
-    return {"run": run, "slice": s.name, "model": m.name, "source": m.source, "folder": str(s.folder),
-            "scene": str(m.scene_path) if m.scene_path else None, "size": list(s.size), "sampling": s.sampling,
-            "levels": list(suite.levels), "method": suite.method, "targets": list(suite.targets),
-            "plan": suite.plan, "frame": suite.frame, "cache": str(cache)}
+    config = RunConfig(model=m.source, scene=m.scene_path, out=s.folder, sizes=(tuple(s.size),), lods=suite.levels,
+                       method=suite.method, samplings=(s.sampling,), targets=suite.targets, plan=suite.plan,
+                       resume=True, framing=suite.frame)
+    return {"run": run, "slice": s.name, "model": m.name, "folder": str(s.folder), "cache": str(cache),
+            "config": config}
 
 
 def submit(client, suite: Suite, todo: list[Slice], run: str, cache: Path) -> tuple[dict, dict]:

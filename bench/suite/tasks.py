@@ -19,6 +19,7 @@ import time
 import traceback
 import uuid
 import warnings
+from dataclasses import replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -107,8 +108,9 @@ def build_ladder(task: dict) -> dict:
     started = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("default")
-        model = meshes.load(task["source"])
-        levels = meshes.lod_ladder(model, task["levels"], method=task["method"])
+        config = task["config"]
+        model = meshes.load(config.model)
+        levels = meshes.lod_ladder(model, config.lods, method=config.method)
     return {"model": task["model"], "model_name": model.name, "model_hash": model.content_hash, **worker_identity(),
             "levels": [{"lod": lv.label, "triangles": lv.achieved_triangles} for lv in levels],
             "seconds": time.perf_counter() - started, "warnings": _messages(caught)}
@@ -144,14 +146,9 @@ def run_slice(task: dict, ladder: dict) -> dict:
 
 
 def _sweep(task: dict, out: Path, tags: dict, gl) -> None:
-    """run_sweep of the slice into `out`, resuming; every row tagged with its worker and machine."""
-    from ..sweep import RunConfig, run_sweep
-    config = RunConfig(model=task["source"], scene=Path(task["scene"]) if task["scene"] else None, out=out,
-                       sizes=[tuple(task["size"])], lods=tuple(task["levels"]), method=task["method"],
-                       samplings=(task["sampling"],), targets=tuple(task["targets"]),
-                       plan=task["plan"], resume=True, frame=task["frame"],
-                       row_tags=tags)
-    run_sweep(config, gl=gl)
+    """run_sweep of the slice's RunConfig into `out`, resuming; every row tagged with its worker and machine."""
+    from ..sweep import run_sweep
+    run_sweep(replace(task["config"], out=out, row_tags=tuple(tags.items())), gl=gl)
 
 
 def _write_machine(out: Path, machine: dict) -> None:

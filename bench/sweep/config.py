@@ -2,15 +2,19 @@
 timing budget, the reference's supersampling."""
 from __future__ import annotations
 
+import json
+import math
 import re
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import Callable
 
-from meshes.lod import DEFAULT_METHOD, DEFAULT_TARGETS
+from meshes.lod import DECIMATORS, DEFAULT_METHOD, DEFAULT_TARGETS
 from reports import analysis
 from shading.sampling import DEFAULT_SAMPLINGS
 
+from ..errors import BenchError
 from ..timing import TimingPlan
 
 QUICK_LODS = (0.05, 0.25, 1.0)
@@ -34,26 +38,78 @@ CHECK_FACTOR = 8
 SOFTWARE_RENDERERS = re.compile(r"llvmpipe|softpipe|swrast|software", re.IGNORECASE)
 
 
-@dataclass
+#: What the camera may frame (meshes.framing): the bulk of the model, or every part.
+FRAMINGS = ("body", "all")
+#: The clock a RunConfig names in to_dict(): the only one that travels as text.
+_CLOCKS = {"time.perf_counter": time.perf_counter}
+
+
+@dataclass(frozen=True)
 class RunConfig:
+    """What a sweep is asked to run, checked when built (one BenchError naming the field, what was found and the
+    fix) and JSON-able (to_dict / from_dict). Sequences are kept as tuples: sizes as ((w, h), ...), row_tags as
+    ((name, value), ...) pairs (a dict is taken and kept as its pairs)."""
+
     model: str = "builtin:car"
     scene: Path | None = None
     out: Path = Path("out")
-    sizes: list | None = None           # [(w, h)], default: the scene's resolution
-    lods: tuple = DEFAULT_TARGETS
+    sizes: tuple[tuple[int, int], ...] | None = None   # default: the scene's resolution
+    lods: tuple[float, ...] = DEFAULT_TARGETS
     method: str = DEFAULT_METHOD
-    samplings: tuple = DEFAULT_SAMPLINGS
-    targets: tuple = analysis.TARGETS
-    plan: TimingPlan = field(default_factory=lambda: DEFAULT_PLAN)
+    samplings: tuple[str, ...] = DEFAULT_SAMPLINGS
+    targets: tuple[float, ...] = analysis.TARGETS
+    plan: TimingPlan = DEFAULT_PLAN
     total_budget: float | None = None   # seconds of timed frames for the run (None: TOTAL_PER_BUDGET x budget a case)
     reference_factor: int = REFERENCE_FACTOR   # the reference has reference_factor^2 shaded samples a pixel
     check_factor: int = CHECK_FACTOR           # the denser picture the reference is checked against; 0: none
     resume: bool = False
     force: bool = False                 # replace a run already in `out` (its files move aside)
-    frame: str = "body"                 # what the camera frames: "body" (meshes.framing) or "all" parts
+    framing: str = "body"               # what the camera frames: "body" (meshes.framing) or "all" parts
     ablate: bool = False
-    row_tags: dict = field(default_factory=dict)  # extra columns on every row (a suite's worker and host)
-    clock: object = time.perf_counter
+    row_tags: tuple[tuple[str, object], ...] = ()  # extra columns on every row (a suite's worker and host)
+    clock: Callable[[], float] = time.perf_counter
+
+    def __post_init__(self):
+        def keep(name, value):
+            object.__setattr__(self, name, value)
+        keep("scene", None if self.scene is None else Path(self.scene))
+        keep("out", Path(self.out))
+        if self.sizes is not None:
+            keep("sizes", tuple(_size(s) for s in _sequence("sizes", self.sizes, "--sizes 640x360")))
+            _nonempty("sizes", self.sizes, "give at least one WIDTHxHEIGHT (--sizes), or none for the scene's")
+        keep("lods", tuple(_number("lods", v, "give levels above 0 (--levels 0.05,1)", low=0.0) for v in
+                           _sequence("lods", self.lods, "--levels 0.05,1")))
+        _nonempty("lods", self.lods, "give at least one level (--levels 0.05,0.25,1)")
+        keep("samplings", tuple(_sequence("samplings", self.samplings, "--samples 1,ssaa4")))
+        _nonempty("samplings", self.samplings, "give at least one sampling (--samples 1,msaa4,ssaa4)")
+        if not all(isinstance(v, str) and v for v in self.samplings):
+            _refuse("samplings", self.samplings, "give sampling names (--samples 1,msaa4,ssaa4)")
+        keep("targets", tuple(_number("targets", v, "give highlight-SSIM targets in (0, 1] (--targets 0.9,0.95)",
+                                      low=0.0, high=1.0) for v in
+                              _sequence("targets", self.targets, "--targets 0.9,0.95")))
+        keep("row_tags", tuple(self.row_tags.items()) if isinstance(self.row_tags, dict) else
+             tuple(tuple(pair) for pair in self.row_tags))
+        if not all(len(pair) == 2 and isinstance(pair[0], str) for pair in self.row_tags):
+            _refuse("row_tags", self.row_tags, "give (name, value) pairs")
+        if not isinstance(self.model, str) or not self.model:
+            _refuse("model", self.model, "give a model source (--model builtin:car)")
+        if self.method not in DECIMATORS:
+            _refuse("method", self.method, f"choose one of {', '.join(DECIMATORS)} (--method)")
+        if not isinstance(self.plan, TimingPlan):
+            _refuse("plan", self.plan, "give a bench.timing.TimingPlan")
+        if self.total_budget is not None:
+            _number("total_budget", self.total_budget, "give a positive number of seconds (--total-budget)", low=0.0)
+        if not _integer(self.reference_factor) or self.reference_factor < 1:
+            _refuse("reference_factor", self.reference_factor, "give an integer of at least 4 (4x4 samples a pixel)")
+        if not _integer(self.check_factor) or self.check_factor < 0:
+            _refuse("check_factor", self.check_factor, "give an integer of at least 0 (0: no check)")
+        for name in ("resume", "force", "ablate"):
+            if not isinstance(getattr(self, name), bool):
+                _refuse(name, getattr(self, name), "give true or false")
+        if self.framing not in FRAMINGS:
+            _refuse("framing", self.framing, f"choose {' or '.join(FRAMINGS)} (--framing)")
+        if not callable(self.clock):
+            _refuse("clock", self.clock, "give a callable returning seconds (time.perf_counter)")
 
     @classmethod
     def quick(cls, **kwargs) -> "RunConfig":
@@ -61,3 +117,77 @@ class RunConfig:
                     total_budget=QUICK_TOTAL_BUDGET)
         base.update({k: v for k, v in kwargs.items() if v is not None})
         return cls(**base)
+
+    def to_dict(self) -> dict:
+        """Every field as JSON holds it (paths as text, tuples as lists, the timing plan as its fields, the clock
+        by name); from_dict reads it back. A clock other than time.perf_counter (a test's) does not travel."""
+        clock = next((name for name, c in _CLOCKS.items() if c is self.clock), None)
+        if clock is None:
+            raise BenchError(f"RunConfig.clock {self.clock!r} cannot be written: only {', '.join(_CLOCKS)} travels")
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out.update(scene=None if self.scene is None else str(self.scene), out=str(self.out), plan=asdict(self.plan),
+                   clock=clock, row_tags=[list(pair) for pair in self.row_tags])
+        return json.loads(json.dumps(out))
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "RunConfig":
+        """The RunConfig of to_dict()'s output (checked as any RunConfig is)."""
+        if not isinstance(data, dict):
+            raise BenchError(f"a RunConfig is read from an object of its fields, got {type(data).__name__}")
+        unknown = sorted(set(data) - {f.name for f in fields(cls)})
+        if unknown:
+            raise BenchError(f"RunConfig has no field {', '.join(unknown)}: remove it")
+        values = dict(data)
+        if "plan" in values:
+            values["plan"] = values["plan"] if isinstance(values["plan"], TimingPlan) else _plan(values["plan"])
+        if "clock" in values:
+            if values["clock"] not in _CLOCKS:
+                _refuse("clock", values["clock"], f"give {', '.join(_CLOCKS)}")
+            values["clock"] = _CLOCKS[values["clock"]]
+        return cls(**values)
+
+
+def _refuse(name: str, value, fix: str):
+    raise BenchError(f"RunConfig.{name} {value!r}: {fix}")
+
+
+def _integer(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _sequence(name: str, value, example: str):
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
+        _refuse(name, value, f"give a list ({example})")
+    return list(value)
+
+
+def _nonempty(name: str, value, fix: str) -> None:
+    if not value:
+        raise BenchError(f"RunConfig.{name} is empty: {fix}")
+
+
+def _number(name: str, value, fix: str, *, low: float, high: float = math.inf) -> float:
+    """A finite number above `low` and at most `high`, or one BenchError naming the field."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or not low < value <= high:
+        _refuse(name, value, fix)
+    return value
+
+
+def _size(value) -> tuple[int, int]:
+    try:
+        w, h = value
+    except (TypeError, ValueError):
+        _refuse("sizes", value, "give (width, height) pairs (--sizes 640x360)")
+    if not (_integer(w) and _integer(h) and w > 0 and h > 0):
+        _refuse("sizes", value, "give positive integer (width, height) pairs (--sizes 640x360)")
+    return int(w), int(h)
+
+
+def _plan(value) -> TimingPlan:
+    if not isinstance(value, dict):
+        _refuse("plan", value, "give the timing plan's fields")
+    try:
+        return TimingPlan(**value)
+    except (TypeError, ValueError) as e:
+        raise BenchError(f"RunConfig.plan {value!r}: {e}") from None
