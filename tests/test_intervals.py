@@ -48,7 +48,7 @@ def rows_of(lod, view, timing, ssim):
                     "sampling": "1", "samples": 1, "view": view, "width": 32, "height": 32,
                     "triangles": 100 if lod == "original" else 25, "batch": timing.batch, "ssim_ref": ssim[index],
                     "flip_ref": 0.1, "ssim_highlight_ref": ssim[index], "ssim_highlight_shading": 1.0,
-                    "ssim_highlight_geometry": 1.0, "ssim_highlight_sampling": 1.0, **cols, **raw})
+                    "ssim_highlight_geometry": 1.0, "ssim_highlight_sampling": 1.0, **cols, **raw.as_dict()})
     return out
 
 
@@ -131,7 +131,7 @@ def test_the_report_of_the_crashed_case_is_written_with_its_step_named(small_run
     at = [i for i, r in enumerate(doc["rows"]) if r["lod"] == "original" and r["view"] == 0]
     for index, i in enumerate(sorted(at, key=lambda i: doc["rows"][i]["mode"] != "vertex")):
         raw = rounds.raw_lists(t, index)
-        doc["rows"][i].update(raw, **rounds.columns(raw, t.batch, "", [s * 1e3 for s in t.samples[1 - index]]),
+        doc["rows"][i].update(raw.as_dict(), **rounds.columns(raw, t.batch, "", [s * 1e3 for s in t.samples[1 - index]]),
                               batch=t.batch)
     (small_run / "results.json").write_text(json.dumps(analysis.clean(doc)))
     assert main(["report", str(small_run)]) == 0

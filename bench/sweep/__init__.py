@@ -1,9 +1,10 @@
 """The sweep: LOD levels x samplings x modes x views x sizes, timed interleaved, compared with a supersampled
 reference, with each picture's error split by cause (shading, geometry, sampling).
 
-config (RunConfig and the defaults), plan (what a run will do, checked before any case), run (the cases, size by
-size and sampling by sampling), cases (one case timed and its rows), references (the supersampled pictures),
-race (the open comparisons' extra rounds through GL), ablation (each lighting term's cost)."""
+config (RunConfig and the defaults), plan (Sweep: what a run will do, checked before any case; Run: what the
+sweep's functions share), run (the cases, size by size and sampling by sampling), cases (one case timed and its
+rows), references (the supersampled pictures), race (the open comparisons' extra rounds through GL), ablation
+(each lighting term's cost)."""
 from shading import MODES
 
 from .cases import timed_frame

@@ -10,12 +10,15 @@ from ..timing.stats import ratio_summary
 from .cases import timed_frame
 
 
-def _ablation(gl, scene, size, levels, config, frame, progress_log=print) -> list[dict]:
+def _ablation(run) -> list[dict]:
     """What each effect costs: full shader against the variant without it, interleaved, per mode, at the level
-    nearest the original, view 0, one sample a pixel."""
-    level = min(levels, key=lambda lv: abs(np.log(lv.fraction)))
+    nearest the original, view 0, one sample a pixel, the run's (plan.Run) first size."""
+    sweep, config = run.sweep, run.config
+    size = sweep.sizes[0]
+    level = min(sweep.levels, key=lambda lv: abs(np.log(lv.fraction)))
     out = []
-    with Renderer(gl, scene.with_resolution(*size), size) as renderer, renderer.upload(level.model, frame) as mesh:
+    with Renderer(run.gl, sweep.scene.with_resolution(*size), size) as renderer, \
+            renderer.upload(level.model, sweep.bounds) as mesh:
         fx = renderer.effects(mesh)
         for term in fx.names:
             for mode in MODES:
@@ -29,5 +32,5 @@ def _ablation(gl, scene, size, levels, config, frame, progress_log=print) -> lis
                             "ratio": ratio["ratio"], "ratio_ci_low": ratio["ci_low"],
                             "ratio_ci_high": ratio["ci_high"], "rounds": len(timing.ratios),
                             "precision": timing.timing.precision})
-                progress_log(f"ablation {term} ({mode}): {full_ms - without_ms:+.2f} ms, {ratio['ratio']:.3f}x")
+                run.log(f"ablation {term} ({mode}): {full_ms - without_ms:+.2f} ms, {ratio['ratio']:.3f}x")
     return out

@@ -6,24 +6,19 @@ from dataclasses import dataclass, field
 from reports.rows import CaseRow
 from reports.schema import render_name
 from shading import MODES
-from shading.sampling import Sampling
-
-from ..casework import CaseWork
 from ..timing import TimingPlan, measure_interleaved, rounds
 from .config import SOFTWARE_RENDERERS
 
 
 @dataclass
 class SizeContext:
-    """What every case of one size shares: the references per view, the finest level's per-fragment picture per
-    view (uint8) at the sampling being run, the calibration draw, and where the cases' work runs."""
+    """What every case of one size shares: the references per view, the calibration draw, and the finest level's
+    per-fragment picture per view (uint8) at the sampling being run."""
 
     size: tuple[int, int]
     references: dict
     calibration: object
-    work: CaseWork
     finest: dict = field(default_factory=dict)
-    frame: tuple | None = None          # (center, radius) of the original model: every level is seen alike
 
 
 @dataclass
@@ -61,27 +56,29 @@ def timed_frame(renderer, prepared, gpu_time: bool = False):
 
 
 
-def _case(renderer, context, mesh, level, view, sampling: Sampling, config, store, finest: bool) -> PendingCase:
-    """Both modes and the calibration draw timed in interleaved rounds; the pictures are each mode's last timed
-    frame. Returns the two modes' columns without their metrics and the Future of the case's work."""
+def _case(run, context: SizeContext, renderer, mesh, level, view: int) -> PendingCase:
+    """Both modes and the calibration draw timed in interleaved rounds (run: the sweep's plan.Run; the renderer
+    draws the run's sampling at the context's size, the mesh is the level's); the pictures are each mode's last
+    timed frame. Returns the two modes' columns without their metrics and the Future of the case's work."""
+    config, store, sampling = run.config, run.store, renderer.sampling
     gpu_note = _gpu_note(renderer.gl.renderer)
     frames = [timed_frame(renderer, renderer.prepare(mesh, mode, view), not gpu_note) for mode in MODES]
     timing = measure_interleaved(frames + [context.calibration.frame], config.plan, clock=config.clock)
     images = {mode: renderer.read_u8(mode).copy() for mode in MODES}
-    if finest:
+    if level is run.sweep.finest:
         context.finest[view] = images["fragment"]
-    spent = store.doc["wall_seconds"]
-    spent["timed_frames"] += timing.timed_s
-    spent["untimed_frames"] += timing.untimed_s
+    run.spent["timed_frames"] += timing.timed_s
+    run.spent["untimed_frames"] += timing.untimed_s
     (w, h), lod = context.size, level.label
     pictures = {kind: store.folder / "renders" / render_name(kind, lod=lod, sampling=sampling.name, view=view,
                                                              width=w, height=h) for kind in (*MODES, "diff")}
-    future = context.work.submit(images, (w, h, view), (w, h, sampling.name, view), pictures,
-                                 context.references[view], context.finest[view])
+    future = run.work.submit(images, (w, h, view), (w, h, sampling.name, view), pictures,
+                             context.references[view], context.finest[view])
     common = {"model": store.doc["model"], **_level_columns(level), "sampling": sampling.name,
               "samples": sampling.samples, "shaded_samples": sampling.shaded_samples, "view": view,
               "view_name": renderer.scene.views[view].name, "width": w, "height": h,
-              "effects": renderer.effects(mesh).label(), **_timing_columns(timing, config.plan), **config.row_tags}
+              "effects": renderer.effects(mesh).label(), **_timing_columns(timing, config.plan),
+              **dict(config.row_tags)}
     return PendingCase({mode: _mode_row(common, mode, index, timing, renderer, gpu_note)
                         for index, mode in enumerate(MODES)}, future)
 

@@ -1,10 +1,12 @@
-"""The sweep's plan, worked out before any case: the scene, sizes and samplings checked, the model and its ladder,
-the views and framing, and the results header."""
+"""What a sweep runs (Sweep), worked out before any case: the scene, sizes and samplings checked, the model and its
+ladder, the views and the bounds every level is framed by, and the results header; and the Run that carries it
+with the rest of what the sweep's functions share (the GL context, the config, the store, the case work)."""
 from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import asdict, dataclass
+from typing import Callable
+from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 
 import meshes
@@ -16,17 +18,18 @@ from shading.programs import installed_patches
 from shading.scene import region_parts, regions_warning, unknown_material_overrides
 from shading.sampling import parse_samplings
 
-from ..casework import free_core
+from ..casework import CaseWork, free_core
 from ..environment import fingerprint
 from ..errors import BenchError
 from ..progress import Progress
+from ..store import ResultsStore
 from .config import SOFTWARE_RENDERERS, TOTAL_PER_BUDGET, RunConfig
 
 
-@dataclass
-class Plan:
-    """What a sweep runs, worked out before any case: the scene, sizes, samplings, model, ladder, views and
-    framing, and the results header."""
+@dataclass(frozen=True)
+class Sweep:
+    """What a sweep runs, worked out before any case: the scene, sizes, samplings, model, ladder, views, the
+    bounds (centre, radius) of the original model that every level is framed by, and the results header."""
 
     scene: Scene
     sizes: list
@@ -34,12 +37,37 @@ class Plan:
     model: object
     levels: list
     views: list
-    frame: tuple
-    header: dict
+    bounds: tuple
+    header: dict = field(default_factory=dict)
+
+    @property
+    def finest(self):
+        """The finest level: the reference's, and the one the geometry term is measured against."""
+        return self.levels[-1]
+
+
+@dataclass
+class Run:
+    """One run of a sweep, what its functions share: the GL context it draws with, what it was asked (config),
+    what it runs (sweep), where its results go (store), where each case's work runs (work), and where it reports
+    (progress a step per case, log a line)."""
+
+    gl: GLContext
+    config: RunConfig
+    sweep: Sweep
+    store: ResultsStore
+    work: CaseWork
+    progress: Progress
+    log: Callable[[str], None] = print
+
+    @property
+    def spent(self) -> dict:
+        """Where the run's wall time went (results.json wall_seconds), added to as it goes."""
+        return self.store.doc["wall_seconds"]
 
 
 
-def _plan(config: RunConfig, gl: GLContext) -> Plan:
+def prepare(config: RunConfig, gl: GLContext) -> Sweep:
     """Read and check everything the sweep needs, build the ladder, and make the results header."""
     scene = load_scene(config.scene) if config.scene else Scene()
     sizes = _unique("size", [tuple(int(v) for v in s) for s in (config.sizes or [scene.resolution])])
@@ -58,17 +86,19 @@ def _plan(config: RunConfig, gl: GLContext) -> Plan:
         warnings.warn(f"{scene.source}: [materials] override(s) of no material of {model.name}, ignored: "
                       f"{', '.join(unknown)}", stacklevel=3)
     views = list(range(len(scene.views)))
-    framed = meshes.framing(model, frame=config.frame)
-    header = _header(config, scene, model, levels, sizes, samplings, views, gl)
+    framed = meshes.framing(model, frame=config.framing)
+    sweep = Sweep(scene, sizes, samplings, model, levels, views, framed[:2])
+    header = sweep.header
+    header.update(_header(config, sweep, gl))
     header["timing_plan"]["total_budget"] = _total_budget(config, len(header["planned"]) // 2)
     header["wall_seconds"] = {"total": 0.0, "timed_frames": 0.0, "untimed_frames": 0.0, "references": 0.0,
                               "metrics": 0.0, "metrics_waited": 0.0, "regions": 0.0, "pictures": 0.0,
                               "ladder": ladder_s}
-    header["frame"] = {"frame": config.frame, "center": framed.center, "radius": framed.radius,
+    header["frame"] = {"frame": config.framing, "center": framed.center, "radius": framed.radius,
                        "outside_parts": list(framed.outside_parts)}
     beside, why = free_core(gl.renderer, bool(SOFTWARE_RENDERERS.search(gl.renderer)))
     header["case_work"] = {"beside_timing": beside, "why": why}
-    return Plan(scene, sizes, samplings, model, levels, views, framed[:2], header)
+    return sweep
 
 
 
@@ -121,8 +151,10 @@ def _check_samplings(gl, samplings) -> None:
 
 
 
-def _header(config, scene, model, levels, sizes, samplings, views, gl) -> dict:
-    finest = levels[-1]
+def _header(config: RunConfig, sweep: Sweep, gl: GLContext) -> dict:
+    scene, model, levels, sizes, samplings, views = (sweep.scene, sweep.model, sweep.levels, sweep.sizes,
+                                                     sweep.samplings, sweep.views)
+    finest = sweep.finest
     k = config.reference_factor
     return {"model": model.name, "model_hash": model.content_hash, "method": config.method,
             "source": str(config.model), "scene": scene.to_dict(),

@@ -10,26 +10,24 @@ from reports.schema import CASE
 from shading import MODES, Renderer
 from shading import calibration as calibration_draw
 
-from ..store import ResultsStore
 from ..timing import measure_interleaved, racing
 from .cases import _gpu_note, timed_frame
-from .config import RunConfig
-from .plan import Plan
+from .plan import Run
 
 #: A case's key (reports.schema.CASE) by name.
 Case = namedtuple("Case", CASE)
 
 
-def _race(gl, plan: Plan, config: RunConfig, store: ResultsStore, log) -> None:
+def _race(run: Run) -> None:
     """The answer's open comparisons get the rest of the run's timing budget (bench.timing.racing); each case is timed
     again as the first pass prepared it, and the seconds count as timed (and untimed) frames."""
+    store, spent, log = run.store, run.spent, run.log
     budget = store.doc["timing_plan"]["total_budget"]
-    spent = store.doc["wall_seconds"]
     before = (spent["timed_frames"], spent["untimed_frames"])
 
     def retime(cases, left, n):
-        return _retime(gl, plan, cases, (config, store), (left, n))
-    decided = racing.race(store.doc, store.rows, retime, racing.Race(budget, _gpu_note(gl.renderer)),
+        return _retime(run, cases, left, n)
+    decided = racing.race(store.doc, store.rows, retime, racing.Race(budget, _gpu_note(run.gl.renderer)),
                           save=store.save, log=log)
     race = decided["race"]
     spent["timed_frames"], spent["untimed_frames"] = before[0] + race["timed_s"], before[1] + race["untimed_s"]
@@ -41,15 +39,15 @@ def _race(gl, plan: Plan, config: RunConfig, store: ResultsStore, log) -> None:
 
 
 
-def _retime(gl, plan: Plan, cases: list, run: tuple, spend: tuple) -> dict:
-    """Time each case again (vertex, fragment and the calibration draw, `spend` = (seconds left, rounds)
-    rounds with the case's own batch and lead-in frames), in order, until the seconds of timed frames are spent;
-    one renderer per size and sampling, one upload per level, as the first pass had. run: (config, store)."""
-    (config, store), (left, n) = run, spend
-    rows = {r.case: r for r in store.rows if r.mode == "vertex"}
-    frag = {r.case: r for r in store.rows if r.mode == "fragment"}
-    levels = {lv.label: lv for lv in plan.levels}
-    by_sampling = {s.name: s for s in plan.samplings}
+def _retime(run: Run, cases: list, left: float, n: int) -> dict:
+    """Time each case again (vertex, fragment and the calibration draw, `n` rounds with the case's own batch and
+    lead-in frames), in order, until the `left` seconds of timed frames are spent; one renderer per size and
+    sampling, one upload per level, as the first pass had."""
+    gl, sweep, config = run.gl, run.sweep, run.config
+    rows = {r.case: r for r in run.store.rows if r.mode == "vertex"}
+    frag = {r.case: r for r in run.store.rows if r.mode == "fragment"}
+    levels = {lv.label: lv for lv in sweep.levels}
+    by_sampling = {s.name: s for s in sweep.samplings}
     out: dict = {}
     gpu_time = not _gpu_note(gl.renderer)
     # Cases of one size, sampling and level together (one renderer, one upload), the groups in the order the
@@ -70,9 +68,9 @@ def _retime(gl, plan: Plan, cases: list, run: tuple, spend: tuple) -> dict:
             size = (c.width, c.height)
             calibration = _held(stack, held, "calibration", size, lambda: calibration_draw.Calibration(gl, size))
             renderer = _held(stack, held, "renderer", (size, c.sampling), lambda: Renderer(
-                gl, plan.scene.with_resolution(*size), size, by_sampling[c.sampling]))
+                gl, sweep.scene.with_resolution(*size), size, by_sampling[c.sampling]))
             mesh = _held(stack, held, "mesh", (size, c.sampling, c.lod),
-                         lambda: renderer.upload(levels[c.lod].model, plan.frame))
+                         lambda: renderer.upload(levels[c.lod].model, sweep.bounds))
             frames = [timed_frame(renderer, renderer.prepare(mesh, m, c.view), gpu_time) for m in MODES]
             v, f = rows[key].timing, frag[key].timing
             like = (v.batch, (v.lead_in, f.lead_in, True if v.calibration_lead_in is None else v.calibration_lead_in))

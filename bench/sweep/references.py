@@ -19,15 +19,17 @@ from ..errors import BenchError
 from ..images import save_png
 
 
-def _supersampled(gl, scene, size, factor: int, model, frame, views, specular_only=None, regions=None,
-                  spent: dict | None = None) -> dict:
-    """Per view: (picture, specular-only picture or None, region masks) of `model` per fragment, drawn factor x
-    factor times larger and box-filtered down, (h, w, 3) float64 in [0, 1]; the second with `specular_only`
-    effects; the third, with `regions` ({name: part indices}), the pixels at least half of whose samples show
-    one of the region's parts."""
+def _supersampled(run, size, factor: int, specular_only=None, regions=None) -> dict:
+    """Per view of the run (plan.Run): (picture, specular-only picture or None, region masks) of the finest level
+    per fragment, drawn factor x factor times larger and box-filtered down, (h, w, 3) float64 in [0, 1]; the
+    second with `specular_only` effects; the third, with `regions` ({name: part indices}), the pixels at least
+    half of whose samples show one of the region's parts (their time added to the run's wall_seconds)."""
     w, h = size
-    renderer = Renderer(gl, scene.with_resolution(w * factor, h * factor), (w * factor, h * factor), SINGLE)
-    mesh = renderer.upload(model, frame)
+    sweep, spent = run.sweep, run.spent
+    model = sweep.finest.model
+    renderer = Renderer(run.gl, sweep.scene.with_resolution(w * factor, h * factor), (w * factor, h * factor),
+                        SINGLE)
+    mesh = renderer.upload(model, sweep.bounds)
 
     def picture(view, effects=None):
         renderer.draw(mesh, "fragment", view, effects=effects, background=None if effects is None else (0, 0, 0))
@@ -43,26 +45,27 @@ def _supersampled(gl, scene, size, factor: int, model, frame, views, specular_on
             member = np.zeros(len(model.parts) + 1, dtype=np.uint8)
             member[np.asarray(parts, dtype=np.int64) + 1] = 1
             out[name] = metrics.downsample(member[ids][..., None], factor)[..., 0] >= 0.5
-        if spent is not None:
-            spent["regions"] = spent.get("regions", 0.0) + time.perf_counter() - start
+        spent["regions"] = spent.get("regions", 0.0) + time.perf_counter() - start
         return out
     try:
-        return {v: (picture(v), picture(v, specular_only) if specular_only else None, masks(v)) for v in views}
+        return {v: (picture(v), picture(v, specular_only) if specular_only else None, masks(v))
+                for v in sweep.views}
     finally:
         mesh.release()
         renderer.release()
 
 
 
-def _references(gl, scene, size, finest, views, config, store, frame) -> dict:
-    """Per view: the reference (per-fragment, finest level, reference_factor^2 shaded samples a pixel) and its
-    highlight mask from a specular-only pass of the same; the reference is checked against a denser one."""
+def _references(run, size) -> dict:
+    """Per view of the run (plan.Run): the reference (per-fragment, finest level, reference_factor^2 shaded
+    samples a pixel) and its highlight mask from a specular-only pass of the same; the reference is checked
+    against a denser one."""
     w, h = size
-    fx = effects_for(scene, [apply_overrides(p.material, scene) for p in finest.model.parts])
+    scene, views, store = run.sweep.scene, run.sweep.views, run.store
+    fx = effects_for(scene, [apply_overrides(p.material, scene) for p in run.sweep.finest.model.parts])
     specular_only = replace(fx, ambient=False, diffuse=False) if fx.specular else None
     regions = {name: r["parts"] for name, r in (store.doc.get("regions") or {}).items()}
-    pictures = _supersampled(gl, scene, size, config.reference_factor, finest.model, frame, views, specular_only,
-                             regions, store.doc["wall_seconds"])
+    pictures = _supersampled(run, size, run.config.reference_factor, specular_only, regions)
     references = {}
     background = np.round(np.asarray(scene.background, dtype=np.float64) * 255) / 255
     for v in views:
@@ -78,7 +81,7 @@ def _references(gl, scene, size, finest, views, config, store, frame) -> dict:
         for kind, region, mask in [("highlights", None, found.mask)] + [("region", n, m) for n, m in masks.items()]:
             save_png(store.folder / "renders" / render_name(kind, view=v, width=w, height=h, region=region),
                      np.repeat(mask[..., None], 3, axis=2).astype(float))
-    checks = _check_against_denser(gl, scene, size, finest, frame, views, references, config)
+    checks = _check_against_denser(run, size, references)
     entries = [e for e in store.doc.get("references", []) if (e["width"], e["height"]) != size]
     entries += [{"width": w, "height": h, "view": v, **references[v].highlights.info(), **checks[v]} for v in views]
     store.doc["references"] = entries
@@ -86,17 +89,17 @@ def _references(gl, scene, size, finest, views, config, store, frame) -> dict:
 
 
 
-def _check_against_denser(gl, scene, size, finest, frame, views, references, config) -> dict:
+def _check_against_denser(run, size, references: dict) -> dict:
     """Per view: how far the reference is from the same picture with check_factor^2 samples a pixel (SSIM over
     the picture and over its highlights), or why that was not measured."""
-    k = config.check_factor
+    k, views = run.config.check_factor, run.sweep.views
     w, h = size
     if not k:
         return {v: {"check_note": "not checked (check_factor 0)"} for v in views}
     if max(w, h) * k > limits.MAX_FRAMEBUFFER_SIDE:
         return {v: {"check_note": f"not checked: {w * k}x{h * k} is over the {limits.MAX_FRAMEBUFFER_SIDE} a side "
                                   "GL allows"} for v in views}
-    denser = _supersampled(gl, scene, size, k, finest.model, frame, views)
+    denser = _supersampled(run, size, k)
     out = {}
     for v in views:
         ref = references[v]

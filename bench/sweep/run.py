@@ -19,9 +19,9 @@ from ..casework import CaseWork
 from ..progress import Progress
 from ..store import ResultsStore, claim
 from .ablation import _ablation
-from .cases import SizeContext, _case
+from .cases import PendingCase, SizeContext, _case
 from .config import RunConfig
-from .plan import Plan, _plan
+from .plan import Run, prepare
 from .race import _race
 from .references import _references
 
@@ -43,22 +43,21 @@ def run_sweep(config: RunConfig, *, log=print, gl: GLContext | None = None) -> P
 
 
 def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
-    plan = _plan(config, gl)
-    store = ResultsStore(config.out, plan.header, resume=config.resume, force=config.force, lock=lock)
+    sweep = prepare(config, gl)
+    store = ResultsStore(config.out, sweep.header, resume=config.resume, force=config.force, lock=lock)
     try:
-        with CaseWork(plan.header["case_work"]["beside_timing"]) as work:
-            todo = [Planned(*k) for k in map(tuple, plan.header["planned"]) if k not in store.done]
+        with CaseWork(sweep.header["case_work"]["beside_timing"]) as work:
+            todo = [Planned(*k) for k in map(tuple, sweep.header["planned"]) if k not in store.done]
             if config.resume:
                 log(f"resume: {len(store.rows)} rows kept, {len(todo) // 2} case(s) to run")
-            progress = Progress(len(todo) // 2, "sweep")
-            for size in plan.sizes:
+            run = Run(gl, config, sweep, store, work, Progress(len(todo) // 2, "sweep"), log)
+            for size in sweep.sizes:
                 if _pending(todo, width=size[0], height=size[1]):
-                    _run_size(gl, plan, size, todo, config, store, progress, work)
-        _race(gl, plan, config, store, log)
+                    _run_size(run, size, todo)
+        _race(run)
         if config.ablate:
-            store.doc["ablation"] = _ablation(gl, plan.scene, plan.sizes[0], plan.levels, config, plan.frame,
-                                              progress_log=log)
-        _finish(store, config, started, log)
+            store.doc["ablation"] = _ablation(run)
+        _finish(run, started)
     finally:
         store.close()
     return store.folder
@@ -73,48 +72,49 @@ def _pending(todo: list[Planned], **match) -> list[Planned]:
     return [c for c in todo if all(getattr(c, k) == v for k, v in match.items())]
 
 
-def _run_size(gl, plan: Plan, size, todo, config, store, progress, work: CaseWork) -> None:
-    with _spending(store.doc["wall_seconds"], "references"):
-        references = _references(gl, plan.scene, size, plan.levels[-1], plan.views, config, store, plan.frame)
-    with calibration_draw.Calibration(gl, size) as calibration:
-        context = SizeContext(size, references, calibration, work, frame=plan.frame)
-        for sampling in plan.samplings:
+def _run_size(run: Run, size: tuple[int, int], todo: list[Planned]) -> None:
+    with _spending(run.spent, "references"):
+        references = _references(run, size)
+    with calibration_draw.Calibration(run.gl, size) as calibration:
+        context = SizeContext(size, references, calibration)
+        for sampling in run.sweep.samplings:
             if _pending(todo, sampling=sampling.name, width=size[0], height=size[1]):
-                _run_sampling(gl, plan, context, sampling, todo, config, store, progress)
+                _run_sampling(run, context, sampling, todo)
 
 
-def _run_sampling(gl, plan: Plan, context: SizeContext, sampling, todo, config, store, progress) -> None:
+def _run_sampling(run: Run, context: SizeContext, sampling, todo: list[Planned]) -> None:
     """Every case of one size and sampling, finest level first: its per-fragment pictures are what the other
     levels' geometry term is measured against. Each case's work (metrics, PNGs) may run beside the next case's
     timing; its rows are saved when it is done, in order."""
     w, h = context.size
+    sweep = run.sweep
     context.finest = {}
-    queue: list = []
-    with Renderer(gl, plan.scene.with_resolution(w, h), context.size, sampling) as renderer:
+    queue: list[PendingCase] = []
+    with Renderer(run.gl, sweep.scene.with_resolution(w, h), context.size, sampling) as renderer:
         try:
-            for level in reversed(plan.levels):
+            for level in reversed(sweep.levels):
                 pending = sorted({c.view for c in _pending(todo, lod=level.label, sampling=sampling.name,
-                                                               width=w, height=h)})
-                finest = level is plan.levels[-1]
+                                                            width=w, height=h)})
+                finest = level is sweep.finest
                 if not pending and not finest:
                     continue
-                with renderer.upload(level.model, context.frame) as mesh:
+                with renderer.upload(level.model, sweep.bounds) as mesh:
                     if finest:
-                        for v in (v for v in plan.views if v not in pending):
+                        for v in (v for v in sweep.views if v not in pending):
                             renderer.draw(mesh, "fragment", v)
                             context.finest[v] = renderer.read_u8("fragment").copy()
                     for v in pending:
-                        queue.append(_case(renderer, context, mesh, level, v, sampling, config, store, finest))
-                        _save_done(queue, store, progress, block=False)
-            _save_done(queue, store, progress, block=True)
+                        queue.append(_case(run, context, renderer, mesh, level, v))
+                        _save_done(run, queue, block=False)
+            _save_done(run, queue, block=True)
         finally:
-            _save_done(queue, store, progress, block=False, after_error=True)
+            _save_done(run, queue, block=False, after_error=True)
 
 
-def _save_done(queue: list, store, progress, *, block: bool, after_error: bool = False) -> None:
-    """Save, in order, the cases at the head of the queue (PendingCase) whose work is done (block: wait for all
-    of them). After an error only what is already done is kept; a failed job is not raised again."""
-    spent = store.doc["wall_seconds"]
+def _save_done(run: Run, queue: list[PendingCase], *, block: bool, after_error: bool = False) -> None:
+    """Save, in order, the cases at the head of the queue whose work is done (block: wait for all of them).
+    After an error only what is already done is kept; a failed job is not raised again."""
+    spent = run.spent
     while queue and (block or queue[0].future.done()):
         future = queue[0].future
         if after_error and (future.cancelled() or future.exception() is not None):
@@ -125,14 +125,14 @@ def _save_done(queue: list, store, progress, *, block: bool, after_error: bool =
         for key in ("metrics", "regions", "pictures"):
             spent[key] += seconds[key]
         vertex, fragment = rows = queue.pop(0).rows(accuracy)
-        store.add(rows)
-        progress.step(f"{vertex.lod} {vertex.sampling} view {vertex.view} {vertex.width}x{vertex.height}: cost "
-                      f"ratio {fragment.timing.cost_ratio:.2f}, highlight SSIM vertex "
-                      f"{vertex.accuracy.ssim_highlight_ref:.3f} fragment {fragment.accuracy.ssim_highlight_ref:.3f}")
+        run.store.add(rows)
+        run.progress.step(f"{vertex.lod} {vertex.sampling} view {vertex.view} {vertex.width}x{vertex.height}: "
+                          f"cost ratio {fragment.timing.cost_ratio:.2f}, highlight SSIM vertex "
+                          f"{vertex.accuracy.ssim_highlight_ref:.3f} fragment {fragment.accuracy.ssim_highlight_ref:.3f}")
 
 
-def _finish(store: ResultsStore, config: RunConfig, started: float, log) -> None:
-    spent = store.doc["wall_seconds"]
+def _finish(run: Run, started: float) -> None:
+    store, config, log, spent = run.store, run.config, run.log, run.spent
     spent["total"] = time.perf_counter() - started
     if spent["timed_frames"] > 0:
         log(wall_line(spent, store.doc["case_work"]["beside_timing"]))
