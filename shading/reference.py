@@ -6,6 +6,8 @@ h = normalize(l + v), v = normalize(-p), Li divided by max(d^2, MIN_D2) with att
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 LIGHTING_EPS = 1e-12  # as in lighting.glsl
@@ -41,20 +43,41 @@ def fragment_normal(position, raw_normal, facing, two_sided: bool) -> np.ndarray
     return n
 
 
-def shade(position, normal, *, ka, kd, ks, ns, light_positions, light_colors, ambient=(0, 0, 0),
-          coefficients=(1, 1, 1), effects=None) -> np.ndarray:
+@dataclass(frozen=True)
+class Surface:
+    """The material at each shaded point: ka, kd, ks (k, 3) or (3,); ns (k,) or scalar."""
+
+    ka: object
+    kd: object
+    ks: object
+    ns: object
+
+
+@dataclass(frozen=True)
+class Lights:
+    """The scene's lights in view space: positions (L, 3), colours (L, 3) Li (after any attenuation scaling), the
+    ambient colour and the (ambient, diffuse, specular) coefficients."""
+
+    positions: object
+    colors: object
+    ambient: tuple = (0, 0, 0)
+    coefficients: tuple = (1, 1, 1)
+
+
+def shade(position, normal, surface: Surface, lights: Lights, effects=None) -> np.ndarray:
     """Lit colour (k, 3) float64, unclamped.
 
     position : (k, 3) view space; normal : (k, 3) unit, facing the lit side
-    ka, kd, ks : (k, 3) or (3,); ns : (k,) or scalar
-    light_positions : (L, 3) view space; light_colors : (L, 3), Li (after any attenuation scaling)
+    surface : the material at each point; lights : the scene's lights (view space)
     effects : shading.effects.Effects, or None for every term except attenuation
     """
     from .effects import Effects
     fx = effects or Effects(ambient=True, diffuse=True, specular=True)
     p = np.asarray(position, dtype=np.float64)
     n = np.asarray(normal, dtype=np.float64)
-    ca, cd, cs = coefficients
+    ka, kd, ks, ns = surface.ka, surface.kd, surface.ks, surface.ns
+    light_positions, light_colors, ambient = lights.positions, lights.colors, lights.ambient
+    ca, cd, cs = lights.coefficients
     color = np.zeros_like(p)
     if fx.ambient:
         color += ca * np.asarray(ambient, np.float64) * np.asarray(ka, np.float64)

@@ -509,9 +509,9 @@ class Renderer:
         n = ref.fragment_normal(p, raw, facing, fx.two_sided)
         lights = np.frombuffer(setup.uniforms["u_light_position"], "f4").reshape(-1, 3).astype(np.float64)
         colors = np.frombuffer(setup.uniforms["u_light_color"], "f4").reshape(-1, 3).astype(np.float64)
-        lit = ref.shade(p, n, ka=table["ka"][idx], kd=table["kd"][idx], ks=table["ks"][idx], ns=table["ns"][idx],
-                        light_positions=lights, light_colors=colors, ambient=self.scene.ambient,
-                        coefficients=self.scene.coefficients, effects=fx)
+        surface = ref.Surface(*(table[k][idx] for k in ("ka", "kd", "ks", "ns")))
+        lit = ref.shade(p, n, surface, ref.Lights(lights, colors, self.scene.ambient, self.scene.coefficients),
+                        effects=fx)
         image = np.empty(covered.shape + (3,))
         image[:] = self.scene.background
         image[covered] = np.clip(lit, 0.0, 1.0)
