@@ -504,7 +504,7 @@ def decimation_behaviour(configs: list[Configuration]) -> str:
 
 
 def timing_summary(doc: dict) -> dict:
-    """How the run's timing went: the precision asked for, the cases (fragment rows carry each case's cost
+    """How the run's timing went: the precision asked for (`precision_asked`), the cases (fragment rows carry each case's cost
     ratio) that did not reach it, the cases whose speed changed part way through (`steps`: their timing_note),
     and where the wall time went (results.json wall_seconds). `short` and `steps` are typed rows (reports.rows)."""
     cases = [r for r in case_rows(doc) if r.mode == "fragment"]
@@ -513,5 +513,5 @@ def timing_summary(doc: dict) -> dict:
     wall = doc.get("wall_seconds") or {}
     ratio = wall["total"] / wall["timed_frames"] if wall.get("timed_frames") else math.nan
     steps = [r for r in cases if r.timing.timing_note]
-    return {"precision": target, "cases": len(cases), "short": short, "steps": steps, "wall": wall,
+    return {"precision_asked": target, "cases": len(cases), "short": short, "steps": steps, "wall": wall,
             "wall_ratio": ratio}

@@ -331,7 +331,7 @@ def _markdown(doc, answer, summary: pd.DataFrame, missing, gate) -> str:
     timing = analysis.timing_summary(doc)
     if timing["short"]:
         lines += ["", f"{len(timing['short'])} of {timing['cases']} case(s) did not reach the +-"
-                      f"{100 * timing['precision']:g}% precision asked for: " +
+                      f"{100 * timing['precision_asked']:g}% precision asked for: " +
                   ", ".join(md(f"{r.lod} {r.sampling} view {r.view} (")
                             + (f"+-{100 * r.timing.precision:.1f}%)" if math.isfinite(r.timing.precision) else "n/a)")
                             for r in timing["short"][:20])]

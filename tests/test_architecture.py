@@ -274,8 +274,9 @@ def test_no_function_has_more_than_six_parameters():
 
 # Typed rows --------------------------------------------------------------------------------------------------
 #: Where a results row may be a dict: the format's definition (reports.schema), the typed rows made from it
-#: (reports.rows), and the store that writes results.json. Everywhere else a row is a reports.rows.CaseRow.
-ROW_DICT_MODULES = {"reports.schema", "reports.rows", "bench.store"}
+#: (reports.rows), and the two writers of results.json: the store, and the suite's merge (which joins the
+#: slices' files into one). Everywhere else a row is a reports.rows.CaseRow.
+ROW_DICT_MODULES = {"reports.schema", "reports.rows", "bench.store", "bench.suite.merge"}
 
 
 def row_only_names() -> set[str]:
@@ -296,6 +297,10 @@ def row_only_names() -> set[str]:
 #: Where another document has a field of the same name as a row-only column: (module, name) and whose field it is.
 SAME_WORD_ELSEWHERE = {
     ("meshes.loaders", "vertices"): "a part's vertex array in a lab JSON file",
+    ("bench.suite.file", "method"): "a suite file's decimation method, a key of its [suite] table",
+    ("bench.studies", "ratios"): "a timing study's block: the per-round ratios it timed",
+    ("bench.studies", "rounds"): "a timing study's result: the rounds of each of its blocks",
+    ("bench.studies", "frame_per_calibration"): "a timing study's result: a quantity it compares, by name",
 }
 
 
@@ -315,6 +320,38 @@ def literal_lookups(tree: ast.Module, names: set[str]) -> list[tuple[int, str]]:
     return out
 
 
+def raw_row_loops(tree: ast.Module) -> list[int]:
+    """Lines that go through a document's raw rows one by one: a `for` or comprehension over `x["rows"]` or
+    `x.get("rows")`, or over a name bound to one in the same function (counting them, len(), is not reading)."""
+    def is_rows(node) -> bool:
+        return bool(literal_lookups(ast.Module(body=[ast.Expr(node)], type_ignores=[]), {"rows"})) and (
+            isinstance(node, ast.Subscript) or isinstance(node, ast.Call))
+    def own(scope):
+        """The nodes of a scope, not those of the functions inside it (each is a scope of its own)."""
+        stack = list(ast.iter_child_nodes(scope))
+        while stack:
+            node = stack.pop()
+            yield node
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                stack.extend(ast.iter_child_nodes(node))
+    out = []
+    scopes = [n for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Module))]
+    for scope in scopes:
+        bound = {t.id for n in own(scope) if isinstance(n, ast.Assign) and is_rows(n.value)
+                 for t in n.targets if isinstance(t, ast.Name)}
+        for n in own(scope):
+            it = n.iter if isinstance(n, (ast.For, ast.comprehension)) else None
+            if it is not None and (is_rows(it) or isinstance(it, ast.Name) and it.id in bound):
+                out.append(getattr(n, "lineno", getattr(it, "lineno", 0)))
+    return sorted(set(out))
+
+
+def test_the_loop_finder_finds_loops_over_raw_rows():
+    source = ('def f(doc):\n    rows = doc["rows"]\n    n = len(doc["rows"])\n    a = [r for r in rows]\n'
+              '    for r in doc.get("rows", []):\n        pass\n    return [r for r in case_rows(doc)]\n')
+    assert raw_row_loops(ast.parse(source)) == [4, 5]
+
+
 def test_the_lookup_finder_finds_subscripts_and_gets():
     source = 'a = r["ratios"]\nb = r.get("ratios", [])\nc = r.timing.ratios\nd = r["other"]\n'
     assert literal_lookups(ast.parse(source), {"ratios"}) == [(1, "ratios"), (2, "ratios")]
@@ -322,17 +359,18 @@ def test_the_lookup_finder_finds_subscripts_and_gets():
 
 def test_rows_are_read_typed_not_by_literal_column_names():
     """No module outside reports.schema and reports.rows looks a row's column up by a string literal, and only
-    the store touches a document's raw "rows": everywhere else a row is a reports.rows.CaseRow, read by
-    attribute. Checked on the source: every `x["col"]` and `x.get("col")` whose name only a case row has."""
+    the writers (ROW_DICT_MODULES) go through a document's raw "rows": everywhere else a row is a
+    reports.rows.CaseRow, read by attribute. Checked on the source: every `x["col"]` and `x.get("col")` whose name only a case row has."""
     names = row_only_names()
     assert {"ratios", "frame_ms_p10", "calibration_ratios", "ssim_pair"} <= names  # the check checks something
     found = sorted(f"{module}:{line} [{key!r}]" for module, tree in trees().items()
                    if module not in {"reports.schema", "reports.rows"}
                    for line, key in literal_lookups(tree, names) if (module, key) not in SAME_WORD_ELSEWHERE)
     raw = sorted(f"{module}:{line}" for module, tree in trees().items() if module not in ROW_DICT_MODULES
-                 for line, _ in literal_lookups(tree, {"rows"}))
+                 for line in raw_row_loops(tree))
     assert not found, "rows looked up by a literal column name (read the typed row's attribute): " + ", ".join(found)
-    assert not raw, "a document's raw rows read outside the store (use reports.rows.case_rows): " + ", ".join(raw)
+    assert not raw, "a document's raw rows read one by one outside the writers (use reports.rows.case_rows): " + \
+        ", ".join(raw)
 
 
 # The design document -----------------------------------------------------------------------------------------

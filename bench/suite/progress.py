@@ -8,7 +8,7 @@ import warnings
 from collections import Counter
 from pathlib import Path
 
-from reports.schema import case_key
+from reports.rows import case_rows
 
 from .merge import machine_folders
 from .slices import Slice
@@ -35,11 +35,11 @@ class Tracker:
         if path in self._seen and self._seen[path][0] == mtime:
             return self._seen[path][1:]
         try:
-            rows = json.loads(path.read_text())["rows"]
-        except (OSError, ValueError, KeyError):
+            rows = case_rows(json.loads(path.read_text()), path=path)
+        except (OSError, ValueError, AttributeError):  # a file being replaced, or not yet a results document
             return set(), Counter()
-        cases = {case_key(r) for r in rows}
-        mine = Counter(w for w, _ in {(r.get("worker"), case_key(r)) for r in rows if r.get("suite_run") == self.run})
+        cases = {r.case for r in rows}
+        mine = Counter(w for w, _ in {(r.tag("worker"), r.case) for r in rows if r.tag("suite_run") == self.run})
         self._seen[path] = (mtime, cases, mine)
         return cases, mine
 

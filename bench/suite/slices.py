@@ -5,7 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from reports.schema import read_results, row_key
+from reports.rows import case_rows
+from reports.schema import read_results
 
 from .file import Suite, SuiteModel
 from .merge import Merged, machine_folders, merge_model
@@ -39,7 +40,7 @@ def slice_complete(s: Slice) -> bool:
             doc = read_results(folder)
         except ValueError:
             continue
-        done = {row_key(r) for r in doc["rows"]}
+        done = {r.key for r in case_rows(doc)}
         if doc.get("finished") and all(tuple(p) in done for p in doc.get("planned", [])):
             return True
     return False
