@@ -155,22 +155,20 @@ def headline(configs: pd.DataFrame, targets: list[dict]) -> str | None:
                         fmt=marker, ms=7, color=COLORS[mode], ecolor=COLORS[mode], elinewidth=0.8, capsize=2,
                         zorder=3)
             for _, r in c.iterrows():
-                ax.annotate(r["lod"], (r.frame_ms, r.ssim_highlight_ref), fontsize=7.5, xytext=(5, -3),
+                ax.annotate(r["lod"], (r.frame_ms, r.ssim_highlight_ref), fontsize=8.5, xytext=(5, -3),
                             textcoords="offset points", color="#333")
     f = pareto_front(judged)
     ax.step(f.frame_ms, f.ssim_highlight_ref, where="post", color="#999", lw=1.2, zorder=1)
     handles.append(Line2D([], [], color="#999", lw=1.2, label="Pareto front"))
-    _draw_targets(ax, targets, handles)
-    low = min(judged.ssim_highlight_ref.min(), *(t["target"] for t in targets)) if targets else \
-        judged.ssim_highlight_ref.min()
-    high = max(judged.ssim_highlight_ref.max(), *(t["target"] for t in targets)) if targets else \
-        judged.ssim_highlight_ref.max()
+    values = [*judged.ssim_highlight_ref, *(t["target"] for t in targets)]
+    low, high = min(values), max(values)
     pad = max(0.004, 0.06 * (high - low))
     ax.set_ylim(low - pad, min(1.0 + pad / 3, high + pad))
+    _draw_targets(ax, targets, handles)
     ax.set(xscale="log", xlabel="frame time (ms, mean of views; bar: 95% interval)",
            ylabel="highlight SSIM against reference")
     _plain_log_ticks(ax.xaxis)
-    ax.legend(handles=handles, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    ax.legend(handles=handles, fontsize=9, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return _svg(fig)
 
 
@@ -185,15 +183,19 @@ def _plain_log_ticks(axis) -> None:
 
 def _draw_targets(ax, targets: list[dict], handles: list) -> None:
     """Each target's line and label, its pick ringed (solid) and its tie set ringed (dashed); rings of later
-    targets larger, so that one configuration picked for several targets shows every ring."""
+    targets larger, so that one configuration picked for several targets shows every ring. Labels sit just
+    above their lines, pushed up where the one below would overlap them (the y limits are set first)."""
     from matplotlib.lines import Line2D
-    from matplotlib.transforms import blended_transform_factory
-    label_at = blended_transform_factory(ax.transAxes, ax.transData)
+    low, high = ax.get_ylim()
+    placed, last = {}, -1.0
+    for value in sorted(t["target"] for t in targets):
+        last = max((value - low) / (high - low) + 0.006, last + 0.05)
+        placed[value] = last
     for i, t in enumerate(targets):
         color = TARGET_COLORS[i % len(TARGET_COLORS)]
         ax.axhline(t["target"], color=color, ls=(0, (4, 3)), lw=0.9, zorder=0)
-        ax.text(0.005, t["target"], f"\u2265 {t['target']:g}", transform=label_at, ha="left", va="bottom",
-                fontsize=7.5, color=color)
+        ax.text(0.005, placed[t["target"]], f"\u2265 {t['target']:g}", transform=ax.transAxes, ha="left",
+                va="bottom", fontsize=8.5, color=color)
         if not t.get("reached"):
             continue
         size = 150 + 110 * i
