@@ -169,8 +169,8 @@ def accuracy_changes(old: Side, new: Side, checks: list[dict], limit: int = 12) 
     for i, (label, found) in enumerate(changed.items()):
         shown = []
         for row in by_label.get(label, []) if i < limit else []:
-            name = render_name(row.mode, lod=row.lod, sampling=row.sampling, view=int(row.view), width=row.width,
-                               height=row.height)
+            name = render_name(row.mode, lod=row.lod, sampling=row.sampling, view=int(row.view),
+                               size=(row.width, row.height))
             if new.folder is None:
                 continue
             pair = _difference(old.folder / "renders" / name, new.folder / "renders" / name) \

@@ -59,7 +59,7 @@ def _pictures(folder: Path, doc: dict, df: pd.DataFrame) -> list[dict]:
     out = []
     for view in sorted(df.view.unique()):
         def path(kind, lod=None, sampling=None):
-            return renders / render_name(kind, lod=lod, sampling=sampling, view=int(view), width=w, height=h)
+            return renders / render_name(kind, lod=lod, sampling=sampling, view=int(view), size=(w, h))
         name = df[df.view == view].view_name.iloc[0]
         center = _strongest_highlight(path("highlights"), box)
         rows = [{"lod": lod, "sampling": samplings[0],
@@ -141,8 +141,7 @@ def _region_pictures(folder: Path, doc: dict, regions: list[str]) -> list[dict]:
             continue
         row = found[1]
         w, h = row.size
-        region_mask = _mask(folder / "renders" / render_name("region", region=region, view=int(row.view), width=w,
-                                                               height=h))
+        region_mask = _mask(folder / "renders" / render_name("region", region=region, view=int(row.view), size=(w, h)))
         if region_mask is None or not region_mask.any():
             continue
         r, c = np.nonzero(_largest_part(region_mask))

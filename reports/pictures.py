@@ -207,7 +207,7 @@ class Shot:
     def path(self, renders: Path, kind: str) -> Path:
         """renders/ file of `kind`: 'vertex' or 'fragment' (this level and sampling), 'reference', 'highlights'."""
         where = {"lod": self.lod, "sampling": self.sampling} if kind in ("vertex", "fragment", "diff") else {}
-        return renders / render_name(kind, view=self.view, width=self.width, height=self.height, **where)
+        return renders / render_name(kind, view=self.view, size=(self.width, self.height), **where)
 
 
 def trio(renders: Path, shot: Shot, window_side: int, *, center=None,

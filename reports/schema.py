@@ -99,14 +99,15 @@ def region_file_name(region: str) -> str:
     return f"{re.sub(r'[^A-Za-z0-9_-]', '_', region)[:40]}.{digest}"
 
 
-def render_name(kind: str, *, view: int, width: int, height: int, lod: str | None = None,
-                sampling: str | None = None, region: str | None = None) -> str:
-    """The file name under DIR/renders/ of one picture.
+def render_name(kind: str, *, view: int, size: tuple[int, int], lod: str | None = None, sampling: str | None = None,
+                region: str | None = None) -> str:
+    """The file name under DIR/renders/ of one picture of `view` at `size` (width, height).
 
     kind : 'vertex', 'fragment', 'diff' (|vertex - fragment|, needs lod and sampling), 'reference',
     'highlights' (one per view and size) or 'region' (the pixels a region covers in the reference, needs region;
     its name goes in as region_file_name, so two regions never share a file).
     """
+    width, height = size
     stem = f"v{view}_{width}x{height}.png"
     if kind in ("reference", "highlights"):
         return f"{kind}_{stem}"

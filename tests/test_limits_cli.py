@@ -68,10 +68,9 @@ def test_a_sweep_from_another_folder_writes_every_picture_under_its_relative_out
     out = elsewhere / "relout"
     doc = read_results(out)
     assert doc["case_work"]["beside_timing"] and len(doc["rows"]) == 2 * 3 * 2  # levels x views x modes
-    wanted = {render_name(kind, lod=r["lod"], sampling=r["sampling"], view=r["view"], width=r["width"],
-                          height=r["height"]) for r in doc["rows"] for kind in ("vertex", "fragment", "diff")}
-    wanted |= {render_name(kind, view=v, width=48, height=32) for v in range(3) for kind in ("reference",
-                                                                                             "highlights")}
+    wanted = {render_name(kind, lod=r["lod"], sampling=r["sampling"], view=r["view"], size=(r["width"], r["height"]))
+              for r in doc["rows"] for kind in ("vertex", "fragment", "diff")}
+    wanted |= {render_name(kind, view=v, size=(48, 32)) for v in range(3) for kind in ("reference", "highlights")}
     assert {p.name for p in (out / "renders").glob("*.png")} >= wanted
     assert {p.relative_to(tmp_path).parts[:2] for p in _files(tmp_path)} == {("elsewhere", "relout")}
     assert (out / "report.html").exists() and "relout" in capsys.readouterr().out

@@ -275,7 +275,7 @@ def test_the_unmutated_run_reports_and_passes_its_own_gate(mutable):
 # Region names: distinct files by construction -------------------------------------------------------------
 def test_region_file_names_are_one_to_one():
     names = ["a b", "a_b", "x.y", "x y", "Body", "body", "a" * 300, "a" * 301, "<b>x</b>|y*", "headlights"]
-    files = [render_name("region", region=n, view=0, width=48, height=32) for n in names]
+    files = [render_name("region", region=n, view=0, size=(48, 32)) for n in names]
     assert len(set(f.lower() for f in files)) == len(names)  # distinct, on case-insensitive file systems too
     assert files[1] == "region-a_b_v0_48x32.png" and files[-1] == "region-headlights_v0_48x32.png"
     # blake2b of the exact name, 4 bytes (hashlib.blake2b(b"a b", digest_size=4).hexdigest()).
@@ -326,7 +326,7 @@ def test_two_regions_that_slug_alike_have_their_own_files_and_crops(regions_run)
     for red_name, blue_name in (("a b", "a_b"), ("x y", "x.y")):
         masks = {}
         for name, colour in ((red_name, red), (blue_name, blue)):
-            path = renders / render_name("region", region=name, view=0, width=96, height=64)
+            path = renders / render_name("region", region=name, view=0, size=(96, 64))
             masks[name] = _decoded(path.read_bytes())[..., 0] > 0.5
             # The region's pixels are its own part's: mostly that colour (the outline may be shared).
             assert masks[name].sum() > 100 and (masks[name] & colour).sum() > 0.8 * masks[name].sum(), name

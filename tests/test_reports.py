@@ -118,7 +118,7 @@ def test_the_pictures_in_renders_are_the_ones_the_results_describe(hostile_run):
     references = {e["view"]: e for e in doc["references"]}
     differing = 0
     for view in sorted({r["view"] for r in doc["rows"]}):
-        name = dict(view=view, width=96, height=64)
+        name = dict(view=view, size=(96, 64))
         reference = _png(renders / render_name("reference", **name))
         highlights = _png(renders / render_name("highlights", **name))[..., 0] > 0.5
         everything = _png(renders / render_name("region", region="all", **name))[..., 0] > 0.5

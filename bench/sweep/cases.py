@@ -71,7 +71,7 @@ def _case(run, context: SizeContext, renderer, mesh, level, view: int) -> Pendin
     run.spent["untimed_frames"] += timing.untimed_s
     (w, h), lod = context.size, level.label
     pictures = {kind: store.folder / "renders" / render_name(kind, lod=lod, sampling=sampling.name, view=view,
-                                                             width=w, height=h) for kind in (*MODES, "diff")}
+                                                             size=(w, h)) for kind in (*MODES, "diff")}
     future = run.work.submit(images, (w, h, view), (w, h, sampling.name, view), pictures,
                              context.references[view], context.finest[view])
     common = {"model": store.doc["model"], **_level_columns(level), "sampling": sampling.name,

@@ -77,9 +77,9 @@ def _references(run, size) -> dict:
             image.shape[:2], "no specular term: the scene and materials call for none (Ks or Cs is 0 everywhere), "
                              "so there are no highlights to judge")
         references[v] = Reference(image, found, masks)
-        save_png(store.folder / "renders" / render_name("reference", view=v, width=w, height=h), image)
+        save_png(store.folder / "renders" / render_name("reference", view=v, size=(w, h)), image)
         for kind, region, mask in [("highlights", None, found.mask)] + [("region", n, m) for n, m in masks.items()]:
-            save_png(store.folder / "renders" / render_name(kind, view=v, width=w, height=h, region=region),
+            save_png(store.folder / "renders" / render_name(kind, view=v, size=(w, h), region=region),
                      np.repeat(mask[..., None], 3, axis=2).astype(float))
     checks = _check_against_denser(run, size, references)
     entries = [e for e in store.doc.get("references", []) if (e["width"], e["height"]) != size]
