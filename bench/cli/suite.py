@@ -5,7 +5,7 @@ import argparse
 
 from ..errors import BenchError, is_user_error
 from ..suite import load_suite, run_suite
-from ..suite.cluster import MAX_WORKERS, scheduler_address
+from ..suite.cluster import MAX_WORKERS, ClusterSpec, scheduler_address
 from ..suite.report import Outcome, table_text
 from ..values import shown
 from .args import absolute
@@ -61,7 +61,7 @@ def cmd_suite(args) -> int:
         raise BenchError("--workers sizes the embedded cluster; with --scheduler start the workers yourself "
                          "(`dask worker ADDRESS --resources GPU=1 --nthreads 1`, one per GPU)")
     suite = load_suite(args.suite)
-    outcome = run_suite(suite, args.out, scheduler=args.scheduler, workers=args.workers or 1, resume=args.resume,
+    outcome = run_suite(suite, args.out, where=ClusterSpec(args.scheduler, args.workers or 1), resume=args.resume,
                         force=args.force)
     print(table_text(outcome.workers, outcome.reruns, outcome.failures))
     for m in outcome.merged:

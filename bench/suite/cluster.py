@@ -129,6 +129,15 @@ def dashboard_line(client) -> str:
     return "Dask dashboard: none (bokeh is not installed where the scheduler runs; `pip install bokeh` adds it)"
 
 
+@dataclass(frozen=True)
+class ClusterSpec:
+    """Where a suite runs: the cluster at `scheduler` (an address scheduler_address() checked), else an embedded
+    LocalCluster of `workers` worker processes."""
+
+    scheduler: str | None = None
+    workers: int = 1
+
+
 @dataclass
 class Connection:
     """A Dask client ready for a suite's tasks: its description, its GPU workers, and the LOD cache the workers
@@ -140,10 +149,11 @@ class Connection:
 
 
 @contextlib.contextmanager
-def connected(scheduler: str | None, workers: int, out: Path, log):
+def connected(spec: ClusterSpec, out: Path, log):
     """The cluster (cluster()) once a GPU worker is there, as a Connection; nothing is written before."""
     import meshes.cache
-    with cluster(scheduler, workers) as (client, described):
+    scheduler = spec.scheduler
+    with cluster(scheduler, spec.workers) as (client, described):
         found = gpu_workers(client)
         log(f"{described}: {len(found)} GPU worker(s): {', '.join(sorted(found))}")
         log(dashboard_line(client))

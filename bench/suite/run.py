@@ -8,7 +8,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from ..errors import one_line
-from .cluster import Connection, connected
+from .cluster import ClusterSpec, Connection, connected
 from .file import Suite
 from .folder import prepare, remove_if_unused
 from .progress import Tracker, follow
@@ -77,8 +77,8 @@ def _failure(future) -> BaseException:
         return e
 
 
-def run_suite(suite: Suite, out, *, scheduler: str | None = None, workers: int = 1, resume: bool = False,
-              force: bool = False, log=print) -> Outcome:
+def run_suite(suite: Suite, out, *, where: ClusterSpec = ClusterSpec(), resume: bool = False, force: bool = False,
+              log=print) -> Outcome:
     """Run the suite into `out` (see the module docstring); returns what happened. Failed tasks do not raise:
     they are in Outcome.failures (the cases that finished are merged and reported all the same). The folder
     holds the suite (DIR/suite.json) only once the cluster answers: a refused or silent --scheduler leaves it
@@ -100,7 +100,7 @@ def run_suite(suite: Suite, out, *, scheduler: str | None = None, workers: int =
         if not todo:
             write_index(out, suite, record)
         else:
-            with connected(scheduler, workers, out, log) as connection:
+            with connected(where, out, log) as connection:
                 write_index(out, suite, record)  # at once: an interrupted suite is a suite, which --resume finishes
                 executed = execute(connection, suite, todo, run, log)
         _show_warnings(executed)
