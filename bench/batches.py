@@ -85,10 +85,27 @@ def overlap(rows: list[BatchRow]) -> bool:
     return max(r.ci_low for r in rows) <= min(r.ci_high for r in rows)
 
 
-def batch_benchmark(case: BatchCase, *, batches=BATCHES, repeats: int = REPEATS, lead_in: bool = True) -> dict:
+@dataclass(frozen=True)
+class BatchResult:
+    """A batch benchmark: what it timed (model, lod, triangles, view, sampling, width, height, renderer) and
+    one BatchRow per batch size."""
+
+    case: dict
+    rows: tuple
+
+    @property
+    def overlap(self) -> bool:
+        return overlap(list(self.rows))
+
+    def to_dict(self) -> dict:
+        """JSON-able: the case's fields, the rows' fields and whether the intervals overlap (batches --json)."""
+        return {**self.case, "rows": [asdict(r) for r in self.rows], "overlap": self.overlap}
+
+
+def batch_benchmark(case: BatchCase, *, batches=BATCHES, repeats: int = REPEATS,
+                    lead_in: bool = True) -> BatchResult:
     """One case of the sweep (vertex, fragment and the calibration draw in each round, prepared as the sweep
-    prepares them) timed at each batch size; JSON-able (its rows as BatchRow's fields). lead_in False turns the
-    lead-in frames off, to see what they fix."""
+    prepares them) timed at each batch size. lead_in False turns the lead-in frames off, to see what they fix."""
     model, size, lod, view, sampling = case.model, case.size, case.lod, case.view, case.sampling
     scene = load_scene(case.scene_path) if case.scene_path else Scene()
     source = meshes.load(model)
@@ -99,19 +116,20 @@ def batch_benchmark(case: BatchCase, *, batches=BATCHES, repeats: int = REPEATS,
             renderer.upload(level.model, source.frame[:2]) as mesh, calibration_draw.Calibration(gl, size) as cal:
         frames = [timed_frame(renderer, renderer.prepare(mesh, mode, view)) for mode in MODES]
         rows = measure_batches(frames + [cal.frame], batches, plan, repeats=repeats)
-        return {"model": source.name, "lod": level.label, "triangles": level.achieved_triangles, "view": view,
-                "sampling": sampling, "width": size[0], "height": size[1], "renderer": gl.renderer,
-                "rows": [asdict(r) for r in rows], "overlap": overlap(rows)}
+        return BatchResult({"model": source.name, "lod": level.label, "triangles": level.achieved_triangles,
+                            "view": view, "sampling": sampling, "width": size[0], "height": size[1],
+                            "renderer": gl.renderer}, tuple(rows))
 
 
-def text(result: dict) -> str:
+def text(result: BatchResult) -> str:
     """The benchmark's table and verdict, for the terminal."""
-    head = (f"{result['model']} {result['lod']} ({result['triangles']:,} triangles) view {result['view']} "
-            f"{result['sampling']} {result['width']}x{result['height']} on {result['renderer']}")
+    c = result.case
+    head = (f"{c['model']} {c['lod']} ({c['triangles']:,} triangles) view {c['view']} {c['sampling']} "
+            f"{c['width']}x{c['height']} on {c['renderer']}")
     lines = [head, "batch  rounds  lead-in  vertex ms  fragment ms  cost ratio [95% interval]"]
-    for r in (BatchRow(**row) for row in result["rows"]):
+    for r in result.rows:
         lines.append(f"{r.batch:>5}  {r.rounds:>6}  {r.lead_in:>7}  {r.vertex_ms:>9.2f}  {r.fragment_ms:>11.2f}  "
                      f"{r.ratio:.3f} [{r.ci_low:.3f}, {r.ci_high:.3f}]")
-    lines.append("intervals overlap: the batch does not change the ratio" if result["overlap"] else
+    lines.append("intervals overlap: the batch does not change the ratio" if result.overlap else
                  "intervals do NOT overlap: the batch changes what is measured")
     return "\n".join(lines)

@@ -279,8 +279,8 @@ def cmd_batches(args) -> int:
     result = batch_benchmark(case, batches=args.batches, lead_in=not args.no_lead_in)
     print(text(result))
     if args.json:
-        write_atomic(args.json, (json.dumps(result, indent=1) + "\n").encode())
-    return 0 if result["overlap"] else 1
+        write_atomic(args.json, (json.dumps(result.to_dict(), indent=1) + "\n").encode())
+    return 0 if result.overlap else 1
 
 
 def register_gate(sub) -> None:
