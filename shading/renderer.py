@@ -364,15 +364,16 @@ class Renderer:
 
     # Drawing -----------------------------------------------------------------------------------------------
     def prepare(self, mesh: GPUMesh, mode: str, view: int = 0, *, effects: Effects | None = None,
-                model_matrix=None, extra_defines: dict | None = None, fbo=None, background=None) -> "PreparedFrame":
+                model_matrix=None, background=None) -> "PreparedFrame":
         """One frame with everything that does not change between its draws worked out (effects, matrices,
         program and uniforms, target, vertex arrays, translucent order): its draw() issues GL calls only, which
         is what a timed frame must hold. `background` replaces the scene's (black for a specular-only pass,
         whose picture must hold nothing but the specular term)."""
         fx = effects or self.effects(mesh)
         setup = self.setup(mesh, view, model_matrix)
-        program = self.program(mode, fx, extra_defines)
-        own = self._target_of(mode) if fbo is None else None
+        program = self.program(mode, fx)
+        # gbuffer draws into the G-buffer gbuffer() makes; the modes into their own target
+        own, fbo = (None, self._gbuffer) if mode == "gbuffer" else (self._target_of(mode), None)
         if mode == "gbuffer":  # coverage is the position's w: clear everything to 0
             clear = (0.0, 0.0, 0.0, 0.0)
         else:
@@ -399,7 +400,7 @@ class Renderer:
 
     def _target_of(self, mode: str) -> _Target:
         if mode not in MODES:
-            raise ShadingError(f"mode {mode!r} draws into a framebuffer it is given (fbo=...)")
+            raise ShadingError(f"mode {mode!r}: draw 'vertex' or 'fragment' (the G-buffer through gbuffer())")
         target = self._targets.get(mode)
         if target is None:
             target = self._targets[mode] = _Target(self.ctx, self.programs, self.size, self.sampling)
@@ -455,7 +456,7 @@ class Renderer:
             depth = self.ctx.depth_renderbuffer(self.size)
             self._gbuffer = self.ctx.framebuffer(color_attachments=textures, depth_attachment=depth)
             self._gbuffer_objects = [self._gbuffer, *textures, depth]
-        self.draw(mesh, "gbuffer", view, effects=self.effects(mesh), model_matrix=model_matrix, fbo=self._gbuffer)
+        self.draw(mesh, "gbuffer", view, effects=self.effects(mesh), model_matrix=model_matrix)
         planes = []
         for i in range(3):
             data = self._gbuffer.read(components=4, dtype="f4", attachment=i)
