@@ -225,8 +225,9 @@ class CaseRow:
             raise ResultsError(f"{path}: {where} lacks {', '.join(absent)}; {fix}")
         values = {name: _read(name, value) for name, value in row.items()}
         schema.check(schema.obj(ROW_FIELDS), values, where, path, fix)
-        parts = {part: kind(**{f.name: _typed(f.name, values[f.name]) for f in fields(kind) if f.name in values})
-                 for part, kind in _PARTS.items()}
+        # A float keeps its value (inf: the PSNR of identical pictures, written "inf" in results.csv as before).
+        parts = {part: kind(**{f.name: row[f.name] if type(row[f.name]) is float else _typed(f.name, values[f.name])
+                               for f in fields(kind) if f.name in values}) for part, kind in _PARTS.items()}
         regions = Regions(tuple((name, RegionMetrics(**{m: _typed(m, v.get(m)) for m in REGION_METRICS if m in v}))
                                 for name, v in (values.get("regions") or {}).items()))
         known = {*_CASE_FIELDS, *_PART_OF, "regions"}

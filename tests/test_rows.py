@@ -52,11 +52,14 @@ def test_a_row_read_and_written_back_is_the_same_row():
 
 
 def test_the_flat_columns_are_the_csv_a_run_writes():
-    """The store writes results.csv from as_columns(): NaN and null are both an empty cell, as before."""
-    table = pd.DataFrame([CaseRow.from_columns(full_row()).as_columns()], columns=list(schema.COLUMNS))
+    """The store writes results.csv from as_columns(): NaN and null are both an empty cell, and the PSNR of two
+    identical pictures (inf in memory, null in JSON) is "inf", as before."""
+    row = CaseRow.from_columns(full_row(gpu_ms=math.nan, psnr_ref=math.inf))
+    table = pd.DataFrame([row.as_columns()], columns=list(schema.COLUMNS))
     line = table.to_csv(index=False).splitlines()[1].split(",")
     at = dict(zip(schema.COLUMNS, line))
     assert at["gpu_ms"] == "" and at["ssim_highlight_sampling"] == "" and at["frame_ms"] == "2.0"
+    assert at["psnr_ref"] == "inf" and schema.clean(row.as_record())["psnr_ref"] is None
 
 
 @pytest.mark.parametrize("field, value, words", [
