@@ -30,7 +30,7 @@ FALLBACK = {"meshoptimizer": "pymeshlab", "fast-simplification": "pymeshlab"}
 
 #: The default ladder, as fractions of the original triangle count: four decimations, the original, and one
 #: and two midpoint subdivisions (each multiplies the count by 4).
-DEFAULT_TARGETS = (0.02, 0.05, 0.15, 0.4, 1.0, 4.0, 16.0)
+DEFAULT_LEVELS = (0.02, 0.05, 0.15, 0.4, 1.0, 4.0, 16.0)
 
 _LOD_VERSION = 3  # 2: welded parts, meshoptimizer, per-part fallback, achieved labels; 3: area-less parts noted
 
@@ -404,7 +404,7 @@ def _load(path, model: Model) -> Level | None:
         return None
 
 
-def _check_targets(targets) -> list[float]:
+def _check_levels(targets) -> list[float]:
     out = []
     for f in targets:
         if isinstance(f, bool):
@@ -434,32 +434,43 @@ def _check_targets(targets) -> list[float]:
     return sorted(set(out))
 
 
-def lod_ladder(model: Model, targets=DEFAULT_TARGETS, *, method: str = DEFAULT_METHOD, fallback: bool = True,
-               subdivision: str = "midpoint", use_cache: bool = True, progress=None) -> list[Level]:
-    """Levels of `model` from coarse to fine, one per target fraction of its triangle count.
+@dataclass(frozen=True)
+class Recipe:
+    """How the levels of a ladder are made: below the original decimated with `method` (one of DECIMATORS),
+    where it stalls on a part with FALLBACK[method] too, keeping the closer result (counted in
+    Level.fallback_parts; `fallback` False keeps the method's own), and above it subdivided with `subdivision`
+    (one of SUBDIVIDERS)."""
 
-    targets : fractions; below 1 weld each part's coincident vertices and decimate it with `method` (one of
-      DECIMATORS), 1 is the original, above 1 must be powers of 4 and subdivide with `subdivision` (one of
-      SUBDIVIDERS). After decimation and Loop subdivision normals are recomputed; after midpoint subdivision
-      they are interpolated (see midpoint_subdivide).
-    fallback : where `method` stalls on a part, decimate that part with FALLBACK[method] too and keep the
-      closer result (counted in Level.fallback_parts); False keeps the method's own result.
+    method: str = DEFAULT_METHOD
+    fallback: bool = True
+    subdivision: str = "midpoint"
+
+
+def lod_ladder(model: Model, levels=DEFAULT_LEVELS, *, recipe: Recipe = Recipe(), use_cache: bool = True,
+               progress=None) -> list[Level]:
+    """Levels of `model` from coarse to fine, one per fraction of its triangle count in `levels`.
+
+    levels : fractions; below 1 weld each part's coincident vertices and decimate it (recipe.method, with its
+      fallback unless recipe.fallback is False), 1 is the original, above 1 must be powers of 4 and subdivide
+      (recipe.subdivision). After decimation and Loop subdivision normals are recomputed; after midpoint
+      subdivision they are interpolated (see midpoint_subdivide).
     use_cache : reuse levels stored on disk under the model's content hash and these parameters.
     progress(i, n, label) : called after each level.
     Subdivided levels over limits.MAX_TRIANGLES, or that would not fit in free memory together
     (limits.check_ladder), are refused before any level is made.
     A decimated level further from the original (hausdorff_max) than a coarser one says so in its note.
     """
+    method, subdivision = recipe.method, recipe.subdivision
     if method not in DECIMATORS:
         raise MeshError(f"unknown decimation method {method!r}; choose one of {', '.join(DECIMATORS)}")
     if subdivision not in SUBDIVIDERS:
         raise MeshError(f"unknown subdivision {subdivision!r}; choose one of {', '.join(SUBDIVIDERS)}")
-    fractions = _check_targets(targets)
+    fractions = _check_levels(levels)
     subdivided = [f for f in fractions if f > 1]
-    limits.check_ladder(f"model {model.name!r} at LOD target(s) {', '.join(_label(f) for f in subdivided)}",
+    limits.check_ladder(f"model {model.name!r} at LOD level(s) {', '.join(_label(f) for f in subdivided)}",
                         model.triangle_count, max(p.triangle_count for p in model.parts),
                         [_steps(f) for f in subdivided], subdivision)
-    to = FALLBACK.get(method) if fallback else None
+    to = FALLBACK.get(method) if recipe.fallback else None
     levels = []
     for i, fraction in enumerate(fractions, 1):
         used = ("original", None) if fraction == 1.0 else ((method, to) if fraction < 1 else (subdivision, None))

@@ -217,7 +217,7 @@ def test_every_gl_object_a_sweep_makes_is_released(gl, tmp_path, monkeypatch):
     def live():
         return sorted({name for name, obj in made if type(obj.mglo).__name__ != "InvalidObject"})
     for run in ("first", "second"):
-        config = RunConfig(model="builtin:torus:8", lods=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / run,
+        config = RunConfig(model="builtin:torus:8", levels=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / run,
                            samplings=("1", "msaa4", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001, min_rounds=1),
                            ablate=True)
         run_sweep(config, log=lambda *a: None, gl=gl)
@@ -240,7 +240,7 @@ def test_case_work_beside_the_timing_gives_the_same_rows(gl, tmp_path, monkeypat
     docs = {}
     for name, where in (("between", free_core(gl.renderer, True)), ("beside", (True, "beside, for this test"))):
         monkeypatch.setattr(sweep, "free_core", lambda *args, where=where: where)
-        config = RunConfig(model="builtin:sphere:8", lods=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / name,
+        config = RunConfig(model="builtin:sphere:8", levels=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / name,
                            samplings=("1", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001, min_rounds=1))
         run_sweep(config, log=lambda *a: None, gl=gl)
         docs[name] = read_results(tmp_path / name)
@@ -266,7 +266,7 @@ def test_the_sweep_races_open_comparisons_through_gl_until_its_budget(gl, tmp_pa
         def __call__(self):
             self.now += 0.001  # a frame reads the clock at its start and at its end: 1 ms apart
             return self.now
-    config = RunConfig(model="builtin:sphere:8", lods=(0.25, 1.0), sizes=[(48, 32)], samplings=("1",),
+    config = RunConfig(model="builtin:sphere:8", levels=(0.25, 1.0), sizes=[(48, 32)], samplings=("1",),
                        out=tmp_path / "race", plan=TimingPlan(warmup=1, budget=0.01, min_rounds=6),
                        total_budget=0.4, clock=Ticks())
     run_sweep(config, log=lambda *a: None, gl=gl)

@@ -104,7 +104,7 @@ def sweep(out):
     from bench.sweep import QUICK_SIZE, RunConfig, run_sweep
     from reports.html import build_report
     os.environ.setdefault("LP_NUM_THREADS", "1")  # as the CLI times (bench.environment.steady_software_rasterizer)
-    config = RunConfig.quick(model="builtin:car", lods=LEVELS, sizes=[QUICK_SIZE], out=out, samplings=("1",),
+    config = RunConfig.quick(model="builtin:car", levels=LEVELS, sizes=[QUICK_SIZE], out=out, samplings=("1",),
                              check_factor=0)
     folder = run_sweep(config, log=lambda *a: None)
     build_report(folder)

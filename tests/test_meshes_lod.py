@@ -6,7 +6,7 @@ import pytest
 
 import meshes
 from meshes import MeshError, lod
-from meshes.lod import compact, hausdorff, lod_ladder, midpoint_subdivide, weld
+from meshes.lod import Recipe, compact, hausdorff, lod_ladder, midpoint_subdivide, weld
 from meshes.procedural import sphere, torus
 
 
@@ -18,7 +18,7 @@ def ball():
 @pytest.mark.parametrize("method", lod.DECIMATORS)
 def test_ladder_orders_levels_and_reaches_targets(ball, method):
     # Each method on its own (no fallback) reaches targets on a closed sphere within the ladder's tolerance.
-    levels = lod_ladder(ball, (4, 0.1, 1, 0.3), method=method, fallback=False, use_cache=False)
+    levels = lod_ladder(ball, (4, 0.1, 1, 0.3), recipe=Recipe(method, fallback=False), use_cache=False)
     assert [lv.label for lv in levels] == ["10%", "30%", "original", "x4"]
     assert [lv.fraction for lv in levels] == [0.1, 0.3, 1.0, 4.0]
     for lv in levels:
@@ -96,7 +96,7 @@ def test_every_method_is_handed_the_welded_part(ball, method, monkeypatch):
         seen.append((len(p), len(t), target))
         return p, t
     monkeypatch.setitem(lod._DECIMATE, method, record)
-    level, = lod_ladder(_soup(ball), (0.2,), method=method, fallback=False, use_cache=False)
+    level, = lod_ladder(_soup(ball), (0.2,), recipe=Recipe(method, fallback=False), use_cache=False)
     assert seen == [(ball.vertex_count, ball.triangle_count, round(0.2 * ball.triangle_count))]
     assert level.vertices == ball.vertex_count
     p = level.model.parts[0]
@@ -109,7 +109,7 @@ def test_split_vertices_are_welded_before_decimating(ball, method):
     # keeps its split vertices; welded it is the sphere.
     soup = _soup(ball)
     assert soup.parts[0].vertex_count == 3 * ball.triangle_count
-    level, = lod_ladder(soup, (0.2,), method=method, fallback=False, use_cache=False)
+    level, = lod_ladder(soup, (0.2,), recipe=Recipe(method, fallback=False), use_cache=False)
     assert level.off_target <= 0.05, (level.requested_triangles, level.achieved_triangles)
     assert level.vertices < ball.vertex_count
 
@@ -120,7 +120,7 @@ def _stall(positions, triangles, target):
 
 def test_a_stalled_part_falls_back_and_is_recorded(ball, monkeypatch):
     monkeypatch.setitem(lod._DECIMATE, "meshoptimizer", _stall)
-    level, = lod_ladder(ball, (0.2,), method="meshoptimizer", use_cache=False)
+    level, = lod_ladder(ball, (0.2,), recipe=Recipe("meshoptimizer"), use_cache=False)
     assert (level.fallback_parts, level.fallback_method) == (1, "pymeshlab")
     assert level.off_target <= 0.05 and level.label == "20%"
     assert "1 part(s) stalled with meshoptimizer and fell back to pymeshlab" in level.note
@@ -129,7 +129,7 @@ def test_a_stalled_part_falls_back_and_is_recorded(ball, monkeypatch):
 
 def test_without_fallback_a_stalled_level_is_labelled_by_what_it_reached(ball, monkeypatch):
     monkeypatch.setitem(lod._DECIMATE, "meshoptimizer", _stall)
-    level, = lod_ladder(ball, (0.2,), method="meshoptimizer", fallback=False, use_cache=False)
+    level, = lod_ladder(ball, (0.2,), recipe=Recipe("meshoptimizer", fallback=False), use_cache=False)
     assert level.fallback_parts == 0 and level.fallback_method == ""
     assert level.achieved_triangles == ball.triangle_count  # the sphere is welded already: nothing dropped
     assert level.label == "100%" and level.fraction == 0.2
@@ -139,7 +139,7 @@ def test_without_fallback_a_stalled_level_is_labelled_by_what_it_reached(ball, m
 def test_a_fallback_that_gets_no_closer_is_not_used(ball, monkeypatch):
     monkeypatch.setitem(lod._DECIMATE, "meshoptimizer", _stall)
     monkeypatch.setitem(lod._DECIMATE, "pymeshlab", _stall)
-    level, = lod_ladder(ball, (0.2,), method="meshoptimizer", use_cache=False)
+    level, = lod_ladder(ball, (0.2,), recipe=Recipe("meshoptimizer"), use_cache=False)
     assert level.fallback_parts == 0
     assert "the fallback to pymeshlab got no closer" in level.note
 
@@ -219,7 +219,7 @@ def test_midpoint_of_opposite_normals_is_finite():
 def test_midpoint_level_has_zero_error_and_loop_moves_the_surface():
     model = torus(nu=32, nv=16)
     mid, = lod_ladder(model, (4,), use_cache=False)
-    loop, = lod_ladder(model, (4,), subdivision="loop", use_cache=False)
+    loop, = lod_ladder(model, (4,), recipe=Recipe(subdivision="loop"), use_cache=False)
     assert mid.hausdorff_max < 1e-6
     assert loop.hausdorff_max > 1e-3  # Loop smooths toward the limit surface
     lp = loop.model.parts[0]
@@ -263,7 +263,7 @@ def test_second_ladder_comes_from_the_cache(ball, monkeypatch):
         assert [getattr(a, f) for f in lod._META] == [getattr(b, f) for f in lod._META]
     # Without the fallback it is another entry, not the one above.
     with pytest.raises(AssertionError, match="recomputed a cached level"):
-        lod_ladder(ball, (0.25,), fallback=False)
+        lod_ladder(ball, (0.25,), recipe=Recipe(fallback=False))
 
 
 @pytest.mark.parametrize("targets, message", [((0,), "must be > 0"), ((3,), "give 4, 16 or 64"),
@@ -275,7 +275,7 @@ def test_bad_targets(ball, targets, message):
 
 def test_bad_method(ball):
     with pytest.raises(MeshError, match="unknown decimation method 'quadric'"):
-        lod_ladder(ball, (0.5,), method="quadric")
+        lod_ladder(ball, (0.5,), recipe=Recipe("quadric"))
 
 
 @pytest.mark.slow

@@ -16,7 +16,7 @@ def small_run(tmp_path_factory):
     from bench.sweep import RunConfig, run_sweep
     from bench.timing import TimingPlan
     out = tmp_path_factory.mktemp("page") / "run"
-    config = RunConfig.quick(model="builtin:car", lods=(0.25, 1.0), sizes=[(160, 90)], out=out, samplings=("1",),
+    config = RunConfig.quick(model="builtin:car", levels=(0.25, 1.0), sizes=[(160, 90)], out=out, samplings=("1",),
                              check_factor=0, plan=TimingPlan(warmup=1, budget=0.05), total_budget=0.5)
     from reports.html import build_report
     folder = run_sweep(config, log=lambda *a: None)

@@ -20,9 +20,9 @@ def test_a_config_is_frozen_and_changed_by_replace():
 
 
 def test_sequences_are_kept_as_tuples():
-    config = RunConfig(sizes=[[64, 48]], lods=[0.25, 1], samplings=["1"], targets=[0.9], scene="s.toml",
+    config = RunConfig(sizes=[[64, 48]], levels=[0.25, 1], samplings=["1"], targets=[0.9], scene="s.toml",
                        row_tags={"worker": "w1", "host": "h"})
-    assert config.sizes == ((64, 48),) and config.lods == (0.25, 1) and config.samplings == ("1",)
+    assert config.sizes == ((64, 48),) and config.levels == (0.25, 1) and config.samplings == ("1",)
     assert config.targets == (0.9,) and config.scene == Path("s.toml")
     assert config.row_tags == (("worker", "w1"), ("host", "h"))
     hash(config)  # every field is a value
@@ -31,9 +31,9 @@ def test_sequences_are_kept_as_tuples():
 @pytest.mark.parametrize("change, message", [
     (dict(total_budget=-3.0), r"^RunConfig.total_budget -3.0: give a positive number of seconds \(--total-budget\)$"),
     (dict(total_budget=float("nan")), r"^RunConfig.total_budget nan: "),
-    (dict(lods=()), r"^RunConfig.lods is empty: give at least one level"),
-    (dict(lods=(0.5, -1)), r"^RunConfig.lods -1: give levels above 0"),
-    (dict(lods="0.5"), r"^RunConfig.lods '0.5': give a list"),
+    (dict(levels=()), r"^RunConfig.levels is empty: give at least one level"),
+    (dict(levels=(0.5, -1)), r"^RunConfig.levels -1: give levels above 0"),
+    (dict(levels="0.5"), r"^RunConfig.levels '0.5': give a list"),
     (dict(sizes=[]), r"^RunConfig.sizes is empty"),
     (dict(sizes=[(640, 0)]), r"^RunConfig.sizes \(640, 0\): give positive integer \(width, height\) pairs"),
     (dict(sizes=[(640,)]), r"^RunConfig.sizes \(640,\): give \(width, height\) pairs"),

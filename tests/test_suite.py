@@ -117,7 +117,7 @@ def test_a_bad_suite_file_on_the_command_line_is_one_line_and_exit_2(tmp_path, c
 
 
 def test_defaults_relative_paths_and_an_absent_optional_model(tmp_path):
-    from bench.sweep import QUICK_LODS, QUICK_PLAN, QUICK_SIZE
+    from bench.sweep import QUICK_LEVELS, QUICK_PLAN, QUICK_SIZE
     (tmp_path / "scenes").mkdir()
     write(tmp_path / "scenes", "resolution = [320, 200]\n", "small.toml")
     path = write(tmp_path, '[suite]\nquick = true\n[[model]]\nsource = "builtin:sphere:8"\nscene = "scenes/small.toml"'
@@ -128,7 +128,7 @@ def test_defaults_relative_paths_and_an_absent_optional_model(tmp_path):
     assert [m.name for m in suite.models] == ["sphere-8", "ring"] and suite.skipped == ("../nowhere/nissan-gtr.zip",)
     assert suite.models[0].scene_path == (tmp_path / "scenes" / "small.toml").resolve()
     assert suite.models[0].scene.resolution == (320, 200) and suite.models[1].scene_path is None
-    assert suite.sizes == (QUICK_SIZE,) and suite.levels == QUICK_LODS and suite.samplings == ("1", "ssaa4")
+    assert suite.sizes == (QUICK_SIZE,) and suite.levels == QUICK_LEVELS and suite.samplings == ("1", "ssaa4")
     assert suite.plan.budget == 1.5 and suite.plan.batch == QUICK_PLAN.batch
     assert suite.name == "suite"
 

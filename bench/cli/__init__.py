@@ -43,8 +43,8 @@ def cmd_lod(args) -> int:
 
     import meshes
     model = meshes.load(args.model)
-    levels = meshes.lod_ladder(model, args.levels, method=args.method, fallback=not args.no_fallback,
-                               subdivision=args.subdivision, use_cache=not args.no_cache,
+    recipe = meshes.Recipe(args.method, fallback=not args.no_fallback, subdivision=args.subdivision)
+    levels = meshes.lod_ladder(model, args.levels, recipe=recipe, use_cache=not args.no_cache,
                                progress=progress.callback("level"))
     table = pd.DataFrame([{
         "level": lv.label, "method": lv.method, "requested": lv.requested_triangles,
@@ -63,7 +63,7 @@ def cmd_lod(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from meshes.lod import DECIMATORS, DEFAULT_METHOD, DEFAULT_TARGETS, FALLBACK, SUBDIVIDERS
+    from meshes.lod import DECIMATORS, DEFAULT_METHOD, DEFAULT_LEVELS, FALLBACK, SUBDIVIDERS
 
     from ..values import MAX_LEVEL
     from .args import absolute, level_list, model_source, renamed
@@ -88,10 +88,10 @@ def build_parser() -> argparse.ArgumentParser:
                                    "and the parts that fell back to another method.")
     p.add_argument("--model", type=model_source, default="builtin:car",
                    help="model: a .zip/folder/.json of parts, OBJ/PLY/STL/glTF, nissan-gtr, builtin:car (default)")
-    p.add_argument("--levels", type=level_list("--levels"), default=tuple(DEFAULT_TARGETS),
+    p.add_argument("--levels", type=level_list("--levels"), default=tuple(DEFAULT_LEVELS),
                    help="comma-separated fractions of the original triangle count (or labels: 2%%, original, "
                         f"x4); above 1 powers of 4, at most x{MAX_LEVEL:g} "
-                        f"(default {','.join(f'{t:g}' for t in DEFAULT_TARGETS)})")
+                        f"(default {','.join(f'{t:g}' for t in DEFAULT_LEVELS)})")
     renamed(p, "--targets", "--levels")  # --targets are accuracy targets (run); levels are --levels everywhere
     p.add_argument("--method", choices=DECIMATORS, default=DEFAULT_METHOD,
                    help=f"decimation backend (default {DEFAULT_METHOD})")

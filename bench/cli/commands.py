@@ -29,7 +29,7 @@ def cmd_render(args) -> int:
     model = meshes.load(args.model)
     framed = meshes.framing(model, frame=args.framing)  # the original's, as the sweep frames every level
     if args.lod != 1.0:
-        model = meshes.lod_ladder(model, (args.lod,), method=args.method)[0].model
+        model = meshes.lod_ladder(model, (args.lod,), recipe=meshes.Recipe(args.method))[0].model
     size = args.size or scene.resolution
     with GLContext() as gl:
         renderer = Renderer(gl, scene, size)
@@ -83,7 +83,7 @@ def cmd_run(args) -> int:
     from ..sweep import DEFAULT_PLAN, QUICK_PLAN, RunConfig, run_sweep
     plan = timing_plan(QUICK_PLAN if args.quick else DEFAULT_PLAN, precision=args.precision, budget=args.budget,
                        batch=args.batch, rounds=args.rounds)
-    options = dict(model=args.model, scene=args.scene, out=args.out, sizes=args.sizes, lods=args.levels,
+    options = dict(model=args.model, scene=args.scene, out=args.out, sizes=args.sizes, levels=args.levels,
                    method=args.method, resume=args.resume, force=args.force, framing=args.framing,
                    ablate=args.ablate, samplings=args.samples, targets=args.targets, total_budget=args.total_budget,
                    plan=plan)

@@ -10,7 +10,7 @@ relative paths are resolved against the suite file's folder):
     samples = ["1", "ssaa4"]        # samplings as `run --samples` names them (a plain 4 means MSAA);
                                     # default 1, msaa4, ssaa4 (quick: 1, ssaa4)
     levels = [0.05, 0.25, 1.0]      # LOD levels: fractions, or labels "5%", "original", "x4";
-                                    # default run's (meshes.lod.DEFAULT_TARGETS; quick: bench.sweep.QUICK_LODS)
+                                    # default run's (meshes.lod.DEFAULT_LEVELS; quick: bench.sweep.QUICK_LEVELS)
     quick = false                   # the quick timing plan and defaults (as `run --quick`)
     method = "meshoptimizer"        # decimation backend (as `run --method`)
     targets = [0.9, 0.95, 0.98, 0.99]   # highlight SSIMs to answer for (as `run --targets`)
@@ -106,15 +106,15 @@ def load_suite(path) -> Suite:
 
 
 def _build(path: Path, table: dict, model_tables) -> Suite:
-    from ..sweep import QUICK_LODS, QUICK_SAMPLINGS, QUICK_SIZE
-    from meshes.lod import DEFAULT_METHOD, DEFAULT_TARGETS
+    from ..sweep import QUICK_LEVELS, QUICK_SAMPLINGS, QUICK_SIZE
+    from meshes.lod import DEFAULT_METHOD, DEFAULT_LEVELS
     from reports.analysis import TARGETS
     from shading.sampling import DEFAULT_SAMPLINGS
     where = f"{path}: [suite]"
     quick = _bool(table.get("quick", False), f"{where} quick")
     sizes = _sizes(table["sizes"], where) if "sizes" in table else ((QUICK_SIZE,) if quick else None)
     samplings = _samplings(table.get("samples", list(QUICK_SAMPLINGS if quick else DEFAULT_SAMPLINGS)), where)
-    levels = _levels(table.get("levels", list(QUICK_LODS if quick else DEFAULT_TARGETS)), where)
+    levels = _levels(table.get("levels", list(QUICK_LEVELS if quick else DEFAULT_LEVELS)), where)
     method = _choice(table.get("method", DEFAULT_METHOD), _decimators(), f"{where} method")
     frame = _choice(table.get("frame", "body"), ("body", "all"), f"{where} frame")
     targets = _targets(table.get("targets", list(TARGETS)), where)

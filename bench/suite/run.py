@@ -22,7 +22,7 @@ def _task(suite: Suite, s: Slice, run: str, cache: Path) -> dict:
     sets its out folder and row tags), and the run, slice, model, folder and cache it belongs to."""
     from ..sweep import RunConfig
     m = s.model
-    config = RunConfig(model=m.source, scene=m.scene_path, out=s.folder, sizes=(tuple(s.size),), lods=suite.levels,
+    config = RunConfig(model=m.source, scene=m.scene_path, out=s.folder, sizes=(tuple(s.size),), levels=suite.levels,
                        method=suite.method, samplings=(s.sampling,), targets=suite.targets, plan=suite.plan,
                        resume=True, framing=suite.frame)
     return {"run": run, "slice": s.name, "model": m.name, "folder": str(s.folder), "cache": str(cache),

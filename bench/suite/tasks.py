@@ -110,7 +110,7 @@ def build_ladder(task: dict) -> dict:
         warnings.simplefilter("default")
         config = task["config"]
         model = meshes.load(config.model)
-        levels = meshes.lod_ladder(model, config.lods, method=config.method)
+        levels = meshes.lod_ladder(model, config.levels, recipe=meshes.Recipe(config.method))
     return {"model": task["model"], "model_name": model.name, "model_hash": model.content_hash, **worker_identity(),
             "levels": [{"lod": lv.label, "triangles": lv.achieved_triangles} for lv in levels],
             "seconds": time.perf_counter() - started, "warnings": _messages(caught)}

@@ -8,10 +8,10 @@ rows), references (the supersampled pictures), race (the open comparisons' extra
 from shading import MODES
 
 from .cases import timed_frame
-from .config import (CHECK_FACTOR, DEFAULT_PLAN, QUICK_LODS, QUICK_PLAN, QUICK_SAMPLINGS, QUICK_SIZE,
+from .config import (CHECK_FACTOR, DEFAULT_PLAN, QUICK_LEVELS, QUICK_PLAN, QUICK_SAMPLINGS, QUICK_SIZE,
                      QUICK_TOTAL_BUDGET, REFERENCE_FACTOR, SOFTWARE_RENDERERS, TOTAL_PER_BUDGET, RunConfig)
 from .run import run_sweep, wall_line
 
-__all__ = ["CHECK_FACTOR", "DEFAULT_PLAN", "MODES", "QUICK_LODS", "QUICK_PLAN", "QUICK_SAMPLINGS", "QUICK_SIZE",
+__all__ = ["CHECK_FACTOR", "DEFAULT_PLAN", "MODES", "QUICK_LEVELS", "QUICK_PLAN", "QUICK_SAMPLINGS", "QUICK_SIZE",
            "QUICK_TOTAL_BUDGET", "REFERENCE_FACTOR", "SOFTWARE_RENDERERS", "TOTAL_PER_BUDGET", "RunConfig",
            "run_sweep", "timed_frame", "wall_line"]

@@ -10,14 +10,14 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Callable
 
-from meshes.lod import DECIMATORS, DEFAULT_METHOD, DEFAULT_TARGETS
+from meshes.lod import DECIMATORS, DEFAULT_METHOD, DEFAULT_LEVELS
 from reports import analysis
 from shading.sampling import DEFAULT_SAMPLINGS
 
 from ..errors import BenchError
 from ..timing import TimingPlan
 
-QUICK_LODS = (0.05, 0.25, 1.0)
+QUICK_LEVELS = (0.05, 0.25, 1.0)
 QUICK_SIZE = (640, 360)
 QUICK_SAMPLINGS = ("1", "ssaa4")
 #: The first pass of the quick sweep: the same precision as the full sweep's, on a smaller budget a case; and
@@ -54,7 +54,7 @@ class RunConfig:
     scene: Path | None = None
     out: Path = Path("out")
     sizes: tuple[tuple[int, int], ...] | None = None   # default: the scene's resolution
-    lods: tuple[float, ...] = DEFAULT_TARGETS
+    levels: tuple[float, ...] = DEFAULT_LEVELS
     method: str = DEFAULT_METHOD
     samplings: tuple[str, ...] = DEFAULT_SAMPLINGS
     targets: tuple[float, ...] = analysis.TARGETS
@@ -77,9 +77,9 @@ class RunConfig:
         if self.sizes is not None:
             keep("sizes", tuple(_size(s) for s in _sequence("sizes", self.sizes, "--sizes 640x360")))
             _nonempty("sizes", self.sizes, "give at least one WIDTHxHEIGHT (--sizes), or none for the scene's")
-        keep("lods", tuple(_number("lods", v, "give levels above 0 (--levels 0.05,1)", low=0.0) for v in
-                           _sequence("lods", self.lods, "--levels 0.05,1")))
-        _nonempty("lods", self.lods, "give at least one level (--levels 0.05,0.25,1)")
+        keep("levels", tuple(_number("levels", v, "give levels above 0 (--levels 0.05,1)", low=0.0) for v in
+                           _sequence("levels", self.levels, "--levels 0.05,1")))
+        _nonempty("levels", self.levels, "give at least one level (--levels 0.05,0.25,1)")
         keep("samplings", tuple(_sequence("samplings", self.samplings, "--samples 1,ssaa4")))
         _nonempty("samplings", self.samplings, "give at least one sampling (--samples 1,msaa4,ssaa4)")
         if not all(isinstance(v, str) and v for v in self.samplings):
@@ -113,7 +113,7 @@ class RunConfig:
 
     @classmethod
     def quick(cls, **kwargs) -> "RunConfig":
-        base = dict(lods=QUICK_LODS, sizes=[QUICK_SIZE], plan=QUICK_PLAN, samplings=QUICK_SAMPLINGS,
+        base = dict(levels=QUICK_LEVELS, sizes=[QUICK_SIZE], plan=QUICK_PLAN, samplings=QUICK_SAMPLINGS,
                     total_budget=QUICK_TOTAL_BUDGET)
         base.update({k: v for k, v in kwargs.items() if v is not None})
         return cls(**base)

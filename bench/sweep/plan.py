@@ -76,9 +76,9 @@ def prepare(config: RunConfig, gl: GLContext) -> Sweep:
     _check_memory(sizes, config)
     _check_samplings(gl, samplings)
     model = meshes.load(config.model)
-    ladder_progress = Progress(len(set(config.lods)), "ladder")
+    ladder_progress = Progress(len(set(config.levels)), "ladder")
     ladder_started = time.perf_counter()
-    levels = meshes.lod_ladder(model, config.lods, method=config.method,
+    levels = meshes.lod_ladder(model, config.levels, recipe=meshes.Recipe(config.method),
                                progress=lambda i, n, label: ladder_progress.step(label))
     ladder_s = time.perf_counter() - ladder_started
     unknown = unknown_material_overrides(scene, [p.material for p in model.parts])
