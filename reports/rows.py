@@ -223,7 +223,7 @@ class CaseRow:
         absent = [k for k in required if k not in row]
         if absent:
             raise ResultsError(f"{path}: {where} lacks {', '.join(absent)}; {fix}")
-        values = {name: _read(name, value) for name, value in row.items()}
+        values = {name: _as_checked(name, value) for name, value in row.items()}
         schema.check(schema.obj(ROW_FIELDS), values, where, path, fix)
         # A float keeps its value (inf: the PSNR of identical pictures, written "inf" in results.csv as before).
         parts = {part: kind(**{f.name: row[f.name] if type(row[f.name]) is float else _typed(f.name, values[f.name])
@@ -245,7 +245,7 @@ _RAW_FIELDS = tuple(f.name for f in fields(Timing) if f.name not in COLUMNS)
 assert set(COLUMNS) == set(_CASE_FIELDS) | {k for k in _PART_OF if k in COLUMNS}, "every column has one place"
 
 
-def _read(name: str, value):
+def _as_checked(name: str, value):
     """A field's value as the file has it for the check: NaN and inf are null (JSON has neither)."""
     return schema.clean(value)
 
