@@ -21,7 +21,7 @@ from .errors import BenchError
 from .timing.stats import ratio_of_medians
 from .timing import MIN_ROUNDS
 from reports.rows import CaseRow, case_rows
-from reports.schema import CASE, DOCUMENT_FIELDS, GATE_FIELDS, KEY, check, check_rows, clean, obj, read_json, read_results
+from reports.schema import DOCUMENT_FIELDS, GATE_FIELDS, KEY, check, check_rows, clean, obj, read_json, read_results
 
 BASELINE_KIND = "shadebench baseline"
 BASELINE_SCHEMA = 2

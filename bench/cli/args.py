@@ -150,3 +150,14 @@ def fraction(name: str):
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} takes a number such as 0.10, got {text!r}") from None
     return parse
+
+
+def tolerance_arguments(p: argparse.ArgumentParser) -> None:
+    """The gate's tolerances (--time-tolerance, --ssim-tolerance), for `gate` and for `compare`, which words the
+    gate's verdicts."""
+    from ..gate import DEFAULT_SSIM_TOLERANCE, DEFAULT_TIME_TOLERANCE
+    p.add_argument("--time-tolerance", type=fraction("--time-tolerance"), default=DEFAULT_TIME_TOLERANCE,
+                   metavar="FRACTION", help=f"relative slow-down allowed beyond noise (default {DEFAULT_TIME_TOLERANCE})")
+    p.add_argument("--ssim-tolerance", type=fraction("--ssim-tolerance"), default=DEFAULT_SSIM_TOLERANCE,
+                   metavar="DELTA", help="absolute drop in SSIM (or rise in FLIP) allowed (default "
+                                         f"{DEFAULT_SSIM_TOLERANCE})")

@@ -8,8 +8,8 @@ from pathlib import Path
 
 from .. import progress
 from ..values import MAX_BATCH, MAX_LEVEL, MAX_ROUNDS, parse_lod, parse_size
-from .args import (absolute, accuracy_targets, fraction, level_list, model_source, output_file, positive, renamed,
-                   samplings, sizes)
+from .args import (absolute, accuracy_targets, level_list, model_source, output_file, positive, renamed,
+                   samplings, sizes, tolerance_arguments)
 
 
 def load_scene_arg(path):
@@ -284,7 +284,6 @@ def cmd_batches(args) -> int:
 
 
 def register_gate(sub) -> None:
-    from ..gate import DEFAULT_SSIM_TOLERANCE, DEFAULT_TIME_TOLERANCE
     p = sub.add_parser("gate", help="fail (exit 1) when a run is slower or less accurate than a baseline",
                        description="Compare a results folder with a baseline of the same renderer and scene. "
                                    "Accuracy (triangles, ssim_pair, the three cause terms, ssim_ref, "
@@ -296,10 +295,7 @@ def register_gate(sub) -> None:
                                    "or scene.")
     p.add_argument("--baseline", type=absolute, required=True, metavar="FILE", help="baseline file, e.g. bench/baselines/NAME.json")
     p.add_argument("--current", type=absolute, required=True, metavar="DIR", help="results folder of the run to gate")
-    p.add_argument("--time-tolerance", type=fraction("--time-tolerance"), default=DEFAULT_TIME_TOLERANCE,
-                   metavar="FRACTION", help=f"relative slow-down allowed beyond noise (default {DEFAULT_TIME_TOLERANCE})")
-    p.add_argument("--ssim-tolerance", type=fraction("--ssim-tolerance"), default=DEFAULT_SSIM_TOLERANCE,
-                   metavar="DELTA", help=f"absolute drop in SSIM (or rise in FLIP) allowed (default {DEFAULT_SSIM_TOLERANCE})")
+    tolerance_arguments(p)
     p.add_argument("--html", action="store_true",
                    help="also write DIR/compare.html: the baseline and the run side by side (`shadebench compare`)")
     p.set_defaults(func=cmd_gate)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .args import absolute, fraction, output_file
+from .args import absolute, output_file, tolerance_arguments
 
 COMPARE_PAGE = "compare.html"
 
@@ -71,7 +71,6 @@ def gate_page(baseline: Path, current: Path, tolerances: dict) -> Path:
 
 
 def register_compare(sub) -> None:
-    from ..gate import DEFAULT_SSIM_TOLERANCE, DEFAULT_TIME_TOLERANCE
     p = sub.add_parser("compare", help="a page comparing two runs (or a baseline and a run): answers, times, pictures",
                        description="Write one self-contained HTML page comparing OLD (a run folder or a baseline "
                                    "file) with NEW (a run folder): the answer of each side by side with what "
@@ -85,8 +84,5 @@ def register_compare(sub) -> None:
     p.add_argument("--out", type=output_file("--out"), required=True, metavar="FILE", help="HTML file to write")
     p.add_argument("--across-machines", action="store_true",
                    help="compare runs of different machines or renderers (their times mix two machines' speeds)")
-    p.add_argument("--time-tolerance", type=fraction("--time-tolerance"), default=DEFAULT_TIME_TOLERANCE,
-                   metavar="FRACTION", help=f"as the gate's (default {DEFAULT_TIME_TOLERANCE})")
-    p.add_argument("--ssim-tolerance", type=fraction("--ssim-tolerance"), default=DEFAULT_SSIM_TOLERANCE,
-                   metavar="DELTA", help=f"as the gate's (default {DEFAULT_SSIM_TOLERANCE})")
+    tolerance_arguments(p)
     p.set_defaults(func=cmd_compare)
