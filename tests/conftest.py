@@ -23,6 +23,18 @@ def pytest_configure(config):
     --benchmark-enable). A --benchmark-disable in addopts would refuse --benchmark-only, hence this hook."""
     if not (config.getoption("benchmark_only", False) or config.getoption("benchmark_enable", False)):
         config.option.benchmark_disable = True
+    from tests import quick
+    quick.FULL = runs_slow_tests(config)
+
+
+def runs_slow_tests(config) -> bool:
+    """Whether this run's -m selects tests marked slow (no -m, or CI's "slow or not slow": yes; the quick
+    command's 'not slow': no)."""
+    expr = config.getoption("markexpr", "") or ""
+    if not expr.strip():
+        return True
+    from _pytest.mark.expression import Expression
+    return bool(Expression.compile(expr).evaluate(lambda name, **kwargs: name == "slow"))
 
 
 @pytest.fixture(scope="session")

@@ -210,13 +210,21 @@ GATE_LODS = (0.05, 0.25)  # the levels where the fragment shader is a large part
 SLOW = 4  # 4 more lighting evaluations a fragment (tests/hooks.py): ~+25-40% a fragment frame at these levels
 
 
-def sweep(out, **kwargs):
+def sweep(out, size=None, **kwargs):
     from bench.sweep import QUICK_SIZE, RunConfig, run_sweep
     # One sampling and no denser check of the reference: the gate's rules do not depend on them, and they halve
     # the time of each sweep.
-    config = RunConfig.quick(model="builtin:car", lods=GATE_LODS, sizes=[QUICK_SIZE], out=out, samplings=("1",),
-                             check_factor=0, **kwargs)
+    config = RunConfig.quick(model="builtin:car", levels=GATE_LODS, sizes=[size or QUICK_SIZE], out=out,
+                             samplings=("1",), check_factor=0, **kwargs)
     return run_sweep(config, log=lambda *a: None)
+
+
+def tiny_sweep(out):
+    """The accuracy gate's sweep: the gate's levels at 160x90, six rounds a case and 0.1 s of timed frames in all
+    (seconds, not the quick sweep's minute). Accuracy does not depend on how long a case is timed, and wrong
+    normals turn the highlights at this size as at 640x360."""
+    from bench.timing import TimingPlan
+    return sweep(out, size=(160, 90), plan=TimingPlan(warmup=1, budget=0.01, min_rounds=6), total_budget=0.1)
 
 
 @pytest.fixture(scope="module")
@@ -226,12 +234,23 @@ def car_baseline(tmp_path_factory):
     return folder / "baseline.json"
 
 
+@pytest.fixture(scope="module")
+def tiny_car_baseline(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("tiny-gate")
+    make_baseline(tiny_sweep(folder / "first"), folder / "baseline.json")
+    return folder / "baseline.json"
+
+
+# The time gate's runs are the quick sweep's, timed as long as CI's gate (a 9% slower fragment frame is what that
+# budget detects): a shorter budget would make "same code passes" a coin toss and hide the slowdown in noise.
+@pytest.mark.slow
 def test_same_code_twice_passes(car_baseline, tmp_path):
     result = run_gate(car_baseline, sweep(tmp_path / "second"))
     assert result.verdict == "pass", [(c.case, c.metric, c.change) for c in result.failed]
     assert all(c.change == "+0.0000" for c in result.checks if c.kind == "accuracy" and c.metric != "triangles")
 
 
+@pytest.mark.slow
 def test_slower_fragment_shader_fails_the_time_gate(car_baseline, tmp_path, capsys):
     with hooks.slow_fragment(SLOW):
         current = sweep(tmp_path / "slow")
@@ -251,11 +270,13 @@ def test_slower_fragment_shader_fails_the_time_gate(car_baseline, tmp_path, caps
     assert "Gate: fail against" in (current / "summary.md").read_text()
 
 
-def test_wrong_normal_matrix_fails_the_accuracy_gate(car_baseline, tmp_path):
-    from bench.timing import TimingPlan
+def test_wrong_normal_matrix_fails_the_accuracy_gate(tiny_car_baseline, tmp_path, capsys):
+    # The quick command's end-to-end gate: a baseline of a real (tiny) run, a run with the bug, the gate's CLI.
     with hooks.wrong_normal_matrix():
-        current = sweep(tmp_path / "normals", plan=TimingPlan(warmup=1, budget=0.5))
-    result = run_gate(car_baseline, current)
+        current = tiny_sweep(tmp_path / "normals")
+    assert main(["gate", "--baseline", str(tiny_car_baseline), "--current", str(current)]) == 1
+    assert "gate FAIL" in capsys.readouterr().out
+    result = run_gate(tiny_car_baseline, current)
     assert result.verdict == "fail"
     # The patch reaches every program, the reference's too, so whole pictures against the reference move little;
     # the highlights move where the wrong normals turn them, and their masks with them.

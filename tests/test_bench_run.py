@@ -14,7 +14,7 @@ import pytest
 from bench.cli import main
 from bench.store import COLUMNS, SCHEMA_VERSION, read_results
 
-SMALL = ["--model", "builtin:sphere:16", "--levels", "0.25,1,4", "--sizes", "96x64", "--rounds", "40",
+SMALL = ["--model", "builtin:sphere:16", "--levels", "0.25,1,4", "--sizes", "96x64", "--rounds", "10",
          "--budget", "0.001", "--samples", "1,ssaa4", "--no-report"]
 ACCURACY = ["triangles", "ssim_pair", "ssim_highlight_shading", "ssim_highlight_geometry", "ssim_highlight_sampling",
             "ssim_ref", "ssim_highlight_ref", "flip_ref"]
@@ -50,7 +50,7 @@ def test_run_writes_results_and_pictures(complete):
     assert doc["scene"]["resolution"] == [1280, 720] and len(doc["ladder"]) == 3
     csv = pd.read_csv(complete / "results.csv")
     assert list(csv.columns) == list(COLUMNS) and len(csv) == 36
-    assert all(len(r["samples_ms"]) == r["frames"] >= 40 for r in doc["rows"])
+    assert all(len(r["samples_ms"]) == r["frames"] >= 10 for r in doc["rows"])  # --rounds 10
     renders = {p.name for p in (complete / "renders").iterdir()}
     assert "reference_v0_96x64.png" in renders and "x4_ssaa4_fragment_v2_96x64.png" in renders
     assert "original_1_diff_v1_96x64.png" in renders and "highlights_v2_96x64.png" in renders

@@ -14,6 +14,7 @@ from bench.cli import main
 from bench.timing.stats import median_ci, ratio_of_medians, summarize
 from bench.timing import Interleaved
 from reports import analysis, decisions
+from tests.quick import examples
 
 
 @st.composite
@@ -57,7 +58,7 @@ def inside(value, interval):
     return not (np.isfinite(value) and np.isfinite(low) and np.isfinite(high)) or low <= value <= high
 
 
-@settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(500), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(frame_samples(min_size=2), frame_samples(min_size=2), frame_samples(min_size=2), frame_samples(min_size=2))
 def test_every_estimate_lies_inside_its_interval(a, b, c, d):
     for x in (a, b, c, d):

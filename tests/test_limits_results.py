@@ -24,6 +24,7 @@ from PIL import Image
 from bench.cli import main
 from reports.schema import (KEY, REPORT_FIELDS, ROW_FIELDS, ResultsError, check_rows, read_json, read_results,
                             region_file_name, render_name)
+from tests.quick import examples
 
 SMALL = ["--rounds", "6", "--budget", "0.001", "--total-budget", "0.001", "--samples", "1", "--quiet"]
 
@@ -248,8 +249,9 @@ _SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 # 300 examples of the whole of `report` but its plots (which alone take about 0.8 s a report), and the gate: an
-# accepted mutation (about a third) takes some 0.1 s, a refused one milliseconds; 20-30 s in all on 2 cores.
-@settings(max_examples=300, **_SETTINGS)
+# accepted mutation (about a third) takes some 0.1 s, a refused one milliseconds; 20-30 s in all on 2 cores (CI's
+# full run; the quick command tries 30: tests/quick.py).
+@settings(max_examples=examples(300), **_SETTINGS)
 @given(data=st.data())
 def test_a_mutated_results_file_gives_a_report_a_verdict_or_one_line(mutable, data):
     from unittest import mock
@@ -257,9 +259,9 @@ def test_a_mutated_results_file_gives_a_report_a_verdict_or_one_line(mutable, da
         check_report_and_gate(mutable, data.draw(mutations(mutable[0])))
 
 
-# 60 examples of the whole report, its plots included (about 0.9 s each accepted): 15-30 s on 2 cores. More
-# would pass the ~60 s this file may take.
-@settings(max_examples=60, **_SETTINGS)
+# 60 examples of the whole report, its plots included (about 0.9 s each accepted): 15-30 s on 2 cores (CI's full
+# run; the quick command tries 10). More would pass the ~60 s this file may take.
+@settings(max_examples=examples(60), **_SETTINGS)
 @given(data=st.data())
 def test_a_mutated_results_file_gives_a_report_with_its_plots_or_one_line(mutable, data):
     check_report_and_gate(mutable, data.draw(mutations(mutable[0])))

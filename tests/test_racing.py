@@ -113,6 +113,9 @@ def raced_answer(seed, gap, budget=6.0):
     return doc, analysis.answer(doc)["sizes"][0]
 
 
+# Rates over 100 seeds of the simulated machine (about 0.1-0.25 s a seed): fewer seeds could not tell a 5% false
+# decision rate from a larger one, so these two run in the full run only.
+@pytest.mark.slow
 def test_a_tie_is_never_crowned():
     # True gap 0: the pick of target 0.9 (per-fragment 25% against per-vertex original, different cases) and
     # the seed question (per-vertex against per-fragment at the original, one case) must be ties, never a
@@ -130,6 +133,7 @@ def test_a_tie_is_never_crowned():
     assert wrong <= 5, f"{wrong} of 100 seeds crowned a winner where the true gap is 0"
 
 
+@pytest.mark.slow
 def test_racing_finds_the_cheapest_when_the_gap_is_twice_the_noise():
     found = 0
     settled = 0

@@ -46,6 +46,7 @@ def test_hostile_names_are_escaped(hostile_run):
     assert "<img src=x" not in html and "&lt;img src=x onerror=alert(1)&gt;" in html
 
 
+@pytest.mark.slow  # a headless Chromium started for one page
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium; .ci/run does)")
 def test_report_in_a_real_browser(hostile_run, tmp_path):
     out, _ = hostile_run

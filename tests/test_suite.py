@@ -166,6 +166,12 @@ def cases(out: Path, model: str) -> list[tuple]:
     return [row_key(r) for r in read_results(out / model)["rows"]]
 
 
+#: The tests of the embedded suite's output share one run of the tiny suite on a LocalCluster (about 25 s: the
+#: worker processes' start-up and twelve cases): the full run only. test_a_failed_slice_is_named_once_the_others_are_saved
+#: keeps a whole suite on the embedded cluster in the quick run.
+EMBEDDED = pytest.mark.slow
+
+
 @pytest.fixture(scope="module")
 def embedded(tmp_path_factory):
     folder = tmp_path_factory.mktemp("suite")
@@ -175,6 +181,7 @@ def embedded(tmp_path_factory):
     return path, folder / "out", time.perf_counter() - started
 
 
+@EMBEDDED
 def test_the_embedded_suite_writes_each_model_as_run_does_and_a_suite_report(embedded):
     _, out, seconds = embedded
     for model in MODELS:
@@ -193,6 +200,7 @@ def test_the_embedded_suite_writes_each_model_as_run_does_and_a_suite_report(emb
     assert seconds < 120
 
 
+@EMBEDDED
 def test_resume_on_a_complete_suite_runs_nothing(embedded, capsys):
     path, out, _ = embedded
     before = {m: (cases(out, m), (out / m / "tasks" / "160x90-1" / "attempts.jsonl").read_text()) for m in MODELS}
@@ -229,6 +237,9 @@ def _rows(out: Path) -> set:
     return keys
 
 
+# Three suite runs (the first in a subprocess, interrupted with SIGINT): the tiny suite cannot be smaller and still
+# be interrupted part way; the embedded suite above stays in the quick run.
+@pytest.mark.slow
 def test_an_interrupted_suite_resumes_running_only_the_missing_cases(embedded, tmp_path):
     path, reference, _ = embedded
     out = tmp_path / "out"
@@ -254,6 +265,7 @@ def test_an_interrupted_suite_resumes_running_only_the_missing_cases(embedded, t
     assert sum(w["cases"] for w in runs[1]["workers"]) == 12 - len(kept) // 2  # only the missing cases ran
 
 
+@EMBEDDED
 def test_slices_of_two_machines_are_never_merged(embedded, tmp_path):
     import shutil
     from bench.suite.merge import merge_model
@@ -322,6 +334,8 @@ def dask_cluster(folder: Path, workers: int = 2):
             log.close()
 
 
+# A scheduler and two worker processes started and stopped: the cluster's own start-up is most of the time.
+@pytest.mark.slow
 def test_an_existing_cluster_of_two_workers_runs_the_same_cases(embedded, tmp_path, capsys):
     path, reference, _ = embedded
     out = tmp_path / "out"
@@ -335,6 +349,7 @@ def test_an_existing_cluster_of_two_workers_runs_the_same_cases(embedded, tmp_pa
     print(printed[printed.index("worker"):], file=sys.stderr)  # the table, for the record (pytest -s)
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_slice_loses_only_that_case_and_the_suite_completes(embedded, tmp_path):
     path, reference, _ = embedded
     out = tmp_path / "out"
