@@ -212,7 +212,7 @@ def check_ladder(subject: str, triangles: int, largest_part: int, steps, method:
     at once: each under MAX_TRIANGLES and uint32 indices, and together (what each keeps, and the largest
     working arrays) under the free memory."""
     steps = [int(s) for s in steps]
-    fix = "ask for fewer subdivision steps (a smaller target above 1)"
+    fix = "ask for fewer subdivision steps (a smaller level above 1)"
     for s in steps:
         made = level_triangles(triangles, s)
         if made > MAX_TRIANGLES.value():

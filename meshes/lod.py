@@ -231,7 +231,7 @@ def _hausdorff(a: Model, b: Model, diagonal: float, samples: int) -> tuple[float
 
 
 def _steps(fraction: float) -> int:
-    """Subdivision steps of a target above 1 (a power of 4)."""
+    """Subdivision steps of a level above 1 (a power of 4)."""
     return int(round(np.log(fraction) / np.log(4.0)))
 
 
@@ -408,25 +408,25 @@ def _check_levels(targets) -> list[float]:
     out = []
     for f in targets:
         if isinstance(f, bool):
-            raise MeshError(f"LOD target {f!r} is not a number; give fractions of the original such as 0.1 or 4")
+            raise MeshError(f"LOD level {f!r} is not a number; give fractions of the original such as 0.1 or 4")
         try:
             f = float(f)
         except (TypeError, ValueError, OverflowError):
-            raise MeshError(f"LOD target {str(f)[:40]!r} is not a number; give fractions of the original such as "
+            raise MeshError(f"LOD level {str(f)[:40]!r} is not a number; give fractions of the original such as "
                             "0.1 or 4") from None
         if not np.isfinite(f):
-            raise MeshError(f"LOD target {f} is not a finite number; give fractions of the original such as 0.1 "
+            raise MeshError(f"LOD level {f} is not a finite number; give fractions of the original such as 0.1 "
                             "or 4")
         if not 0.0 < f:
-            raise MeshError(f"LOD target {f} must be > 0 (a fraction of the original triangle count)")
+            raise MeshError(f"LOD level {f} must be > 0 (a fraction of the original triangle count)")
         if f > 1.0:
             steps = np.log(f) / np.log(4.0)
             if abs(steps - round(steps)) > 1e-9:
-                raise MeshError(f"LOD target {f:g}: above 1 each subdivision multiplies triangles by 4, so give "
+                raise MeshError(f"LOD level {f:g}: above 1 each subdivision multiplies triangles by 4, so give "
                                 "4, 16 or 64")
         out.append(f)
     if not out:
-        raise MeshError("no LOD target given; give fractions of the original triangle count such as 0.05,0.25,1,4")
+        raise MeshError("no LOD level given; give fractions of the original triangle count such as 0.05,0.25,1,4")
     repeats = sorted({f for f in out if out.count(f) > 1})
     if repeats:  # e.g. "5%,0.05": a label and a fraction of one level
         warnings.warn(f"a level given more than once runs once: {', '.join(f'{f:g}' for f in repeats)}",

@@ -209,7 +209,7 @@ def test_a_huge_subdivision_is_refused_before_anything_is_allocated(monkeypatch,
     ball = meshes.load("builtin:sphere:8")
     n = ball.triangle_count  # 224
     monkeypatch.setattr(lod, "midpoint_subdivide", lambda *a: pytest.fail("subdivided"))
-    with pytest.raises(LimitError, match=rf"^model 'builtin:sphere' at LOD target\(s\) {re.escape(f'x{target:g}')}: {n} triangles "
+    with pytest.raises(LimitError, match=rf"^model 'builtin:sphere' at LOD level\(s\) {re.escape(f'x{target:g}')}: {n} triangles "
                                          rf"x 4\^{steps} make {n * 4 ** steps:,}, over the limit of 16,000,000 "
                                          r"\(triangles in one model or LOD level\); ask for fewer subdivision steps "
                                          r".*raise SHADEBENCH_MAX_TRIANGLES$"):
@@ -222,7 +222,7 @@ def test_a_ladder_is_refused_when_its_levels_together_would_not_fit_in_memory(mo
     # x4 and x16 kept (24 bytes a triangle) and x16's working arrays on the part (96 a triangle):
     need = 24 * (4 * n + 16 * n) + 96 * 16 * n
     monkeypatch.setenv("SHADEBENCH_MEMORY_BYTES", str(need - 1))
-    with pytest.raises(LimitError, match=rf"^model 'builtin:sphere' at LOD target\(s\) x4, x16 needs about "
+    with pytest.raises(LimitError, match=rf"^model 'builtin:sphere' at LOD level\(s\) x4, x16 needs about "
                                          rf"{limits.human(need)} of memory"):
         lod.lod_ladder(ball, (1, 4, 16), use_cache=False)
     monkeypatch.setenv("SHADEBENCH_MEMORY_BYTES", str(need))
@@ -230,11 +230,11 @@ def test_a_ladder_is_refused_when_its_levels_together_would_not_fit_in_memory(mo
 
 
 @pytest.mark.parametrize("targets, message", [
-    ((float("inf"),), "LOD target inf is not a finite number"),
-    ((float("nan"),), "LOD target nan is not a finite number"),
-    (("1e999",), "LOD target inf is not a finite number"),
-    ((), "no LOD target given; give fractions of the original triangle count such as 0.05,0.25,1,4"),
-    ((True,), "LOD target True is not a number"),
+    ((float("inf"),), "LOD level inf is not a finite number"),
+    ((float("nan"),), "LOD level nan is not a finite number"),
+    (("1e999",), "LOD level inf is not a finite number"),
+    ((), "no LOD level given; give fractions of the original triangle count such as 0.05,0.25,1,4"),
+    ((True,), "LOD level True is not a number"),
 ])
 def test_targets_that_are_not_finite_fractions_are_one_line(targets, message):
     with pytest.raises(MeshError, match=f"^{message}"):
@@ -244,9 +244,9 @@ def test_targets_that_are_not_finite_fractions_are_one_line(targets, message):
 def test_the_lod_command_refuses_a_level_over_the_triangle_limit_in_one_line(monkeypatch, capsys):
     from bench.cli import main
     monkeypatch.setenv("SHADEBENCH_MAX_TRIANGLES", "1000")
-    assert main(["lod", "--model", "builtin:sphere:8", "--targets", "1,16", "--no-cache"]) == 2
+    assert main(["lod", "--model", "builtin:sphere:8", "--levels", "1,16", "--no-cache"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("shadebench: error: model 'builtin:sphere' at LOD target(s) "
+    assert err.count("\n") == 1 and err.startswith("shadebench: error: model 'builtin:sphere' at LOD level(s) "
                                                    "x16: 224 triangles x 4^2 make 3,584, over the limit of 1,000")
 
 

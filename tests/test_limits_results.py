@@ -336,7 +336,8 @@ def test_two_regions_that_slug_alike_have_their_own_files_and_crops(regions_run)
         # The report's crop of each: the reference with that region outlined, centred on its own part.
         crops = {}
         for name in (red_name, blue_name):
-            uri = re.search(rf'<img src="(data:image/png;base64,[^"]+)" alt="{re.escape(name)} reference">', html)
+            uri = re.search(rf'<img src="(data:image/png;base64,[^"]+)" alt="reference, view [0-9]+, the '
+                            rf'{re.escape(name)} outlined">', html)
             crops[name] = _decoded(base64.b64decode(uri.group(1).split(",", 1)[1]))
         assert not np.array_equal(crops[red_name], crops[blue_name])
         for name, channel in ((red_name, 0), (blue_name, 2)):

@@ -97,8 +97,8 @@ def test_callback_makes_its_progress_from_the_first_call():
 
 def test_the_cli_makes_lod_quiet_and_loud_again(capsys):
     from bench.cli import main
-    assert main(["lod", "--model", "builtin:sphere", "--targets", "0.25,1", "--quiet"]) == 0
+    assert main(["lod", "--model", "builtin:sphere", "--levels", "0.25,1", "--quiet"]) == 0
     assert capsys.readouterr().err == ""
     assert progress.is_quiet()
-    assert main(["lod", "--model", "builtin:sphere", "--targets", "0.25,1"]) == 0
+    assert main(["lod", "--model", "builtin:sphere", "--levels", "0.25,1"]) == 0
     assert [line.split(" (")[0] for line in capsys.readouterr().err.splitlines()] == ["level 1/2", "level 2/2"]

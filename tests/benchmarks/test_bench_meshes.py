@@ -40,7 +40,7 @@ def test_load_cached_ours(benchmark, nissan_zip):
 @pytest.mark.parametrize("method", meshes.lod.DECIMATORS)
 def test_decimate(benchmark, method):
     car = meshes.load("builtin:car")
-    levels = benchmark.pedantic(meshes.lod_ladder, args=(car, (0.1,)), kwargs={"method": method, "use_cache": False},
+    levels = benchmark.pedantic(meshes.lod_ladder, args=(car, (0.1,)), kwargs={"recipe": meshes.Recipe(method), "use_cache": False},
                                 rounds=3)
     assert levels[0].off_target < 0.05
 
@@ -57,7 +57,8 @@ def test_decimate_ladder_nissan(benchmark, nissan, method, fallback):
     """The 2/5/15/40% ladder, uncached, one round (each level's time, off-target and error go to extra_info;
     the timed ladder includes the Hausdorff measurement of each level, as a user's ladder does)."""
     levels = benchmark.pedantic(meshes.lod_ladder, args=(nissan, (0.02, 0.05, 0.15, 0.4)),
-                                kwargs={"method": method, "fallback": fallback, "use_cache": False}, rounds=1)
+                                kwargs={"recipe": meshes.Recipe(method, fallback=fallback), "use_cache": False},
+                                rounds=1)
     for lv in levels:
         benchmark.extra_info[f"{lv.fraction:g}"] = {
             "off": round(lv.achieved_triangles / lv.requested_triangles - 1, 4), "decimate_seconds": lv.seconds,
