@@ -11,7 +11,7 @@ import pytest
 from bench.cli import main
 from bench.gate import make_baseline
 from tests import browser, hooks
-from tests.test_bench_gate import RENDERER, pair, results, row
+from tests.test_bench_gate import pair, results, row
 
 
 def _verdicts(page) -> dict:

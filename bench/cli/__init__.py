@@ -161,7 +161,6 @@ def _run(args) -> int:
         return EXIT_BAD_INPUT
 
 
-
 def _then(args) -> str:
     """What a command says to do after it was interrupted (its `interrupted` default, e.g. suite's), if anything."""
     then = getattr(args, "interrupted", None)

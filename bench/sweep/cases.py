@@ -55,7 +55,6 @@ def timed_frame(renderer, prepared, gpu_time: bool = False):
     return run_with_query
 
 
-
 def _case(run, context: SizeContext, renderer, mesh, level, view: int) -> PendingCase:
     """Both modes and the calibration draw timed in interleaved rounds (run: the sweep's plan.Run; the renderer
     draws the run's sampling at the context's size, the mesh is the level's); the pictures are each mode's last
@@ -83,14 +82,12 @@ def _case(run, context: SizeContext, renderer, mesh, level, view: int) -> Pendin
                         for index, mode in enumerate(MODES)}, future)
 
 
-
 def _mode_row(common: dict, mode: str, index: int, timing, renderer, gpu_note: str) -> dict:
     """One mode's row of a case: its raw samples and the columns computed from them (bench.timing.rounds)."""
     raw = rounds.raw_lists(timing, index)
     other = [s * 1e3 for s in timing.samples[1 - index]]
     return {**common, "mode": mode, "lead_in": timing.lead_in[index], "submit_ms": renderer.submit_s[mode] * 1e3,
             **rounds.columns(raw, timing.batch, gpu_note, other), **raw.as_dict(), "rounds_raced": 0}
-
 
 
 def _timing_columns(timing, plan: TimingPlan) -> dict:
@@ -100,12 +97,10 @@ def _timing_columns(timing, plan: TimingPlan) -> dict:
             "precision_target": plan.precision}
 
 
-
 def _level_columns(level) -> dict:
     return {"lod": level.label, "fraction": level.fraction, "method": level.method,
             "triangles": level.achieved_triangles, "vertices": level.vertices,
             "geometric_error": level.hausdorff_max, "geometric_error_mean": level.hausdorff_mean}
-
 
 
 def _gpu_note(gl_renderer: str) -> str:

@@ -66,7 +66,6 @@ class Run:
         return self.store.doc["wall_seconds"]
 
 
-
 def prepare(config: RunConfig, gl: GLContext) -> Sweep:
     """Read and check everything the sweep needs, build the ladder, and make the results header."""
     scene = load_scene(config.scene) if config.scene else Scene()
@@ -101,14 +100,12 @@ def prepare(config: RunConfig, gl: GLContext) -> Sweep:
     return sweep
 
 
-
 def _total_budget(config: RunConfig, cases: int) -> float:
     """The run's seconds of timed frames, first pass and racing: the config's, or TOTAL_PER_BUDGET times the
     first pass's budget a case."""
     if config.total_budget is not None:
         return float(config.total_budget)
     return TOTAL_PER_BUDGET * config.plan.budget * cases
-
 
 
 def _unique(what: str, values: list) -> list:
@@ -121,14 +118,12 @@ def _unique(what: str, values: list) -> list:
     return out
 
 
-
 def _check_memory(sizes, config: RunConfig) -> None:
     """Refuse, before any work, a size whose reference GL cannot draw, or whose pictures and metric maps would
     not fit in the memory this machine has free (meshes.limits, the one place of such estimates; the denser
     check is skipped, with a note, where GL cannot)."""
     for w, h in sizes:
         limits.check_picture(w, h, config.reference_factor, subject=f"size {w}x{h}", fix="give a smaller --sizes")
-
 
 
 def _check_reference(config: RunConfig, samplings) -> None:
@@ -141,14 +136,12 @@ def _check_reference(config: RunConfig, samplings) -> None:
                          f"({shaded}): the reference must stand above every candidate; ask for fewer")
 
 
-
 def _check_samplings(gl, samplings) -> None:
     """Refuse, before any case, an MSAA sample count this GL cannot make."""
     for s in samplings:
         if s.kind == "msaa" and s.samples > gl.ctx.max_samples:
             raise BenchError(f"--samples {s.name}: this GL ({gl.renderer}) allows at most {gl.ctx.max_samples} "
                              f"MSAA samples; ask for msaa{gl.ctx.max_samples} or fewer")
-
 
 
 def _header(config: RunConfig, sweep: Sweep, gl: GLContext) -> dict:
@@ -178,7 +171,6 @@ def _header(config: RunConfig, sweep: Sweep, gl: GLContext) -> dict:
             "diagnostics": {"isolated_vertices": model.diagnostics.isolated_vertices,
                             "degenerate_triangles": model.diagnostics.degenerate_triangles,
                             "skipped_parts": list(model.diagnostics.skipped_parts)}}
-
 
 
 def _regions(scene, model) -> dict:

@@ -38,7 +38,6 @@ def _race(run: Run) -> None:
         f"({decided['stopped']})")
 
 
-
 def _retime(run: Run, cases: list, left: float, n: int) -> dict:
     """Time each case again (vertex, fragment and the calibration draw, `n` rounds with the case's own batch and
     lead-in frames), in order, until the `left` seconds of timed frames are spent; one renderer per size and
@@ -78,7 +77,6 @@ def _retime(run: Run, cases: list, left: float, n: int) -> dict:
             out[key] = measure_interleaved(frames + [calibration.frame], race_plan, clock=config.clock, target=None,
                                            like=like)
     return out
-
 
 
 def _held(stack: ExitStack, held: dict, kind: str, key, make):

@@ -55,7 +55,6 @@ def _supersampled(run, size, factor: int, specular_only=None, regions=None) -> d
         renderer.release()
 
 
-
 def _references(run, size) -> dict:
     """Per view of the run (plan.Run): the reference (per-fragment, finest level, reference_factor^2 shaded
     samples a pixel) and its highlight mask from a specular-only pass of the same; the reference is checked
@@ -86,7 +85,6 @@ def _references(run, size) -> dict:
     entries += [{"width": w, "height": h, "view": v, **references[v].highlights.info(), **checks[v]} for v in views]
     store.doc["references"] = entries
     return references
-
 
 
 def _check_against_denser(run, size, references: dict) -> dict:
