@@ -91,10 +91,11 @@ def test_gate_html_writes_the_page_beside_gate_json(tmp_path):
 
 
 # Real sweeps ------------------------------------------------------------------------------------------------
-#: More lighting evaluations a fragment (tests/hooks.py). At the original level of builtin:car (640x360, one
-#: sample, one llvmpipe thread) 4 more made the fragment frame 11-25% slower depending on the view, too close
-#: to the gate's 10% tolerance to be found every time; 12 more made it 2-2.5 times slower in every view.
-SLOW = 12
+#: More lighting evaluations a fragment (tests/hooks.py): the test-only slowdown of about 20%. At the original
+#: level of builtin:car (640x360, one sample, one llvmpipe thread) the fragment frame over the calibration draw
+#: was, per view, 1.15-1.20x with 5 more, 1.17-1.25x with 6 and 1.23-1.42x with 8 (two runs of 8): 8 is the
+#: smallest whose every view stays clear of the gate's 10% tolerance with its interval (measured 2026-12-15).
+SLOW = 8
 LEVELS = (0.25, 1.0)
 
 
