@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from meshes import limits
+
 #: The largest LOD level a parser takes: x4096, six subdivision steps (each makes 4 triangles of one); whether
 #: a level fits is meshes.limits' to say (MAX_TRIANGLES, the free memory).
 MAX_LEVEL = 4096.0
@@ -21,8 +23,9 @@ def parse_size(text: str) -> tuple[int, int]:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT such as 1280x720, got {shown(text)}") from None
-    if not (16 <= w <= 16384 and 16 <= h <= 16384):
-        raise argparse.ArgumentTypeError(f"size must be 16..16384 pixels a side, got {shown(text)}")
+    low, high = limits.MIN_PICTURE_SIDE, limits.MAX_FRAMEBUFFER_SIDE
+    if not (low <= w <= high and low <= h <= high):
+        raise argparse.ArgumentTypeError(f"size must be {low}..{high} pixels a side, got {shown(text)}")
     return w, h
 
 

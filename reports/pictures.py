@@ -18,10 +18,13 @@ from .schema import ResultsError, byte_limit, read_bytes, render_name
 #: variable raises it. A larger file, one that is not a regular file, or not a PNG, is left out with a warning.
 MAX_PICTURE_BYTES = 256 << 20
 PICTURE_BYTES_VARIABLE = "SHADEBENCH_MAX_PICTURE_BYTES"
-#: Pixels of one picture decoded: the largest framebuffer GL draws (16384 x 16384).
+#: Pixels of one picture decoded: the largest framebuffer GL draws (meshes.limits.MAX_FRAMEBUFFER_SIDE squared;
+#: reports imports no other package, so the value is written here too and tests/test_architecture holds the two
+#: equal).
 MAX_PICTURE_PIXELS = 16384 * 16384
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-#: Rec. 709 luminance weights (bench.metrics.LUMA: the SSIM the results hold is on this luminance).
+#: Rec. 709 luminance weights (bench.metrics.LUMA: the SSIM the results hold is on this luminance; held equal by
+#: tests/test_architecture).
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 #: The smallest width (px) of a crop as the file holds it: enlarged by a whole factor to at least this.
 CROP_WIDTH = 256

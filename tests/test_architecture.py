@@ -415,3 +415,15 @@ def test_the_subpackages_exist_as_the_design_names_them():
         assert not unlisted, f"{path}/ has modules docs/DESIGN.md does not list: {unlisted}"
     actual = {str(p.parent.relative_to(REPO)) for p in (REPO / "bench").glob("*/__init__.py")}
     assert actual == set(named), f"subpackages of bench/ {sorted(actual)}, named in docs/DESIGN.md {sorted(named)}"
+
+
+def test_what_reports_must_write_again_equals_its_owner():
+    """reports imports no other package, so the two values it shares with them are written there again: the
+    largest picture it decodes is GL's largest framebuffer, and its luminance is the metrics' own."""
+    import numpy as np
+
+    from bench import metrics
+    from meshes import limits
+    from reports import pictures
+    assert pictures.MAX_PICTURE_PIXELS == limits.MAX_FRAMEBUFFER_SIDE ** 2
+    assert np.array_equal(pictures.LUMA, metrics.LUMA)
