@@ -93,20 +93,24 @@ def test_gate_html_writes_the_page_beside_gate_json(tmp_path):
 # Real sweeps ------------------------------------------------------------------------------------------------
 #: More lighting evaluations a fragment (tests/hooks.py): the test-only slowdown of about 20%. At the original
 #: level of builtin:car (640x360, one sample, one llvmpipe thread) the fragment frame over the calibration draw
-#: was, per view, 1.15-1.20x with 5 more, 1.17-1.25x with 6 and 1.23-1.42x with 8 (two runs of 8): 8 is the
-#: smallest whose every view stays clear of the gate's 10% tolerance with its interval (measured 2026-12-15).
+#: was, per view, 1.15-1.20x with 5 more, 1.17-1.25x with 6 and 1.23-1.42x with 8 (two runs of 8; measured
+#: 2026-12-15).
 SLOW = 8
 LEVELS = (0.25, 1.0)
+#: Seconds of timed frames a case, as .ci/run's gate sweeps time them (README "Regression gates"). At the quick
+#: run's 0.7 s a 20% slower view was once "same within noise": its interval reached below the 10% tolerance.
+BUDGET = 3.5
 
 
 def sweep(out):
     import os
+    from dataclasses import replace
 
-    from bench.sweep import QUICK_SIZE, RunConfig, run_sweep
+    from bench.sweep import QUICK_PLAN, QUICK_SIZE, RunConfig, run_sweep
     from reports.html import build_report
     os.environ.setdefault("LP_NUM_THREADS", "1")  # as the CLI times (bench.environment.steady_software_rasterizer)
     config = RunConfig.quick(model="builtin:car", levels=LEVELS, sizes=[QUICK_SIZE], out=out, samplings=("1",),
-                             check_factor=0)
+                             check_factor=0, plan=replace(QUICK_PLAN, budget=BUDGET))
     folder = run_sweep(config, log=lambda *a: None)
     build_report(folder)
     return folder
