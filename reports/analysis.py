@@ -272,7 +272,7 @@ def _target(configs: list[Configuration], target: float, measure: Measure = WHOL
             f" (that term alone is {term:.3f})" if np.isfinite(term) else "")
         return {"target": target, "reached": False, "bounded_by": cause or None, "best": c,
                 "sentence": _capital(f"{where}no configuration reaches highlight SSIM {target}: the best, "
-                                     f"{_name(c)}, reaches {c['accuracy']:.3f}{because}.")}
+                                     f"{_name(c)}, reaches {short_of(c['accuracy'], target)}{because}.")}
     pick, verdicts = _family(reach, alpha)
     c = _config(pick, measure)
     versus = [_versus(pick, other, measure, v) for other, v in verdicts]
@@ -367,6 +367,17 @@ def _seed_question(configs: list[Configuration], sampling: str, measure: Measure
     out["sentence"] = _capital(lead + f", per-vertex {needs} {times:.3g} times the triangles (level {v.lod}, "
                                f"{measure(v):.3f}), {effect}.")
     return out
+
+
+def short_of(value: float, target: float) -> str:
+    """An accuracy that does not reach `target`, with the digits that show it: 3 decimals, more where 3 would
+    round it up to the target (0.9798 against 0.98 is '0.9798', not '0.980')."""
+    if not math.isfinite(value):
+        return "n/a"
+    digits = 3
+    while digits < 6 and round(value, digits) >= target > value:
+        digits += 1
+    return f"{value:.{digits}f}"
 
 
 def _capital(text: str) -> str:

@@ -239,6 +239,7 @@ def build_report(folder) -> Path:
                [(f"package {k}", v) for k, v in (env.get("packages") or {}).items()]
     loader = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=True)
     loader.filters["fmt"] = _fmt
+    loader.filters["short_of"] = analysis.short_of
     html = loader.get_template("report.html.j2").render(
         doc=doc, answer=answer, decisions=doc.get("decisions"), missing=missing, environment=env, scene=doc.get("scene") or {},
         reference=doc.get("reference") or {},

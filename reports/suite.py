@@ -112,7 +112,8 @@ def answer_rows(items: list[Entry]) -> list[dict]:
                 else:
                     best = t.get("best") or {}
                     row.update(cheapest="not reached", mode="", other=(
-                        f"best {best.get('ssim_highlight_ref', float('nan')):.3f} ({best.get('mode')}, "
+                        f"best {analysis.short_of(best.get('ssim_highlight_ref', float('nan')), t['target'])} "
+                        f"({best.get('mode')}, "
                         f"{best.get('lod')}, {best.get('sampling')}), bounded by {t.get('bounded_by')}"
                         if best else "no highlights to judge"))
                 rows.append(row)

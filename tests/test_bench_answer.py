@@ -130,7 +130,9 @@ def test_answer_json_answers_every_target(small_run):
             assert c["ssim_highlight_ref"] >= t["target"] and c["frame_ms_ci"][0] <= c["frame_ms"] <= c["frame_ms_ci"][1]
             if t["other_mode"]:
                 o = t["other_mode"]
-                assert o["mode"] != c["mode"] and o["frame_ms"] >= c["frame_ms"]
+                # The pick is the cheapest by the drift-free ratio (milliseconds, shown, may disagree on a busy
+                # machine): no other configuration is decided faster than it.
+                assert o["mode"] != c["mode"] and o["decision"] != "faster"
                 assert o["difference_ms"] == pytest.approx(o["frame_ms"] - c["frame_ms"])
         else:
             assert t["bounded_by"] in ("shading", "geometry", "sampling") and "bounded by" in t["sentence"]
@@ -167,3 +169,10 @@ def test_dim_plastic_highlights_are_judged_and_no_specular_is_nan_with_a_reason(
     assert all(not t["reached"] for t in answer["sizes"][0]["targets"])
     html = (tmp_path / "matte" / "report.html").read_text()
     assert "no highlights to judge" in html
+
+
+def test_an_accuracy_short_of_its_target_is_shown_short_of_it():
+    """'not reached, best 0.980' against a target of 0.98 would read as reached: the digits that show the gap."""
+    from reports.analysis import short_of
+    assert short_of(0.9798, 0.98) == "0.9798" and short_of(0.97996, 0.98) == "0.97996"
+    assert short_of(0.9712, 0.98) == "0.971" and short_of(float("nan"), 0.9) == "n/a"
