@@ -1,5 +1,5 @@
 """The suite report: DIR/report.html (self-contained: plots as base64 PNG, styles inline) and DIR/summary.md,
-comparing a suite's models side by side. Read from DIR/suite.json (the index bench/suite.py writes: the suite's
+comparing a suite's models side by side. Read from DIR/suite.json (the index bench.suite.report writes: the suite's
 model folders and runs) and each model folder's results.json and answer.json only.
 
 What it shows: the answer per model (per size and target: the cheapest configuration or its tie set, its frame
@@ -28,7 +28,7 @@ SUITE_INDEX = "suite.json"
 MODEL_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22")
 MODE_STYLES = {"vertex": "--", "fragment": "-"}
 SAMPLING_MARKERS = ("o", "s", "^", "D", "v")
-#: What the suite report reads of DIR/suite.json (bench/suite.py writes it), and the kind of each field: a model
+#: What the suite report reads of DIR/suite.json (bench.suite.report writes it), and the kind of each field: a model
 #: folder is one name inside DIR, never a path out of it.
 SUITE_INDEX_FIELDS = obj({
     "name": ANY, "skipped": list_of(ANY),

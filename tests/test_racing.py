@@ -1,6 +1,6 @@
 """Decisions and racing on a fake clock: configurations of known frame times, timed by the real timing code
 (measure_interleaved) with bursty noise and a machine whose speed changes between cases, answered by the real
-answer (reports.analysis) and raced by the real race (bench.racing).
+answer (reports.analysis) and raced by the real race (bench.timing.racing).
 
 The noise, as seen on this kind of machine (README "Timing"): each frame +-3% (normal, sd), 5% of frames stalled
 by 30-50%, and every case timed at its own machine speed (x0.7 to x1.3: the drift between cases that the
