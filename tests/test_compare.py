@@ -93,7 +93,7 @@ def test_gate_html_writes_the_page_beside_gate_json(tmp_path):
 # Real sweeps ------------------------------------------------------------------------------------------------
 #: More lighting evaluations a fragment (tests/hooks.py): the test-only slowdown of about 20%. At the original
 #: level of builtin:car (640x360, one sample, one llvmpipe thread) the fragment frame over the calibration draw
-#: was, per view, 1.15-1.20x with 5 more, 1.17-1.25x with 6 and 1.23-1.42x with 8 (two runs of 8; measured
+#: was, per view, 1.13-1.20x with 5 more, 1.17-1.25x with 6 and 1.23-1.46x with 8 (four runs of 8; measured
 #: 2026-12-15).
 SLOW = 8
 LEVELS = (0.25, 1.0)
