@@ -122,23 +122,27 @@ def _path(component: list[str], edges) -> list[str]:
     return component
 
 
-def function_lengths(tree: ast.Module, module: str) -> list[tuple[str, int]]:
-    """(module:qualified name, lines from `def` to its last line) of every function and method in tree; a
-    nested function counts on its own and inside its outer one."""
+def defs(tree: ast.Module, module: str) -> list[tuple[str, ast.FunctionDef]]:
+    """(module:qualified name, node) of every function and method in tree, nested ones too ('m:Box.size.inner')."""
     out = []
 
     def walk(node, prefix):
         for child in ast.iter_child_nodes(node):
             if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                name = f"{prefix}{child.name}"
-                out.append((f"{module}:{name}", child.end_lineno - child.lineno + 1))
-                walk(child, name + ".")
+                out.append((f"{module}:{prefix}{child.name}", child))
+                walk(child, f"{prefix}{child.name}.")
             elif isinstance(child, ast.ClassDef):
                 walk(child, f"{prefix}{child.name}.")
             else:
                 walk(child, prefix)
     walk(tree, "")
     return out
+
+
+def function_lengths(tree: ast.Module, module: str) -> list[tuple[str, int]]:
+    """(module:qualified name, lines from `def` to its last line) of every function and method in tree; a
+    nested function counts on its own and inside its outer one."""
+    return [(name, node.end_lineno - node.lineno + 1) for name, node in defs(tree, module)]
 
 
 def functions() -> list[tuple[str, int]]:
@@ -235,21 +239,10 @@ def parameter_counts(tree: ast.Module, module: str) -> list[tuple[str, int]]:
     """(module:qualified name, parameters) of every function and method: positional, keyword-only and the
     * and ** catch-alls each count one; self and cls do not."""
     out = []
-
-    def walk(node, prefix):
-        for child in ast.iter_child_nodes(node):
-            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)) and not isinstance(
-                    child, ast.Lambda):
-                a = child.args
-                names = [p.arg for p in (*a.posonlyargs, *a.args, *a.kwonlyargs)]
-                count = len(names) + bool(a.vararg) + bool(a.kwarg) - (names[:1] in (["self"], ["cls"]))
-                out.append((f"{module}:{prefix}{child.name}", count))
-                walk(child, f"{prefix}{child.name}.")
-            elif isinstance(child, ast.ClassDef):
-                walk(child, f"{prefix}{child.name}.")
-            else:
-                walk(child, prefix)
-    walk(tree, "")
+    for name, node in defs(tree, module):
+        a = node.args
+        names = [p.arg for p in (*a.posonlyargs, *a.args, *a.kwonlyargs)]
+        out.append((name, len(names) + bool(a.vararg) + bool(a.kwarg) - (names[:1] in (["self"], ["cls"]))))
     return out
 
 
