@@ -166,9 +166,14 @@ def configurations(doc: dict) -> list[Configuration]:
     return sorted(out, key=lambda c: (c.width, c.height, c.mode, c.sampling, c.triangles))
 
 
+def configuration_table(configs: list[Configuration]) -> pd.DataFrame:
+    """Configurations as a table (Configuration.as_columns), for display and plots."""
+    return pd.DataFrame([c.as_columns() for c in configs])
+
+
 def per_configuration(doc: dict) -> pd.DataFrame:
-    """configurations() as a table (Configuration.as_columns), for display and plots."""
-    return pd.DataFrame([c.as_columns() for c in configurations(doc)])
+    """The table of the results' configurations (configurations(), configuration_table())."""
+    return configuration_table(configurations(doc))
 
 
 @dataclass(frozen=True)

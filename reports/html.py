@@ -227,7 +227,8 @@ def build_report(folder) -> Path:
     folder = Path(folder)
     doc = read_results(folder)
     df = analysis.table(doc)
-    configs = analysis.per_configuration(doc)
+    typed_configs = analysis.configurations(doc)
+    configs = analysis.configuration_table(typed_configs)
     answer = analysis.answer(doc)
     missing = analysis.missing_cases(doc)
     gate = _gate(folder)
@@ -248,7 +249,7 @@ def build_report(folder) -> Path:
         pictures=_pictures(folder, doc, df), summary=summary.to_dict("records"), summary_columns=list(summary.columns),
         rows=df[full_columns].to_dict("records") if not df.empty else [], full_columns=full_columns,
         ladder=ladder.to_dict("records"), ladder_columns=list(ladder.columns), env_rows=env_rows,
-        behaviour=analysis.decimation_behaviour(analysis.configurations(doc)), cost_model=_cost_model_rows(doc), gate=gate,
+        behaviour=analysis.decimation_behaviour(typed_configs), cost_model=_cost_model_rows(doc), gate=gate,
         references=doc.get("references") or [], regions=_region_pictures(folder, doc, analysis.region_names(df)),
         region_parts=doc.get("regions") or {}, parts=list(doc.get("diagnostics", {}).get("skipped_parts", [])),
         timing=analysis.timing_summary(doc))
