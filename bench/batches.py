@@ -8,13 +8,8 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-import meshes
-from shading import MODES, GLContext, Renderer, Scene, load_scene
-from shading import calibration as calibration_draw
-from shading.sampling import parse_sampling
-
 from .timing.stats import ratio_summary
-from .sweep import timed_frame
+from .sweep import CaseSpec, open_case
 from .timing import TimingPlan, measure_interleaved
 
 BATCHES = (1, 2, 4, 8)
@@ -36,19 +31,6 @@ class BatchRow:
     lead_in: str
     vertex_ms: float
     fragment_ms: float
-
-
-@dataclass(frozen=True)
-class BatchCase:
-    """The case a batch benchmark times: a model (as --model names it) at level `lod`, one view and sampling, one
-    size, in a scene (None: the default one)."""
-
-    model: str
-    size: tuple[int, int]
-    lod: float = 1.0
-    view: int = 0
-    sampling: str = "1"
-    scene_path: object = None
 
 
 def measure_batches(frames, batches=BATCHES, plan: TimingPlan | None = None, *, repeats: int = REPEATS,
@@ -102,23 +84,16 @@ class BatchResult:
         return {**self.case, "rows": [asdict(r) for r in self.rows], "overlap": self.overlap}
 
 
-def batch_benchmark(case: BatchCase, *, batches=BATCHES, repeats: int = REPEATS,
+def batch_benchmark(case: CaseSpec, *, batches=BATCHES, repeats: int = REPEATS,
                     lead_in: bool = True) -> BatchResult:
-    """One case of the sweep (vertex, fragment and the calibration draw in each round, prepared as the sweep
-    prepares them) timed at each batch size. lead_in False turns the lead-in frames off, to see what they fix."""
-    model, size, lod, view, sampling = case.model, case.size, case.lod, case.view, case.sampling
-    scene = load_scene(case.scene_path) if case.scene_path else Scene()
-    source = meshes.load(model)
-    level = meshes.lod_ladder(source, [lod])[0]
+    """One case of the sweep (vertex, fragment and the calibration draw in each round, set up as the sweep sets
+    them up: sweep.open_case) timed at each batch size. lead_in False turns the lead-in frames off, to see what
+    they fix."""
     plan = TimingPlan(min_rounds=ROUNDS, max_rounds=ROUNDS, budget=1e9,
                       lead_in_below=TimingPlan.lead_in_below if lead_in else 0.0)
-    with GLContext() as gl, Renderer(gl, scene.with_resolution(*size), size, parse_sampling(sampling)) as renderer, \
-            renderer.upload(level.model, source.frame[:2]) as mesh, calibration_draw.Calibration(gl, size) as cal:
-        frames = [timed_frame(renderer, renderer.prepare(mesh, mode, view)) for mode in MODES]
-        rows = measure_batches(frames + [cal.frame], batches, plan, repeats=repeats)
-        return BatchResult({"model": source.name, "lod": level.label, "triangles": level.achieved_triangles,
-                            "view": view, "sampling": sampling, "width": size[0], "height": size[1],
-                            "renderer": gl.renderer}, tuple(rows))
+    with open_case(case) as opened:
+        rows = measure_batches(opened.frames, batches, plan, repeats=repeats)
+        return BatchResult(dict(opened.info), tuple(rows))
 
 
 def text(result: BatchResult) -> str:

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from reports.results import CostModel, Fit
+
 
 def fit(frame_ms, triangles, pixels) -> dict:
     """Least squares fit of frame_ms = a + b*(triangles/1e6) + c*(pixels/1e6).
@@ -39,15 +41,15 @@ def fit(frame_ms, triangles, pixels) -> dict:
     return out
 
 
-def fit_rows(rows, modes=("vertex", "fragment")) -> dict:
-    """The cost model of case rows (results.json's `cost_model`): {mode: {sampling: fit(...)}}, fitted over the
-    rows of each mode and sampling; samplings in the rows' order."""
-    samplings = list(dict.fromkeys(r["sampling"] for r in rows))
-    out = {}
+def fit_rows(rows, modes=("vertex", "fragment")) -> CostModel:
+    """The cost model of typed case rows (results.json's `cost_model`): a fit(...) per mode and sampling, over
+    the rows of each; samplings in the rows' order."""
+    samplings = list(dict.fromkeys(r.sampling for r in rows))
+    fits = []
     for mode in modes:
-        out[mode] = {}
         for s in samplings:
-            sel = [r for r in rows if r["mode"] == mode and r["sampling"] == s]
-            out[mode][s] = fit([r["frame_ms"] for r in sel], [r["triangles"] for r in sel],
-                               [r["width"] * r["height"] for r in sel])
-    return out
+            sel = [r for r in rows if r.mode == mode and r.sampling == s]
+            found = fit([r.timing.frame_ms for r in sel], [r.level.triangles for r in sel],
+                        [r.width * r.height for r in sel])
+            fits.append(Fit(mode=mode, sampling=s, **found))
+    return CostModel(tuple(fits))

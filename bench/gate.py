@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -20,37 +20,38 @@ from shading import MODES
 from .errors import BenchError
 from .timing.stats import ratio_of_medians
 from .timing import MIN_ROUNDS
-from reports.rows import CaseRow, case_rows
-from reports.schema import DOCUMENT_FIELDS, GATE_FIELDS, KEY, check, check_rows, clean, obj, read_json, read_results
+from reports.results import BASELINE_KIND, BASELINE_SCHEMA, Environment, Results, Scene, plain, read_results
+from reports.results import read_baseline
+from reports.rows import CaseRow
+from reports.schema import GATE_FIELDS, KEY, clean
 
-BASELINE_KIND = "shadebench baseline"
-BASELINE_SCHEMA = 2
 DEFAULT_TIME_TOLERANCE = 0.10
 DEFAULT_SSIM_TOLERANCE = 0.002
 #: Verdicts that fail the gate. "improved" and "ok" pass; improvements are listed so they are not hidden.
 FAILING = ("regressed", "changed", "missing")
 
-#: What a baseline keeps of each row: the case, the gated metrics, and the raw per-round ratios the time gate
-#: resamples (the rest of a results row is for reports).
-BASELINE_FIELDS = (*KEY, "view_name", "triangles", "vertices", "frames", "frame_ms", "cost_ratio",
-                   "cost_ratio_ci_low", "cost_ratio_ci_high", "ratios", "frame_per_calibration",
-                   "frame_per_calibration_ci_low", "frame_per_calibration_ci_high", "calibration_ratios",
-                   "calibration_ms", "ssim_pair", "ssim_ref", "ssim_highlight_ref", "ssim_highlight_shading",
-                   "ssim_highlight_geometry", "ssim_highlight_sampling", "psnr_ref", "flip_ref")
-#: Gated accuracy metrics: (name, per "case" or per "mode", +1 when higher is better, -1 when lower is).
+#: Gated accuracy metrics: (name, per "case" or per "mode", +1 when higher is better, -1 when lower is). The
+#: baseline keeps each (BASELINE_FIELDS follows from this list), and the gate's help names them from it.
 GATED_METRICS = (("ssim_pair", "case", +1), ("ssim_highlight_shading", "mode", +1),
                  ("ssim_highlight_geometry", "case", +1), ("ssim_highlight_sampling", "case", +1),
                  ("ssim_ref", "mode", +1), ("ssim_highlight_ref", "mode", +1), ("flip_ref", "mode", -1))
+#: What a baseline keeps of each row: the case, the values the compare page shows (triangles, frame times, the
+#: cost ratio, PSNR), the raw per-round ratios the time gate resamples with their summaries, and every gated
+#: metric (the rest of a results row is for reports).
+BASELINE_FIELDS = (*KEY, "view_name", "triangles", "vertices", "frames", "frame_ms", "cost_ratio",
+                   "cost_ratio_ci_low", "cost_ratio_ci_high", "ratios", "frame_per_calibration",
+                   "frame_per_calibration_ci_low", "frame_per_calibration_ci_high", "calibration_ratios",
+                   "calibration_ms", "psnr_ref", *(metric for metric, _, _ in GATED_METRICS))
 
 
 # Baselines ---------------------------------------------------------------------------------------------------
-def switches_on(doc: dict) -> dict | None:
-    """The run's test-only switches (shader defines, the wrong normal matrix) where any is on, else None."""
-    switches = doc.get("test_switches") or {}
-    return switches if any(switches.get(k) for k in ("patches", "defines", "normal_matrix_error")) else None
+def switches_on(results: Results) -> dict | None:
+    """The run's test-only switches (shader patches, defines, the wrong normal matrix) where any is on, else None."""
+    switches = results.test_switches
+    return switches.as_json() if switches is not None and switches.on else None
 
 
-def check_rounds(rows: list[CaseRow], where) -> None:
+def check_rounds(rows, where) -> None:
     """Refuse (BenchError) rows timed in fewer rounds than a 95% interval needs (timing.MIN_ROUNDS)."""
     short = [r for r in rows if len(r.timing.ratios) < MIN_ROUNDS]
     if short:
@@ -60,33 +61,35 @@ def check_rounds(rows: list[CaseRow], where) -> None:
                          f"with --rounds {MIN_ROUNDS} or more (the default)")
 
 
+#: What a baseline keeps of the results document's header.
+BASELINE_HEADER = ("model", "source", "scene", "environment", "calibration", "timing_plan", "reference", "frame",
+                   "started", "finished")
+
+
 def make_baseline(folder, out) -> dict:
     """Write a baseline of the finished run in `folder` to `out`; returns it. A baseline must be a whole, clean
     run: not interrupted, no test-only switch on."""
     folder = Path(folder)
-    doc = read_results(folder, GATE_FIELDS)
+    results = read_results(folder, GATE_FIELDS)
     where = folder / "results.json"
-    switches = switches_on(doc)
+    switches = switches_on(results)
     if switches:
         raise BenchError(f"{where}: this run had test-only switches on ({switches}); a baseline must come from "
                          "an unmodified run")
-    rows = case_rows(doc, path=where, required=GATE_FIELDS)
-    done = {r.key for r in rows}
-    missing = [p for p in doc.get("planned", []) if tuple(p) not in done]
-    if not rows or missing or not doc.get("finished"):
+    missing = results.missing()
+    if not results.rows or missing or not results.finished:
         raise BenchError(f"{where}: the run is not finished ({len(missing)} planned case(s) missing); finish it "
                          f"with `shadebench run --resume --out {folder}` before making a baseline")
-    if not (doc.get("environment") or {}).get("gl_renderer"):
+    if not results.renderer:
         raise BenchError(f"{where}: environment.gl_renderer is missing; a baseline is keyed by renderer")
-    check_rounds(rows, where)
+    check_rounds(results.rows, where)
+    header = dict.fromkeys(BASELINE_HEADER) | {k: v for k, v in results.as_json().items() if k in BASELINE_HEADER}
     baseline = {
         "kind": BASELINE_KIND, "schema_version": BASELINE_SCHEMA,
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"), "from": str(folder),
-        "results_schema_version": doc["schema_version"],
-        **{k: doc.get(k) for k in ("model", "source", "scene", "environment", "calibration", "timing_plan",
-                                   "reference", "frame", "started", "finished")},
-        "ladder": [{"lod": lv["lod"], "triangles": lv["triangles"]} for lv in doc.get("ladder", [])],
-        "rows": [_kept(r) for r in rows],
+        "results_schema_version": results.schema_version, **header,
+        "ladder": [{"lod": lv.lod, "triangles": lv.triangles} for lv in results.ladder],
+        "rows": [_kept(r) for r in results.rows],
     }
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -100,81 +103,76 @@ def _kept(row: CaseRow) -> dict:
     return {k: clean(record[k]) for k in BASELINE_FIELDS if k in record}
 
 
-#: What a baseline keeps of the results document, and the kind of each (reports.schema.DOCUMENT_FIELDS).
-BASELINE_DOCUMENT = obj({k: DOCUMENT_FIELDS[k] for k in ("model", "source", "scene", "environment", "calibration",
-                                                        "started", "finished", "ladder")})
+#: What makes two runs' times comparable: the machine and the renderer (environment fields), each with its words.
+MACHINE_FIELDS = (("gl_renderer", "renderer"), ("lp_num_threads", "LP_NUM_THREADS"), ("cpu_model", "CPU"),
+                  ("cpu_count", "CPU count"))
+#: What the gate lets differ from its baseline (a baseline is keyed by renderer and llvmpipe's threads; another
+#: CPU of the same kind is named in a note); compare lets nothing differ unless --across-machines (ANY_MACHINE).
+GATE_ALLOWS = ("cpu_model", "cpu_count")
+ANY_MACHINE = tuple(key for key, _ in MACHINE_FIELDS)
 
 
-def read_baseline(path) -> dict:
-    """A baseline file, checked: a clear error naming the file and the field for anything malformed (every
-    field the gate reads, rows as reports.schema.check_rows checks a run's: a negative ratio is refused, not read
-    as an improvement)."""
-    path = Path(path)
-    make = "make one with `shadebench baseline --from DIR --out FILE`"
-    doc = read_json(path, "baseline", make)
-    if not isinstance(doc, dict) or doc.get("kind") != BASELINE_KIND:
-        raise BenchError(f"{path}: not a shadebench baseline (field 'kind' is not {BASELINE_KIND!r}); {make}")
-    if doc.get("schema_version") != BASELINE_SCHEMA:
-        raise BenchError(f"{path}: baseline schema version {doc.get('schema_version')!r}, this shadebench reads "
-                         f"{BASELINE_SCHEMA}; {make}")
-    environment = doc.get("environment")
-    if not isinstance(environment, dict) or not environment.get("gl_renderer"):
-        raise BenchError(f"{path}: field environment.gl_renderer is missing; {make}")
-    rows = doc.get("rows")
-    if not isinstance(rows, list) or not rows:
-        raise BenchError(f"{path}: field 'rows' must be a non-empty list; {make}")
-    check_rows(rows, path, GATE_FIELDS, fix=f"the file is damaged or was edited by hand: {make}")
-    check(BASELINE_DOCUMENT, doc, "", path, f"the file is damaged or was edited by hand: {make}")
-    check_rounds(case_rows(doc, path=path, required=GATE_FIELDS), path)
-    return doc
+def machine_differences(old: Results, new: Results) -> list[tuple[str, str, object, object]]:
+    """The environment fields (MACHINE_FIELDS) in which the two runs differ: (field, its words, old, new)."""
+    a, b = old.environment or Environment(), new.environment or Environment()
+    return [(key, words, getattr(a, key), getattr(b, key)) for key, words in MACHINE_FIELDS
+            if getattr(a, key) != getattr(b, key)]
 
 
-def _scene_difference(a: dict, b: dict) -> str | None:
-    """The first scene field that differs ('source', the file it came from, does not count)."""
-    for key in sorted((set(a) | set(b)) - {"source"}):
-        if a.get(key) != b.get(key):
-            return key
-    return None
+def check_comparable(old: Results, new: Results, *, allow: tuple = ()) -> str | None:
+    """The one rule of which runs compare, the gate's and the compare page's: refuse (BenchError, exit 2) a run of
+    another model, scene, reference, framing or calibration draw, and one whose machine differs in a field of
+    MACHINE_FIELDS that `allow` does not name (the gate: GATE_ALLOWS; compare: none, or ANY_MACHINE with
+    --across-machines). Returns the machine differences allowed, in one phrase (None: the same machine)."""
+    differs = machine_differences(old, new)
+    refused = [d for d in differs if d[0] not in allow]
+    if refused:
+        key, words, a, b = refused[0]
+        if key == "gl_renderer":
+            raise BenchError(f"{old.name} and {new.name} were measured on different machines or renderers: renderer "
+                             f"{a!r} against {b!r}; a run is gated only against a baseline of its own renderer (make "
+                             "one with `shadebench baseline --from DIR --out bench/baselines/NAME.json`), and "
+                             "compare shows two renderers side by side only with --across-machines")
+        if key == "lp_num_threads":
+            raise BenchError(f"{old.name} was timed with LP_NUM_THREADS={a} and {new.name} with LP_NUM_THREADS={b}; "
+                             f"llvmpipe's thread count changes frame times and ratios: run with LP_NUM_THREADS={a}, "
+                             "or make a baseline of this setting")
+        raise BenchError(f"{old.name} and {new.name} were measured on different machines or renderers: their "
+                         f"{words} differ ({a!r} against {b!r}); times from two machines do not compare (pass "
+                         "--across-machines to see them anyway)")
+    _check_same_run_kind(old, new)
+    return "; ".join(f"their {words} differ ({a!r} against {b!r})" for _, words, a, b in differs) or None
 
 
-def check_comparable(baseline: dict, current: dict, baseline_path, current_path) -> None:
-    """Refuse (BenchError, exit 2) a run that cannot be held against this baseline."""
-    b_gl, c_gl = baseline["environment"]["gl_renderer"], (current.get("environment") or {}).get("gl_renderer")
-    if b_gl != c_gl:
-        raise BenchError(f"{baseline_path} was measured on renderer {b_gl!r} but {current_path} on {c_gl!r}; "
-                         "a run is gated only against a baseline of its own renderer: make one with "
-                         f"`shadebench baseline --from {current_path} --out bench/baselines/NAME.json`")
-    b_lp = baseline["environment"].get("lp_num_threads")
-    c_lp = (current.get("environment") or {}).get("lp_num_threads")
-    if b_lp != c_lp:
-        raise BenchError(f"{baseline_path} was timed with LP_NUM_THREADS={b_lp} and {current_path} with "
-                         f"LP_NUM_THREADS={c_lp}; llvmpipe's thread count changes frame times and ratios: run with "
-                         f"LP_NUM_THREADS={b_lp}, or make a baseline of this setting")
-    if baseline.get("model") != current.get("model"):
-        raise BenchError(f"{baseline_path} is a baseline of model {baseline.get('model')!r}, {current_path} a run "
-                         f"of {current.get('model')!r}; pass the baseline of that model")
-    differs = _scene_difference(baseline.get("scene") or {}, current.get("scene") or {})
+def _check_same_run_kind(old: Results, new: Results) -> None:
+    """The model, scene, reference, framing and calibration draw must agree, on any machine."""
+    if old.model != new.model:
+        raise BenchError(f"{old.name} is a baseline of model {old.model!r}, {new.name} a run of {new.model!r}; pass "
+                         "the baseline of that model")
+    differs = Scene.difference(old.scene, new.scene)
     if differs:
-        raise BenchError(f"{baseline_path} and {current_path} differ in scene field {differs!r} "
-                         f"({(baseline.get('scene') or {}).get(differs)!r} against "
-                         f"{(current.get('scene') or {}).get(differs)!r}); run with the baseline's scene or make "
-                         "a new baseline")
-    for field_name, what in (("reference", "reference picture (level, samples)"), ("frame", "framing")):
-        b, c = baseline.get(field_name), current.get(field_name)
-        if json.dumps(b, sort_keys=True) != json.dumps(c, sort_keys=True):
-            raise BenchError(f"{baseline_path} and {current_path} differ in their {what} ({field_name}: {b!r} "
-                             f"against {c!r}); accuracy against different references does not compare: run with "
-                             "the baseline's settings or make a new baseline")
-    b_cal = (baseline.get("calibration") or {}).get("version")
-    c_cal = (current.get("calibration") or {}).get("version")
-    if b_cal != c_cal:
-        raise BenchError(f"{baseline_path} used calibration draw version {b_cal!r}, {current_path} version "
-                         f"{c_cal!r}; frame times over the calibration cannot be compared: make a new baseline")
+        key, a, b = differs
+        raise BenchError(f"{old.name} and {new.name} differ in scene field {key!r} ({a!r} against {b!r}); run with "
+                         "the baseline's scene or make a new baseline")
+    for name, what in (("reference", "reference picture (level, samples)"), ("frame", "framing")):
+        x, y = (plain(getattr(r, name)) for r in (old, new))
+        if json.dumps(x, sort_keys=True) != json.dumps(y, sort_keys=True):
+            raise BenchError(f"{old.name} and {new.name} differ in their {what} ({name}: {x!r} against {y!r}); "
+                             "accuracy against different references does not compare: run with the baseline's "
+                             "settings or make a new baseline")
+    versions = [r.calibration.version if r.calibration is not None else None for r in (old, new)]
+    if versions[0] != versions[1]:
+        raise BenchError(f"{old.name} used calibration draw version {versions[0]!r}, {new.name} version "
+                         f"{versions[1]!r}; frame times over the calibration cannot be compared: make a new baseline")
 
 
 # Checks ------------------------------------------------------------------------------------------------------
 @dataclass
 class Check:
+    """One check of the gate: the case's name (for people) and key (reports.schema.CASE, for joins: pages find
+    a case's checks by it, never by the name), the mode it is about (None: the case as a whole), the metric, its
+    value on each side, the change in words and the verdict."""
+
     case: str
     metric: str
     kind: str                 # "accuracy", "time" or "case" (a case missing from the run)
@@ -184,6 +182,8 @@ class Check:
     verdict: str              # ok, improved, regressed, changed, missing
     ci_low: float | None = None   # time checks: interval of current/baseline
     ci_high: float | None = None
+    key: list | None = None
+    mode: str | None = None
 
 
 def _number(value):
@@ -221,11 +221,43 @@ def time_check(case, metric, baseline: tuple, current: tuple, tolerance) -> Chec
                  r["ci_low"], r["ci_high"])
 
 
-def _cases(doc: dict) -> dict:
+def _cases(results: Results) -> dict:
     """The case key (reports.schema.CASE) -> {mode: typed row}, in the rows' order."""
     out: dict = {}
-    for row in case_rows(doc, required=GATE_FIELDS):
+    for row in results.rows:
         out.setdefault(row.case, {})[row.mode] = row
+    return out
+
+
+def _case_checks(label: str, b_rows: dict, c_rows: dict, tolerances: tuple) -> list[tuple[Check, str | None]]:
+    """One baseline case's checks against the run's rows of it (mode -> row each), each with the mode it is
+    about (None: the case)."""
+    time_tolerance, ssim_tolerance = tolerances
+    absent = [m for m in MODES if m in b_rows and m not in c_rows]
+    if absent:
+        return [(Check(label, f"case ({', '.join(absent)})", "case", None, None, "not in this run", "missing"),
+                 absent[0] if len(absent) == 1 else None)]
+    # Per-case values (triangles, the pair SSIMs, the cost ratio) are the same in both modes' rows.
+    b_any = b_rows.get("fragment") or next(iter(b_rows.values()))
+    c_any = c_rows.get("fragment") or next(iter(c_rows.values()))
+    b_tri, c_tri = b_any.level.triangles, c_any.level.triangles
+    out = [(Check(label, "triangles", "accuracy", b_tri, c_tri, f"{c_tri - b_tri:+d}",
+                  "ok" if b_tri == c_tri else "changed"), None)]
+    for metric, scope, sign in GATED_METRICS:
+        pairs = [(metric, b_any, c_any, None)] if scope == "case" else \
+                [(f"{metric} [{m}]", b_rows[m], c_rows[m], m) for m in MODES if m in b_rows]
+        out += [(accuracy_check(label, name, getattr(b.accuracy, metric), getattr(c.accuracy, metric),
+                                ssim_tolerance, sign), mode) for name, b, c, mode in pairs]
+    if "fragment" in b_rows and "vertex" in b_rows:
+        b_t, c_t = b_any.timing, c_any.timing
+        out.append((time_check(label, "cost_ratio", (b_t.cost_ratio, b_t.ratios), (c_t.cost_ratio, c_t.ratios),
+                               time_tolerance), None))
+    for m in MODES:
+        if m in b_rows:
+            b_t, c_t = b_rows[m].timing, c_rows[m].timing
+            out.append((time_check(label, f"frame_per_calibration [{m}]",
+                                   (b_t.frame_per_calibration, b_t.calibration_ratios),
+                                   (c_t.frame_per_calibration, c_t.calibration_ratios), time_tolerance), m))
     return out
 
 
@@ -235,41 +267,14 @@ def _label(key, rows: dict) -> str:
     return case_label(next(iter(rows.values())))
 
 
-def compare(baseline: dict, current: dict, *, time_tolerance=DEFAULT_TIME_TOLERANCE,
+def compare(baseline: Results, current: Results, *, time_tolerance=DEFAULT_TIME_TOLERANCE,
             ssim_tolerance=DEFAULT_SSIM_TOLERANCE) -> tuple[list[Check], list[str]]:
     """Every check of every baseline case, and notes (cases not in the baseline, test switches, plans)."""
     base_cases, cur_cases = _cases(baseline), _cases(current)
     checks: list[Check] = []
     for key, b_rows in base_cases.items():
-        label = _label(key, b_rows)
-        c_rows = cur_cases.get(key, {})
-        absent = [m for m in MODES if m in b_rows and m not in c_rows]
-        if absent:
-            checks.append(Check(label, f"case ({', '.join(absent)})", "case", None, None, "not in this run",
-                                "missing"))
-            continue
-        # Per-case values (triangles, the pair SSIMs, the cost ratio) are the same in both modes' rows.
-        b_any = b_rows.get("fragment") or next(iter(b_rows.values()))
-        c_any = c_rows.get("fragment") or next(iter(c_rows.values()))
-        b_tri, c_tri = b_any.level.triangles, c_any.level.triangles
-        checks.append(Check(label, "triangles", "accuracy", b_tri, c_tri, f"{c_tri - b_tri:+d}",
-                            "ok" if b_tri == c_tri else "changed"))
-        for metric, scope, sign in GATED_METRICS:
-            pairs = [(metric, b_any, c_any)] if scope == "case" else \
-                    [(f"{metric} [{m}]", b_rows[m], c_rows[m]) for m in MODES if m in b_rows]
-            for name, b, c in pairs:
-                checks.append(accuracy_check(label, name, getattr(b.accuracy, metric), getattr(c.accuracy, metric),
-                                             ssim_tolerance, sign))
-        if "fragment" in b_rows and "vertex" in b_rows:
-            b_t, c_t = b_any.timing, c_any.timing
-            checks.append(time_check(label, "cost_ratio", (b_t.cost_ratio, b_t.ratios), (c_t.cost_ratio, c_t.ratios),
-                                     time_tolerance))
-        for m in MODES:
-            if m in b_rows:
-                b_t, c_t = b_rows[m].timing, c_rows[m].timing
-                checks.append(time_check(label, f"frame_per_calibration [{m}]",
-                                         (b_t.frame_per_calibration, b_t.calibration_ratios),
-                                         (c_t.frame_per_calibration, c_t.calibration_ratios), time_tolerance))
+        found = _case_checks(_label(key, b_rows), b_rows, cur_cases.get(key, {}), (time_tolerance, ssim_tolerance))
+        checks += [replace(c, key=list(key), mode=mode) for c, mode in found]
     notes = []
     new = [_label(k, r) for k, r in cur_cases.items() if k not in base_cases]
     if new:
@@ -278,9 +283,10 @@ def compare(baseline: dict, current: dict, *, time_tolerance=DEFAULT_TIME_TOLERA
     switches = switches_on(current)
     if switches:
         notes.append(f"this run had test-only switches on: {switches}")
-    if baseline.get("timing_plan") != current.get("timing_plan"):
-        notes.append(f"timing plans differ (baseline {baseline.get('timing_plan')}, this run "
-                     f"{current.get('timing_plan')}); ratios still compare, intervals may be wider")
+    plans = [plain(r.timing_plan) for r in (baseline, current)]
+    if plans[0] != plans[1]:
+        notes.append(f"timing plans differ (baseline {plans[0]}, this run {plans[1]}); ratios still compare, "
+                     "intervals may be wider")
     return checks, notes
 
 
@@ -312,16 +318,18 @@ def run_gate(baseline_path, current_dir, *, time_tolerance=DEFAULT_TIME_TOLERANC
     if not 0 <= ssim_tolerance < 1:
         raise BenchError(f"--ssim-tolerance must be between 0 and 1 such as 0.002, got {ssim_tolerance}")
     baseline = read_baseline(baseline_path)
+    check_rounds(baseline.rows, baseline_path)
     current_dir = Path(current_dir)
     current = read_results(current_dir, GATE_FIELDS)
-    check_rounds(case_rows(current, required=GATE_FIELDS), current_dir / "results.json")
-    check_comparable(baseline, current, baseline_path, current_dir)
+    check_rounds(current.rows, current_dir / "results.json")
+    machines = check_comparable(baseline, current, allow=GATE_ALLOWS)
     checks, notes = compare(baseline, current, time_tolerance=time_tolerance, ssim_tolerance=ssim_tolerance)
+    if machines:
+        notes.append(f"the baseline and this run were timed on different machines of one renderer: {machines}")
     verdict = "fail" if any(c.verdict in FAILING for c in checks) else "pass"
-    header = {"baseline": str(baseline_path), "current": str(current_dir),
-              "renderer": baseline["environment"]["gl_renderer"], "model": baseline.get("model"),
-              "baseline_commit": (baseline["environment"] or {}).get("git_commit"),
-              "current_commit": (current.get("environment") or {}).get("git_commit"),
+    header = {"baseline": str(baseline_path), "current": str(current_dir), "renderer": baseline.renderer,
+              "model": baseline.model, "baseline_commit": baseline.environment.git_commit,
+              "current_commit": current.environment.git_commit if current.environment is not None else None,
               "tolerances": {"time": time_tolerance, "ssim": ssim_tolerance}}
     result = GateResult(verdict, checks, notes, header)
     doc = {"verdict": verdict, **header, "counts": result.counts, "notes": notes,

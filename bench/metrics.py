@@ -1,7 +1,8 @@
 """Picture metrics: SSIM (whole and in the highlights), PSNR and FLIP, from scikit-image and flip-evaluator.
 
-SSIM follows Wang et al. 2004 (doi:10.1109/TIP.2003.819861): luminance, Gaussian window sigma 1.5 (11x11),
-K1 0.01, K2 0.03, population covariance, and an explicit data_range of 1 (pictures are floats in [0, 1]).
+SSIM is reports.pictures.ssim_map, the one recipe (Wang et al. 2004, doi:10.1109/TIP.2003.819861: luminance,
+Gaussian window sigma 1.5 (11x11), K1 0.01, K2 0.03, population covariance, data_range 1), which the pages' error
+maps use too; here the pictures are checked first.
 """
 from __future__ import annotations
 
@@ -9,10 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import BenchError
+from reports.pictures import LUMA
+from reports.pictures import ssim_map as _ssim_map
 
-#: Rec. 709 luminance weights.
-LUMA = np.array([0.2126, 0.7152, 0.0722])
+from .errors import BenchError
 #: SSIM window half-width: skimage uses an 11x11 window for sigma 1.5 (truncate 3.5).
 SSIM_RADIUS = 5
 #: A pixel is in the highlights where the reference's specular-only luminance is at least this fraction of the
@@ -41,12 +42,8 @@ def luminance(image) -> np.ndarray:
 
 
 def ssim_map(a, b) -> np.ndarray:
-    """The SSIM map (h, w) of the luminance of two pictures."""
-    from skimage.metrics import structural_similarity
-    a, b = _check_pair(a, b, "ssim")
-    _, full = structural_similarity(luminance(a), luminance(b), data_range=1.0, gaussian_weights=True, sigma=1.5,
-                                    use_sample_covariance=False, full=True)
-    return full
+    """The SSIM map (h, w) of the luminance of two pictures (checked: same shape, finite, large enough)."""
+    return _ssim_map(*_check_pair(a, b, "ssim"))
 
 
 @dataclass(frozen=True)

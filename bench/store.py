@@ -1,48 +1,56 @@
-"""The results store: DIR/results.json and DIR/results.csv rewritten atomically as each case finishes."""
+"""The results store: a run's document, owned and written here alone. DIR/results.json, results.csv and regions.csv
+are rewritten atomically as each case finishes; the sweep adds to the document through named methods (rows,
+references, decisions, cost model, ablation, wall seconds, finished), one writer per part."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
+from datetime import datetime, timezone
 from pathlib import Path
 
 from reports.files import write_atomic
-from reports.rows import CaseRow, case_rows
-from reports.schema import (COLUMNS, KEY, REGION_COLUMNS, REGION_METRICS, SCHEMA_VERSION, clean, read_json,
-                            read_results, row_key)
+from reports.results import CostModel, Decisions, ReferenceEntry, Results, WallSeconds, read_results
+from reports.rows import CaseRow
+from reports.schema import COLUMNS, KEY, REGION_COLUMNS, REGION_METRICS, SCHEMA_VERSION, clean, row_key
 
 from . import folder as claims
 
-__all__ = ["COLUMNS", "SCHEMA_VERSION", "ResultsStore", "read_json", "read_results", "row_key"]
+__all__ = ["COLUMNS", "SCHEMA_VERSION", "ResultsStore", "read_results", "row_key", "write_results"]
 
 #: What defines a run's cases: --resume refuses a folder where any of these differs (renderer: environment's).
 IDENTITY = ("model", "model_hash", "method", "scene", "timing_plan", "reference", "test_switches", "frame")
 #: What a run writes into its folder; --force moves these aside.
 OUTPUTS = ("results.json", "results.csv", "regions.csv", "answer.json", "report.html", "summary.md", "gate.json", "gate.md",
            "renders")
+#: A run's own files: no command writes another file over one of them (bench.cli.args.output_file).
+RUN_FILES = (*OUTPUTS, "compare.html", claims.LOCK)
 
 
-def _identity(doc: dict) -> dict:
-    """The fields of IDENTITY as they read back from JSON (tuples as lists), the scene without its file path."""
-    scene = {k: v for k, v in (doc.get("scene") or {}).items() if k != "source"}
-    env = doc.get("environment") if isinstance(doc.get("environment"), dict) else {}
-    identity = {**{k: doc.get(k) for k in IDENTITY}, "scene": scene, "renderer": env.get("gl_renderer")}
-    return json.loads(json.dumps(clean(identity)))
+def identity(results: Results) -> dict:
+    """The fields of IDENTITY as JSON holds them (the scene without its file path), and the renderer."""
+    out = {}
+    for name in IDENTITY:
+        value = getattr(results, name) if results.has(name) else None
+        out[name] = value.identity() if name == "scene" and value is not None else \
+            value.as_json() if hasattr(value, "as_json") else value
+    out["renderer"] = results.renderer
+    return json.loads(json.dumps(clean(out)))
 
 
 class ResultsStore:
-    """Holds one run's document: `doc` its header and what the run adds to it (references, decisions, the cost
-    model...), `rows` its typed case rows (reports.rows.CaseRow). Every save rewrites results.json, results.csv
-    and regions.csv through a temporary file, so an interrupted run leaves complete files holding every case
-    that finished.
+    """Holds one run's document (`results`: its header, what the run adds to it, its typed case rows) and writes
+    it: every save rewrites results.json, results.csv and regions.csv through a temporary file, so an interrupted
+    run leaves complete files holding every case that finished.
 
     The folder is locked while the store lives (a second run into it refuses). A folder that already holds a
-    run is refused unless `resume` (which keeps its rows, and refuses where the run's identity differs) or
-    `force` (which moves the old outputs into DIR/replaced-TIME/)."""
+    run is refused unless `resume` (which keeps its rows, references and ablation, and refuses where the run's
+    identity differs) or `force` (which moves the old outputs into DIR/replaced-TIME/)."""
 
-    def __init__(self, folder: Path, header: dict, *, resume: bool = False, force: bool = False, lock=None):
+    def __init__(self, folder: Path, header: Results, *, resume: bool = False, force: bool = False, lock=None):
         self.folder = Path(folder)
         self._lock = lock or claim(self.folder, resume=resume, force=force)
-        self.doc = {"schema_version": SCHEMA_VERSION, **header, "finished": None}
-        self.rows: list[CaseRow] = []
+        self._results = replace(header, rows=(), path=str(self.folder / "results.json"))
+        self._set(schema_version=SCHEMA_VERSION, finished=None)
         try:
             if (self.folder / "results.json").exists():
                 if resume:
@@ -54,14 +62,14 @@ class ResultsStore:
             self.close()
             raise
 
-    def _resume(self, header: dict) -> None:
+    def _resume(self, header: Results) -> None:
         previous = read_results(self.folder)
-        self._lock.check_same(_identity(previous), _identity(header))
-        self.rows = case_rows(previous, path=self.folder / "results.json")
-        self.doc["started"] = previous.get("started", header.get("started"))
-        for key in ("ablation", "references"):
-            if key in previous:
-                self.doc[key] = previous[key]
+        self._lock.check_same(identity(previous), identity(header))
+        kept = {"started": previous.started or header.started, "rows": previous.rows}
+        for name in ("ablation", "references"):
+            if previous.has(name):
+                kept[name] = getattr(previous, name)
+        self._results = replace(self._results, **kept)
 
     def close(self) -> None:
         """Release the folder's lock (also released when the process ends)."""
@@ -69,29 +77,86 @@ class ResultsStore:
             self._lock.close()
             self._lock = None
 
+    # What is there ---------------------------------------------------------------------------------------------
+    @property
+    def results(self) -> Results:
+        """The document as it stands (frozen: a later write makes a new one)."""
+        return self._results
+
+    @property
+    def rows(self) -> tuple[CaseRow, ...]:
+        return self._results.rows
+
     @property
     def done(self) -> set[tuple]:
         """The keys (reports.schema.KEY) of the rows the store holds."""
-        return {r.key for r in self.rows}
+        return self._results.done
 
+    @property
+    def wall(self) -> WallSeconds:
+        """Where the run's wall time went so far."""
+        return self._results.wall_seconds or WallSeconds()
+
+    # The writers, one a part -----------------------------------------------------------------------------------
     def add(self, rows: list[CaseRow]) -> None:
-        self.rows.extend(rows)
+        """Finished case rows, saved at once."""
+        self._set(rows=(*self._results.rows, *rows))
         self.save()
 
-    def document(self) -> dict:
-        """The run's document as results.json holds it: the header, then the rows as records, then the rest."""
-        return {**self.doc, "rows": [r.as_record() for r in self.rows]}
+    def update_rows(self, rows) -> None:
+        """The rows replaced by these (the race's pooled rows: the same keys, more rounds), saved at once."""
+        self._set(rows=tuple(rows))
+        self.save()
+
+    def set_references(self, size: tuple[int, int], entries: list[ReferenceEntry]) -> None:
+        """The references of one picture size (those of other sizes are kept)."""
+        kept = tuple(e for e in self._results.references if (e.width, e.height) != tuple(size))
+        self._set(references=(*kept, *entries))
+
+    def set_decisions(self, decisions: Decisions) -> None:
+        self._set(decisions=decisions)
+
+    def set_cost_model(self, model: CostModel) -> None:
+        self._set(cost_model=model)
+
+    def set_ablation(self, rows: tuple) -> None:
+        self._set(ablation=tuple(rows))
+
+    def spend(self, what: str, seconds: float) -> None:
+        """Add `seconds` to the run's wall_seconds[what] (in memory; the next save writes it)."""
+        wall = self.wall
+        self._set(wall_seconds=replace(wall, **{what: getattr(wall, what) + seconds}))
+
+    def set_spent(self, what: str, seconds: float) -> None:
+        """Set the run's wall_seconds[what] (the total, at the end)."""
+        self._set(wall_seconds=replace(self.wall, **{what: seconds}))
+
+    def finish(self) -> None:
+        """Mark the run finished now, and save."""
+        self._set(finished=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+        self.save()
+
+    def _set(self, **parts) -> None:
+        present = self._results.present
+        self._results = replace(self._results, **parts,
+                                present=None if present is None else present | {k for k in parts if k != "rows"})
 
     def save(self) -> None:
-        write_atomic(self.folder / "results.json", json.dumps(clean(self.document()), indent=1).encode())
-        import pandas as pd
-        table = pd.DataFrame([r.as_columns() for r in self.rows], columns=list(COLUMNS))
-        write_atomic(self.folder / "results.csv", table.to_csv(index=False).encode())
-        regions = pd.DataFrame(_region_rows(self.rows), columns=list(REGION_COLUMNS))
-        write_atomic(self.folder / "regions.csv", regions.to_csv(index=False).encode())
+        write_results(self.folder, self._results)
 
 
-def _region_rows(rows: list[CaseRow]) -> list[dict]:
+def write_results(folder: Path, results: Results) -> None:
+    """DIR/results.json, results.csv and regions.csv of `results`, each through a temporary file."""
+    import pandas as pd
+    folder = Path(folder)
+    write_atomic(folder / "results.json", json.dumps(clean(results.as_json()), indent=1).encode())
+    table = pd.DataFrame([r.as_columns() for r in results.rows], columns=list(COLUMNS))
+    write_atomic(folder / "results.csv", table.to_csv(index=False).encode())
+    regions = pd.DataFrame(_region_rows(results.rows), columns=list(REGION_COLUMNS))
+    write_atomic(folder / "regions.csv", regions.to_csv(index=False).encode())
+
+
+def _region_rows(rows) -> list[dict]:
     """regions.csv: one row per (case row, region), REGION_COLUMNS."""
     return [{**dict(zip(KEY, r.key)), "region": name, **{m: getattr(metrics, m) for m in REGION_METRICS}}
             for r in rows for name, metrics in r.regions]

@@ -9,7 +9,7 @@ import tempfile
 import threading
 import time
 from contextlib import ExitStack, contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -18,13 +18,12 @@ import numpy as np
 import meshes
 from shading import MODES, GLContext, Renderer, Scene
 from shading import calibration as calibration_draw
-from shading.sampling import parse_sampling
 
 from . import metrics
 from .casework import CaseWork, Reference, free_core
 from .environment import steady_software_rasterizer
 from .errors import BenchError
-from .sweep import SOFTWARE_RENDERERS, timed_frame
+from .sweep import SOFTWARE_RENDERERS, CaseSpec, case_frames, open_case
 from .timing import Frame, Interleaved, TimingPlan, measure_interleaved, relative_halfwidth
 from .timing.interleaved import gc_off
 from .timing.stats import median_ci
@@ -190,38 +189,16 @@ class BusyWork:
 
 
 # The GL side ----------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class StudyCase:
-    """The case a study times: model, picture size, LOD level (a fraction), view and sampling."""
-
-    model: str = "builtin:car"
-    size: tuple[int, int] = (640, 360)
-    lod: float = 1.0
-    view: int = 0
-    sampling: str = "1"
-
-
 @contextmanager
-def _case(case: StudyCase, gl: GLContext | None = None):
-    """One case of the sweep set up as the sweep sets it up: yields (renderer, mesh, frames, info), frames being
-    the sweep's timed vertex and fragment frames and the calibration draw. Without `gl` it makes the context,
-    after steady_software_rasterizer (LP_NUM_THREADS=1 unless set)."""
-    model, size, lod, view, sampling = case.model, case.size, case.lod, case.view, case.sampling
-    with ExitStack() as stack:
-        if gl is None:
-            steady_software_rasterizer()
-            gl = stack.enter_context(GLContext())
-        source = meshes.load(model)
-        level = meshes.lod_ladder(source, [lod])[0]
-        renderer = stack.enter_context(Renderer(gl, Scene().with_resolution(*size), size, parse_sampling(sampling)))
-        mesh = stack.enter_context(renderer.upload(level.model, source.frame[:2]))
-        calibration = stack.enter_context(calibration_draw.Calibration(gl, size))
-        frames = [timed_frame(renderer, renderer.prepare(mesh, mode, view)) for mode in MODES] + [calibration.frame]
-        beside, why = free_core(gl.renderer, bool(SOFTWARE_RENDERERS.search(gl.renderer)))
-        info = {"model": source.name, "lod": level.label, "triangles": level.achieved_triangles, "view": view,
-                "sampling": sampling, "width": size[0], "height": size[1], "renderer": gl.renderer,
-                "lp_num_threads": os.environ.get("LP_NUM_THREADS"), "free_core": beside, "free_core_note": why}
-        yield renderer, mesh, frames, info
+def _case(case: CaseSpec, gl: GLContext | None = None):
+    """One case of the sweep set up as the sweep sets it up (sweep.open_case): yields (renderer, mesh, frames,
+    info), info with LP_NUM_THREADS and whether case work would have a core of its own."""
+    with open_case(case, gl) as opened:
+        renderer = opened.renderer
+        beside, why = free_core(renderer.gl.renderer, bool(SOFTWARE_RENDERERS.search(renderer.gl.renderer)))
+        info = {**opened.info, "lp_num_threads": os.environ.get("LP_NUM_THREADS"), "free_core": beside,
+                "free_core_note": why}
+        yield renderer, opened.mesh, opened.frames, info
 
 
 class RawLoop:
@@ -337,7 +314,7 @@ def _case_job(renderer: Renderer, mesh, view: int, folder: Path, sampling: str) 
     return images, (w, h, view), (w, h, sampling, view), pictures, reference, images["fragment"]
 
 
-def abab_against_sweep(case: StudyCase = StudyCase(), *, seconds: float = 10.0,
+def abab_against_sweep(case: CaseSpec = CaseSpec(), *, seconds: float = 10.0,
                        clock: Callable[[], float] = time.perf_counter, gl: GLContext | None = None) -> dict:
     """One case of the sweep timed two ways in one run, for about `seconds` of frames each, in alternating blocks
     (abab_core): a plain A B A B loop of raw moderngl frames (RawLoop: the same picture as the sweep's, drawn
@@ -353,7 +330,7 @@ def abab_against_sweep(case: StudyCase = StudyCase(), *, seconds: float = 10.0,
     return {**info, "seconds_asked": float(seconds), **out, "raw_matches_sweep": same}
 
 
-def beside_against_between(case: StudyCase = StudyCase(), *, rounds: int = ROUNDS, repeats: int = REPEATS,
+def beside_against_between(case: CaseSpec = CaseSpec(), *, rounds: int = ROUNDS, repeats: int = REPEATS,
                            clock: Callable[[], float] = time.perf_counter, gl: GLContext | None = None) -> dict:
     """Does the case work (metrics and PNGs in the helper process, CaseWork(beside=True)) running beside the
     timing widen the timing's interval, against the same work done between cases? The case's vertex, fragment
@@ -425,7 +402,7 @@ def _beside_text(result: dict) -> str:
     return "\n".join(lines)
 
 
-def quantity_study(doc: dict) -> dict:
+def quantity_study(results) -> dict:
     """Which quantity compares two configurations timed in different cases: for every pair of one size whose
     cases differ at every view, the relative half-width of the 95% interval of their time ratio from frames per
     calibration draw (what the answer uses) and from milliseconds (reports.decisions.compare on either);
@@ -433,8 +410,7 @@ def quantity_study(doc: dict) -> dict:
     the truth is 1): |log(race / first)| of the median frame per calibration and of the median milliseconds.
     Medians over the pairs and cases; a drift-free quantity has the smaller phase gap."""
     from reports import analysis, decisions
-    from reports.rows import case_rows
-    timed, rows = analysis.configurations(doc), case_rows(doc)
+    timed, rows = analysis.configurations(results), results.rows
     ms = {c.timed.name: decisions.Timed(c.timed.name, {r.view: (r.case, list(r.timing.samples_ms)) for r in rows
                                                        if analysis.configuration_name(r) == c.timed.name})
           for c in timed}
@@ -456,7 +432,7 @@ def quantity_study(doc: dict) -> dict:
 def aa_study(model: str = "builtin:car", levels: tuple = (0.25, 1.0), *, reps: int = 14,
              size: tuple[int, int] = (640, 360)) -> dict:
     """A/A on the real renderer: each level's per-fragment configuration (views 0-2, one sample) timed as `reps`
-    separate cases, one after another as the sweep's first pass times them (sweep.QUICK_PLAN), and every pair of
+    separate cases, one after another as the sweep's first pass times them (sweep.QUICK.plan), and every pair of
     repetitions compared as the answer compares configurations of different cases, at the first look's level
     (decisions.look_alpha(0)). The truth is a tie: the share of pairs decided is the false-decision rate, to
     hold against that level (pairs share repetitions, so they are not independent)."""
@@ -464,7 +440,7 @@ def aa_study(model: str = "builtin:car", levels: tuple = (0.25, 1.0), *, reps: i
 
     from reports import decisions
 
-    from .sweep import QUICK_PLAN
+    from .sweep import QUICK
     steady_software_rasterizer()
     source = meshes.load(model)
     ladder = meshes.lod_ladder(source, levels)
@@ -477,8 +453,7 @@ def aa_study(model: str = "builtin:car", levels: tuple = (0.25, 1.0), *, reps: i
             for label, mesh in uploaded.items():
                 views = {}
                 for v in (0, 1, 2):
-                    frames = [timed_frame(renderer, renderer.prepare(mesh, m, v)) for m in MODES]
-                    t = measure_interleaved(frames + [cal.frame], QUICK_PLAN)
+                    t = measure_interleaved(case_frames(renderer, mesh, v, cal), QUICK.plan)
                     views[v] = ((label, rep, v), t.ratios(1, 2))
                 runs[label].append(decisions.Timed(f"{label} {rep}", views))
         renderer_name = gl.renderer
@@ -554,7 +529,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.study == "quantity":
-        from reports.schema import read_results
+        from reports.results import read_results
         if args.results is None:
             build_parser().error("quantity needs --results DIR")
         print(_quantity_text(quantity_study(read_results(args.results))))
@@ -562,7 +537,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.study == "aa":
         print(_aa_text(aa_study(args.model, reps=args.repeats, size=args.size)))
         return 0
-    case = StudyCase(args.model, args.size, args.lod, args.view, args.samples)
+    case = CaseSpec(args.model, args.size, args.lod, args.view, args.samples)
     if args.study == "abab":
         result = abab_against_sweep(case, seconds=args.seconds)
     else:

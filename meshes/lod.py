@@ -235,7 +235,7 @@ def _steps(fraction: float) -> int:
     return int(round(np.log(fraction) / np.log(4.0)))
 
 
-def _label(fraction: float) -> str:
+def level_label(fraction: float) -> str:
     if fraction == 1.0:
         return "original"
     return f"{fraction * 100:g}%" if fraction < 1 else f"x{fraction:g}"
@@ -316,13 +316,13 @@ def _target_note(model: Model, level: Level, fallback: str | None) -> str:
     budget = _budget(model, level.fraction)
     whole = sum(p.triangle_count for p, t in zip(model.parts, budget) if t is None)
     floor = whole + sum(min(t, p.triangle_count) for p, t in zip(model.parts, budget) if t is not None)
-    reasons.append(f"asked for {_label(level.fraction)} ({level.requested_triangles} triangles), labelled by "
+    reasons.append(f"asked for {level_label(level.fraction)} ({level.requested_triangles} triangles), labelled by "
                    f"what it reached")
     if level.kept_parts:
         reasons.append(f"{level.kept_parts} part(s) kept whole ({whole} triangles)")
     if floor > (1 + tol.LOD_TARGET_REL) * level.requested_triangles:
         reasons.append(f"the floor is {floor} triangles: parts under {tol.MIN_PART_TRIANGLES} triangles at "
-                       f"{_label(min(level.fraction, tol.WHOLE_PART_FRACTION))} are kept whole and no other part "
+                       f"{level_label(min(level.fraction, tol.WHOLE_PART_FRACTION))} are kept whole and no other part "
                        f"goes below {tol.MIN_PART_TRIANGLES}")
         return "; ".join(reasons)
     reasons.append(f"{level.method} stopped at {level.achieved_triangles} triangles")
@@ -347,7 +347,7 @@ def _build_level(model: Model, fraction: float, method: str, fallback: str | Non
     seconds = time.perf_counter() - start
     h_max, h_mean = (0.0, 0.0) if fraction == 1.0 else hausdorff(model, made)
     used = "original" if fraction == 1.0 else (method if fraction < 1 else subdivision)
-    level = Level(_label(fraction), fraction, made, used, int(round(fraction * model.triangle_count)),
+    level = Level(level_label(fraction), fraction, made, used, int(round(fraction * model.triangle_count)),
                   made.triangle_count, seconds, h_max, h_mean, kept, "", fell_back,
                   fallback if fell_back else "")
     label = level.label
@@ -467,7 +467,7 @@ def lod_ladder(model: Model, levels=DEFAULT_LEVELS, *, recipe: Recipe = Recipe()
         raise MeshError(f"unknown subdivision {subdivision!r}; choose one of {', '.join(SUBDIVIDERS)}")
     fractions = _check_levels(levels)
     subdivided = [f for f in fractions if f > 1]
-    limits.check_ladder(f"model {model.name!r} at LOD level(s) {', '.join(_label(f) for f in subdivided)}",
+    limits.check_ladder(f"model {model.name!r} at LOD level(s) {', '.join(level_label(f) for f in subdivided)}",
                         model.triangle_count, max(p.triangle_count for p in model.parts),
                         [_steps(f) for f in subdivided], subdivision)
     to = FALLBACK.get(method) if recipe.fallback else None

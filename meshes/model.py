@@ -304,6 +304,10 @@ def _bulk_box(model: Model) -> np.ndarray:
     return box + np.array([[-margin], [margin]])
 
 
+#: What the camera may frame: the bulk of the model ("body", the default), or every part ("all").
+FRAMINGS = ("body", "all")
+
+
 def framing(model: Model, *, frame: str = "body", warn: bool = True) -> Framing:
     """The bounding sphere the camera frames.
 
@@ -314,7 +318,7 @@ def framing(model: Model, *, frame: str = "body", warn: bool = True) -> Framing:
     A model whose parts all lie outside the bulk box (it cannot happen for the box of its own surface, but
     a model without area could) is framed whole.
     """
-    if frame not in ("body", "all"):
+    if frame not in FRAMINGS:
         raise MeshError(f"frame {frame!r}: choose 'body' (the bulk of the model) or 'all' (every part)")
     whole = Framing(model.bounds.mean(axis=0), 0.5 * model.diagonal, ())
     if frame == "all" or len(model.parts) == 1:

@@ -16,9 +16,11 @@ import numpy as np
 from markupsafe import Markup
 
 from . import analysis, pictures
+from .answer import Answer, TargetAnswer, read_answer
 from .files import write_atomic
-from .rows import CaseRow, case_rows
-from .schema import GATE_FIELDS, render_name
+from .results import Environment, Results
+from .rows import CaseRow
+from .schema import render_name
 
 TEMPLATES = Path(__file__).parent / "templates"
 #: The gate's time verdicts in the page's words (bench.gate.time_check: regressed only when the whole 95%
@@ -26,27 +28,30 @@ TEMPLATES = Path(__file__).parent / "templates"
 TIME_WORDS = {"regressed": "slower", "improved": "faster", "ok": "same within noise", "missing": "missing"}
 #: Accuracy verdicts that show a case's pictures.
 CHANGED = ("regressed", "improved", "changed")
-#: What makes two runs' times comparable: the machine and the renderer (environment fields).
-MACHINE_FIELDS = (("gl_renderer", "renderer"), ("lp_num_threads", "LP_NUM_THREADS"), ("cpu_model", "CPU"),
-                  ("cpu_count", "CPU count"))
 
 
 @dataclass(frozen=True)
 class Side:
-    """One side of a comparison: what it was given as (a path), its results document (or a baseline), and its
-    run folder where it has one (renders/), None for a baseline."""
+    """One side of a comparison: what it was given as (a path), its results (a run's document, or a baseline's),
+    and its run folder where it has one (renders/, answer.json), None for a baseline."""
 
     name: str
-    doc: dict
+    results: Results
     folder: Path | None = None
 
     @property
-    def rows(self) -> list[CaseRow]:
-        return case_rows(self.doc, required=GATE_FIELDS)
+    def rows(self) -> tuple[CaseRow, ...]:
+        return self.results.rows
 
     @property
-    def environment(self) -> dict:
-        return self.doc.get("environment") or {}
+    def environment(self) -> Environment:
+        return self.results.environment or Environment()
+
+    def answer(self) -> Answer:
+        """The side's answer: its answer.json read back where it is the answer of these results, else worked out."""
+        if self.folder is None:
+            return analysis.answer(self.results)
+        return read_answer(self.folder, self.results, analysis.answer)
 
 
 def case_label(row: CaseRow) -> str:
@@ -54,53 +59,35 @@ def case_label(row: CaseRow) -> str:
     return f"{row.lod} {row.sampling} {row.view_name or f'view {row.view}'} {row.width}x{row.height}"
 
 
-def machine_difference(old: dict, new: dict) -> str | None:
-    """How the two runs' machines or renderers differ (environment: renderer, llvmpipe threads, CPU), in one
-    phrase; None where they are the same."""
-    a, b = old.get("environment") or {}, new.get("environment") or {}
-    for key, words in MACHINE_FIELDS:
-        if a.get(key) != b.get(key):
-            return f"their {words} differ ({a.get(key)!r} against {b.get(key)!r})"
-    return None
-
-
-def _configuration(c: dict | None) -> str:
-    return "" if not c else f"{c.get('mode')} {c.get('lod')} {c.get('sampling')}"
-
-
-def _target_changes(old: dict | None, new: dict | None) -> list[str]:
+def _target_changes(old: TargetAnswer | None, new: TargetAnswer | None) -> list[str]:
     """What changed in one target's answer: reached, the pick, the tie set, the bound."""
     if old is None or new is None:
         return ["only in one run"]
-    if bool(old.get("reached")) != bool(new.get("reached")):
-        return ["now reached" if new.get("reached") else "no longer reached"]
-    if not new.get("reached"):
-        return [] if old.get("bounded_by") == new.get("bounded_by") else \
-            [f"bound by {old.get('bounded_by')} \u2192 {new.get('bounded_by')}"]
+    if old.reached != new.reached:
+        return ["now reached" if new.reached else "no longer reached"]
+    if not new.reached:
+        return [] if old.bounded_by == new.bounded_by else [f"bound by {old.bounded_by} \u2192 {new.bounded_by}"]
     out = []
-    if _configuration(old.get("configuration")) != _configuration(new.get("configuration")):
-        out.append(f"pick {_configuration(old.get('configuration'))} \u2192 {_configuration(new.get('configuration'))}")
-    ties_old = {_configuration(c) for c in old.get("tie_set", [])[1:]}
-    ties_new = {_configuration(c) for c in new.get("tie_set", [])[1:]}
+    if old.configuration.label != new.configuration.label:
+        out.append(f"pick {old.configuration.label} \u2192 {new.configuration.label}")
+    ties_old, ties_new = ({v.config.label for v in t.ties} for t in (old, new))
     out += [f"tied now: {c}" for c in sorted(ties_new - ties_old)]
     out += [f"no longer tied: {c}" for c in sorted(ties_old - ties_new)]
-    if old.get("status") != new.get("status"):
-        out.append(f"{old.get('status')} \u2192 {new.get('status')}")
+    if old.status != new.status:
+        out.append(f"{old.status} \u2192 {new.status}")
     return out
 
 
-def answers_side_by_side(old: dict, new: dict) -> list[dict]:
+def answers_side_by_side(old: Answer, new: Answer) -> list[dict]:
     """Per picture size of the new answer, per target: the old and the new target's answer and what changed."""
-    old_sizes = {(s.get("width"), s.get("height")): s for s in old.get("sizes", [])}
     out = []
-    for size in new.get("sizes", []):
-        before = old_sizes.get((size.get("width"), size.get("height"))) or {}
-        by_target = {t.get("target"): t for t in before.get("targets", [])}
+    for size in new.sizes:
+        before = old.size(size.width, size.height)
         rows = []
-        for t in size.get("targets", []):
-            o = by_target.get(t.get("target"))
-            rows.append({"target": t.get("target"), "old": o, "new": t, "changes": _target_changes(o, t)})
-        out.append({"size": f"{size.get('width')}x{size.get('height')}", "targets": rows})
+        for t in size.targets:
+            o = before.target(t.target) if before is not None else None
+            rows.append({"target": t.target, "old": o, "new": t, "changes": _target_changes(o, t)})
+        out.append({"size": f"{size.width}x{size.height}", "targets": rows})
     return out
 
 
@@ -116,19 +103,25 @@ def case_table(old: Side, new: Side, checks: list[dict]) -> list[dict]:
     """Per case of the old run (the gate's cases) and mode: its frame time on each side (ms, shown), the gate's
     verdict on the ratio of its frames over the calibration draw, and (on the case's first row) the cost ratio of
     each side with the verdict on theirs."""
-    by_check = {(c.get("case"), c.get("metric")): c for c in checks if c.get("kind") in ("time", "case")}
+    by_check = {(_key(c), c["metric"]): c for c in checks if c["kind"] == "time"}
+    missing = {_key(c): c for c in checks if c["kind"] == "case"}
     new_rows = {r.key: r for r in new.rows}
     out = []
     for row in old.rows:
-        label = case_label(row)
         other = new_rows.get(row.key)
-        cost = by_check.get((label, "cost_ratio"))
-        out.append({"case": label, "lod": row.lod, "sampling": row.sampling, "view": row.view, "mode": row.mode,
-                    "old_ms": row.timing.frame_ms, "new_ms": other.timing.frame_ms if other else math.nan,
-                    "old_cost": row.timing.cost_ratio, "new_cost": other.timing.cost_ratio if other else math.nan,
-                    "time": _time_cell(by_check.get((label, f"frame_per_calibration [{row.mode}]"))),
-                    "cost": _time_cell(cost), "missing": other is None})
+        gone = missing.get(row.case) if other is None else None
+        out.append({"case": case_label(row), "lod": row.lod, "sampling": row.sampling, "view": row.view,
+                    "mode": row.mode, "old_ms": row.timing.frame_ms,
+                    "new_ms": other.timing.frame_ms if other else math.nan, "old_cost": row.timing.cost_ratio,
+                    "new_cost": other.timing.cost_ratio if other else math.nan,
+                    "time": _time_cell(gone or by_check.get((row.case, f"frame_per_calibration [{row.mode}]"))),
+                    "cost": _time_cell(gone or by_check.get((row.case, "cost_ratio"))), "missing": other is None})
     return out
+
+
+def _key(check: dict) -> tuple:
+    """The case key (reports.schema.CASE) a gate check is about: how the page joins checks to rows."""
+    return tuple(check["key"])
 
 
 def verdict_counts(table: list[dict]) -> dict:
@@ -160,15 +153,15 @@ def accuracy_changes(old: Side, new: Side, checks: list[dict], limit: int = 12) 
     `limit` cases get pictures."""
     changed: dict = {}
     for c in checks:
-        if c.get("kind") == "accuracy" and c.get("verdict") in CHANGED:
-            changed.setdefault(c.get("case"), []).append(c)
-    by_label: dict = {}
+        if c["kind"] == "accuracy" and c["verdict"] in CHANGED:
+            changed.setdefault(_key(c), []).append(c)
+    by_case: dict = {}
     for row in new.rows:
-        by_label.setdefault(case_label(row), []).append(row)
+        by_case.setdefault(row.case, []).append(row)
     out = []
-    for i, (label, found) in enumerate(changed.items()):
+    for i, (key, found) in enumerate(changed.items()):
         shown = []
-        for row in by_label.get(label, []) if i < limit else []:
+        for row in by_case.get(key, []) if i < limit else []:
             name = render_name(row.mode, lod=row.lod, sampling=row.sampling, view=int(row.view),
                                size=(row.width, row.height))
             if new.folder is None:
@@ -177,7 +170,7 @@ def accuracy_changes(old: Side, new: Side, checks: list[dict], limit: int = 12) 
                 if old.folder is not None else None
             only = pictures.file_uri(new.folder / "renders" / name)
             shown.append({"mode": row.mode, "pair": pair, "new_only": only})
-        out.append({"case": label, "checks": found, "pictures": shown})
+        out.append({"case": found[0]["case"], "checks": found, "pictures": shown})
     return out
 
 
@@ -193,18 +186,15 @@ class Verdicts:
 
 def build_page(old: Side, new: Side, verdicts: Verdicts, out, *, across: str | None = None) -> Path:
     """Write the comparison page to `out` (one self-contained HTML file); returns its path. `across` is the
-    machine difference the caller allowed (machine_difference), None for one machine."""
-    import jinja2
-    from .html import _fmt
+    machine difference the caller allowed (bench.gate.check_comparable), None for one machine."""
+    from .html import templates
     checks = verdicts.checks
     table = case_table(old, new, checks)
-    answers = answers_side_by_side(analysis.answer(old.doc), analysis.answer(new.doc))
-    loader = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=True)
-    loader.filters["fmt"] = _fmt
-    html = loader.get_template("compare.html.j2").render(
+    answers = answers_side_by_side(old.answer(), new.answer())
+    html = templates().get_template("compare.html.j2").render(
         old=old, new=new, table=table, counts=verdict_counts(table), answers=answers, notes=verdicts.notes,
         accuracy=accuracy_changes(old, new, checks), checks=checks, tolerances=verdicts.tolerances, across=across,
-        time_words=TIME_WORDS, model=new.doc.get("model"))
+        time_words=TIME_WORDS, model=new.results.model)
     out = Path(out)
     write_atomic(out, html.encode(errors="backslashreplace"))
     return out

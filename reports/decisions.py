@@ -30,6 +30,9 @@ ALPHA = 0.05
 #: Bootstrap draws of a comparison; seeded by the two configurations' names, so a report is reproducible.
 DRAWS = 4000
 _SEED = 20041
+#: The fewest rounds whose median has a 95% interval (the sign-test interval of 6 values covers 96.9%; of 5,
+#: 93.8%): a comparison with fewer rounds at a view decides nothing (bench.timing refuses to plan fewer).
+MIN_ROUNDS = 6
 
 
 @dataclass(frozen=True)
@@ -104,6 +107,10 @@ def compare(a: Timed, b: Timed, *, draws: int = DRAWS) -> dict:
         xa, xb = xa[ok_a], xb[ok_b]
         if not xa.size or not xb.size:
             return {"ratio": math.nan, "log_draws": None, "paired": paired, "views": 0}
+        if min(xa.size, xb.size) < MIN_ROUNDS:
+            few = {"ratio": math.nan, "log_draws": None, "paired": paired, "views": 0,
+                   "note": f"fewer than {MIN_ROUNDS} timing rounds at a view: no 95% interval, nothing decided"}
+            return few
         e, d = _per_view(xa, xb, same, rng, draws)
         est, total, paired, views = est + e, total + d, paired + same, views + 1
     if not views:
@@ -141,7 +148,7 @@ def decide(comparisons: list[dict], alpha: float = ALPHA) -> list[dict]:
         level = alpha / (m - rank) if stopped is None else stopped
         if c["log_draws"] is None:
             out[j] = {"ratio": c["ratio"], "ci": [math.nan, math.nan], "level": 1 - level, "decision": "tied",
-                      "bound": math.nan, "paired_views": c["paired"]}
+                      "bound": math.nan, "paired_views": c["paired"], **({"note": c["note"]} if "note" in c else {})}
             stopped = level if stopped is None else stopped
             continue
         lo, hi = _interval(c, level)

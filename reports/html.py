@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import html as html_text
-import json
 import math
 import re
 import warnings
@@ -13,9 +12,11 @@ import pandas as pd
 
 from markupsafe import Markup
 
-from . import analysis, pictures, plots, rows
+from . import analysis, pictures, plots
+from .answer import Answer, dumps, results_sha256, short_of
 from .files import write_atomic
-from .schema import GATE_DOCUMENT, ResultsError, problem, read_json, read_results, render_name
+from .results import Results, read_results
+from .schema import GATE_DOCUMENT, ResultsError, problem, read_json, render_name
 
 TEMPLATES = Path(__file__).parent / "templates"
 SUMMARY_COLUMNS = ["width", "height", "lod", "sampling", "mode", "triangles", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high",
@@ -45,7 +46,7 @@ def _crop(path: Path, center, box: int, zoom: int = 3) -> str | None:
     return _data_uri(encode_png(pictures.Window(window.row, window.col, window.side, zoom).cut(image)))
 
 
-def _pictures(folder: Path, doc: dict, df: pd.DataFrame) -> list[dict]:
+def _pictures(folder: Path, df: pd.DataFrame) -> list[dict]:
     """Per view of the first size: the coarse, middle and finest levels' pictures at the first sampling, and
     crops of the strongest highlight at every sampling."""
     renders = folder / "renders"
@@ -73,9 +74,9 @@ def _pictures(folder: Path, doc: dict, df: pd.DataFrame) -> list[dict]:
     return out
 
 
-def _first_size_rows(doc: dict) -> list:
+def _first_size_rows(results: Results) -> list:
     """The typed rows of the first picture size (reports.rows), in the file's order."""
-    typed = rows.case_rows(doc, required=())
+    typed = results.rows
     return [r for r in typed if r.size == typed[0].size] if typed else []
 
 
@@ -102,12 +103,12 @@ def _trio_of(folder: Path, found: tuple, accuracy, side: int, **where) -> dict |
                                       "fragment_accuracy": accuracy(fragment)}
 
 
-def _where_vertex_fails(folder: Path, doc: dict) -> dict | None:
+def _where_vertex_fails(folder: Path, results: Results) -> dict | None:
     """The trio (reference | per-vertex | per-fragment) and error maps of the case where per-vertex's highlight
     SSIM against the reference falls furthest below per-fragment's, at the first size."""
     def accuracy(r):
         return r.accuracy.ssim_highlight_ref
-    found = _strongest(_first_size_rows(doc), accuracy)
+    found = _strongest(_first_size_rows(results), accuracy)
     if found is None:
         return None
     w, h = found[1].size
@@ -125,12 +126,12 @@ def _largest_part(found: np.ndarray) -> np.ndarray:
     return labels == 1 + int(np.argmax(sizes))
 
 
-def _region_pictures(folder: Path, doc: dict, regions: list[str]) -> list[dict]:
+def _region_pictures(folder: Path, results: Results, regions: list[str]) -> list[dict]:
     """Per region, for its strongest view and level at the first size (where per-vertex's highlight SSIM on the
     region falls furthest below per-fragment's, any sampling): the trio and error maps, cropped around the
     region's largest piece (the whole region outlined), every region's crops at least pictures.CROP_WIDTH px wide
     and shown at one width."""
-    candidates = _first_size_rows(doc)
+    candidates = _first_size_rows(results)
     out = []
     for region in regions:
         def accuracy(r, region=region):
@@ -153,14 +154,14 @@ def _region_pictures(folder: Path, doc: dict, regions: list[str]) -> list[dict]:
     return out
 
 
-def _headlines(answer: dict, configs: pd.DataFrame) -> list[dict]:
+def _headlines(answer: Answer, configs: pd.DataFrame) -> list[dict]:
     """The headline figure of each picture size: (size, SVG), in the answer's order."""
     out = []
-    for size in answer.get("sizes", []):
-        at = configs[(configs.width == size["width"]) & (configs.height == size["height"])]
-        svg = plots.headline(at, size["targets"])
+    for size in answer.sizes:
+        at = configs[(configs.width == size.width) & (configs.height == size.height)]
+        svg = plots.headline(at, size.targets)
         if svg is not None:
-            out.append({"size": f"{size['width']}x{size['height']}", "svg": Markup(svg)})
+            out.append({"size": f"{size.width}x{size.height}", "svg": Markup(svg)})
     return out
 
 
@@ -179,15 +180,17 @@ def summary_table(configs: pd.DataFrame) -> pd.DataFrame:
     return s.sort_values(["width", "height", "triangles", "sampling", "mode"]).reset_index(drop=True)
 
 
-def write_answer(folder, doc: dict, answer: dict | None = None) -> Path:
-    """DIR/answer.json: reports.analysis.answer of the results (given, or worked out here), machine-readable."""
+def write_answer(folder, results: Results, answer: Answer | None = None) -> Path:
+    """DIR/answer.json: reports.analysis.answer of the results (given, or worked out here), machine-readable,
+    naming the DIR/results.json it was worked out from (answer.results_sha256)."""
+    from dataclasses import replace
     path = Path(folder) / "answer.json"
-    answer = analysis.answer(doc) if answer is None else answer
-    write_atomic(path, (json.dumps(analysis.clean(answer), indent=1) + "\n").encode())
+    answer = analysis.answer(results) if answer is None else answer
+    write_atomic(path, dumps(replace(answer, results_sha256=results_sha256(folder))).encode())
     return path
 
 
-def _charts(doc: dict, df: pd.DataFrame, configs: pd.DataFrame) -> list[tuple[str, str]]:
+def _charts(results: Results, df: pd.DataFrame, configs: pd.DataFrame) -> list[tuple[str, str]]:
     """The plots of the first picture size, each (title, inline SVG); a plot with nothing to show is left out
     (frame time against highlight accuracy is the headline figure, at the top)."""
     if configs.empty:
@@ -202,14 +205,14 @@ def _charts(doc: dict, df: pd.DataFrame, configs: pd.DataFrame) -> list[tuple[st
     note = f" (NOTE: {len(outside)} frame time(s) outside their own interval; their bars end at the estimate: " \
            f"{'; '.join(outside[:3])})" if outside else ""
     charts = [("Frame time against triangles, with the fitted cost model" + size + note,
-               plots.frame_time(first, doc.get("cost_model") or {})),
+               plots.frame_time(first, results.cost_model)),
               ("Accuracy against triangles" + size, plots.accuracy(first)),
               ("What bounds each configuration: the error of each cause alone" + size, plots.causes(first)),
               ("Fragment / vertex cost ratio", plots.cost_ratio(df))]
     if df[["width", "height"]].drop_duplicates().shape[0] > 1:
         charts.append(("Frame time against pixels", plots.pixels(df)))
-    if doc.get("ablation"):
-        charts.append(("Per-effect cost", plots.ablation(doc["ablation"])))
+    if results.ablation:
+        charts.append(("Per-effect cost", plots.ablation([a.as_json() for a in results.ablation])))
     return [(t, png) for t, png in charts if png is not None]
 
 
@@ -223,40 +226,45 @@ FULL_COLUMNS = ("lod", "sampling", "mode", "view", "width", "height", "triangles
 def build_report(folder) -> Path:
     """Write DIR/report.html, DIR/summary.md and DIR/answer.json from DIR/results.json and DIR/renders/;
     returns the HTML path."""
-    import jinja2
     folder = Path(folder)
-    doc = read_results(folder)
-    df = analysis.table(doc)
-    typed_configs = analysis.configurations(doc)
+    results = read_results(folder)
+    df = analysis.table(results)
+    typed_configs = analysis.configurations(results)
     configs = analysis.configuration_table(typed_configs)
-    answer = analysis.answer(doc)
-    missing = analysis.missing_cases(doc)
+    answer = analysis.answer(results)
+    missing = analysis.missing_cases(results)
     gate = _gate(folder)
     full_columns = [c for c in FULL_COLUMNS if c in df.columns]
     summary = summary_table(configs)
-    ladder = pd.DataFrame(doc.get("ladder", []))
-    env = doc.get("environment") or {}
-    env_rows = [(k, v) for k, v in env.items() if k != "packages"] + \
-               [(f"package {k}", v) for k, v in (env.get("packages") or {}).items()]
-    loader = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=True)
-    loader.filters["fmt"] = _fmt
-    loader.filters["short_of"] = analysis.short_of
-    html = loader.get_template("report.html.j2").render(
-        doc=doc, answer=answer, decisions=doc.get("decisions"), missing=missing, environment=env, scene=doc.get("scene") or {},
-        reference=doc.get("reference") or {},
-        charts=[(t, Markup(svg)) for t, svg in _charts(doc, df, configs)], headlines=_headlines(answer, configs),
-        where_vertex_fails=_where_vertex_fails(folder, doc),
-        pictures=_pictures(folder, doc, df), summary=summary.to_dict("records"), summary_columns=list(summary.columns),
+    ladder = pd.DataFrame([lv.as_json() for lv in results.ladder])
+    html = templates().get_template("report.html.j2").render(
+        results=results, answer=answer, decisions=results.decisions, missing=missing,
+        environment=results.environment, env_rows=results.environment.items() if results.environment else [],
+        charts=[(t, Markup(svg)) for t, svg in _charts(results, df, configs)], headlines=_headlines(answer, configs),
+        where_vertex_fails=_where_vertex_fails(folder, results),
+        pictures=_pictures(folder, df), summary=summary.to_dict("records"), summary_columns=list(summary.columns),
         rows=df[full_columns].to_dict("records") if not df.empty else [], full_columns=full_columns,
-        ladder=ladder.to_dict("records"), ladder_columns=list(ladder.columns), env_rows=env_rows,
-        behaviour=analysis.decimation_behaviour(typed_configs), cost_model=_cost_model_rows(doc), gate=gate,
-        references=doc.get("references") or [], regions=_region_pictures(folder, doc, analysis.region_names(df)),
-        region_parts=doc.get("regions") or {}, parts=list(doc.get("diagnostics", {}).get("skipped_parts", [])),
-        timing=analysis.timing_summary(doc))
+        ladder=ladder.to_dict("records"), ladder_columns=list(ladder.columns),
+        behaviour=analysis.decimation_behaviour(typed_configs), cost_model=_cost_model_rows(results), gate=gate,
+        regions=_region_pictures(folder, results, analysis.region_names(df)),
+        skipped_parts=list(results.diagnostics.skipped_parts) if results.diagnostics else [],
+        timing=analysis.timing_summary(results))
     write_atomic(folder / "report.html", html.encode(errors="backslashreplace"))
-    write_atomic(folder / "summary.md", _markdown(doc, answer, summary, missing, gate).encode(errors="backslashreplace"))
-    write_answer(folder, doc, answer)
+    write_atomic(folder / "summary.md", _markdown(results, answer, summary, missing, gate).encode(
+        errors="backslashreplace"))
+    write_answer(folder, results, answer)
     return folder / "report.html"
+
+
+def templates():
+    """The Jinja environment of the pages (reports/templates): autoescaped, and strict, so that a field a
+    template names and the data lacks is an error (a test fails) instead of blank text."""
+    import jinja2
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=True,
+                             undefined=jinja2.StrictUndefined)
+    env.filters["fmt"] = _fmt
+    env.filters["short_of"] = short_of
+    return env
 
 
 def _gate(folder: Path) -> dict | None:
@@ -279,14 +287,17 @@ def _gate(folder: Path) -> dict | None:
         warnings.warn(f"{path}: not a gate file as `shadebench gate` writes it ({found}); the report leaves the "
                       "gate's verdict out", stacklevel=3)
         return None
-    return gate
+    # Only the verdict is required: what the page shows of the rest, where the file lacks it, is nothing.
+    checks = [{**dict.fromkeys(("case", "metric", "baseline", "current", "change", "verdict")), **c}
+              for c in gate.get("checks") or []]
+    return {"baseline": None, "renderer": None, "tolerances": None, "counts": {}, "notes": [],
+            **{k: v for k, v in gate.items() if v is not None}, "checks": checks}
 
 
-def _cost_model_rows(doc: dict) -> list[dict]:
-    """The cost model as rows (mode, sampling, fit)."""
-    return [{"mode": mode, "sampling": sampling, **fit}
-            for mode, by_sampling in (doc.get("cost_model") or {}).items()
-            for sampling, fit in (by_sampling or {}).items()]
+def _cost_model_rows(results: Results) -> list:
+    """The cost model's fits (reports.results.Fit), mode by mode; none where the run has no cost model (a mode or
+    sampling without a fit is left out)."""
+    return list(results.cost_model.fits) if results.cost_model is not None else []
 
 
 #: What markdown would read as markup in text from a file: its inline punctuation, an '_' that is not inside a
@@ -317,19 +328,21 @@ def markdown_table(frame: pd.DataFrame, **options) -> str:
     return frame.to_markdown(index=False, **options)
 
 
-def _markdown(doc, answer, summary: pd.DataFrame, missing, gate) -> str:
+def _markdown(results: Results, answer: Answer, summary: pd.DataFrame, missing, gate) -> str:
     """summary.md: every piece of text from the results file goes through markdown_text."""
     md = markdown_text
-    lines = [f"# shadebench: {md(doc.get('model'))}", "",
-             f"GL: {md((doc.get('environment') or {}).get('gl_renderer', 'unknown'))}; started "
-             f"{md(doc.get('started'))}, finished {md(doc.get('finished') or 'not finished')}", ""]
-    lines += ["## The answer", ""] + [f"- {md(s)}" for s in answer["sentences"]] + [""]
-    lines += _decisions_lines(doc.get("decisions") or {})
-    if answer.get("region_sentences"):
-        lines += ["## Regions", ""] + [f"- {md(s)}" for s in answer["region_sentences"]] + [""]
+    renderer = results.renderer if results.environment is not None and results.environment.has("gl_renderer") \
+        else "unknown"
+    lines = [f"# shadebench: {md(results.model)}", "",
+             f"GL: {md(renderer)}; started {md(results.started)}, finished {md(results.finished or 'not finished')}",
+             ""]
+    lines += ["## The answer", ""] + [f"- {md(s)}" for s in answer.sentences] + [""]
+    lines += _decisions_lines(results.decisions)
+    if answer.region_sentences:
+        lines += ["## Regions", ""] + [f"- {md(s)}" for s in answer.region_sentences] + [""]
     if not summary.empty:
         lines.append(markdown_table(summary, floatfmt=".3f"))
-    timing = analysis.timing_summary(doc)
+    timing = analysis.timing_summary(results)
     if timing["short"]:
         lines += ["", f"{len(timing['short'])} of {timing['cases']} case(s) did not reach the +-"
                       f"{100 * timing['precision_asked']:g}% precision asked for: " +
@@ -346,15 +359,16 @@ def _markdown(doc, answer, summary: pd.DataFrame, missing, gate) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _decisions_lines(decided: dict) -> list[str]:
-    """What the answer decided and where the timed seconds went, where the run raced (results 'decisions')."""
-    if not decided.get("final"):
+def _decisions_lines(decided) -> list[str]:
+    """What the answer decided and where the timed seconds went, where the run raced (results 'decisions';
+    nothing where it has no whole racing record: a partial run, a suite's merged folder)."""
+    if decided is None or not decided.raced:
         return []
-    first, race, final = decided["first_pass"], decided["race"], decided["final"]
-    return [f"Decisions at 95% family-wise (Holm, over {decided.get('looks', 0) + 1} look(s)): the first pass "
-            f"({first['timed_s']:.0f} s of timed frames) left {first['tied']} of "
-            f"{first['decided'] + first['tied']} comparison(s) open; racing ({race['steps']} step(s), "
-            f"{race['timed_s']:.0f} s) ended with {final['tied']} open ({markdown_text(decided['stopped'])}).", ""]
+    first, race, final = decided.first_pass, decided.race, decided.final
+    return [f"Decisions at 95% family-wise (Holm, over {decided.looks + 1} look(s)): the first pass "
+            f"({first.timed_s:.0f} s of timed frames) left {first.tied} of {first.total} comparison(s) open; racing "
+            f"({race.steps} step(s), {race.timed_s:.0f} s) ended with {final.tied} open "
+            f"({markdown_text(decided.stopped)}).", ""]
 
 
 def _has_tabulate() -> bool:

@@ -23,8 +23,8 @@ PICTURE_BYTES_VARIABLE = "SHADEBENCH_MAX_PICTURE_BYTES"
 #: equal).
 MAX_PICTURE_PIXELS = 16384 * 16384
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-#: Rec. 709 luminance weights (bench.metrics.LUMA: the SSIM the results hold is on this luminance; held equal by
-#: tests/test_architecture).
+#: Rec. 709 luminance weights: SSIM is measured on this luminance (ssim_map, the one SSIM recipe; bench.metrics
+#: measures the results' SSIM with it).
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 #: The smallest width (px) of a crop as the file holds it: enlarged by a whole factor to at least this.
 CROP_WIDTH = 256
@@ -98,13 +98,21 @@ def encode_png(image: np.ndarray) -> bytes:
     return buffer.getvalue()
 
 
-def error_map(picture_: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """1 - SSIM per pixel of a picture against the reference (luminance, Gaussian window sigma 1.5, data range
-    1: the SSIM of the results, here on the reference's 8-bit PNG), (h, w) in [0, 2]."""
+def ssim_map(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The SSIM map (h, w) of two pictures (h, w, 3) float in [0, 1]: the one recipe of every SSIM shadebench
+    reports, Wang et al. 2004 (doi:10.1109/TIP.2003.819861) on the luminance (LUMA), Gaussian window sigma 1.5
+    (11x11), K1 0.01, K2 0.03, population covariance, data range 1 (scikit-image)."""
     from skimage.metrics import structural_similarity
-    _, full = structural_similarity(picture_ @ LUMA, reference @ LUMA, data_range=1.0, gaussian_weights=True,
-                                    sigma=1.5, use_sample_covariance=False, full=True)
-    return 1.0 - full
+    _, full = structural_similarity(np.asarray(a, dtype=np.float64) @ LUMA, np.asarray(b, dtype=np.float64) @ LUMA,
+                                    data_range=1.0, gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
+                                    full=True)
+    return full
+
+
+def error_map(picture_: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """1 - SSIM per pixel of a picture against the reference (ssim_map: the SSIM of the results, here on the
+    reference's 8-bit PNG), (h, w) in [0, 2]."""
+    return 1.0 - ssim_map(picture_, reference)
 
 
 def densest_window(weight: np.ndarray, box: int) -> tuple[int, int] | None:

@@ -83,7 +83,9 @@ def error_bars(value: pd.Series, low: pd.Series, high: pd.Series) -> list:
             np.clip((high - value).fillna(0).to_numpy(dtype=float), 0, None)]
 
 
-def frame_time(configs: pd.DataFrame, cost_model: dict) -> str:
+def frame_time(configs: pd.DataFrame, cost_model) -> str:
+    """Frame time against triangles per mode and sampling, with the fitted cost model's line (reports.results
+    CostModel; None: no lines) where it has a fit."""
     fig, ax = _figure()
     for sampling, marker, style, s in _by_sampling(configs):
         for mode, c in s.groupby("mode"):
@@ -91,13 +93,12 @@ def frame_time(configs: pd.DataFrame, cost_model: dict) -> str:
             err = error_bars(c.frame_ms, c.frame_ms_ci_low, c.frame_ms_ci_high)
             ax.errorbar(c.triangles, c.frame_ms, yerr=err, fmt=marker, color=COLORS[mode], capsize=3,
                         label=f"{LABELS[mode]}, {sampling}")
-            fit = (cost_model.get(mode) or {}).get(sampling) or {}
-            if _finite(fit.get("ms_per_mtri")):
+            fit = cost_model.fit(mode, sampling) if cost_model is not None else None
+            if fit is not None and _finite(fit.ms_per_mtri) and _finite(fit.a_ms):
                 x = np.geomspace(c.triangles.min(), c.triangles.max(), 50)
                 pixels = float((c.width * c.height).iloc[0]) / 1e6
-                pix_term = fit["ms_per_mpix"] * pixels if _finite(fit.get("ms_per_mpix")) else 0.0
-                ax.plot(x, fit["a_ms"] + fit["ms_per_mtri"] * x / 1e6 + pix_term, style, color=COLORS[mode],
-                        lw=0.8)
+                pix_term = fit.ms_per_mpix * pixels if _finite(fit.ms_per_mpix) else 0.0
+                ax.plot(x, fit.a_ms + fit.ms_per_mtri * x / 1e6 + pix_term, style, color=COLORS[mode], lw=0.8)
     ax.set(xscale="log", yscale="log", xlabel="triangles", ylabel="frame time (ms, mean of views, 95% CI)",
            title="Frame time against triangles (lines: fitted cost model)")
     ax.legend(fontsize=7)
@@ -160,7 +161,7 @@ def headline(configs: pd.DataFrame, targets: list[dict]) -> str | None:
     f = pareto_front(judged)
     ax.step(f.frame_ms, f.ssim_highlight_ref, where="post", color="#999", lw=1.2, zorder=1)
     handles.append(Line2D([], [], color="#999", lw=1.2, label="Pareto front"))
-    values = [*judged.ssim_highlight_ref, *(t["target"] for t in targets)]
+    values = [*judged.ssim_highlight_ref, *(t.target for t in targets)]
     low, high = min(values), max(values)
     pad = max(0.004, 0.06 * (high - low))
     ax.set_ylim(low - pad, min(1.0 + pad / 3, high + pad))
@@ -181,32 +182,32 @@ def _plain_log_ticks(axis) -> None:
     axis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
 
 
-def _draw_targets(ax, targets: list[dict], handles: list) -> None:
+def _draw_targets(ax, targets, handles: list) -> None:
     """Each target's line and label, its pick ringed (solid) and its tie set ringed (dashed); rings of later
     targets larger, so that one configuration picked for several targets shows every ring. Labels sit just
     above their lines, pushed up where the one below would overlap them (the y limits are set first)."""
     from matplotlib.lines import Line2D
     low, high = ax.get_ylim()
     placed, last = {}, -1.0
-    for value in sorted(t["target"] for t in targets):
+    for value in sorted(t.target for t in targets):
         last = max((value - low) / (high - low) + 0.006, last + 0.05)
         placed[value] = last
     for i, t in enumerate(targets):
         color = TARGET_COLORS[i % len(TARGET_COLORS)]
-        ax.axhline(t["target"], color=color, ls=(0, (4, 3)), lw=0.9, zorder=0)
-        ax.text(0.005, placed[t["target"]], f"\u2265 {t['target']:g}", transform=ax.transAxes, ha="left",
+        ax.axhline(t.target, color=color, ls=(0, (4, 3)), lw=0.9, zorder=0)
+        ax.text(0.005, placed[t.target], f"\u2265 {t.target:g}", transform=ax.transAxes, ha="left",
                 va="bottom", fontsize=8.5, color=color)
-        if not t.get("reached"):
+        if not t.reached:
             continue
         size = 150 + 110 * i
-        ties = t.get("tie_set") or [t["configuration"]]
+        ties = t.tie_set
         pick = ties[0]
-        ax.scatter([pick["frame_ms"]], [pick[ACCURACY_KEY]], s=size, facecolors="none", edgecolors=color,
+        ax.scatter([pick.frame_ms], [pick.ssim_highlight_ref], s=size, facecolors="none", edgecolors=color,
                    linewidths=1.8, zorder=4)
         if len(ties) > 1:
-            ax.scatter([v["frame_ms"] for v in ties[1:]], [v[ACCURACY_KEY] for v in ties[1:]], s=size,
+            ax.scatter([v.frame_ms for v in ties[1:]], [v.ssim_highlight_ref for v in ties[1:]], s=size,
                        facecolors="none", edgecolors=color, linewidths=1.0, linestyles="--", zorder=4)
-        words = f"pick for \u2265 {t['target']:g}" + (f" (+{len(ties) - 1} tied, dashed)" if len(ties) > 1 else "")
+        words = f"pick for \u2265 {t.target:g}" + (f" (+{len(ties) - 1} tied, dashed)" if len(ties) > 1 else "")
         handles.append(Line2D([], [], ls="", marker="o", ms=10, mfc="none", mec=color, mew=1.8, label=words))
 
 

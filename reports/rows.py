@@ -259,7 +259,7 @@ def _typed(name: str, value):
     return value
 
 
-def case_rows(doc: Mapping, *, path="results", required=KEY) -> list[CaseRow]:
+def case_rows(doc: Mapping, *, path="results", required=KEY, fix: str = schema.RERUN) -> list[CaseRow]:
     """The typed rows of a results document (or a baseline's), checked (CaseRow.from_columns)."""
-    return [CaseRow.from_columns(r, where=f"rows[{i}]", path=path, required=required)
+    return [CaseRow.from_columns(r, where=f"rows[{i}]", path=path, required=required, fix=fix)
             for i, r in enumerate(doc.get("rows") or [])]

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+from . import vocabulary
 from .files import ShadebenchError
 
 #: Schema history (results.json "schema_version"; docs/DESIGN.md "The results format" tells it at more length):
@@ -209,14 +210,8 @@ def mapping(each: Kind, keys: Kind | None = None, *, null: bool = False) -> Kind
 
 
 def _sampling(name) -> bool:
-    """'1', 'msaaN' (N >= 2) or 'ssaaK' (K = k*k >= 4): the names shading.sampling gives."""
-    m = re.fullmatch(r"(msaa|ssaa)([1-9][0-9]{0,3})", name) if isinstance(name, str) else None
-    if name == "1":
-        return True
-    if m is None:
-        return False
-    n = int(m.group(2))
-    return n >= 2 if m.group(1) == "msaa" else n >= 4 and math.isqrt(n) ** 2 == n
+    """A sampling's name as shading.sampling gives it (reports.vocabulary's grammar)."""
+    return vocabulary.parse_sampling_name(name) is not None
 
 
 def _file_part(name) -> bool:
@@ -305,7 +300,8 @@ DOCUMENT_FIELDS = {
     "reference": obj(), "references": list_of(obj({"check_ssim_highlight": SSIM_OR_NAN})),
     "diagnostics": obj({"skipped_parts": list_of(ANY)}), "parts": list_of(obj(), null=True),
     "decisions": obj({"looks": count(), "first_pass": obj({**_COUNTS, "timed_s": NON_NEGATIVE}, (*_COUNTS, "timed_s")),
-                      "race": obj({"steps": count(), "timed_s": NON_NEGATIVE}, ("steps", "timed_s")),
+                      "race": obj({"steps": count(), "timed_s": NON_NEGATIVE, "cases": list_of(obj())},
+                                  ("steps", "timed_s")), "slices": list_of(obj()),
                       "final": obj(_COUNTS, tuple(_COUNTS)), "stopped": TEXT}, null=True, test=_has_the_race,
                      words="an object (with first_pass, race and stopped where it has final)"),
     "cost_model": mapping(mapping(obj({k: number(null=True) for k in ("a_ms", "ms_per_mtri", "ms_per_mpix")},
@@ -318,8 +314,11 @@ DOCUMENT_FIELDS = {
                          lambda v: isinstance(v, dict) and {"total", "timed_frames", "metrics", "pictures"} <= set(v),
                          null=True, each=NON_NEGATIVE),
     "case_work": obj({"beside_timing": FLAG, "why": TEXT}, null=True),
-    "scene": obj({"views": list_of(ANY), "lights": list_of(ANY)}, null=True),
+    "scene": obj({"views": list_of(obj()), "lights": list_of(ANY)}, null=True),
     "calibration": obj(null=True), "test_switches": obj(null=True),
+    "timing_plan": obj({k: number(null=True) for k in ("warmup", "batch", "precision", "budget", "min_rounds",
+                                                      "max_rounds", "lead_in_below", "total_budget")}, null=True),
+    "frame": obj(null=True), "samplings": list_of(obj()), "suite": obj(null=True),
 }
 
 
@@ -463,32 +462,26 @@ def check_rows(rows, path, required=KEY, *, fix: str = RERUN) -> None:
                                    f"{fix}")
 
 
+# Upgrades ----------------------------------------------------------------------------------------------------
 def upgrade_4(doc: dict) -> dict:
     """A schema-4 document as schema 5: no racing (rounds_raced 0), no timing note, the raw lists it did not
     keep empty (the calibration time and GPU time keep their columns), no decisions recorded."""
     rows = [{"rounds_raced": 0, "timing_note": "", "calibration_samples_ms": [], "gpu_ns": [], **r}
-            if isinstance(r, dict) else r for r in doc["rows"]]
-    return {**doc, "schema_version": SCHEMA_VERSION, "rows": rows, "upgraded_from": 4}
+            if isinstance(r, dict) else r for r in doc["rows"]] if isinstance(doc.get("rows"), list) else doc["rows"]
+    return {**doc, "schema_version": 5, "rows": rows, "upgraded_from": doc.get("upgraded_from", 4)}
 
 
-def read_results(folder, required=REPORT_FIELDS) -> dict:
-    """DIR/results.json (or the file itself), checked: one ResultsError for a missing or malformed file, an
-    unknown schema (schema 4 is upgraded), a row without a `required` field (default: every one report and gate
-    read), or any field of a row (ROW_FIELDS) or of the document (DOCUMENT_FIELDS) that does not hold its kind."""
-    path = Path(folder)
-    path = path / "results.json" if path.is_dir() else path
-    doc = read_json(path, "results", f"run `shadebench run --out {path.parent}` first")
-    if not isinstance(doc, dict) or "rows" not in doc:
-        raise ResultsError(f"{path}: not a shadebench results file (no 'rows')")
-    if doc.get("schema_version") == 4 and isinstance(doc["rows"], list):
-        doc = upgrade_4(doc)
-    if doc.get("schema_version") != SCHEMA_VERSION:
-        raise ResultsError(f"{path}: schema version {_found(doc.get('schema_version'))}, this shadebench reads "
-                           f"{SCHEMA_VERSION}; rerun with this version")
-    check_rows(doc["rows"], path, required)
-    for key, kind in (("environment", dict), ("planned", list), ("scene", dict)):
-        if key in doc and doc[key] is not None and not isinstance(doc[key], kind):
-            raise ResultsError(f"{path}: '{key}' must be a{'n object' if kind is dict else ' list'}, got "
-                               f"{type(doc[key]).__name__}; the file is damaged, rerun `shadebench run`")
-    check(obj(DOCUMENT_FIELDS), doc, "", path)
+#: Each version this shadebench reads by upgrading, and the step that takes it one version on (the chain ends at
+#: SCHEMA_VERSION; docs/DESIGN.md "The results format" has the history). Each step is tested on a stored file of
+#: its version (tests/data/).
+UPGRADES = {4: upgrade_4}
+
+
+def upgraded(doc: dict) -> dict:
+    """The document upgraded step by step to SCHEMA_VERSION, where its version has a chain to it."""
+    def version():
+        v = doc.get("schema_version")
+        return v if type(v) is int else None  # a list or a float is no version (refused by the caller)
+    while version() in UPGRADES and version() != SCHEMA_VERSION:
+        doc = UPGRADES[version()](doc)
     return doc

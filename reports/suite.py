@@ -17,14 +17,16 @@ import numpy as np
 import pandas as pd
 
 from . import analysis, plots
+from .answer import MODE_WORDS, Answer, other_mode_words, read_answer, short_of
 from .files import write_atomic
-from .html import _data_uri, _fmt, markdown_table, markdown_text
+from .html import _data_uri, _fmt, markdown_table, markdown_text, templates
 from .plots import LABELS, _figure, _png
-from .rows import case_rows
-from .schema import (ANY, FOLDER, NON_NEGATIVE, ResultsError, check, list_of, obj, read_json, read_results,
-                     text)
+from .results import Results, read_results
+from .schema import ANY, FOLDER, NON_NEGATIVE, ResultsError, check, list_of, obj, read_json, text
 
 SUITE_INDEX = "suite.json"
+#: The table per worker of a suite run (bench.suite.report.worker_table), as suite.json keeps it.
+WORKER_COLUMNS = ("worker", "host", "cases", "slices", "attempts", "interrupted", "failed")
 MODEL_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22")
 MODE_STYLES = {"vertex": "--", "fragment": "-"}
 SAMPLING_MARKERS = ("o", "s", "^", "D", "v")
@@ -57,65 +59,53 @@ class Entry:
 
     label: str
     folder: Path
-    doc: dict
-    answer: dict
+    results: Results
+    answer: Answer
     configs: pd.DataFrame
     main: bool
 
     @property
     def machine(self) -> str:
-        hosts = sorted({str(host) for r in case_rows(self.doc) if (host := r.tag("host"))})
-        renderer = (self.doc.get("environment") or {}).get("gl_renderer", "unknown renderer")
+        hosts = sorted({str(host) for r in self.results.rows if (host := r.tag("host"))})
+        renderer = self.results.renderer or "unknown renderer"
         return renderer + (f" on {', '.join(hosts)}" if hosts else "")
 
 
 def entries(folder: Path, index: dict) -> list[Entry]:
-    """Every model folder the index names that holds results, in the suite's order (main folder first). The
-    answer is worked out from the checked results (not read from answer.json, a file derived from them)."""
+    """Every model folder the index names that holds results, in the suite's order (main folder first), with its
+    answer (its answer.json read back where it is the answer of these results, else worked out from them)."""
     out = []
     for model in index["models"]:
         for f in model.get("folders") or []:
             path = folder / f["folder"]
             if not (path / "results.json").exists():
                 continue
-            doc = read_results(path)
-            out.append(Entry(f["folder"], path, doc, analysis.clean(analysis.answer(doc)),
-                             analysis.per_configuration(doc), bool(f.get("main"))))
+            results = read_results(path)
+            out.append(Entry(f["folder"], path, results, read_answer(path, results, analysis.answer),
+                             analysis.per_configuration(results), bool(f.get("main"))))
     return out
-
-
-def _other(t: dict) -> str:
-    o = t.get("other_mode")
-    if not o:
-        return t.get("other_mode_note", "")
-    lo, hi = o["ratio_ci"]
-    return (f"{analysis.MODE_WORDS[o['mode']]} at {o['lod']}, {o['sampling']}: {o['frame_ms']:.2f} ms, "
-            f"{o['ratio']:.3f}x [{lo:.3f}, {hi:.3f}] the time ({o['decision']})")
 
 
 def answer_rows(items: list[Entry]) -> list[dict]:
     """Per model, size and target: the cheapest configuration and its time, or what bounds the best one."""
     rows = []
     for e in items:
-        for size in e.answer.get("sizes", []):
-            for t in size["targets"]:
-                row = {"model": e.label, "size": f"{size['width']}x{size['height']}", "target": t["target"]}
-                if t.get("reached"):
-                    c = t["configuration"]
-                    tied = "".join(f"; tied: {analysis.MODE_WORDS[v['mode']]}, {v['lod']}, {v['sampling']}"
-                                   for v in t["tie_set"][1:])
-                    row.update(cheapest=f"{analysis.MODE_WORDS[c['mode']]}, {c['lod']}, {c['sampling']}{tied}",
-                               decision=t["status"],
-                               mode=c["mode"], triangles=c["triangles"], frame_ms=c["frame_ms"],
-                               ci=f"{c['frame_ms_ci'][0]:.2f} - {c['frame_ms_ci'][1]:.2f}",
-                               ssim=c["ssim_highlight_ref"], other=_other(t))
+        for size in e.answer.sizes:
+            for t in size.targets:
+                row = {"model": e.label, "size": f"{size.width}x{size.height}", "target": t.target}
+                if t.reached:
+                    c = t.configuration
+                    tied = "".join(f"; tied: {MODE_WORDS[v.mode]}, {v.lod}, {v.sampling}" for v in t.ties)
+                    row.update(cheapest=f"{MODE_WORDS[c.mode]}, {c.lod}, {c.sampling}{tied}", decision=t.status,
+                               mode=c.mode, triangles=c.triangles, frame_ms=c.frame_ms,
+                               ci=f"{c.frame_ms_ci[0]:.2f} - {c.frame_ms_ci[1]:.2f}", ssim=c.ssim_highlight_ref,
+                               other=other_mode_words(t))
                 else:
-                    best = t.get("best") or {}
+                    best = t.best
                     row.update(cheapest="not reached", mode="", other=(
-                        f"best {analysis.short_of(best.get('ssim_highlight_ref', float('nan')), t['target'])} "
-                        f"({best.get('mode')}, "
-                        f"{best.get('lod')}, {best.get('sampling')}), bounded by {t.get('bounded_by')}"
-                        if best else "no highlights to judge"))
+                        f"best {short_of(best.ssim_highlight_ref, t.target)} ({best.mode}, {best.lod}, "
+                        f"{best.sampling}), bounded by {t.bounded_by}" if best is not None else
+                        "no highlights to judge"))
                 rows.append(row)
     return rows
 
@@ -136,7 +126,7 @@ def _pairs(e: Entry) -> pd.DataFrame:
     v = c[c["mode"] == "vertex"].set_index(["lod", "sampling"])
     f = c[c["mode"] == "fragment"].set_index(["lod", "sampling"])
     size = (c.width.iloc[0], c.height.iloc[0])
-    frag_rows = [r for r in case_rows(e.doc) if r.mode == "fragment" and r.size == size]
+    frag_rows = [r for r in e.results.rows if r.mode == "fragment" and r.size == size]
     ci = pd.DataFrame([{"lod": r.lod, "sampling": r.sampling, "low": r.timing.cost_ratio_ci_low,
                         "high": r.timing.cost_ratio_ci_high} for r in frag_rows], columns=["lod", "sampling", "low", "high"])
     ci = ci.groupby(["lod", "sampling"]).agg(low=("low", "min"), high=("high", "max"))
@@ -153,8 +143,7 @@ def trade_rows(items: list[Entry]) -> list[dict]:
     out = []
     for e in items:
         pairs = _pairs(e)
-        sentences = {s["sampling"]: s["sentence"] for size in e.answer.get("sizes", [])[:1]
-                     for s in size.get("per_sampling", [])}
+        sentences = {s.sampling: s.sentence for size in e.answer.sizes[:1] for s in size.per_sampling}
         for sampling, p in (pairs.groupby("sampling", sort=False) if not pairs.empty else []):
             r = p.iloc[int(np.argmin(np.abs(np.log(p.fraction.astype(float)))))]
             out.append({"model": e.label, "sampling": sampling, "lod": r["lod"], "triangles": int(r.triangles),
@@ -228,18 +217,21 @@ def trade_plot(items: list[Entry]) -> bytes | None:
 
 def build_suite_report(folder) -> Path:
     """Write DIR/report.html and DIR/summary.md from DIR/suite.json and the model folders; returns the HTML."""
-    import jinja2
     folder = Path(folder)
     index = read_suite_index(folder)
     items = entries(folder, index)
     charts = [(title, png) for title, png in (
         ("Frame time against triangles (each model's first size)", frame_time_plot(items)),
         ("The per-vertex / per-fragment trade against triangles, per model", trade_plot(items))) if png]
-    context = dict(index=index, items=items, answers=answer_rows(items), trade=trade_rows(items),
-                   run=(index.get("runs") or [{}])[-1], charts=[(t, _data_uri(p)) for t, p in charts])
-    loader = jinja2.Environment(loader=jinja2.FileSystemLoader(Path(__file__).parent / "templates"), autoescape=True)
-    loader.filters["fmt"] = _fmt
-    html = loader.get_template("suite.html.j2").render(**context)
+    # What the index may lack (only models is required), the pages show as nothing.
+    run = {"cluster": None, "started": None, "wall_seconds": None, "workers": [], "reruns": [], "failures": [],
+           **((index.get("runs") or [{}])[-1] or {})}
+    run["workers"] = [{**dict.fromkeys(WORKER_COLUMNS, ""), **w} for w in run["workers"] or []]
+    run["reruns"] = [{"slice": "", "workers": [], **r} for r in run["reruns"] or []]
+    index = {"name": folder.name, "file": None, "skipped": [], **index}
+    context = dict(index=index, items=items, answers=answer_rows(items), trade=trade_rows(items), run=run,
+                   charts=[(t, _data_uri(p)) for t, p in charts])
+    html = templates().get_template("suite.html.j2").render(**context)
     write_atomic(folder / "report.html", html.encode(errors="backslashreplace"))
     write_atomic(folder / "summary.md", _markdown(index, items, context).encode(errors="backslashreplace"))
     return folder / "report.html"
@@ -260,8 +252,8 @@ def _markdown(index: dict, items: list[Entry], context: dict) -> str:
     lines = [f"# shadebench suite: {md(index.get('name'))}", "",
              f"{len(items)} model folder(s); last run on {md(run.get('cluster') or 'no cluster')}, "
              f"wall time {run.get('wall_seconds') or 0:.0f} s", ""]
-    lines += [f"- {md(e.label)}/: {md(e.doc.get('model'))}, {len(e.doc['rows']) // 2} of "
-              f"{len(e.doc.get('planned') or []) // 2} case(s), {md(e.machine)}" for e in items] + [""]
+    lines += [f"- {md(e.label)}/: {md(e.results.model)}, {len(e.results.rows) // 2} of "
+              f"{len(e.results.planned) // 2} case(s), {md(e.machine)}" for e in items] + [""]
     if index.get("skipped"):
         lines += [f"Skipped (optional, absent): {md(', '.join(map(str, index['skipped'])))}", ""]
     lines += ["## The answer per model", "", _table(context["answers"], ["model", "size", "target", "decision", "cheapest",
@@ -271,9 +263,7 @@ def _markdown(index: dict, items: list[Entry], context: dict) -> str:
               _table(context["trade"], ["model", "sampling", "lod", "triangles", "cost_ratio", "cost_ratio_ci",
                                         "ssim_vertex", "ssim_fragment", "ssim_gap"]), ""]
     lines += [f"- {md(r['model'])}: {md(r['sentence'])}" for r in context["trade"] if r["sentence"]] + [""]
-    lines += ["## Cases per worker (last run)", "", _table(run.get("workers") or [], ["worker", "host", "cases",
-                                                                                    "slices", "attempts",
-                                                                                    "interrupted", "failed"]), "",
+    lines += ["## Cases per worker (last run)", "", _table(run.get("workers") or [], list(WORKER_COLUMNS)), "",
               f"Reruns: {len(run.get('reruns') or [])}; failures: {len(run.get('failures') or [])}"]
     lines += [f"- failed {md(f['task'])}: {md(f['error'])}" for f in run.get("failures") or []]
     return "\n".join(lines) + "\n"

@@ -9,9 +9,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from reports import vocabulary
+
 from .errors import ShadingError
 
-KINDS = ("single", "msaa", "ssaa")
+KINDS = vocabulary.SAMPLING_KINDS
 #: The sweep's default: one sample, 4x MSAA, 2x2 SSAA.
 DEFAULT_SAMPLINGS = ("1", "msaa4", "ssaa4")
 
@@ -24,19 +26,14 @@ class Sampling:
     samples: int
 
     def __post_init__(self):
-        if self.kind not in KINDS:
-            raise ShadingError(f"unknown sampling kind {self.kind!r}; one of {', '.join(KINDS)}")
-        if self.kind == "single" and self.samples != 1:
-            raise ShadingError(f"single sampling has 1 sample a pixel, not {self.samples}")
-        if self.kind == "msaa" and self.samples < 2:
-            raise ShadingError(f"MSAA needs 2 or more samples a pixel, got {self.samples}")
-        if self.kind == "ssaa" and (self.samples < 4 or math.isqrt(self.samples) ** 2 != self.samples):
-            raise ShadingError(f"SSAA takes k*k samples a pixel (4, 9, 16, ...), got {self.samples}")
+        problem = vocabulary.sampling_problem(self.kind, self.samples)
+        if problem:
+            raise ShadingError(problem)
 
     @property
     def name(self) -> str:
-        """The name in case keys, file names and tables: '1', 'msaa4', 'ssaa4'."""
-        return "1" if self.kind == "single" else f"{self.kind}{self.samples}"
+        """The name in case keys, file names and tables: '1', 'msaa4', 'ssaa4' (reports.vocabulary)."""
+        return vocabulary.sampling_name(self.kind, self.samples)
 
     @property
     def factor(self) -> int:
@@ -49,30 +46,24 @@ class Sampling:
         return self.samples if self.kind == "ssaa" else 1
 
     def describe(self) -> str:
+        words = vocabulary.sampling_words(self.name)
         if self.kind == "single":
-            return "1 sample a pixel"
+            return words
         if self.kind == "msaa":
-            return f"{self.samples}x MSAA (shaded once a pixel)"
-        return f"{self.factor}x{self.factor} SSAA ({self.samples} shaded samples a pixel)"
+            return f"{words} (shaded once a pixel)"
+        return f"{words} ({self.samples} shaded samples a pixel)"
 
 
 SINGLE = Sampling("single", 1)
 
 
 def parse_sampling(text: str) -> Sampling:
-    """'1' -> one sample; '4' or 'msaa4' -> 4x MSAA; 'ssaa4' -> 2x2 SSAA, 'ssaa16' -> 4x4 SSAA."""
-    t = str(text).strip().lower()
-    fix = "give 1, msaa4 (a plain 4 means MSAA), ssaa4 or ssaa16"
-    kind = "ssaa" if t.startswith("ssaa") else "msaa" if t.startswith("msaa") else None
-    digits = t[4:] if kind else t
-    if not digits.isdigit():
-        raise ShadingError(f"samples {text!r} is not a sampling; {fix}")
-    n = int(digits)
-    if kind is None:
-        kind = "single" if n == 1 else "msaa"
-    if n < 1:
-        raise ShadingError(f"samples {text!r}: at least 1 sample a pixel; {fix}")
-    return Sampling(kind, n)
+    """'1' -> one sample; '4' or 'msaa4' -> 4x MSAA; 'ssaa4' -> 2x2 SSAA, 'ssaa16' -> 4x4 SSAA
+    (reports.vocabulary.read_sampling)."""
+    try:
+        return Sampling(*vocabulary.read_sampling(text))
+    except ValueError as e:
+        raise ShadingError(str(e)) from None
 
 
 def parse_samplings(texts) -> tuple[Sampling, ...]:

@@ -21,7 +21,8 @@ ALLOWED = {
     "bench": {"meshes", "shading", "reports"},
     "reports": set(),
 }
-OPEN_TO_ALL = {"reports.files"}
+#: reports.vocabulary (the names every package shares: the sampling grammar) is too; both standard library only.
+OPEN_TO_ALL = {"reports.files", "reports.vocabulary"}
 
 
 @cache
@@ -198,8 +199,9 @@ def test_packages_import_only_downwards():
         "; ".join(wrong)
 
 
-def test_reports_files_is_standard_library_only():
-    tree = trees()["reports.files"]
+@pytest.mark.parametrize("module", sorted(OPEN_TO_ALL))
+def test_what_every_package_may_import_is_standard_library_only(module):
+    tree = trees()[module]
     imported = {alias.name.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.Import)
                 for alias in node.names}
     imported |= {(node.module or "").split(".")[0] for node in ast.walk(tree)
@@ -266,10 +268,10 @@ def test_no_function_has_more_than_six_parameters():
 
 
 # Typed rows --------------------------------------------------------------------------------------------------
-#: Where a results row may be a dict: the format's definition (reports.schema), the typed rows made from it
-#: (reports.rows), and the two writers of results.json: the store, and the suite's merge (which joins the
-#: slices' files into one). Everywhere else a row is a reports.rows.CaseRow.
-ROW_DICT_MODULES = {"reports.schema", "reports.rows", "bench.store", "bench.suite.merge"}
+#: Where a results row may be a dict: the format's definition and its upgrades (reports.schema) and the typed rows
+#: made from it (reports.rows). Everywhere else, the store and the suite's merge included, a row is a
+#: reports.rows.CaseRow and a document a reports.results.Results.
+ROW_DICT_MODULES = {"reports.schema", "reports.rows"}
 
 
 def row_only_names() -> set[str]:
@@ -411,12 +413,60 @@ def test_the_subpackages_exist_as_the_design_names_them():
 
 
 def test_what_reports_must_write_again_equals_its_owner():
-    """reports imports no other package, so the two values it shares with them are written there again: the
-    largest picture it decodes is GL's largest framebuffer, and its luminance is the metrics' own."""
-    import numpy as np
-
+    """reports imports no other package, so the one value it shares with them is written there again: the largest
+    picture it decodes is GL's largest framebuffer. (The SSIM recipe and its luminance are reports.pictures'
+    own, and bench.metrics uses them: one definition.)"""
     from bench import metrics
     from meshes import limits
     from reports import pictures
     assert pictures.MAX_PICTURE_PIXELS == limits.MAX_FRAMEBUFFER_SIDE ** 2
-    assert np.array_equal(pictures.LUMA, metrics.LUMA)
+    assert metrics.LUMA is pictures.LUMA
+
+
+# One writer of the document ----------------------------------------------------------------------------------
+#: The one module that writes a run's results document (docs/DESIGN.md "The results format").
+DOCUMENT_WRITER = "bench.store"
+
+
+def document_writes(tree: ast.Module) -> list[tuple[int, str]]:
+    """(line, what) of every write into a document: a subscript assigned on a name or attribute called `doc`
+    (doc[...] = ..., x.doc[...] += ...), and every call of bench.store.write_results."""
+    out = []
+    for node in ast.walk(tree):
+        targets = node.targets if isinstance(node, ast.Assign) else [node.target] \
+            if isinstance(node, (ast.AugAssign, ast.AnnAssign)) else []
+        for t in targets:
+            base = t.value if isinstance(t, ast.Subscript) else None
+            while isinstance(base, ast.Subscript):
+                base = base.value
+            if isinstance(base, ast.Name) and base.id == "doc" or isinstance(base, ast.Attribute) and base.attr == "doc":
+                out.append((node.lineno, "doc[...] ="))
+        if isinstance(node, ast.Call):
+            name = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", "")
+            if name == "write_results":
+                out.append((node.lineno, "write_results()"))
+    return out
+
+
+def test_the_write_finder_finds_writes_into_a_document():
+    source = 'doc["a"] = 1\nx.doc["b"]["c"] += 2\nd = {}\nd["e"] = 3\nwrite_results(f, r)\nstore.write_results(f, r)\n'
+    assert document_writes(ast.parse(source)) == [(1, "doc[...] ="), (2, "doc[...] ="), (5, "write_results()"),
+                                                  (6, "write_results()")]
+
+
+def test_only_the_store_writes_the_document():
+    found = sorted(f"{module}:{line} {what}" for module, tree in trees().items() if module != DOCUMENT_WRITER
+                   for line, what in document_writes(tree) if not module.startswith("tests"))
+    assert not found, "the results document written outside bench.store (use its named methods): " + ", ".join(found)
+
+
+def test_the_design_lists_the_modules_beside_the_subpackages_of_bench():
+    """docs/DESIGN.md names every module of bench/ outside its subpackages (`Beside them in bench/: ...`), and
+    only those."""
+    import re
+    text = " ".join(DESIGN.read_text().split())
+    start = text.index("Beside them in `bench/`:")
+    listed = set(re.findall(r"`(\w+)`", text[start:text.index(".", text.index("(timing studies)", start))]))
+    actual = {p.stem for p in (REPO / "bench").glob("*.py") if p.stem != "__init__"}
+    assert listed - {"bench"} == actual, f"listed but absent: {sorted(listed - {'bench'} - actual)}; " \
+                                         f"present but not listed: {sorted(actual - listed)}"

@@ -7,7 +7,7 @@ import pytest
 
 from bench import metrics
 from bench.cli import main
-from bench.store import read_results
+from tests.typed import read_raw
 from bench.casework import Job, Reference, work
 from meshes.procedural import sphere
 from shading import ShadingError
@@ -97,7 +97,7 @@ def test_cause_terms_are_one_where_they_must_be(tmp_path):
 
 
 def test_run_writes_the_split_and_the_reference(small_run):
-    doc = read_results(small_run)
+    doc = read_raw(small_run)
     rows = doc["rows"]
     assert len(rows) == 3 * 3 * 3 * 2  # levels x samplings x views x modes
     assert doc["reference"]["samples_per_pixel"] == 16 and doc["reference"]["checked_against"] == 64
@@ -156,11 +156,11 @@ def test_dim_plastic_highlights_are_judged_and_no_specular_is_nan_with_a_reason(
     matte = sphere_part(tmp_path, "matte")  # no Ks: no specular term is compiled
     small = ["--levels", "1,4", "--sizes", "96x64", "--rounds", "2", "--budget", "0.001", "--samples", "1"]
     assert main(["run", "--model", str(plastic), "--out", str(tmp_path / "plastic"), *small]) == 0
-    rows = read_results(tmp_path / "plastic")["rows"]
+    rows = read_raw(tmp_path / "plastic")["rows"]
     assert all(np.isfinite(r["ssim_highlight_ref"]) and r["highlight_pixels"] > 0 for r in rows)
     assert all(0.0035 < r["highlight_threshold"] < 0.0045 for r in rows)  # a tenth of the ~0.04 peak
     assert main(["run", "--model", str(matte), "--out", str(tmp_path / "matte"), *small]) == 0
-    doc = read_results(tmp_path / "matte")
+    doc = read_raw(tmp_path / "matte")
     for r in doc["rows"]:
         assert r["ssim_highlight_ref"] is None and r["ssim_highlight_shading"] is None  # NaN, written as null
         assert "no specular term" in r["highlight_note"]
@@ -173,6 +173,6 @@ def test_dim_plastic_highlights_are_judged_and_no_specular_is_nan_with_a_reason(
 
 def test_an_accuracy_short_of_its_target_is_shown_short_of_it():
     """'not reached, best 0.980' against a target of 0.98 would read as reached: the digits that show the gap."""
-    from reports.analysis import short_of
+    from reports.answer import short_of
     assert short_of(0.9798, 0.98) == "0.9798" and short_of(0.97996, 0.98) == "0.97996"
     assert short_of(0.9712, 0.98) == "0.971" and short_of(float("nan"), 0.9) == "n/a"

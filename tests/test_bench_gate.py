@@ -10,7 +10,8 @@ import pytest
 
 from bench.cli import main
 from bench.errors import BenchError
-from bench.gate import accuracy_check, make_baseline, read_baseline, run_gate, time_check
+from bench.gate import accuracy_check, make_baseline, run_gate, time_check
+from reports.results import read_baseline
 from bench.store import SCHEMA_VERSION
 from reports.schema import row_key
 from tests import hooks
@@ -150,6 +151,8 @@ def test_other_scene_or_model_is_refused(baseline, tmp_path):
     assert run_gate(baseline, same_scene_elsewhere).verdict == "pass"
     doc = json.loads((same_scene_elsewhere / "results.json").read_text())
     doc["model"] = "truck"
+    for row in doc["rows"]:  # a run of another model: its rows too (rows of two models are refused on reading)
+        row["model"] = "truck"
     (same_scene_elsewhere / "results.json").write_text(json.dumps(doc))
     with pytest.raises(BenchError, match="baseline of model 'car'"):
         run_gate(baseline, same_scene_elsewhere)
@@ -201,8 +204,9 @@ def test_baseline_refuses_unfinished_or_switched_runs(tmp_path, capsys):
     good = results(tmp_path / "good", pair())
     assert main(["baseline", "--from", str(good), "--out", str(tmp_path / "b.json")]) == 0
     kept = read_baseline(tmp_path / "b.json")
-    assert kept["environment"]["gl_renderer"] == RENDERER and kept["scene"]["ambient"] == [0.1, 0.1, 0.1]
-    assert len(kept["rows"]) == 2 and "samples_ms" not in kept["rows"][0] and kept["rows"][0]["ratios"]
+    assert kept.renderer == RENDERER and kept.scene.identity()["ambient"] == [0.1, 0.1, 0.1]
+    raw = json.loads((tmp_path / "b.json").read_text())
+    assert len(kept.rows) == 2 and "samples_ms" not in raw["rows"][0] and kept.rows[0].timing.ratios
 
 
 # Real runs on this renderer ----------------------------------------------------------------------------------
@@ -211,10 +215,10 @@ SLOW = 4  # 4 more lighting evaluations a fragment (tests/hooks.py): ~+25-40% a 
 
 
 def sweep(out, size=None, **kwargs):
-    from bench.sweep import QUICK_SIZE, RunConfig, run_sweep
+    from bench.sweep import QUICK, RunConfig, run_sweep
     # One sampling and no denser check of the reference: the gate's rules do not depend on them, and they halve
     # the time of each sweep.
-    config = RunConfig.quick(model="builtin:car", levels=GATE_LODS, sizes=[size or QUICK_SIZE], out=out,
+    config = RunConfig.quick(model="builtin:car", levels=GATE_LODS, sizes=[size or QUICK.size], out=out,
                              samplings=("1",), check_factor=0, **kwargs)
     return run_sweep(config, log=lambda *a: None)
 

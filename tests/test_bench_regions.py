@@ -10,7 +10,7 @@ from PIL import Image
 from scipy.ndimage import binary_dilation
 
 from bench.cli import main
-from bench.store import read_results
+from tests.typed import read_raw
 from meshes.procedural import sphere
 
 
@@ -50,7 +50,7 @@ def _png(path):
 
 
 def test_each_region_is_exactly_its_parts_pixels(run):
-    doc = read_results(run)
+    doc = read_raw(run)
     assert {k: v["part_names"] for k, v in doc["regions"].items()} == {
         "lamp": ["front_lamp"], "body": ["blue_body"], "core": ["inner_core"], "ghost": [], "all":
         ["front_lamp", "blue_body", "inner_core"]}
@@ -75,7 +75,7 @@ def test_each_region_is_exactly_its_parts_pixels(run):
 
 
 def test_region_metrics_and_the_hidden_region(run):
-    rows = read_results(run)["rows"]
+    rows = read_raw(run)["rows"]
     for r in rows:
         regions = r["regions"]
         assert regions["lamp"]["highlight_pixels"] > 0 and 0 < regions["lamp"]["ssim_highlight_ref"] <= 1

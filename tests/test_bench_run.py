@@ -12,7 +12,8 @@ import pandas as pd
 import pytest
 
 from bench.cli import main
-from bench.store import COLUMNS, SCHEMA_VERSION, read_results
+from bench.store import COLUMNS, SCHEMA_VERSION
+from tests.typed import read_raw
 
 SMALL = ["--model", "builtin:sphere:16", "--levels", "0.25,1,4", "--sizes", "96x64", "--rounds", "10",
          "--budget", "0.001", "--samples", "1,ssaa4", "--no-report"]
@@ -27,7 +28,7 @@ def run_cli(out, *extra):
 
 
 def rows_of(out):
-    doc = read_results(out)
+    doc = read_raw(out)
     table = pd.DataFrame(doc["rows"]).sort_values(ORDER).reset_index(drop=True)
     return doc, table
 
@@ -73,7 +74,7 @@ def test_killed_run_resumes_to_the_same_rows(complete, tmp_path):
         time.sleep(0.02)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    partial = read_results(out)  # complete, readable files, whatever moment the kill came
+    partial = read_raw(out)  # complete, readable files, whatever moment the kill came
     assert 4 <= len(partial["rows"]) < 36 and partial["finished"] is None
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
     resumed = run_cli(out, "--resume")
@@ -97,7 +98,7 @@ def test_bad_run_input_is_one_line(capsys, tmp_path):
 def test_quick_run_with_ablation(tmp_path):
     assert main(["run", "--quick", "--out", str(tmp_path), "--ablate", "--no-report", "--rounds", "6",
                  "--budget", "0.001"]) == 0
-    doc = read_results(tmp_path)
+    doc = read_raw(tmp_path)
     assert len(doc["rows"]) == 3 * 2 * 3 * 2  # levels x samplings (1, ssaa4) x views x modes
     terms = {(a["term"], a["mode"]) for a in doc["ablation"]}
     assert ("specular", "fragment") in terms and ("blend", "vertex") in terms
@@ -133,11 +134,12 @@ def test_a_folder_holding_a_run_is_refused_replaced_with_force_and_resumed_only_
 def test_a_second_run_into_a_locked_folder_refuses(tmp_path, capsys):
     from bench.errors import BenchError
     from bench.store import ResultsStore
-    first = ResultsStore(tmp_path, {"model": "a"})
+    from reports.results import Results
+    first = ResultsStore(tmp_path, Results(model="a"))
     with pytest.raises(BenchError, match="in use by another shadebench run"):
-        ResultsStore(tmp_path, {"model": "b"})
+        ResultsStore(tmp_path, Results(model="b"))
     first.close()
-    ResultsStore(tmp_path, {"model": "b"}).close()  # free again once the first is done
+    ResultsStore(tmp_path, Results(model="b")).close()  # free again once the first is done
 
 
 def test_repeated_sizes_and_levels_run_once_with_a_warning(tmp_path, capsys):
@@ -145,7 +147,7 @@ def test_repeated_sizes_and_levels_run_once_with_a_warning(tmp_path, capsys):
     assert main(argv) == 0
     err = capsys.readouterr().err
     assert "size 96x64 given more than once" in err and "a level given more than once" in err
-    assert len(read_results(tmp_path / "o")["rows"]) == 6
+    assert len(read_raw(tmp_path / "o")["rows"]) == 6
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -185,7 +187,7 @@ def test_an_stl_without_highlights_ablates_and_reports(tmp_path, capsys):
     trimesh.creation.icosphere(subdivisions=2).export(path)
     argv = ["run", *TINY[2:-1], "--model", str(path), "--ablate", "--out", str(tmp_path / "o")]
     assert main(argv) == 0
-    doc = read_results(tmp_path / "o")
+    doc = read_raw(tmp_path / "o")
     assert doc["finished"] and {a["term"] for a in doc["ablation"]} == {"diffuse", "two_sided"}
     assert all(r["ssim_highlight_ref"] is None and "no specular term" in r["highlight_note"] for r in doc["rows"])
     assert "no highlights to judge" in (tmp_path / "o" / "report.html").read_text()
@@ -221,7 +223,7 @@ def test_every_gl_object_a_sweep_makes_is_released(gl, tmp_path, monkeypatch):
                            samplings=("1", "msaa4", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001, min_rounds=1),
                            ablate=True)
         run_sweep(config, log=lambda *a: None, gl=gl)
-        assert len(read_results(tmp_path / run)["rows"]) == 2 * 3 * 3 * 2
+        assert len(read_raw(tmp_path / run)["rows"]) == 2 * 3 * 3 * 2
         assert len(made) > 100 and not live(), live()
     kinds = {name for name, _ in made}
     assert {"buffer", "vertex_array", "program", "framebuffer", "renderbuffer", "texture"} <= kinds
@@ -243,7 +245,7 @@ def test_case_work_beside_the_timing_gives_the_same_rows(gl, tmp_path, monkeypat
         config = RunConfig(model="builtin:sphere:8", levels=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / name,
                            samplings=("1", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001, min_rounds=1))
         run_sweep(config, log=lambda *a: None, gl=gl)
-        docs[name] = read_results(tmp_path / name)
+        docs[name] = read_raw(tmp_path / name)
     assert docs["beside"]["case_work"]["beside_timing"] and not docs["between"]["case_work"]["beside_timing"]
     metrics = ACCURACY + ["psnr_ref", "bounded_by", "highlight_pixels", "regions"]
     rows = {name: [{k: r[k] for k in ["lod", "sampling", "view", "mode", *metrics]} for r in doc["rows"]]
@@ -270,7 +272,7 @@ def test_the_sweep_races_open_comparisons_through_gl_until_its_budget(gl, tmp_pa
                        out=tmp_path / "race", plan=TimingPlan(warmup=1, budget=0.01, min_rounds=6),
                        total_budget=0.4, clock=Ticks())
     run_sweep(config, log=lambda *a: None, gl=gl)
-    doc = read_results(tmp_path / "race")
+    doc = read_raw(tmp_path / "race")
     record = doc["decisions"]
     assert record["first_pass"]["tied"] > 0 and record["race"]["steps"] >= 1
     assert record["stopped"] == "timing budget spent" and record["final"]["tied"] > 0

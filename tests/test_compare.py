@@ -106,11 +106,11 @@ def sweep(out):
     import os
     from dataclasses import replace
 
-    from bench.sweep import QUICK_PLAN, QUICK_SIZE, RunConfig, run_sweep
+    from bench.sweep import QUICK, RunConfig, run_sweep
     from reports.html import build_report
     os.environ.setdefault("LP_NUM_THREADS", "1")  # as the CLI times (bench.environment.steady_software_rasterizer)
-    config = RunConfig.quick(model="builtin:car", levels=LEVELS, sizes=[QUICK_SIZE], out=out, samplings=("1",),
-                             check_factor=0, plan=replace(QUICK_PLAN, budget=BUDGET))
+    config = RunConfig.quick(model="builtin:car", levels=LEVELS, sizes=[QUICK.size], out=out, samplings=("1",),
+                             check_factor=0, plan=replace(QUICK.plan, budget=BUDGET))
     folder = run_sweep(config, log=lambda *a: None)
     build_report(folder)
     return folder

@@ -14,6 +14,8 @@ from bench.cli import main
 from bench.timing.stats import median_ci, ratio_of_medians, summarize
 from bench.timing import Interleaved
 from reports import analysis, decisions
+from reports.schema import clean
+from tests.typed import typed
 from tests.quick import examples
 
 
@@ -73,15 +75,19 @@ def test_every_estimate_lies_inside_its_interval(a, b, c, d):
     doc = {"rows": rows_of("original", 0, case(a, b, c), (0.95, 0.96)) + rows_of("original", 1, case(b, a, d), (0.95, 0.96))
            + rows_of("25%", 0, case(c, d, a), (0.91, 0.97)) + rows_of("25%", 1, case(d, c, b), (0.91, 0.97)),
            "targets": [0.9], "reference": {}, "references": [], "regions": {}}
-    for _, row in analysis.per_configuration(doc).iterrows():
+    for _, row in analysis.per_configuration(typed(doc)).iterrows():
         assert inside(row["frame_ms"], (row["frame_ms_ci_low"], row["frame_ms_ci_high"]))
-    size = analysis.answer(doc)["sizes"][0]
+    size = analysis.answer(typed(doc)).as_json()["sizes"][0]
     for t in size["targets"]:
         if t["reached"]:
             assert inside(t["configuration"]["frame_ms"], t["configuration"]["frame_ms_ci"])
             for v in t["comparisons"]:
                 assert inside(v["ratio"], v["ratio_ci"])
-                assert (v["decision"] == "tied") == (v["ratio_ci"][0] <= 1 <= v["ratio_ci"][1])
+                # Decided is exactly "the interval excludes 1"; under MIN_ROUNDS rounds at a view nothing is
+                # decided and there is no interval (NaN).
+                low, high = v["ratio_ci"]
+                assert (v["decision"] == "tied") == (not np.isfinite(low) or low <= 1 <= high)
+                assert np.isfinite(low) or v["decision"] == "tied"
     for q in size["per_sampling"]:
         if q.get("vertex"):
             assert inside(q["vertex"]["ratio"], q["vertex"]["ratio_ci"])
@@ -134,9 +140,9 @@ def test_the_report_of_the_crashed_case_is_written_with_its_step_named(small_run
         raw = rounds.raw_lists(t, index)
         doc["rows"][i].update(raw.as_dict(), **rounds.columns(raw, t.batch, "", [s * 1e3 for s in t.samples[1 - index]]),
                               batch=t.batch)
-    (small_run / "results.json").write_text(json.dumps(analysis.clean(doc)))
+    (small_run / "results.json").write_text(json.dumps(clean(doc)))
     assert main(["report", str(small_run)]) == 0
-    configs = analysis.per_configuration(doc)
+    configs = analysis.per_configuration(typed(doc))
     frag = configs[(configs["mode"] == "fragment") & (configs["lod"] == "original")].iloc[0]
     assert frag["frame_ms_ci_low"] <= frag["frame_ms"] <= frag["frame_ms_ci_high"]
     html = (small_run / "report.html").read_text()

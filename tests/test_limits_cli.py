@@ -17,7 +17,8 @@ from pathlib import Path
 import pytest
 
 from bench.cli import main
-from reports.schema import read_results, render_name
+from reports.schema import render_name
+from tests.typed import read_raw
 
 REPO = Path(__file__).resolve().parents[1]
 #: The smallest sweep: 224 triangles, two levels, one sampling, 48x32, the fewest rounds the gate takes.
@@ -66,7 +67,7 @@ def test_a_sweep_from_another_folder_writes_every_picture_under_its_relative_out
     before = _checkout_status()
     assert main(["run", *TINY, "--out", "relout", "--quiet"]) == 0
     out = elsewhere / "relout"
-    doc = read_results(out)
+    doc = read_raw(out)
     assert doc["case_work"]["beside_timing"] and len(doc["rows"]) == 2 * 3 * 2  # levels x views x modes
     wanted = {render_name(kind, lod=r["lod"], sampling=r["sampling"], view=r["view"], size=(r["width"], r["height"]))
               for r in doc["rows"] for kind in ("vertex", "fragment", "diff")}
@@ -164,7 +165,7 @@ def test_rounds_above_the_plans_old_maximum_raise_it():
 
 def test_a_batch_cut_to_fit_the_budget_is_a_warning_saying_why(tmp_path, capsys):
     assert main(["run", *TINY, "--batch", "64", "--no-report", "--quiet", "--out", str(tmp_path / "o")]) == 0
-    batches = {r["batch"] for r in read_results(tmp_path / "o")["rows"]}
+    batches = {r["batch"] for r in read_raw(tmp_path / "o")["rows"]}
     assert max(batches) < 64  # 0.001 s a case cannot hold rounds of 64 frames; 6 cases: 2 levels x 3 views
     (line,) = [x for x in capsys.readouterr().err.splitlines() if "--batch" in x]
     assert re.fullmatch(r"shadebench: warning: --batch 64: 6 of 6 case\(s\) ran with a batch of \d+( to \d+)?: a "
@@ -251,7 +252,7 @@ def test_sigterm_of_run_keeps_the_finished_rows_and_says_interrupted(tmp_path, m
     err = capfd.readouterr().err
     assert err.strip().splitlines()[-1] == "shadebench: interrupted (SIGTERM); finished work is kept", err
     assert "Traceback" not in err and "BrokenPipe" not in err
-    rows = read_results(tmp_path / "o")["rows"]
+    rows = read_raw(tmp_path / "o")["rows"]
     assert rows and len(rows) % 2 == 0 and len(rows) < 2 * 3 * 2  # whole cases kept (the first, and any done then)
 
 

@@ -22,9 +22,10 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from bench.cli import main
-from reports.schema import (KEY, REPORT_FIELDS, ROW_FIELDS, ResultsError, check_rows, read_json, read_results,
+from reports.schema import (KEY, REPORT_FIELDS, ROW_FIELDS, ResultsError, check_rows, read_json,
                             region_file_name, render_name)
 from tests.quick import examples
+from tests.typed import read_raw
 
 SMALL = ["--rounds", "6", "--budget", "0.001", "--total-budget", "0.001", "--samples", "1", "--quiet"]
 
@@ -368,7 +369,11 @@ def test_suite_summary_md_escapes_model_names_and_refuses_folders_outside(region
     from reports.suite import build_suite_report
     suite = tmp_path / "suite"
     suite.mkdir()
-    edited(regions_run, suite / "m", lambda doc: doc.update(model=HOSTILE))
+    def rename(doc):  # the header and its rows: a document holds one model
+        doc.update(model=HOSTILE)
+        for r in doc["rows"]:
+            r["model"] = HOSTILE
+    edited(regions_run, suite / "m", rename)
     index = {"kind": "shadebench-suite", "name": "<i>suite</i>", "skipped": [],
              "models": [{"name": HOSTILE, "folders": [{"folder": "m", "main": True}]}],
              "runs": [{"cluster": "c|d", "wall_seconds": 1.0, "workers": [{"worker": "<w>", "host": "h*"}],
@@ -401,7 +406,7 @@ def test_a_results_file_over_the_limit_is_refused_and_the_limit_can_be_raised(ru
     code, err = cli(["report", out])
     assert code == 2 and f"more than {size - 1} bytes" in err and "SHADEBENCH_MAX_RESULTS_BYTES" in err
     monkeypatch.setenv("SHADEBENCH_MAX_RESULTS_BYTES", "1M")
-    assert len(read_results(out)["rows"]) == 12  # 2 levels x 3 views x 2 modes
+    assert len(read_raw(out)["rows"]) == 12  # 2 levels x 3 views x 2 modes
 
 
 def test_a_damaged_picture_is_left_out_of_the_report_with_a_warning(run, tmp_path):

@@ -162,7 +162,7 @@ def test_parts_too_small_for_2_percent_stay_whole_at_every_level(ball):
 
 
 def _level(ball, fraction, h_max, kept=0, note=""):
-    return lod.Level(lod._label(fraction), fraction, ball, "meshoptimizer", 1, 1, 0.0, h_max, h_max / 10, kept,
+    return lod.Level(lod.level_label(fraction), fraction, ball, "meshoptimizer", 1, 1, 0.0, h_max, h_max / 10, kept,
                      note)
 
 

@@ -13,9 +13,11 @@ import pytest
 
 from bench.timing import racing, rounds
 from bench.timing import TimingPlan, measure_interleaved
+from dataclasses import replace
+
 from reports import analysis, decisions
-from reports.rows import case_rows
 from reports.schema import case_key
+from tests.typed import typed
 
 NOISE, STALL_P, STALL = 0.03, 0.05, (1.3, 1.5)
 CALIBRATION_MS = 8.0
@@ -107,10 +109,9 @@ def raced_answer(seed, gap, budget=6.0):
     machine = Machine(seed)
     spec = levels(gap)
     doc = first_pass(machine, spec)
-    rows = case_rows(doc)
-    racing.race(doc, rows, retimer(machine, spec, doc), racing.Race(budget))
-    doc["rows"] = [r.as_record() for r in rows]
-    return doc, analysis.answer(doc)["sizes"][0]
+    rows, record = racing.race(typed(doc), retimer(machine, spec, doc), racing.Race(budget))
+    raced = replace(typed(doc), rows=tuple(rows), decisions=record)
+    return raced.as_json(), analysis.answer(raced).as_json()["sizes"][0]
 
 
 # Rates over 100 seeds of the simulated machine (about 0.1-0.25 s a seed): fewer seeds could not tell a 5% false
@@ -152,9 +153,9 @@ def test_the_race_spends_no_more_than_its_budget_and_records_its_phases():
     machine = Machine(3)
     spec = levels(0.0)
     doc = first_pass(machine, spec)
-    rows = case_rows(doc)
-    first = racing.timed_seconds(rows)
-    record = racing.race(doc, rows, retimer(machine, spec, doc), racing.Race(first + 1.0))
+    first = racing.timed_seconds(typed(doc).rows)
+    rows, decided = racing.race(typed(doc), retimer(machine, spec, doc), racing.Race(first + 1.0))
+    record = decided.as_json()
     assert racing.timed_seconds(rows) == pytest.approx(first + record["race"]["timed_s"])
     doc["rows"] = [r.as_record() for r in rows]
     assert record["first_pass"]["timed_s"] == pytest.approx(first)

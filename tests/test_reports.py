@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from bench.cli import main
-from reports.schema import SCHEMA_VERSION, read_results, render_name
+from reports.schema import SCHEMA_VERSION, render_name
+from tests.typed import read_raw
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 SMALL = ["--levels", "0.25,1,4", "--sizes", "96x64", "--rounds", "2", "--budget", "0.001", "--samples", "1"]
@@ -112,7 +113,7 @@ def test_the_pictures_in_renders_are_the_ones_the_results_describe(hostile_run):
     float64, its PNG rounded to 8 bits, so metrics against it agree to what that rounding allows."""
     from bench import metrics
     out, _ = hostile_run
-    doc = read_results(out)
+    doc = read_raw(out)
     renders = out / "renders"
     rows = {(r["lod"], r["view"], r["mode"]): r for r in doc["rows"]}
     assert {(r["sampling"], r["width"], r["height"]) for r in doc["rows"]} == {("1", 96, 64)}

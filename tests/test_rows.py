@@ -96,7 +96,7 @@ def test_rows_are_frozen():
 # Schema history: the previous version is read (upgraded), an older one refused in one line ---------------------
 def _run(folder, version: int):
     """A finished two-row run (one case, both modes) written as schema `version`: 5 as a run writes it, 4
-    without what schema 5 added (reports.schema.upgrade_4 says which fields)."""
+    without what schema 5 added (reports.results.upgrade_4 says which fields)."""
     rng = np.random.default_rng(5)
     rows_ = []
     for mode in ("vertex", "fragment"):
@@ -124,10 +124,11 @@ def test_report_gate_and_suite_read_the_previous_schema(tmp_path):
     assert main(["gate", "--baseline", str(tmp_path / "b.json"), "--current", str(old)]) == 0
     assert json.loads((old / "gate.json").read_text())["verdict"] == "pass"
     assert main(["report", str(old)]) == 0 and (old / "report.html").stat().st_size > 0
-    typed = rows.case_rows(schema.read_results(old))
+    from reports.results import read_results
+    typed = read_results(old).rows
     assert [r.timing.rounds_raced for r in typed] == [0, 0] and typed[0].timing.gpu_ns == ()
     entries = suite.entries(tmp_path / "suite", {"models": [{"folders": [{"folder": "m"}]}]})
-    assert [e.label for e in entries] == ["m"] and entries[0].doc["upgraded_from"] == 4
+    assert [e.label for e in entries] == ["m"] and entries[0].results.upgraded_from == 4
 
 
 @pytest.mark.parametrize("version", [3, 6])

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from bench.errors import BenchError
-from bench.sweep import QUICK_PLAN, RunConfig
+from bench.sweep import QUICK, RunConfig
 from bench.timing import TimingPlan
 
 
@@ -65,7 +65,7 @@ def test_replace_is_checked_too():
 def test_to_dict_is_json_and_from_dict_gives_the_same_config():
     config = RunConfig.quick(model="builtin:torus:8", scene=Path("/tmp/scene.toml"), out=Path("/tmp/out"),
                              framing="all", ablate=True, row_tags={"worker": "w", "gl_renderer": "llvmpipe"},
-                             plan=replace(QUICK_PLAN, batch=4))
+                             plan=replace(QUICK.plan, batch=4))
     data = config.to_dict()
     assert json.loads(json.dumps(data)) == data
     assert data["plan"]["batch"] == 4 and data["sizes"] == [[640, 360]] and data["clock"] == "time.perf_counter"

@@ -17,7 +17,8 @@ import pytest
 from bench.cli import main as shadebench
 from bench.errors import BenchError
 from bench.suite.file import load_suite
-from reports.schema import case_key, read_results, row_key
+from reports.schema import case_key, row_key
+from tests.typed import read_raw
 
 
 def main(argv: list[str]) -> int:
@@ -117,7 +118,7 @@ def test_a_bad_suite_file_on_the_command_line_is_one_line_and_exit_2(tmp_path, c
 
 
 def test_defaults_relative_paths_and_an_absent_optional_model(tmp_path):
-    from bench.sweep import QUICK_LEVELS, QUICK_PLAN, QUICK_SIZE
+    from bench.sweep import QUICK
     (tmp_path / "scenes").mkdir()
     write(tmp_path / "scenes", "resolution = [320, 200]\n", "small.toml")
     path = write(tmp_path, '[suite]\nquick = true\n[[model]]\nsource = "builtin:sphere:8"\nscene = "scenes/small.toml"'
@@ -128,8 +129,8 @@ def test_defaults_relative_paths_and_an_absent_optional_model(tmp_path):
     assert [m.name for m in suite.models] == ["sphere-8", "ring"] and suite.skipped == ("../nowhere/nissan-gtr.zip",)
     assert suite.models[0].scene_path == (tmp_path / "scenes" / "small.toml").resolve()
     assert suite.models[0].scene.resolution == (320, 200) and suite.models[1].scene_path is None
-    assert suite.sizes == (QUICK_SIZE,) and suite.levels == QUICK_LEVELS and suite.samplings == ("1", "ssaa4")
-    assert suite.plan.budget == 1.5 and suite.plan.batch == QUICK_PLAN.batch
+    assert suite.sizes == (QUICK.size,) and suite.levels == QUICK.levels and suite.samplings == ("1", "ssaa4")
+    assert suite.plan.budget == 1.5 and suite.plan.batch == QUICK.plan.batch
     assert suite.name == "suite"
 
 
@@ -163,7 +164,7 @@ def test_the_worker_context_is_made_once_and_draws_on_any_thread():
 
 # The embedded cluster -----------------------------------------------------------------------------------------
 def cases(out: Path, model: str) -> list[tuple]:
-    return [row_key(r) for r in read_results(out / model)["rows"]]
+    return [row_key(r) for r in read_raw(out / model)["rows"]]
 
 
 #: The tests of the embedded suite's output share one run of the tiny suite on a LocalCluster (about 25 s: the
@@ -185,7 +186,7 @@ def embedded(tmp_path_factory):
 def test_the_embedded_suite_writes_each_model_as_run_does_and_a_suite_report(embedded):
     _, out, seconds = embedded
     for model in MODELS:
-        doc = read_results(out / model)
+        doc = read_raw(out / model)
         keys = cases(out, model)
         assert len(keys) == len(set(keys)) == 2 * 2 * 3 == len(doc["planned"])  # levels x views x modes
         assert set(keys) == {tuple(p) for p in doc["planned"]} and doc["finished"]
@@ -283,7 +284,7 @@ def test_slices_of_two_machines_are_never_merged(embedded, tmp_path):
     main_folder, elsewhere = merge_model(tmp_path / "car", [slice_folder])
     assert (main_folder.folder, main_folder.rows, main_folder.main) == (tmp_path / "car", 12, True)
     assert elsewhere.folder == tmp_path / f"car@{other.name}" and (elsewhere.rows, elsewhere.planned) == (4, 12)
-    here, there = read_results(main_folder.folder), read_results(elsewhere.folder)
+    here, there = read_raw(main_folder.folder), read_raw(elsewhere.folder)
     assert "gpu-box" not in {r["host"] for r in here["rows"]} and len(here["rows"]) == 12
     assert there["environment"]["gl_renderer"].startswith("NVIDIA") and there["finished"] is None
     assert here["finished"] and here["environment"]["gl_renderer"] != there["environment"]["gl_renderer"]

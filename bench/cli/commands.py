@@ -47,7 +47,8 @@ def cmd_render(args) -> int:
 
 
 def _framing_argument(p) -> None:
-    p.add_argument("--framing", choices=("body", "all"), default="body",
+    from meshes import FRAMINGS
+    p.add_argument("--framing", choices=FRAMINGS, default=FRAMINGS[0],
                    help="what the views frame: body (default; the parts around the bulk of the surface, a stray "
                         "part far away is left out and named) or all (every part's bounding box)")
     renamed(p, "--frame", "--framing")
@@ -80,8 +81,8 @@ def register(sub) -> None:
 
 
 def cmd_run(args) -> int:
-    from ..sweep import DEFAULT_PLAN, QUICK_PLAN, RunConfig, run_sweep
-    plan = timing_plan(QUICK_PLAN if args.quick else DEFAULT_PLAN, precision=args.precision, budget=args.budget,
+    from ..sweep import DEFAULT_PLAN, QUICK, RunConfig, run_sweep
+    plan = timing_plan(QUICK.plan if args.quick else DEFAULT_PLAN, precision=args.precision, budget=args.budget,
                        batch=args.batch, rounds=args.rounds)
     options = dict(model=args.model, scene=args.scene, out=args.out, sizes=args.sizes, levels=args.levels,
                    method=args.method, resume=args.resume, force=args.force, framing=args.framing,
@@ -111,9 +112,8 @@ def _warn_cut_batches(folder: Path, plan) -> None:
     take at most --budget / --rounds seconds: bench.timing)."""
     import warnings
 
-    from reports.rows import case_rows
-    from reports.schema import read_results
-    batches = [r.timing.batch for r in case_rows(read_results(folder)) if r.mode == "vertex"]
+    from reports.results import read_results
+    batches = [r.timing.batch for r in read_results(folder).rows if r.mode == "vertex"]
     cut = [b for b in batches if isinstance(b, int) and b < plan.batch]
     if cut:
         span = f"{min(cut)}" if min(cut) == max(cut) else f"{min(cut)} to {max(cut)}"
@@ -124,18 +124,18 @@ def _warn_cut_batches(folder: Path, plan) -> None:
 
 def _timing_arguments(p) -> None:
     """run's options of the timing plan (bench/timing/interleaved.py)."""
-    from ..sweep import DEFAULT_PLAN, QUICK_PLAN, QUICK_TOTAL_BUDGET, TOTAL_PER_BUDGET
+    from ..sweep import DEFAULT_PLAN, QUICK, TOTAL_PER_BUDGET
     p.add_argument("--precision", type=positive(float, "--precision"), metavar="P",
                    help="first pass: time each case until the 95%% interval of its cost ratio is within +-P of it, "
                         f"or its budget is spent (default {DEFAULT_PLAN.precision:g})")
     p.add_argument("--budget", type=positive(float, "--budget"), metavar="S",
                    help=f"first pass: seconds of timed frames a case may spend (default {DEFAULT_PLAN.budget:g}; "
-                        f"quick {QUICK_PLAN.budget:g}); its first --rounds rounds are always run")
+                        f"quick {QUICK.plan.budget:g}); its first --rounds rounds are always run")
     p.add_argument("--total-budget", type=positive(float, "--total-budget"), metavar="S",
                    help="seconds of timed frames for the whole run: after the first pass, the cases of the "
                         "comparisons the answer has not decided get more rounds until every one is decided or "
                         f"this is spent (default {TOTAL_PER_BUDGET:g} x --budget a case; quick "
-                        f"{QUICK_TOTAL_BUDGET:g} s)")
+                        f"{QUICK.total_budget:g} s)")
     p.add_argument("--batch", type=positive(int, "--batch", maximum=MAX_BATCH), metavar="N",
                    help=f"frames of one mode in a row in each round (default {DEFAULT_PLAN.batch}, at most "
                         f"{MAX_BATCH}; a case whose round would not fit its budget gets fewer, with a warning); to "
@@ -171,9 +171,14 @@ def register_run(sub) -> None:
     p.add_argument("--scene", type=absolute, help="scene TOML file (default: built-in scene)")
     _framing_argument(p)
     p.add_argument("--out", type=absolute, default="out", help="results folder (default out)")
+    from ..sweep import QUICK
+    from meshes.lod import level_label
+    quick_levels = ", ".join(level_label(v) for v in QUICK.levels)
     p.add_argument("--quick", action="store_true",
-                   help="a short sweep: 3 levels (5%%, 25%%, original), samples 1 and ssaa4, 640x360; 0.7 s a case in the "
-                        "first pass, 22 s of timed frames in all")
+                   help=f"a short sweep: {len(QUICK.levels)} levels ({quick_levels}), samples "
+                        f"{' and '.join(QUICK.samplings)}, {QUICK.size[0]}x{QUICK.size[1]}; "
+                        f"{QUICK.plan.budget:g} s a case in the first pass, {QUICK.total_budget:g} s of timed frames "
+                        "in all".replace("%", "%%"))
     p.add_argument("--sizes", type=sizes, help="comma-separated WIDTHxHEIGHT (default: the scene's resolution)")
     p.add_argument("--levels", type=level_list("--levels"),
                    help=f"comma-separated levels, e.g. 0.02,0.1,1,4,16 or 2%%,original,x4 (at most x{MAX_LEVEL:g})")
@@ -183,7 +188,7 @@ def register_run(sub) -> None:
     p.add_argument("--samples", type=samplings, metavar="LIST",
                    help="comma-separated samplings: 1, msaa4 (4x MSAA: shaded once a pixel; a plain 4 means MSAA), "
                         f"ssaa4 (2x2 supersampling: shaded per sample) (default {','.join(DEFAULT_SAMPLINGS)}; "
-                        "--quick: 1,ssaa4)")
+                        f"--quick: {','.join(QUICK.samplings)})")
     p.add_argument("--targets", type=accuracy_targets, metavar="LIST",
                    help="highlight SSIMs against the reference to answer for "
                         f"(default {','.join(f'{t:g}' for t in TARGETS)})")
@@ -252,7 +257,7 @@ def register_batches(sub) -> None:
                                    f"rounds, prepared as the sweep prepares them) at each batch size, {REPEATS} "
                                    f"times over in alternating order, {ROUNDS} rounds a time, and print each cost "
                                    "ratio with "
-                                   "its 95%% interval. Steady-state frames give intervals that overlap; exit 1 "
+                                   "its 95% interval. Steady-state frames give intervals that overlap; exit 1 "
                                    "when they do not.")
     p.add_argument("--model", type=model_source, default="builtin:car", help="model source (default builtin:car)")
     p.add_argument("--lod", type=parse_lod, default=1.0, help="LOD level (default original)")
@@ -274,8 +279,9 @@ def cmd_batches(args) -> int:
 
     from reports.files import write_atomic
 
-    from ..batches import BatchCase, batch_benchmark, text
-    case = BatchCase(args.model, args.size, args.lod, view=args.view, sampling=args.samples, scene_path=args.scene)
+    from ..batches import batch_benchmark, text
+    from ..sweep import CaseSpec
+    case = CaseSpec(args.model, args.size, args.lod, view=args.view, sampling=args.samples, scene=args.scene)
     result = batch_benchmark(case, batches=args.batches, lead_in=not args.no_lead_in)
     print(text(result))
     if args.json:
@@ -284,15 +290,16 @@ def cmd_batches(args) -> int:
 
 
 def register_gate(sub) -> None:
+    from ..gate import GATED_METRICS
+    metrics = ", ".join(name for name, _, _ in GATED_METRICS)
     p = sub.add_parser("gate", help="fail (exit 1) when a run is slower or less accurate than a baseline",
                        description="Compare a results folder with a baseline of the same renderer and scene. "
-                                   "Accuracy (triangles, ssim_pair, the three cause terms, ssim_ref, "
-                                   "ssim_highlight_ref, flip_ref) is gated absolutely; time on ratios measured within each run (fragment/vertex "
-                                   "cost ratio, frame over the calibration draw), and a case regresses only when "
-                                   "the 95% interval of current/baseline lies wholly beyond the tolerance. Prints "
-                                   "the table and writes DIR/gate.md and DIR/gate.json. Exit 0: nothing "
-                                   "regressed; 1: something did; 2: bad input or a baseline of another renderer "
-                                   "or scene.")
+                                   f"Accuracy (triangles, {metrics}) is gated absolutely; time on ratios measured "
+                                   "within each run (fragment/vertex cost ratio, frame over the calibration draw), "
+                                   "and a case regresses only when the 95% interval of current/baseline lies "
+                                   "wholly beyond the tolerance. Prints the table and writes DIR/gate.md and "
+                                   "DIR/gate.json. Exit 0: nothing regressed; 1: something did; 2: bad input or a "
+                                   "baseline of another renderer or scene.")
     p.add_argument("--baseline", type=absolute, required=True, metavar="FILE", help="baseline file, e.g. bench/baselines/NAME.json")
     p.add_argument("--current", type=absolute, required=True, metavar="DIR", help="results folder of the run to gate")
     tolerance_arguments(p)

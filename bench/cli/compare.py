@@ -12,10 +12,11 @@ COMPARE_PAGE = "compare.html"
 def read_side(path: Path, *, run_only: bool = False):
     """One side of a comparison: a run folder (its results, with its pictures) or a baseline file."""
     from reports.compare import Side
-    from reports.schema import GATE_FIELDS, read_results
+    from reports.results import read_results
+    from reports.schema import GATE_FIELDS
 
     from ..errors import BenchError
-    from ..gate import read_baseline
+    from reports.results import read_baseline
     if path.is_file() and path.name != "results.json":
         if run_only:
             raise BenchError(f"{path}: NEW must be a run folder (written by `shadebench run`), not a file")
@@ -24,33 +25,18 @@ def read_side(path: Path, *, run_only: bool = False):
     return Side(str(path), read_results(folder, GATE_FIELDS), folder)
 
 
-def _comparable(old, new, across_machines: bool) -> str | None:
-    """Refuse (BenchError) two sides whose machine or renderer differ unless `across_machines`, and, always, two
-    sides the gate would not hold against each other for another reason (model, scene, reference, framing,
-    calibration); returns the machine difference allowed, if any."""
-    from reports.compare import machine_difference
-
-    from ..errors import BenchError
-    from ..gate import check_comparable
-    differs = machine_difference(old.doc, new.doc)
-    if differs and not across_machines:
-        raise BenchError(f"{old.name} and {new.name} were measured on different machines or renderers: {differs}; "
-                         "times from two machines do not compare (pass --across-machines to see them anyway)")
-    same_machine = {**new.doc, "environment": {**new.environment, **{k: old.environment.get(k) for k in
-                                                                     ("gl_renderer", "lp_num_threads")}}}
-    check_comparable(old.doc, same_machine if differs else new.doc, old.name, new.name)
-    return differs
-
-
 def write_page(old, new, out: Path, *, tolerances: dict, across_machines: bool = False) -> Path:
-    """The comparison page of two sides (read_side) at `out`, with the gate's checks at `tolerances`."""
+    """The comparison page of two sides (read_side) at `out`, with the gate's checks at `tolerances`: refused
+    (bench.gate.check_comparable, the gate's one rule) where the runs do not compare, or where their machines
+    differ unless `across_machines`."""
     from reports.compare import Verdicts, build_page
 
-    from ..gate import check_rounds, compare
+    from ..gate import ANY_MACHINE, check_comparable, check_rounds, compare
     for side in (old, new):
         check_rounds(side.rows, side.name)
-    across = _comparable(old, new, across_machines)
-    checks, notes = compare(old.doc, new.doc, time_tolerance=tolerances["time"], ssim_tolerance=tolerances["ssim"])
+    across = check_comparable(old.results, new.results, allow=ANY_MACHINE if across_machines else ())
+    checks, notes = compare(old.results, new.results, time_tolerance=tolerances["time"],
+                            ssim_tolerance=tolerances["ssim"])
     verdicts = Verdicts([c.__dict__ for c in checks], notes, dict(tolerances))
     return build_page(old, new, verdicts, out, across=across)
 
@@ -75,7 +61,7 @@ def register_compare(sub) -> None:
                        description="Write one self-contained HTML page comparing OLD (a run folder or a baseline "
                                    "file) with NEW (a run folder): the answer of each side by side with what "
                                    "changed; per case the cost ratio and frame time of each with the gate's verdict "
-                                   "on their ratio (slower or faster only when the 95%% interval lies wholly beyond "
+                                   "on their ratio (slower or faster only when the 95% interval lies wholly beyond "
                                    "the tolerance, else same within noise); the pictures of the cases whose "
                                    "accuracy changed, with their difference map. Runs of another machine or "
                                    "renderer are refused unless --across-machines.")

@@ -10,7 +10,7 @@ relative paths are resolved against the suite file's folder):
     samples = ["1", "ssaa4"]        # samplings as `run --samples` names them (a plain 4 means MSAA);
                                     # default 1, msaa4, ssaa4 (quick: 1, ssaa4)
     levels = [0.05, 0.25, 1.0]      # LOD levels: fractions, or labels "5%", "original", "x4";
-                                    # default run's (meshes.lod.DEFAULT_LEVELS; quick: bench.sweep.QUICK_LEVELS)
+                                    # default run's (meshes.lod.DEFAULT_LEVELS; quick: bench.sweep.QUICK)
     quick = false                   # the quick timing plan and defaults (as `run --quick`)
     method = "meshoptimizer"        # decimation backend (as `run --method`)
     targets = [0.9, 0.95, 0.98, 0.99]   # highlight SSIMs to answer for (as `run --targets`)
@@ -106,17 +106,18 @@ def load_suite(path) -> Suite:
 
 
 def _build(path: Path, table: dict, model_tables) -> Suite:
-    from ..sweep import QUICK_LEVELS, QUICK_SAMPLINGS, QUICK_SIZE
+    from ..sweep import QUICK
+    from meshes import FRAMINGS
     from meshes.lod import DEFAULT_METHOD, DEFAULT_LEVELS
     from reports.analysis import TARGETS
     from shading.sampling import DEFAULT_SAMPLINGS
     where = f"{path}: [suite]"
     quick = _bool(table.get("quick", False), f"{where} quick")
-    sizes = _sizes(table["sizes"], where) if "sizes" in table else ((QUICK_SIZE,) if quick else None)
-    samplings = _samplings(table.get("samples", list(QUICK_SAMPLINGS if quick else DEFAULT_SAMPLINGS)), where)
-    levels = _levels(table.get("levels", list(QUICK_LEVELS if quick else DEFAULT_LEVELS)), where)
+    sizes = _sizes(table["sizes"], where) if "sizes" in table else ((QUICK.size,) if quick else None)
+    samplings = _samplings(table.get("samples", list(QUICK.samplings if quick else DEFAULT_SAMPLINGS)), where)
+    levels = _levels(table.get("levels", list(QUICK.levels if quick else DEFAULT_LEVELS)), where)
     method = _choice(table.get("method", DEFAULT_METHOD), _decimators(), f"{where} method")
-    frame = _choice(table.get("frame", "body"), ("body", "all"), f"{where} frame")
+    frame = _choice(table.get("frame", FRAMINGS[0]), FRAMINGS, f"{where} frame")
     targets = _targets(table.get("targets", list(TARGETS)), where)
     scene = _path(table["scene"], path, f"{where} scene") if "scene" in table else None
     name = _string(table.get("name", path.stem), f"{where} name")
@@ -250,10 +251,10 @@ def _timing_maxima() -> dict:
 
 def _plan(timing, quick: bool, where: str):
     """The timing plan: quick's or the full one, with [suite.timing]'s fields replaced."""
-    from ..sweep import DEFAULT_PLAN, QUICK_PLAN
+    from ..sweep import DEFAULT_PLAN, QUICK
     if not isinstance(timing, dict):
         raise BenchError(f"{where} timing must be a [suite.timing] table of timing plan fields, got {timing!r}")
-    base = QUICK_PLAN if quick else DEFAULT_PLAN
+    base = QUICK.plan if quick else DEFAULT_PLAN
     kinds = {f.name: type(getattr(base, f.name)) for f in fields(base)}
     _check_keys(timing, kinds, f"{where.replace('[suite]', '[suite.timing]')}", "[suite.timing]")
     maxima = _timing_maxima()

@@ -8,11 +8,11 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
-from reports.rows import case_rows
-from reports.schema import clean, read_json, read_results, row_key
+from reports.results import Decisions, Results, SuiteInfo, WallSeconds, plain, read_results
+from reports.schema import clean, read_json
 
 from .. import costmodel
 from ..errors import BenchError
@@ -49,108 +49,103 @@ def merge_model(model_dir: Path, slice_folders: list[Path], planned: list | None
     """Merge the slices of one model, grouped by machine, into DIR/<model>/ (the machine with most rows; ties by
     name) and DIR/<model>@<machine>/; `planned`, the model's planned case keys where known (else the union of
     the slices'). Returns the folders written, main first; none where no slice has results."""
-    groups: dict[str, list[tuple[Path, dict]]] = {}
+    groups: dict[str, list[tuple[Path, Results]]] = {}
     for folder in slice_folders:
         for sub in machine_folders(folder):
             groups.setdefault(sub.name, []).append((sub, read_results(sub)))
-    order = sorted(groups, key=lambda slug: (-sum(len(d["rows"]) for _, d in groups[slug]), slug))
+    order = sorted(groups, key=lambda slug: (-sum(len(r.rows) for _, r in groups[slug]), slug))
     out = []
     for i, slug in enumerate(order):
         target = model_dir if i == 0 else model_dir.parent / f"{model_dir.name}@{slug}"
-        doc = merged_doc(groups[slug], planned)
-        _write(target, doc, groups[slug])
-        out.append(Merged(target, model_dir.name, slug, doc["suite"]["host"], len(doc["rows"]),
-                          len(doc["planned"]), main=i == 0))
+        merged = merged_results(groups[slug], planned)
+        _write(target, merged, groups[slug])
+        out.append(Merged(target, model_dir.name, slug, merged.suite.host, len(merged.rows), len(merged.planned),
+                          main=i == 0))
     return out
 
 
-def _comparable(doc: dict, key: str):
-    value = doc.get(key)
+def _comparable(results: Results, key: str):
+    """A part of the document as slices compare it (the scene without its file path, the ladder without the
+    seconds each level took), in JSON's terms."""
+    value = getattr(results, key) if results.has(key) else None
     if key == "scene":
-        value = {k: v for k, v in (value or {}).items() if k != "source"}
-    if key == "ladder":
-        value = [{k: v for k, v in lv.items() if k != "seconds"} for lv in value or []]
-    return json.loads(json.dumps(clean(value), sort_keys=True))
+        value = value.identity() if value is not None else {}
+    elif key == "ladder":
+        value = [{k: v for k, v in lv.as_json().items() if k != "seconds"} for lv in value]
+    elif key == "regions":
+        value = {r.name: r.as_json() for r in value}
+    return json.loads(json.dumps(clean(plain(value)), sort_keys=True))
 
 
-def check_agree(docs: list[tuple[Path, dict]]) -> None:
+def check_agree(slices: list[tuple[Path, Results]]) -> None:
     """Refuse to merge slices that differ in anything but their cases (one BenchError naming both)."""
-    first_folder, first = docs[0]
-    for folder, doc in docs[1:]:
-        differ = [k for k in AGREE if _comparable(doc, k) != _comparable(first, k)]
+    first_folder, first = slices[0]
+    for folder, results in slices[1:]:
+        differ = [k for k in AGREE if _comparable(results, k) != _comparable(first, k)]
         if differ:
             raise BenchError(f"{folder} and {first_folder} differ in {', '.join(differ)}: slices of one model must "
                              "be the same run but for their cases (was the model, scene or suite changed in "
                              "between?); rerun the suite with --force")
 
 
-def merged_doc(docs: list[tuple[Path, dict]], planned: list | None = None) -> dict:
+def merged_results(slices: list[tuple[Path, Results]], planned: list | None = None) -> Results:
     """One results document of the slices of one machine: rows concatenated, references and samplings united,
     wall_seconds summed, the cost model fitted again over all rows, the slices' decisions (_decisions), the rest
     from the slices (which agree)."""
-    check_agree(docs)
-    first = docs[0][1]
-    rows = [r for _, d in docs for r in d["rows"]]
-    keys = [row_key(r) for r in rows]
+    check_agree(slices)
+    first = slices[0][1]
+    rows = tuple(r for _, s in slices for r in s.rows)
+    keys = [r.key for r in rows]
     if len(set(keys)) != len(keys):
-        raise BenchError(f"{docs[0][0].parent.parent}: a case appears in two slices of one machine; the task "
+        raise BenchError(f"{slices[0][0].parent.parent}: a case appears in two slices of one machine; the task "
                          "folders were edited by hand? rerun the suite with --force")
-    plan = planned if planned is not None else _union(p for _, d in docs for p in d.get("planned", []))
+    plan = tuple(tuple(p) for p in planned) if planned is not None else \
+        tuple(dict.fromkeys(p for _, s in slices for p in s.planned))
     done = set(keys)
-    finished = [d.get("finished") for _, d in docs]
-    complete = all(finished) and all(tuple(p) in done for p in plan)
-    machine = read_json(docs[0][0] / MACHINE, "machine", "rerun the suite") if (docs[0][0] / MACHINE).exists() \
-        else {"slug": docs[0][0].name, "host": None}
-    return {**{k: v for k, v in first.items() if k != "rows"}, "rows": rows, "planned": [list(p) for p in plan],
-            "samplings": _union_by((s for _, d in docs for s in d.get("samplings", [])), ("sampling",)),
-            "references": _union_by((r for _, d in docs for r in d.get("references", [])),
-                                    ("width", "height", "view")),
-            "wall_seconds": _summed(d.get("wall_seconds") or {} for _, d in docs),
-            "started": min(d.get("started") or "" for _, d in docs) or None,
-            "finished": max(finished) if complete else None, "cost_model": costmodel.fit_rows(rows),
-            "decisions": _decisions(docs),
-            "suite": {"machine": machine.get("slug"), "host": machine.get("host"),
-                      "slices": [str(Path(f.parent.name) / f.name) for f, _ in docs]}}
+    finished = [s.finished for _, s in slices]
+    complete = all(finished) and all(p in done for p in plan)
+    folder = slices[0][0]
+    machine = read_json(folder / MACHINE, "machine", "rerun the suite") if (folder / MACHINE).exists() \
+        else {"slug": folder.name, "host": None}
+    wall = [s.wall_seconds for _, s in slices if s.wall_seconds is not None]
+    return replace(
+        first, rows=rows, planned=plan,
+        samplings=_first_by((s for _, r in slices for s in r.samplings), lambda s: s.sampling),
+        references=_first_by((e for _, r in slices for e in r.references), lambda e: (e.width, e.height, e.view)),
+        wall_seconds=WallSeconds(**{f: sum(getattr(w, f) for w in wall) for f in WallSeconds.names()}),
+        started=min(s.started or "" for _, s in slices) or None, finished=max(finished) if complete else None,
+        cost_model=costmodel.fit_rows(rows), decisions=_decisions(slices),
+        suite=SuiteInfo(machine=machine.get("slug"), host=machine.get("host"),
+                        slices=tuple(str(Path(f.parent.name) / f.name) for f, _ in slices)),
+        present=None if first.present is None else first.present | {"wall_seconds", "cost_model", "decisions",
+                                                                      "suite", "finished", "started"})
 
 
-def _decisions(docs) -> dict:
+def _first_by(items, key) -> tuple:
+    """The items without repeats of their key, each the first of its key, in order."""
+    out: dict = {}
+    for item in items:
+        out.setdefault(key(item), item)
+    return tuple(out.values())
+
+
+def _decisions(slices) -> Decisions:
     """The slices' racing records, and the most looks any slice took at the answer: the merged answer decides at
     that look's level (reports.decisions.look_alpha), the strictest of any slice's. Each slice raced only its own
     comparisons; one across slices (another sampling or size) rests on the rounds its slices gave it."""
-    slices = [d.get("decisions") or {} for _, d in docs]
-    return {"looks": max((s.get("looks") or 0 for s in slices), default=0), "slices": slices}
+    records = tuple(s.decisions or Decisions() for _, s in slices)
+    return Decisions(looks=max((d.looks for d in records), default=0), slices=records)
 
 
-def _union(items) -> list:
-    return [list(k) for k in dict.fromkeys(tuple(i) for i in items)]
-
-
-def _union_by(items, fields) -> list:
-    out = {}
-    for item in items:
-        out.setdefault(tuple(item.get(f) for f in fields), item)
-    return list(out.values())
-
-
-def _summed(parts) -> dict:
-    out: dict = {}
-    for part in parts:
-        for key, value in part.items():
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
-                out[key] = out.get(key, 0.0) + value
-    return out
-
-
-def _write(target: Path, doc: dict, docs: list[tuple[Path, dict]]) -> None:
+def _write(target: Path, merged: Results, slices: list[tuple[Path, Results]]) -> None:
     """results.json, results.csv, regions.csv (bench.store's writer) and renders/ of the merged document; the
     folder is locked while written, and its results replaced (they are derived from the slices)."""
     lock = claim(target, resume=True)  # resume: a folder holding results is ours to rewrite, not refused
     (target / "results.json").unlink(missing_ok=True)
-    store = ResultsStore(target, {k: v for k, v in doc.items() if k not in ("rows", "finished")}, lock=lock)
+    store = ResultsStore(target, replace(merged, rows=()), lock=lock)
     try:
-        store.doc.update({k: v for k, v in doc.items() if k != "rows"})
-        store.add(case_rows(doc, path=target / "results.json"))  # the store holds typed rows; add() saves
-        for folder, _ in docs:
+        store.add(merged.rows)
+        for folder, _ in slices:
             _link_renders(folder / "renders", target / "renders")
     finally:
         store.close()

@@ -2,13 +2,13 @@
 change, as one progress bar; a warning when no GPU worker is connected."""
 from __future__ import annotations
 
-import json
 import time
 import warnings
 from collections import Counter
 from pathlib import Path
 
-from reports.rows import case_rows
+from reports.results import read_results
+from reports.schema import KEY
 
 from .merge import machine_folders
 from .slices import Slice
@@ -35,8 +35,8 @@ class Tracker:
         if path in self._seen and self._seen[path][0] == mtime:
             return self._seen[path][1:]
         try:
-            rows = case_rows(json.loads(path.read_text()), path=path)
-        except (OSError, ValueError, AttributeError):  # a file being replaced, or not yet a results document
+            rows = read_results(path, KEY).rows
+        except (OSError, ValueError):  # a file being replaced, or not yet a results document
             return set(), Counter()
         cases = {r.case for r in rows}
         mine = Counter(w for w, _ in {(r.tag("worker"), r.case) for r in rows if r.tag("suite_run") == self.run})

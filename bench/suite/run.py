@@ -20,10 +20,12 @@ from .tasks import build_ladder, run_slice
 def _task(suite: Suite, s: Slice, run: str, cache: Path) -> dict:
     """What a slice task needs (paths absolute: workers run elsewhere): the slice's RunConfig as it is (the worker
     sets its out folder and row tags), and the run, slice, model, folder and cache it belongs to."""
-    from ..sweep import RunConfig
+    from ..sweep import QUICK, RunConfig
     m = s.model
+    slices = len(suite.sizes_of(m)) * len(suite.samplings)
     config = RunConfig(model=m.source, scene=m.scene_path, out=s.folder, sizes=(tuple(s.size),), levels=suite.levels,
                        method=suite.method, samplings=(s.sampling,), targets=suite.targets, plan=suite.plan,
+                       total_budget=QUICK.share(s.cases, s.cases * slices) if suite.quick else None,
                        resume=True, framing=suite.frame)
     return {"run": run, "slice": s.name, "model": m.name, "folder": str(s.folder), "cache": str(cache),
             "config": config}

@@ -5,8 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from reports.rows import case_rows
-from reports.schema import read_results
+from reports.results import read_results
 
 from .file import Suite, SuiteModel
 from .merge import Merged, machine_folders, merge_model
@@ -37,11 +36,10 @@ def slice_complete(s: Slice) -> bool:
     """A machine folder of the slice holds a finished run with every case it planned."""
     for folder in machine_folders(s.folder):
         try:
-            doc = read_results(folder)
+            results = read_results(folder)
         except ValueError:
             continue
-        done = {r.key for r in case_rows(doc)}
-        if doc.get("finished") and all(tuple(p) in done for p in doc.get("planned", [])):
+        if results.complete:
             return True
     return False
 

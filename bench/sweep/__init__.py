@@ -7,11 +7,10 @@ rows), references (the supersampled pictures), race (the open comparisons' extra
 (each lighting term's cost)."""
 from shading import MODES
 
-from .cases import timed_frame
-from .config import (CHECK_FACTOR, DEFAULT_PLAN, QUICK_LEVELS, QUICK_PLAN, QUICK_SAMPLINGS, QUICK_SIZE,
-                     QUICK_TOTAL_BUDGET, REFERENCE_FACTOR, SOFTWARE_RENDERERS, TOTAL_PER_BUDGET, RunConfig)
+from .cases import CaseSpec, case_frames, open_case, timed_frame
+from .config import (CHECK_FACTOR, DEFAULT_PLAN, QUICK, REFERENCE_FACTOR, SOFTWARE_RENDERERS, TOTAL_PER_BUDGET,
+                     RunConfig)
 from .run import run_sweep, wall_line
 
-__all__ = ["CHECK_FACTOR", "DEFAULT_PLAN", "MODES", "QUICK_LEVELS", "QUICK_PLAN", "QUICK_SAMPLINGS", "QUICK_SIZE",
-           "QUICK_TOTAL_BUDGET", "REFERENCE_FACTOR", "SOFTWARE_RENDERERS", "TOTAL_PER_BUDGET", "RunConfig",
-           "run_sweep", "timed_frame", "wall_line"]
+__all__ = ["CHECK_FACTOR", "DEFAULT_PLAN", "MODES", "QUICK", "REFERENCE_FACTOR", "SOFTWARE_RENDERERS", "TOTAL_PER_BUDGET", "RunConfig",
+           "run_sweep", "timed_frame", "wall_line", "CaseSpec", "case_frames", "open_case"]

@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Callable
 
+from meshes import FRAMINGS
 from meshes.lod import DECIMATORS, DEFAULT_METHOD, DEFAULT_LEVELS
 from reports import analysis
 from shading.sampling import DEFAULT_SAMPLINGS
@@ -17,14 +18,27 @@ from shading.sampling import DEFAULT_SAMPLINGS
 from ..errors import BenchError
 from ..timing import TimingPlan
 
-QUICK_LEVELS = (0.05, 0.25, 1.0)
-QUICK_SIZE = (640, 360)
-QUICK_SAMPLINGS = ("1", "ssaa4")
-#: The first pass of the quick sweep: the same precision as the full sweep's, on a smaller budget a case; and
-#: the whole quick run's seconds of timed frames, first pass and racing (60 s of wall time on this kind of
-#: machine: README "Timing").
-QUICK_PLAN = TimingPlan(budget=0.7)
-QUICK_TOTAL_BUDGET = 22.0
+
+
+@dataclass(frozen=True)
+class QuickPlan:
+    """The quick sweep, one definition for `run --quick` and a suite's `quick = true`: three levels, one size,
+    samplings 1 and 2x2 SSAA; its first pass at the full sweep's precision on a smaller budget a case; and the
+    whole quick run's seconds of timed frames, first pass and racing (60 s of wall time on this kind of machine:
+    README "Timing"), which a suite shares out among a model's slices in proportion to their cases."""
+
+    levels: tuple[float, ...] = (0.05, 0.25, 1.0)
+    size: tuple[int, int] = (640, 360)
+    samplings: tuple[str, ...] = ("1", "ssaa4")
+    plan: TimingPlan = TimingPlan(budget=0.7)
+    total_budget: float = 22.0
+
+    def share(self, cases: int, of: int) -> float:
+        """The total budget of `cases` of a quick run of `of` cases (a suite's slice of a model)."""
+        return self.total_budget * cases / max(of, 1)
+
+
+QUICK = QuickPlan()
 #: The full sweep's first pass: each case until its cost ratio is known to +-2% (95%), at most 3 s of timed
 #: frames a case once min_rounds rounds are in (a 6 s frame of x16 with MSAA on a software rasterizer has just
 #: those); then racing, the run's timed frames up to TOTAL_PER_BUDGET times the first pass's budget a case.
@@ -38,8 +52,6 @@ CHECK_FACTOR = 8
 SOFTWARE_RENDERERS = re.compile(r"llvmpipe|softpipe|swrast|software", re.IGNORECASE)
 
 
-#: What the camera may frame (meshes.framing): the bulk of the model, or every part.
-FRAMINGS = ("body", "all")
 #: The clock a RunConfig names in to_dict(): the only one that travels as text.
 _CLOCKS = {"time.perf_counter": time.perf_counter}
 
@@ -113,8 +125,8 @@ class RunConfig:
 
     @classmethod
     def quick(cls, **kwargs) -> "RunConfig":
-        base = dict(levels=QUICK_LEVELS, sizes=[QUICK_SIZE], plan=QUICK_PLAN, samplings=QUICK_SAMPLINGS,
-                    total_budget=QUICK_TOTAL_BUDGET)
+        base = dict(levels=QUICK.levels, sizes=[QUICK.size], plan=QUICK.plan, samplings=QUICK.samplings,
+                    total_budget=QUICK.total_budget)
         base.update({k: v for k, v in kwargs.items() if v is not None})
         return cls(**base)
 

@@ -3,15 +3,17 @@ ladder, the views and the bounds every level is framed by, and the results heade
 with the rest of what the sweep's functions share (the GL context, the config, the store, the case work)."""
 from __future__ import annotations
 
+import json
 import time
 import warnings
 from typing import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime, timezone
 
 import meshes
 from meshes import limits
-from reports.schema import row_key
+from reports.results import Results
+from reports.schema import clean, row_key
 from shading import MODES, GLContext, Scene, load_scene
 from shading import calibration as calibration_draw
 from shading.programs import installed_patches
@@ -29,7 +31,8 @@ from .config import SOFTWARE_RENDERERS, TOTAL_PER_BUDGET, RunConfig
 @dataclass(frozen=True)
 class Sweep:
     """What a sweep runs, worked out before any case: the scene, sizes, samplings, model, ladder, views, the
-    bounds (centre, radius) of the original model that every level is framed by, and the results header."""
+    bounds (centre, radius) of the original model that every level is framed by, and the results header (a
+    Results without rows: what the store starts the run's document with)."""
 
     scene: Scene
     sizes: list
@@ -38,7 +41,7 @@ class Sweep:
     levels: list
     views: list
     bounds: tuple
-    header: dict = field(default_factory=dict)
+    header: Results = field(default_factory=Results)
 
     @property
     def finest(self):
@@ -50,7 +53,8 @@ class Sweep:
 class Run:
     """One run of a sweep, what its functions share: the GL context it draws with, what it was asked (config),
     what it runs (sweep), where its results go (store), where each case's work runs (work), and where it reports
-    (progress a step per case, log a line)."""
+    (progress a step per case, log a line). Where the run's wall time goes is the store's to record
+    (ResultsStore.spend)."""
 
     gl: GLContext
     config: RunConfig
@@ -59,11 +63,6 @@ class Run:
     work: CaseWork
     progress: Progress
     log: Callable[[str], None] = print
-
-    @property
-    def spent(self) -> dict:
-        """Where the run's wall time went (results.json wall_seconds), added to as it goes."""
-        return self.store.doc["wall_seconds"]
 
 
 def prepare(config: RunConfig, gl: GLContext) -> Sweep:
@@ -87,8 +86,7 @@ def prepare(config: RunConfig, gl: GLContext) -> Sweep:
     views = list(range(len(scene.views)))
     framed = meshes.framing(model, frame=config.framing)
     sweep = Sweep(scene, sizes, samplings, model, levels, views, framed[:2])
-    header = sweep.header
-    header.update(_header(config, sweep, gl))
+    header = _header(config, sweep, gl)
     header["timing_plan"]["total_budget"] = _total_budget(config, len(header["planned"]) // 2)
     header["wall_seconds"] = {"total": 0.0, "timed_frames": 0.0, "untimed_frames": 0.0, "references": 0.0,
                               "metrics": 0.0, "metrics_waited": 0.0, "regions": 0.0, "pictures": 0.0,
@@ -97,7 +95,7 @@ def prepare(config: RunConfig, gl: GLContext) -> Sweep:
                        "outside_parts": list(framed.outside_parts)}
     beside, why = free_core(gl.renderer, bool(SOFTWARE_RENDERERS.search(gl.renderer)))
     header["case_work"] = {"beside_timing": beside, "why": why}
-    return sweep
+    return replace(sweep, header=Results.read(json.loads(json.dumps(clean(header)))))
 
 
 def _total_budget(config: RunConfig, cases: int) -> float:

@@ -7,11 +7,11 @@ from contextlib import ExitStack
 from dataclasses import replace
 
 from reports.schema import CASE
-from shading import MODES, Renderer
+from shading import Renderer
 from shading import calibration as calibration_draw
 
 from ..timing import measure_interleaved, racing
-from .cases import _gpu_note, timed_frame
+from .cases import _gpu_note, case_frames
 from .plan import Run
 
 #: A case's key (reports.schema.CASE) by name.
@@ -21,21 +21,22 @@ Case = namedtuple("Case", CASE)
 def _race(run: Run) -> None:
     """The answer's open comparisons get the rest of the run's timing budget (bench.timing.racing); each case is timed
     again as the first pass prepared it, and the seconds count as timed (and untimed) frames."""
-    store, spent, log = run.store, run.spent, run.log
-    budget = store.doc["timing_plan"]["total_budget"]
-    before = (spent["timed_frames"], spent["untimed_frames"])
+    store, log = run.store, run.log
+    budget = store.results.timing_plan.total_budget
 
     def retime(cases, left, n):
         return _retime(run, cases, left, n)
-    decided = racing.race(store.doc, store.rows, retime, racing.Race(budget, _gpu_note(run.gl.renderer)),
-                          save=store.save, log=log)
-    race = decided["race"]
-    spent["timed_frames"], spent["untimed_frames"] = before[0] + race["timed_s"], before[1] + race["untimed_s"]
-    first, final = decided["first_pass"], decided["final"]
-    log(f"decisions: the first pass ({first['timed_s']:.0f} s) left {first['tied']} of "
-        f"{first['decided'] + first['tied']} comparison(s) open; racing ({race['steps']} step(s), "
-        f"{race['timed_s']:.0f} s) ends with {final['tied']} of {final['decided'] + final['tied']} open "
-        f"({decided['stopped']})")
+    rows, decided = racing.race(store.results, retime, racing.Race(budget, _gpu_note(run.gl.renderer)),
+                                save=store.update_rows, log=log)
+    store.update_rows(rows)
+    store.set_decisions(decided)
+    race = decided.race
+    store.spend("timed_frames", race.timed_s)
+    store.spend("untimed_frames", race.untimed_s)
+    first, final = decided.first_pass, decided.final
+    log(f"decisions: the first pass ({first.timed_s:.0f} s) left {first.tied} of {first.total} comparison(s) "
+        f"open; racing ({race.steps} step(s), {race.timed_s:.0f} s) ends with {final.tied} of {final.total} open "
+        f"({decided.stopped})")
 
 
 def _retime(run: Run, cases: list, left: float, n: int) -> dict:
@@ -70,12 +71,11 @@ def _retime(run: Run, cases: list, left: float, n: int) -> dict:
                 gl, sweep.scene.with_resolution(*size), size, by_sampling[c.sampling]))
             mesh = _held(stack, held, "mesh", (size, c.sampling, c.lod),
                          lambda: renderer.upload(levels[c.lod].model, sweep.bounds))
-            frames = [timed_frame(renderer, renderer.prepare(mesh, m, c.view), gpu_time) for m in MODES]
+            frames = case_frames(renderer, mesh, c.view, calibration, gpu_time)
             v, f = rows[key].timing, frag[key].timing
             like = (v.batch, (v.lead_in, f.lead_in, True if v.calibration_lead_in is None else v.calibration_lead_in))
             race_plan = replace(config.plan, min_rounds=1, max_rounds=n, budget=budget)
-            out[key] = measure_interleaved(frames + [calibration.frame], race_plan, clock=config.clock, target=None,
-                                           like=like)
+            out[key] = measure_interleaved(frames, race_plan, clock=config.clock, target=None, like=like)
     return out
 
 

@@ -8,7 +8,8 @@ from dataclasses import replace
 import numpy as np
 
 from meshes import limits
-from reports.schema import render_name
+from reports.results import ReferenceEntry
+from reports.schema import clean, render_name
 from shading import Renderer, effects_for
 from shading.renderer import apply_overrides
 from shading.sampling import SINGLE
@@ -25,7 +26,7 @@ def _supersampled(run, size, factor: int, specular_only=None, regions=None) -> d
     second with `specular_only` effects; the third, with `regions` ({name: part indices}), the pixels at least
     half of whose samples show one of the region's parts (their time added to the run's wall_seconds)."""
     w, h = size
-    sweep, spent = run.sweep, run.spent
+    sweep, store = run.sweep, run.store
     model = sweep.finest.model
     renderer = Renderer(run.gl, sweep.scene.with_resolution(w * factor, h * factor), (w * factor, h * factor),
                         SINGLE)
@@ -45,7 +46,7 @@ def _supersampled(run, size, factor: int, specular_only=None, regions=None) -> d
             member = np.zeros(len(model.parts) + 1, dtype=np.uint8)
             member[np.asarray(parts, dtype=np.int64) + 1] = 1
             out[name] = metrics.downsample(member[ids][..., None], factor)[..., 0] >= 0.5
-        spent["regions"] = spent.get("regions", 0.0) + time.perf_counter() - start
+        store.spend("regions", time.perf_counter() - start)
         return out
     try:
         return {v: (picture(v), picture(v, specular_only) if specular_only else None, masks(v))
@@ -63,7 +64,7 @@ def _references(run, size) -> dict:
     scene, views, store = run.sweep.scene, run.sweep.views, run.store
     fx = effects_for(scene, [apply_overrides(p.material, scene) for p in run.sweep.finest.model.parts])
     specular_only = replace(fx, ambient=False, diffuse=False) if fx.specular else None
-    regions = {name: r["parts"] for name, r in (store.doc.get("regions") or {}).items()}
+    regions = {r.name: r.parts for r in store.results.regions}
     pictures = _supersampled(run, size, run.config.reference_factor, specular_only, regions)
     references = {}
     background = np.round(np.asarray(scene.background, dtype=np.float64) * 255) / 255
@@ -81,9 +82,9 @@ def _references(run, size) -> dict:
             save_png(store.folder / "renders" / render_name(kind, view=v, size=(w, h), region=region),
                      np.repeat(mask[..., None], 3, axis=2).astype(float))
     checks = _check_against_denser(run, size, references)
-    entries = [e for e in store.doc.get("references", []) if (e["width"], e["height"]) != size]
-    entries += [{"width": w, "height": h, "view": v, **references[v].highlights.info(), **checks[v]} for v in views]
-    store.doc["references"] = entries
+    store.set_references(size, [ReferenceEntry.read(clean({"width": w, "height": h, "view": v,
+                                                           **references[v].highlights.info(), **checks[v]}))
+                                 for v in views])
     return references
 
 

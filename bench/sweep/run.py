@@ -6,10 +6,10 @@ import time
 from collections import namedtuple
 from contextlib import contextmanager
 from dataclasses import replace
-from datetime import datetime, timezone
 from pathlib import Path
 
 from reports.html import write_answer
+from reports.results import WallSeconds
 from reports.schema import KEY
 from shading import MODES, GLContext, Renderer
 from shading import calibration as calibration_draw
@@ -46,8 +46,8 @@ def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
     sweep = prepare(config, gl)
     store = ResultsStore(config.out, sweep.header, resume=config.resume, force=config.force, lock=lock)
     try:
-        with CaseWork(sweep.header["case_work"]["beside_timing"]) as work:
-            todo = [Planned(*k) for k in map(tuple, sweep.header["planned"]) if k not in store.done]
+        with CaseWork(sweep.header.case_work.beside_timing) as work:
+            todo = [Planned(*k) for k in sweep.header.planned if k not in store.done]
             if config.resume:
                 log(f"resume: {len(store.rows)} rows kept, {len(todo) // 2} case(s) to run")
             run = Run(gl, config, sweep, store, work, Progress(len(todo) // 2, "sweep"), log)
@@ -56,7 +56,7 @@ def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
                     _run_size(run, size, todo)
         _race(run)
         if config.ablate:
-            store.doc["ablation"] = _ablation(run)
+            store.set_ablation(_ablation(run))
         _finish(run, started)
     finally:
         store.close()
@@ -73,7 +73,7 @@ def _pending(todo: list[Planned], **match) -> list[Planned]:
 
 
 def _run_size(run: Run, size: tuple[int, int], todo: list[Planned]) -> None:
-    with _spending(run.spent, "references"):
+    with _spending(run.store, "references"):
         references = _references(run, size)
     with calibration_draw.Calibration(run.gl, size) as calibration:
         context = SizeContext(size, references, calibration)
@@ -114,16 +114,16 @@ def _run_sampling(run: Run, context: SizeContext, sampling, todo: list[Planned])
 def _save_done(run: Run, queue: list[PendingCase], *, block: bool, after_error: bool = False) -> None:
     """Save, in order, the cases at the head of the queue whose work is done (block: wait for all of them).
     After an error only what is already done is kept; a failed job is not raised again."""
-    spent = run.spent
+    store = run.store
     while queue and (block or queue[0].future.done()):
         future = queue[0].future
         if after_error and (future.cancelled() or future.exception() is not None):
             return
         start = time.perf_counter()
         accuracy, seconds = future.result()
-        spent["metrics_waited"] += time.perf_counter() - start
+        store.spend("metrics_waited", time.perf_counter() - start)
         for key in ("metrics", "regions", "pictures"):
-            spent[key] += seconds[key]
+            store.spend(key, seconds[key])
         vertex, fragment = rows = queue.pop(0).rows(accuracy)
         run.store.add(rows)
         run.progress.step(f"{vertex.lod} {vertex.sampling} view {vertex.view} {vertex.width}x{vertex.height}: "
@@ -132,38 +132,36 @@ def _save_done(run: Run, queue: list[PendingCase], *, block: bool, after_error: 
 
 
 def _finish(run: Run, started: float) -> None:
-    store, config, log, spent = run.store, run.config, run.log, run.spent
-    spent["total"] = time.perf_counter() - started
-    if spent["timed_frames"] > 0:
-        log(wall_line(spent, store.doc["case_work"]["beside_timing"]))
+    store, config, log = run.store, run.config, run.log
+    store.set_spent("total", time.perf_counter() - started)
+    if store.wall.timed_frames > 0:
+        log(wall_line(store.wall, store.results.case_work.beside_timing))
         short = [r for r in store.rows if r.mode == "fragment" and not r.timing.precision <= r.timing.precision_target]
         if short:
             log(f"{len(short)} case(s) did not reach the +-{100 * config.plan.precision:g}% precision asked for "
                 f"within their {config.plan.budget:g} s budget (the report lists them)")
-    store.doc["cost_model"] = costmodel.fit_rows([r.as_columns() for r in store.rows], MODES)
-    store.doc["finished"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
-    store.save()
-    write_answer(store.folder, store.document())
+    store.set_cost_model(costmodel.fit_rows(store.rows, MODES))
+    store.finish()
+    write_answer(store.folder, store.results)
 
 
-def wall_line(spent: dict, beside: bool) -> str:
+def wall_line(spent: WallSeconds, beside: bool) -> str:
     """Where a run's wall time went, in one line (results.json wall_seconds)."""
-    parts = ", ".join(f"{k.replace('_', ' ')} {spent.get(k, 0.0):.1f} s" for k in
+    parts = ", ".join(f"{k.replace('_', ' ')} {getattr(spent, k):.1f} s" for k in
                       ("untimed_frames", "references", "ladder"))
-    work = (f"metrics and pictures {spent['metrics'] + spent['pictures']:.1f} s beside the timing (waited for "
-            f"{spent['metrics_waited']:.1f} s)" if beside else
-            f"metrics {spent['metrics']:.1f} s, pictures {spent['pictures']:.1f} s")
-    return (f"wall time {spent['total']:.0f} s, {spent['total'] / spent['timed_frames']:.2f}x the "
-            f"{spent['timed_frames']:.0f} s of timed frames; besides those: {parts}, {work} (regions, within "
-            f"references and metrics, {spent.get('regions', 0.0):.1f} s)")
+    work = (f"metrics and pictures {spent.metrics + spent.pictures:.1f} s beside the timing (waited for "
+            f"{spent.metrics_waited:.1f} s)" if beside else
+            f"metrics {spent.metrics:.1f} s, pictures {spent.pictures:.1f} s")
+    return (f"wall time {spent.total:.0f} s, {spent.ratio:.2f}x the {spent.timed_frames:.0f} s of timed frames; "
+            f"besides those: {parts}, {work} (regions, within references and metrics, {spent.regions:.1f} s)")
 
 
 @contextmanager
-def _spending(spent: dict, what: str):
-    """Add the wall time of the block to spent[what] (results.json wall_seconds)."""
+def _spending(store: ResultsStore, what: str):
+    """Add the wall time of the block to the run's wall_seconds[what] (ResultsStore.spend)."""
     start = time.perf_counter()
     try:
         yield
     finally:
-        spent[what] = spent.get(what, 0.0) + time.perf_counter() - start
+        store.spend(what, time.perf_counter() - start)
 

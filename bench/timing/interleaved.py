@@ -19,15 +19,17 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from reports import decisions
+
 from .stats import median_ci
 
 #: A frame: draws, waits for the GPU, and returns its GPU time in ns (or None where there are no timer queries).
 Frame = Callable[[], "int | None"]
 #: How a case's timing stopped.
 STOPS = ("precision", "budget", "max_rounds")
-#: The fewest rounds whose median has a 95% interval (stats.median_ci: 6 values give 96.9%); the gate refuses
-#: runs with fewer.
-MIN_ROUNDS = 6
+#: The fewest rounds whose median has a 95% interval (stats.median_ci: 6 values give 96.9%): reports.decisions'
+#: one definition; the gate refuses runs with fewer, and the answer decides nothing from them.
+MIN_ROUNDS = decisions.MIN_ROUNDS
 
 
 @dataclass(frozen=True)

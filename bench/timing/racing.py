@@ -9,6 +9,8 @@ from dataclasses import dataclass
 from typing import Callable
 
 from reports import analysis, decisions
+from reports.answer import Counts
+from reports.results import Decisions, Phase, RacedCase, RaceRecord, Results, Tally
 from reports.rows import CaseRow
 from reports.schema import CASE
 
@@ -46,27 +48,27 @@ def timed_seconds(rows: list[CaseRow]) -> float:
     return total / 1e3
 
 
-def _tally(doc: dict, rows: list[CaseRow], looks: int) -> dict:
-    """The answer's decisions at this look (reports.decisions.look_alpha)."""
-    doc["decisions"] = {**(doc.get("decisions") or {}), "looks": looks}
-    summary = analysis.answer({**doc, "rows": [r.as_record() for r in rows]})["decisions"]
-    return {"decided": summary["decided"], "tied": summary["tied"],
-            "open_cases": [tuple(c) for c in summary["open_cases"]]}
+def _tally(results: Results, rows: list[CaseRow], looks: int) -> Counts:
+    """The typed answer's decisions at this look (reports.decisions.look_alpha), over these rows: how many are
+    decided and tied, and the cases the open ones rest on."""
+    found = analysis.answer(results.with_rows(rows), looks=looks)
+    return found.decisions or Counts(0, 0, ())
 
 
-def race(doc: dict, rows: list[CaseRow], retime: Retime, plan: Race, *, save: Callable[[], None] = lambda: None,
-         log: Callable[[str], None] = lambda message: None) -> dict:
-    """Give the open cases of `rows` (the typed rows of the results document `doc`, its header and what the run
-    added; the list is updated in place, each raced case's rows replaced) more rounds until the answer decides
-    every comparison or the budget is spent. Records and returns doc["decisions"]: the decided
-    and tied comparisons after the first pass and at the end, the timed seconds of each phase, the steps, how
-    many rounds each raced case got, and why the race stopped."""
+def race(results: Results, retime: Retime, plan: Race, *, save: Callable[[list], None] = lambda rows: None,
+         log: Callable[[str], None] = lambda message: None) -> tuple[list[CaseRow], Decisions]:
+    """Give the open cases of the run's rows (`results`: its document after the first pass) more rounds until
+    the answer decides every comparison or the budget is spent; `save(rows)` is called after each step with the
+    rows as they stand (each raced case's rows replaced by its pooled ones). Returns the rows and what was
+    decided: the decided and tied comparisons after the first pass and at the end, the timed seconds of each
+    phase, the steps, how many rounds each raced case got, and why the race stopped."""
+    rows = list(results.rows)
     first_s = timed_seconds(rows)
-    tally = first = _tally(doc, rows, 0)
+    tally = first = _tally(results, rows, 0)
     raced: dict = {}
     steps, race_s, untimed_s, offset = 0, 0.0, 0.0, 0
-    while tally["open_cases"] and first_s + race_s < plan.total_budget:
-        cases = tally["open_cases"]
+    while tally.open_cases and first_s + race_s < plan.total_budget:
+        cases = list(tally.open_cases)
         cases = cases[offset % len(cases):] + cases[:offset % len(cases)]  # who goes first turns each step
         timings = retime(cases, plan.total_budget - first_s - race_s, RACE_ROUNDS * 2 ** steps)
         if not timings:
@@ -77,19 +79,19 @@ def race(doc: dict, rows: list[CaseRow], retime: Retime, plan: Race, *, save: Ca
             race_s += timing.timed_s
             untimed_s += timing.untimed_s
         steps, offset = steps + 1, offset + len(timings)
-        save()
-        tally = _tally(doc, rows, steps)
-        log(f"race step {steps}: {len(timings)} case(s) timed again, {tally['tied']} comparison(s) still open, "
+        save(rows)
+        tally = _tally(results, rows, steps)
+        log(f"race step {steps}: {len(timings)} case(s) timed again, {tally.tied} comparison(s) still open, "
             f"{first_s + race_s:.0f} s of the {plan.total_budget:g} s timing budget spent")
-    stopped = ("every comparison decided" if not tally["open_cases"] else
+    stopped = ("every comparison decided" if not tally.open_cases else
                "timing budget spent" if first_s + race_s >= plan.total_budget else "nothing left to time")
-    doc["decisions"] = {
-        "looks": steps, "alpha": decisions.look_alpha(steps), "first_pass": {"decided": first["decided"], "tied": first["tied"], "timed_s": first_s},
-        "race": {"steps": steps, "timed_s": race_s, "untimed_s": untimed_s, "first_step_rounds": RACE_ROUNDS,
-                 "cases": [{**dict(zip(CASE, key)), "rounds": n} for key, n in raced.items()]},
-        "final": {"decided": tally["decided"], "tied": tally["tied"]},
-        "total_budget": plan.total_budget, "stopped": stopped}
-    return doc["decisions"]
+    decided = Decisions(
+        looks=steps, alpha=decisions.look_alpha(steps),
+        first_pass=Phase(decided=first.decided, tied=first.tied, timed_s=first_s),
+        race=RaceRecord(steps=steps, timed_s=race_s, untimed_s=untimed_s, first_step_rounds=RACE_ROUNDS,
+                        cases=tuple(RacedCase(**dict(zip(CASE, key)), rounds=n) for key, n in raced.items())),
+        final=Tally(decided=tally.decided, tied=tally.tied), total_budget=plan.total_budget, stopped=stopped)
+    return rows, decided
 
 
 def _pool(rows: list[CaseRow], key: tuple, timing: Interleaved, gpu_note: str) -> None:

@@ -6,12 +6,13 @@ ordinary test run (the benchmark fixture disabled).
 import math
 import os
 
-from bench.studies import StudyCase, abab_against_sweep, text
+from bench.studies import abab_against_sweep, text
+from bench.sweep import CaseSpec
 
 
 def test_abab_against_sweep(benchmark, ctx_gl, capsys):
     seconds = float(os.environ.get("SHADEBENCH_STUDY_SECONDS", 1.0 if benchmark.disabled else 10.0))
-    result = benchmark.pedantic(abab_against_sweep, args=(StudyCase("builtin:car"),),
+    result = benchmark.pedantic(abab_against_sweep, args=(CaseSpec("builtin:car"),),
                                 kwargs={"seconds": seconds, "gl": ctx_gl},
                                 rounds=1, iterations=1)
     line = (f"builtin:car {result['lod']} {result['width']}x{result['height']}, {seconds:g} s each way: half-width a "
