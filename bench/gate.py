@@ -209,7 +209,7 @@ def time_check(case, metric, baseline: tuple, current: tuple, tolerance) -> Chec
     `baseline` and `current` are each (the row's value, its per-round samples)."""
     (baseline_value, baseline_samples), (current_value, current_samples) = baseline, current
     r = ratio_of_medians([] if current_samples is None else current_samples,
-                         [] if baseline_samples is None else baseline_samples)
+                         [] if baseline_samples is None else baseline_samples, name=f"{case} {metric}")
     if not math.isfinite(r["ratio"]):
         return Check(case, metric, "time", _number(baseline_value), _number(current_value), "no samples",
                      "missing")

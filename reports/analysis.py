@@ -9,7 +9,6 @@ quantities, Holm over each target's comparisons), or the cause that bounds the b
 from __future__ import annotations
 
 import math
-import zlib
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -32,7 +31,6 @@ TARGETS = (0.90, 0.95, 0.98, 0.99)
 #: Per-vertex matches per-fragment's accuracy when it comes within this much highlight SSIM of it.
 MATCH_TOLERANCE = 0.005
 REGION_SSIMS = ("ssim_highlight_ref", "ssim_highlight_shading")
-_BOOTSTRAP, _SEED = 2000, 20041
 
 
 def table(results: Results) -> pd.DataFrame:
@@ -59,10 +57,9 @@ def frame_time(samples_per_view: list, key: str) -> tuple[float, float, float]:
     if not views or any(x.size == 0 for x in views):
         return math.nan, math.nan, math.nan
     estimate = float(np.mean([np.median(x) for x in views]))
-    rng = np.random.default_rng([_SEED, zlib.crc32(key.encode())])
-    total = sum(np.median(x[rng.integers(0, x.size, size=(_BOOTSTRAP, x.size))], axis=1) for x in views)
-    low, high = np.quantile(total / len(views), [0.025, 0.975])
-    return (estimate, *decisions.hull(estimate, float(low), float(high)))
+    rng = decisions.generator(key)
+    total = sum(decisions.resampled_medians(x, rng) for x in views)
+    return (estimate, *decisions.percentile_interval(estimate, total / len(views)))
 
 
 def _mean(values) -> float:

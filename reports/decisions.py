@@ -27,9 +27,11 @@ __all__ = ["ALPHA", "Timed", "compare", "decide", "geometric_cost", "hull", "loo
 #: The family-wise error rate of one target's comparisons (and of the seed question's one comparison), over
 #: every look the racing takes (look_alpha).
 ALPHA = 0.05
-#: Bootstrap draws of a comparison; seeded by the two configurations' names, so a report is reproducible.
+#: Draws and seed of every bootstrap shadebench makes (a comparison here, a configuration's frame time for
+#: display, the gate's new over old): one generator (generator), seeded by the name of what is resampled, so that a
+#: report or a verdict is reproducible, and one resampling of medians (resampled_medians).
 DRAWS = 4000
-_SEED = 20041
+SEED = 20041
 #: The fewest rounds whose median has a 95% interval (the sign-test interval of 6 values covers 96.9%; of 5,
 #: 93.8%): a comparison with fewer rounds at a view decides nothing (bench.timing refuses to plan fewer).
 MIN_ROUNDS = 6
@@ -64,6 +66,23 @@ def hull(estimate: float, low: float, high: float) -> tuple[float, float]:
     return min(low, estimate), max(high, estimate)
 
 
+def generator(name: str) -> np.random.Generator:
+    """The bootstrap's random generator for the thing called `name` (its own stream, the same every time)."""
+    return np.random.default_rng([SEED, zlib.crc32(name.encode())])
+
+
+def resampled_medians(x: np.ndarray, rng: np.random.Generator, draws: int = DRAWS) -> np.ndarray:
+    """(draws,) medians of `x` (n,) resampled with replacement: the one bootstrap of a median."""
+    return np.median(x[rng.integers(0, x.size, size=(draws, x.size))], axis=1)
+
+
+def percentile_interval(estimate: float, draws: np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """The percentile interval of bootstrap draws at `level`, widened to hold the estimate (hull)."""
+    tail = (1.0 - level) / 2.0
+    low, high = np.quantile(draws, [tail, 1.0 - tail])
+    return hull(estimate, float(low), float(high))
+
+
 def geometric_cost(t: Timed) -> float:
     """The drift-free cost of a configuration: the geometric mean over views of the median frame over the
     calibration draw (nan where a view has no positive sample). Ranks configurations; ratios of two are the
@@ -82,19 +101,17 @@ def _per_view(a: np.ndarray, b: np.ndarray, paired: bool, rng, draws: int) -> tu
     """log of the per-view statistic of b against a, and its bootstrap draws."""
     if paired:
         r = np.log(b / a)
-        idx = rng.integers(0, r.size, size=(draws, r.size))
-        return float(np.median(r)), np.median(r[idx], axis=1)
+        return float(np.median(r)), resampled_medians(r, rng, draws)
     la, lb = np.log(a), np.log(b)
-    da = np.median(la[rng.integers(0, la.size, size=(draws, la.size))], axis=1)
-    db = np.median(lb[rng.integers(0, lb.size, size=(draws, lb.size))], axis=1)
+    da = resampled_medians(la, rng, draws)
+    db = resampled_medians(lb, rng, draws)
     return float(np.median(lb) - np.median(la)), db - da
 
 
 def compare(a: Timed, b: Timed, *, draws: int = DRAWS) -> dict:
     """b's time over a's: {"ratio", "log_draws" ((draws,) bootstrap of the log ratio), "paired" (views where the
     two share a case), "views"}; ratio nan (and no draws) where they share no view with samples."""
-    seed = [_SEED, zlib.crc32(f"{a.name}|{b.name}".encode())]
-    rng = np.random.default_rng(seed)
+    rng = generator(f"{a.name}|{b.name}")
     est, total, paired, views = 0.0, np.zeros(draws), 0, 0
     for v in a.views:
         if v not in b.views:

@@ -25,6 +25,7 @@ def pytest_configure(config):
         config.option.benchmark_disable = True
     from tests import quick
     quick.FULL = runs_slow_tests(config)
+    quick.load_profile(quick.FULL)
 
 
 def runs_slow_tests(config) -> bool:

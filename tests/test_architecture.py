@@ -470,3 +470,13 @@ def test_the_design_lists_the_modules_beside_the_subpackages_of_bench():
     actual = {p.stem for p in (REPO / "bench").glob("*.py") if p.stem != "__init__"}
     assert listed - {"bench"} == actual, f"listed but absent: {sorted(listed - {'bench'} - actual)}; " \
                                          f"present but not listed: {sorted(actual - listed)}"
+
+
+def test_the_quick_run_draws_the_same_examples_everywhere():
+    """The quick command's property tests are derandomised (tests/quick.py): the same examples on every machine;
+    the full run (CI's) explores."""
+    from hypothesis import settings
+
+    from tests import quick
+    assert settings().derandomize is (not quick.FULL)
+    assert (settings().database is None) is (not quick.FULL)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
@@ -183,20 +183,27 @@ VALUES = st.one_of(
     st.dictionaries(st.text(max_size=4), st.one_of(st.none(), st.integers(), st.text(max_size=4)), max_size=3))
 
 
-@st.composite
-def mutations(draw, doc):
-    """(path, operation, value): replace a value (types), negate a number (signs), delete a field (missing), or
-    add a field (extra), anywhere in the document; rows are mutated most, as they hold most of the fields."""
-    rows = [p for p in _paths(doc) if p[0] == "rows"]
-    others = [p for p in _paths(doc) if p[0] != "rows"]
-    path = draw(st.sampled_from(rows) if draw(st.integers(0, 3)) else st.sampled_from(others))
-    operation = draw(st.sampled_from(["replace", "replace", "negate", "delete", "extra"]))
-    name = draw(st.one_of(st.sampled_from(list(ROW_FIELDS) + ["regions", "extra"]), st.text(max_size=6)))
-    return path, operation, draw(VALUES), name
+#: (where, operation, value, name): `where` picks a place in the document (rows, 3 of 4 times, or the rest, and
+#: which place: resolved against the document by `place`, so an @example can also name a path outright); replace a
+#: value (types), negate a number (signs), delete a field (missing), or add a field `name` (extra).
+MUTATIONS = st.tuples(st.tuples(st.booleans() | st.just(True), st.integers(0, 10 ** 6)),
+                      st.sampled_from(["replace", "replace", "negate", "delete", "extra"]), VALUES,
+                      st.one_of(st.sampled_from(list(ROW_FIELDS) + ["regions", "extra"]), st.text(max_size=6)))
+
+
+def place(doc, where) -> tuple:
+    """The path a mutation's `where` names in `doc`: a path itself (a tuple whose first step is a key), or (rows?,
+    index) into the document's places (lists: their first 3 items)."""
+    if where and isinstance(where[0], str):
+        return tuple(where)
+    in_rows, index = where
+    paths = [p for p in _paths(doc) if (p[0] == "rows") == in_rows]
+    return paths[index % len(paths)]
 
 
 def apply(doc, mutation):
-    path, operation, value, name = mutation
+    where, operation, value, name = mutation
+    path = place(doc, where)
     parent = doc
     for step in path[:-1]:
         parent = parent[step]
@@ -253,19 +260,24 @@ _SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 # accepted mutation (about a third) takes some 0.1 s, a refused one milliseconds; 20-30 s in all on 2 cores (CI's
 # full run; the quick command tries 30: tests/quick.py).
 @settings(max_examples=examples(300), **_SETTINGS)
-@given(data=st.data())
-def test_a_mutated_results_file_gives_a_report_a_verdict_or_one_line(mutable, data):
+@given(mutation=MUTATIONS)
+# A failure the search found (a newcomer's first pytest drew it): a mode's cost model null, which report's cost
+# model table read as a mapping (TypeError, "this is a bug").
+@example(mutation=(("cost_model", "vertex"), "replace", None, ""))
+@example(mutation=(("cost_model", "fragment", "1"), "replace", "fit", ""))
+def test_a_mutated_results_file_gives_a_report_a_verdict_or_one_line(mutable, mutation):
     from unittest import mock
     with mock.patch("reports.html._charts", return_value=[]):
-        check_report_and_gate(mutable, data.draw(mutations(mutable[0])))
+        check_report_and_gate(mutable, mutation)
 
 
 # 60 examples of the whole report, its plots included (about 0.9 s each accepted): 15-30 s on 2 cores (CI's full
 # run; the quick command tries 10). More would pass the ~60 s this file may take.
 @settings(max_examples=examples(60), **_SETTINGS)
-@given(data=st.data())
-def test_a_mutated_results_file_gives_a_report_with_its_plots_or_one_line(mutable, data):
-    check_report_and_gate(mutable, data.draw(mutations(mutable[0])))
+@given(mutation=MUTATIONS)
+@example(mutation=(("cost_model", "vertex"), "replace", None, ""))
+def test_a_mutated_results_file_gives_a_report_with_its_plots_or_one_line(mutable, mutation):
+    check_report_and_gate(mutable, mutation)
 
 
 def test_the_unmutated_run_reports_and_passes_its_own_gate(mutable):
@@ -273,6 +285,79 @@ def test_the_unmutated_run_reports_and_passes_its_own_gate(mutable):
     (gate_dir / "results.json").write_text(json.dumps(valid))
     code, err = cli(["gate", "--baseline", baseline, "--current", gate_dir])
     assert code == 0, err
+
+
+# The same of answer.json, which compare and the suite read back (reports.answer.read_answer) ------------------
+OTHER_KINDS = (None, 1, -1.5, "x", [], {}, True)
+
+
+def answer_mutations(doc) -> list[tuple]:
+    """Every part of an answer.json (objects and lists to depth 5, a list's first 3 items) set to null, removed,
+    or given each other kind of value: (path, "delete" or the new value)."""
+    out = []
+    for path in _paths(doc):
+        if path[-1] == "results_sha256":
+            continue  # another digest is another results file's answer: worked out again, not read
+        out += [(path, "delete")] + [(path, value) for value in OTHER_KINDS]
+    return out
+
+
+def mutated_answer(doc, mutation):
+    path, change = mutation
+    doc = copy.deepcopy(doc)
+    parent = doc
+    for step in path[:-1]:
+        parent = parent[step]
+    if change == "delete":
+        del parent[path[-1]]
+    else:
+        parent[path[-1]] = change
+    return doc
+
+
+@pytest.fixture(scope="module")
+def answered(run, tmp_path_factory):
+    """A copy of the run (its answer.json written by the run) and its answer as the file holds it."""
+    out, baseline = run
+    folder = tmp_path_factory.mktemp("answered") / "run"
+    shutil.copytree(out, folder)
+    return folder, json.loads((folder / "answer.json").read_text()), baseline
+
+
+def test_every_mutation_of_answer_json_is_read_back_or_refused_in_one_line(answered):
+    """Every part of answer.json set to null, removed or of another kind: read_answer gives an Answer or one
+    ResultsError naming answer.json, never another exception (systematically, every place: some 900 reads)."""
+    from reports import analysis
+    from reports.answer import Answer, read_answer
+    from reports.results import read_results
+    folder, valid, _ = answered
+    results = read_results(folder)
+    assert read_answer(folder, results, analysis.answer) == Answer.read(valid)  # read back, not worked out
+    refused = 0
+    mutations = answer_mutations(valid)
+    assert len(mutations) > 800
+    for mutation in mutations:
+        (folder / "answer.json").write_text(json.dumps(mutated_answer(valid, mutation)))
+        try:
+            assert isinstance(read_answer(folder, results, analysis.answer), Answer)
+        except ResultsError as e:
+            assert str(e).startswith(f"{folder / 'answer.json'}: ") and "\n" not in str(e), e
+            refused += 1
+    assert refused > len(mutations) // 2  # most of them are damage, and refused as such
+    (folder / "answer.json").write_text(json.dumps(valid))
+
+
+@settings(max_examples=examples(40), **_SETTINGS)
+@given(index=st.integers(0, 10 ** 6))
+def test_a_mutated_answer_json_gives_a_compare_page_or_one_line(answered, index):
+    folder, valid, baseline = answered
+    mutations = answer_mutations(valid)
+    (folder / "answer.json").write_text(json.dumps(mutated_answer(valid, mutations[index % len(mutations)])))
+    try:
+        code, err = cli(["compare", baseline, folder, "--out", folder.parent / "compare.html"])
+        _no_traceback(code, err, (0, 1, 2))
+    finally:
+        (folder / "answer.json").write_text(json.dumps(valid))
 
 
 # Region names: distinct files by construction -------------------------------------------------------------

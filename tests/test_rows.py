@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -144,3 +145,26 @@ def test_report_and_gate_refuse_another_schema_in_one_line(tmp_path, capsys, ver
         assert main(argv) == 2
         err = capsys.readouterr().err.strip()
         assert "\n" not in err and f"schema version {version}, this shadebench reads 5" in err, err
+
+
+# The upgrade chain, on stored files of each version (tests/data: written by shadebench at the commit each names
+# in environment.git_commit: results-v4.json by the last commit of schema 4, results-v5.json by c2cd065; a tiny
+# sweep of builtin:sphere:8, levels 25% and original, 48x32, one sample) -----------------------------------------
+DATA = Path(__file__).parent / "data"
+
+
+@pytest.mark.parametrize("version", [4, 5])
+def test_a_stored_file_of_each_version_is_read_reported_and_gated(tmp_path, version):
+    from bench.cli import main
+    from reports.results import read_results
+    assert set(schema.UPGRADES) | {schema.SCHEMA_VERSION} == {4, 5}  # a new version adds its stored file here
+    folder = tmp_path / "run"
+    folder.mkdir()
+    (folder / "results.json").write_bytes((DATA / f"results-v{version}.json").read_bytes())
+    results = read_results(folder)
+    assert results.schema_version == schema.SCHEMA_VERSION == 5 and len(results.rows) == 12
+    assert results.upgraded_from == (4 if version == 4 else None)
+    assert all(r.timing.rounds_raced == 0 for r in results.rows) if version == 4 else results.decisions is not None
+    assert main(["report", str(folder)]) == 0 and (folder / "report.html").stat().st_size > 0
+    assert main(["baseline", "--from", str(folder), "--out", str(tmp_path / "b.json")]) == 0
+    assert main(["gate", "--baseline", str(tmp_path / "b.json"), "--current", str(folder)]) == 0

@@ -5,11 +5,7 @@ import math
 
 import numpy as np
 
-from reports.decisions import hull
-
-#: Bootstrap resamples; the generator is seeded so that the same samples give the same interval.
-BOOTSTRAP = 2000
-SEED = 20041
+from reports.decisions import generator, percentile_interval, resampled_medians
 
 
 def median_ci(samples, level: float = 0.95) -> tuple[float, float]:
@@ -51,19 +47,18 @@ def ratio_summary(ratios) -> dict:
     return dict(ratio=float(np.median(r)) if r.size else float("nan"), ci_low=low, ci_high=high, n=int(r.size))
 
 
-def ratio_of_medians(current, baseline, *, level: float = 0.95, resamples: int = BOOTSTRAP,
-                     seed: int = SEED) -> dict:
+def ratio_of_medians(current, baseline, *, name: str = "", level: float = 0.95) -> dict:
     """median(current) / median(baseline) with a percentile bootstrap interval (widened to hold the ratio), the
-    two sample sets resampled independently (they come from two runs). ratio, ci_low, ci_high are nan when either side is empty."""
+    two sample sets resampled independently (they come from two runs) by the one bootstrap
+    (reports.decisions.resampled_medians, its generator seeded by `name`). ratio, ci_low, ci_high are nan when
+    either side is empty."""
     c = np.asarray(current, dtype=np.float64)
     b = np.asarray(baseline, dtype=np.float64)
     if c.size == 0 or b.size == 0:
         nan = float("nan")
         return dict(ratio=nan, ci_low=nan, ci_high=nan)
-    rng = np.random.default_rng(seed)
-    draws = (np.median(c[rng.integers(0, c.size, size=(resamples, c.size))], axis=1)
-             / np.median(b[rng.integers(0, b.size, size=(resamples, b.size))], axis=1))
-    alpha = (1.0 - level) / 2.0
+    rng = generator(name)
+    draws = resampled_medians(c, rng) / resampled_medians(b, rng)
     ratio = float(np.median(c) / np.median(b))
-    low, high = hull(ratio, float(np.quantile(draws, alpha)), float(np.quantile(draws, 1.0 - alpha)))
+    low, high = percentile_interval(ratio, draws, level)
     return dict(ratio=ratio, ci_low=low, ci_high=high)
