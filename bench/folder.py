@@ -89,3 +89,37 @@ def aside_folder(folder: Path) -> Path:
         aside = folder / f"replaced-{stamp}-{n}"
     aside.mkdir()
     return aside
+
+
+#: What a results folder owns (a run's, a suite's): no command writes one of these except into its own folder
+#: (check_output). renders/ and what is inside it count as one.
+RUN_FILES = ("results.json", "results.csv", "regions.csv", "answer.json", "report.html", "summary.md", "gate.json",
+             "gate.md", "renders", LOCK, "suite.json")
+
+
+def holds_results(folder: Path) -> bool:
+    """Whether `folder` holds a run or a suite (its results.json, suite.json or lock is there)."""
+    return any((folder / name).exists() for name in ("results.json", "suite.json", LOCK))
+
+
+def check_output(path, inputs=(), *, own: Path | None = None) -> None:
+    """Refuse (BenchError) to write `path` where it is one of the command's `inputs` (files, or folders whose
+    files are inputs), or a file a results folder owns (RUN_FILES, anything under its renders/), unless that folder
+    is the command's `own` (gate writes gate.json into the run it gates). The one check every command that writes
+    a file makes before any work (bench.cli applies it)."""
+    target = Path(path).expanduser().absolute().resolve()
+    for given in inputs:
+        if given is None or str(given).startswith("builtin:"):
+            continue
+        source = Path(given).expanduser().absolute().resolve()
+        inside = source.is_dir() and target.parent == source and target.name in RUN_FILES
+        if target == source or inside:
+            raise BenchError(f"{path} is an input of this command ({given}); writing it would replace what is "
+                             "read: give another output path")
+    for folder in (target.parent, *target.parents):
+        if folder == own or not holds_results(folder):
+            continue
+        owned = target.parent == folder and target.name in RUN_FILES
+        if owned or (folder / "renders") in (target, *target.parents):
+            raise BenchError(f"{path} is a file of the results in {folder} (its {target.relative_to(folder)}); "
+                             "writing it would replace that run's data: give a path outside the run's own files")

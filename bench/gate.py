@@ -27,6 +27,21 @@ from reports.schema import GATE_FIELDS, KEY, clean
 
 DEFAULT_TIME_TOLERANCE = 0.10
 DEFAULT_SSIM_TOLERANCE = 0.002
+#: What a tolerance may be: (lowest, highest, in words). The time tolerance is a fraction of the baseline's time
+#: (1 would let a frame take twice as long); the SSIM one an absolute difference (1 would let anything through).
+TOLERANCES = {"time": (0.0, 1.0, "a fraction above 0 and below 1 such as 0.10"),
+              "ssim": (0.0, 1.0, "a number from 0 to below 1 such as 0.002")}
+
+
+def tolerance(kind: str, value) -> float:
+    """A gate tolerance checked (the one check, for the gate's and compare's options and for run_gate): a finite
+    number in TOLERANCES[kind]'s range, else a BenchError saying what it may be."""
+    low, high, words = TOLERANCES[kind]
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and \
+        (low < value if kind == "time" else low <= value) and value < high
+    if not ok:
+        raise BenchError(f"--{kind}-tolerance must be {words}, got {value!r}")
+    return float(value)
 #: Verdicts that fail the gate. "improved" and "ok" pass; improvements are listed so they are not hidden.
 FAILING = ("regressed", "changed", "missing")
 
@@ -313,10 +328,7 @@ class GateResult:
 def run_gate(baseline_path, current_dir, *, time_tolerance=DEFAULT_TIME_TOLERANCE,
              ssim_tolerance=DEFAULT_SSIM_TOLERANCE) -> GateResult:
     """Gate the run in `current_dir` against the baseline file; writes DIR/gate.json and DIR/gate.md."""
-    if not 0 < time_tolerance < 1:
-        raise BenchError(f"--time-tolerance must be a fraction between 0 and 1 such as 0.10, got {time_tolerance}")
-    if not 0 <= ssim_tolerance < 1:
-        raise BenchError(f"--ssim-tolerance must be between 0 and 1 such as 0.002, got {ssim_tolerance}")
+    time_tolerance, ssim_tolerance = tolerance("time", time_tolerance), tolerance("ssim", ssim_tolerance)
     baseline = read_baseline(baseline_path)
     check_rounds(baseline.rows, baseline_path)
     current_dir = Path(current_dir)

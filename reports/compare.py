@@ -176,12 +176,14 @@ def accuracy_changes(old: Side, new: Side, checks: list[dict], limit: int = 12) 
 
 @dataclass(frozen=True)
 class Verdicts:
-    """What the gate found (bench.gate.compare, as gate.json holds it): every check as a dict, the notes, and
-    the tolerances it was run with ({"time": 0.1, "ssim": 0.002})."""
+    """What the gate found (bench.gate.compare, as gate.json holds it): every check as a dict, the notes, the
+    tolerances it was run with ({"time": 0.1, "ssim": 0.002}) and its summary line ('gate FAIL: 6 missing, 90 ok
+    (96 checks)': the page heads with the gate's own verdict and counts)."""
 
     checks: list
     notes: list
     tolerances: dict
+    summary: str = ""
 
 
 def build_page(old: Side, new: Side, verdicts: Verdicts, out, *, across: str | None = None) -> Path:
@@ -194,6 +196,7 @@ def build_page(old: Side, new: Side, verdicts: Verdicts, out, *, across: str | N
     html = templates().get_template("compare.html.j2").render(
         old=old, new=new, table=table, counts=verdict_counts(table), answers=answers, notes=verdicts.notes,
         accuracy=accuracy_changes(old, new, checks), checks=checks, tolerances=verdicts.tolerances, across=across,
+        verdicts=verdicts,
         time_words=TIME_WORDS, model=new.results.model)
     out = Path(out)
     write_atomic(out, html.encode(errors="backslashreplace"))

@@ -189,8 +189,9 @@ def test_bad_current_folder_and_tolerance(baseline, tmp_path, capsys):
     (old / "results.json").write_text(json.dumps(doc))
     assert main(["gate", "--baseline", str(baseline), "--current", str(old)]) == 2
     assert "schema version 1" in capsys.readouterr().err
-    assert main(["gate", "--baseline", str(baseline), "--current", str(old), "--time-tolerance", "2"]) == 2
-    assert "--time-tolerance must be a fraction" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as refused:  # argparse's refusal: its usage line and one error line
+        main(["gate", "--baseline", str(baseline), "--current", str(old), "--time-tolerance", "2"])
+    assert refused.value.code == 2 and "--time-tolerance must be a fraction" in capsys.readouterr().err
 
 
 def test_baseline_refuses_unfinished_or_switched_runs(tmp_path, capsys):

@@ -47,7 +47,7 @@ def test_a_slower_fragment_is_slower_and_changed_accuracy_shows(tmp_path):
     worse = row("25%", "vertex", ssim_highlight_ref=0.8)
     new = results(tmp_path / "new", [row("original", "vertex"), slow, worse, row("25%")])
     out = tmp_path / "compare.html"
-    assert main(["compare", str(old), str(new), "--out", str(out)]) == 0
+    assert main(["compare", str(old), str(new), "--out", str(out)]) == 1  # the gate's verdict: fail
     verdicts = _verdicts(out)
     assert verdicts[("original 1 v0 64x32", "fragment")] == "slower"
     assert verdicts[("original 1 v0 64x32", "vertex")] == "same within noise"
@@ -140,7 +140,7 @@ def test_two_runs_of_the_same_code_are_the_same_within_noise(three_runs, tmp_pat
 def test_a_slowed_fragment_shader_is_slower_at_the_original_level(three_runs, tmp_path):
     first, _, slow = three_runs
     out = tmp_path / "slow.html"
-    assert main(["compare", str(first), str(slow), "--out", str(out)]) == 0
+    assert main(["compare", str(first), str(slow), "--out", str(out)]) == 1  # slower: the gate's fail
     verdicts = _verdicts(out)
     original = {case: v for (case, mode), v in verdicts.items() if case.startswith("original ") and mode == "fragment"}
     assert len(original) == 3 and set(original.values()) == {"slower"}, verdicts
@@ -152,7 +152,7 @@ def test_a_slowed_fragment_shader_is_slower_at_the_original_level(three_runs, tm
 def test_the_compare_page_in_chromium_shows_the_slower_verdict(three_runs, tmp_path):
     first, _, slow = three_runs
     out = tmp_path / "slow.html"
-    assert main(["compare", str(first), str(slow), "--out", str(out)]) == 0
+    assert main(["compare", str(first), str(slow), "--out", str(out)]) == 1
     found = browser.probe(out, """
       result = layout();
       result.slower = Array.prototype.filter.call(document.querySelectorAll('#cases tbody tr'), function (tr) {

@@ -140,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
 def _run(args) -> int:
     """The command, with every way it can end made one line and an exit code (see the module docstring)."""
     try:
+        _check_outputs(args)
         return args.func(args)
     except Terminated:
         sys.stderr.write(f"shadebench: interrupted (SIGTERM); finished work is kept{_then(args)}\n")
@@ -159,6 +160,20 @@ def _run(args) -> int:
             return EXIT_BUG
         sys.stderr.write(f"shadebench: error: {one_line(e)}\n")
         return EXIT_BAD_INPUT
+
+
+def _check_outputs(args) -> None:
+    """Before any work: no file the command writes (its `outputs`, a function of its arguments set with its
+    parser's defaults) is one of its `inputs` or a file of a run's results (bench.folder.check_output)."""
+    from ..folder import check_output
+    outputs = getattr(args, "outputs", None)
+    if outputs is None:
+        return
+    own = getattr(args, "own", lambda a: None)(args)
+    inputs = getattr(args, "inputs", lambda a: ())(args)
+    for path in outputs(args):
+        if path is not None:
+            check_output(path, inputs, own=own)
 
 
 def _then(args) -> str:

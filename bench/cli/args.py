@@ -143,21 +143,30 @@ def accuracy_targets(text: str) -> tuple[float, ...]:
     return tuple(sorted(set(values)))
 
 
-def fraction(name: str):
-    def parse(text: str) -> float:
-        try:
-            return float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} takes a number such as 0.10, got {text!r}") from None
-    return parse
-
-
 def tolerance_arguments(p: argparse.ArgumentParser) -> None:
     """The gate's tolerances (--time-tolerance, --ssim-tolerance), for `gate` and for `compare`, which words the
-    gate's verdicts."""
-    from ..gate import DEFAULT_SSIM_TOLERANCE, DEFAULT_TIME_TOLERANCE
-    p.add_argument("--time-tolerance", type=fraction("--time-tolerance"), default=DEFAULT_TIME_TOLERANCE,
-                   metavar="FRACTION", help=f"relative slow-down allowed beyond noise (default {DEFAULT_TIME_TOLERANCE})")
-    p.add_argument("--ssim-tolerance", type=fraction("--ssim-tolerance"), default=DEFAULT_SSIM_TOLERANCE,
-                   metavar="DELTA", help="absolute drop in SSIM (or rise in FLIP) allowed (default "
-                                         f"{DEFAULT_SSIM_TOLERANCE})")
+    gate's verdicts: one set of checks (bench.gate.tolerance: finite and in range, else argparse's one line)."""
+    from ..gate import DEFAULT_SSIM_TOLERANCE, DEFAULT_TIME_TOLERANCE, TOLERANCES, tolerance
+
+    def parser(kind: str):
+        def parse(text: str) -> float:
+            try:
+                return tolerance(kind, float(text) if _is_number(text) else text)
+            except ValueError as e:
+                raise argparse.ArgumentTypeError(str(e)) from None
+        parse.__name__ = f"{kind}-tolerance"
+        return parse
+    p.add_argument("--time-tolerance", type=parser("time"), default=DEFAULT_TIME_TOLERANCE, metavar="FRACTION",
+                   help=f"relative slow-down allowed beyond noise, {TOLERANCES['time'][2]} "
+                        f"(default {DEFAULT_TIME_TOLERANCE})")
+    p.add_argument("--ssim-tolerance", type=parser("ssim"), default=DEFAULT_SSIM_TOLERANCE, metavar="DELTA",
+                   help=f"absolute drop in SSIM (or rise in FLIP) allowed, {TOLERANCES['ssim'][2]} "
+                        f"(default {DEFAULT_SSIM_TOLERANCE})")
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True

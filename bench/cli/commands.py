@@ -71,6 +71,7 @@ def register(sub) -> None:
     p.add_argument("--scene", type=absolute, help="scene TOML file (default: built-in scene, see shading/scene.py)")
     _framing_argument(p)
     p.add_argument("--out", type=output_file("--out"), required=True, help="PNG file to write")
+    p.set_defaults(outputs=lambda a: [a.out], inputs=lambda a: [a.model, a.scene])
     p.set_defaults(func=cmd_render)
     register_run(sub)
     register_batches(sub)
@@ -271,6 +272,7 @@ def register_batches(sub) -> None:
     p.add_argument("--no-lead-in", action="store_true",
                    help="no untimed lead-in frame before each batch (to see what it fixes)")
     p.add_argument("--json", type=output_file("--json"), help="also write the result to this JSON file")
+    p.set_defaults(outputs=lambda a: [a.json], inputs=lambda a: [a.model, a.scene])
     p.set_defaults(func=cmd_batches)
 
 
@@ -305,12 +307,15 @@ def register_gate(sub) -> None:
     tolerance_arguments(p)
     p.add_argument("--html", action="store_true",
                    help="also write DIR/compare.html: the baseline and the run side by side (`shadebench compare`)")
-    p.set_defaults(func=cmd_gate)
+    p.set_defaults(func=cmd_gate, outputs=lambda a: [a.current / n for n in ("gate.json", "gate.md", "compare.html")],
+                   inputs=lambda a: [a.baseline], own=lambda a: a.current)
 
     p = sub.add_parser("baseline", help="write a baseline file from a finished run",
                        description="Keep what the gate needs of a finished run (the cases, accuracy metrics, "
                                    "per-round timing ratios, renderer string and scene) in one JSON file, to "
                                    "commit under bench/baselines/.")
     p.add_argument("--from", dest="source", type=absolute, required=True, metavar="DIR", help="results folder of a finished run")
-    p.add_argument("--out", type=output_file("--out"), required=True, metavar="FILE", help="baseline file to write, e.g. bench/baselines/NAME.json")
+    p.add_argument("--out", type=output_file("--out"), required=True, metavar="FILE",
+                   help="baseline file to write, e.g. bench/baselines/NAME.json")
+    p.set_defaults(outputs=lambda a: [a.out], inputs=lambda a: [a.source])
     p.set_defaults(func=cmd_baseline)
