@@ -46,6 +46,7 @@ class Job:
     reference: Reference | None = None
     finest: np.ndarray | None = None        # uint8
     parallel_flip: bool = True
+    flip: bool = True                       # False: FLIP is measured later, where it is used (sweep.flip)
 
 
 # What the helper process (or this one) keeps between jobs.
@@ -68,8 +69,9 @@ def work(job: Job) -> tuple[dict, dict]:
     reference = _REFERENCES[job.view_key]
     images = {mode: image.astype(np.float64) / 255.0 for mode, image in job.images.items()}
     spent = {"regions": 0.0}
+    flip = None if not job.flip else "parallel" if job.parallel_flip else "serial"
     out = accuracy(images, reference, _FINEST[job.finest_key], _sampling_term(job.finest_key, reference), spent,
-                   parallel_flip=job.parallel_flip)
+                   flip=flip)
     spent["metrics"] = time.perf_counter() - start
     start = time.perf_counter()
     for mode in ("vertex", "fragment"):
@@ -89,7 +91,7 @@ def _sampling_term(key: tuple, reference: Reference) -> float:
 
 
 def accuracy(images: dict, reference: Reference, finest_fragment: np.ndarray, sampling: float,
-             spent: dict | None = None, *, parallel_flip: bool = True) -> dict:
+             spent: dict | None = None, *, flip: str | None = "parallel") -> dict:
     """Per mode: the error against the reference (whole, highlights, PSNR, FLIP) and the highlight SSIM split by
     cause, each on the reference's highlight mask:
     shading  : this picture against per-fragment at the same level and samples (1 for per-fragment);
@@ -97,7 +99,8 @@ def accuracy(images: dict, reference: Reference, finest_fragment: np.ndarray, sa
     sampling : per-fragment at the finest level with these samples against the reference (given: it is the
       same for every level).
     bounded_by names the cause with the lowest of the three. The region metrics' time is added to
-    spent["regions"]."""
+    spent["regions"]. FLIP runs on two cores ("parallel": metrics.flip_each), one ("serial"), or not at all
+    (None: flip_ref NaN, measured later where it is used: bench.sweep.flip)."""
     found = reference.highlights
     fragment = images["fragment"]
     pair = metrics.ssim_map(images["vertex"], fragment)
@@ -105,8 +108,8 @@ def accuracy(images: dict, reference: Reference, finest_fragment: np.ndarray, sa
     geometry = metrics.masked_mean(metrics.ssim_map(fragment, finest_fragment), found.mask,
                                    empty_reason=found.reason).value
     pictures = list(images.values())
-    flips = metrics.flip_each(reference.image, pictures) if parallel_flip else \
-        [metrics.flip(reference.image, p) for p in pictures]
+    flips = [float("nan")] * len(pictures) if flip is None else metrics.flip_each(reference.image, pictures) \
+        if flip == "parallel" else [metrics.flip(reference.image, p) for p in pictures]
     out = {}
     for (mode, image), flip in zip(images.items(), flips):
         ref_map = metrics.ssim_map(image, reference.image)
@@ -166,15 +169,17 @@ class CaseWork:
     """Where the jobs run: a helper process beside the timing (`beside`), or here. submit() returns a Future of
     work(job); arrays already sent are not sent again."""
 
-    def __init__(self, beside: bool):
-        self.beside = beside
+    def __init__(self, beside: bool, *, flip: bool = True):
+        self.beside, self.flip = beside, flip
         self._helper = Helper() if beside else None
         self._sent: set = set()
 
     def submit(self, images: dict, view_key: tuple, finest_key: tuple, pictures: dict, reference: Reference,
                finest: np.ndarray) -> Future:
         job = Job(images, view_key, finest_key, {k: Path(v) for k, v in pictures.items()},
-                  parallel_flip=not self.beside)
+                  parallel_flip=not self.beside, flip=self.flip)
+        # work() keeps one size's references: a job of another size sends its own again
+        self._sent = {s for s in self._sent if s[0] != "view" or s[1][:2] == view_key[:2]}
         if ("view", view_key) not in self._sent:
             job.reference = reference
             self._sent.add(("view", view_key))

@@ -20,6 +20,7 @@ from shading import MODES
 from .errors import BenchError
 from .timing.stats import ratio_of_medians
 from .timing import MIN_ROUNDS
+from .timing.rounds import PLACED
 from reports.results import BASELINE_KIND, BASELINE_SCHEMA, Environment, Results, Scene, plain, read_results
 from reports.results import read_baseline
 from reports.rows import CaseRow
@@ -42,8 +43,10 @@ def tolerance(kind: str, value) -> float:
     if not ok:
         raise BenchError(f"--{kind}-tolerance must be {words}, got {value!r}")
     return float(value)
-#: Verdicts that fail the gate. "improved" and "ok" pass; improvements are listed so they are not hidden.
+#: Verdicts that fail the gate. "improved" and "ok" pass; improvements are listed so they are not hidden;
+#: "not timed" (a placed row on either side: its frame time a probe) passes, and says it was not compared.
 FAILING = ("regressed", "changed", "missing")
+NOT_TIMED = "not timed"
 
 #: Gated accuracy metrics: (name, per "case" or per "mode", +1 when higher is better, -1 when lower is). The
 #: baseline keeps each (BASELINE_FIELDS follows from this list), and the gate's help names them from it.
@@ -56,7 +59,7 @@ GATED_METRICS = (("ssim_pair", "case", +1), ("ssim_highlight_shading", "mode", +
 BASELINE_FIELDS = (*KEY, "view_name", "triangles", "vertices", "frames", "frame_ms", "cost_ratio",
                    "cost_ratio_ci_low", "cost_ratio_ci_high", "ratios", "frame_per_calibration",
                    "frame_per_calibration_ci_low", "frame_per_calibration_ci_high", "calibration_ratios",
-                   "calibration_ms", "psnr_ref", *(metric for metric, _, _ in GATED_METRICS))
+                   "calibration_ms", "timing_stop", "psnr_ref", *(metric for metric, _, _ in GATED_METRICS))
 
 
 # Baselines ---------------------------------------------------------------------------------------------------
@@ -67,10 +70,11 @@ def switches_on(results: Results) -> dict | None:
 
 
 def check_rounds(rows, where) -> None:
-    """Refuse (BenchError) rows timed in fewer rounds than a 95% interval needs (timing.MIN_ROUNDS)."""
-    short = [r for r in rows if len(r.timing.ratios) < MIN_ROUNDS]
+    """Refuse (BenchError) rows timed in fewer rounds than a 95% interval needs (timing.MIN_ROUNDS); a placed row
+    (its frame time a probe, not timed in rounds: reports.dependence) is not timed, and not gated on time."""
+    short = [r for r in rows if r.timing.timing_stop != PLACED and len(r.timing.calibration_ratios) < MIN_ROUNDS]
     if short:
-        fewest = min(len(r.timing.ratios) for r in short)
+        fewest = min(len(r.timing.calibration_ratios) for r in short)
         raise BenchError(f"{where}: {len(short)} row(s) have fewer than {MIN_ROUNDS} timing rounds (fewest "
                          f"{fewest}), too few for a 95% interval, so noise alone could fail the gate; rerun "
                          f"with --rounds {MIN_ROUNDS} or more (the default)")
@@ -265,15 +269,27 @@ def _case_checks(label: str, b_rows: dict, c_rows: dict, tolerances: tuple) -> l
                                 ssim_tolerance, sign), mode) for name, b, c, mode in pairs]
     if "fragment" in b_rows and "vertex" in b_rows:
         b_t, c_t = b_any.timing, c_any.timing
-        out.append((time_check(label, "cost_ratio", (b_t.cost_ratio, b_t.ratios), (c_t.cost_ratio, c_t.ratios),
-                               time_tolerance), None))
+        check = _untimed(label, "cost_ratio", [b_rows[m] for m in MODES] + [c_rows[m] for m in MODES]) or \
+            time_check(label, "cost_ratio", (b_t.cost_ratio, b_t.ratios), (c_t.cost_ratio, c_t.ratios),
+                       time_tolerance)
+        out.append((check, None))
     for m in MODES:
         if m in b_rows:
             b_t, c_t = b_rows[m].timing, c_rows[m].timing
-            out.append((time_check(label, f"frame_per_calibration [{m}]",
-                                   (b_t.frame_per_calibration, b_t.calibration_ratios),
-                                   (c_t.frame_per_calibration, c_t.calibration_ratios), time_tolerance), m))
+            metric = f"frame_per_calibration [{m}]"
+            check = _untimed(label, metric, [b_rows[m], c_rows[m]]) or time_check(
+                label, metric, (b_t.frame_per_calibration, b_t.calibration_ratios),
+                (c_t.frame_per_calibration, c_t.calibration_ratios), time_tolerance)
+            out.append((check, m))
     return out
+
+
+def _untimed(label: str, metric: str, rows: list) -> Check | None:
+    """A time check of rows of which one is placed (not timed in rounds, on either side): 'not timed', not
+    compared; None where every row was timed."""
+    if any(r.timing.timing_stop == PLACED for r in rows):
+        return Check(label, metric, "time", None, None, "placed on a side: not timed in rounds", NOT_TIMED)
+    return None
 
 
 def _label(key, rows: dict) -> str:
@@ -375,7 +391,8 @@ def text_table(checks) -> str:
 
 def summary_line(result: GateResult) -> str:
     counts = result.counts
-    parts = [f"{counts[v]} {v}" for v in ("regressed", "changed", "missing", "improved", "ok") if v in counts]
+    parts = [f"{counts[v]} {v}" for v in ("regressed", "changed", "missing", "improved", "ok", NOT_TIMED)
+             if v in counts]
     return f"gate {result.verdict.upper()}: {', '.join(parts)} ({len(result.checks)} checks)"
 
 

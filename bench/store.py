@@ -9,7 +9,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from reports.files import write_atomic
-from reports.results import CostModel, Decisions, ReferenceEntry, Results, WallSeconds, read_results
+from reports.results import (CostModel, Decisions, LadderLevel, PlanRecord, ReferenceEntry, Results, SearchRecord,
+                             WallSeconds, read_results)
 from reports.rows import CaseRow
 from reports.schema import COLUMNS, KEY, REGION_COLUMNS, REGION_METRICS, SCHEMA_VERSION, clean, row_key
 
@@ -112,6 +113,20 @@ class ResultsStore:
         """The references of one picture size (those of other sizes are kept)."""
         kept = tuple(e for e in self._results.references if (e.width, e.height) != tuple(size))
         self._set(references=(*kept, *entries))
+
+    def add_level(self, level: dict, planned: list) -> None:
+        """A level the run adds to its ladder (a crossover search's: LadderLevel fields, as Level.info() gives
+        them) and its planned case rows."""
+        known = {tuple(k) for k in self._results.planned}
+        self._set(ladder=(*self._results.ladder, LadderLevel.read(clean(level))),
+                  planned=(*self._results.planned, *(tuple(k) for k in planned if tuple(k) not in known)))
+
+    def add_search(self, record: SearchRecord) -> None:
+        self._set(searches=(*self._results.searches, record))
+
+    def set_plan(self, record: PlanRecord) -> None:
+        """What the run chose to time and why (reports.dependence), and the level rule's check."""
+        self._set(plan=record)
 
     def set_decisions(self, decisions: Decisions) -> None:
         self._set(decisions=decisions)

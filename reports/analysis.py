@@ -30,6 +30,8 @@ __all__ = ["ACCURACY", "TARGETS", "Configuration", "answer", "configurations", "
 TARGETS = (0.90, 0.95, 0.98, 0.99)
 #: Per-vertex matches per-fragment's accuracy when it comes within this much highlight SSIM of it.
 MATCH_TOLERANCE = 0.005
+#: A row's timing_stop where its frame time is a probe (a few untimed frames), not rounds: placed, not timed.
+PLACED = "placed"
 REGION_SSIMS = ("ssim_highlight_ref", "ssim_highlight_shading")
 
 
@@ -109,6 +111,9 @@ class Configuration:
     regions: tuple
     timed: decisions.Timed
     bounded_by: str
+    #: Placed, not timed in rounds: its frame time is a probe of a few untimed frames (reports.dependence), and
+    #: no claim is decided on it.
+    placed: bool = False
 
     def term(self, cause: str) -> float:
         return {"shading": self.ssim_highlight_shading, "geometry": self.ssim_highlight_geometry,
@@ -148,7 +153,8 @@ def _configuration(rows: list[CaseRow], regions: list[str]) -> Configuration:
         ssim_highlight_shading=terms["shading"], ssim_highlight_geometry=terms["geometry"],
         ssim_highlight_sampling=terms["sampling"],
         regions=tuple((n, tuple(region(n, m) for m in REGION_SSIMS)) for n in regions), timed=timed,
-        bounded_by=min(finite, key=finite.get) if finite else "")
+        bounded_by=min(finite, key=finite.get) if finite else "",
+        placed=any(r.timing.timing_stop == PLACED for r in rows))
 
 
 def configurations(results: Results) -> list[Configuration]:
@@ -238,7 +244,13 @@ def _target(configs: list[Configuration], target: float, measure: Measure = WHOL
     if not judged:
         t = TargetAnswer(target, False, region=measure.region)
         return words.with_sentence(t, words.no_highlights_sentence(t))
-    reach = sorted((c for c in judged if measure(c) >= target), key=lambda c: c.frame_ms)
+    reached = sorted((c for c in judged if measure(c) >= target), key=lambda c: c.frame_ms)
+    reach = [c for c in reached if not c.placed]
+    if reached and not reach:
+        c = _picked(reached[0], measure)  # only placed ones: nothing decided (a plan that timed none of them)
+        t = TargetAnswer(target, True, region=measure.region, configuration=c, decided=False,
+                         status="not timed (placed by probe frames)", other_mode_note=words.other_mode_note(c.mode))
+        return words.with_sentence(t, words.target_sentence(t))
     if not reach:
         best = max(judged, key=measure)
         cause = best.bounded_by if measure is WHOLE else ""
@@ -253,8 +265,16 @@ def _target(configs: list[Configuration], target: float, measure: Measure = WHOL
     t = TargetAnswer(target, True, region=measure.region, configuration=c, comparisons=versus, ties=ties,
                      decided=not ties, bound=bound, status=words.status_words(bound, len(ties)),
                      other_mode=min(other, key=lambda v: v.ratio if np.isfinite(v.ratio) else math.inf)
-                     if other else None, other_mode_note=None if other else words.other_mode_note(c.mode))
+                     if other else None, other_mode_note=None if other else words.other_mode_note(c.mode),
+                     by_level_rule=_by_level_rule([c for c in reached if c.placed], reach, measure))
     return words.with_sentence(t, words.target_sentence(t))
+
+
+def _by_level_rule(placed: list, timed: list, measure: Measure) -> tuple:
+    """The placed configurations that reach a target and are slower than a timed one by the level rule: a
+    coarser level of their own mode and sampling reaches the target too (reports.dependence checks the rule)."""
+    return tuple(_picked(c, measure) for c in placed
+                 if any(t.mode == c.mode and t.sampling == c.sampling and t.triangles < c.triangles for t in timed))
 
 
 def _match_level(configs: list[Configuration]) -> str | None:
@@ -266,7 +286,7 @@ def _match_level(configs: list[Configuration]) -> str | None:
 
 
 def _seed_question(configs: list[Configuration], sampling: str, measure: Measure = WHOLE, *,
-                   alpha: float = decisions.ALPHA) -> SeedAnswer:
+                   alpha: float = decisions.ALPHA, searched: bool = False) -> SeedAnswer:
     """To match per-fragment's highlight accuracy (`measure`) at level L, how many triangles per-vertex needs,
     and what that costs a frame."""
     at = [c for c in configs if c.sampling == sampling]
@@ -288,8 +308,25 @@ def _seed_question(configs: list[Configuration], sampling: str, measure: Measure
     verdict = decisions.decide([decisions.compare(f.timed, v.timed)], alpha)[0]
     q = SeedAnswer(sampling, level, True, region=measure.region, fragment=_picked(f, measure),
                    vertex=_versus(f, v, measure, verdict), triangles_ratio=float(v.triangles / f.triangles),
-                   decision=verdict["decision"], percent=float(100 * (verdict["ratio"] - 1)))
+                   decision=verdict["decision"], percent=float(100 * (verdict["ratio"] - 1)),
+                   crossover=_crossover(vertex, v, f, goal - MATCH_TOLERANCE, measure) if searched else None)
     return words.with_sentence(q, words.seed_sentence(q))
+
+
+def _crossover(vertex: list, match: Configuration, fragment: Configuration, goal: float,
+               measure: Measure) -> tuple | None:
+    """Where per-vertex's accuracy crosses the goal, in times the triangles of `fragment`'s level: (estimate, low,
+    high), `high` the match's, `low` the finest per-vertex level below it that does not match, the estimate
+    interpolated between them on log(triangles); None where no level below the match was drawn."""
+    below = [c for c in vertex if c.triangles < match.triangles and measure(c) < goal]
+    if not below:
+        return None
+    low = max(below, key=lambda c: c.triangles)
+    a, b = measure(low), measure(match)
+    share = (goal - a) / (b - a) if b > a else 1.0
+    estimate = math.exp(math.log(low.triangles) + min(max(share, 0.0), 1.0) *
+                        (math.log(match.triangles) - math.log(low.triangles)))
+    return tuple(float(t / fragment.triangles) for t in (estimate, low.triangles, match.triangles))
 
 
 def _regions(configs: list[Configuration], targets, region_list, alpha: float) -> tuple:
@@ -344,8 +381,10 @@ def answer(results: Results, targets=None, *, looks: int | None = None) -> Answe
         sizes.setdefault((c.width, c.height), []).append(c)
     out, sentences, region_sentences = [], [], []
     for (w, h), at in sizes.items():
+        searched = {r.sampling for r in results.searches if (r.width, r.height) == (w, h) and r.mode == "vertex"}
         size = SizeAnswer(int(w), int(h), tuple(_target(at, t, alpha=alpha) for t in targets),
-                          tuple(_seed_question(at, s, alpha=alpha) for s in dict.fromkeys(c.sampling for c in at)),
+                          tuple(_seed_question(at, s, alpha=alpha, searched=s in searched)
+                                for s in dict.fromkeys(c.sampling for c in at)),
                           _regions(at, targets, regions, alpha))
         out.append(size)
         prefix = f"{w}x{h}: " if len(sizes) > 1 else ""
@@ -411,7 +450,7 @@ def timing_summary(results: Results) -> dict:
     each case's cost ratio) that did not reach it, the cases whose speed changed part way through (`steps`: their
     timing_note), and where the wall time went (`wall`: results.json wall_seconds, None where it has none).
     `short` and `steps` are typed rows (reports.rows)."""
-    cases = [r for r in results.rows if r.mode == "fragment"]
+    cases = [r for r in results.rows if r.mode == "fragment" and r.timing.timing_stop != PLACED]
     target = next((r.timing.precision_target for r in cases if np.isfinite(r.timing.precision_target)), None)
     short = [r for r in cases if target is not None and not r.timing.precision <= target]
     steps = [r for r in cases if r.timing.timing_note]

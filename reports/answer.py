@@ -151,6 +151,9 @@ class TargetAnswer:
     status: str | None = None
     bounded_by: str | None = None
     best: Picked | None = None
+    #: Configurations that reach the target but were placed, not timed: slower than a timed one by the level rule
+    #: (a coarser level of their mode and sampling reaches it).
+    by_level_rule: tuple = ()
 
     @property
     def tie_set(self) -> tuple:
@@ -170,6 +173,8 @@ class TargetAnswer:
                "other_mode": None if self.other_mode is None else self.other_mode.as_json(), "status": self.status}
         if self.other_mode_note is not None:
             out["other_mode_note"] = self.other_mode_note
+        if self.by_level_rule:
+            out["by_level_rule"] = [c.as_json() for c in self.by_level_rule]
         return {**out, "sentence": self.sentence}
 
     @classmethod
@@ -180,7 +185,8 @@ class TargetAnswer:
         return cls(d["target"], True, d["sentence"], region, Picked.read(d["configuration"]),
                    tuple(Versus.read(v) for v in d["comparisons"]), tuple(Versus.read(v) for v in d["tie_set"][1:]),
                    d["decided"], _num(d["bound"]), Versus.read(d["other_mode"]) if d["other_mode"] else None,
-                   d.get("other_mode_note"), d["status"])
+                   d.get("other_mode_note"), d["status"],
+                   by_level_rule=tuple(Picked.read(c) for c in d.get("by_level_rule") or ()))
 
 
 @dataclass(frozen=True)
@@ -201,6 +207,9 @@ class SeedAnswer:
     triangles_ratio: float = math.nan
     decision: str | None = None
     percent: float = math.nan
+    #: Where the crossover was searched between the grid's levels (bench.sweep.search): (estimate, low, high) in
+    #: times the triangles of `level`, `high` the matching level's, `low` the finest that does not match.
+    crossover: tuple | None = None
 
     def as_json(self) -> dict:
         out = {"sampling": self.sampling, "level": self.level}
@@ -212,6 +221,8 @@ class SeedAnswer:
         if self.matched:
             out.update(vertex=self.vertex.as_json(), triangles_ratio=self.triangles_ratio, decision=self.decision,
                        percent=self.percent)
+        if self.crossover is not None:
+            out["crossover"] = list(self.crossover)
         return {**out, "sentence": self.sentence}
 
     @classmethod
@@ -222,7 +233,8 @@ class SeedAnswer:
         return cls(d["sampling"], d["level"], matched, d["sentence"], region, picked("fragment"),
                    picked("best_vertex"), Versus.read(d["vertex"]) if matched else None,
                    _num(d["triangles_ratio"]) if matched else math.nan, d["decision"] if matched else None,
-                   _num(d["percent"]) if matched else math.nan)
+                   _num(d["percent"]) if matched else math.nan,
+                   tuple(_num(x) for x in d["crossover"]) if d.get("crossover") is not None else None)
 
 
 @dataclass(frozen=True)
@@ -389,7 +401,8 @@ TARGET = obj({"target": number(), "reached": FLAG, "sentence": TEXT, "configurat
               "decided": Kind("true or false", lambda v: isinstance(v, bool)), "bound": _NUMBER,
               "other_mode": obj(VERSUS.fields, VERSUS.required, null=True), "status": TEXT,
               "other_mode_note": TEXT, "bounded_by": _TEXT_OR_NULL, "best": obj(PICKED.fields, PICKED.required,
-                                                                               null=True)},
+                                                                               null=True),
+              "by_level_rule": list_of(obj(PICKED.fields, PICKED.required))},
              ("target", "reached", "sentence"), test=_target_ok,
              words="a target's answer (reached: with configuration, comparisons, tie_set, decided, bound, other_mode "
                    "and status)")
@@ -405,7 +418,7 @@ SEED = obj({"sampling": TEXT, "level": _TEXT_OR_NULL, "matched": FLAG, "sentence
             "fragment": obj(PICKED.fields, PICKED.required), "best_vertex": obj(PICKED.fields, PICKED.required,
                                                                                 null=True),
             "vertex": VERSUS, "triangles_ratio": _NUMBER, "decision": one_of(("slower", "faster", "tied")),
-            "percent": _NUMBER}, ("sampling", "level", "matched", "sentence"), test=_seed_ok,
+            "percent": _NUMBER, "crossover": list_of(_NUMBER, test=lambda v: len(v) == 3, words="three numbers")}, ("sampling", "level", "matched", "sentence"), test=_seed_ok,
            words="a seed question's answer (matched: with fragment, vertex, triangles_ratio, decision, percent)")
 SIZE = obj({"width": count(1), "height": count(1), "targets": list_of(TARGET), "per_sampling": list_of(SEED),
             "regions": list_of(obj({"region": TEXT, "targets": list_of(TARGET), "per_sampling": list_of(SEED)},
@@ -497,16 +510,21 @@ def target_sentence(t: TargetAnswer) -> str:
     """A reached target: the pick, decided against the others or tied with some, and the other mode's cheapest."""
     c, versus, ties = t.configuration, t.comparisons, t.ties
     slower = len(versus) - len(ties)
-    if not ties:
+    rule = (f"; {len(t.by_level_rule)} more that reach it were placed, not timed: slower by the level rule (a "
+            "coarser level of their mode and sampling reaches it)") if t.by_level_rule else ""
+    if not t.comparisons and t.decided is False:
+        words = f"the cheapest by its probe frames is {c.name} ({c.accuracy:.3f}): not timed, nothing decided"
+    elif not ties:
+        timed = " timed" if t.by_level_rule else ""
         words = (f"cheapest is {c.name}, {c.ms} a frame ({c.accuracy:.3f}); decided: "
-                 + (f"the {len(versus)} other configuration(s) that reach it are slower at 95% (Holm)"
-                    if versus else "no other configuration reaches it"))
+                 + (f"the {len(versus)} other configuration(s){timed} that reach it are slower at 95% (Holm)"
+                    if versus else f"no other{timed} configuration reaches it")) + rule
     else:
         listed = "; ".join(f"{v.name} {v.ratio_words}" for v in ties[:3])
         more = f" and {len(ties) - 3} more" if len(ties) > 3 else ""
         words = (f"no single cheapest at this precision: {c.name} ({c.ms} a frame, {c.accuracy:.3f}) is "
                  f"{t.status} with {len(ties)} other(s), time ratio to it {listed}{more}"
-                 + (f"; the other {slower} are slower at 95% (Holm)" if slower else ""))
+                 + (f"; the other {slower} are slower at 95% (Holm)" if slower else "") + rule)
     o = t.other_mode
     if o is None:
         words += f"; {t.other_mode_note}."
@@ -552,6 +570,11 @@ def seed_sentence(q: SeedAnswer) -> str:
         word = "costs {:.1f}% more time a frame" if v.decision == "slower" else "saves {:.1f}% of the frame time"
         effect = (f"which {word.format(abs(q.percent))} [{lo:+.1f}%, {hi:+.1f}%], about "
                   f"{abs(v.difference_ms):.2f} ms (decided at 95%)")
+    if q.crossover is not None:
+        estimate, low, high = q.crossover
+        return capital(lead + f", per-vertex needs {estimate:.2g}x [{low:.2g}, {high:.2g}] the triangles (searched "
+                              f"between the grid's levels: level {v.lod} matches, {v.accuracy:.3f}, and is the one "
+                              f"timed), {effect}.")
     return capital(lead + f", per-vertex {needs} {times:.3g} times the triangles (level {v.lod}, "
                           f"{v.accuracy:.3f}), {effect}.")
 

@@ -25,7 +25,8 @@ from .schema import render_name
 TEMPLATES = Path(__file__).parent / "templates"
 #: The gate's time verdicts in the page's words (bench.gate.time_check: regressed only when the whole 95%
 #: interval of new/old lies above 1 + the tolerance, improved only when wholly below 1 - it).
-TIME_WORDS = {"regressed": "slower", "improved": "faster", "ok": "same within noise", "missing": "missing"}
+TIME_WORDS = {"regressed": "slower", "improved": "faster", "ok": "same within noise", "missing": "missing",
+              "not timed": "not timed (placed)"}
 #: Accuracy verdicts that show a case's pictures.
 CHANGED = ("regressed", "improved", "changed")
 

@@ -137,40 +137,76 @@ def pareto_front(judged: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(front)
 
 
-def headline(configs: pd.DataFrame, targets: list[dict]) -> str | None:
-    """The report's first figure, for one picture size: every configuration's frame time (log x, with its 95%
-    interval) against its highlight SSIM; colour the mode, marker the sampling, label the level; the Pareto
-    front; each target (answer's `targets` of the size) a line, its pick ringed and the configurations tied with
-    the pick ringed dashed, in the target's colour. None where no configuration has highlights."""
+#: The headline's accuracy axis is the error 1 - highlight SSIM on a log scale (as image-quality work plots it), so
+#: that targets 0.90 to 0.99 spread over a decade instead of sharing the top tenth; errors below this are drawn
+#: at it.
+ERROR_FLOOR = 1e-4
+
+
+def _error(ssim) -> np.ndarray:
+    return np.maximum(1.0 - np.asarray(ssim, dtype=np.float64), ERROR_FLOOR)
+
+
+def headline(configs: pd.DataFrame, targets) -> str | None:
+    """The report's first figure, for one picture size: every configuration's frame time (log x) against its
+    highlight SSIM (as 1 - SSIM on a log scale, better up); colour the mode, marker the sampling, label the level.
+    A configuration timed in rounds is filled, with its 95% interval; one placed by probe frames (no answer rests
+    on it: reports.dependence) is hollow, without an interval. The Pareto front; each target (the answer's targets
+    of the size) a line, its pick ringed and the configurations tied with the pick ringed dashed, in the target's
+    colour. None where no configuration has highlights."""
     from matplotlib.lines import Line2D
     judged = configs[np.isfinite(configs.ssim_highlight_ref)]
     if judged.empty:
         return None
-    fig, ax = _figure(11.0, 4.6)
+    fig, ax = _figure(11.0, 4.8)
+    placed = judged["placed"] if "placed" in judged else pd.Series(False, index=judged.index)
     handles = [Line2D([], [], ls="", marker="o", color=COLORS[m], label=LABELS[m]) for m in COLORS]
     for sampling, marker, _, s in _by_sampling(judged):
         handles.append(Line2D([], [], ls="", marker=marker, color="#666", mfc="none", label=f"sampling {sampling}"))
         for mode, c in s.groupby("mode"):
-            ax.errorbar(c.frame_ms, c.ssim_highlight_ref, xerr=error_bars(c.frame_ms, c.frame_ms_ci_low,
-                                                                           c.frame_ms_ci_high),
-                        fmt=marker, ms=7, color=COLORS[mode], ecolor=COLORS[mode], elinewidth=0.8, capsize=2,
-                        zorder=3)
-            for _, r in c.iterrows():
-                ax.annotate(r["lod"], (r.frame_ms, r.ssim_highlight_ref), fontsize=8.5, xytext=(5, -3),
-                            textcoords="offset points", color="#333")
+            timed = c[~placed.loc[c.index].astype(bool)]
+            probed = c[placed.loc[c.index].astype(bool)]
+            ax.errorbar(timed.frame_ms, _error(timed.ssim_highlight_ref),
+                        xerr=error_bars(timed.frame_ms, timed.frame_ms_ci_low, timed.frame_ms_ci_high), fmt=marker,
+                        ms=7, color=COLORS[mode], ecolor=COLORS[mode], elinewidth=0.8, capsize=2, zorder=3)
+            ax.plot(probed.frame_ms, _error(probed.ssim_highlight_ref), marker, ms=7, mfc="white",
+                    mec=COLORS[mode], mew=1.3, ls="", zorder=3)
+            _level_labels(ax, c)
+    if placed.any():
+        handles.append(Line2D([], [], ls="", marker="o", mfc="white", mec="#666", mew=1.3,
+                              label="placed: probe frames, no interval"))
     f = pareto_front(judged)
-    ax.step(f.frame_ms, f.ssim_highlight_ref, where="post", color="#999", lw=1.2, zorder=1)
+    ax.step(f.frame_ms, _error(f.ssim_highlight_ref), where="post", color="#999", lw=1.2, zorder=1)
     handles.append(Line2D([], [], color="#999", lw=1.2, label="Pareto front"))
-    values = [*judged.ssim_highlight_ref, *(t.target for t in targets)]
-    low, high = min(values), max(values)
-    pad = max(0.004, 0.06 * (high - low))
-    ax.set_ylim(low - pad, min(1.0 + pad / 3, high + pad))
+    errors = _error([*judged.ssim_highlight_ref, *(t.target for t in targets)])
+    ax.set_yscale("log")
+    ax.set_ylim(min(1.0, errors.max() * 1.6), errors.min() / 1.6)  # inverted: better (smaller error) up
+    _ssim_ticks(ax.yaxis)
     _draw_targets(ax, targets, handles)
-    ax.set(xscale="log", xlabel="frame time (ms, mean of views; bar: 95% interval)",
-           ylabel="highlight SSIM against reference")
+    ax.set(xscale="log", xlabel="frame time (ms, mean of views; bar: 95% interval of a timed one)",
+           ylabel="highlight SSIM against reference\n(1 − SSIM, log scale)")
     _plain_log_ticks(ax.xaxis)
     ax.legend(handles=handles, fontsize=9, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return _svg(fig)
+
+
+def _level_labels(ax, c: pd.DataFrame) -> None:
+    """Each point's level, beside it; points of one mode and sampling alternate sides so that neighbours'
+    labels do not sit on each other."""
+    for i, (_, r) in enumerate(c.sort_values("frame_ms").iterrows()):
+        ax.annotate(r["lod"], (r.frame_ms, _error(r.ssim_highlight_ref)), fontsize=8.5,
+                    xytext=(5, -9 if i % 2 else 3), textcoords="offset points", color="#333")
+
+
+def _ssim_ticks(axis) -> None:
+    """The error axis labelled in SSIM (0.9, 0.99 ...), at the decades and their halves."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+    low, high = sorted(axis.axes.get_ylim())
+    ticks = [e for k in range(0, 5) for e in (10.0 ** -k, 5 * 10.0 ** -(k + 1), 2 * 10.0 ** -(k + 1))
+             if low <= e <= high]
+    axis.set_major_locator(FixedLocator(ticks))
+    axis.set_minor_locator(NullLocator())
+    axis.set_major_formatter(FuncFormatter(lambda e, _: f"{1 - e:.{max(1, int(np.ceil(-np.log10(e))) + 1)}g}"))
 
 
 def _plain_log_ticks(axis) -> None:
@@ -187,14 +223,15 @@ def _draw_targets(ax, targets, handles: list) -> None:
     targets larger, so that one configuration picked for several targets shows every ring. Labels sit just
     above their lines, pushed up where the one below would overlap them (the y limits are set first)."""
     from matplotlib.lines import Line2D
-    low, high = ax.get_ylim()
+    bottom, top = (np.log10(e) for e in ax.get_ylim())  # inverted: bottom is the larger error
     placed, last = {}, -1.0
-    for value in sorted(t.target for t in targets):
-        last = max((value - low) / (high - low) + 0.006, last + 0.05)
+    for value in sorted(t.target for t in targets):  # lowest target (largest error) first, from the bottom up
+        at = (np.log10(_error(value)) - bottom) / (top - bottom)
+        last = max(at + 0.006, last + 0.05)
         placed[value] = last
     for i, t in enumerate(targets):
         color = TARGET_COLORS[i % len(TARGET_COLORS)]
-        ax.axhline(t.target, color=color, ls=(0, (4, 3)), lw=0.9, zorder=0)
+        ax.axhline(_error(t.target), color=color, ls=(0, (4, 3)), lw=0.9, zorder=0)
         ax.text(0.005, placed[t.target], f"\u2265 {t.target:g}", transform=ax.transAxes, ha="left",
                 va="bottom", fontsize=8.5, color=color)
         if not t.reached:
@@ -202,10 +239,10 @@ def _draw_targets(ax, targets, handles: list) -> None:
         size = 150 + 110 * i
         ties = t.tie_set
         pick = ties[0]
-        ax.scatter([pick.frame_ms], [pick.ssim_highlight_ref], s=size, facecolors="none", edgecolors=color,
+        ax.scatter([pick.frame_ms], _error([pick.ssim_highlight_ref]), s=size, facecolors="none", edgecolors=color,
                    linewidths=1.8, zorder=4)
         if len(ties) > 1:
-            ax.scatter([v.frame_ms for v in ties[1:]], [v.ssim_highlight_ref for v in ties[1:]], s=size,
+            ax.scatter([v.frame_ms for v in ties[1:]], _error([v.ssim_highlight_ref for v in ties[1:]]), s=size,
                        facecolors="none", edgecolors=color, linewidths=1.0, linestyles="--", zorder=4)
         words = f"pick for \u2265 {t.target:g}" + (f" (+{len(ties) - 1} tied, dashed)" if len(ties) > 1 else "")
         handles.append(Line2D([], [], ls="", marker="o", ms=10, mfc="none", mec=color, mew=1.8, label=words))
@@ -242,7 +279,11 @@ def causes(configs: pd.DataFrame) -> str | None:
     return _svg(fig, layout=False)
 
 
-def cost_ratio(df: pd.DataFrame) -> str:
+def cost_ratio(df: pd.DataFrame) -> str | None:
+    """The fragment / vertex cost ratio of each case timed in both modes, per sampling against triangles; None
+    where no case was (every case placed, or timed in one mode)."""
+    if not np.isfinite(df[df["mode"] == "fragment"].cost_ratio.astype(float)).any():
+        return None
     fig, ax = _figure()
     for sampling, marker, _, s in _by_sampling(df[df["mode"] == "fragment"]):
         f = s.groupby("lod").agg(triangles=("triangles", "first"), ratio=("cost_ratio", "median"),

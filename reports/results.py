@@ -277,17 +277,23 @@ class Diagnostics(Part):
 
 @dataclass(frozen=True)
 class WallSeconds(Part):
-    """Where a run's wall time went, in seconds (results.json wall_seconds)."""
+    """Where a run's wall time went, in seconds (results.json wall_seconds): the timed frames (the first pass and
+    the race), the untimed ones (warm-up and lead-in), the accuracy pass's frames (each case drawn warm and
+    probed), references, metrics (FLIP where it is used apart: flip), pictures, the ladder and the crossover
+    searches (search)."""
 
     total: float = 0.0
     timed_frames: float = 0.0
     untimed_frames: float = 0.0
+    accuracy_frames: float = 0.0
     references: float = 0.0
     metrics: float = 0.0
     metrics_waited: float = 0.0
     regions: float = 0.0
     pictures: float = 0.0
+    flip: float = 0.0
     ladder: float = 0.0
+    search: float = 0.0
 
     @property
     def ratio(self) -> float:
@@ -461,6 +467,61 @@ class AblationRow(Part):
 
 
 @dataclass(frozen=True)
+class SearchRecord(Part):
+    """One crossover search (bench.sweep.search): at one size and sampling, along one mode, the level where the
+    accuracy crosses `goal` (`what` says for which claim), from the grid's bracket (lower, upper level) through
+    the levels tried ((lod, triangles, accuracy), ...) to the bracket found (its levels and their triangles)."""
+
+    width: int | None = None
+    height: int | None = None
+    sampling: str | None = None
+    mode: str | None = None
+    goal: float | None = None
+    what: str | None = None
+    grid: tuple = ()
+    tried: tuple = ()
+    bracket: tuple = ()
+    triangles: tuple = ()
+    seconds: float | None = None
+
+
+@dataclass(frozen=True)
+class ChainRecord(Part):
+    """The level rule on one mode and sampling at one size, as the sweep's plan saw it (probe frames): its levels
+    ((lod, triangles, ms), coarse to fine) and where a finer one was faster ('' where the rule held)."""
+
+    mode: str | None = None
+    sampling: str | None = None
+    width: int | None = None
+    height: int | None = None
+    levels: tuple = ()
+    broken: str = ""
+
+
+@dataclass(frozen=True)
+class TimedRecord(Part):
+    """A configuration the sweep timed in rounds, and why (the answer depends on it: reports.dependence)."""
+
+    mode: str | None = None
+    lod: str | None = None
+    sampling: str | None = None
+    width: int | None = None
+    height: int | None = None
+    why: tuple = ()
+
+
+@dataclass(frozen=True)
+class PlanRecord(Part):
+    """What the sweep chose to time (results.json plan): every configuration it timed and why, and the level
+    rule's check on each chain; `time_all` where it timed everything (--time-all, the quick sweep)."""
+
+    NESTED: ClassVar[dict] = {"timed": (TimedRecord,), "chains": (ChainRecord,)}
+    time_all: bool = False
+    timed: tuple = ()
+    chains: tuple = ()
+
+
+@dataclass(frozen=True)
 class SuiteInfo(Part):
     """A suite's merged folder: the machine that timed its rows, its host and the slices merged."""
 
@@ -499,7 +560,8 @@ class Results(Part):
         "timing_plan": TimingPlanInfo, "reference": ReferenceSpec, "references": (ReferenceEntry,),
         "calibration": Calibration, "test_switches": TestSwitches, "parts": (PartInfo,),
         "diagnostics": Diagnostics, "wall_seconds": WallSeconds, "frame": FrameInfo, "case_work": CaseWorkInfo,
-        "decisions": Decisions, "ablation": (AblationRow,), "suite": SuiteInfo}
+        "decisions": Decisions, "ablation": (AblationRow,), "suite": SuiteInfo, "searches": (SearchRecord,),
+        "plan": PlanRecord}
 
     schema_version: int = schema.SCHEMA_VERSION
     model: str | None = None
@@ -528,6 +590,8 @@ class Results(Part):
     decisions: Decisions | None = None
     cost_model: CostModel | None = None
     ablation: tuple | None = None
+    searches: tuple = ()
+    plan: PlanRecord | None = None
     suite: SuiteInfo | None = None
     upgraded_from: int | None = None
     baseline: BaselineInfo | None = None

@@ -187,6 +187,12 @@ class CaseRow:
     def tag(self, name: str, default=None):
         return dict(self.tags).get(name, default)
 
+    def with_timing(self, columns: Mapping) -> "CaseRow":
+        """The row with these timing columns (reports.rows.Timing fields, as a sweep computes them: lists for the
+        raw lists, NaN or None where a number is not measured) in place of its own."""
+        values = {k: _typed(k, schema.clean(v)) if not isinstance(v, float) else v for k, v in columns.items()}
+        return replace(self, timing=replace(self.timing, **values))
+
     # Flat columns ---------------------------------------------------------------------------------------------
     def _value(self, name: str):
         part = _PART_OF.get(name)

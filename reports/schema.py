@@ -27,9 +27,13 @@ from .files import ShadebenchError
 #: 5: racing and decisions: rows keep calibration_samples_ms and gpu_ns beside their other raw lists, and have
 #:    rounds_raced (rounds added after the first pass), calibration_lead_in and timing_note (a step in the
 #:    machine's speed inside the case); the document has "decisions" (what the answer decided and where the
-#:    timed seconds went). A schema-4 file is read by upgrading it (upgrade_4); older ones (1-3: rows
-#:    without the timing columns, so nothing can be decided from them) are refused in one line: rerun.
-SCHEMA_VERSION = 5
+#:    timed seconds went).
+#: 6: accuracy first: a row the answer does not depend on is placed (timing_stop "placed": its frame time a
+#:    probe of untimed frames, no rounds, its ratios null), a case may be timed in one mode; the document has
+#:    "plan" (what was timed and why, the level rule's check), "searches" (the crossover searches), and
+#:    wall_seconds accuracy_frames, flip and search. Schemas 4 and 5 are read by upgrading them (UPGRADES); older
+#:    ones (1-3: rows without the timing columns, so nothing can be decided from them) are refused in one line.
+SCHEMA_VERSION = 6
 #: What makes a case row unique. `sampling` names the samples ('1', 'msaa4', 'ssaa4'); `samples` is its count.
 KEY = ("model", "lod", "mode", "sampling", "samples", "view", "width", "height")
 #: A case is the key without the mode: its two rows (vertex, fragment) are timed together.
@@ -247,14 +251,15 @@ ROW_FIELDS = {
     "mode": MODE, "sampling": SAMPLING, "samples": count(1), "shaded_samples": count(1), "view": count(),
     "view_name": TEXT, "width": count(1, WIDEST), "height": count(1, WIDEST), "effects": TEXT,
     "frames": count(), "rounds": count(), "batch": count(1), "lead_in": FLAG, "calibration_lead_in": FLAG,
-    "timing_stop": one_of(("precision", "budget", "max_rounds", "")),
+    "timing_stop": one_of(("precision", "budget", "max_rounds", "placed", "")),
     "precision": number(0, LARGEST, "a number >= 0", null=True),
     "precision_target": number(SMALLEST, LARGEST, "a number > 0", null=True), "rounds_raced": count(),
     "timing_note": TEXT, "frame_ms": POSITIVE, "frame_ms_p10": POSITIVE, "frame_ms_p90": POSITIVE,
     "frame_ms_iqr": NON_NEGATIVE, "frame_ms_ci_low": POSITIVE, "frame_ms_ci_high": POSITIVE,
     "gpu_ms": number(SMALLEST, LARGEST, "a number > 0", null=True), "gpu_note": TEXT, "submit_ms": NON_NEGATIVE,
-    **{f"{ratio}{end}": POSITIVE for ratio in ("cost_ratio", "frame_per_calibration")
-       for end in ("", "_ci_low", "_ci_high")},
+    # null where not timed in rounds: a placed row (no rounds), or a case timed in its other mode only
+    **{f"{ratio}{end}": number(SMALLEST, LARGEST, "a number > 0 (1e-12 to 1e15)", null=True)
+       for ratio in ("cost_ratio", "frame_per_calibration") for end in ("", "_ci_low", "_ci_high")},
     "calibration_ms": number(SMALLEST, LARGEST, "a number > 0", null=True),
     "ssim_pair": SSIM, "ssim_ref": SSIM, "ssim_highlight_ref": SSIM_OR_NAN,
     **{f"ssim_highlight_{c}": SSIM_OR_NAN for c in CAUSES}, "bounded_by": one_of(("", *CAUSES)),
@@ -319,6 +324,10 @@ DOCUMENT_FIELDS = {
     "timing_plan": obj({k: number(null=True) for k in ("warmup", "batch", "precision", "budget", "min_rounds",
                                                       "max_rounds", "lead_in_below", "total_budget")}, null=True),
     "frame": obj(null=True), "samplings": list_of(obj()), "suite": obj(null=True),
+    "searches": list_of(obj({"tried": list_of(list_of(ANY)), "grid": list_of(TEXT), "bracket": list_of(TEXT),
+                             "triangles": list_of(count())})),
+    "plan": obj({"time_all": FLAG, "timed": list_of(obj({"why": list_of(TEXT)})),
+                 "chains": list_of(obj({"levels": list_of(list_of(ANY)), "broken": TEXT}))}, null=True),
 }
 
 
@@ -463,6 +472,12 @@ def check_rows(rows, path, required=KEY, *, fix: str = RERUN) -> None:
 
 
 # Upgrades ----------------------------------------------------------------------------------------------------
+def upgrade_5(doc: dict) -> dict:
+    """A schema-5 document as schema 6: every case of it was timed in rounds, both modes (no placed row, no plan
+    or search recorded); nothing to add to its rows."""
+    return {**doc, "schema_version": 6, "upgraded_from": doc.get("upgraded_from", 5)}
+
+
 def upgrade_4(doc: dict) -> dict:
     """A schema-4 document as schema 5: no racing (rounds_raced 0), no timing note, the raw lists it did not
     keep empty (the calibration time and GPU time keep their columns), no decisions recorded."""
@@ -474,7 +489,7 @@ def upgrade_4(doc: dict) -> dict:
 #: Each version this shadebench reads by upgrading, and the step that takes it one version on (the chain ends at
 #: SCHEMA_VERSION; docs/DESIGN.md "The results format" has the history). Each step is tested on a stored file of
 #: its version (tests/data/).
-UPGRADES = {4: upgrade_4}
+UPGRADES = {4: upgrade_4, 5: upgrade_5}
 
 
 def upgraded(doc: dict) -> dict:

@@ -15,7 +15,7 @@ from bench.cli import main
 from bench.store import COLUMNS, SCHEMA_VERSION
 from tests.typed import read_raw
 
-SMALL = ["--model", "builtin:sphere:16", "--levels", "0.25,1,4", "--sizes", "96x64", "--rounds", "10",
+SMALL = ["--model", "builtin:sphere:16", "--levels", "0.25,1,4", "--sizes", "96x64", "--time-all", "--rounds", "10",
          "--budget", "0.001", "--samples", "1,ssaa4", "--no-report"]
 ACCURACY = ["triangles", "ssim_pair", "ssim_highlight_shading", "ssim_highlight_geometry", "ssim_highlight_sampling",
             "ssim_ref", "ssim_highlight_ref", "flip_ref"]
@@ -109,7 +109,7 @@ def test_quick_run_with_ablation(tmp_path):
     assert frag["original"] > frag["25%"] > frag["5%"]
 
 
-TINY = ["--model", "builtin:sphere:8", "--levels", "1", "--sizes", "96x64", "--rounds", "2", "--budget", "0.001",
+TINY = ["--model", "builtin:sphere:8", "--levels", "1", "--sizes", "96x64", "--time-all", "--rounds", "2", "--budget", "0.001",
         "--samples", "1", "--no-report"]
 
 
@@ -243,7 +243,8 @@ def test_case_work_beside_the_timing_gives_the_same_rows(gl, tmp_path, monkeypat
     for name, where in (("between", free_core(gl.renderer, True)), ("beside", (True, "beside, for this test"))):
         monkeypatch.setattr(sweep, "free_core", lambda *args, where=where: where)
         config = RunConfig(model="builtin:sphere:8", levels=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / name,
-                           samplings=("1", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001, min_rounds=1))
+                           samplings=("1", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001, min_rounds=1),
+                           time_all=True)
         run_sweep(config, log=lambda *a: None, gl=gl)
         docs[name] = read_raw(tmp_path / name)
     assert docs["beside"]["case_work"]["beside_timing"] and not docs["between"]["case_work"]["beside_timing"]
@@ -270,7 +271,7 @@ def test_the_sweep_races_open_comparisons_through_gl_until_its_budget(gl, tmp_pa
             return self.now
     config = RunConfig(model="builtin:sphere:8", levels=(0.25, 1.0), sizes=[(48, 32)], samplings=("1",),
                        out=tmp_path / "race", plan=TimingPlan(warmup=1, budget=0.01, min_rounds=6),
-                       total_budget=0.4, clock=Ticks())
+                       total_budget=0.4, clock=Ticks(), time_all=True)
     run_sweep(config, log=lambda *a: None, gl=gl)
     doc = read_raw(tmp_path / "race")
     record = doc["decisions"]

@@ -27,7 +27,7 @@ from reports.schema import (KEY, REPORT_FIELDS, ROW_FIELDS, ResultsError, check_
 from tests.quick import examples
 from tests.typed import read_raw
 
-SMALL = ["--rounds", "6", "--budget", "0.001", "--total-budget", "0.001", "--samples", "1", "--quiet"]
+SMALL = ["--rounds", "6", "--budget", "0.001", "--total-budget", "0.001", "--samples", "1", "--quiet", "--time-all"]
 
 
 def cli(argv) -> tuple[int, str]:

@@ -132,7 +132,7 @@ def test_report_gate_and_suite_read_the_previous_schema(tmp_path):
     assert [e.label for e in entries] == ["m"] and entries[0].results.upgraded_from == 4
 
 
-@pytest.mark.parametrize("version", [3, 6])
+@pytest.mark.parametrize("version", [3, 7])
 def test_report_and_gate_refuse_another_schema_in_one_line(tmp_path, capsys, version):
     from bench.cli import main
     current = _run(tmp_path / "v5", 5)
@@ -144,7 +144,7 @@ def test_report_and_gate_refuse_another_schema_in_one_line(tmp_path, capsys, ver
     for argv in (["report", str(other)], ["gate", "--baseline", str(tmp_path / "b.json"), "--current", str(other)]):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip()
-        assert "\n" not in err and f"schema version {version}, this shadebench reads 5" in err, err
+        assert "\n" not in err and f"schema version {version}, this shadebench reads 6" in err, err
 
 
 # The upgrade chain, on stored files of each version (tests/data: written by shadebench at the commit each names
@@ -157,13 +157,13 @@ DATA = Path(__file__).parent / "data"
 def test_a_stored_file_of_each_version_is_read_reported_and_gated(tmp_path, version):
     from bench.cli import main
     from reports.results import read_results
-    assert set(schema.UPGRADES) | {schema.SCHEMA_VERSION} == {4, 5}  # a new version adds its stored file here
+    assert set(schema.UPGRADES) | {schema.SCHEMA_VERSION} == {4, 5, 6}  # a new version adds its stored file here
     folder = tmp_path / "run"
     folder.mkdir()
     (folder / "results.json").write_bytes((DATA / f"results-v{version}.json").read_bytes())
     results = read_results(folder)
-    assert results.schema_version == schema.SCHEMA_VERSION == 5 and len(results.rows) == 12
-    assert results.upgraded_from == (4 if version == 4 else None)
+    assert results.schema_version == schema.SCHEMA_VERSION == 6 and len(results.rows) == 12
+    assert results.upgraded_from == version
     assert all(r.timing.rounds_raced == 0 for r in results.rows) if version == 4 else results.decisions is not None
     assert main(["report", str(folder)]) == 0 and (folder / "report.html").stat().st_size > 0
     assert main(["baseline", "--from", str(folder), "--out", str(tmp_path / "b.json")]) == 0

@@ -1,6 +1,7 @@
 """Subcommands beyond fetch and lod: render, run, report, gate, baseline."""
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from dataclasses import replace
@@ -88,7 +89,7 @@ def cmd_run(args) -> int:
     options = dict(model=args.model, scene=args.scene, out=args.out, sizes=args.sizes, levels=args.levels,
                    method=args.method, resume=args.resume, force=args.force, framing=args.framing,
                    ablate=args.ablate, samplings=args.samples, targets=args.targets, total_budget=args.total_budget,
-                   plan=plan)
+                   plan=plan, time_all=args.time_all, search=args.search, refine=args.refine or None)
     config = RunConfig.quick(**options) if args.quick else RunConfig(**{k: v for k, v in options.items()
                                                                         if v is not None})
     start = time.perf_counter()
@@ -157,6 +158,21 @@ def timing_plan(plan, *, precision=None, budget=None, batch=None, rounds=None):
     return replace(plan, **changes)
 
 
+def _what_to_time_arguments(p) -> None:
+    """run's options of what is timed in rounds and what is searched (README "Timing")."""
+    p.add_argument("--time-all", action=argparse.BooleanOptionalAction, default=None,
+                   help="time every configuration in rounds, not only those the answer depends on (the others are "
+                        "placed by probe frames); the default for --quick, whose runs the gates compare case by case "
+                        "(--no-time-all to place them there too)")
+    p.add_argument("--search", action=argparse.BooleanOptionalAction, default=None,
+                   help="search the seed question's crossover (the level where per-vertex matches per-fragment at "
+                        "the original) between the grid's levels, to 10%% in triangles (default on; off with "
+                        "--quick, which keeps the grid)")
+    p.add_argument("--refine", action="store_true",
+                   help="also search each target's cheapest level between the grid's levels (to 10%% in triangles), "
+                        "as the seed question's crossover always is")
+
+
 def register_run(sub) -> None:
     from meshes.lod import DECIMATORS, DEFAULT_METHOD
     from reports.analysis import TARGETS
@@ -195,6 +211,7 @@ def register_run(sub) -> None:
                         f"(default {','.join(f'{t:g}' for t in TARGETS)})")
     _timing_arguments(p)
     p.add_argument("--ablate", action="store_true", help="also measure what each lighting term costs")
+    _what_to_time_arguments(p)
     p.add_argument("--resume", action="store_true",
                    help="keep the finished cases in --out and run the rest (refused when the model, scene, method, "
                         "timing plan, reference or renderer differ)")

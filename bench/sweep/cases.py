@@ -1,6 +1,8 @@
-"""One case: both modes and the calibration draw timed in interleaved rounds, and the case's rows."""
+"""One case: its pictures and a probe of its frame time (the accuracy pass), its timed draws as the one set-up the
+sweep, the race, the studies and `batches` share, and its rows timed in rounds (the first pass)."""
 from __future__ import annotations
 
+import time
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 
@@ -8,24 +10,23 @@ from reports.rows import CaseRow
 from reports.schema import render_name
 from shading import MODES, Renderer
 from shading import calibration as calibration_draw
-from ..timing import TimingPlan, measure_interleaved, rounds
+from ..timing import TimingPlan, rounds
 from .config import SOFTWARE_RENDERERS
 
 
 @dataclass
 class SizeContext:
-    """What every case of one size shares: the references per view, the calibration draw, and the finest level's
-    per-fragment picture per view (uint8) at the sampling being run."""
+    """What every case of one size shares: the references per view, and the finest level's per-fragment picture
+    per view (uint8) at the sampling being run."""
 
     size: tuple[int, int]
     references: dict
-    calibration: object
     finest: dict = field(default_factory=dict)
 
 
 @dataclass
 class PendingCase:
-    """A case timed, its work (casework.work: the accuracy of each mode's picture) not yet done: each mode's
+    """A case drawn, its work (casework.work: the accuracy of each mode's picture) not yet done: each mode's
     columns so far and the Future of the work."""
 
     columns: dict                       # mode -> the mode's row without its accuracy
@@ -57,10 +58,11 @@ def timed_frame(renderer, prepared, gpu_time: bool = False):
     return run_with_query
 
 
-def case_frames(renderer, mesh, view: int, calibration, gpu_time: bool = False) -> list:
+def case_frames(renderer, mesh, view: int, calibration, gpu_time: bool = False, *, modes: tuple = MODES) -> list:
     """The one set-up of a case's timed draws, for the sweep, its race, the timing studies and `batches`: each
-    mode's frame prepared before the clock (Renderer.prepare) and timed_frame, then the calibration draw."""
-    return [timed_frame(renderer, renderer.prepare(mesh, mode, view), gpu_time) for mode in MODES] + \
+    mode's frame (of `modes`, vertex first) prepared before the clock (Renderer.prepare) and timed_frame, then
+    the calibration draw."""
+    return [timed_frame(renderer, renderer.prepare(mesh, mode, view), gpu_time) for mode in modes] + \
         [calibration.frame]
 
 
@@ -115,19 +117,43 @@ def open_case(spec: CaseSpec, gl=None):
         yield OpenCase(renderer, mesh, case_frames(renderer, mesh, spec.view, calibration), info)
 
 
-def _case(run, context: SizeContext, renderer, mesh, level, view: int) -> PendingCase:
-    """Both modes and the calibration draw timed in interleaved rounds (run: the sweep's plan.Run; the renderer
-    draws the run's sampling at the context's size, the mesh is the level's); the pictures are each mode's last
-    timed frame. Returns the two modes' columns without their metrics and the Future of the case's work."""
+#: A warm frame at least this long is its own probe (one untimed frame places it well enough: its compile and
+#: first-use costs are a few percent of it); a shorter one is probed by up to PROBE_FRAMES more frames, at most
+#: PROBE_SECONDS of them.
+PROBE_ALONE = 0.25
+PROBE_FRAMES = 3
+PROBE_SECONDS = 0.25
+
+
+def probe(frame, clock) -> tuple[list[float], float]:
+    """Draw a prepared frame warm (its first draw after the program, target or buffers changed), then a few more
+    times, each timed: the probe of its frame time (seconds) and the seconds all of them took. A frame of
+    PROBE_ALONE or more is probed by its warm draw alone."""
+    start = clock()
+    frame()
+    warm = clock() - start
+    if warm >= PROBE_ALONE:
+        return [warm], warm
+    out = []
+    for _ in range(max(1, min(PROBE_FRAMES, int(PROBE_SECONDS / max(warm, 1e-9))))):
+        start = clock()
+        frame()
+        out.append(clock() - start)
+    return out, warm + sum(out)
+
+
+def _accuracy_case(run, context: SizeContext, renderer, mesh, level, view: int) -> PendingCase:
+    """One case's pictures (each mode drawn warm, then probed: `probe`), submitted to the case work for its
+    metrics and PNGs; its rows, until the first pass times it, are placed: their frame time the probe."""
     config, store, sampling = run.config, run.store, renderer.sampling
     gpu_note = _gpu_note(renderer.gl.renderer)
-    frames = case_frames(renderer, mesh, view, context.calibration, not gpu_note)
-    timing = measure_interleaved(frames, config.plan, clock=config.clock)
-    images = {mode: renderer.read_u8(mode).copy() for mode in MODES}
+    images, probes = {}, {}
+    for mode in MODES:
+        probes[mode], seconds = probe(timed_frame(renderer, renderer.prepare(mesh, mode, view)), config.clock)
+        store.spend("accuracy_frames", seconds)
+        images[mode] = renderer.read_u8(mode).copy()
     if level is run.sweep.finest:
         context.finest[view] = images["fragment"]
-    store.spend("timed_frames", timing.timed_s)
-    store.spend("untimed_frames", timing.untimed_s)
     (w, h), lod = context.size, level.label
     pictures = {kind: store.folder / "renders" / render_name(kind, lod=lod, sampling=sampling.name, view=view,
                                                              size=(w, h)) for kind in (*MODES, "diff")}
@@ -136,25 +162,26 @@ def _case(run, context: SizeContext, renderer, mesh, level, view: int) -> Pendin
     common = {"model": store.results.model, **_level_columns(level), "sampling": sampling.name,
               "samples": sampling.samples, "shaded_samples": sampling.shaded_samples, "view": view,
               "view_name": renderer.scene.views[view].name, "width": w, "height": h,
-              "effects": renderer.effects(mesh).label(), **_timing_columns(timing, config.plan),
-              **dict(config.row_tags)}
-    return PendingCase({mode: _mode_row(common, mode, index, timing, renderer, gpu_note)
-                        for index, mode in enumerate(MODES)}, future)
+              "effects": renderer.effects(mesh).label(), **dict(config.row_tags)}
+    return PendingCase({mode: {**common, "mode": mode, "submit_ms": renderer.submit_s[mode] * 1e3,
+                               **rounds.placed([s * 1e3 for s in probes[mode]], gpu_note)} for mode in MODES},
+                       future)
 
 
-def _mode_row(common: dict, mode: str, index: int, timing, renderer, gpu_note: str) -> dict:
-    """One mode's row of a case: its raw samples and the columns computed from them (bench.timing.rounds)."""
-    raw = rounds.raw_lists(timing, index)
-    other = [s * 1e3 for s in timing.samples[1 - index]]
-    return {**common, "mode": mode, "lead_in": timing.lead_in[index], "submit_ms": renderer.submit_s[mode] * 1e3,
-            **rounds.columns(raw, timing.batch, gpu_note, other), **raw.as_dict(), "rounds_raced": 0}
-
-
-def _timing_columns(timing, plan: TimingPlan) -> dict:
-    """How the case was timed in the first pass: its batch, whether the calibration draw had lead-in frames,
-    why it stopped, and the precision asked for (the precision reached is computed with the other columns)."""
-    return {"batch": timing.batch, "calibration_lead_in": timing.lead_in[2], "timing_stop": timing.stop,
-            "precision_target": plan.precision}
+def timed_rows(rows: list[CaseRow], timing, plan: TimingPlan, gpu_note: str) -> list[CaseRow]:
+    """A case's rows of the modes the timing timed (vertex first, as its frames are), with the timing's rounds
+    as their timing columns (bench.timing.rounds): the first pass of a case the answer depends on."""
+    modes = tuple(r.mode for r in rows)
+    raws = [rounds.raw_lists(timing, index, modes) for index in range(len(modes))]
+    out = []
+    for index, row in enumerate(rows):
+        other = raws[1 - index].samples_ms if len(rows) == 2 else ()
+        columns = {**rounds.columns(raws[index], timing.batch, gpu_note, other), **raws[index].as_dict(),
+                   "batch": timing.batch, "lead_in": timing.lead_in[index],
+                   "calibration_lead_in": timing.lead_in[len(modes)], "timing_stop": timing.stop,
+                   "precision_target": plan.precision, "rounds_raced": 0}
+        out.append(row.with_timing(columns))
+    return out
 
 
 def _level_columns(level) -> dict:
@@ -167,3 +194,24 @@ def _gpu_note(gl_renderer: str) -> str:
     if SOFTWARE_RENDERERS.search(gl_renderer or ""):
         return f"no GPU time: {gl_renderer} is a software rasterizer, its timer query times no GPU work"
     return ""
+
+
+def save_done(run, queue: list[PendingCase], *, block: bool, after_error: bool = False) -> None:
+    """Save, in order, the cases at the head of the queue whose work is done (block: wait for all of them).
+    After an error only what is already done is kept; a failed job is not raised again."""
+    store = run.store
+    while queue and (block or queue[0].future.done()):
+        future = queue[0].future
+        if after_error and (future.cancelled() or future.exception() is not None):
+            return
+        start = time.perf_counter()
+        accuracy, seconds = future.result()
+        store.spend("metrics_waited", time.perf_counter() - start)
+        for key in ("metrics", "regions", "pictures"):
+            store.spend(key, seconds[key])
+        vertex, fragment = rows = queue.pop(0).rows(accuracy)
+        run.store.add(rows)
+        run.progress.step(f"{vertex.lod} {vertex.sampling} view {vertex.view} {vertex.width}x{vertex.height}: "
+                          f"highlight SSIM vertex {vertex.accuracy.ssim_highlight_ref:.3f} fragment "
+                          f"{fragment.accuracy.ssim_highlight_ref:.3f}, probe {vertex.timing.frame_ms:.1f} and "
+                          f"{fragment.timing.frame_ms:.1f} ms")

@@ -32,6 +32,10 @@ class QuickPlan:
     samplings: tuple[str, ...] = ("1", "ssaa4")
     plan: TimingPlan = TimingPlan(budget=0.7)
     total_budget: float = 22.0
+    #: The quick sweep is the gates' (.ci/run): every case timed in rounds, so that each is compared case by case,
+    #: on the grid's levels alone (no crossover search: its minute holds the grid).
+    time_all: bool = True
+    search: bool = False
 
     def share(self, cases: int, of: int) -> float:
         """The total budget of `cases` of a quick run of `of` cases (a suite's slice of a model)."""
@@ -78,6 +82,10 @@ class RunConfig:
     force: bool = False                 # replace a run already in `out` (its files move aside)
     framing: str = "body"               # what the camera frames: "body" (meshes.framing) or "all" parts
     ablate: bool = False
+    time_all: bool = False              # time every configuration in rounds (the gates' runs), not only those
+                                        # the answer depends on (reports.dependence)
+    search: bool = True                 # search the seed question's crossover between the grid's levels
+    refine: bool = False                # search each target's cheapest level between the grid's (bench.sweep.search)
     row_tags: tuple[tuple[str, object], ...] = ()  # extra columns on every row (a suite's worker and host)
     clock: Callable[[], float] = time.perf_counter
 
@@ -115,7 +123,7 @@ class RunConfig:
             _refuse("reference_factor", self.reference_factor, "give an integer of at least 4 (4x4 samples a pixel)")
         if not _integer(self.check_factor) or self.check_factor < 0:
             _refuse("check_factor", self.check_factor, "give an integer of at least 0 (0: no check)")
-        for name in ("resume", "force", "ablate"):
+        for name in ("resume", "force", "ablate", "time_all", "search", "refine"):
             if not isinstance(getattr(self, name), bool):
                 _refuse(name, getattr(self, name), "give true or false")
         if self.framing not in FRAMINGS:
@@ -126,7 +134,7 @@ class RunConfig:
     @classmethod
     def quick(cls, **kwargs) -> "RunConfig":
         base = dict(levels=QUICK.levels, sizes=[QUICK.size], plan=QUICK.plan, samplings=QUICK.samplings,
-                    total_budget=QUICK.total_budget)
+                    total_budget=QUICK.total_budget, time_all=QUICK.time_all, search=QUICK.search)
         base.update({k: v for k, v in kwargs.items() if v is not None})
         return cls(**base)
 

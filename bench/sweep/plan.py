@@ -63,6 +63,17 @@ class Run:
     work: CaseWork
     progress: Progress
     log: Callable[[str], None] = print
+    #: Per size, the references per view (the accuracy pass makes them; the search and FLIP measure against them).
+    references: dict = field(default_factory=dict)
+    #: Per (size, sampling), the finest level's per-fragment picture per view (the geometry term's).
+    finest: dict = field(default_factory=dict)
+    #: The levels a crossover search added to the sweep's.
+    searched: list = field(default_factory=list)
+
+    @property
+    def levels(self) -> dict:
+        """Every level of the run by label: the sweep's and the searched ones."""
+        return {lv.label: lv for lv in (*self.sweep.levels, *self.searched)}
 
 
 def prepare(config: RunConfig, gl: GLContext) -> Sweep:

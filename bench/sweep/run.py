@@ -1,5 +1,6 @@
-"""The run: the sweep's cases size by size and sampling by sampling, saved as each finishes; then the race, the
-ablation and the answer."""
+"""The run, accuracy first: every case's pictures, metrics and probe frames, size by size and sampling by sampling,
+saved as each finishes; then the crossover search, the first pass of the cases the answer depends on
+(bench.sweep.timed), FLIP where it is used, the race, the ablation and the answer."""
 from __future__ import annotations
 
 import time
@@ -12,18 +13,21 @@ from reports.html import write_answer
 from reports.results import WallSeconds
 from reports.schema import KEY
 from shading import MODES, GLContext, Renderer
-from shading import calibration as calibration_draw
 
 from .. import costmodel
 from ..casework import CaseWork
 from ..progress import Progress
 from ..store import ResultsStore, claim
 from .ablation import _ablation
-from .cases import PendingCase, SizeContext, _case
+from .cases import PendingCase, SizeContext, _accuracy_case, save_done
 from .config import RunConfig
+from .flip import flip_where_used
 from .plan import Run, prepare
 from .race import _race
 from .references import _references
+from .search import search_crossovers
+from .timed import first_pass, plan_record, plan_timing
+from ..timing.rounds import PLACED
 
 # The run ------------------------------------------------------------------------------------------------------
 def run_sweep(config: RunConfig, *, log=print, gl: GLContext | None = None) -> Path:
@@ -46,14 +50,19 @@ def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
     sweep = prepare(config, gl)
     store = ResultsStore(config.out, sweep.header, resume=config.resume, force=config.force, lock=lock)
     try:
-        with CaseWork(sweep.header.case_work.beside_timing) as work:
+        with CaseWork(sweep.header.case_work.beside_timing, flip=config.time_all) as work:
             todo = [Planned(*k) for k in sweep.header.planned if k not in store.done]
             if config.resume:
                 log(f"resume: {len(store.rows)} rows kept, {len(todo) // 2} case(s) to run")
-            run = Run(gl, config, sweep, store, work, Progress(len(todo) // 2, "sweep"), log)
-            for size in sweep.sizes:
-                if _pending(todo, width=size[0], height=size[1]):
-                    _run_size(run, size, todo)
+            run = Run(gl, config, sweep, store, work, Progress(len(todo) // 2, "accuracy"), log)
+            for size in sweep.sizes:  # accuracy first: every case's pictures, metrics and probe frames
+                _run_size(run, size, todo)
+            search_crossovers(run)
+            dependence = plan_timing(run)
+            store.set_plan(plan_record(dependence, config.time_all))
+            first_pass(run, dependence)
+            if not config.time_all:
+                flip_where_used(run, dependence)
         _race(run)
         if config.ablate:
             store.set_ablation(_ablation(run))
@@ -73,19 +82,21 @@ def _pending(todo: list[Planned], **match) -> list[Planned]:
 
 
 def _run_size(run: Run, size: tuple[int, int], todo: list[Planned]) -> None:
+    """The accuracy of every case of one size: its references (kept for the run: the crossover search and FLIP
+    measure against them too), then sampling by sampling."""
     with _spending(run.store, "references"):
         references = _references(run, size)
-    with calibration_draw.Calibration(run.gl, size) as calibration:
-        context = SizeContext(size, references, calibration)
-        for sampling in run.sweep.samplings:
-            if _pending(todo, sampling=sampling.name, width=size[0], height=size[1]):
-                _run_sampling(run, context, sampling, todo)
+    run.references[size] = references
+    context = SizeContext(size, references)
+    for sampling in run.sweep.samplings:
+        if _pending(todo, sampling=sampling.name, width=size[0], height=size[1]):
+            _run_sampling(run, context, sampling, todo)
 
 
 def _run_sampling(run: Run, context: SizeContext, sampling, todo: list[Planned]) -> None:
     """Every case of one size and sampling, finest level first: its per-fragment pictures are what the other
     levels' geometry term is measured against. Each case's work (metrics, PNGs) may run beside the next case's
-    timing; its rows are saved when it is done, in order."""
+    drawing; its rows are saved when it is done, in order."""
     w, h = context.size
     sweep = run.sweep
     context.finest = {}
@@ -104,31 +115,12 @@ def _run_sampling(run: Run, context: SizeContext, sampling, todo: list[Planned])
                             renderer.draw(mesh, "fragment", v)
                             context.finest[v] = renderer.read_u8("fragment").copy()
                     for v in pending:
-                        queue.append(_case(run, context, renderer, mesh, level, v))
-                        _save_done(run, queue, block=False)
-            _save_done(run, queue, block=True)
+                        queue.append(_accuracy_case(run, context, renderer, mesh, level, v))
+                        save_done(run, queue, block=False)
+            save_done(run, queue, block=True)
+            run.finest[(context.size, sampling.name)] = dict(context.finest)
         finally:
-            _save_done(run, queue, block=False, after_error=True)
-
-
-def _save_done(run: Run, queue: list[PendingCase], *, block: bool, after_error: bool = False) -> None:
-    """Save, in order, the cases at the head of the queue whose work is done (block: wait for all of them).
-    After an error only what is already done is kept; a failed job is not raised again."""
-    store = run.store
-    while queue and (block or queue[0].future.done()):
-        future = queue[0].future
-        if after_error and (future.cancelled() or future.exception() is not None):
-            return
-        start = time.perf_counter()
-        accuracy, seconds = future.result()
-        store.spend("metrics_waited", time.perf_counter() - start)
-        for key in ("metrics", "regions", "pictures"):
-            store.spend(key, seconds[key])
-        vertex, fragment = rows = queue.pop(0).rows(accuracy)
-        run.store.add(rows)
-        run.progress.step(f"{vertex.lod} {vertex.sampling} view {vertex.view} {vertex.width}x{vertex.height}: "
-                          f"cost ratio {fragment.timing.cost_ratio:.2f}, highlight SSIM vertex "
-                          f"{vertex.accuracy.ssim_highlight_ref:.3f} fragment {fragment.accuracy.ssim_highlight_ref:.3f}")
+            save_done(run, queue, block=False, after_error=True)
 
 
 def _finish(run: Run, started: float) -> None:
@@ -136,7 +128,8 @@ def _finish(run: Run, started: float) -> None:
     store.set_spent("total", time.perf_counter() - started)
     if store.wall.timed_frames > 0:
         log(wall_line(store.wall, store.results.case_work.beside_timing))
-        short = [r for r in store.rows if r.mode == "fragment" and not r.timing.precision <= r.timing.precision_target]
+        short = [r for r in store.rows if r.mode == "fragment" and r.timing.timing_stop != PLACED
+                 and not r.timing.precision <= r.timing.precision_target]
         if short:
             log(f"{len(short)} case(s) did not reach the +-{100 * config.plan.precision:g}% precision asked for "
                 f"within their {config.plan.budget:g} s budget (the report lists them)")
@@ -148,7 +141,7 @@ def _finish(run: Run, started: float) -> None:
 def wall_line(spent: WallSeconds, beside: bool) -> str:
     """Where a run's wall time went, in one line (results.json wall_seconds)."""
     parts = ", ".join(f"{k.replace('_', ' ')} {getattr(spent, k):.1f} s" for k in
-                      ("untimed_frames", "references", "ladder"))
+                      ("untimed_frames", "accuracy_frames", "references", "ladder", "search", "flip"))
     work = (f"metrics and pictures {spent.metrics + spent.pictures:.1f} s beside the timing (waited for "
             f"{spent.metrics_waited:.1f} s)" if beside else
             f"metrics {spent.metrics:.1f} s, pictures {spent.pictures:.1f} s")

@@ -95,8 +95,9 @@ def race(results: Results, retime: Retime, plan: Race, *, save: Callable[[list],
 
 
 def _pool(rows: list[CaseRow], key: tuple, timing: Interleaved, gpu_note: str) -> None:
-    """Replace the case's two rows in the list by the rows with the timing's rounds appended (vertex row first, as
-    the sweep times them)."""
-    at = sorted((i for i, r in enumerate(rows) if r.case == key), key=lambda i: rows[i].mode != "vertex")
+    """Replace the case's timed rows in the list (one mode or both; a placed one is not timed) by the rows with the
+    timing's rounds appended (vertex row first, as the sweep times them)."""
+    at = sorted((i for i, r in enumerate(rows) if r.case == key and r.timing.timing_stop != rounds.PLACED),
+                key=lambda i: rows[i].mode != "vertex")
     for i, row in zip(at, rounds.pooled([rows[i] for i in at], timing, gpu_note)):
         rows[i] = row

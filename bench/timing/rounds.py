@@ -43,10 +43,20 @@ class Raw:
         return {k: list(getattr(self, k)) for k in RAW}
 
 
-def raw_lists(timing: Interleaved, index: int) -> Raw:
-    """The raw lists of mode `index` (0 vertex, 1 fragment; frame 2 is the calibration draw) of one timing."""
-    return Raw(tuple(s * 1e3 for s in timing.samples[index]), tuple(timing.ratios(1, 0)),
-               tuple(timing.ratios(index, 2)), tuple(s * 1e3 for s in timing.samples[2]), tuple(timing.gpu[index]))
+#: The modes a case's timing holds, in frame order, the calibration draw after them (bench.sweep.case_frames):
+#: both modes where the answer needs both, one where it needs only that one.
+BOTH = ("vertex", "fragment")
+
+
+def raw_lists(timing: Interleaved, index: int, modes: tuple = BOTH) -> Raw:
+    """The raw lists of the mode at frame `index` of one timing whose frames are `modes` then the calibration
+    draw: its frames, the per-round ratios fragment / vertex (where both modes were timed; else none), its frame
+    over the calibration draw per round, the calibration's frames, its GPU nanoseconds."""
+    calibration = len(modes)
+    ratios = timing.ratios(modes.index("fragment"), modes.index("vertex")) if set(BOTH) <= set(modes) else []
+    return Raw(tuple(s * 1e3 for s in timing.samples[index]), tuple(ratios),
+               tuple(timing.ratios(index, calibration)), tuple(s * 1e3 for s in timing.samples[calibration]),
+               tuple(timing.gpu[index]))
 
 
 def columns(raw: Raw, batch: int, gpu_note: str, other_samples_ms) -> dict:
@@ -57,7 +67,7 @@ def columns(raw: Raw, batch: int, gpu_note: str, other_samples_ms) -> dict:
     stats = summarize(list(raw.samples_ms))
     cost = ratio_summary(list(raw.ratios))
     relative = ratio_summary(list(raw.calibration_ratios))
-    return {"rounds": len(raw.ratios), "frames": stats["n"], "frame_ms": stats["median"],
+    return {"rounds": len(raw.calibration_ratios), "frames": stats["n"], "frame_ms": stats["median"],
             "frame_ms_p10": stats["p10"], "frame_ms_p90": stats["p90"], "frame_ms_iqr": stats["iqr"],
             "frame_ms_ci_low": stats["ci_low"], "frame_ms_ci_high": stats["ci_high"],
             **gpu_columns(list(raw.gpu_ns), stats["median"], gpu_note),
@@ -65,9 +75,27 @@ def columns(raw: Raw, batch: int, gpu_note: str, other_samples_ms) -> dict:
             "frame_per_calibration": relative["ratio"], "frame_per_calibration_ci_low": relative["ci_low"],
             "frame_per_calibration_ci_high": relative["ci_high"],
             "calibration_ms": float(np.median(raw.calibration_samples_ms)) if raw.calibration_samples_ms
-            else float("nan"), "precision": relative_halfwidth(list(raw.ratios)),
-            "timing_note": step_note([list(raw.samples_ms), list(other_samples_ms), list(raw.calibration_samples_ms)],
-                                     batch)}
+            else float("nan"),
+            # the precision of what the first pass timed to a precision: the cost ratio where both modes were
+            # timed, else the frame over the calibration draw
+            "precision": relative_halfwidth(list(raw.ratios or raw.calibration_ratios)),
+            "timing_note": step_note([f for f in (list(raw.samples_ms), list(other_samples_ms),
+                                                  list(raw.calibration_samples_ms)) if f], batch)}
+
+
+#: The timing_stop of a row whose frame time is a probe, not rounds (reports.analysis.PLACED).
+PLACED = "placed"
+
+
+def placed(samples_ms, gpu_note: str) -> dict:
+    """The timing columns of a row placed by a probe (bench.sweep.cases.probe: a few untimed frames, or the warm
+    frame alone): its frames and their median, no rounds, no ratio to the other mode or to the calibration draw
+    (NaN), timing_stop 'placed'. Its frame interval is the probes' range, which holds less than 95% (nothing is
+    decided on it; the figure draws it as a probe)."""
+    raw = Raw(samples_ms=tuple(samples_ms))
+    return {**columns(raw, 1, gpu_note or "no GPU time: a probe is timed by the clock only", ()), **raw.as_dict(),
+            "batch": 1, "lead_in": False, "calibration_lead_in": False, "timing_stop": PLACED,
+            "precision_target": float("nan"), "rounds_raced": 0}
 
 
 def gpu_columns(gpu_ns, frame_ms: float, note: str) -> dict:
@@ -86,7 +114,7 @@ def gpu_columns(gpu_ns, frame_ms: float, note: str) -> dict:
 def round_times(frames_ms: list, batch: int) -> np.ndarray:
     """Per round, the sum over the frames (each a list of samples, `batch` a round, in order) of the round's
     batch median: how long one round of the case took, frame by frame (ms)."""
-    n = min(len(f) for f in frames_ms) // max(batch, 1)
+    n = min((len(f) for f in frames_ms), default=0) // max(batch, 1)
     if n == 0:
         return np.zeros(0)
     return sum(np.median(np.asarray(f[:n * batch], dtype=np.float64).reshape(n, batch), axis=1)
@@ -114,12 +142,15 @@ def step_note(frames_ms: list, batch: int) -> str:
 
 
 def pooled(rows: list[CaseRow], timing: Interleaved, gpu_note: str) -> list[CaseRow]:
-    """The case's two typed rows (vertex, fragment) with `timing`'s rounds appended to their raw lists and their
-    columns computed again; rounds_raced counts the appended rounds."""
-    raws = [Raw(*(getattr(row.timing, k) for k in RAW)) + raw_lists(timing, index) for index, row in enumerate(rows)]
+    """The case's timed rows (vertex first; one or both modes, as its frames were) with `timing`'s rounds appended
+    to their raw lists and their columns computed again; rounds_raced counts the appended rounds."""
+    modes = tuple(row.mode for row in rows)
+    raws = [Raw(*(getattr(row.timing, k) for k in RAW)) + raw_lists(timing, index, modes)
+            for index, row in enumerate(rows)]
     out = []
     for index, row in enumerate(rows):
-        cols = columns(raws[index], row.timing.batch, gpu_note, raws[1 - index].samples_ms)
+        other = raws[1 - index].samples_ms if len(rows) == 2 else ()
+        cols = columns(raws[index], row.timing.batch, gpu_note, other)
         raced = (row.timing.rounds_raced or 0) + len(timing.rounds)
         out.append(replace(row, timing=replace(row.timing, **vars(raws[index]), **cols, rounds_raced=raced)))
     return out

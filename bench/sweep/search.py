@@ -1,0 +1,178 @@
+"""The crossover, found: where the grid's levels only bracket an answer (per-vertex matches per-fragment's accuracy
+at the original somewhere between two levels), the level between them is searched by accuracy alone, on a log
+scale of the triangles, until the bracket is within SEARCH_PRECISION; the level found is then a configuration like
+the grid's (the first pass times it where the answer depends on it). Per target, the same search of each mode and
+sampling's cheapest level that reaches it is an option (--refine).
+
+A searched level below the original is the original decimated to it; above it, the original subdivided to the
+next power of 4 and decimated to it, keeping the interpolated normals (meshes.lod_ladder). Every level tried keeps
+its rows (placed: drawn for its accuracy, probed, not timed), and results.json `searches` records each search:
+its grid bracket, the levels tried with their accuracy, and the bracket found.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import meshes
+from reports.analysis import MATCH_TOLERANCE, _match_level, configurations
+from reports.results import SearchRecord
+from reports.schema import KEY, row_key
+from shading import MODES, Renderer
+
+from .cases import SizeContext, _accuracy_case, save_done
+from .plan import Run
+
+#: The bracket a search ends at: its two levels' triangles within this ratio (10%).
+SEARCH_PRECISION = 1.10
+#: Digits a searched level's fraction is rounded to (its label: '57.3%', 'x2.71').
+LEVEL_DIGITS = 3
+
+
+@dataclass(frozen=True)
+class Search:
+    """One search: at one size and sampling, along one mode, the level between `low` (does not reach the goal) and
+    `high` (reaches it) where the accuracy crosses `goal`; `what` says which claim it serves."""
+
+    width: int
+    height: int
+    sampling: str
+    mode: str
+    goal: float
+    low: tuple            # (lod, fraction, triangles)
+    high: tuple
+    what: str
+
+
+def seed_searches(run: Run) -> list[Search]:
+    """The seed question's search at each size and sampling whose grid brackets per-vertex's match: per-vertex
+    from the coarsest level that matches per-fragment at the original (within the match tolerance) down to the
+    finer of the levels below it that does not."""
+    out = []
+    configs = configurations(run.store.results)
+    for (w, h, sampling) in dict.fromkeys((c.width, c.height, c.sampling) for c in configs):
+        at = [c for c in configs if (c.width, c.height, c.sampling) == (w, h, sampling)]
+        level = _match_level(at)
+        fragment = next((c for c in at if c.mode == "fragment" and c.lod == level), None)
+        if fragment is None or not math.isfinite(fragment.ssim_highlight_ref):
+            continue
+        search = bracket(at, "vertex", fragment.ssim_highlight_ref - MATCH_TOLERANCE, "the seed question")
+        if search is not None:
+            out.append(search)
+    return out
+
+
+def target_searches(run: Run) -> list[Search]:
+    """--refine: per size, target, mode and sampling, the search below the cheapest level that reaches it."""
+    out = []
+    configs = configurations(run.store.results)
+    for (w, h, sampling) in dict.fromkeys((c.width, c.height, c.sampling) for c in configs):
+        at = [c for c in configs if (c.width, c.height, c.sampling) == (w, h, sampling)]
+        for target in run.config.targets:
+            for mode in MODES:
+                search = bracket(at, mode, target, f"target {target:g}")
+                if search is not None:
+                    out.append(search)
+    return out
+
+
+def bracket(configs: list, mode: str, goal: float, what: str) -> Search | None:
+    """Along one mode (the configurations of one size and sampling), the grid's bracket of `goal`: the coarsest
+    level reaching it and the finer of the levels below it that does not; None where the coarsest level reaches
+    it, none does, or the two are within SEARCH_PRECISION already."""
+    chain = sorted((c for c in configs if c.mode == mode and math.isfinite(c.ssim_highlight_ref)),
+                   key=lambda c: c.triangles)
+    first = next((i for i, c in enumerate(chain) if c.ssim_highlight_ref >= goal), None)
+    if not first:  # None: no level reaches it; 0: the coarsest already does
+        return None
+    low, high = chain[first - 1], chain[first]
+    if high.triangles <= low.triangles * SEARCH_PRECISION:
+        return None
+    c = high
+    return Search(c.width, c.height, c.sampling, mode, goal, (low.lod, low.fraction, low.triangles),
+                  (high.lod, high.fraction, high.triangles), what)
+
+
+def search_crossovers(run: Run) -> None:
+    """Every search the run asks for (the seed question's, and each target's with --refine), each to its end,
+    its levels tried kept as rows and the search recorded (results.json searches)."""
+    searches = (seed_searches(run) if run.config.search else []) + \
+        (target_searches(run) if run.config.refine else [])
+    for search in searches:
+        start = time.perf_counter()
+        tried, low, high = _search(run, search)
+        seconds = time.perf_counter() - start
+        run.store.spend("search", seconds)
+        run.store.add_search(SearchRecord(
+            width=search.width, height=search.height, sampling=search.sampling, mode=search.mode, goal=search.goal,
+            what=search.what, grid=(search.low[0], search.high[0]), tried=tuple(tried), bracket=(low[0], high[0]),
+            triangles=(low[2], high[2]), seconds=seconds))
+        run.log(f"search ({search.what}, {search.mode}, {search.sampling}, {search.width}x{search.height}): "
+                f"between {search.low[0]} and {search.high[0]}, {len(tried)} level(s) tried, bracket "
+                f"{low[0]} to {high[0]} ({high[2] / max(low[2], 1):.3f}x the triangles), {seconds:.0f} s")
+
+
+def _search(run: Run, search: Search) -> tuple[list, tuple, tuple]:
+    """Bisect the bracket in log(triangles): build the level at the geometric mean, draw its case at every view,
+    keep the half where the accuracy crosses the goal. Returns the levels tried ((lod, triangles, accuracy),
+    ...) and the final bracket (low, high)."""
+    low, high = search.low, search.high
+    tried = []
+    while high[2] > low[2] * SEARCH_PRECISION:
+        fraction = float(f"{math.sqrt(low[1] * high[1]):.{LEVEL_DIGITS}g}")
+        if not low[1] < fraction < high[1]:
+            break  # the rounding leaves nothing between them
+        try:
+            level = _level(run, fraction)
+        except meshes.MeshError as e:  # a level the ladder cannot make here (its memory, its limits): stop
+            run.log(f"search ({search.what}): level {fraction:g} could not be made ({e}); the bracket stays")
+            break
+        if not low[2] < level.achieved_triangles < high[2]:
+            break  # the level came out outside the bracket (a model too small to tell them apart)
+        accuracy = _draw_level(run, search, level)
+        tried.append((level.label, level.achieved_triangles, accuracy))
+        point = (level.label, fraction, level.achieved_triangles)
+        if accuracy >= search.goal:
+            high = point
+        else:
+            low = point
+    return tried, low, high
+
+
+def _level(run: Run, fraction: float):
+    """The level at `fraction` of the run's model (from the ladder's cache where it was made before), added to
+    the run's levels and to the document's ladder and plan."""
+    known = run.levels.get(next((label for label, lv in run.levels.items() if lv.fraction == fraction), ""))
+    if known is not None:
+        return known
+    level = meshes.lod_ladder(run.sweep.model, (fraction,), recipe=meshes.Recipe(run.config.method))[0]
+    run.searched.append(level)
+    sweep, header = run.sweep, run.store.results
+    planned = [row_key({"model": header.model, "lod": level.label, "mode": m, "sampling": s.name,
+                        "samples": s.samples, "view": v, "width": w, "height": h})
+               for (w, h) in sweep.sizes for s in sweep.samplings for v in sweep.views for m in MODES]
+    run.store.add_level(level.info(), planned)
+    return level
+
+
+def _draw_level(run: Run, search: Search, level) -> float:
+    """The level's case at every view of the search's size and sampling, drawn for its accuracy (both modes: a
+    case's rows) and saved; the search's mode's mean highlight SSIM over the views."""
+    size = (search.width, search.height)
+    sampling = next(s for s in run.sweep.samplings if s.name == search.sampling)
+    context = SizeContext(size, run.references[size], dict(run.finest[(size, sampling.name)]))
+    done = run.store.done
+    queue = []
+    with Renderer(run.gl, run.sweep.scene.with_resolution(*size), size, sampling) as renderer, \
+            renderer.upload(level.model, run.sweep.bounds) as mesh:
+        for view in run.sweep.views:
+            key = dict(zip(KEY, (run.store.results.model, level.label, "vertex", sampling.name, sampling.samples,
+                                 view, *size)))
+            if tuple(key.values()) not in done:
+                queue.append(_accuracy_case(run, context, renderer, mesh, level, view))
+        save_done(run, queue, block=True)
+    values = [r.accuracy.ssim_highlight_ref for r in run.store.rows if r.lod == level.label and
+              r.mode == search.mode and r.sampling == search.sampling and r.size == size]
+    finite = [v for v in values if math.isfinite(v)]
+    return sum(finite) / len(finite) if finite else math.nan
