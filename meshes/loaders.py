@@ -30,8 +30,9 @@ TRIMESH_SUFFIXES = (".obj", ".ply", ".stl", ".gltf", ".glb", ".off")
 #: Defaults for a JSON part that does not say, and for trimesh files without materials.
 DEFAULT_MATERIAL = dict(ka=(0.0, 0.0, 0.0), kd=(0.8, 0.8, 0.8), ks=(0.0, 0.0, 0.0), ns=1.0, opacity=1.0)
 
-_LOADER_VERSION = 3  # 2: positions re-centred and rescaled in float64 (Model.origin, Model.scale); 3: JSON
-#                       numbers typed strictly (no strings or booleans), cache keyed by content
+_LOADER_VERSION = 4  # 2: positions re-centred and rescaled in float64 (Model.origin, Model.scale); 3: JSON
+#                       numbers typed strictly (no strings or booleans), cache keyed by content; 4: a model of no
+#                       extent refused (check_extent), so none is read back from an older entry
 
 
 def _warn(message: str, kind: str = "", subject: str = "") -> None:
@@ -235,9 +236,30 @@ def parse_part(data: bytes, where: str) -> RawPart | None:
     return RawPart(name, vertices, indices, normals, _material(obj, where, name))
 
 
-def build_parts(raws: list[RawPart]) -> tuple[list[Part], Diagnostics, np.ndarray, float]:
+def check_extent(raws: list[RawPart], source) -> None:
+    """Refuse (MeshError naming `source`, the model's file or folder) a model of no extent: every vertex of every
+    part at one point, a bounding-box diagonal of 0. Nothing can be framed, rescaled (model.conditioned) or lit
+    there: the camera's distance and the scale would be 0 and every division by them NaN. A flat model (a
+    plane) or a line has a diagonal and is kept; a line has no area and draws nothing, as issue 12's area-less
+    parts do."""
+    filled = [r.positions for r in raws if len(r.positions)]
+    if not filled:
+        return
+    lo = np.min([p.min(axis=0) for p in filled], axis=0)
+    hi = np.max([p.max(axis=0) for p in filled], axis=0)
+    if np.all(hi == lo):
+        count = sum(len(p) for p in filled)
+        point = ", ".join(f"{v:g}" for v in lo)
+        raise MeshError(f"{source}: vertex positions: every vertex ({count}) of its {len(raws)} part(s) is at one "
+                        f"point, ({point}), so the model has no extent to frame or light (a bounding-box diagonal "
+                        "of 0); give a model whose vertices are not all at one point")
+
+
+def build_parts(raws: list[RawPart], source) -> tuple[list[Part], Diagnostics, np.ndarray, float]:
     """Parts from raw parts: positions conditioned together in float64 (model.conditioned), then float32;
-    normals computed where the file gave none. Returns (parts, diagnostics, origin (3,), scale)."""
+    normals computed where the file gave none. Returns (parts, diagnostics, origin (3,), scale).
+    A model of no extent is refused first (check_extent), naming `source`."""
+    check_extent(raws, source)
     positions, origin, scale = conditioned([r.positions for r in raws])
     parts, isolated, degenerate = [], 0, 0
     for raw, p in zip(raws, positions):
@@ -329,7 +351,7 @@ def _from_parts(name: str, entries: list[tuple[str, bytes]], source: Path) -> Mo
     if not raws:
         raise MeshError(f"{source}: no usable part (found {len(entries)} JSON file(s), none with triangles); "
                         "point to a folder or archive of partN.json files")
-    parts, found, origin, scale = build_parts(raws)
+    parts, found, origin, scale = build_parts(raws, source)
     diagnostics = Diagnostics(found.isolated_vertices, found.degenerate_triangles, tuple(skipped), gaps)
     return Model(name, tuple(_name_materials(parts)), diagnostics, origin, scale)
 
@@ -585,7 +607,7 @@ def _load_trimesh(path: Path, inputs: Inputs) -> Model:
         raws.append(RawPart(str(node), positions, np.asarray(geometry.faces, dtype=np.int64), None, material))
     if not raws:
         raise MeshError(f"{path}: no triangles in the file; give a mesh with faces")
-    parts, diagnostics, origin, scale = build_parts(raws)
+    parts, diagnostics, origin, scale = build_parts(raws, path)
     return Model(path.name, tuple(parts), diagnostics, origin, scale)
 
 

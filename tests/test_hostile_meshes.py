@@ -1,6 +1,7 @@
 """Hostile mesh input (issue 12): no crash, no silent lie, nothing lost. Small hand-made inputs, each with the
 expected one-line error, warning or value."""
 import json
+import re
 import warnings
 import zipfile
 
@@ -41,13 +42,21 @@ def write_folder(folder, parts):
 
 
 # 1. Hausdorff on parts without area ------------------------------------------------------------------------
-@pytest.mark.parametrize("bad", [degenerate_json(), coincident_json()], ids=["degenerate", "coincident"])
+COINCIDENT = coincident_json()
+
+
+@pytest.mark.parametrize("bad", [degenerate_json(), COINCIDENT], ids=["degenerate", "coincident"])
 def test_lod_of_a_part_without_area_does_not_crash_and_says_what_it_left_out(tmp_path, bad):
     # Before: pymeshlab's get_hausdorff_distance segfaulted (exit 139) sampling a mesh of no area.
-    alone = meshes.load(write_folder(tmp_path / "alone", [bad]), use_cache=False)
+    # The coincident part alone is a model of no extent, refused where it is loaded (issue 29 item 9, below);
+    # with a second such part elsewhere the model has an extent and still no area.
+    elsewhere = {**bad, "alias": "elsewhere", "vertices": [-0.5] * len(bad["vertices"])}
+    parts = [bad] if bad is not COINCIDENT else [bad, elsewhere]
+    alone = meshes.load(write_folder(tmp_path / "alone", parts), use_cache=False)
     levels = lod_ladder(alone, (0.25, 1, 4), use_cache=False)
     assert [(lv.hausdorff_max, lv.hausdorff_mean) for lv in levels] == [(0.0, 0.0)] * 3
-    assert f"hausdorff leaves out 1 part(s) with no area (every triangle degenerate): '{bad['alias']}'" in \
+    named = ", ".join(repr(p["alias"]) for p in parts)
+    assert f"hausdorff leaves out {len(parts)} part(s) with no area (every triangle degenerate): {named}" in \
         levels[0].note
     mixed = meshes.load(write_folder(tmp_path / "mixed", [ball_json(), bad]), use_cache=False)
     level, = lod_ladder(mixed, (0.25,), use_cache=False)
@@ -180,6 +189,52 @@ def test_scale_is_normalized_by_a_power_of_two_and_kept(tmp_path):
     np.testing.assert_allclose(model.to_local(model.to_source(BALL.positions)), BALL.positions, atol=1e-12)
 
 
+# Issue 29 item 9: a model of no extent is refused where it is loaded; flat ones and lines are kept
+POINT = {"alias": "point", "vertices": [0.5, 0.5, 0.5] * 9, "indices": list(range(9))}
+
+
+@pytest.mark.parametrize("command", [["render", "--mode", "vertex", "--size", "64x48"], ["lod"]])
+def test_a_model_at_one_point_is_refused_at_the_command_line_naming_its_file(tmp_path, capsys, command):
+    # Before: `render` drew it with numpy's "invalid value encountered in divide" (framing by a diagonal of 0)
+    # and exited 0; `lod` printed a ladder of it.
+    from bench.cli import main
+    path = tmp_path / "point.json"
+    path.write_text(json.dumps(POINT))
+    out = ["--out", str(tmp_path / "p.png")] if command[0] == "render" else []
+    assert main([command[0], "--model", str(path), *command[1:], *out]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"shadebench: error: {path}: vertex positions: every vertex (9) of its 1 part(s) is at one point, "
+                   "(0.5, 0.5, 0.5), so the model has no extent to frame or light (a bounding-box diagonal of 0); "
+                   "give a model whose vertices are not all at one point"]
+    assert not (tmp_path / "p.png").exists()
+
+
+def test_parts_that_all_collapse_to_one_point_are_refused_as_a_model(tmp_path):
+    # Two parts (a folder), each degenerate to the same point; an OBJ of one point; the file or folder is named.
+    folder = write_folder(tmp_path / "points", [POINT, {**POINT, "alias": "again"}])
+    with pytest.raises(MeshError, match=rf"^{folder}: vertex positions: every vertex \(18\) of its 2 part\(s\) is "
+                                        r"at one point, \(0.5, 0.5, 0.5\)"):
+        meshes.load(folder, use_cache=False)
+    obj = tmp_path / "point.obj"
+    obj.write_text("v 1e6 2 3\nv 1e6 2 3\nv 1e6 2 3\nf 1 2 3\n")
+    with pytest.raises(MeshError, match=rf"^{obj}: vertex positions: every vertex \(1\) of its 1 part\(s\) is at one "
+                                        r"point, \(1e\+06, 2, 3\)"):
+        meshes.load(obj, use_cache=False)
+
+
+@pytest.mark.parametrize("vertices, indices", [
+    ([0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0], [0, 1, 2, 0, 2, 3]),  # a flat square: a plane is a model
+    ([0, 0, 0, 1, 0, 0, 2, 0, 0], [0, 1, 2]),  # a line: an extent, no area (draws nothing)
+], ids=["plane", "line"])
+def test_a_flat_model_or_a_line_is_kept_and_draws_without_warnings(tmp_path, capsys, vertices, indices):
+    from bench.cli import main
+    path = tmp_path / "flat.json"
+    path.write_text(json.dumps({"alias": "flat", "vertices": vertices, "indices": indices}))
+    assert main(["render", "--model", str(path), "--mode", "fragment", "--size", "64x48",
+                 "--out", str(tmp_path / "f.png")]) == 0
+    assert capsys.readouterr().err == "" and (tmp_path / "f.png").exists()
+
+
 # 6. Per-corner normals and grouped warnings ------------------------------------------------------------------
 ROOF = {"alias": "roof", "vertices": [0, 0, 0, 1, 0, 0, 1, 1, 1, 0, 1, 1, 2, 0, 0, 2, 1, 1],
         "indices": [0, 1, 2, 0, 2, 3, 1, 4, 5, 1, 5, 2]}
@@ -276,6 +331,13 @@ def test_random_json_parts_load_without_nan(tmp_path, mesh, offset, with_normals
         obj["normals"] = [0.0, 0.0, 1.0] * len(triangles) * 3  # one per corner
     f = tmp_path / "r.json"
     f.write_text(json.dumps(obj))
+    corners = {tuple(obj["vertices"][3 * i:3 * i + 3]) for i in obj["indices"]}
+    if len(corners) == 1:  # every corner at one point: no extent, unless an unused vertex lies elsewhere (issue 29)
+        try:
+            meshes.load(f, use_cache=False)
+        except MeshError as e:
+            assert re.search(r"is at one point, .*\(a bounding-box diagonal of 0\)", str(e)), e
+            return
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MeshWarning)
         model = meshes.load(f, use_cache=False)
