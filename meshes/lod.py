@@ -235,10 +235,11 @@ def _steps(fraction: float) -> int:
     return int(round(np.log(fraction) / np.log(4.0)))
 
 
-def level_label(fraction: float) -> str:
+def level_label(fraction: float, digits: int = 6) -> str:
+    """A requested level as a label: '2%', 'original', 'x4', 'x2.7' (to `digits` significant digits)."""
     if fraction == 1.0:
         return "original"
-    return f"{fraction * 100:g}%" if fraction < 1 else f"x{fraction:g}"
+    return f"{fraction * 100:.{digits}g}%" if fraction < 1 else f"x{fraction:.{digits}g}"
 
 
 def _budget(model: Model, fraction: float) -> list[int | None]:
@@ -352,7 +353,7 @@ def _build_level(model: Model, fraction: float, method: str, fallback: str | Non
                   fallback if fell_back else "")
     label = level.label
     if fraction < 1 and level.off_target > tol.LOD_TARGET_REL:
-        label = f"{float(f'{100 * made.triangle_count / model.triangle_count:.2g}'):g}%"
+        label = _reached_label(level, model.triangle_count)
     note = _target_note(model, level, fallback)
     skipped = sorted(set(arealess_parts(model)) | set(arealess_parts(made))) if fraction != 1.0 else []
     if skipped:
@@ -375,6 +376,59 @@ def _check_monotone(levels: list[Level]) -> list[Level]:
                          "this one decimates)")
             level = dataclasses.replace(level, note="; ".join(filter(None, [level.note, text])))
         out.append(level)
+    return out
+
+
+def _reached_label(level: Level, original: int, digits: int = 2) -> str:
+    """The label of a level by the fraction it reached, to `digits` significant digits: '3.1%', 'x2.6'."""
+    ratio = level.achieved_triangles / max(original, 1)
+    return f"{float(f'{100 * ratio:.{digits}g}'):g}%" if level.fraction < 1 else f"x{float(f'{ratio:.{digits}g}'):g}"
+
+
+def _words(labels: list[str]) -> str:
+    """'5% and 25%', '5%, 25% and original'."""
+    return labels[0] if len(labels) == 1 else f"{', '.join(labels[:-1])} and {labels[-1]}"
+
+
+def _kept_once(model: Model, same: list[Level]) -> Level:
+    """One level for levels that came out the same, the first (the coarsest asked for): its note names the
+    others, and a warning names all of them."""
+    kept = same[0]
+    asked = [level_label(lv.fraction) for lv in same]
+    held = (f"all {kept.achieved_triangles:,} triangles" if kept.achieved_triangles == model.triangle_count
+            else f"the same {kept.achieved_triangles:,} triangles")
+    both = "both" if len(same) == 2 else "all"
+    warnings.warn(f"levels {_words(asked)} of model {model.name!r} {both} hold {held}: kept once, as {kept.label}",
+                  MeshWarning, stacklevel=4)
+    others = [level_label(lv.fraction) for lv in same if lv is not kept]
+    note = f"also asked for as {_words(others)}, which came out the same"
+    return dataclasses.replace(kept, note="; ".join(filter(None, [kept.note, note])))
+
+
+def _distinct(model: Model, levels: list[Level]) -> list[Level]:
+    """The levels with those that came out the same kept once (_kept_once), and no two sharing a label.
+
+    The same: one mesh (content hash), as levels below 1 whose parts are all kept whole are, or one label and
+    one triangle count. The original is itself whatever a decimated level came out as: a level below 1 that
+    kept every part whole is the original's mesh labelled by what it reached ("100%"), as the original is the
+    ladder's point of reference. Levels of different counts that share a label (both labelled by what they
+    reached, to 2 digits) are labelled to more digits until they differ."""
+    groups: dict = {}
+    for level in levels:
+        key = None if level.fraction == 1.0 else next(
+            (k for k, g in groups.items() if g[0].fraction != 1.0 and (
+                g[0].model.content_hash == level.model.content_hash
+                or (g[0].label, g[0].achieved_triangles) == (level.label, level.achieved_triangles))), None)
+        groups.setdefault(level if key is None else key, []).append(level)
+    out = [group[0] if len(group) == 1 else _kept_once(model, group) for group in groups.values()]
+    requested = [lv.label == level_label(lv.fraction) for lv in out]
+    for digits in range(3, 18):  # 17 significant digits tell any two float64 apart
+        labels = [lv.label for lv in out]
+        for i in [i for i, lv in enumerate(out) if labels.count(lv.label) > 1]:
+            lv = out[i]
+            more = (level_label(lv.fraction, max(digits, 6)) if requested[i]
+                    else _reached_label(lv, model.triangle_count, digits))
+            out[i] = dataclasses.replace(lv, label=more)
     return out
 
 
@@ -484,4 +538,4 @@ def lod_ladder(model: Model, levels=DEFAULT_LEVELS, *, recipe: Recipe = Recipe()
         levels.append(level)
         if progress is not None:
             progress(i, len(fractions), level.label)
-    return _check_monotone(levels)
+    return _check_monotone(_distinct(model, levels))

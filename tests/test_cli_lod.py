@@ -1,6 +1,7 @@
 """The CLI's lod and fetch commands; its one-line errors with exit code 2, and a bug's traceback with exit 1."""
 import json
 
+import numpy as np
 import pytest
 
 from bench.cli import main
@@ -136,3 +137,43 @@ def test_an_old_spelling_prints_one_warning_line(capsys):
     assert main(["lod", "--model", "builtin:sphere", "--targets", "0.25,1"]) == 0
     assert "shadebench: warning: --targets is now --levels; the old spelling goes in the next release\n" in \
         capsys.readouterr().err
+
+
+# Issue 29 item 9: levels that come out the same are kept once, and no two share a label ---------------------------
+def _fan(tmp_path, n: int = 13):
+    """A one-part model of n triangles (a cone's fan): under 8 triangles at 2%, so every level below 1 keeps it whole
+    (tolerances.MIN_PART_TRIANGLES, WHOLE_PART_FRACTION) and each is the original mesh."""
+    angles = 2 * np.pi * np.arange(n) / n
+    rim = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(n)])
+    vertices = np.concatenate([[[0, 0, 0.5]], rim]).ravel().tolist()
+    indices = [j for i in range(n) for j in (0, 1 + i, 1 + (i + 1) % n)]
+    path = tmp_path / "fan.json"
+    path.write_text(json.dumps({"alias": "fan", "vertices": vertices, "indices": indices, "Ks": [0.5] * 3, "Ns": 20}))
+    return path
+
+
+def test_a_run_whose_levels_come_out_the_same_keeps_them_once(tmp_path, capsys):
+    # Before: 5% and 25% both held all 13 triangles and were both labelled "100%"; their rows shared one key and
+    # the run died (IndexError in bench/timing/rounds.py with --quick; here a report refusing duplicate rows).
+    from tests.typed import read_raw
+    out = tmp_path / "out"
+    assert main(["run", "--model", str(_fan(tmp_path)), "--levels", "0.05,0.25,1", "--sizes", "48x32", "--samples",
+                 "1", "--rounds", "6", "--budget", "0.001", "--total-budget", "0.001", "--out", str(out),
+                 "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "shadebench: warning: levels 5% and 25% of model 'fan' both hold all 13 triangles: kept once, as 100%\n" \
+        in err
+    doc = read_raw(out)
+    assert [lv["lod"] for lv in doc["ladder"]] == ["100%", "original"]
+    keys = [(r["lod"], r["mode"], r["sampling"], r["view"]) for r in doc["rows"]]
+    assert len(keys) == len(set(keys)) == 2 * 2 * 3  # levels x modes x views
+
+
+def test_lod_keeps_levels_that_come_out_the_same_once_with_their_own_label(tmp_path, capsys):
+    assert main(["lod", "--model", str(_fan(tmp_path)), "--levels", "0.05,0.25", "--no-cache"]) == 0
+    captured = capsys.readouterr()
+    rows = [line.split() for line in captured.out.splitlines()[2:] if not line.startswith("note")]
+    assert [r[:4] for r in rows] == [["100%", "meshoptimizer", "1", "13"]]  # 5% of 13 is 1 triangle asked for
+    assert "also asked for as 25%, which came out the same" in captured.out
+    assert ("shadebench: warning: levels 5% and 25% of model 'fan' both hold all 13 triangles: kept once, as 100%\n"
+            in captured.err)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import meshes
-from meshes import MeshError, lod
+from meshes import MeshError, MeshWarning, lod
 from meshes.lod import Recipe, compact, hausdorff, lod_ladder, midpoint_subdivide, weld
 from meshes.procedural import sphere, torus
 
@@ -177,6 +177,43 @@ def test_a_finer_level_further_from_the_original_says_so(ball):
     finer = lod._check_monotone([_level(ball, 0.02, 0.01, kept=3), _level(ball, 0.05, 0.02, kept=1)])[1]
     assert finer.note == ("hausdorff_max 2.00e-02 is larger than the coarser 2% level's 1.00e-02 "
                           "(that level keeps 2 more small part(s) whole, which this one decimates)")
+
+
+def _reached(fraction, achieved, mesh, label=None):
+    """A level of a model of 10,000 triangles asked for `fraction` that reached `achieved` triangles, as `mesh`."""
+    return lod.Level(label or lod.level_label(fraction), fraction, mesh, "meshoptimizer", round(fraction * 10_000),
+                     achieved, 0.0, 0.0, 0.0)
+
+
+def test_levels_that_share_a_label_are_told_apart_or_kept_once():
+    # Issue 29 item 9: no two levels of a ladder share a label (a label is a case key).
+    original = type("Original", (), {"name": "m", "triangle_count": 10_000})()
+    a, b, c = sphere(4), sphere(5), sphere(6)  # three different meshes
+    # Both labelled by what they reached (2 digits, "3.1%"): told apart by one digit more.
+    levels = lod._distinct(original, [_reached(0.02, 310, a, "3.1%"), _reached(0.025, 314, b, "3.1%")])
+    assert [lv.label for lv in levels] == ["3.1%", "3.14%"]
+    # One labelled by its request keeps it; the other, labelled by what it reached, takes more digits.
+    levels = lod._distinct(original, [_reached(0.02, 312, a, "3.1%"), _reached(0.031, 310, b)])
+    assert [lv.label for lv in levels] == ["3.12%", "3.1%"]
+    # One label and one count: the same level, kept once (the first), with a warning naming both requests.
+    with pytest.warns(MeshWarning, match=r"^levels 2% and 3.1% of model 'm' both hold the same 310 triangles: kept "
+                                         r"once, as 3.1%$"):
+        levels = lod._distinct(original, [_reached(0.02, 310, a, "3.1%"), _reached(0.031, 310, b),
+                                          _reached(0.5, 5000, c)])
+    assert [(lv.label, lv.fraction) for lv in levels] == [("3.1%", 0.02), ("50%", 0.5)]
+    assert levels[0].note == "also asked for as 3.1%, which came out the same"
+
+
+def test_levels_below_the_floor_are_kept_once_beside_the_original():
+    # 224 triangles: under 8 at 2%, so 2%, 5% and 25% keep the part whole: each is the original's mesh, kept once
+    # as what it reached ("100%"); the original stays the ladder's own.
+    small = sphere(8)
+    with pytest.warns(MeshWarning, match=r"^levels 2%, 5% and 25% of model 'builtin:sphere' all hold all 224 "
+                                         r"triangles: kept once, as 100%$"):
+        levels = lod_ladder(small, (0.02, 0.05, 0.25, 1), use_cache=False)
+    assert [(lv.label, lv.fraction) for lv in levels] == [("100%", 0.02), ("original", 1.0)]
+    assert levels[0].note.endswith("; also asked for as 5% and 25%, which came out the same")
+    assert levels[0].model.content_hash == levels[1].model.content_hash == small.content_hash
 
 
 def test_level_info_has_the_results_keys(ball):
