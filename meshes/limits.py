@@ -101,8 +101,9 @@ MAX_ZIP_RATIO = Limit("SHADEBENCH_MAX_ZIP_RATIO", 200.0, "inflated over compress
 #: The GT-R (639,446 triangles) at x16 has 10.2M; 16M take about 0.4 GB as a level (LEVEL_BYTES_PER_TRIANGLE).
 MAX_TRIANGLES = Limit("SHADEBENCH_MAX_TRIANGLES", 16_000_000, "triangles in one model or LOD level", "count")
 
-#: The memory shadebench plans within, where set (bytes); by default the memory this machine has free
-#: (available_memory). Set it where that reading is wrong, a container or swap the kernel does not count.
+#: The memory shadebench plans within, where set (bytes); by default the least room among the bounds the process
+#: lives under (memory_room: free memory, the cgroup's limit, the address-space limit). Set it where that reading
+#: is wrong, a container or swap the kernel does not count.
 MEMORY_BYTES = Limit("SHADEBENCH_MEMORY_BYTES", 0, "the memory shadebench plans within; default: free memory")
 
 #: Every limit, for the README's "Limits" table and for `shadebench --help`-like listings.
@@ -145,47 +146,141 @@ PICTURE_BYTES_PER_PIXEL = 40 * 8 * 3
 
 
 # Memory -------------------------------------------------------------------------------------------------------
-def available_memory() -> int | None:
-    """Bytes this process may still allocate: SHADEBENCH_MEMORY_BYTES where set; else the smaller of the
-    system's MemAvailable (/proc/meminfo) and the room left under this process's cgroup limit (memory.max less
-    memory.current, cgroup v2); None where neither can be read (then memory is not checked)."""
+@dataclass(frozen=True)
+class Room:
+    """Bytes this process may still allocate under one bound, and how a refusal says so.
+
+    bytes : int >= 0
+    said : the figure and what bounds it, for a message: '16 GiB is free', "the process's address-space limit
+      (ulimit -v) leaves 2.1 GiB"
+    remedy : what lifts the bound, for a message
+    """
+
+    bytes: int
+    said: str
+    remedy: str
+
+
+_OVERRIDE_REMEDY = "set SHADEBENCH_MEMORY_BYTES where more can be used"
+
+#: Where the process's memory bounds are read (replaced by tests with fake files).
+PROC_MEMINFO, PROC_CGROUP, PROC_STATUS = Path("/proc/meminfo"), Path("/proc/self/cgroup"), Path("/proc/self/status")
+CGROUP_ROOT = Path("/sys/fs/cgroup")
+
+#: A cgroup v1 memory.limit_in_bytes at or above this is no limit (the kernel writes 2^63 less a page).
+CGROUP_V1_UNLIMITED = 1 << 62
+
+
+def memory_room() -> Room | None:
+    """The least room among the bounds this process lives under: SHADEBENCH_MEMORY_BYTES where set (then alone);
+    else the smallest of the system's MemAvailable (/proc/meminfo), the room left under the cgroup's memory limit
+    (cgroup v2 or v1, this process's group and each above it) and under the address-space limit (ulimit -v);
+    None where none can be read (then memory is not checked)."""
     override = MEMORY_BYTES.value()
     if override:
-        return int(override)
-    found = [n for n in (_meminfo_available(), _cgroup_room()) if n is not None]
-    return min(found) if found else None
+        return Room(int(override), f"{human(override)} is free", _OVERRIDE_REMEDY)
+    found = [r for r in (_meminfo_available(), _cgroup_room(), _address_space_room()) if r is not None]
+    return min(found, key=lambda r: r.bytes) if found else None
 
 
-def _meminfo_available() -> int | None:
+def available_memory() -> int | None:
+    """Bytes this process may still allocate (memory_room), or None where no bound can be read."""
+    room = memory_room()
+    return None if room is None else room.bytes
+
+
+def _meminfo_available(meminfo: Path | None = None) -> Room | None:
+    """The system's MemAvailable, from /proc/meminfo (in kB)."""
     try:
-        for line in Path("/proc/meminfo").read_text().splitlines():
+        for line in (meminfo or PROC_MEMINFO).read_text().splitlines():
             if line.startswith("MemAvailable:"):
-                return int(line.split()[1]) * 1024
+                free = int(line.split()[1]) * 1024
+                return Room(free, f"{human(free)} is free", _OVERRIDE_REMEDY)
     except (OSError, ValueError, IndexError):
         pass
     return None
 
 
-def _cgroup_room() -> int | None:
+def _cgroup_room(proc_cgroup: Path | None = None, root: Path | None = None) -> Room | None:
+    """The least room under the memory limits of this process's cgroup and each group above it: cgroup v2
+    (ROOT/GROUP/memory.max less memory.current; 'max' is no limit) and v1 (ROOT/memory/GROUP/
+    memory.limit_in_bytes less memory.usage_in_bytes; CGROUP_V1_UNLIMITED and above is no limit). GROUP comes
+    from /proc/self/cgroup; where its folder is absent (a container that mounts its own group as the root) the
+    root's files are read. None where no limit is set or nothing can be read."""
     try:
-        lines = Path("/proc/self/cgroup").read_text().splitlines()
-        group = next(line.split(":", 2)[2] for line in lines if line.startswith("0::"))
-        folder = Path("/sys/fs/cgroup") / group.lstrip("/")
-        limit = (folder / "memory.max").read_text().strip()
-        if limit == "max":
-            return None
-        return max(int(limit) - int((folder / "memory.current").read_text()), 0)
-    except (OSError, ValueError, IndexError, StopIteration):
+        lines = (proc_cgroup or PROC_CGROUP).read_text().splitlines()
+    except OSError:
+        return None
+    root = root or CGROUP_ROOT
+    rooms = []
+    for line in lines:
+        fields = line.split(":", 2)
+        if len(fields) != 3:
+            continue
+        if fields[0] == "0" and fields[1] == "":
+            rooms += _group_rooms(root, fields[2], "memory.max", "memory.current")
+        elif "memory" in fields[1].split(","):
+            rooms += _group_rooms(root / "memory", fields[2], "memory.limit_in_bytes", "memory.usage_in_bytes")
+    return min(rooms, key=lambda r: r.bytes) if rooms else None
+
+
+def _group_rooms(base: Path, group: str, limit_file: str, usage_file: str) -> list[Room]:
+    """The room under each limit set on `group` (a path under `base`) and the groups above it, up to `base`."""
+    folder = base / group.strip().lstrip("/")
+    if not folder.is_dir():
+        folder = base
+    rooms = []
+    while True:
+        try:
+            text = (folder / limit_file).read_text().strip()
+            limit = None if text == "max" else int(text)
+            if limit is not None and limit < CGROUP_V1_UNLIMITED:
+                room = max(limit - int((folder / usage_file).read_text().strip()), 0)
+                rooms.append(Room(room, f"the cgroup's memory limit ({folder / limit_file}) leaves {human(room)}",
+                                  f"raise that limit, or {_OVERRIDE_REMEDY}"))
+        except (OSError, ValueError):
+            pass
+        if folder == base or base not in folder.parents:
+            return rooms
+        folder = folder.parent
+
+
+def _soft_address_limit() -> int | None:
+    """This process's soft limit on its address space (RLIMIT_AS, what `ulimit -v` sets), in bytes; None for
+    none (RLIM_INFINITY) or where the platform has no such limit."""
+    try:
+        import resource
+        soft = resource.getrlimit(resource.RLIMIT_AS)[0]
+        return None if soft == resource.RLIM_INFINITY or soft < 0 else int(soft)
+    except (ImportError, AttributeError, OSError, ValueError):
         return None
 
 
+def _address_space_room(soft: int | None = None, status: Path | None = None) -> Room | None:
+    """The room under the address-space limit (soft, default _soft_address_limit()): the limit less the address
+    space in use (VmSize of /proc/self/status, in kB). Past it every allocation fails, however much memory is
+    free (numpy's "Unable to allocate"). None where no limit is set or the size in use cannot be read."""
+    soft = _soft_address_limit() if soft is None else soft
+    if soft is None:
+        return None
+    try:
+        lines = (status or PROC_STATUS).read_text().splitlines()
+        used = next(int(line.split()[1]) * 1024 for line in lines if line.startswith("VmSize:"))
+    except (OSError, ValueError, IndexError, StopIteration):
+        return None
+    room = max(soft - used, 0)
+    return Room(room, f"the process's address-space limit (ulimit -v) leaves {human(room)}",
+                "raise it with ulimit -v")
+
+
 def check_memory(need: int, subject: str, fix: str) -> None:
-    """Refuse (LimitError) where `need` bytes are more than available_memory(); `subject` says what needs them
-    ("size 640x360", "LOD level x16 of nissan-gtr"), `fix` what to ask for instead."""
-    free = available_memory()
-    if free is not None and need > free:
-        raise LimitError(f"{subject} needs about {human(need)} of memory and {human(free)} is free; {fix} (or "
-                         f"set {MEMORY_BYTES.variable} where more can be used)")
+    """Refuse (LimitError) where `need` bytes are more than the room left under the bounds this process lives
+    under (memory_room), saying which bound; `subject` says what needs them ("size 640x360", "LOD level x16 of
+    nissan-gtr"), `fix` what to ask for instead."""
+    room = memory_room()
+    if room is not None and need > room.bytes:
+        raise LimitError(f"{subject} needs about {human(need)} of memory and {room.said}; {fix} (or "
+                         f"{room.remedy})")
 
 
 def level_triangles(triangles: int, steps: int) -> int:

@@ -197,6 +197,123 @@ def test_available_memory_is_the_variable_where_set(monkeypatch):
     assert free is None or 0 <= free  # MemAvailable and the cgroup's room, where this machine has them
 
 
+# Issue 29 item 10: the memory checks count the limits the process lives under ------------------------------------
+def _cgroups(root, files: dict) -> None:
+    for name, text in files.items():
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / name).write_text(text)
+
+
+def test_the_cgroup_v2_room_is_the_least_along_the_group_and_those_above_it(tmp_path):
+    proc = tmp_path / "cgroup"
+    proc.write_text("0::/user.slice/app.scope\n")
+    root = tmp_path / "fs"
+    _cgroups(root, {"user.slice/app.scope/memory.max": "1073741824\n",
+                    "user.slice/app.scope/memory.current": "104857600\n",
+                    "user.slice/memory.max": "max\n", "user.slice/memory.current": "999\n"})
+    room = limits._cgroup_room(proc, root)  # 1 GiB less 100 MiB; the slice above sets no limit
+    assert room.bytes == (1 << 30) - 100 * (1 << 20)
+    assert room.said == f"the cgroup's memory limit ({root}/user.slice/app.scope/memory.max) leaves 924 MiB"
+    _cgroups(root, {"user.slice/memory.max": "536870912", "user.slice/memory.current": "268435456"})
+    room = limits._cgroup_room(proc, root)  # the slice's 512 MiB less 256 MiB is less room
+    assert room.bytes == 256 << 20 and room.said.startswith(f"the cgroup's memory limit ({root}/user.slice/memory.max)")
+    _cgroups(root, {"user.slice/memory.max": "max", "user.slice/app.scope/memory.max": "max"})
+    assert limits._cgroup_room(proc, root) is None  # 'max' everywhere: no limit
+
+
+def test_the_cgroup_v1_room_and_its_unlimited_value(tmp_path):
+    proc = tmp_path / "cgroup"
+    proc.write_text("9:name=systemd:/\n4:memory:/docker/abc\n0::/\n")  # hybrid: v1 memory, v2 without it
+    root = tmp_path / "fs"
+    group = "memory/docker/abc/memory"
+    _cgroups(root, {f"{group}.limit_in_bytes": "2147483648\n", f"{group}.usage_in_bytes": "3221225472\n"})
+    assert limits._cgroup_room(proc, root).bytes == 0  # over its limit already: no room, not a negative one
+    _cgroups(root, {f"{group}.usage_in_bytes": "1073741824"})
+    room = limits._cgroup_room(proc, root)
+    assert room.bytes == 1 << 30
+    assert room.said == f"the cgroup's memory limit ({root}/{group}.limit_in_bytes) leaves 1 GiB"
+    _cgroups(root, {f"{group}.limit_in_bytes": "9223372036854771712"})  # what v1 writes for no limit
+    assert limits._cgroup_room(proc, root) is None
+    # A container that mounts its own group as the root: the group's folder is absent, the root's files are its own.
+    _cgroups(root, {"memory/memory.limit_in_bytes": "4294967296", "memory/memory.usage_in_bytes": "0"})
+    proc.write_text("4:memory:/elsewhere/xyz\n")
+    assert limits._cgroup_room(proc, root).bytes == 4 << 30
+    assert limits._cgroup_room(tmp_path / "absent", root) is None
+
+
+def test_the_address_space_room_is_the_soft_limit_less_the_size_in_use(tmp_path, monkeypatch):
+    status = tmp_path / "status"
+    status.write_text("Name:\tpython\nVmPeak:\t 1200000 kB\nVmSize:\t 1000000 kB\nVmRSS:\t 90000 kB\n")
+    room = limits._address_space_room(6_000_000 * 1024, status)  # `ulimit -v 6000000` is in KiB too
+    assert room.bytes == 5_000_000 * 1024
+    assert room.said == "the process's address-space limit (ulimit -v) leaves 4.77 GiB"
+    import resource
+    soft = resource.getrlimit(resource.RLIMIT_AS)[0]
+    assert limits._soft_address_limit() == (None if soft == resource.RLIM_INFINITY else soft)
+    monkeypatch.setattr(limits, "_soft_address_limit", lambda: None)  # unlimited
+    assert limits._address_space_room(status=status) is None
+
+
+def _bounds(monkeypatch, tmp_path, *, free_kib: int, soft: int | None, vmsize_kib: int = 1_000_000):
+    """This process's bounds made up: MemAvailable, no cgroup limit, the address-space soft limit and VmSize."""
+    monkeypatch.delenv("SHADEBENCH_MEMORY_BYTES", raising=False)
+    (tmp_path / "meminfo").write_text(f"MemTotal: {2 * free_kib} kB\nMemAvailable: {free_kib} kB\n")
+    (tmp_path / "cgroup").write_text("0::/\n")
+    (tmp_path / "status").write_text(f"VmSize:\t{vmsize_kib} kB\n")
+    monkeypatch.setattr(limits, "PROC_MEMINFO", tmp_path / "meminfo")
+    monkeypatch.setattr(limits, "PROC_CGROUP", tmp_path / "cgroup")
+    monkeypatch.setattr(limits, "CGROUP_ROOT", tmp_path / "no-cgroup-fs")
+    monkeypatch.setattr(limits, "PROC_STATUS", tmp_path / "status")
+    monkeypatch.setattr(limits, "_soft_address_limit", lambda: soft)
+
+
+def test_the_smallest_bound_decides_and_the_refusal_names_it(tmp_path, monkeypatch):
+    _bounds(monkeypatch, tmp_path, free_kib=64 << 20, soft=None)  # 64 GiB free, no ulimit -v
+    assert limits.memory_room().said == "64 GiB is free"
+    limits.check_picture(8192, 8192)  # 8192 x 8192 x (11 + 960) bytes = 60.7 GiB
+    _bounds(monkeypatch, tmp_path, free_kib=64 << 20, soft=6_000_000 * 1024)
+    with pytest.raises(LimitError, match=r"^size 8192x8192 needs about 60.7 GiB of memory and the process's "
+                                         r"address-space limit \(ulimit -v\) leaves 4.77 GiB; give a smaller size "
+                                         r"\(or raise it with ulimit -v\)$"):
+        limits.check_picture(8192, 8192)
+    monkeypatch.setenv("SHADEBENCH_MEMORY_BYTES", "100G")  # the variable, where set, is the one bound
+    limits.check_picture(8192, 8192)
+
+
+def test_render_under_an_address_space_limit_is_refused_in_one_line(tmp_path, monkeypatch, capsys):
+    # Issue 29 item 10, with the bounds made up: 2.1 GiB of address space left, 64 GiB free. Before: checked
+    # against the free memory only, the picture was drawn and numpy's "Unable to allocate" ended it (exit 1).
+    from bench.cli import main
+    _bounds(monkeypatch, tmp_path, free_kib=64 << 20, soft=(1_000_000 << 10) + int(2.1 * (1 << 30)))
+    assert main(["render", "--model", "builtin:sphere:8", "--mode", "vertex", "--size", "8192x8192", "--out",
+                 str(tmp_path / "x.png")]) == 2
+    # 8192 x 8192 x (2 modes x 11 + 24) bytes (shading.renderer.picture_memory) = 2.88 GiB
+    assert capsys.readouterr().err == (
+        "shadebench: error: a 8192x8192 picture at sampling 1 needs about 2.88 GiB of memory and the process's "
+        "address-space limit (ulimit -v) leaves 2.1 GiB; give a smaller size or fewer samples (or raise it with "
+        "ulimit -v)\n")
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_render_under_a_real_ulimit_v_is_refused_in_one_line_without_a_traceback(tmp_path):
+    # The command of issue 29 item 10, in a shell with 6 GB of address space: 16384 x 16384 needs 11.5 GiB.
+    import subprocess
+    import sys
+    env = {k: v for k, v in os.environ.items() if k != "SHADEBENCH_MEMORY_BYTES"}
+    command = (f"ulimit -v 6000000 && exec {sys.executable} -m bench.cli render --model builtin:sphere:8 --mode "
+               f"vertex --size 16384x16384 --out {tmp_path / 'x.png'}")
+    done = subprocess.run(["bash", "-c", command], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
+    assert lines[0].startswith("shadebench: error: a 16384x16384 picture at sampling 1 needs about 11.5 GiB of "
+                               "memory and ")
+    others = [r for r in (limits._meminfo_available(), limits._cgroup_room()) if r is not None]
+    if all(r.bytes > 6_000_000 * 1024 for r in others):  # then the address space is the smallest bound
+        assert "and the process's address-space limit (ulimit -v) leaves " in lines[0], lines[0]
+
+
 def test_level_estimate_is_triangles_x4_per_step():
     # nissan-gtr: 639,446 triangles, largest part 52,320 (measured); x16 is two steps
     assert limits.level_triangles(639_446, 2) == 639_446 * 16
