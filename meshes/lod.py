@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
 import time
 import warnings
@@ -42,7 +43,8 @@ class Level:
     label : the requested fraction ("2%", "original", "x4"), or the achieved one where that is more than
       tolerances.LOD_TARGET_REL off the request (the note says why)
     fraction : requested triangles / original triangles
-    method : the decimation method asked for ("original", or the subdivision, above and at 1)
+    method : the decimation method asked for, "original", the subdivision at a power of 4 above 1 ("midpoint"),
+      or between them what was done ("midpoint x4, then decimated to x2.7")
     hausdorff_max, hausdorff_mean : symmetric Hausdorff distance to the original, as a fraction of the
       original's bounding-box diagonal (max of the two one-sided values; mean of the two one-sided means)
     kept_parts : parts too small to reach the target, kept whole
@@ -158,6 +160,65 @@ def decimate_pymeshlab(positions, triangles, target: int) -> tuple[np.ndarray, n
 _DECIMATE = {"meshoptimizer": decimate_meshoptimizer, "fast-simplification": decimate_fast_simplification,
              "pymeshlab": decimate_pymeshlab}
 
+#: How a level between powers of 4 is decimated, for its method, its note and its cache key.
+BETWEEN_DECIMATION = ("meshoptimizer", "simplifyWithAttributes", "original vertices locked", "normals",
+                      tol.NORMAL_ATTRIBUTE_WEIGHT)
+
+
+@functools.lru_cache(maxsize=1)
+def _simplify_with_attributes():
+    """meshopt_simplifyWithAttributes of the meshoptimizer package's library, bound with its C signature.
+
+    The package's own simplify_with_attributes (0.2.30a0) declares no argtypes for that function, so ctypes
+    refuses its float target_error ("Don't know how to convert parameter 13") and would pass the sizes as C ints;
+    this binds the same symbol with meshoptimizer.h's signature (destination, indices, index_count, positions,
+    vertex_count, positions stride, attributes, attributes stride, weights, attribute_count, vertex_lock,
+    target_index_count, target_error, options, result_error), the one the package's wrapper passes."""
+    import ctypes
+    import inspect
+    meshoptimizer = _import("meshoptimizer", "meshoptimizer")
+    wrapper = getattr(meshoptimizer, "simplify_with_attributes", None)
+    if wrapper is None or "vertex_lock" not in inspect.signature(wrapper).parameters:
+        raise MeshError("levels between powers of 4 (x2.7) need meshoptimizer's simplify_with_attributes with "
+                        "vertex_lock: pip install -U meshoptimizer")
+    from meshoptimizer._loader import lib
+    floats, uints, size = ctypes.POINTER(ctypes.c_float), ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t
+    signature = ctypes.CFUNCTYPE(size, uints, uints, size, floats, size, size, floats, size, floats, size,
+                                 ctypes.POINTER(ctypes.c_ubyte), size, ctypes.c_float, ctypes.c_uint, floats)
+    return signature(("meshopt_simplifyWithAttributes", lib))
+
+
+def decimate_keeping_normals(positions, triangles, normals, target: int,
+                             locked: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Edge collapse to about `target` triangles that keeps a subset of the vertices with their own normals.
+
+    positions : (n, 3) float, model units; triangles : (m, 3) int; normals : (n, 3) float, unit
+    locked : the first `locked` vertices stay (the original's, which subdivision puts first), default none
+    meshoptimizer's simplifyWithAttributes returns indices into the vertices given, so every vertex kept keeps
+    its position and normal exactly (none is recomputed: on a midpoint subdivision, which is piecewise flat,
+    recomputed normals would be faceted). The normals are its attributes, weighted by
+    tolerances.NORMAL_ATTRIBUTE_WEIGHT, so it keeps the vertices where the normal varies most. No error bound
+    (tolerances.MESHOPT_TARGET_ERROR), borders not locked, vertices at one position with different normals
+    collapse as seams. Returns (positions (k, 3) float32, triangles (m', 3) uint32, normals (k, 3) float32),
+    the vertices no triangle uses dropped.
+    """
+    import ctypes
+    p = np.ascontiguousarray(positions, dtype=np.float32)
+    nrm = np.ascontiguousarray(normals, dtype=np.float32)
+    indices = np.ascontiguousarray(triangles, dtype=np.uint32).reshape(-1)
+    destination = np.empty_like(indices)
+    weights = np.full(3, tol.NORMAL_ATTRIBUTE_WEIGHT, dtype=np.float32)
+    lock = np.zeros(len(p), dtype=np.uint8)
+    lock[:locked] = 1
+    floats, uints = ctypes.POINTER(ctypes.c_float), ctypes.POINTER(ctypes.c_uint)
+    count = _simplify_with_attributes()(
+        destination.ctypes.data_as(uints), indices.ctypes.data_as(uints), indices.size, p.ctypes.data_as(floats),
+        len(p), p.strides[0], nrm.ctypes.data_as(floats), nrm.strides[0], weights.ctypes.data_as(floats),
+        len(weights), lock.ctypes.data_as(ctypes.POINTER(ctypes.c_ubyte)), 3 * int(target), tol.MESHOPT_TARGET_ERROR,
+        0, None)
+    used, inverse = np.unique(destination[:count], return_inverse=True)
+    return p[used], inverse.reshape(-1, 3).astype(np.uint32), nrm[used]
+
 
 def midpoint_subdivide(positions, triangles, normals) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Split every triangle into four at its edge midpoints; geometry unchanged, sampling four times finer.
@@ -231,8 +292,20 @@ def _hausdorff(a: Model, b: Model, diagonal: float, samples: int) -> tuple[float
 
 
 def _steps(fraction: float) -> int:
-    """Subdivision steps of a level above 1 (a power of 4)."""
-    return int(round(np.log(fraction) / np.log(4.0)))
+    """Subdivision steps of a level above 1: those of the power of 4 at or above it (x4 for 2.7, x16 for 5)."""
+    return int(np.ceil(np.log(fraction) / np.log(4.0) - 1e-9))
+
+
+def _between(fraction: float) -> bool:
+    """Whether a level above 1 lies between powers of 4 (it is subdivided, then decimated)."""
+    return fraction > 1 and abs(4.0 ** _steps(fraction) - fraction) > 1e-9 * fraction
+
+
+def _subdivided_method(fraction: float, subdivision: str) -> str:
+    """A level above 1's method: 'midpoint' at a power of 4, 'midpoint x4, then decimated to x2.7' between."""
+    if not _between(fraction):
+        return subdivision
+    return f"{subdivision} x{4 ** _steps(fraction)}, then decimated to {level_label(fraction)}"
 
 
 def level_label(fraction: float, digits: int = 6) -> str:
@@ -296,12 +369,18 @@ def _decimated(model: Model, fraction: float, method: str, fallback: str | None)
     return parts, kept, fell_back
 
 
-def _subdivided(model: Model, steps: int, method: str) -> list[Part]:
+def _subdivided(model: Model, fraction: float, method: str) -> list[Part]:
+    """Each part subdivided to the power of 4 at or above `fraction` (_steps); between powers, decimated to its
+    share of `fraction` keeping the original's vertices and the subdivided normals of every vertex that stays
+    (decimate_keeping_normals): the level is the original and the midpoints that matter most."""
     parts = []
     for part in model.parts:
         p, t, n = part.positions, part.triangles, part.normals
-        for _ in range(steps):
+        for _ in range(_steps(fraction)):
             p, t, n = midpoint_subdivide(p, t, n) if method == "midpoint" else loop_subdivide(p, t)
+        target = int(round(fraction * part.triangle_count))
+        if _between(fraction) and target < len(t):
+            p, t, n = decimate_keeping_normals(p, t, n, target, locked=part.vertex_count)
         parts.append(Part(part.name, p, t, n, part.material))
     return parts
 
@@ -312,7 +391,12 @@ def _target_note(model: Model, level: Level, fallback: str | None) -> str:
     if level.fallback_parts:
         reasons.append(f"{level.fallback_parts} part(s) stalled with {level.method} and fell back to "
                        f"{level.fallback_method}")
-    if level.fraction >= 1 or level.off_target <= tol.LOD_TARGET_REL:
+    if level.fraction == 1 or level.off_target <= tol.LOD_TARGET_REL:
+        return "; ".join(reasons)
+    if level.fraction > 1:  # between powers of 4: the decimation of the subdivided level stopped short
+        reasons.append(f"asked for {level_label(level.fraction)} ({level.requested_triangles} triangles), labelled "
+                       f"by what it reached; {BETWEEN_DECIMATION[0]} stopped at {level.achieved_triangles} triangles "
+                       f"decimating {level.method.split(',')[0]}")
         return "; ".join(reasons)
     budget = _budget(model, level.fraction)
     whole = sum(p.triangle_count for p, t in zip(model.parts, budget) if t is None)
@@ -341,18 +425,18 @@ def _build_level(model: Model, fraction: float, method: str, fallback: str | Non
     if fraction < 1:
         parts, kept, fell_back = _decimated(model, fraction, method, fallback)
     elif fraction > 1:
-        parts = _subdivided(model, _steps(fraction), subdivision)
+        parts = _subdivided(model, fraction, subdivision)
     else:
         parts = list(model.parts)
     made = Model(model.name, tuple(parts), model.diagnostics, model.origin, model.scale)
     seconds = time.perf_counter() - start
     h_max, h_mean = (0.0, 0.0) if fraction == 1.0 else hausdorff(model, made)
-    used = "original" if fraction == 1.0 else (method if fraction < 1 else subdivision)
+    used = "original" if fraction == 1.0 else (method if fraction < 1 else _subdivided_method(fraction, subdivision))
     level = Level(level_label(fraction), fraction, made, used, int(round(fraction * model.triangle_count)),
                   made.triangle_count, seconds, h_max, h_mean, kept, "", fell_back,
                   fallback if fell_back else "")
     label = level.label
-    if fraction < 1 and level.off_target > tol.LOD_TARGET_REL:
+    if fraction != 1.0 and level.off_target > tol.LOD_TARGET_REL:
         label = _reached_label(level, model.triangle_count)
     note = _target_note(model, level, fallback)
     skipped = sorted(set(arealess_parts(model)) | set(arealess_parts(made))) if fraction != 1.0 else []
@@ -473,11 +557,6 @@ def _check_levels(targets) -> list[float]:
                             "or 4")
         if not 0.0 < f:
             raise MeshError(f"LOD level {f} must be > 0 (a fraction of the original triangle count)")
-        if f > 1.0:
-            steps = np.log(f) / np.log(4.0)
-            if abs(steps - round(steps)) > 1e-9:
-                raise MeshError(f"LOD level {f:g}: above 1 each subdivision multiplies triangles by 4, so give "
-                                "4, 16 or 64")
         out.append(f)
     if not out:
         raise MeshError("no LOD level given; give fractions of the original triangle count such as 0.05,0.25,1,4")
@@ -505,9 +584,11 @@ def lod_ladder(model: Model, levels=DEFAULT_LEVELS, *, recipe: Recipe = Recipe()
     """Levels of `model` from coarse to fine, one per fraction of its triangle count in `levels`.
 
     levels : fractions; below 1 weld each part's coincident vertices and decimate it (recipe.method, with its
-      fallback unless recipe.fallback is False), 1 is the original, above 1 must be powers of 4 and subdivide
-      (recipe.subdivision). After decimation and Loop subdivision normals are recomputed; after midpoint
-      subdivision they are interpolated (see midpoint_subdivide).
+      fallback unless recipe.fallback is False), 1 is the original, above 1 subdivide (recipe.subdivision) to
+      the power of 4 at or above the level, and between powers of 4 (x2.7) decimate that to the level keeping
+      the normals of the vertices that stay (decimate_keeping_normals). After decimation below 1 and Loop
+      subdivision normals are recomputed; after midpoint subdivision they are interpolated (midpoint_subdivide).
+      Levels that come out the same are kept once, with a warning, and no two levels share a label.
     use_cache : reuse levels stored on disk under the model's content hash and these parameters.
     progress(i, n, label) : called after each level.
     Subdivided levels over limits.MAX_TRIANGLES, or that would not fit in free memory together
@@ -528,6 +609,7 @@ def lod_ladder(model: Model, levels=DEFAULT_LEVELS, *, recipe: Recipe = Recipe()
     levels = []
     for i, fraction in enumerate(fractions, 1):
         used = ("original", None) if fraction == 1.0 else ((method, to) if fraction < 1 else (subdivision, None))
+        used += BETWEEN_DECIMATION if _between(fraction) else ()
         name = cache.key("lod", _LOD_VERSION, model.content_hash, fraction, *used)
         entry = cache.cache_dir() / "lod" / f"{name}.npz"
         level = _load(entry, model) if use_cache else None

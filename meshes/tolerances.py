@@ -54,3 +54,14 @@ FRAME_MARGIN = 0.1
 #: Per-corner normals (one per index) that agree within this (the largest component difference) share a vertex
 #: when the loader splits vertices where corners disagree.
 CORNER_NORMAL_TOL = 1e-6
+
+#: A level above 1 between powers of 4 (x2.7) is the next power's midpoint subdivision decimated by meshoptimizer's
+#: simplifyWithAttributes, the original's vertices locked and the vertex normals weighted by this against the
+#: geometric error (relative to the mesh's extent), so that it keeps the midpoints where the normal varies most
+#: (meshes.lod.decimate_keeping_normals). Measured with tests/test_meshes_lod.py's per_vertex_error (per-vertex
+#: shading against the original's per-fragment, RMS over 14 lights), builtin:sphere:24 at x2 / x2.7, original
+#: 0.00406 and x4 0.00114: 0.00329 / 0.00273 at weight 0 (positions alone), 0.00228 / 0.00161 at 5, 0.00218 /
+#: 0.00144 at 20 (sphere:48: 0.00092 / 0.00076 at 0, 0.00071 / 0.00052 at 20); nissan-gtr's hausdorff_max at x2
+#: and x2.7 at 20, 1.9e-3 and 4.1e-4 (unlocked, weight 5: 5.9e-3 and 4.2e-4: the geometry gives way where
+#: original vertices may go).
+NORMAL_ATTRIBUTE_WEIGHT = 20.0

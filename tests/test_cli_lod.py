@@ -42,7 +42,6 @@ def test_lod_without_fallback_labels_a_stalled_level_by_what_it_reached(capsys, 
 
 @pytest.mark.parametrize("argv, message", [
     (["lod", "--model", "missing.zip"], "missing.zip: no such file or folder"),
-    (["lod", "--model", "builtin:sphere", "--levels", "3"], "give 4, 16 or 64"),
     (["fetch", "no-such-model"], "unknown model 'no-such-model' to fetch"),
 ])
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, message):
@@ -50,6 +49,18 @@ def test_bad_input_is_one_line_and_exit_2(capsys, argv, message):
     err = capsys.readouterr().err
     assert err.startswith("shadebench: error: ") and message in err
     assert err.count("\n") == 1
+
+
+def test_lod_builds_a_level_between_powers_of_4_and_says_how(capsys):
+    # Issue 27 item 4: x2.7 is the x4 midpoint subdivision decimated to 2.7 times the original's triangles.
+    assert main(["lod", "--model", "builtin:sphere:24", "--levels", "1,2.7,x4", "--no-cache"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "builtin:sphere: 2208 triangles, 1106 vertices, 1 parts (hausdorff as a fraction of the " \
+                       "bounding-box diagonal)"
+    row = lines[3].split()
+    assert row[:7] == ["x2.7", "midpoint", "x4,", "then", "decimated", "to", "x2.7"]
+    assert row[7:9] == ["5962", "5962"] and row[10] == "+0.0%"  # requested: round(2.7 x 2208); achieved
+    assert lines[4].split()[:4] == ["x4", "midpoint", "8832", "8832"] and len(lines) == 5  # no note
 
 
 def test_bad_part_file_through_the_cli(tmp_path, capsys):

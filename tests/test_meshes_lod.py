@@ -6,6 +6,7 @@ import pytest
 
 import meshes
 from meshes import MeshError, MeshWarning, lod
+from meshes import tolerances as tol
 from meshes.lod import Recipe, compact, hausdorff, lod_ladder, midpoint_subdivide, weld
 from meshes.procedural import sphere, torus
 
@@ -303,8 +304,7 @@ def test_second_ladder_comes_from_the_cache(ball, monkeypatch):
         lod_ladder(ball, (0.25,), recipe=Recipe(fallback=False))
 
 
-@pytest.mark.parametrize("targets, message", [((0,), "must be > 0"), ((3,), "give 4, 16 or 64"),
-                                               (("a",), "is not a number")])
+@pytest.mark.parametrize("targets, message", [((0,), "must be > 0"), (("a",), "is not a number")])
 def test_bad_targets(ball, targets, message):
     with pytest.raises(MeshError, match=message):
         lod_ladder(ball, targets)
@@ -313,6 +313,136 @@ def test_bad_targets(ball, targets, message):
 def test_bad_method(ball):
     with pytest.raises(MeshError, match="unknown decimation method 'quadric'"):
         lod_ladder(ball, (0.5,), recipe=Recipe("quadric"))
+
+
+# Levels between powers of 4 (issue 27 item 4) -------------------------------------------------------------------
+#: Lights at the eye (directional, so the half vector is the light): the 6 faces and 8 corners of a cube.
+EYE_LIGHTS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]
+                      + [[x, y, z] for x in (1, -1) for y in (1, -1) for z in (1, -1)], float)
+EYE_LIGHTS /= np.linalg.norm(EYE_LIGHTS, axis=1, keepdims=True)
+
+
+def _blinn(cosine):
+    """builtin:sphere's material lit at the eye: kd 0.6 (n.l) + ks 0.5 (n.h)^64, h = l."""
+    c = np.maximum(cosine, 0.0)
+    return 0.6 * c + 0.5 * c ** 64
+
+
+def _fibonacci(n: int) -> np.ndarray:
+    """n unit directions spread evenly over the sphere (the Fibonacci lattice), (n, 3) float64."""
+    i = np.arange(n) + 0.5
+    z = 1 - 2 * i / n
+    phi = np.pi * (1 + 5 ** 0.5) * i
+    return np.column_stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z])
+
+
+def _crossing(part, directions):
+    """For each unit direction, the triangle of `part` (star-shaped around the origin, as the sphere's levels are)
+    that its ray from the origin crosses, and the barycentric coordinates there: (triangles (s,), (s, 3))."""
+    from scipy.spatial import cKDTree
+    p, t = part.positions.astype(np.float64), part.triangles.astype(np.int64)
+    centres = p[t].mean(axis=1)
+    _, near = cKDTree(centres / np.linalg.norm(centres, axis=1, keepdims=True)).query(directions, k=32)
+    a, b, c = (p[t[near, i]] for i in range(3))
+    d = np.repeat(directions[:, None], near.shape[1], axis=1)
+    det = np.einsum("skx,skx->sk", a, np.cross(b, c))  # Cramer's rule: d = wa a + wb b + wc c
+    w = np.stack([np.einsum("skx,skx->sk", d, np.cross(b, c)), np.einsum("skx,skx->sk", a, np.cross(d, c)),
+                  np.einsum("skx,skx->sk", a, np.cross(b, d))], axis=-1) / np.where(det > 0, det, 1)[..., None]
+    inside = (det > 0) & (w >= -1e-9).all(axis=-1)
+    assert inside.any(axis=1).all(), "a ray crossed none of its 32 nearest triangles"
+    rows, first = np.arange(len(directions)), inside.argmax(axis=1)
+    return near[rows, first], w[rows, first] / w[rows, first].sum(axis=1, keepdims=True)
+
+
+def per_vertex_error(level, original, normals=None, samples: int = 20_000) -> float:
+    """RMS, over `samples` directions and EYE_LIGHTS, of a level's per-vertex shading (lit at its vertices with
+    `normals`, default its own, the colour interpolated) against the original's per-fragment shading (its normals
+    interpolated and renormalized, lit there): the two pictures the sweep compares, without GL."""
+    directions = _fibonacci(samples)
+    ot, ow = _crossing(original, directions)
+    fragment = np.einsum("sk,skx->sx", ow, original.normals.astype(np.float64)[original.triangles[ot]])
+    fragment /= np.linalg.norm(fragment, axis=1, keepdims=True)
+    lt, lw = _crossing(level, directions)
+    n = (level.normals if normals is None else normals).astype(np.float64)
+    squares = [np.mean((np.einsum("sk,sk->s", lw, _blinn(n @ light)[level.triangles[lt]])
+                        - _blinn(fragment @ light)) ** 2) for light in EYE_LIGHTS]
+    return float(np.sqrt(np.mean(squares)))
+
+
+@pytest.fixture(scope="module")
+def between():
+    """builtin:sphere:24 (2208 triangles) and its levels 1, x2, x2.7, x3.5, x4."""
+    ball = sphere(24)
+    return ball, lod_ladder(ball, (1, 2.0, 2.7, 3.5, 4), use_cache=False)
+
+
+def test_a_level_between_powers_of_4_is_the_x4_level_decimated_keeping_its_normals(between):
+    ball, levels = between
+    x4 = levels[-1].model.parts[0]
+    x4_vertices = set(map(tuple, np.hstack([x4.positions, x4.normals])))
+    for level, f in zip(levels[1:4], (2.0, 2.7, 3.5)):
+        assert (level.label, level.fraction, level.note) == (f"x{f:g}", f, "")
+        assert level.method == f"midpoint x4, then decimated to x{f:g}"
+        assert level.requested_triangles == round(f * ball.triangle_count)
+        assert level.off_target <= tol.LOD_TARGET_REL, (level.label, level.achieved_triangles)
+        part = level.model.parts[0]
+        # Every vertex is one of x4's with its normal, exactly (indices into x4's vertices, compacted) ...
+        assert set(map(tuple, np.hstack([part.positions, part.normals]))) <= x4_vertices
+        # ... and those normals are the interpolated ones, not recomputed from the piecewise-flat geometry.
+        assert not np.allclose(part.normals, meshes.vertex_normals(part.positions, part.triangles), atol=1e-3)
+        # Decimating x4 moves the surface a little where a midpoint goes across an edge of the original
+        # (measured: 9.6e-4, 6.2e-4, 2.6e-4 of the diagonal; x4 itself: 0), and keeps every original vertex.
+        assert level.hausdorff_max < 2e-3
+        original = ball.parts[0]
+        assert set(map(tuple, np.hstack([original.positions, original.normals]))) <= \
+            set(map(tuple, np.hstack([part.positions, part.normals])))
+    assert [lv.method for lv in (levels[0], levels[-1])] == ["original", "midpoint"]
+
+
+def test_per_vertex_shading_between_powers_of_4_lies_between_x1_and_x4(between):
+    # Measured here (per_vertex_error, 20,000 directions): 1, x2, x2.7, x3.5, x4 = 0.004056, 0.002176, 0.001438,
+    # 0.001148, 0.001144. With the normals recomputed from each level's geometry instead (faceted: the midpoint
+    # subdivision is piecewise flat): 0.003838, 0.002804, 0.002089, 0.001951 from x2 to x4.
+    ball, levels = between
+    original = ball.parts[0]
+    errors = [per_vertex_error(lv.model.parts[0], original) for lv in levels]
+    assert errors[0] > errors[1] > errors[2] > errors[3] >= errors[4] * 0.999, errors
+    x27 = levels[2].model.parts[0]
+    faceted = meshes.vertex_normals(x27.positions, x27.triangles)
+    assert per_vertex_error(x27, original, faceted) > 1.5 * errors[2]
+
+
+def test_a_level_between_powers_of_4_is_cached_under_its_recipe(between, monkeypatch):
+    ball, _ = between
+    first, = lod_ladder(ball, (2.7,))
+
+    def fail(*args, **kwargs):
+        raise AssertionError("recomputed a cached level")
+    monkeypatch.setattr(lod, "decimate_keeping_normals", fail)
+    second, = lod_ladder(ball, (2.7,))
+    assert second.model.content_hash == first.model.content_hash and second.info() == first.info()
+    # Another weight for the normals is another recipe: not the entry above.
+    monkeypatch.setattr(lod, "BETWEEN_DECIMATION", lod.BETWEEN_DECIMATION[:-1] + (1.0,))
+    with pytest.raises(AssertionError, match="recomputed a cached level"):
+        lod_ladder(ball, (2.7,))
+
+
+def test_a_level_between_powers_of_4_that_stalls_is_labelled_by_what_it_reached(monkeypatch):
+    monkeypatch.setattr(lod, "decimate_keeping_normals", lambda p, t, n, target, locked: (p, t, n))  # stalls
+    level, = lod_ladder(sphere(8), (2.7,), use_cache=False)
+    assert (level.label, level.fraction, level.achieved_triangles) == ("x4", 2.7, 896)
+    assert level.note == ("asked for x2.7 (605 triangles), labelled by what it reached; meshoptimizer stopped at 896 "
+                          "triangles decimating midpoint x4")
+
+
+def test_a_level_between_powers_of_4_is_held_to_the_limits_of_the_power_above_it(monkeypatch):
+    # x5 is made from x16: 224 x 16 = 3,584 triangles are made on the way, over a limit of 3,000.
+    monkeypatch.setenv("SHADEBENCH_MAX_TRIANGLES", "3000")
+    with pytest.raises(MeshError, match=r"^model 'builtin:sphere' at LOD level\(s\) x5: 224 triangles x 4\^2 make "
+                                        r"3,584, over the limit of 3,000"):
+        lod_ladder(sphere(8), (5,), use_cache=False)
+    level, = lod_ladder(sphere(8), (3,), use_cache=False)  # made from x4: 896
+    assert level.method == "midpoint x4, then decimated to x3" and level.achieved_triangles == 672
 
 
 @pytest.mark.slow

@@ -72,7 +72,6 @@ BAD = [
     ('[suite]\nsamples = ["ssaa16"]' + CAR, "as many as the reference (16)"),
     ("[suite]\nsamples = [true]" + CAR, "[suite] samples: True is not a sampling"),
     ("[suite]\nlevels = [0]" + CAR, "[suite] levels: 0 is not a level"),
-    ("[suite]\nlevels = [3]" + CAR, "above the original a level is a power of 4"),
     ("[suite]\nlevels = [0.25, 0.25]" + CAR, "0.25 given more than once"),
     ("[suite]\nlevels = [nan]" + CAR, "levels[0] is nan; every number in a suite must be finite"),
     ('[suite]\nquick = "yes"' + CAR, "[suite] quick must be true or false"),
@@ -107,6 +106,12 @@ def test_a_bad_suite_file_is_one_error_naming_the_file_and_the_key(tmp_path, tex
     with pytest.raises(BenchError) as error:
         load_suite(path)
     assert str(error.value).startswith(str(path)) and message in str(error.value), str(error.value)
+
+
+def test_a_suite_takes_any_level_above_the_original(tmp_path):
+    # Issue 27 item 4: above 1 a level between powers of 4 is the next power's subdivision, decimated (meshes.lod).
+    suite = load_suite(write(tmp_path, '[suite]\nlevels = [0.25, 1, 2.7, "x3.5", 4]' + CAR))
+    assert suite.levels == (0.25, 1.0, 2.7, 3.5, 4.0)
 
 
 def test_a_bad_suite_file_on_the_command_line_is_one_line_and_exit_2(tmp_path, capsys):

@@ -231,8 +231,6 @@ def _levels(value, where: str) -> tuple[float, ...]:
         except argparse.ArgumentTypeError:
             raise BenchError(f"{where} levels: {item!r} is not a level; give a fraction > 0 such as 0.05, or "
                              f"\"5%\", \"original\", \"x4\" (at most x{MAX_LEVEL:g})") from None
-        if level > 1 and abs(math.log(level, 4) - round(math.log(level, 4))) > 1e-9:
-            raise BenchError(f"{where} levels: {item!r}: above the original a level is a power of 4 (x4, x16)")
         out.append(level)
     return tuple(sorted(_once(out, f"{where} levels")))
 

@@ -69,3 +69,15 @@ def test_decimate_ladder_nissan(benchmark, nissan, method, fallback):
         assert all(lv.off_target <= 0.05 for lv in levels), [lv.note for lv in levels]
     else:
         assert all(lv.fallback_parts == 0 for lv in levels)
+
+
+@pytest.mark.slow
+@pytest.mark.benchmark(group="level between powers of 4 nissan-gtr")
+@pytest.mark.parametrize("fraction", [2.0, 2.7])
+def test_between_level_nissan(benchmark, nissan, fraction):
+    """A level between x1 and x4 built (the x4 midpoint subdivision decimated keeping its normals), uncached, three
+    rounds, without the Hausdorff measurement a ladder adds; its triangles within the ladder's tolerance."""
+    parts = benchmark.pedantic(meshes.lod._subdivided, args=(nissan, fraction, "midpoint"), rounds=3)
+    made = sum(p.triangle_count for p in parts)
+    benchmark.extra_info["off"] = round(made / (fraction * nissan.triangle_count) - 1, 5)
+    assert abs(made - fraction * nissan.triangle_count) <= 0.05 * fraction * nissan.triangle_count
