@@ -67,10 +67,17 @@ class ResultsStore:
         previous = read_results(self.folder)
         self._lock.check_same(identity(previous), identity(header))
         kept = {"started": previous.started or header.started, "rows": previous.rows}
-        for name in ("ablation", "references"):
+        for name in ("ablation", "references", "searches"):
             if previous.has(name):
                 kept[name] = getattr(previous, name)
-        self._results = replace(self._results, **kept)
+        # the levels a crossover search added, and their planned cases (bench.sweep.search)
+        grid = {lv.lod for lv in header.ladder}
+        searched = tuple(lv for lv in previous.ladder if lv.lod not in grid)
+        planned = {tuple(k) for k in header.planned}
+        kept["ladder"] = (*header.ladder, *searched)
+        kept["planned"] = (*header.planned, *(k for k in previous.planned if k not in planned and
+                                              k[KEY.index("lod")] in {lv.lod for lv in searched}))
+        self._set(**kept)
 
     def close(self) -> None:
         """Release the folder's lock (also released when the process ends)."""
@@ -118,8 +125,10 @@ class ResultsStore:
         """A level the run adds to its ladder (a crossover search's: LadderLevel fields, as Level.info() gives
         them) and its planned case rows."""
         known = {tuple(k) for k in self._results.planned}
-        self._set(ladder=(*self._results.ladder, LadderLevel.read(clean(level))),
-                  planned=(*self._results.planned, *(tuple(k) for k in planned if tuple(k) not in known)))
+        ladder = self._results.ladder
+        if all(lv.lod != level["lod"] for lv in ladder):
+            ladder = (*ladder, LadderLevel.read(clean(level)))
+        self._set(ladder=ladder, planned=(*self._results.planned, *(tuple(k) for k in planned if tuple(k) not in known)))
 
     def add_search(self, record: SearchRecord) -> None:
         self._set(searches=(*self._results.searches, record))
@@ -146,15 +155,13 @@ class ResultsStore:
         """Set the run's wall_seconds[what] (the total, at the end)."""
         self._set(wall_seconds=replace(self.wall, **{what: seconds}))
 
-    def finish(self) -> None:
-        """Mark the run finished now, and save."""
-        self._set(finished=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+    def finish(self, at: str | None = None) -> None:
+        """Mark the run finished `at` (an ISO time; default now), and save."""
+        self._set(finished=at or datetime.now(timezone.utc).isoformat(timespec="seconds"))
         self.save()
 
     def _set(self, **parts) -> None:
-        present = self._results.present
-        self._results = replace(self._results, **parts,
-                                present=None if present is None else present | {k for k in parts if k != "rows"})
+        self._results = self._results.updated(**parts)
 
     def save(self) -> None:
         write_results(self.folder, self._results)

@@ -246,10 +246,13 @@ def _target(configs: list[Configuration], target: float, measure: Measure = WHOL
         return words.with_sentence(t, words.no_highlights_sentence(t))
     reached = sorted((c for c in judged if measure(c) >= target), key=lambda c: c.frame_ms)
     reach = [c for c in reached if not c.placed]
-    if reached and not reach:
-        c = _picked(reached[0], measure)  # only placed ones: nothing decided (a plan that timed none of them)
-        t = TargetAnswer(target, True, region=measure.region, configuration=c, decided=False,
-                         status="not timed (placed by probe frames)", other_mode_note=words.other_mode_note(c.mode))
+    by_rule = [c for c in reached if c.placed and any(t.mode == c.mode and t.sampling == c.sampling and
+                                                      t.triangles < c.triangles for t in reach)]
+    if any(c.placed and c not in by_rule for c in reached):
+        # A placed configuration that no timed one beats by the level rule (a region's, answered from what the
+        # whole picture timed): the cheapest by frame time, probes included, and nothing decided.
+        c = _picked(reached[0], measure)
+        t = TargetAnswer(target, True, region=measure.region, configuration=c, decided=False, status=words.BY_PROBE)
         return words.with_sentence(t, words.target_sentence(t))
     if not reach:
         best = max(judged, key=measure)
@@ -266,15 +269,8 @@ def _target(configs: list[Configuration], target: float, measure: Measure = WHOL
                      decided=not ties, bound=bound, status=words.status_words(bound, len(ties)),
                      other_mode=min(other, key=lambda v: v.ratio if np.isfinite(v.ratio) else math.inf)
                      if other else None, other_mode_note=None if other else words.other_mode_note(c.mode),
-                     by_level_rule=_by_level_rule([c for c in reached if c.placed], reach, measure))
+                     by_level_rule=tuple(_picked(c, measure) for c in by_rule))
     return words.with_sentence(t, words.target_sentence(t))
-
-
-def _by_level_rule(placed: list, timed: list, measure: Measure) -> tuple:
-    """The placed configurations that reach a target and are slower than a timed one by the level rule: a
-    coarser level of their own mode and sampling reaches the target too (reports.dependence checks the rule)."""
-    return tuple(_picked(c, measure) for c in placed
-                 if any(t.mode == c.mode and t.sampling == c.sampling and t.triangles < c.triangles for t in timed))
 
 
 def _match_level(configs: list[Configuration]) -> str | None:
@@ -305,12 +301,21 @@ def _seed_question(configs: list[Configuration], sampling: str, measure: Measure
                        best_vertex=None if b is None else _picked(b, measure))
         return words.with_sentence(q, words.seed_sentence(q))
     v = match[0]
-    verdict = decisions.decide([decisions.compare(f.timed, v.timed)], alpha)[0]
+    verdict = _by_probe(f, v) if f.placed or v.placed else \
+        decisions.decide([decisions.compare(f.timed, v.timed)], alpha)[0]
     q = SeedAnswer(sampling, level, True, region=measure.region, fragment=_picked(f, measure),
                    vertex=_versus(f, v, measure, verdict), triangles_ratio=float(v.triangles / f.triangles),
                    decision=verdict["decision"], percent=float(100 * (verdict["ratio"] - 1)),
                    crossover=_crossover(vertex, v, f, goal - MATCH_TOLERANCE, measure) if searched else None)
     return words.with_sentence(q, words.seed_sentence(q))
+
+
+def _by_probe(a: Configuration, b: Configuration) -> dict:
+    """b against a where either was placed (its frame time a probe, not rounds: a region's seed question answered
+    from what the whole picture timed): the ratio of their frame times, no interval, not decided."""
+    return {"ratio": b.frame_ms / a.frame_ms if a.frame_ms > 0 else math.nan, "ci": [math.nan, math.nan],
+            "level": math.nan, "decision": words.NOT_TIMED, "bound": math.nan, "paired_views": 0,
+            "note": "placed: a frame time of probe frames, not timed in rounds"}
 
 
 def _crossover(vertex: list, match: Configuration, fragment: Configuration, goal: float,
@@ -404,7 +409,7 @@ def _claims(found: Answer):
         for targets, per_sampling in [(size.targets, size.per_sampling)] + [(r.targets, r.per_sampling)
                                                                             for r in size.regions]:
             yield from (("target", t) for t in targets if t.reached)
-            yield from (("question", q) for q in per_sampling if q.decision)
+            yield from (("question", q) for q in per_sampling if q.decision and q.decision != words.NOT_TIMED)
 
 
 def decision_summary(found: Answer) -> Counts:

@@ -29,6 +29,11 @@ CAUSE_WORDS = {"shading": "shading (per-vertex interpolates colours)",
                "geometry": "geometry (the level moves the surface)",
                "sampling": "sampling (too few samples a pixel for the highlights)"}
 ANSWER_FILE = "answer.json"
+#: The status of a claim said by frame times of which some are probes (placed configurations: a region's claim,
+#: answered from what the whole picture's answer timed): not decided.
+BY_PROBE = "by probe frames, not decided"
+#: The decision of a comparison with a placed configuration: none (its ratio is of probe frames).
+NOT_TIMED = "not timed"
 
 
 def _num(value) -> float:
@@ -383,7 +388,7 @@ PICKED = obj({"mode": one_of(MODE_WORDS), "lod": TEXT, "sampling": TEXT, "sample
              ("mode", "lod", "sampling", "samples", "triangles", "width", "height", ACCURACY, "accuracy", "frame_ms",
               "frame_ms_ci", "bounded_by", "cases"))
 VERSUS = obj({**PICKED.fields, "ratio": _NUMBER, "ratio_ci": PICKED.fields["frame_ms_ci"],
-              "decision": one_of(("slower", "faster", "tied")), "level": _NUMBER, "bound": _NUMBER,
+              "decision": one_of(("slower", "faster", "tied", NOT_TIMED)), "level": _NUMBER, "bound": _NUMBER,
               "paired_views": count(), "difference_ms": _NUMBER, "note": TEXT},
              (*PICKED.required, "ratio", "ratio_ci", "decision", "level", "bound", "paired_views", "difference_ms"))
 
@@ -417,7 +422,7 @@ def _seed_ok(q: dict) -> bool:
 SEED = obj({"sampling": TEXT, "level": _TEXT_OR_NULL, "matched": FLAG, "sentence": TEXT,
             "fragment": obj(PICKED.fields, PICKED.required), "best_vertex": obj(PICKED.fields, PICKED.required,
                                                                                 null=True),
-            "vertex": VERSUS, "triangles_ratio": _NUMBER, "decision": one_of(("slower", "faster", "tied")),
+            "vertex": VERSUS, "triangles_ratio": _NUMBER, "decision": one_of(("slower", "faster", "tied", NOT_TIMED)),
             "percent": _NUMBER, "crossover": list_of(_NUMBER, test=lambda v: len(v) == 3, words="three numbers")}, ("sampling", "level", "matched", "sentence"), test=_seed_ok,
            words="a seed question's answer (matched: with fragment, vertex, triangles_ratio, decision, percent)")
 SIZE = obj({"width": count(1), "height": count(1), "targets": list_of(TARGET), "per_sampling": list_of(SEED),
@@ -512,8 +517,9 @@ def target_sentence(t: TargetAnswer) -> str:
     slower = len(versus) - len(ties)
     rule = (f"; {len(t.by_level_rule)} more that reach it were placed, not timed: slower by the level rule (a "
             "coarser level of their mode and sampling reaches it)") if t.by_level_rule else ""
-    if not t.comparisons and t.decided is False:
-        words = f"the cheapest by its probe frames is {c.name} ({c.accuracy:.3f}): not timed, nothing decided"
+    if t.status == BY_PROBE:
+        words = (f"the cheapest by frame time is {c.name}, about {c.frame_ms:.3g} ms a frame ({c.accuracy:.3f}); "
+                 "nothing decided: some configurations that reach it were placed by probe frames, not timed")
     elif not ties:
         timed = " timed" if t.by_level_rule else ""
         words = (f"cheapest is {c.name}, {c.ms} a frame ({c.accuracy:.3f}); decided: "
@@ -527,7 +533,7 @@ def target_sentence(t: TargetAnswer) -> str:
                  + (f"; the other {slower} are slower at 95% (Holm)" if slower else "") + rule)
     o = t.other_mode
     if o is None:
-        words += f"; {t.other_mode_note}."
+        words += f"; {t.other_mode_note}." if t.other_mode_note else "."
     else:
         relation = {"slower": "slower", "faster": "faster", "tied": "tied with it"}[o.decision]
         words += (f"; the cheapest {MODE_WORDS[o.mode]} is level {o.lod} with {sampling_words(o.sampling)}, "
@@ -562,7 +568,10 @@ def seed_sentence(q: SeedAnswer) -> str:
     v, times = q.vertex, q.triangles_ratio
     needs = "needs" if times > 1 else "already matches it with"
     lo, hi = (100 * (x - 1) for x in v.ratio_ci)
-    if v.decision == "tied":
+    if v.decision == NOT_TIMED:
+        effect = (f"its cost not decided: about {100 * (v.ratio - 1):+.0f}% of the frame time by probe frames "
+                  "(placed, not timed in rounds)")
+    elif v.decision == "tied":
         effect = (f"with no difference in time measurable at this precision (±{100 * v.bound:.1f}%: "
                   f"{q.percent:+.1f}% [{lo:+.1f}, {hi:+.1f}])" if math.isfinite(v.bound) else
                   f"with no difference in time measured ({v.note or 'no timing to compare'})")
@@ -572,7 +581,7 @@ def seed_sentence(q: SeedAnswer) -> str:
                   f"{abs(v.difference_ms):.2f} ms (decided at 95%)")
     if q.crossover is not None:
         estimate, low, high = q.crossover
-        return capital(lead + f", per-vertex needs {estimate:.2g}x [{low:.2g}, {high:.2g}] the triangles (searched "
+        return capital(lead + f", per-vertex needs {estimate:.3g}x [{low:.3g}, {high:.3g}] the triangles (searched "
                               f"between the grid's levels: level {v.lod} matches, {v.accuracy:.3f}, and is the one "
                               f"timed), {effect}.")
     return capital(lead + f", per-vertex {needs} {times:.3g} times the triangles (level {v.lod}, "

@@ -5,11 +5,16 @@ claims compare, so that the sweep times those in rounds and only places the othe
 The answer (reports.analysis) picks, per target, the cheapest configuration that reaches it. Along one mode and
 sampling, frame time grows with the triangles (the level rule), so only the cheapest level of each mode and
 sampling that reaches a target can be the pick or tie with it; the seed question compares per-fragment at the
-original with the cheapest per-vertex level that matches it; each region asks both again on its highlights. The
-level rule is an assumption: checked on every chain of levels with the probes (and again on what was timed), and
-where a chain breaks it, every level of it is timed. A configuration whose probe lies within PROBE_MARGIN of a
-pick's could tie with it and is timed too. Everything else is placed: its probe is its frame time, drawn as a
-probe in the figure, and no claim rests on it.
+original with the cheapest per-vertex level that matches it. The level rule is an assumption: checked on every
+chain of levels with the probes (and again on what was timed, in the report), and where a chain breaks it,
+every level of it is timed. A configuration whose probe lies within PROBE_MARGIN of a pick's could tie with it
+and is timed too. Everything else is placed: its probe is its frame time, drawn as a probe in the figure, and no
+claim is decided on it.
+
+The regions ask the same questions on their highlights, and are answered from what the whole picture's answer
+timed: a region's comparison with a configuration it alone needs is said by accuracy and probe frames, not
+decided (on nissan-gtr the regions' own comparisons would time most of the sweep, x16 with 4x MSAA among them:
+README "Timing" has the numbers).
 """
 from __future__ import annotations
 
@@ -21,12 +26,14 @@ from .results import Results
 
 __all__ = ["PROBE_MARGIN", "LEVEL_RULE_SLACK", "Chain", "Dependence", "depends_on", "chains"]
 
+#: The most frames a probe draws after the warm one (bench.sweep.cases.probe; reports show it).
+PROBE_FRAMES = 3
 #: A configuration whose probe frame is within this fraction of the cheapest candidate's could tie with it (a
 #: probe's noise on this kind of machine is a few percent; the decisions' precision 2%): it is timed too.
 PROBE_MARGIN = 0.25
 #: A finer level of one mode and sampling whose probe is this much faster than a coarser one's breaks the level
-#: rule (probes of neighbouring levels differ by their noise: a few percent).
-LEVEL_RULE_SLACK = 0.15
+#: rule (a probe of one or two frames is off by its first draw's costs and the machine's noise: up to 20% seen).
+LEVEL_RULE_SLACK = 0.3
 
 
 def key_of(c: Configuration) -> tuple:
@@ -135,7 +142,6 @@ def depends_on(results: Results, targets=None) -> Dependence:
     docstring."""
     configs = configurations(results)
     targets = tuple(targets or results.targets)
-    regions = [name for name, _ in configs[0].regions] if configs else []
     found: dict = {}
 
     def add(c: Configuration, why: str) -> None:
@@ -146,9 +152,8 @@ def depends_on(results: Results, targets=None) -> Dependence:
     for size in dict.fromkeys((c.width, c.height) for c in configs):
         at = [c for c in configs if (c.width, c.height) == size]
         broken = {(ch.mode, ch.sampling) for ch in all_chains if (ch.width, ch.height) == size and not ch.held}
-        for measure in [WHOLE, *(Measure(r) for r in regions)]:
-            _targets(at, targets, measure, broken, add)
-            _seed(at, measure, add)
+        _targets(at, targets, WHOLE, broken, add)
+        _seed(at, WHOLE, add)
         for c in at:
             if (c.mode, c.sampling) in broken:
                 add(c, "its mode and sampling break the level rule: the whole chain is timed")

@@ -171,7 +171,6 @@ def headline(configs: pd.DataFrame, targets) -> str | None:
                         ms=7, color=COLORS[mode], ecolor=COLORS[mode], elinewidth=0.8, capsize=2, zorder=3)
             ax.plot(probed.frame_ms, _error(probed.ssim_highlight_ref), marker, ms=7, mfc="white",
                     mec=COLORS[mode], mew=1.3, ls="", zorder=3)
-            _level_labels(ax, c)
     if placed.any():
         handles.append(Line2D([], [], ls="", marker="o", mfc="white", mec="#666", mew=1.3,
                               label="placed: probe frames, no interval"))
@@ -186,16 +185,34 @@ def headline(configs: pd.DataFrame, targets) -> str | None:
     ax.set(xscale="log", xlabel="frame time (ms, mean of views; bar: 95% interval of a timed one)",
            ylabel="highlight SSIM against reference\n(1 − SSIM, log scale)")
     _plain_log_ticks(ax.xaxis)
+    _level_labels(ax, judged)
     ax.legend(handles=handles, fontsize=9, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return _svg(fig)
 
 
-def _level_labels(ax, c: pd.DataFrame) -> None:
-    """Each point's level, beside it; points of one mode and sampling alternate sides so that neighbours'
-    labels do not sit on each other."""
-    for i, (_, r) in enumerate(c.sort_values("frame_ms").iterrows()):
-        ax.annotate(r["lod"], (r.frame_ms, _error(r.ssim_highlight_ref)), fontsize=8.5,
-                    xytext=(5, -9 if i % 2 else 3), textcoords="offset points", color="#333")
+#: Where a level's label may sit beside its point (offset in points from it, the label's left or right end), in
+#: the order tried; a label that fits none without covering another is left out (the tables name every point).
+_LABEL_SPOTS = ((5, 2, "left"), (5, -10, "left"), (-5, 2, "right"), (-5, -10, "right"), (5, 12, "left"),
+                (-5, -20, "right"))
+
+
+def _level_labels(ax, configs: pd.DataFrame, size: float = 8.5) -> None:
+    """Each point's level beside it, at the first spot (_LABEL_SPOTS) where its box covers no label already
+    placed; timed points first, then placed ones, each fastest first. The axes' limits must be set."""
+    placed: list = []
+    to_px = ax.figure.dpi / 72.0
+    order = configs.assign(_placed=configs.get("placed", False)).sort_values(["_placed", "frame_ms"])
+    for _, r in order.iterrows():
+        x, y = ax.transData.transform((r.frame_ms, float(_error(r.ssim_highlight_ref))))
+        width, height = 0.65 * size * len(str(r["lod"])) * to_px, size * to_px
+        for dx, dy, side in _LABEL_SPOTS:
+            left = x + dx * to_px - (width if side == "right" else 0.0)
+            box = (left, y + dy * to_px, left + width, y + dy * to_px + height)
+            if all(box[2] < b[0] or box[0] > b[2] or box[3] < b[1] or box[1] > b[3] for b in placed):
+                placed.append(box)
+                ax.annotate(r["lod"], (r.frame_ms, float(_error(r.ssim_highlight_ref))), fontsize=size,
+                            xytext=(dx, dy), textcoords="offset points", ha=side, color="#333")
+                break
 
 
 def _ssim_ticks(axis) -> None:

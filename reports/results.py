@@ -90,6 +90,12 @@ class Part:
         out.update(json.loads(self.rest))
         return out
 
+    def updated(self, **values) -> "Part":
+        """The part with `values` set, each then counted as present (dataclasses.replace alone would keep a read
+        part's `present`, and as_json() would leave the new fields out)."""
+        present = None if self.present is None else self.present | set(values)
+        return replace(self, **values, present=present)
+
     def has(self, name: str) -> bool:
         """Whether the file had the field (a part made in code: whether it is set)."""
         return name in self.present if self.present is not None else getattr(self, name) is not None

@@ -110,7 +110,7 @@ def raced_answer(seed, gap, budget=6.0):
     spec = levels(gap)
     doc = first_pass(machine, spec)
     rows, record = racing.race(typed(doc), retimer(machine, spec, doc), racing.Race(budget))
-    raced = replace(typed(doc), rows=tuple(rows), decisions=record)
+    raced = typed(doc).updated(rows=tuple(rows), decisions=record)
     return raced.as_json(), analysis.answer(raced).as_json()["sizes"][0]
 
 

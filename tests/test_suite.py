@@ -219,6 +219,28 @@ def test_resume_on_a_complete_suite_runs_nothing(embedded, capsys):
     assert "already holds a suite" in capsys.readouterr().err
 
 
+def test_a_suite_times_what_each_models_answer_depends_on(tmp_path, capsys):
+    """Not quick: each slice's accuracy pass first, then the plan over the model's slices (reports.dependence on
+    their merged accuracy), then each slice's timing of its share of that plan; the rest is placed."""
+    from reports.results import read_results
+    text = TINY.replace("quick = true", "quick = false").replace("samples = [\"1\"]", "samples = [\"1\", \"msaa4\"]")
+    text = text.replace("levels = [0.25, 1.0]", "levels = [0.05, 0.25, 1.0]")
+    path = write(tmp_path, text.replace('[[model]]\nsource = "builtin:torus"\n', ""))
+    out = tmp_path / "out"
+    assert main([str(path), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "timing plan:" in printed and "what the models' answers depend on" in printed
+    merged = read_results(out / "car")
+    timed = {(r.mode, r.lod, r.sampling) for r in merged.rows if r.timing.timing_stop != "placed"}
+    placed = {(r.mode, r.lod, r.sampling) for r in merged.rows if r.timing.timing_stop == "placed"}
+    planned = {tuple(t.why) for t in merged.plan.timed} if merged.plan else set()
+    assert timed and placed and planned == {("the suite's plan over the model's slices",)}
+    assert {(t.mode, t.lod, t.sampling) for t in merged.plan.timed} == timed  # each slice timed its share
+    for folder in (out / "car" / "tasks").iterdir():
+        attempts = [json.loads(line) for line in next(folder.glob("attempts.jsonl")).read_text().splitlines()]
+        assert [a["phase"] for a in attempts if a["event"] == "start"] == ["accuracy", "all"]
+
+
 def test_a_failed_slice_is_named_once_the_others_are_saved(tmp_path, capsys):
     write(tmp_path, "[[views]]\ndistance = 9000.0\nfov = 170.0\n", "far.toml")  # the model is under a pixel
     path = write(tmp_path, TINY.replace("levels = [0.25, 1.0]", "levels = [1.0]").replace(

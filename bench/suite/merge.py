@@ -11,7 +11,7 @@ import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from reports.results import Decisions, Results, SuiteInfo, WallSeconds, plain, read_results
+from reports.results import Decisions, PlanRecord, Results, SuiteInfo, WallSeconds, plain, read_results
 from reports.schema import clean, read_json
 
 from .. import costmodel
@@ -70,18 +70,25 @@ def _comparable(results: Results, key: str):
     value = getattr(results, key) if results.has(key) else None
     if key == "scene":
         value = value.identity() if value is not None else {}
-    elif key == "ladder":
-        value = [{k: v for k, v in lv.as_json().items() if k != "seconds"} for lv in value]
+    elif key == "ladder":  # by label: a slice's crossover search adds levels of its own (compared where shared)
+        value = {lv.lod: {k: v for k, v in lv.as_json().items() if k != "seconds"} for lv in value}
     elif key == "regions":
         value = {r.name: r.as_json() for r in value}
     return json.loads(json.dumps(clean(plain(value)), sort_keys=True))
+
+
+def _agree(a, b, key: str) -> bool:
+    """Whether two slices agree on a part; their ladders on the levels both have."""
+    if key == "ladder":
+        return all(a[lod] == b[lod] for lod in set(a) & set(b))
+    return a == b
 
 
 def check_agree(slices: list[tuple[Path, Results]]) -> None:
     """Refuse to merge slices that differ in anything but their cases (one BenchError naming both)."""
     first_folder, first = slices[0]
     for folder, results in slices[1:]:
-        differ = [k for k in AGREE if _comparable(results, k) != _comparable(first, k)]
+        differ = [k for k in AGREE if not _agree(_comparable(results, k), _comparable(first, k), k)]
         if differ:
             raise BenchError(f"{folder} and {first_folder} differ in {', '.join(differ)}: slices of one model must "
                              "be the same run but for their cases (was the model, scene or suite changed in "
@@ -108,17 +115,28 @@ def merged_results(slices: list[tuple[Path, Results]], planned: list | None = No
     machine = read_json(folder / MACHINE, "machine", "rerun the suite") if (folder / MACHINE).exists() \
         else {"slug": folder.name, "host": None}
     wall = [s.wall_seconds for _, s in slices if s.wall_seconds is not None]
-    return replace(
-        first, rows=rows, planned=plan,
+    return first.updated(
+        rows=rows, planned=plan,
         samplings=_first_by((s for _, r in slices for s in r.samplings), lambda s: s.sampling),
+        ladder=tuple(sorted(_first_by((lv for _, r in slices for lv in r.ladder), lambda lv: lv.lod),
+                            key=lambda lv: (lv.triangles or 0))),
+        searches=tuple(s for _, r in slices for s in r.searches), plan=_plan(slices),
         references=_first_by((e for _, r in slices for e in r.references), lambda e: (e.width, e.height, e.view)),
         wall_seconds=WallSeconds(**{f: sum(getattr(w, f) for w in wall) for f in WallSeconds.names()}),
         started=min(s.started or "" for _, s in slices) or None, finished=max(finished) if complete else None,
         cost_model=costmodel.fit_rows(rows), decisions=_decisions(slices),
         suite=SuiteInfo(machine=machine.get("slug"), host=machine.get("host"),
-                        slices=tuple(str(Path(f.parent.name) / f.name) for f, _ in slices)),
-        present=None if first.present is None else first.present | {"wall_seconds", "cost_model", "decisions",
-                                                                      "suite", "finished", "started"})
+                        slices=tuple(str(Path(f.parent.name) / f.name) for f, _ in slices)))
+
+
+def _plan(slices) -> PlanRecord | None:
+    """The slices' records of what they timed and why, and their chains' level rule, as one (None: none has one,
+    an unfinished suite)."""
+    plans = [r.plan for _, r in slices if r.plan is not None]
+    if not plans:
+        return None
+    return PlanRecord(time_all=all(p.time_all for p in plans), timed=tuple(t for p in plans for t in p.timed),
+                      chains=tuple(c for p in plans for c in p.chains))
 
 
 def _first_by(items, key) -> tuple:
@@ -145,6 +163,8 @@ def _write(target: Path, merged: Results, slices: list[tuple[Path, Results]]) ->
     store = ResultsStore(target, replace(merged, rows=()), lock=lock)
     try:
         store.add(merged.rows)
+        if merged.finished:  # the store starts every document unfinished; a complete suite's is not
+            store.finish(merged.finished)
         for folder, _ in slices:
             _link_renders(folder / "renders", target / "renders")
     finally:

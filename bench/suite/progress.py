@@ -21,8 +21,8 @@ class Tracker:
     """Cases done per slice (distinct cases in its machine folders) and per worker in this run, read from the
     slices' results.json as they change (each is rewritten atomically after every case)."""
 
-    def __init__(self, slices: list[Slice], run: str):
-        self.slices, self.run = slices, run
+    def __init__(self, slices: list[Slice], run: str, *, timed: bool = False):
+        self.slices, self.run, self.timed = slices, run, timed
         self._seen: dict[Path, tuple[float, set, Counter]] = {}
         self.start = self.done()
 
@@ -38,6 +38,7 @@ class Tracker:
             rows = read_results(path, KEY).rows
         except (OSError, ValueError):  # a file being replaced, or not yet a results document
             return set(), Counter()
+        rows = [r for r in rows if not self.timed or r.timing.timing_stop != "placed"]  # timed: counts those timed
         cases = {r.case for r in rows}
         mine = Counter(w for w, _ in {(r.tag("worker"), r.case) for r in rows if r.tag("suite_run") == self.run})
         self._seen[path] = (mtime, cases, mine)
@@ -55,11 +56,11 @@ class Tracker:
         return total
 
 
-def follow(client, futures: dict, tracker: Tracker, total: int) -> None:
+def follow(client, futures: dict, tracker: Tracker, total: int, label: str = "suite") -> None:
     """Until every task is done: one progress bar of the cases done against those planned, with the cases per
     worker; warns once when no GPU worker is connected for a while (the tasks wait for one)."""
     from ..progress import Progress
-    bar = Progress(total, "suite")
+    bar = Progress(total, label)
     counted, alone_since, warned = 0, None, False
     while True:
         finished = all(f.done() for f in futures.values())

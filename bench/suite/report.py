@@ -38,6 +38,8 @@ def worker_table(todo: list[Slice], run: str, executed: Executed) -> tuple[list[
     for s in todo:
         records = [a for a in read_attempts(s.folder) if a.get("run") == run]
         starts = [a for a in records if a["event"] == "start"]
+        # a slice runs as two tasks, its accuracy pass and its timing: a rerun is a second start of one of them
+        phases = [a.get("phase", "all") for a in starts]
         ended = {a["attempt"]: a["event"] for a in records if a["event"] in ("end", "error")}
         for a in starts:
             count = per.setdefault(a["worker"], Counter())
@@ -45,7 +47,7 @@ def worker_table(todo: list[Slice], run: str, executed: Executed) -> tuple[list[
             count["attempts"] += 1
             outcome = ended.get(a["attempt"])
             count["slices" if outcome == "end" else "failed" if outcome == "error" else "interrupted"] += 1
-        if len(starts) > 1:
+        if len(phases) > len(set(phases)):
             reruns.append({"slice": s.name, "workers": [a["worker"] for a in starts]})
     for worker in executed.cases:
         per.setdefault(worker, Counter())

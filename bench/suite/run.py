@@ -17,43 +17,105 @@ from .slices import Slice, merge_all, plan_slices, slice_complete
 from .tasks import build_ladder, run_slice
 
 
-def _task(suite: Suite, s: Slice, run: str, cache: Path) -> dict:
+def _task(suite: Suite, s: Slice, run: str, cache: Path, timed: tuple | None = None) -> dict:
     """What a slice task needs (paths absolute: workers run elsewhere): the slice's RunConfig as it is (the worker
-    sets its out folder and row tags), and the run, slice, model, folder and cache it belongs to."""
+    sets its out folder and row tags), and the run, slice, model, folder and cache it belongs to. Without `timed`
+    the task is the slice's accuracy pass (phase "accuracy"); with it, the rest of the slice's run, timing those
+    configurations (the suite's plan over the model's slices: _timing_plans)."""
     from ..sweep import QUICK, RunConfig
     m = s.model
     slices = len(suite.sizes_of(m)) * len(suite.samplings)
     config = RunConfig(model=m.source, scene=m.scene_path, out=s.folder, sizes=(tuple(s.size),), levels=suite.levels,
                        method=suite.method, samplings=(s.sampling,), targets=suite.targets, plan=suite.plan,
                        total_budget=QUICK.share(s.cases, s.cases * slices) if suite.quick else None,
-                       resume=True, framing=suite.frame)
+                       resume=True, framing=suite.frame, time_all=suite.quick, search=not suite.quick,
+                       phase="accuracy" if timed is None else "all", timed=None if suite.quick else timed)
     return {"run": run, "slice": s.name, "model": m.name, "folder": str(s.folder), "cache": str(cache),
             "config": config}
 
 
 def submit(client, suite: Suite, todo: list[Slice], run: str, cache: Path) -> tuple[dict, dict]:
-    """One ladder task per model (any worker), then its slices (a GPU worker each, after the ladder)."""
+    """One ladder task per model (any worker), then its slices' accuracy passes (a GPU worker each, after the
+    ladder)."""
     ladders, slices = {}, {}
     for m in dict.fromkeys(s.model for s in todo):
         first = _task(suite, next(s for s in todo if s.model == m), run, cache)
         ladders[m.name] = client.submit(build_ladder, first, key=f"ladder-{m.name}-{run}", pure=False)
     for s in todo:
-        key = f"slice-{s.model.name}-{s.size[0]}x{s.size[1]}-{s.sampling}-{run}"
+        key = f"accuracy-{s.model.name}-{s.size[0]}x{s.size[1]}-{s.sampling}-{run}"
         slices[s.name] = client.submit(run_slice, _task(suite, s, run, cache), ladders[s.model.name], key=key,
                                        resources={"GPU": 1}, pure=False)
     return ladders, slices
 
 
+def submit_timing(client, suite: Suite, todo: list[Slice], run: str, cache: Path, found: tuple) -> dict:
+    """Each slice's timing task (a GPU worker each): the rest of its run, timing what the suite's plan over its
+    model's slices says (found: the ladders done, the plans by slice name)."""
+    ladders, plans = found
+    slices = {}
+    for s in todo:
+        if s.model.name not in ladders:
+            continue  # its ladder failed: the failure is reported, nothing to time
+        key = f"timing-{s.model.name}-{s.size[0]}x{s.size[1]}-{s.sampling}-{run}"
+        slices[s.name] = client.submit(run_slice, _task(suite, s, run, cache, plans.get(s.name, ())),
+                                       ladders[s.model.name], key=key, resources={"GPU": 1}, pure=False)
+    return slices
+
+
+def _timing_plans(suite: Suite, todo: list[Slice]) -> dict:
+    """Per slice to run, the configurations to time: what the answer of its model depends on
+    (reports.dependence), worked out over the accuracy of every slice of the model on each machine (the union
+    where several machines ran it); a machine whose slices cannot be merged plans nothing."""
+    from reports.dependence import depends_on
+    from reports.results import read_results
+
+    from ..errors import BenchError
+    from .merge import machine_folders, merged_results
+    from .slices import plan_slices
+    plans: dict = {}
+    every = plan_slices(suite, todo[0].folder.parents[2]) if todo else []
+    for m in dict.fromkeys(s.model for s in todo):
+        groups: dict = {}
+        for s in (s for s in every if s.model == m):
+            for sub in machine_folders(s.folder):
+                try:
+                    groups.setdefault(sub.name, []).append((sub, read_results(sub)))
+                except ValueError:
+                    continue  # a slice whose accuracy pass failed: the failure is reported
+        keys: set = set()
+        for group in groups.values():
+            try:
+                keys |= depends_on(merged_results(group), suite.targets).timed
+            except BenchError:
+                continue
+        for s in (s for s in todo if s.model == m):
+            plans[s.name] = tuple(sorted(k for k in keys if (k[2], k[3], k[4]) == (s.sampling, *s.size)))
+    return plans
+
+
 def execute(connection: Connection, suite: Suite, todo: list[Slice], run: str, log) -> Executed:
-    """Run the slices on the cluster and wait for them; failures are collected, not raised."""
+    """Run the slices on the cluster and wait for them, accuracy first: every slice's accuracy pass, then the
+    plan of what to time over each model's slices, then each slice's timing. Failures are collected, not
+    raised."""
     client = connection.client
     done = Executed(cluster=connection.described)
     tracker = Tracker(todo, run)  # before the tasks start: the cases already there are not this run's
-    ladders, slices = submit(client, suite, todo, run, connection.cache)
-    follow(client, {**ladders, **slices}, tracker, sum(s.cases for s in todo) - tracker.start)
-    done.cases = tracker.per_worker()
+    ladders, accuracy = submit(client, suite, todo, run, connection.cache)
+    follow(client, {**ladders, **accuracy}, tracker, sum(s.cases for s in todo) - tracker.start, "accuracy")
     done.ladders = _gather({f"ladder of {m}": f for m, f in ladders.items()}, done.failures)
     done.ladders = {name[len("ladder of "):]: result for name, result in done.ladders.items()}
+    drawn = _gather(accuracy, done.failures)  # a slice whose accuracy pass failed is not timed
+    todo = [s for s in todo if s.name in drawn]
+    plans = {} if suite.quick else _timing_plans(suite, todo)
+    cases = {s.name: len({k[1] for k in plans.get(s.name, ())}) * len(s.model.scene.views) for s in todo}
+    log("timing plan: every configuration (quick: the gates compare every case)" if suite.quick else
+        f"timing plan: {sum(len(p) for p in plans.values())} configuration(s), {sum(cases.values())} case(s) of "
+        f"{len(plans)} slice(s), what the models' answers depend on")
+    timing = Tracker(todo, run, timed=True)
+    slices = submit_timing(client, suite, todo, run, connection.cache, (done.ladders, plans))
+    total = sum(s.cases for s in todo) if suite.quick else sum(cases.values())
+    follow(client, slices, timing, max(1, total - timing.start if suite.quick else total), "timing")
+    done.cases = tracker.per_worker()
     done.results = list(_gather(slices, done.failures).values())
     for model, ladder in done.ladders.items():
         levels = ", ".join(f"{lv['lod']} {lv['triangles']:,}" for lv in ladder["levels"])

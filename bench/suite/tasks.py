@@ -123,7 +123,7 @@ def run_slice(task: dict, ladder: dict) -> dict:
     os.environ["SHADEBENCH_CACHE"] = task["cache"]
     folder = Path(task["folder"])
     who = worker_identity()
-    attempt = {"run": task["run"], "attempt": uuid.uuid4().hex[:12], **who}
+    attempt = {"run": task["run"], "phase": task["config"].phase, "attempt": uuid.uuid4().hex[:12], **who}
     append_attempt(folder, {"event": "start", **attempt})
     started = time.perf_counter()
     try:

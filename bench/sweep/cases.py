@@ -11,6 +11,8 @@ from reports.schema import render_name
 from shading import MODES, Renderer
 from shading import calibration as calibration_draw
 from ..timing import TimingPlan, rounds
+from reports.dependence import PROBE_FRAMES
+
 from .config import SOFTWARE_RENDERERS
 
 
@@ -22,6 +24,7 @@ class SizeContext:
     size: tuple[int, int]
     references: dict
     finest: dict = field(default_factory=dict)
+    probe: bool = True      # probe each frame after its warm draw (False: the warm draw is the probe)
 
 
 @dataclass
@@ -117,22 +120,22 @@ def open_case(spec: CaseSpec, gl=None):
         yield OpenCase(renderer, mesh, case_frames(renderer, mesh, spec.view, calibration), info)
 
 
-#: A warm frame at least this long is its own probe (one untimed frame places it well enough: its compile and
-#: first-use costs are a few percent of it); a shorter one is probed by up to PROBE_FRAMES more frames, at most
-#: PROBE_SECONDS of them.
-PROBE_ALONE = 0.25
-PROBE_FRAMES = 3
-PROBE_SECONDS = 0.25
+#: A warm frame at least this long is its own probe (one untimed frame places it well enough: its first draw's
+#: shader compile and buffer uploads, 0.1-0.3 s on llvmpipe, are a few percent of it); a shorter one is probed by
+#: one more frame, or up to PROBE_FRAMES where they fit in PROBE_SECONDS.
+PROBE_ALONE = 1.0
+PROBE_SECONDS = 0.3
 
 
-def probe(frame, clock) -> tuple[list[float], float]:
+def probe(frame, clock, more: bool = True) -> tuple[list[float], float]:
     """Draw a prepared frame warm (its first draw after the program, target or buffers changed), then a few more
     times, each timed: the probe of its frame time (seconds) and the seconds all of them took. A frame of
-    PROBE_ALONE or more is probed by its warm draw alone."""
+    PROBE_ALONE or more, or any frame without `more` (a level the crossover search tries), is probed by its warm
+    draw alone."""
     start = clock()
     frame()
     warm = clock() - start
-    if warm >= PROBE_ALONE:
+    if warm >= PROBE_ALONE or not more:
         return [warm], warm
     out = []
     for _ in range(max(1, min(PROBE_FRAMES, int(PROBE_SECONDS / max(warm, 1e-9))))):
@@ -148,8 +151,9 @@ def _accuracy_case(run, context: SizeContext, renderer, mesh, level, view: int) 
     config, store, sampling = run.config, run.store, renderer.sampling
     gpu_note = _gpu_note(renderer.gl.renderer)
     images, probes = {}, {}
-    for mode in MODES:
-        probes[mode], seconds = probe(timed_frame(renderer, renderer.prepare(mesh, mode, view)), config.clock)
+    for mode in MODES:  # each mode drawn warm, probed, read back
+        probes[mode], seconds = probe(timed_frame(renderer, renderer.prepare(mesh, mode, view)), config.clock,
+                                      context.probe)
         store.spend("accuracy_frames", seconds)
         images[mode] = renderer.read_u8(mode).copy()
     if level is run.sweep.finest:
@@ -196,9 +200,10 @@ def _gpu_note(gl_renderer: str) -> str:
     return ""
 
 
-def save_done(run, queue: list[PendingCase], *, block: bool, after_error: bool = False) -> None:
-    """Save, in order, the cases at the head of the queue whose work is done (block: wait for all of them).
-    After an error only what is already done is kept; a failed job is not raised again."""
+def save_done(run, queue: list[PendingCase], *, block: bool, after_error: bool = False, progress=None) -> None:
+    """Save, in order, the cases at the head of the queue whose work is done (block: wait for all of them), a
+    step of `progress` each (default the run's). After an error only what is already done is kept; a failed job
+    is not raised again."""
     store = run.store
     while queue and (block or queue[0].future.done()):
         future = queue[0].future
@@ -211,7 +216,7 @@ def save_done(run, queue: list[PendingCase], *, block: bool, after_error: bool =
             store.spend(key, seconds[key])
         vertex, fragment = rows = queue.pop(0).rows(accuracy)
         run.store.add(rows)
-        run.progress.step(f"{vertex.lod} {vertex.sampling} view {vertex.view} {vertex.width}x{vertex.height}: "
-                          f"highlight SSIM vertex {vertex.accuracy.ssim_highlight_ref:.3f} fragment "
-                          f"{fragment.accuracy.ssim_highlight_ref:.3f}, probe {vertex.timing.frame_ms:.1f} and "
-                          f"{fragment.timing.frame_ms:.1f} ms")
+        (progress or run.progress).step(
+            f"{vertex.lod} {vertex.sampling} view {vertex.view} {vertex.width}x{vertex.height}: highlight SSIM vertex "
+            f"{vertex.accuracy.ssim_highlight_ref:.3f} fragment {fragment.accuracy.ssim_highlight_ref:.3f}, probe "
+            f"{vertex.timing.frame_ms:.1f} and {fragment.timing.frame_ms:.1f} ms")

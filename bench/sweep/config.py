@@ -43,6 +43,9 @@ class QuickPlan:
 
 
 QUICK = QuickPlan()
+#: How much of a run a RunConfig asks for: everything, or the accuracy pass alone (bench.suite plans a model's
+#: timing over all its slices' accuracy).
+PHASES = ("all", "accuracy")
 #: The full sweep's first pass: each case until its cost ratio is known to +-2% (95%), at most 3 s of timed
 #: frames a case once min_rounds rounds are in (a 6 s frame of x16 with MSAA on a software rasterizer has just
 #: those); then racing, the run's timed frames up to TOTAL_PER_BUDGET times the first pass's budget a case.
@@ -85,6 +88,10 @@ class RunConfig:
     time_all: bool = False              # time every configuration in rounds (the gates' runs), not only those
                                         # the answer depends on (reports.dependence)
     search: bool = True                 # search the seed question's crossover between the grid's levels
+    phase: str = "all"                  # "accuracy": stop after the accuracy pass and the search (a suite's
+                                        # first task of a slice); "all": the whole run
+    timed: tuple | None = None          # the configurations to time, (mode, lod, sampling, width, height) each:
+                                        # a suite's plan over all of a model's slices (None: the run's own)
     refine: bool = False                # search each target's cheapest level between the grid's (bench.sweep.search)
     row_tags: tuple[tuple[str, object], ...] = ()  # extra columns on every row (a suite's worker and host)
     clock: Callable[[], float] = time.perf_counter
@@ -126,6 +133,12 @@ class RunConfig:
         for name in ("resume", "force", "ablate", "time_all", "search", "refine"):
             if not isinstance(getattr(self, name), bool):
                 _refuse(name, getattr(self, name), "give true or false")
+        if self.phase not in PHASES:
+            _refuse("phase", self.phase, f"choose {' or '.join(PHASES)}")
+        if self.timed is not None:
+            keep("timed", tuple(tuple(k) for k in _sequence("timed", self.timed, "((mode, lod, sampling, w, h), ...)")))
+            if not all(len(k) == 5 for k in self.timed):
+                _refuse("timed", self.timed, "give (mode, lod, sampling, width, height) keys")
         if self.framing not in FRAMINGS:
             _refuse("framing", self.framing, f"choose {' or '.join(FRAMINGS)} (--framing)")
         if not callable(self.clock):
@@ -146,7 +159,8 @@ class RunConfig:
             raise BenchError(f"RunConfig.clock {self.clock!r} cannot be written: only {', '.join(_CLOCKS)} travels")
         out = {f.name: getattr(self, f.name) for f in fields(self)}
         out.update(scene=None if self.scene is None else str(self.scene), out=str(self.out), plan=asdict(self.plan),
-                   clock=clock, row_tags=[list(pair) for pair in self.row_tags])
+                   clock=clock, row_tags=[list(pair) for pair in self.row_tags],
+                   timed=None if self.timed is None else [list(k) for k in self.timed])
         return json.loads(json.dumps(out))
 
     @classmethod

@@ -25,7 +25,7 @@ from .flip import flip_where_used
 from .plan import Run, prepare
 from .race import _race
 from .references import _references
-from .search import search_crossovers
+from .search import search_crossovers, searched_levels
 from .timed import first_pass, plan_record, plan_timing
 from ..timing.rounds import PLACED
 
@@ -55,9 +55,12 @@ def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
             if config.resume:
                 log(f"resume: {len(store.rows)} rows kept, {len(todo) // 2} case(s) to run")
             run = Run(gl, config, sweep, store, work, Progress(len(todo) // 2, "accuracy"), log)
+            run.searched.extend(searched_levels(run))  # a resumed run's searched levels (bench.sweep.search)
             for size in sweep.sizes:  # accuracy first: every case's pictures, metrics and probe frames
                 _run_size(run, size, todo)
             search_crossovers(run)
+            if config.phase == "accuracy":  # a suite's first task of a slice: its timing is planned over the model
+                return store.folder
             dependence = plan_timing(run)
             store.set_plan(plan_record(dependence, config.time_all))
             first_pass(run, dependence)

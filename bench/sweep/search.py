@@ -21,6 +21,7 @@ from reports.results import SearchRecord
 from reports.schema import KEY, row_key
 from shading import MODES, Renderer
 
+from ..progress import Progress
 from .cases import SizeContext, _accuracy_case, save_done
 from .plan import Run
 
@@ -113,47 +114,64 @@ def search_crossovers(run: Run) -> None:
                 f"{low[0]} to {high[0]} ({high[2] / max(low[2], 1):.3f}x the triangles), {seconds:.0f} s")
 
 
-def _search(run: Run, search: Search) -> tuple[list, tuple, tuple]:
-    """Bisect the bracket in log(triangles): build the level at the geometric mean, draw its case at every view,
-    keep the half where the accuracy crosses the goal. Returns the levels tried ((lod, triangles, accuracy),
-    ...) and the final bracket (low, high)."""
-    low, high = search.low, search.high
+def bisect(low: tuple, high: tuple, goal: float, measure) -> tuple[list, tuple, tuple]:
+    """Bisect a bracket in log(triangles) until its two levels are within SEARCH_PRECISION: `low` and `high` are
+    (lod, fraction, triangles), `low` not reaching the goal and `high` reaching it; measure(fraction) makes and
+    measures the level at the bracket's geometric mean (rounded to LEVEL_DIGITS) and returns (lod, triangles,
+    accuracy), or None where it cannot. Returns the levels tried ((lod, triangles, accuracy), ...) and the bracket
+    found (low, high)."""
     tried = []
     while high[2] > low[2] * SEARCH_PRECISION:
         fraction = float(f"{math.sqrt(low[1] * high[1]):.{LEVEL_DIGITS}g}")
         if not low[1] < fraction < high[1]:
             break  # the rounding leaves nothing between them
-        try:
-            level = _level(run, fraction)
-        except meshes.MeshError as e:  # a level the ladder cannot make here (its memory, its limits): stop
-            run.log(f"search ({search.what}): level {fraction:g} could not be made ({e}); the bracket stays")
-            break
-        if not low[2] < level.achieved_triangles < high[2]:
-            break  # the level came out outside the bracket (a model too small to tell them apart)
-        accuracy = _draw_level(run, search, level)
-        tried.append((level.label, level.achieved_triangles, accuracy))
-        point = (level.label, fraction, level.achieved_triangles)
-        if accuracy >= search.goal:
+        found = measure(fraction)
+        if found is None or not low[2] < found[1] < high[2]:
+            break  # not made, or outside the bracket (a model too small to tell the levels apart)
+        tried.append(found)
+        point = (found[0], fraction, found[1])
+        if found[2] >= goal:
             high = point
         else:
             low = point
     return tried, low, high
 
 
-def _level(run: Run, fraction: float):
+def _search(run: Run, search: Search) -> tuple[list, tuple, tuple]:
+    """The search's bisection (bisect), each level built from the run's model and its case drawn at every view."""
+    def measure(fraction: float):
+        try:
+            level = _level(run, search, fraction)
+        except meshes.MeshError as e:  # a level the ladder cannot make here (its memory, its limits): stop
+            run.log(f"search ({search.what}): level {fraction:g} could not be made ({e}); the bracket stays")
+            return None
+        return level.label, level.achieved_triangles, _draw_level(run, search, level)
+    return bisect(search.low, search.high, search.goal, measure)
+
+
+def _level(run: Run, search: Search, fraction: float):
     """The level at `fraction` of the run's model (from the ladder's cache where it was made before), added to
-    the run's levels and to the document's ladder and plan."""
+    the run's levels and to the document's ladder, and its cases at the search's size and sampling to the plan."""
     known = run.levels.get(next((label for label, lv in run.levels.items() if lv.fraction == fraction), ""))
-    if known is not None:
-        return known
-    level = meshes.lod_ladder(run.sweep.model, (fraction,), recipe=meshes.Recipe(run.config.method))[0]
-    run.searched.append(level)
-    sweep, header = run.sweep, run.store.results
-    planned = [row_key({"model": header.model, "lod": level.label, "mode": m, "sampling": s.name,
-                        "samples": s.samples, "view": v, "width": w, "height": h})
-               for (w, h) in sweep.sizes for s in sweep.samplings for v in sweep.views for m in MODES]
+    level = known or meshes.lod_ladder(run.sweep.model, (fraction,), recipe=meshes.Recipe(run.config.method))[0]
+    if known is None:
+        run.searched.append(level)
+    sampling = next(s for s in run.sweep.samplings if s.name == search.sampling)
+    planned = [row_key({"model": run.store.results.model, "lod": level.label, "mode": m, "sampling": sampling.name,
+                        "samples": sampling.samples, "view": v, "width": search.width, "height": search.height})
+               for v in run.sweep.views for m in MODES]
     run.store.add_level(level.info(), planned)
     return level
+
+
+def searched_levels(run: Run) -> list:
+    """The levels a crossover search of an earlier attempt of this run added (its document's ladder beyond the
+    sweep's grid), built again from the ladder's cache: a resumed run times and races them as its own."""
+    grid = {lv.label for lv in run.sweep.levels}
+    fractions = [lv.fraction for lv in run.store.results.ladder if lv.lod not in grid and lv.fraction]
+    if not fractions:
+        return []
+    return meshes.lod_ladder(run.sweep.model, tuple(fractions), recipe=meshes.Recipe(run.config.method))
 
 
 def _draw_level(run: Run, search: Search, level) -> float:
@@ -161,7 +179,7 @@ def _draw_level(run: Run, search: Search, level) -> float:
     case's rows) and saved; the search's mode's mean highlight SSIM over the views."""
     size = (search.width, search.height)
     sampling = next(s for s in run.sweep.samplings if s.name == search.sampling)
-    context = SizeContext(size, run.references[size], dict(run.finest[(size, sampling.name)]))
+    context = SizeContext(size, run.references[size], dict(run.finest[(size, sampling.name)]), probe=False)
     done = run.store.done
     queue = []
     with Renderer(run.gl, run.sweep.scene.with_resolution(*size), size, sampling) as renderer, \
@@ -171,7 +189,7 @@ def _draw_level(run: Run, search: Search, level) -> float:
                                  view, *size)))
             if tuple(key.values()) not in done:
                 queue.append(_accuracy_case(run, context, renderer, mesh, level, view))
-        save_done(run, queue, block=True)
+        save_done(run, queue, block=True, progress=Progress(len(queue), f"search {level.label}"))
     values = [r.accuracy.ssim_highlight_ref for r in run.store.rows if r.lod == level.label and
               r.mode == search.mode and r.sampling == search.sampling and r.size == size]
     finite = [v for v in values if math.isfinite(v)]

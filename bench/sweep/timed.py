@@ -93,6 +93,10 @@ def plan_timing(run: Run) -> Dependence:
     """What the first pass times: every configuration where the run times all (--time-all, the quick sweep:
     what the gates compare case by case), else those the answer depends on (reports.dependence)."""
     results = run.store.results
+    if run.config.timed is not None:  # a suite's plan over every slice of the model
+        keys = tuple(dict.fromkeys(run.config.timed))
+        return Dependence(frozenset(keys), tuple((k, "the suite's plan over the model's slices") for k in keys),
+                          tuple(chains(configurations(results))))
     if run.config.time_all:
         keys = tuple(dict.fromkeys((r.mode, r.lod, r.sampling, r.width, r.height) for r in results.rows))
         return Dependence(frozenset(keys), tuple((k, "every configuration is timed (--time-all)") for k in keys),

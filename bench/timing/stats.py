@@ -1,7 +1,6 @@
 """Statistics over raw timing samples: small pure functions (median, percentiles, intervals)."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
@@ -13,17 +12,15 @@ def median_ci(samples, level: float = 0.95) -> tuple[float, float]:
     whose coverage 1 - 2 P(Binomial(n, 1/2) < k) is at least `level` (the sign-test interval). Exact for any
     continuous distribution, needs no resampling; with fewer than 6 values no k reaches 95%, and the range
     (coverage 1 - 2^(1-n)) is returned. (nan, nan) for no samples."""
+    from scipy.stats import binom
     x = np.sort(np.asarray(samples, dtype=np.float64))
     n = x.size
     if n == 0:
         return float("nan"), float("nan")
-    tail, k = 0.0, 0  # tail: P(Binomial(n, 1/2) < k + 1), k: the order statistic found so far (0-based)
-    for j in range(n // 2):
-        tail += math.comb(n, j) / 2.0 ** n
-        if 2 * tail > 1 - level:
-            break
-        k = j + 1
-    k = max(k, 1)
+    # P(Binomial(n, 1/2) <= j) for j < n/2 (scipy's, exact in floating point for any n: 2^n overflows a float
+    # past 1023 samples); k is the number of j whose two tails stay within 1 - level.
+    tails = binom.cdf(np.arange(n // 2), n, 0.5)
+    k = max(int(np.count_nonzero(2 * tails <= 1 - level)), 1)
     return float(x[k - 1]), float(x[n - k])
 
 
