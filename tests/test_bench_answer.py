@@ -13,7 +13,7 @@ from meshes.procedural import sphere
 from shading import ShadingError
 from shading.sampling import Sampling, parse_sampling, parse_samplings
 
-SMALL = ["--levels", "0.25,1,4", "--sizes", "96x64", "--rounds", "4", "--budget", "0.001", "--samples", "1,msaa4,ssaa4"]
+SMALL = ["--levels", "0.25,1,4", "--sizes", "96x64", "--rounds", "6", "--budget", "0.001", "--samples", "1,msaa4,ssaa4"]
 
 
 def sphere_part(tmp_path, name, **material):
@@ -154,7 +154,7 @@ def test_the_reference_must_stand_above_every_candidate(tmp_path, capsys):
 def test_dim_plastic_highlights_are_judged_and_no_specular_is_nan_with_a_reason(tmp_path):
     plastic = sphere_part(tmp_path, "plastic", Ks=[0.04, 0.04, 0.04], Ns=256)
     matte = sphere_part(tmp_path, "matte")  # no Ks: no specular term is compiled
-    small = ["--levels", "1,4", "--sizes", "96x64", "--rounds", "2", "--budget", "0.001", "--samples", "1"]
+    small = ["--levels", "1,4", "--sizes", "96x64", "--rounds", "6", "--budget", "0.001", "--samples", "1"]
     assert main(["run", "--model", str(plastic), "--out", str(tmp_path / "plastic"), *small]) == 0
     rows = read_raw(tmp_path / "plastic")["rows"]
     assert all(np.isfinite(r["ssim_highlight_ref"]) and r["highlight_pixels"] > 0 for r in rows)

@@ -1,4 +1,6 @@
 """Harness pieces against exact answers: timing with a fake clock, statistics, metrics, the cost model."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -28,15 +30,28 @@ class FakeClock:
 
 def test_interleaved_batches_and_pairwise_ratio():
     clock, log = FakeClock(), []
-    plan = TimingPlan(warmup=2, batch=3, min_rounds=2, lead_in_below=0)
+    plan = TimingPlan(warmup=2, batch=3, min_rounds=2, max_rounds=2, lead_in_below=0)
     t = measure_pair(clock.frame(0.010, 5_000_000, log, "A"), clock.frame(0.030, None, log, "B"), plan, clock=clock)
     assert log[:4] == ["A", "B", "A", "B"]  # warm-up, not timed
     assert log[4:] == ["A"] * 3 + ["B"] * 3 + ["A"] * 3 + ["B"] * 3
     assert t.a == pytest.approx([0.010] * 6) and t.b == pytest.approx([0.030] * 6)
     assert t.ratios == pytest.approx([3.0, 3.0])
     assert t.a_gpu == [5_000_000] * 6 and t.b_gpu == []
-    # Exact frames: the interval has no width, so the precision rule stops at min_rounds.
-    assert t.timing.stop == "precision" and t.timing.precision == pytest.approx(0.0, abs=1e-12) and t.timing.untimed_s == pytest.approx(0.08)
+    # Exact frames: the range of two ratios has no width, which is no 95% interval: max_rounds stopped it.
+    assert t.timing.stop == "max_rounds" and t.timing.precision == pytest.approx(0.0, abs=1e-12) and t.timing.untimed_s == pytest.approx(0.08)
+
+
+def test_a_zero_width_range_under_min_rounds_ratios_is_no_precision_reached():
+    # Issue 29: a plan of min_rounds 2 (the race's and the studies' are 1) used to stop exact frames at round 2 for
+    # "precision", with a precision of 0: the range of two ratios, not a 95% interval. Precision stops a case
+    # once it has MIN_ROUNDS ratios, whatever the plan's min_rounds.
+    from bench.timing import MIN_ROUNDS
+    clock = FakeClock()
+    plan = TimingPlan(warmup=0, batch=1, min_rounds=2, lead_in_below=0)
+    t = measure_interleaved([clock.frame(0.010), clock.frame(0.020)], plan, clock=clock)
+    assert t.stop == "precision" and len(t.rounds) == MIN_ROUNDS == 6
+    t = measure_interleaved([clock.frame(0.010), clock.frame(0.020)], replace(plan, max_rounds=3), clock=clock)
+    assert t.stop == "max_rounds" and len(t.rounds) == 3
 
 
 def test_drift_hits_both_sides_alike():
@@ -93,7 +108,8 @@ def test_three_frames_interleaved_in_rounds():
     clock, log = FakeClock(), []
     frames = [clock.frame(0.010, None, log, "V"), clock.frame(0.015, None, log, "F"),
               clock.frame(0.005, None, log, "C")]
-    t = measure_interleaved(frames, TimingPlan(warmup=1, batch=2, min_rounds=2, lead_in_below=0), clock=clock)
+    t = measure_interleaved(frames, TimingPlan(warmup=1, batch=2, min_rounds=2, max_rounds=2, lead_in_below=0),
+                            clock=clock)
     assert log == ["V", "F", "C"] + ["V", "V", "F", "F", "C", "C"] * 2
     assert [len(s) for s in t.samples] == [4, 4, 4] and t.samples[2] == pytest.approx([0.005] * 4)
     assert t.rounds == [pytest.approx([0.010, 0.015, 0.005])] * 2
@@ -284,7 +300,8 @@ def test_only_short_frames_get_lead_in_frames():
     # second's do not (its first frame after a switch is under 0.5% of its ratio).
     clock, log = FakeClock(), []
     frames = [clock.frame(0.010, None, log, "A"), clock.frame(0.030, None, log, "B")]
-    t = measure_interleaved(frames, TimingPlan(warmup=1, batch=2, min_rounds=2, lead_in_below=0.02), clock=clock)
+    t = measure_interleaved(frames, TimingPlan(warmup=1, batch=2, min_rounds=2, max_rounds=2, lead_in_below=0.02),
+                            clock=clock)
     assert t.lead_in == (True, False)
     assert log == ["A", "B"] + ["A", "A", "A", "B", "B"] * 2
     assert t.untimed_s == pytest.approx(0.040 + 2 * 0.010)

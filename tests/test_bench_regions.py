@@ -37,7 +37,7 @@ def run(tmp_path_factory):
                      'core = ["*core*"]\nghost = ["*nothing*"]\n')
     out = root / "out"
     argv = ["run", "--model", str(model), "--scene", str(scene), "--levels", "1,4", "--sizes", "96x64",
-            "--samples", "1", "--rounds", "2", "--budget", "0.001", "--out", str(out)]
+            "--samples", "1", "--rounds", "6", "--budget", "0.001", "--out", str(out)]
     err = io.StringIO()
     with contextlib.redirect_stderr(err):  # the CLI prints each warning as one line on stderr
         assert main(argv) == 0

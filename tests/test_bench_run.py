@@ -109,7 +109,7 @@ def test_quick_run_with_ablation(tmp_path):
     assert frag["original"] > frag["25%"] > frag["5%"]
 
 
-TINY = ["--model", "builtin:sphere:8", "--levels", "1", "--sizes", "96x64", "--rounds", "2", "--budget", "0.001",
+TINY = ["--model", "builtin:sphere:8", "--levels", "1", "--sizes", "96x64", "--rounds", "6", "--budget", "0.001",
         "--samples", "1", "--no-report"]
 
 
@@ -120,7 +120,7 @@ def test_a_folder_holding_a_run_is_refused_replaced_with_force_and_resumed_only_
     assert main(["run", *TINY, "--out", out]) == 2
     assert "already holds a run; --resume finishes it, --force replaces it" in capsys.readouterr().err
     for change, what in ((["--model", "builtin:torus:8"], "model, model_hash"), (["--method", "pymeshlab"], "method"),
-                         (["--rounds", "3"], "timing_plan")):
+                         (["--rounds", "7"], "timing_plan")):
         assert main(["run", *TINY, *change, "--out", out, "--resume"]) == 2
         assert f"--resume of a different run: {what}" in capsys.readouterr().err
     assert main(["run", *TINY, "--out", out, "--resume"]) == 0
@@ -220,7 +220,7 @@ def test_every_gl_object_a_sweep_makes_is_released(gl, tmp_path, monkeypatch):
         return sorted({name for name, obj in made if type(obj.mglo).__name__ != "InvalidObject"})
     for run in ("first", "second"):
         config = RunConfig(model="builtin:torus:8", levels=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / run,
-                           samplings=("1", "msaa4", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001, min_rounds=1),
+                           samplings=("1", "msaa4", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001),
                            ablate=True)
         run_sweep(config, log=lambda *a: None, gl=gl)
         assert len(read_raw(tmp_path / run)["rows"]) == 2 * 3 * 3 * 2
@@ -243,7 +243,7 @@ def test_case_work_beside_the_timing_gives_the_same_rows(gl, tmp_path, monkeypat
     for name, where in (("between", free_core(gl.renderer, True)), ("beside", (True, "beside, for this test"))):
         monkeypatch.setattr(sweep, "free_core", lambda *args, where=where: where)
         config = RunConfig(model="builtin:sphere:8", levels=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / name,
-                           samplings=("1", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001, min_rounds=1))
+                           samplings=("1", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001))
         run_sweep(config, log=lambda *a: None, gl=gl)
         docs[name] = read_raw(tmp_path / name)
     assert docs["beside"]["case_work"]["beside_timing"] and not docs["between"]["case_work"]["beside_timing"]

@@ -13,7 +13,7 @@ from reports.schema import SCHEMA_VERSION, render_name
 from tests.typed import read_raw
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-SMALL = ["--levels", "0.25,1,4", "--sizes", "96x64", "--rounds", "2", "--budget", "0.001", "--samples", "1"]
+SMALL = ["--levels", "0.25,1,4", "--sizes", "96x64", "--rounds", "6", "--budget", "0.001", "--samples", "1"]
 
 
 @pytest.fixture(scope="module")

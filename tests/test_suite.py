@@ -39,8 +39,8 @@ quick = true
 [suite.timing]
 warmup = 1
 batch = 1
-min_rounds = 2
-max_rounds = 4
+min_rounds = 6
+max_rounds = 8
 budget = 0.3
 
 [[model]]

@@ -10,7 +10,7 @@ import tempfile
 import warnings
 from pathlib import Path
 
-from ..values import parse_lod, parse_size, shown
+from ..values import MAX_ROUNDS, parse_lod, parse_size, shown
 
 
 class _Renamed(argparse.Action):
@@ -113,6 +113,19 @@ def positive(kind, name: str, *, zero: bool = False, maximum=None):
             raise argparse.ArgumentTypeError(f"{name} takes at most {maximum:,}, got {shown(text)}")
         return value
     return parse
+
+
+def rounds(text: str) -> int:
+    """--rounds (and its old spelling --frames): a whole number of rounds from bench.timing.MIN_ROUNDS, the fewest
+    whose median has a 95% interval (fewer would report an interval, and a precision, of no width), to
+    MAX_ROUNDS."""
+    from ..timing import MIN_ROUNDS
+    value = positive(int, "--rounds", maximum=MAX_ROUNDS)(text)
+    if value < MIN_ROUNDS:
+        raise argparse.ArgumentTypeError(f"--rounds takes at least {MIN_ROUNDS}, the fewest rounds whose median has "
+                                         f"a 95% interval (fewer would report a precision of no width), got "
+                                         f"{shown(text)}; give --rounds {MIN_ROUNDS} or more")
+    return value
 
 
 def sizes(text: str) -> list[tuple[int, int]]:

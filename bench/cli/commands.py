@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .. import progress
 from ..values import MAX_BATCH, MAX_LEVEL, MAX_ROUNDS, parse_lod, parse_size
-from .args import (absolute, accuracy_targets, level_list, model_source, output_file, positive, renamed,
+from .args import (absolute, accuracy_targets, level_list, model_source, output_file, positive, renamed, rounds,
                    samplings, sizes, tolerance_arguments)
 
 
@@ -140,10 +140,9 @@ def _timing_arguments(p) -> None:
                    help=f"frames of one mode in a row in each round (default {DEFAULT_PLAN.batch}, at most "
                         f"{MAX_BATCH}; a case whose round would not fit its budget gets fewer, with a warning); to "
                         "check that the ratio does not depend on it")
-    p.add_argument("--rounds", dest="rounds", type=positive(int, "--rounds", maximum=MAX_ROUNDS),
-                   metavar="N", help=f"at least N timing rounds a case (default {DEFAULT_PLAN.min_rounds}, the fewest "
-                                     f"for a 95%% interval, at most {MAX_ROUNDS:,}; the gate refuses runs with "
-                                     "fewer)")
+    p.add_argument("--rounds", dest="rounds", type=rounds, metavar="N",
+                   help=f"at least N timing rounds a case (default and fewest {DEFAULT_PLAN.min_rounds}: the fewest "
+                        f"for a 95%% interval, fewer are refused; at most {MAX_ROUNDS:,})")
     renamed(p, "--frames", "--rounds")
 
 

@@ -252,6 +252,7 @@ def _timing_maxima() -> dict:
 def _plan(timing, quick: bool, where: str):
     """The timing plan: quick's or the full one, with [suite.timing]'s fields replaced."""
     from ..sweep import DEFAULT_PLAN, QUICK
+    from ..timing import MIN_ROUNDS
     if not isinstance(timing, dict):
         raise BenchError(f"{where} timing must be a [suite.timing] table of timing plan fields, got {timing!r}")
     base = QUICK.plan if quick else DEFAULT_PLAN
@@ -266,6 +267,9 @@ def _plan(timing, quick: bool, where: str):
         if key in maxima and value > maxima[key]:
             raise BenchError(f"{where} timing.{key} is {value:,}; at most {maxima[key]:,} (as on the "
                              "command line: past it a case's first pass would not end)")
+        if key == "min_rounds" and value < MIN_ROUNDS:
+            raise BenchError(f"{where} timing.min_rounds is {value}; at least {MIN_ROUNDS}, the fewest rounds whose "
+                             f"median has a 95% interval (as --rounds): give min_rounds = {MIN_ROUNDS} or more")
     try:
         return replace(base, **timing)
     except ValueError as e:

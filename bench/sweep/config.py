@@ -16,7 +16,7 @@ from reports import analysis
 from shading.sampling import DEFAULT_SAMPLINGS
 
 from ..errors import BenchError
-from ..timing import TimingPlan
+from ..timing import MIN_ROUNDS, TimingPlan
 
 
 
@@ -109,6 +109,10 @@ class RunConfig:
             _refuse("method", self.method, f"choose one of {', '.join(DECIMATORS)} (--method)")
         if not isinstance(self.plan, TimingPlan):
             _refuse("plan", self.plan, "give a bench.timing.TimingPlan")
+        if self.plan.min_rounds < MIN_ROUNDS:
+            _refuse("plan", self.plan, f"min_rounds {self.plan.min_rounds} is under {MIN_ROUNDS}, the fewest rounds "
+                                       f"whose median has a 95% interval; give min_rounds={MIN_ROUNDS} or more "
+                                       f"(--rounds {MIN_ROUNDS})")
         if self.total_budget is not None:
             _number("total_budget", self.total_budget, "give a positive number of seconds (--total-budget)", low=0.0)
         if not _integer(self.reference_factor) or self.reference_factor < 1:

@@ -146,8 +146,11 @@ def _stop(out: Interleaved, plan: TimingPlan, target: tuple[int, int] | None) ->
     if len(out.rounds) < plan.min_rounds:
         return ""
     if target is not None:
-        out.precision = relative_halfwidth(out.ratios(*target))
-        if out.precision <= plan.precision:
+        ratios = out.ratios(*target)
+        out.precision = relative_halfwidth(ratios)
+        # Under MIN_ROUNDS ratios the "interval" is their range, of no width for steady frames: not a precision
+        # reached, whatever min_rounds a plan (the race's, a study's) has.
+        if len(ratios) >= MIN_ROUNDS and out.precision <= plan.precision:
             return "precision"
     if out.timed_s >= plan.budget:
         return "budget"

@@ -1,0 +1,80 @@
+"""Issue 29 (hostile input, round four) at the command line: fewer rounds than a 95% interval needs refused where
+they enter, a scene's views named once each, an option's old and new spelling refused together unless they
+agree, every list a user writes without empty items, a first pass that would overrun the total budget warned
+about, and no help text with a doubled percent sign. Interrupts of a suite: tests/test_suite.py."""
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+from dataclasses import replace
+
+import pytest
+
+from bench.cli import main
+from bench.errors import BenchError
+
+#: The smallest sweep: 224 triangles, two levels, one sampling, 48x32, the fewest rounds, a tiny budget.
+TINY = ["--model", "builtin:sphere:8", "--levels", "0.25,1", "--sizes", "48x32", "--samples", "1", "--rounds", "6",
+        "--budget", "0.001", "--quiet", "--no-report"]
+
+#: The smallest suite (what a refusal's test runs should the refusal be lost): one model, one case a view.
+SUITE = '[suite]\nsizes = [[48, 32]]\nsamples = ["1"]\nlevels = [1.0]\n[[model]]\nsource = "builtin:sphere:8"\n'
+
+
+def cli(argv) -> tuple[int, str]:
+    """(exit code, stderr) of one command; argparse's refusals (SystemExit) give their code too."""
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = main([str(a) for a in argv])
+        except SystemExit as e:
+            code = e.code
+    return code, err.getvalue()
+
+
+def argparse_error(argv) -> str:
+    """The one error line of an argument argparse refused (after its usage lines; exit 2)."""
+    code, err = cli(argv)
+    lines = err.rstrip("\n").splitlines()
+    assert code == 2 and lines[0].startswith("usage: shadebench "), err
+    assert all(line.startswith(" ") for line in lines[1:-1]), err
+    return lines[-1]
+
+
+def one_error_line(argv) -> str:
+    """The one `shadebench: error: ...` line of a refused command (exit 2), warnings left out."""
+    code, err = cli(argv)
+    lines = [line for line in err.splitlines() if not line.startswith("shadebench: warning: ")]
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("shadebench: error: "), err
+    return lines[0]
+
+
+# 1. Fewest rounds ----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("argv", [["--rounds", "1"], ["--rounds", "5"], ["--frames", "2"]],
+                         ids=lambda a: " ".join(a))
+def test_fewer_rounds_than_a_95_percent_interval_needs_are_refused_on_the_command_line(argv, tmp_path):
+    # `run --rounds 1` used to run, every row with rounds 1 and a "precision" of no width.
+    line = argparse_error(["run", *TINY, *argv, "--out", tmp_path / "o"])
+    assert re.fullmatch(rf"shadebench run: error: argument {argv[0]}: --rounds takes at least 6, the fewest rounds "
+                        rf"whose median has a 95% interval \(.*\), got '{argv[1]}'; give --rounds 6 or more", line), line
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_suite_file_with_fewer_rounds_is_refused_in_one_line(tmp_path):
+    suite = tmp_path / "suite.toml"
+    suite.write_text(SUITE + "[suite.timing]\nbudget = 0.001\nmin_rounds = 2\n")
+    line = one_error_line(["suite", suite, "--out", tmp_path / "o"])
+    assert line == (f"shadebench: error: {suite}: [suite] timing.min_rounds is 2; at least 6, the fewest rounds "
+                    "whose median has a 95% interval (as --rounds): give min_rounds = 6 or more"), line
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_run_config_with_fewer_rounds_is_refused_naming_its_plan():
+    from bench.sweep import DEFAULT_PLAN, RunConfig
+    with pytest.raises(BenchError, match=r"^RunConfig\.plan .*: min_rounds 1 is under 6, the fewest rounds whose "
+                                         r"median has a 95% interval; give min_rounds=6 or more \(--rounds 6\)$"):
+        RunConfig.from_dict({"plan": {**RunConfig().to_dict()["plan"], "min_rounds": 1}})
+    with pytest.raises(BenchError, match=r"^RunConfig\.plan .*: min_rounds 5 is under 6"):
+        RunConfig(plan=replace(DEFAULT_PLAN, min_rounds=5))
+    assert RunConfig(plan=replace(DEFAULT_PLAN, min_rounds=6)).plan.min_rounds == 6
