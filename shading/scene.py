@@ -15,6 +15,8 @@ A scene file (every key optional; the defaults are the values below):
     elevation = 12.0                   # degrees above the horizon
     distance = 2.6                     # in bounding-sphere radii from the centre
     fov = 30.0                         # vertical field of view, degrees
+    name = "front-left"                # how results and the report name it, once a scene (default: none;
+                                       # an unnamed view is known by its index)
 
     [[lights]]                         # default: one white point light at the eye, as in the lab
     position = [0.0, 0.0, 0.0]         # view space (the eye is the origin) unless space = "world"
@@ -152,6 +154,20 @@ def _check_regions(regions, where: str) -> dict[str, tuple[str, ...]]:
     return out
 
 
+def _check_view_names(views, where: str) -> None:
+    """Refuse two views of one name (compared without case and surrounding spaces): results, the report and the
+    answer name a view by it. Unnamed views (no name, or only spaces) are told apart by their index."""
+    seen: dict[str, int] = {}
+    for i, view in enumerate(views):
+        key = view.name.strip().casefold()
+        if key and key in seen:
+            j = seen[key]
+            raise ShadingError(f"{where}: views[{j}] ({views[j].name!r}) and views[{i}] ({view.name!r}) share one "
+                               "name; give each view its own name, or leave `name` out (an unnamed view is known "
+                               "by its index)")
+        seen.setdefault(key, i)
+
+
 @dataclass(frozen=True)
 class Scene:
     views: tuple[View, ...] = DEFAULT_VIEWS
@@ -180,6 +196,7 @@ class Scene:
                                f"{self.materials!r}")
         if not self.views:
             raise ShadingError(f"{self.source}: a scene needs at least one view")
+        _check_view_names(self.views, self.source)
         if not self.lights:
             raise ShadingError(f"{self.source}: a scene needs at least one light")
         w, h = self.resolution

@@ -78,3 +78,27 @@ def test_a_run_config_with_fewer_rounds_is_refused_naming_its_plan():
     with pytest.raises(BenchError, match=r"^RunConfig\.plan .*: min_rounds 5 is under 6"):
         RunConfig(plan=replace(DEFAULT_PLAN, min_rounds=5))
     assert RunConfig(plan=replace(DEFAULT_PLAN, min_rounds=6)).plan.min_rounds == 6
+
+
+# 2. Unique view names ------------------------------------------------------------------------------------------
+VIEWS = '[[views]]\nazimuth = 0.0\nname = "{}"\n[[views]]\nazimuth = 90.0\n[[views]]\nazimuth = 180.0\nname = "{}"\n'
+
+
+@pytest.mark.parametrize("command", [["run", *TINY], ["render", "--mode", "vertex", "--size", "48x32"]],
+                         ids=lambda c: c[0])
+def test_a_scene_whose_views_share_a_name_is_refused_naming_the_file_and_the_views(command, tmp_path):
+    # Two [[views]] named "front" used to run, their rows and pictures told apart by index only.
+    scene = tmp_path / "scene.toml"
+    scene.write_text(VIEWS.format("front", "Front "))
+    line = one_error_line([*command, "--scene", scene, "--out", tmp_path / "o.png"])
+    assert line == (f"shadebench: error: {scene}: views[0] ('front') and views[2] ('Front ') share one name; give "
+                    "each view its own name, or leave `name` out (an unnamed view is known by its index)"), line
+    assert not (tmp_path / "o.png").is_file() and not (tmp_path / "o.png" / "results.json").exists()
+
+
+def test_unnamed_views_and_distinct_names_are_fine(tmp_path):
+    from shading import Scene, View, load_scene
+    scene = tmp_path / "scene.toml"
+    scene.write_text(VIEWS.format("front", "rear") + '[[views]]\nazimuth = 270.0\nname = " "\n')
+    assert [v.name for v in load_scene(scene).views] == ["front", "", "rear", " "]
+    assert len(Scene(views=(View(0.0), View(90.0))).views) == 2  # unnamed: known by their index
