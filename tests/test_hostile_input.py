@@ -102,3 +102,39 @@ def test_unnamed_views_and_distinct_names_are_fine(tmp_path):
     scene.write_text(VIEWS.format("front", "rear") + '[[views]]\nazimuth = 270.0\nname = " "\n')
     assert [v.name for v in load_scene(scene).views] == ["front", "", "rear", " "]
     assert len(Scene(views=(View(0.0), View(90.0))).views) == 2  # unnamed: known by their index
+
+
+# 3. Renamed options --------------------------------------------------------------------------------------------
+DISAGREE = [
+    (["run", "--levels", "0.5,1", "--lods", "0.25,1"], "--lods", "--lods 0.25,1 and --levels 0.5,1"),
+    (["run", "--lods", "0.25,1", "--levels", "0.5,1"], "--levels", "--lods 0.25,1 and --levels 0.5,1"),
+    (["run", "--rounds", "6", "--frames", "7"], "--frames", "--frames 7 and --rounds 6"),
+    (["run", "--frames", "7", "--rounds", "6"], "--rounds", "--frames 7 and --rounds 6"),
+    (["render", "--mode", "vertex", "--framing", "body", "--frame", "all"], "--frame", "--frame all and --framing body"),
+    (["run", "--frame", "all", "--framing", "body"], "--framing", "--frame all and --framing body"),
+    (["lod", "--levels", "0.5,1", "--targets", "0.25,1"], "--targets", "--targets 0.25,1 and --levels 0.5,1"),
+]
+
+
+@pytest.mark.parametrize("argv, where, both", DISAGREE, ids=[" ".join(a[1:]) for a, _, _ in DISAGREE])
+def test_an_old_and_a_new_spelling_that_disagree_are_refused_in_one_line(argv, where, both, tmp_path):
+    # The last one used to win, with only the rename warning (and `--framing body`, the default, lost to it).
+    small = {"run": ["--model", "builtin:sphere:8", "--sizes", "48x32", "--samples", "1", "--budget", "0.001",
+                     "--total-budget", "0.001", "--quiet", "--no-report", "--out", tmp_path / "o"],
+             "render": ["--model", "builtin:sphere:8", "--size", "48x32", "--out", tmp_path / "o"],
+             "lod": ["--model", "builtin:sphere:8"]}[argv[0]]  # should the refusal be lost, a tiny command
+    code, err = cli([*argv, *small])
+    lines = [line for line in err.splitlines() if not line.startswith("shadebench: warning: ")]
+    assert code == 2 and lines[0].startswith("usage: shadebench "), err
+    old, new = re.findall(r"--\w+", both)
+    assert lines[-1] == (f"shadebench {argv[0]}: error: argument {where}: {both} disagree: {old} is the old "
+                         f"spelling of {new}; give {new} alone"), err
+    assert not (tmp_path / "o").exists()
+
+
+def test_an_old_and_a_new_spelling_that_agree_are_one_value(tmp_path):
+    from bench.cli import build_parser
+    with pytest.warns(FutureWarning, match="--lods is now --levels"):
+        args = build_parser().parse_args(["run", "--levels", "50%,original", "--lods", "0.5,1", "--rounds", "8",
+                                          "--frames", "8", "--frame", "all", "--framing", "all"])
+    assert (args.levels, args.rounds, args.framing) == ((0.5, 1.0), 8, "all")

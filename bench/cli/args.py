@@ -15,24 +15,63 @@ from ..values import MAX_ROUNDS, parse_lod, parse_size, shown
 
 class _Renamed(argparse.Action):
     """An option's old spelling, kept for one release: it sets the new option's value and warns, naming the new
-    spelling."""
+    spelling; given beside the new spelling, it must agree with it (_given)."""
 
     def __init__(self, option_strings, dest, *, new: str, **kwargs):
         super().__init__(option_strings, dest, **kwargs)
         self.new = new
 
     def __call__(self, parser, namespace, values, option_string=None):
+        _given(namespace, self, option_string, values, (option_string, self.new))
         warnings.warn(f"{option_string} is now {self.new}; the old spelling goes in the next release",
                       FutureWarning, stacklevel=2)
         setattr(namespace, self.dest, values)
 
 
+class _Respelled(argparse._StoreAction):
+    """An option that has an old spelling (renamed()): stored as argparse stores it, after _given."""
+
+    old: str = ""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        _given(namespace, self, option_string, values, (self.old, option_string))
+        super().__call__(parser, namespace, values, option_string)
+
+
+#: Where a parse keeps the values each spelling of a renamed option was given (dest -> {spelling: value}).
+_SPELLINGS = "_spellings"
+
+
+def _given(namespace, action, spelling: str, values, pair: tuple[str, str]) -> None:
+    """Refuse (argparse's one line) an option's old and new spelling given with different values: which one
+    wins would be a matter of order. Given alike, they are one value."""
+    given = vars(namespace).setdefault(_SPELLINGS, {}).setdefault(action.dest, {})
+    for other, value in given.items():
+        if other != spelling and value != values:
+            old, new = pair
+            written = {spelling: values, other: value}
+            raise argparse.ArgumentError(action, f"{old} {_written(written[old])} and {new} {_written(written[new])} "
+                                                 f"disagree: {old} is the old spelling of {new}; give {new} alone")
+    given[spelling] = values
+
+
+def _written(value) -> str:
+    """A parsed value as the command line writes it: lists comma-separated, numbers without trailing zeros."""
+    if isinstance(value, (tuple, list)):
+        return ",".join(_written(v) for v in value)
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
 def renamed(p: argparse.ArgumentParser, old: str, new: str) -> None:
     """Add `old` to parser `p` as the old spelling of its option `new` (added before): the same type and
-    destination, hidden from the help, a warning when used."""
+    destination, hidden from the help, a warning when used, refused beside `new` unless the two agree."""
     action = next(a for a in p._actions if new in a.option_strings)
+    if type(action) is not argparse._StoreAction:
+        raise TypeError(f"renamed({old!r}, {new!r}): {new} must be a plain stored option")
+    action.__class__, action.old = _Respelled, old  # still argparse's store, which now says what it was given
     p.add_argument(old, dest=action.dest, type=action.type, choices=action.choices, action=_Renamed, new=new,
                    metavar=action.metavar, help=argparse.SUPPRESS)
+
 
 def absolute(text: str) -> Path:
     """A path as the user gave it, made absolute where it enters (a relative one from the working folder): every
