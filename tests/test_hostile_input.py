@@ -138,3 +138,48 @@ def test_an_old_and_a_new_spelling_that_agree_are_one_value(tmp_path):
         args = build_parser().parse_args(["run", "--levels", "50%,original", "--lods", "0.5,1", "--rounds", "8",
                                           "--frames", "8", "--frame", "all", "--framing", "all"])
     assert (args.levels, args.rounds, args.framing) == ((0.5, 1.0), 8, "all")
+
+
+# 5. No empty item in a list ------------------------------------------------------------------------------------
+EMPTY_ITEMS = [
+    (["run", "--targets", "0.9,,0.95"], "--targets '0.9,,0.95': item 2 of 3 is empty"),
+    (["run", "--targets", "0.9,"], "--targets '0.9,': item 2 of 2 is empty"),
+    (["run", "--levels", "0.25,,1"], "--levels '0.25,,1': item 2 of 3 is empty"),
+    (["run", "--lods", ",1"], "--levels ',1': item 1 of 2 is empty"),
+    (["lod", "--levels", "0.25, ,1"], "--levels '0.25, ,1': item 2 of 3 is empty"),
+    (["run", "--sizes", "48x32,"], "--sizes '48x32,': item 2 of 2 is empty"),
+    (["run", "--samples", "1,,ssaa4"], "--samples '1,,ssaa4': item 2 of 3 is empty"),
+    (["batches", "--batches", "1,,2"], "--batches '1,,2': item 2 of 3 is empty"),
+]
+
+
+@pytest.mark.parametrize("argv, message", EMPTY_ITEMS, ids=[" ".join(a) for a, _ in EMPTY_ITEMS])
+def test_an_empty_item_in_a_list_is_refused_naming_the_option_and_the_item(argv, message, tmp_path):
+    # `--targets 0.9,,0.95` used to drop the empty item without a word (and --batches said only "got ''").
+    small = {"run": ["--model", "builtin:sphere:8", "--sizes", "48x32", "--levels", "1", "--samples", "1",
+                     "--budget", "0.001", "--total-budget", "0.001", "--quiet", "--no-report", "--out", tmp_path / "o"],
+             "lod": ["--model", "builtin:sphere:8"],
+             "batches": ["--model", "builtin:sphere:8", "--size", "48x32"]}[argv[0]]  # should the refusal be lost
+    line = argparse_error([*argv[:1], *small, *argv[1:]])
+    assert line == (f"shadebench {argv[0]}: error: argument {argv[1]}: {message}; remove the extra comma"), line
+    assert not (tmp_path / "o").exists()
+
+
+def test_lists_without_empty_items_and_nothing_at_all_read_as_before():
+    from bench.cli.args import accuracy_targets, batch_sizes, level_list, samplings, sizes
+    assert accuracy_targets("0.95, 0.9") == (0.9, 0.95) and level_list("--levels")("2%, 1") == (0.02, 1.0)
+    assert sizes("48x32,64x48") == [(48, 32), (64, 48)] and samplings("1,4") == ("1", "msaa4")
+    assert batch_sizes("1,2") == (1, 2)
+    line = argparse_error(["run", "--levels", ","])  # no item at all: what the option takes, as before
+    assert line.endswith("--levels takes comma-separated levels such as 0.02,0.1,1,4 or 2%,original,x4; got ','")
+
+
+@pytest.mark.parametrize("key, value", [("sizes", '["48x32", ""]'), ("samples", '["1", ""]'), ("levels", '[1, ""]')])
+def test_a_suite_list_with_an_empty_string_is_refused_in_one_line(key, value, tmp_path):
+    # Already refused (each item is parsed as a size, sampling or level); kept so.
+    suite = tmp_path / "suite.toml"
+    tiny = {"sizes": "[[48, 32]]", "samples": '["1"]', "levels": "[1.0]", key: value}
+    suite.write_text("[suite]\n" + "".join(f"{k} = {v}\n" for k, v in tiny.items()) + "[suite.timing]\nbudget = 0.001"
+                     '\n[[model]]\nsource = "builtin:sphere:8"\n')
+    line = one_error_line(["suite", suite, "--out", tmp_path / "o"])
+    assert line.startswith(f"shadebench: error: {suite}: [suite] {key}: ") and "''" in line, line

@@ -10,7 +10,7 @@ import tempfile
 import warnings
 from pathlib import Path
 
-from ..values import MAX_ROUNDS, parse_lod, parse_size, shown
+from ..values import MAX_BATCH, MAX_ROUNDS, parse_lod, parse_size, shown
 
 
 class _Renamed(argparse.Action):
@@ -121,10 +121,23 @@ def _check_writable(path: Path) -> None:
     os.unlink(probe)
 
 
+def _items(flag: str, text: str) -> list[str]:
+    """The items of a comma-separated list option, as written; [] where there is none at all (each parser says
+    what it takes), and an empty item among others (0.9,,0.95, or a trailing comma) refused, naming it."""
+    items = text.split(",")
+    if not any(t.strip() for t in items):
+        return []
+    empty = [i for i, t in enumerate(items, 1) if not t.strip()]
+    if empty:
+        raise argparse.ArgumentTypeError(f"{flag} {shown(text)}: item {empty[0]} of {len(items)} is empty; remove "
+                                         "the extra comma")
+    return items
+
+
 def level_list(flag: str):
     """A parser of comma-separated levels (each as parse_lod takes it), at least one."""
     def parse(text: str) -> tuple[float, ...]:
-        items = [t for t in text.split(",") if t.strip()]
+        items = _items(flag, text)
         if not items:
             raise argparse.ArgumentTypeError(f"{flag} takes comma-separated levels such as 0.02,0.1,1,4 or "
                                              f"2%,original,x4; got {text!r}")
@@ -168,7 +181,7 @@ def rounds(text: str) -> int:
 
 
 def sizes(text: str) -> list[tuple[int, int]]:
-    items = [t for t in text.split(",") if t.strip()]
+    items = _items("--sizes", text)
     if not items:
         raise argparse.ArgumentTypeError(f"--sizes takes comma-separated WIDTHxHEIGHT such as 640x360,1280x720; "
                                          f"got {text!r}")
@@ -179,20 +192,28 @@ def samplings(text: str) -> tuple[str, ...]:
     from shading import ShadingError
     from shading.sampling import parse_samplings
     try:
-        return tuple(s.name for s in parse_samplings(t for t in text.split(",") if t.strip()))
+        return tuple(s.name for s in parse_samplings(_items("--samples", text)))
     except ShadingError as e:
         raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def accuracy_targets(text: str) -> tuple[float, ...]:
     try:
-        values = tuple(float(t) for t in text.split(",") if t.strip())
+        values = tuple(float(t) for t in _items("--targets", text))
     except ValueError:
         values = ()
     if not values or not all(0.0 < v <= 1.0 for v in values):
         raise argparse.ArgumentTypeError(f"--targets takes highlight SSIMs in (0, 1] such as 0.9,0.95,0.99; "
                                          f"got {text!r}")
     return tuple(sorted(set(values)))
+
+
+def batch_sizes(text: str) -> tuple[int, ...]:
+    """--batches: comma-separated batch sizes, each a whole number from 1 to MAX_BATCH."""
+    items = _items("--batches", text)
+    if not items:
+        raise argparse.ArgumentTypeError(f"--batches takes comma-separated batch sizes such as 1,2,4,8; got {text!r}")
+    return tuple(positive(int, "--batches", maximum=MAX_BATCH)(t) for t in items)
 
 
 def fraction(name: str):

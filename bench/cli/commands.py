@@ -8,8 +8,8 @@ from pathlib import Path
 
 from .. import progress
 from ..values import MAX_BATCH, MAX_LEVEL, MAX_ROUNDS, parse_lod, parse_size
-from .args import (absolute, accuracy_targets, level_list, model_source, output_file, positive, renamed, rounds,
-                   samplings, sizes, tolerance_arguments)
+from .args import (absolute, accuracy_targets, batch_sizes, level_list, model_source, output_file, positive, renamed,
+                   rounds, samplings, sizes, tolerance_arguments)
 
 
 def load_scene_arg(path):
@@ -264,9 +264,7 @@ def register_batches(sub) -> None:
     p.add_argument("--size", type=parse_size, default=(640, 360), help="WIDTHxHEIGHT (default 640x360)")
     p.add_argument("--samples", default="1", help="one sampling: 1, msaa4, ssaa4 ... (default 1)")
     p.add_argument("--scene", type=absolute, help="scene TOML file (default: built-in scene)")
-    p.add_argument("--batches", type=lambda t: tuple(positive(int, "--batches", maximum=MAX_BATCH)(x)
-                                                     for x in t.split(",")),
-                   default=BATCHES, help="comma-separated batch sizes (default 1,2,4,8)")
+    p.add_argument("--batches", type=batch_sizes, default=BATCHES, help="comma-separated batch sizes (default 1,2,4,8)")
     p.add_argument("--no-lead-in", action="store_true",
                    help="no untimed lead-in frame before each batch (to see what it fixes)")
     p.add_argument("--json", type=output_file("--json"), help="also write the result to this JSON file")
