@@ -134,10 +134,12 @@ def test_an_old_and_a_new_spelling_that_disagree_are_refused_in_one_line(argv, w
 
 def test_an_old_and_a_new_spelling_that_agree_are_one_value(tmp_path):
     from bench.cli import build_parser
-    with pytest.warns(FutureWarning, match="--lods is now --levels"):
+    with pytest.warns(FutureWarning) as warned:
         args = build_parser().parse_args(["run", "--levels", "50%,original", "--lods", "0.5,1", "--rounds", "8",
                                           "--frames", "8", "--frame", "all", "--framing", "all"])
     assert (args.levels, args.rounds, args.framing) == ((0.5, 1.0), 8, "all")
+    assert [str(w.message).split(";")[0] for w in warned] == ["--lods is now --levels", "--frames is now --rounds",
+                                                              "--frame is now --framing"]
 
 
 # 5. No empty item in a list ------------------------------------------------------------------------------------
@@ -183,3 +185,18 @@ def test_a_suite_list_with_an_empty_string_is_refused_in_one_line(key, value, tm
                      '\n[[model]]\nsource = "builtin:sphere:8"\n')
     line = one_error_line(["suite", suite, "--out", tmp_path / "o"])
     assert line.startswith(f"shadebench: error: {suite}: [suite] {key}: ") and "''" in line, line
+
+
+# 6. A first pass over the total budget -------------------------------------------------------------------------
+def test_a_first_pass_that_may_spend_more_than_the_total_budget_is_a_warning_naming_both(tmp_path):
+    # `--budget 5 --total-budget 0.1` used to spend 10-40x the run's total budget in its first pass without a word.
+    argv = ["run", *TINY, "--out", tmp_path / "o"]  # 6 cases: 2 levels x 3 views
+    code, err = cli([*argv, "--budget", "0.002", "--total-budget", "0.01"])
+    assert code == 0, err
+    (line,) = [x for x in err.splitlines() if "--total-budget" in x]
+    assert line == ("shadebench: warning: --budget 0.002 s a case x 6 case(s): the first pass gives every case at "
+                    "least 6 rounds and up to --budget seconds, so it alone may spend up to 0.012 s of timed frames, "
+                    "more than --total-budget 0.01 s, and leaves nothing for racing; lower --budget or raise "
+                    "--total-budget"), line
+    code, err = cli([*argv, "--budget", "0.002", "--total-budget", "0.02", "--force"])  # within it: no word
+    assert code == 0 and "--total-budget" not in err, err

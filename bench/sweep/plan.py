@@ -102,8 +102,20 @@ def _total_budget(config: RunConfig, cases: int) -> float:
     """The run's seconds of timed frames, first pass and racing: the config's, or TOTAL_PER_BUDGET times the
     first pass's budget a case."""
     if config.total_budget is not None:
+        _warn_first_pass(config, cases)
         return float(config.total_budget)
     return TOTAL_PER_BUDGET * config.plan.budget * cases
+
+
+def _warn_first_pass(config: RunConfig, cases: int) -> None:
+    """One warning where the first pass alone may spend more than the run's total budget: it gives every case at
+    least min_rounds rounds and up to --budget seconds, whatever the total, and racing gets what is left."""
+    first = config.plan.budget * cases
+    if first > config.total_budget:
+        warnings.warn(f"--budget {config.plan.budget:g} s a case x {cases} case(s): the first pass gives every case "
+                      f"at least {config.plan.min_rounds} rounds and up to --budget seconds, so it alone may spend up "
+                      f"to {first:g} s of timed frames, more than --total-budget {config.total_budget:g} s, and "
+                      "leaves nothing for racing; lower --budget or raise --total-budget", stacklevel=3)
 
 
 def _unique(what: str, values: list) -> list:
