@@ -200,3 +200,16 @@ def test_a_first_pass_that_may_spend_more_than_the_total_budget_is_a_warning_nam
                     "--total-budget"), line
     code, err = cli([*argv, "--budget", "0.002", "--total-budget", "0.02", "--force"])  # within it: no word
     assert code == 0 and "--total-budget" not in err, err
+
+
+# 7. Help text --------------------------------------------------------------------------------------------------
+def test_no_help_text_has_a_doubled_percent_sign():
+    # `shadebench batches --help` printed "95%%": a description is not %-formatted as option help is.
+    import argparse
+
+    from bench.cli import build_parser
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    helps = {"shadebench": parser.format_help(), **{name: p.format_help() for name, p in sub.choices.items()}}
+    assert len(helps) > 9 and "%" in helps["batches"]  # every command, and one whose help has a percent sign
+    assert [name for name, text in helps.items() if "%%" in text] == []
