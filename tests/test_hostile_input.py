@@ -1,7 +1,8 @@
 """Issue 29 (hostile input, round four) at the command line: fewer rounds than a 95% interval needs refused where
 they enter, a scene's views named once each, an option's old and new spelling refused together unless they
 agree, every list a user writes without empty items, a first pass that would overrun the total budget warned
-about, and no help text with a doubled percent sign. Interrupts of a suite: tests/test_suite.py."""
+about, an interrupt before the arguments are read one line, and no help text with a doubled percent sign.
+Interrupts of a suite: tests/test_suite.py."""
 from __future__ import annotations
 
 import contextlib
@@ -140,6 +141,25 @@ def test_an_old_and_a_new_spelling_that_agree_are_one_value(tmp_path):
     assert (args.levels, args.rounds, args.framing) == ((0.5, 1.0), 8, "all")
     assert [str(w.message).split(";")[0] for w in warned] == ["--lods is now --levels", "--frames is now --rounds",
                                                               "--frame is now --framing"]
+
+
+# 4. Interrupts (a suite's: tests/test_suite.py) ---------------------------------------------------------------
+@pytest.mark.parametrize("interrupt, line, code", [
+    (KeyboardInterrupt, "shadebench: interrupted; finished work is kept", 130),
+    ("Terminated", "shadebench: interrupted (SIGTERM); finished work is kept", 143)])
+def test_an_interrupt_while_the_parser_is_built_is_one_line(interrupt, line, code, monkeypatch):
+    # Ctrl-C in the first second of a command (the parser's imports: pandas, distributed) used to print the
+    # traceback of the import it hit: the one-line handler began only after the arguments were read.
+    import bench.cli
+    interrupt = getattr(bench.cli, interrupt) if isinstance(interrupt, str) else interrupt
+
+    def interrupted():
+        raise interrupt()
+    monkeypatch.setattr(bench.cli, "build_parser", interrupted)
+    try:
+        assert cli(["suite", "suite.toml", "--out", "o"]) == (code, line + "\n")
+    except KeyboardInterrupt:  # what it used to do: not pytest's own Ctrl-C, which would end the session
+        pytest.fail("the interrupt escaped main(), to be printed as a traceback")
 
 
 # 5. No empty item in a list ------------------------------------------------------------------------------------

@@ -387,3 +387,63 @@ def _timing_worker(out: Path) -> int | None:
             if doc["rows"] and not doc.get("finished") and len({case_key(r) for r in doc["rows"]}) < 6 and starts:
                 return starts[-1]["pid"]
     return None
+
+
+# Ctrl-C and SIGTERM: one line ----------------------------------------------------------------------------------
+#: One small model, one slice of 6 quick cases: a suite to interrupt once its first case is saved.
+SMALL = TINY.replace("sizes = [[160, 90]]", "sizes = [[48, 32]]").replace("quick = true\n", "").replace(
+    '[[model]]\nsource = "builtin:car"\n[[model]]\nsource = "builtin:torus"\n', '[[model]]\nsource = "builtin:sphere:8"\n')
+INTERRUPTED = {signal.SIGINT: (130, "shadebench: interrupted; finished work is kept, --resume runs the rest"),
+               signal.SIGTERM: (143, "shadebench: interrupted (SIGTERM); finished work is kept, --resume runs the rest")}
+
+
+def _interrupt(path: Path, out: Path, signum: int, *options: str) -> tuple[int, list[str]]:
+    """`shadebench suite PATH --out OUT` in a process group of its own (a terminal's foreground job), `signum` sent
+    to the whole group (as Ctrl-C is, and a service manager's SIGTERM) once a first case row is saved: (exit
+    code, the lines of stderr but its one-line warnings)."""
+    suite = subprocess.Popen([sys.executable, "-m", "bench.cli", "suite", str(path), "--out", str(out), "--quiet",
+                              *options], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                             env=os.environ.copy(), start_new_session=True)
+    try:
+        _wait(lambda: _rows(out) or suite.poll() is not None, 120, "a first case row")
+        os.killpg(suite.pid, signum)
+        _, err = suite.communicate(timeout=120)
+    finally:
+        if suite.poll() is None:
+            suite.kill()
+    return suite.returncode, [line for line in err.splitlines() if not line.startswith("shadebench: warning: ")]
+
+
+def _resumed(path: Path, out: Path, *options: str) -> None:
+    """--resume finishes the interrupted suite: every planned case once, the rows kept from before among them."""
+    kept = _rows(out)  # some or all: a worker may time on while the cluster closes (up to 4 s)
+    assert kept and main([str(path), "--out", str(out), "--resume", "--quiet", *options]) == 0
+    keys = cases(out, "sphere-8")
+    assert len(keys) == len(set(keys)) == len(read_raw(out / "sphere-8")["planned"]) == 12 and kept <= set(keys)
+    runs = json.loads((out / "suite.json").read_text())["runs"]
+    assert len(runs) == 2 and runs[0]["finished"] is None and runs[1]["finished"]  # interrupted, then resumed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupt_of_a_suite_on_the_embedded_cluster_is_one_line(signum, tmp_path):
+    # Issue 29: Ctrl-C reached the embedded cluster's worker processes too (a terminal signals its whole foreground
+    # group), and a worker that could close in time (here the second, idle: one slice for two) printed its
+    # traceback, ending in KeyboardInterrupt, above the command's line. The workers ignore SIGINT now
+    # (cluster.dask_setup): the command closes the cluster, which stops them. SIGTERM ends a worker at once.
+    path, out = write(tmp_path, SMALL), tmp_path / "out"
+    code, err = _interrupt(path, out, signum, "--workers", "2")
+    assert (code, err) == (INTERRUPTED[signum][0], [INTERRUPTED[signum][1]]), "\n".join(err)
+    _resumed(path, out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupt_of_a_suite_on_an_existing_cluster_is_one_line(signum, tmp_path):
+    # The workers are the cluster's, not in the command's group: only the command is interrupted. The slice its
+    # worker was timing runs on to its end there (Dask cannot stop a running task); --resume waits for the worker.
+    path, out = write(tmp_path, SMALL), tmp_path / "out"
+    with dask_cluster(tmp_path, workers=1) as (address, _):
+        code, err = _interrupt(path, out, signum, "--scheduler", address)
+        assert (code, err) == (INTERRUPTED[signum][0], [INTERRUPTED[signum][1]]), "\n".join(err)
+        _resumed(path, out, "--scheduler", address)

@@ -125,21 +125,22 @@ def main(argv: list[str] | None = None) -> int:
     from ..environment import steady_software_rasterizer
     steady_software_rasterizer()  # before any command makes a GL context
     _one_line_warnings()
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    progress.set_quiet(getattr(args, "quiet", False))
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
     try:
-        return _run(args)
+        return _run(argv)
     finally:
         if main_thread and previous is not None:
             signal.signal(signal.SIGTERM, previous)
 
 
-def _run(args) -> int:
-    """The command, with every way it can end made one line and an exit code (see the module docstring)."""
+def _run(argv: list[str] | None) -> int:
+    """The command, with every way it can end made one line and an exit code (see the module docstring); an
+    interrupt while the parser is built (its imports take a second) or the arguments read is one line too."""
+    args = None
     try:
+        args = build_parser().parse_args(argv)
+        progress.set_quiet(getattr(args, "quiet", False))
         return args.func(args)
     except Terminated:
         sys.stderr.write(f"shadebench: interrupted (SIGTERM); finished work is kept{_then(args)}\n")

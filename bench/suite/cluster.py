@@ -96,9 +96,22 @@ def cluster(scheduler: str | None, workers: int):
             yield client, f"the Dask cluster at {scheduler}"
         return
     # Its workers' own logs are silenced: a task's error and traceback are in its slice's log.txt and the table.
+    # Each worker process runs dask_setup below first (a Dask preload).
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, resources={"GPU": 1},
-                      dashboard_address=":0", silence_logs=logging.CRITICAL) as local, Client(local) as client:
+                      dashboard_address=":0", silence_logs=logging.CRITICAL, preload=[__name__]) as local, \
+            Client(local) as client:
         yield client, f"an embedded Dask cluster of {workers} worker process(es), GPU=1 each"
+
+
+def dask_setup(worker) -> None:
+    """Run in each worker process of the embedded cluster as it starts (Dask's preload hook): SIGINT ends the
+    worker at once and quietly, as SIGTERM does. Ctrl-C on a terminal goes to every process of the foreground
+    group, the workers too, where Python's KeyboardInterrupt made a worker close as it could: one that managed it
+    before the cluster gave up on it printed its traceback (multiprocessing does) beside the command's one line,
+    and one still drawing could die in GL as the interpreter shut down. The command, which owns the workers,
+    takes the Ctrl-C itself, keeps what they saved and closes the cluster."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def gpu_workers(client, timeout: float = WORKER_TIMEOUT) -> dict:
