@@ -416,7 +416,7 @@ def _interrupt(path: Path, out: Path, signum: int, *options: str) -> tuple[int, 
 
 def _resumed(path: Path, out: Path, *options: str) -> None:
     """--resume finishes the interrupted suite: every planned case once, the rows kept from before among them."""
-    kept = _rows(out)  # some or all: a worker may time on while the cluster closes (up to 4 s)
+    kept = _rows(out)  # (on an existing cluster the slice timed at the interrupt runs on there)
     assert kept and main([str(path), "--out", str(out), "--resume", "--quiet", *options]) == 0
     keys = cases(out, "sphere-8")
     assert len(keys) == len(set(keys)) == len(read_raw(out / "sphere-8")["planned"]) == 12 and kept <= set(keys)
@@ -428,9 +428,9 @@ def _resumed(path: Path, out: Path, *options: str) -> None:
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_an_interrupt_of_a_suite_on_the_embedded_cluster_is_one_line(signum, tmp_path):
     # Issue 29: Ctrl-C reached the embedded cluster's worker processes too (a terminal signals its whole foreground
-    # group), and a worker that could close in time (here the second, idle: one slice for two) printed its
-    # traceback, ending in KeyboardInterrupt, above the command's line. The workers ignore SIGINT now
-    # (cluster.dask_setup): the command closes the cluster, which stops them. SIGTERM ends a worker at once.
+    # group), and a worker that could close in time (here the second, idle: one slice for two workers shows it
+    # every time) printed its traceback, ending in KeyboardInterrupt, above the command's line. SIGINT now ends a
+    # worker at once and quietly, as SIGTERM does (cluster.dask_setup); the command closes the cluster.
     path, out = write(tmp_path, SMALL), tmp_path / "out"
     code, err = _interrupt(path, out, signum, "--workers", "2")
     assert (code, err) == (INTERRUPTED[signum][0], [INTERRUPTED[signum][1]]), "\n".join(err)
