@@ -10,29 +10,68 @@ import tempfile
 import warnings
 from pathlib import Path
 
-from ..values import parse_lod, parse_size, shown
+from ..values import MAX_BATCH, MAX_ROUNDS, parse_lod, parse_size, shown
 
 
 class _Renamed(argparse.Action):
     """An option's old spelling, kept for one release: it sets the new option's value and warns, naming the new
-    spelling."""
+    spelling; given beside the new spelling, it must agree with it (_given)."""
 
     def __init__(self, option_strings, dest, *, new: str, **kwargs):
         super().__init__(option_strings, dest, **kwargs)
         self.new = new
 
     def __call__(self, parser, namespace, values, option_string=None):
+        _given(namespace, self, option_string, values, (option_string, self.new))
         warnings.warn(f"{option_string} is now {self.new}; the old spelling goes in the next release",
                       FutureWarning, stacklevel=2)
         setattr(namespace, self.dest, values)
 
 
+class _Respelled(argparse._StoreAction):
+    """An option that has an old spelling (renamed()): stored as argparse stores it, after _given."""
+
+    old: str = ""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        _given(namespace, self, option_string, values, (self.old, option_string))
+        super().__call__(parser, namespace, values, option_string)
+
+
+#: Where a parse keeps the values each spelling of a renamed option was given (dest -> {spelling: value}).
+_SPELLINGS = "_spellings"
+
+
+def _given(namespace, action, spelling: str, values, pair: tuple[str, str]) -> None:
+    """Refuse (argparse's one line) an option's old and new spelling given with different values: which one
+    wins would be a matter of order. Given alike, they are one value."""
+    given = vars(namespace).setdefault(_SPELLINGS, {}).setdefault(action.dest, {})
+    for other, value in given.items():
+        if other != spelling and value != values:
+            old, new = pair
+            written = {spelling: values, other: value}
+            raise argparse.ArgumentError(action, f"{old} {_written(written[old])} and {new} {_written(written[new])} "
+                                                 f"disagree: {old} is the old spelling of {new}; give {new} alone")
+    given[spelling] = values
+
+
+def _written(value) -> str:
+    """A parsed value as the command line writes it: lists comma-separated, numbers without trailing zeros."""
+    if isinstance(value, (tuple, list)):
+        return ",".join(_written(v) for v in value)
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
 def renamed(p: argparse.ArgumentParser, old: str, new: str) -> None:
     """Add `old` to parser `p` as the old spelling of its option `new` (added before): the same type and
-    destination, hidden from the help, a warning when used."""
+    destination, hidden from the help, a warning when used, refused beside `new` unless the two agree."""
     action = next(a for a in p._actions if new in a.option_strings)
+    if type(action) is not argparse._StoreAction:
+        raise TypeError(f"renamed({old!r}, {new!r}): {new} must be a plain stored option")
+    action.__class__, action.old = _Respelled, old  # still argparse's store, which now says what it was given
     p.add_argument(old, dest=action.dest, type=action.type, choices=action.choices, action=_Renamed, new=new,
                    metavar=action.metavar, help=argparse.SUPPRESS)
+
 
 def absolute(text: str) -> Path:
     """A path as the user gave it, made absolute where it enters (a relative one from the working folder): every
@@ -82,10 +121,23 @@ def _check_writable(path: Path) -> None:
     os.unlink(probe)
 
 
+def _items(flag: str, text: str) -> list[str]:
+    """The items of a comma-separated list option, as written; [] where there is none at all (each parser says
+    what it takes), and an empty item among others (0.9,,0.95, or a trailing comma) refused, naming it."""
+    items = text.split(",")
+    if not any(t.strip() for t in items):
+        return []
+    empty = [i for i, t in enumerate(items, 1) if not t.strip()]
+    if empty:
+        raise argparse.ArgumentTypeError(f"{flag} {shown(text)}: item {empty[0]} of {len(items)} is empty; remove "
+                                         "the extra comma")
+    return items
+
+
 def level_list(flag: str):
     """A parser of comma-separated levels (each as parse_lod takes it), at least one."""
     def parse(text: str) -> tuple[float, ...]:
-        items = [t for t in text.split(",") if t.strip()]
+        items = _items(flag, text)
         if not items:
             raise argparse.ArgumentTypeError(f"{flag} takes comma-separated levels such as 0.02,0.1,1,4 or "
                                              f"2%,original,x4; got {text!r}")
@@ -115,8 +167,21 @@ def positive(kind, name: str, *, zero: bool = False, maximum=None):
     return parse
 
 
+def rounds(text: str) -> int:
+    """--rounds (and its old spelling --frames): a whole number of rounds from bench.timing.MIN_ROUNDS, the fewest
+    whose median has a 95% interval (fewer would report an interval, and a precision, of no width), to
+    MAX_ROUNDS."""
+    from ..timing import MIN_ROUNDS
+    value = positive(int, "--rounds", maximum=MAX_ROUNDS)(text)
+    if value < MIN_ROUNDS:
+        raise argparse.ArgumentTypeError(f"--rounds takes at least {MIN_ROUNDS}, the fewest rounds whose median has "
+                                         f"a 95% interval (fewer would report a precision of no width), got "
+                                         f"{shown(text)}; give --rounds {MIN_ROUNDS} or more")
+    return value
+
+
 def sizes(text: str) -> list[tuple[int, int]]:
-    items = [t for t in text.split(",") if t.strip()]
+    items = _items("--sizes", text)
     if not items:
         raise argparse.ArgumentTypeError(f"--sizes takes comma-separated WIDTHxHEIGHT such as 640x360,1280x720; "
                                          f"got {text!r}")
@@ -127,20 +192,28 @@ def samplings(text: str) -> tuple[str, ...]:
     from shading import ShadingError
     from shading.sampling import parse_samplings
     try:
-        return tuple(s.name for s in parse_samplings(t for t in text.split(",") if t.strip()))
+        return tuple(s.name for s in parse_samplings(_items("--samples", text)))
     except ShadingError as e:
         raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def accuracy_targets(text: str) -> tuple[float, ...]:
     try:
-        values = tuple(float(t) for t in text.split(",") if t.strip())
+        values = tuple(float(t) for t in _items("--targets", text))
     except ValueError:
         values = ()
     if not values or not all(0.0 < v <= 1.0 for v in values):
         raise argparse.ArgumentTypeError(f"--targets takes highlight SSIMs in (0, 1] such as 0.9,0.95,0.99; "
                                          f"got {text!r}")
     return tuple(sorted(set(values)))
+
+
+def batch_sizes(text: str) -> tuple[int, ...]:
+    """--batches: comma-separated batch sizes, each a whole number from 1 to MAX_BATCH."""
+    items = _items("--batches", text)
+    if not items:
+        raise argparse.ArgumentTypeError(f"--batches takes comma-separated batch sizes such as 1,2,4,8; got {text!r}")
+    return tuple(positive(int, "--batches", maximum=MAX_BATCH)(t) for t in items)
 
 
 def tolerance_arguments(p: argparse.ArgumentParser) -> None:

@@ -9,8 +9,8 @@ from pathlib import Path
 
 from .. import progress
 from ..values import MAX_BATCH, MAX_LEVEL, MAX_ROUNDS, parse_lod, parse_size
-from .args import (absolute, accuracy_targets, level_list, model_source, output_file, positive, renamed,
-                   samplings, sizes, tolerance_arguments)
+from .args import (absolute, accuracy_targets, batch_sizes, level_list, model_source, output_file, positive, renamed,
+                   rounds, samplings, sizes, tolerance_arguments)
 
 
 def load_scene_arg(path):
@@ -142,10 +142,9 @@ def _timing_arguments(p) -> None:
                    help=f"frames of one mode in a row in each round (default {DEFAULT_PLAN.batch}, at most "
                         f"{MAX_BATCH}; a case whose round would not fit its budget gets fewer, with a warning); to "
                         "check that the ratio does not depend on it")
-    p.add_argument("--rounds", dest="rounds", type=positive(int, "--rounds", maximum=MAX_ROUNDS),
-                   metavar="N", help=f"at least N timing rounds a case (default {DEFAULT_PLAN.min_rounds}, the fewest "
-                                     f"for a 95%% interval, at most {MAX_ROUNDS:,}; the gate refuses runs with "
-                                     "fewer)")
+    p.add_argument("--rounds", dest="rounds", type=rounds, metavar="N",
+                   help=f"at least N timing rounds a case (default and fewest {DEFAULT_PLAN.min_rounds}: the fewest "
+                        f"for a 95%% interval, fewer are refused; at most {MAX_ROUNDS:,})")
     renamed(p, "--frames", "--rounds")
 
 
@@ -283,9 +282,7 @@ def register_batches(sub) -> None:
     p.add_argument("--size", type=parse_size, default=(640, 360), help="WIDTHxHEIGHT (default 640x360)")
     p.add_argument("--samples", default="1", help="one sampling: 1, msaa4, ssaa4 ... (default 1)")
     p.add_argument("--scene", type=absolute, help="scene TOML file (default: built-in scene)")
-    p.add_argument("--batches", type=lambda t: tuple(positive(int, "--batches", maximum=MAX_BATCH)(x)
-                                                     for x in t.split(",")),
-                   default=BATCHES, help="comma-separated batch sizes (default 1,2,4,8)")
+    p.add_argument("--batches", type=batch_sizes, default=BATCHES, help="comma-separated batch sizes (default 1,2,4,8)")
     p.add_argument("--no-lead-in", action="store_true",
                    help="no untimed lead-in frame before each batch (to see what it fixes)")
     p.add_argument("--json", type=output_file("--json"), help="also write the result to this JSON file")
