@@ -30,6 +30,19 @@ def git_commit() -> str | None:
     return out.stdout.strip() or None
 
 
+def commit_time(commit: str) -> str | None:
+    """When `commit` was made (committer date, ISO 8601), from the repository this shadebench runs from; None
+    where there is no repository or it lacks the commit (a shallow clone, another fork)."""
+    if not commit or commit.startswith("-"):
+        return None
+    try:
+        out = subprocess.run(["git", "log", "-1", "--format=%cI", commit, "--"], cwd=Path(__file__).resolve().parent,
+                             text=True, capture_output=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None if out.returncode == 0 else None
+
+
 #: llvmpipe's rendering threads where the user has not chosen (README "Timing"): with one, another process's
 #: burst on a shared machine takes the spare core instead of stalling half of every frame.
 SOFTWARE_THREADS = "1"
