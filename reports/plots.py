@@ -281,3 +281,68 @@ def pixels(df: pd.DataFrame) -> str:
            title="Frame time against pixels")
     ax.legend(fontsize=8)
     return _svg(fig)
+
+
+#: How the history figure marks a step: per mode in its colour; the cost ratio's and accuracy's in their own.
+STEP_COLORS = {**COLORS, None: "#555555", "accuracy": "#7b3fa0"}
+
+
+def _history_panel(ax, panel: dict, runs: int) -> None:
+    """One case of the history figure: each mode's frames over the calibration draw per run with the run's own
+    interval, each segment's level, and a vertical line at each decided step (dashed: the cost ratio's; dash-dot:
+    the highlight SSIM's)."""
+    places: set = set()
+    for s in panel["series"]:
+        d = s.decided
+        if s.mode is not None:
+            x = np.array([v.run + 1 for v in s.values], dtype=float)
+            y = np.array([v.value for v in s.values], dtype=float)
+            low, high = (np.array([getattr(v, e) for v in s.values], dtype=float) for e in ("low", "high"))
+            err = [np.clip(np.nan_to_num(y - low), 0, None), np.clip(np.nan_to_num(high - y), 0, None)]
+            ax.errorbar(x, y, yerr=err, fmt="o", ms=3.5, color=COLORS[s.mode], elinewidth=0.8, capsize=1.5)
+            for g in d.segments:
+                ax.hlines(g.level, g.first + 0.7, g.last + 1.3, color=COLORS[s.mode], lw=1.0, alpha=0.6)
+        for step in d.steps:
+            ax.axvline(step.run + 0.5, color=STEP_COLORS[s.mode], lw=1.3, ls="-" if s.mode else "--")
+            places.add(step.run + 1)
+    for s in panel["accuracy"]:
+        for step in s.steps:
+            ax.axvline(step.run + 0.5, color=STEP_COLORS["accuracy"], lw=1.3, ls="-.")
+            places.add(step.run + 1)
+    title = panel["label"].rsplit(" ", 1)[0]  # the size is the figure's
+    where = ", ".join(str(r) for r in sorted(places))
+    ax.set_title(f"{title}\n" + (f"step{'s' * (len(places) > 1)} at run {where}" if places else "no step"),
+                 fontsize=7.5, color="#b83280" if places else "#333", loc="left")
+    ax.set_xlim(0.5, runs + 0.5)
+    ax.tick_params(labelsize=6.5)
+    ax.grid(True, alpha=0.3)
+
+
+def history(panels: list[dict], runs: int) -> str:
+    """The history's small multiples for one picture size: one panel per case (reports.history_page.figures:
+    those that stepped first), x the run, y the frame over the calibration draw."""
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import MaxNLocator
+    plt.switch_backend("Agg")
+    cols = max(1, min(6, len(panels)))
+    rows = max(1, -(-len(panels) // cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(13.0, 0.5 + 1.75 * rows), dpi=100, squeeze=False, sharex=True)
+    for ax, panel in zip(axes.flat, panels):
+        _history_panel(ax, panel, runs)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True, nbins=min(runs, 8)))
+    for ax in list(axes.flat)[len(panels):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("run", fontsize=7)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("frame / calibration", fontsize=7)
+    handles = [Line2D([], [], ls="", marker="o", color=COLORS[m], label=f"{LABELS[m]} (bar: the run's 95% interval)")
+               for m in COLORS]
+    handles += [Line2D([], [], color="#999", lw=1.0, label="a segment's level"),
+                Line2D([], [], color="#555", lw=1.3, label="decided step (solid: the mode's colour)"),
+                Line2D([], [], color=STEP_COLORS[None], lw=1.3, ls="--", label="step in the cost ratio"),
+                Line2D([], [], color=STEP_COLORS["accuracy"], lw=1.3, ls="-.", label="step in highlight SSIM")]
+    fig.legend(handles=handles, loc="upper center", ncol=3, fontsize=7.5, frameon=False, bbox_to_anchor=(0.5, 1.0))
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / (0.5 + 1.75 * rows)))
+    return _svg(fig, layout=False)

@@ -668,6 +668,13 @@ _BASELINE_DOCUMENT = schema.obj({k: schema.DOCUMENT_FIELDS[k] for k in ("model",
 _BASELINE_OWN = ("kind", "schema_version", "created", "from", "results_schema_version")
 
 
+def document_kind(path) -> str | None:
+    """The `kind` a JSON file says it is (a baseline's BASELINE_KIND, history.json's own), None where it names
+    none; one ResultsError where the file is missing, too large or not JSON."""
+    doc = schema.read_json(Path(path), "baseline", MAKE_BASELINE)
+    return doc.get("kind") if isinstance(doc, dict) else None
+
+
 def read_baseline(path) -> Results:
     """A baseline file, checked and typed (Results, its `baseline` part saying what the file adds): one
     ResultsError naming the file and the field for anything malformed (every field the gate reads, rows as a
