@@ -8,22 +8,26 @@ The model of a time series: run i's log median m_i = (its segment's level) + u_i
 - e_i is the median's own noise over the run's rounds: se_i, the bootstrap standard error of the log median
   (each run's rounds resampled, as the gate resamples them; seeded, so a page is reproducible);
 - u_i is the run's own shift, the same for all its rounds: on a shared machine the load of the moment moves a
-  frame over the calibration draw by a few percent for a whole run (measured here: up to 7-11% between two runs
-  of the same code whose own intervals were +-2%). Its variance tau^2 is shared by every series of the history
+  frame over the calibration draw by a few percent for a whole run (measured here: 2-11% between two runs of the
+  same code whose own intervals were about +-3%, and 17-31% for a case timed while other processes doubled the
+  calibration draw's own time). Its variance tau^2 is shared by every series of the history
   and estimated from them all (between_run_variance: robust to steps, from the median of the successive
   differences), so that a run's shift is not taken for a step.
 
-Steps are found by binary segmentation. In a segment of runs [a, b), each place k (between its runs k-1 and k)
-has the step estimate D_k = L[k, b) - L[a, k) (L: the inverse-variance weighted mean of the log medians, weights
-1 / (se_i^2 + tau^2)), its standard error SE_k and z_k = D_k / SE_k. The segment splits at the place of the
-largest |z_k| where that exceeds z*, the two-sided normal quantile at alpha / P, P the number of places in the
-whole history (each series' runs less one, summed over the series): Bonferroni over every place a step could
-be, in every series. Each side is then segmented again. A segment with no true step is tested once, at most
-(its places) x alpha / P; the segments of a series are disjoint, so a false step anywhere in the history has a
-chance of at most alpha (5%): a family-wise decision over every place and series. Adjacent final segments
-whose step no longer exceeds z* (the levels moved as the segments were cut) are merged, which only removes
-claims. A step's interval is at the level it was tested at (exp(D +- z* SE)), so "a step" is exactly "its
-interval excludes 1"; the smallest change a series could have seen is z* times its smallest SE_k.
+Steps are found bottom-up. Each run starts as a segment of its own; between two adjacent segments [a, k) and
+[k, b) the step estimate is D = L[k, b) - L[a, k) (L: the inverse-variance weighted mean of the log medians,
+weights 1 / (se_i^2 + tau^2)), its standard error SE and z = D / SE; the two adjacent segments with the smallest
+|z| merge, and again, until every step left has |z| beyond z*, the two-sided normal quantile at alpha / P, P the
+number of places in the whole history (each series' runs less one, summed over the series): Bonferroni over every
+place a step could be, in every series. (Bottom-up rather than top-down binary segmentation: a short bump in the
+middle of a history, two slow runs between fast ones, has no single split that stands out from the whole, and
+binary segmentation misses it.) Because the segments are chosen by the data, the family-wise rate is measured, not
+only bounded: on flat made-up histories at the quick plan's noise, 54 series of 12 runs, 2 and 3 of 100 seeds had
+a step (tests/test_history.py). A step's interval is at the level it was tested at (exp(D +- z* SE)), so "a step"
+is exactly "its interval excludes 1"; the smallest change a series could have seen is z* times its smallest SE
+over the places of the whole series. A change beyond z* is a decided step only where it rests on two runs or more
+on each side and no run contradicts it (each run nearer its own side's level than the other's): on a shared
+machine one run can be off by 17% with a tight interval of its own, and one run is not a step.
 
 An accuracy step is a change beyond the gate's tolerance (absolute: pictures are deterministic on one
 renderer): a run whose value moves more than the tolerance from the first run of its segment, or that has a
@@ -173,31 +177,6 @@ def _weights(points: Sequence[RunPoint], tau2: float) -> tuple[np.ndarray, np.nd
     return m, w
 
 
-def _best_place(m: np.ndarray, w: np.ndarray) -> tuple[int, float, float]:
-    """The place (1..n-1: the first run after it) of the largest |z| in one segment, its D and SE."""
-    cw, cwm = np.cumsum(w), np.cumsum(w * m)
-    wb, sb = cw[:-1], cwm[:-1]
-    wa, sa = cw[-1] - wb, cwm[-1] - sb
-    d = sa / wa - sb / wb
-    se = np.sqrt(1 / wa + 1 / wb)
-    k = int(np.argmax(np.abs(d) / se))
-    return k + 1, float(d[k]), float(se[k])
-
-
-def _cuts(m: np.ndarray, w: np.ndarray, z: float) -> list[int]:
-    """Binary segmentation: the positions (1..n-1) where a segment was split, in order."""
-    cuts, stack = [], [(0, m.size)]
-    while stack:
-        a, b = stack.pop()
-        if b - a < 2:
-            continue
-        k, d, se = _best_place(m[a:b], w[a:b])
-        if abs(d) / se > z:
-            cuts.append(a + k)
-            stack += [(a, a + k), (a + k, b)]
-    return sorted(cuts)
-
-
 def _segments(m, w, cuts) -> list[tuple[int, int, float, float]]:
     """(start, end, level (log), its variance) of each segment between cuts (positions in the series)."""
     bounds = [0, *cuts, m.size]
@@ -216,8 +195,9 @@ def _step(m, w, a: int, k: int, b: int) -> tuple[float, float, float, float]:
 
 
 def _merged(m, w, cuts, z) -> list[int]:
-    """The cuts less those whose step between the final adjacent segments is not beyond z (weakest first:
-    the levels move as the segments are cut)."""
+    """Bottom-up segmentation: the cuts (positions 1..n-1) less those whose step between its two adjacent
+    segments is not beyond z, the weakest merged first (the levels move as segments merge), until every step
+    left is beyond z."""
     cuts = list(cuts)
     while cuts:
         bounds = [0, *cuts, m.size]
@@ -245,14 +225,14 @@ def _unsettled(m, bounds: tuple[int, int, int], levels: tuple[float, float], run
 
 def series_steps(points: Sequence[RunPoint], tau2: float, z: float) -> SeriesSteps:
     """The steps of one series (its points in history order) at critical value z, with tau^2 the variance of a
-    run's own shift: binary segmentation, the merge of steps no longer beyond z, and each change left judged
-    (_unsettled): the decided ones are `steps`, the others `unsettled`."""
+    run's own shift: bottom-up segmentation (_merged), and each change left judged (_unsettled): the decided
+    ones are `steps`, the others `unsettled`."""
     if len(points) < 2:
         return SeriesSteps((), tuple(Segment(p.run, p.run, p.median, p.se) for p in points), math.nan)
     m, w = _weights(points, tau2)
     cw = np.cumsum(w)
     smallest_se = float(np.min(np.sqrt(1 / cw[:-1] + 1 / (cw[-1] - cw[:-1]))))
-    cuts = _merged(m, w, _cuts(m, w, z), z)
+    cuts = _merged(m, w, list(range(1, m.size)), z)  # bottom-up: each run its own segment to start
     bounds = [0, *cuts, m.size]
     runs = [p.run for p in points]
     steps, unsettled = [], []

@@ -239,7 +239,8 @@ def picks(answer: Answer | None) -> list[dict]:
 def _step_record(h: History, series: Series, step, kind: str) -> dict:
     run = h.runs[step.run]
     base = {"kind": kind, "case": series.label, "key": list(series.case), "quantity": series.quantity,
-            "mode": series.mode, "run": step.run + 1, "commit": run.commit, "date": run.date}
+            "mode": series.mode, "run": step.run + 1, "commit": run.commit, "date": run.date,
+            "started": run.started}
     if kind == "accuracy":
         return {**base, "before": step.before, "after": step.after, "change": step.change}
     return {**base, "direction": step.direction, "ratio": step.ratio, "ci": list(step.ci), "z": step.z,
@@ -360,7 +361,10 @@ def value_table(h: History) -> list[tuple[str, list[str]]]:
             return "\u2013"
         if not time:
             return f"{v.value:.4f}" if math.isfinite(v.value) else "n/a"
-        return f"{v.value:.3f} [{v.low:.3f}, {v.high:.3f}]" if math.isfinite(v.value) else "n/a"
+        if not math.isfinite(v.value):
+            return "n/a"
+        shown = f"{v.value:.3f}"
+        return f"{shown} [{v.low:.3f}, {v.high:.3f}]" if math.isfinite(v.low) and math.isfinite(v.high) else shown
     out = []
     for s in (*h.time, *h.accuracy):
         by_run = {v.run: v for v in s.values}
@@ -372,7 +376,7 @@ def write_page(h: History, out) -> Path:
     """Write the history page to `out` (one self-contained HTML file); returns its path."""
     from .html import templates
     first = h.runs[0].results
-    quiet = [s for s in h.time if not s.decided.steps and len(s.values) > 1]
+    quiet = [s for s in h.time if not s.decided.steps and math.isfinite(s.decided.detectable)]
     html = templates().get_template("history.html.j2").render(
         h=h, model=first.model, renderer=first.renderer, figures=figures(h), steps=steps(h),
         unsettled=unsettled(h), lines=answer_lines(h), quiet=quiet, method=method(h), percent=percent,
