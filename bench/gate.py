@@ -20,7 +20,6 @@ from shading import MODES
 from .errors import BenchError
 from .timing.stats import ratio_of_medians
 from .timing import MIN_ROUNDS
-from .timing.rounds import PLACED
 from reports.results import BASELINE_KIND, BASELINE_SCHEMA, Environment, Results, Scene, plain, read_results
 from reports.results import read_baseline
 from reports.rows import CaseRow
@@ -72,7 +71,7 @@ def switches_on(results: Results) -> dict | None:
 def check_rounds(rows, where) -> None:
     """Refuse (BenchError) rows timed in fewer rounds than a 95% interval needs (timing.MIN_ROUNDS); a placed row
     (its frame time a probe, not timed in rounds: reports.dependence) is not timed, and not gated on time."""
-    short = [r for r in rows if r.timing.timing_stop != PLACED and len(r.timing.calibration_ratios) < MIN_ROUNDS]
+    short = [r for r in rows if not r.timing.placed and len(r.timing.calibration_ratios) < MIN_ROUNDS]
     if short:
         fewest = min(len(r.timing.calibration_ratios) for r in short)
         raise BenchError(f"{where}: {len(short)} row(s) have fewer than {MIN_ROUNDS} timing rounds (fewest "
@@ -287,7 +286,7 @@ def _case_checks(label: str, b_rows: dict, c_rows: dict, tolerances: tuple) -> l
 def _untimed(label: str, metric: str, rows: list) -> Check | None:
     """A time check of rows of which one is placed (not timed in rounds, on either side): 'not timed', not
     compared; None where every row was timed."""
-    if any(r.timing.timing_stop == PLACED for r in rows):
+    if any(r.timing.placed for r in rows):
         return Check(label, metric, "time", None, None, "placed on a side: not timed in rounds", NOT_TIMED)
     return None
 

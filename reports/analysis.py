@@ -30,8 +30,6 @@ __all__ = ["ACCURACY", "TARGETS", "Configuration", "answer", "configurations", "
 TARGETS = (0.90, 0.95, 0.98, 0.99)
 #: Per-vertex matches per-fragment's accuracy when it comes within this much highlight SSIM of it.
 MATCH_TOLERANCE = 0.005
-#: A row's timing_stop where its frame time is a probe (a few untimed frames), not rounds: placed, not timed.
-PLACED = "placed"
 REGION_SSIMS = ("ssim_highlight_ref", "ssim_highlight_shading")
 
 
@@ -154,7 +152,7 @@ def _configuration(rows: list[CaseRow], regions: list[str]) -> Configuration:
         ssim_highlight_sampling=terms["sampling"],
         regions=tuple((n, tuple(region(n, m) for m in REGION_SSIMS)) for n in regions), timed=timed,
         bounded_by=min(finite, key=finite.get) if finite else "",
-        placed=any(r.timing.timing_stop == PLACED for r in rows))
+        placed=any(r.timing.placed for r in rows))
 
 
 def configurations(results: Results) -> list[Configuration]:
@@ -455,7 +453,7 @@ def timing_summary(results: Results) -> dict:
     each case's cost ratio) that did not reach it, the cases whose speed changed part way through (`steps`: their
     timing_note), and where the wall time went (`wall`: results.json wall_seconds, None where it has none).
     `short` and `steps` are typed rows (reports.rows)."""
-    cases = [r for r in results.rows if r.mode == "fragment" and r.timing.timing_stop != PLACED]
+    cases = [r for r in results.rows if r.mode == "fragment" and not r.timing.placed]
     target = next((r.timing.precision_target for r in cases if np.isfinite(r.timing.precision_target)), None)
     short = [r for r in cases if target is not None and not r.timing.precision <= target]
     steps = [r for r in cases if r.timing.timing_note]

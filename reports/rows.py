@@ -24,6 +24,9 @@ from .schema import COLUMNS, KEY, REGION_METRICS, ROW_FIELDS, ResultsError
 __all__ = ["Accuracy", "CaseRow", "Level", "RegionMetrics", "Regions", "Timing", "case_rows", "replace"]
 
 NAN = math.nan
+#: A row's timing_stop where its frame time is a probe (bench.sweep.cases.probe: a few untimed frames), not
+#: rounds: the row is placed, not timed.
+PLACED = "placed"
 
 
 @dataclass(frozen=True)
@@ -78,6 +81,11 @@ class Timing:
     calibration_samples_ms: tuple = ()
     gpu_ns: tuple = ()
     calibration_lead_in: bool | None = None
+
+    @property
+    def placed(self) -> bool:
+        """Whether the frame time is a probe's (no rounds, no ratios), not timed."""
+        return self.timing_stop == PLACED
 
 
 @dataclass(frozen=True)

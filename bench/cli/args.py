@@ -216,23 +216,28 @@ def batch_sizes(text: str) -> tuple[int, ...]:
     return tuple(positive(int, "--batches", maximum=MAX_BATCH)(t) for t in items)
 
 
+def tolerance(kind: str):
+    """The type of a gate tolerance option ('time' or 'ssim'): one set of checks (bench.gate.tolerance: finite
+    and in range, else argparse's one line)."""
+    from ..gate import tolerance as check
+
+    def parse(text: str) -> float:
+        try:
+            return check(kind, float(text) if _is_number(text) else text)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    parse.__name__ = f"{kind}-tolerance"
+    return parse
+
+
 def tolerance_arguments(p: argparse.ArgumentParser) -> None:
     """The gate's tolerances (--time-tolerance, --ssim-tolerance), for `gate` and for `compare`, which words the
-    gate's verdicts: one set of checks (bench.gate.tolerance: finite and in range, else argparse's one line)."""
-    from ..gate import DEFAULT_SSIM_TOLERANCE, DEFAULT_TIME_TOLERANCE, TOLERANCES, tolerance
-
-    def parser(kind: str):
-        def parse(text: str) -> float:
-            try:
-                return tolerance(kind, float(text) if _is_number(text) else text)
-            except ValueError as e:
-                raise argparse.ArgumentTypeError(str(e)) from None
-        parse.__name__ = f"{kind}-tolerance"
-        return parse
-    p.add_argument("--time-tolerance", type=parser("time"), default=DEFAULT_TIME_TOLERANCE, metavar="FRACTION",
+    gate's verdicts."""
+    from ..gate import DEFAULT_SSIM_TOLERANCE, DEFAULT_TIME_TOLERANCE, TOLERANCES
+    p.add_argument("--time-tolerance", type=tolerance("time"), default=DEFAULT_TIME_TOLERANCE, metavar="FRACTION",
                    help=f"relative slow-down allowed beyond noise, {TOLERANCES['time'][2]} "
                         f"(default {DEFAULT_TIME_TOLERANCE})")
-    p.add_argument("--ssim-tolerance", type=parser("ssim"), default=DEFAULT_SSIM_TOLERANCE, metavar="DELTA",
+    p.add_argument("--ssim-tolerance", type=tolerance("ssim"), default=DEFAULT_SSIM_TOLERANCE, metavar="DELTA",
                    help=f"absolute drop in SSIM (or rise in FLIP) allowed, {TOLERANCES['ssim'][2]} "
                         f"(default {DEFAULT_SSIM_TOLERANCE})")
 

@@ -38,7 +38,7 @@ class Tracker:
             rows = read_results(path, KEY).rows
         except (OSError, ValueError):  # a file being replaced, or not yet a results document
             return set(), Counter()
-        rows = [r for r in rows if not self.timed or r.timing.timing_stop != "placed"]  # timed: counts those timed
+        rows = [r for r in rows if not self.timed or not r.timing.placed]  # timed: counts those timed
         cases = {r.case for r in rows}
         mine = Counter(w for w, _ in {(r.tag("worker"), r.case) for r in rows if r.tag("suite_run") == self.run})
         self._seen[path] = (mtime, cases, mine)

@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ..timing import racing
-from ..timing.rounds import PLACED
 from .cases import _gpu_note
 from .plan import Run
 from .timed import Case, Job, time_cases
@@ -37,7 +36,7 @@ def _retime(run: Run, cases: list, left: float, n: int) -> dict:
     own batch and lead-in frames), in order, until the `left` seconds of timed frames are spent."""
     timed: dict = {}
     for r in run.store.rows:
-        if r.timing.timing_stop != PLACED:
+        if not r.timing.placed:
             timed.setdefault(r.case, []).append(r)
     jobs = []
     for key in cases:

@@ -27,7 +27,6 @@ from .race import _race
 from .references import _references
 from .search import search_crossovers, searched_levels
 from .timed import first_pass, plan_record, plan_timing
-from ..timing.rounds import PLACED
 
 # The run ------------------------------------------------------------------------------------------------------
 def run_sweep(config: RunConfig, *, log=print, gl: GLContext | None = None) -> Path:
@@ -131,7 +130,7 @@ def _finish(run: Run, started: float) -> None:
     store.set_spent("total", time.perf_counter() - started)
     if store.wall.timed_frames > 0:
         log(wall_line(store.wall, store.results.case_work.beside_timing))
-        short = [r for r in store.rows if r.mode == "fragment" and r.timing.timing_stop != PLACED
+        short = [r for r in store.rows if r.mode == "fragment" and not r.timing.placed
                  and not r.timing.precision <= r.timing.precision_target]
         if short:
             log(f"{len(short)} case(s) did not reach the +-{100 * config.plan.precision:g}% precision asked for "

@@ -16,7 +16,6 @@ from shading import calibration as calibration_draw
 
 from ..progress import Progress
 from ..timing import TimingPlan, measure_interleaved
-from ..timing.rounds import PLACED
 from .cases import _gpu_note, case_frames, timed_rows
 from .plan import Run
 
@@ -123,7 +122,7 @@ def first_pass(run: Run, dependence: Dependence) -> None:
     store, config = run.store, run.config
     placed = {}
     for r in store.rows:
-        if r.timing.timing_stop == PLACED:
+        if r.timing.placed:
             placed.setdefault(r.case, {})[r.mode] = r
     jobs = []
     for key, rows in placed.items():

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from reports.rows import CaseRow, replace
+from reports.rows import PLACED, CaseRow, replace
 
 from .stats import median_ci, ratio_summary, summarize
 from .interleaved import Interleaved, relative_halfwidth
@@ -83,8 +83,6 @@ def columns(raw: Raw, batch: int, gpu_note: str, other_samples_ms) -> dict:
                                                   list(raw.calibration_samples_ms)) if f], batch)}
 
 
-#: The timing_stop of a row whose frame time is a probe, not rounds (reports.analysis.PLACED).
-PLACED = "placed"
 
 
 def placed(samples_ms, gpu_note: str) -> dict:
