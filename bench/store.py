@@ -149,11 +149,11 @@ class ResultsStore:
     def spend(self, what: str, seconds: float) -> None:
         """Add `seconds` to the run's wall_seconds[what] (in memory; the next save writes it)."""
         wall = self.wall
-        self._set(wall_seconds=replace(wall, **{what: getattr(wall, what) + seconds}))
+        self._set(wall_seconds=wall.updated(**{what: getattr(wall, what) + seconds}))
 
     def set_spent(self, what: str, seconds: float) -> None:
         """Set the run's wall_seconds[what] (the total, at the end)."""
-        self._set(wall_seconds=replace(self.wall, **{what: seconds}))
+        self._set(wall_seconds=self.wall.updated(**{what: seconds}))
 
     def finish(self, at: str | None = None) -> None:
         """Mark the run finished `at` (an ISO time; default now), and save."""

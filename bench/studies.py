@@ -476,6 +476,53 @@ def _aa_text(result: dict) -> str:
     return "\n".join(lines)
 
 
+def first_draw_study(model: str = "builtin:car", levels: tuple = (0.4, 1.0, 4.0), *,
+                     samplings: tuple = ("1", "msaa4"), views: tuple = (0, 1), frames: int = 5,
+                     size: tuple[int, int] = (640, 360)) -> dict:
+    """How far a picture's draw is from the frames after it, as the accuracy pass draws them (one upload per level,
+    views in order, each mode's draw then `frames` more): per level, sampling, view and mode, the draw over the
+    median of the frames after it. Measures the rule of bench.sweep.cases.probe: a mesh's first draw in a mode
+    costs more, a later view's draw is its own probe."""
+    out = {"model": None, "renderer": None, "cases": []}
+    for sampling in samplings:
+        for lod in levels:
+            with open_case(CaseSpec(model, size, lod, 0, sampling)) as case:
+                out["model"], out["renderer"] = case.info["model"], case.info["renderer"]
+                renderer = case.renderer
+                for view in views:
+                    for mode in MODES:
+                        frame = _timed_draw(renderer, case.mesh, mode, view)
+                        draw, after = frame(), [frame() for _ in range(frames)]
+                        out["cases"].append({"lod": case.info["lod"], "sampling": sampling, "view": view,
+                                             "mode": mode, "draw_ms": 1e3 * draw,
+                                             "after_ms": 1e3 * float(np.median(after)),
+                                             "first": view == views[0]})
+    return out
+
+
+def _timed_draw(renderer, mesh, mode: str, view: int) -> Callable[[], float]:
+    from .sweep.cases import timed_frame
+    frame = timed_frame(renderer, renderer.prepare(mesh, mode, view))
+
+    def seconds() -> float:
+        start = time.perf_counter()
+        frame()
+        return time.perf_counter() - start
+    return seconds
+
+
+def _first_draw_text(result: dict) -> str:
+    lines = [f"{result['model']} on {result['renderer']}: a picture's draw over the median of the frames after it",
+             "level     sampling  view  mode      draw ms   after ms  draw/after"]
+    lines += [f"{c['lod']:<9} {c['sampling']:<9} {c['view']:>4}  {c['mode']:<8} {c['draw_ms']:>8.1f}  "
+              f"{c['after_ms']:>9.1f}  {c['draw_ms'] / c['after_ms']:>10.3f}" for c in result["cases"]]
+    for first, name in ((True, "a mesh's first draw in a mode"), (False, "a later view's draw")):
+        r = [c["draw_ms"] / c["after_ms"] for c in result["cases"] if c["first"] == first]
+        if r:
+            lines.append(f"{name}: draw/after {min(r):.3f} to {max(r):.3f}")
+    return "\n".join(lines)
+
+
 def _phase_gaps(rows: list) -> dict:
     """Per raced row (reports.rows.CaseRow): |log| of the racing rounds' median over the first pass's, in ms and
     frames/calibration."""
@@ -506,11 +553,12 @@ def _quantity_text(result: dict) -> str:
 def build_parser() -> argparse.ArgumentParser:
     from .values import parse_lod, parse_size
     p = argparse.ArgumentParser(prog="python -m bench.studies", description=__doc__)
-    p.add_argument("study", choices=("abab", "beside", "quantity", "aa"),
+    p.add_argument("study", choices=("abab", "beside", "quantity", "aa", "first-draw"),
                    help="abab: raw A B frames against the sweep's rounds; beside: case work beside the timing "
                         "against between cases; quantity: frames per calibration against milliseconds for "
                         "comparisons across cases, over --results DIR; aa: one configuration timed as many "
-                        "cases, compared pairwise (false decisions)")
+                        "cases, compared pairwise (false decisions); first-draw: a picture's draw against the "
+                        "frames after it, the first view of a level and a later one (the accuracy pass's probes)")
     p.add_argument("--results", type=Path, help="quantity: a finished run's folder (or results.json)")
     p.add_argument("--model", default="builtin:car", help="model source (default builtin:car)")
     p.add_argument("--lod", type=parse_lod, default=1.0, help="LOD level: 5%%, 0.05, original (default)")
@@ -533,6 +581,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.results is None:
             build_parser().error("quantity needs --results DIR")
         print(_quantity_text(quantity_study(read_results(args.results))))
+        return 0
+    if args.study == "first-draw":
+        print(_first_draw_text(first_draw_study(args.model, size=args.size)))
         return 0
     if args.study == "aa":
         print(_aa_text(aa_study(args.model, reps=args.repeats, size=args.size)))

@@ -194,7 +194,7 @@ def _picked(c: Configuration, measure: Measure = WHOLE) -> Picked:
     return Picked(c.mode, c.lod, c.sampling, c.samples, c.triangles, int(c.width), int(c.height),
                   float(c.ssim_highlight_ref), float(measure(c)), float(c.frame_ms),
                   (float(c.frame_ms_ci_low), float(c.frame_ms_ci_high)), c.bounded_by,
-                  tuple(tuple(case) for case, _ in c.timed.views.values()))
+                  tuple(tuple(case) for case, _ in c.timed.views.values()), bool(c.placed))
 
 
 def _versus(pick: Configuration, other: Configuration, measure: Measure, verdict: dict) -> Versus:
@@ -246,9 +246,12 @@ def _target(configs: list[Configuration], target: float, measure: Measure = WHOL
     reach = [c for c in reached if not c.placed]
     by_rule = [c for c in reached if c.placed and any(t.mode == c.mode and t.sampling == c.sampling and
                                                       t.triangles < c.triangles for t in reach)]
-    if any(c.placed and c not in by_rule for c in reached):
-        # A placed configuration that no timed one beats by the level rule (a region's, answered from what the
-        # whole picture timed): the cheapest by frame time, probes included, and nothing decided.
+    pick, verdicts = _family(reach, alpha) if reach else (None, [])
+    rest = [c for c in reached if c.placed and not any(c is r for r in by_rule)]
+    far = [c for c in rest if pick is not None and c.frame_ms >= words.PROBE_SLOWER * pick.frame_ms]
+    if len(far) < len(rest):
+        # A placed configuration that no timed one beats by the level rule or by far (a region's, answered from
+        # what the whole picture timed): the cheapest by frame time, probes included, and nothing decided.
         c = _picked(reached[0], measure)
         t = TargetAnswer(target, True, region=measure.region, configuration=c, decided=False, status=words.BY_PROBE)
         return words.with_sentence(t, words.target_sentence(t))
@@ -257,17 +260,19 @@ def _target(configs: list[Configuration], target: float, measure: Measure = WHOL
         cause = best.bounded_by if measure is WHOLE else ""
         t = TargetAnswer(target, False, region=measure.region, bounded_by=cause or None, best=_picked(best, measure))
         return words.with_sentence(t, words.unreached_sentence(t, best.term(cause) if cause else math.nan))
-    pick, verdicts = _family(reach, alpha)
     c = _picked(pick, measure)
     versus = tuple(_versus(pick, other, measure, v) for other, v in verdicts)
     ties = tuple(v for v in versus if v.decision != "slower")
     bound = _bound(ties)
-    other = [v for v in versus if v.mode != c.mode]
+    by_probe = tuple(_versus(pick, f, measure, _by_probe(pick, f)) for f in far)
+    # The other mode's cheapest, timed or placed far (by its probe frames: NOT_TIMED says so).
+    other = [v for v in versus + by_probe if v.mode != c.mode]
     t = TargetAnswer(target, True, region=measure.region, configuration=c, comparisons=versus, ties=ties,
                      decided=not ties, bound=bound, status=words.status_words(bound, len(ties)),
                      other_mode=min(other, key=lambda v: v.ratio if np.isfinite(v.ratio) else math.inf)
                      if other else None, other_mode_note=None if other else words.other_mode_note(c.mode),
-                     by_level_rule=tuple(_picked(c, measure) for c in by_rule))
+                     by_level_rule=tuple(_picked(c, measure) for c in by_rule),
+                     slower_by_probe=by_probe)
     return words.with_sentence(t, words.target_sentence(t))
 
 
@@ -280,7 +285,7 @@ def _match_level(configs: list[Configuration]) -> str | None:
 
 
 def _seed_question(configs: list[Configuration], sampling: str, measure: Measure = WHOLE, *,
-                   alpha: float = decisions.ALPHA, searched: bool = False) -> SeedAnswer:
+                   alpha: float = decisions.ALPHA, searched: bool = False, methods=None) -> SeedAnswer:
     """To match per-fragment's highlight accuracy (`measure`) at level L, how many triangles per-vertex needs,
     and what that costs a frame."""
     at = [c for c in configs if c.sampling == sampling]
@@ -299,13 +304,35 @@ def _seed_question(configs: list[Configuration], sampling: str, measure: Measure
                        best_vertex=None if b is None else _picked(b, measure))
         return words.with_sentence(q, words.seed_sentence(q))
     v = match[0]
+    crossover = _crossover(vertex, v, f, goal - MATCH_TOLERANCE, measure) if searched else None
     verdict = _by_probe(f, v) if f.placed or v.placed else \
         decisions.decide([decisions.compare(f.timed, v.timed)], alpha)[0]
     q = SeedAnswer(sampling, level, True, region=measure.region, fragment=_picked(f, measure),
                    vertex=_versus(f, v, measure, verdict), triangles_ratio=float(v.triangles / f.triangles),
                    decision=verdict["decision"], percent=float(100 * (verdict["ratio"] - 1)),
-                   crossover=_crossover(vertex, v, f, goal - MATCH_TOLERANCE, measure) if searched else None)
+                   crossover=crossover[:3] if crossover else None,
+                   crossover_recipes=_recipes(crossover[3], v.lod, methods or {}) if crossover else None)
     return words.with_sentence(q, words.seed_sentence(q))
+
+
+def _recipes(low: str, high: str, methods: dict) -> str | None:
+    """Where a searched crossover's bracket ends at levels made two ways (the original, or a power of 4 made by
+    subdivision, against a level decimated from the next power: results.json `ladder` methods), the two ways in
+    words; the accuracy then changes with the recipe as well as with the triangles. None where they agree."""
+    a, b = methods.get(low), methods.get(high)
+    if not a or not b or a.split(", then")[0] == b.split(", then")[0]:
+        return None
+    return f"{high} is {_recipe_words(b)}, and {low} is {_recipe_words(a)}"
+
+
+def _recipe_words(method: str) -> str:
+    """A level's method (results.json `ladder`) as words: 'the original mesh', 'midpoint subdivision',
+    'decimated by meshoptimizer', 'midpoint x4, then decimated to x2.7'."""
+    if method == "original":
+        return "the original mesh"
+    if method in ("midpoint", "loop"):
+        return f"{method} subdivision"
+    return method if ", then" in method else f"decimated by {method}"
 
 
 def _by_probe(a: Configuration, b: Configuration) -> dict:
@@ -319,8 +346,9 @@ def _by_probe(a: Configuration, b: Configuration) -> dict:
 def _crossover(vertex: list, match: Configuration, fragment: Configuration, goal: float,
                measure: Measure) -> tuple | None:
     """Where per-vertex's accuracy crosses the goal, in times the triangles of `fragment`'s level: (estimate, low,
-    high), `high` the match's, `low` the finest per-vertex level below it that does not match, the estimate
-    interpolated between them on log(triangles); None where no level below the match was drawn."""
+    high, the low level's label), `high` the match's, `low` the finest per-vertex level below it that does not
+    match, the estimate interpolated between them on log(triangles); None where no level below the match was
+    drawn."""
     below = [c for c in vertex if c.triangles < match.triangles and measure(c) < goal]
     if not below:
         return None
@@ -329,7 +357,7 @@ def _crossover(vertex: list, match: Configuration, fragment: Configuration, goal
     share = (goal - a) / (b - a) if b > a else 1.0
     estimate = math.exp(math.log(low.triangles) + min(max(share, 0.0), 1.0) *
                         (math.log(match.triangles) - math.log(low.triangles)))
-    return tuple(float(t / fragment.triangles) for t in (estimate, low.triangles, match.triangles))
+    return (*(float(t / fragment.triangles) for t in (estimate, low.triangles, match.triangles)), low.lod)
 
 
 def _regions(configs: list[Configuration], targets, region_list, alpha: float) -> tuple:
@@ -383,10 +411,11 @@ def answer(results: Results, targets=None, *, looks: int | None = None) -> Answe
     for c in configs:
         sizes.setdefault((c.width, c.height), []).append(c)
     out, sentences, region_sentences = [], [], []
+    methods = {lv.lod: lv.method for lv in results.ladder if lv.method}
     for (w, h), at in sizes.items():
         searched = {r.sampling for r in results.searches if (r.width, r.height) == (w, h) and r.mode == "vertex"}
         size = SizeAnswer(int(w), int(h), tuple(_target(at, t, alpha=alpha) for t in targets),
-                          tuple(_seed_question(at, s, alpha=alpha, searched=s in searched)
+                          tuple(_seed_question(at, s, alpha=alpha, searched=s in searched, methods=methods)
                                 for s in dict.fromkeys(c.sampling for c in at)),
                           _regions(at, targets, regions, alpha))
         out.append(size)

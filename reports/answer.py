@@ -34,6 +34,11 @@ ANSWER_FILE = "answer.json"
 BY_PROBE = "by probe frames, not decided"
 #: The decision of a comparison with a placed configuration: none (its ratio is of probe frames).
 NOT_TIMED = "not timed"
+#: A placed configuration that reaches a target, beaten by no timed one of its chain (the level rule), whose probe
+#: frame time is at least this many times the pick's timed one, is said slower by its probe frames, not decided
+#: at 95% (reports.analysis; reports.dependence places a candidate at FAR_MARGIN, 3x, the cheapest's probe: the
+#: 1.5x between the two leaves room for the machine's drift between the accuracy pass and the timing).
+PROBE_SLOWER = 2.0
 
 
 def _num(value) -> float:
@@ -66,19 +71,21 @@ class Picked:
     frame_ms_ci: tuple
     bounded_by: str
     cases: tuple
+    #: Placed, not timed: its frame time is its probe frames' median (no interval), written "placed": true.
+    placed: bool = False
 
     def as_json(self) -> dict:
         return {"mode": self.mode, "lod": self.lod, "sampling": self.sampling, "samples": self.samples,
                 "triangles": self.triangles, "width": self.width, "height": self.height,
                 ACCURACY: self.ssim_highlight_ref, "accuracy": self.accuracy, "frame_ms": self.frame_ms,
                 "frame_ms_ci": list(self.frame_ms_ci), "bounded_by": self.bounded_by,
-                "cases": [list(c) for c in self.cases]}
+                "cases": [list(c) for c in self.cases], **({"placed": True} if self.placed else {})}
 
     @classmethod
     def read(cls, d: dict) -> "Picked":
         return cls(d["mode"], d["lod"], d["sampling"], d["samples"], d["triangles"], d["width"], d["height"],
                    _num(d[ACCURACY]), _num(d["accuracy"]), _num(d["frame_ms"]), _pair(d["frame_ms_ci"]),
-                   d["bounded_by"], tuple(tuple(c) for c in d["cases"]))
+                   d["bounded_by"], tuple(tuple(c) for c in d["cases"]), bool(d.get("placed", False)))
 
     @property
     def name(self) -> str:
@@ -92,6 +99,9 @@ class Picked:
 
     @property
     def ms(self) -> str:
+        """'12.31 ms [12.20, 12.45]' (median and 95% interval), or 'about 476 ms by probe frames' where placed."""
+        if self.placed:
+            return f"about {self.frame_ms:.3g} ms by probe frames"
         lo, hi = self.frame_ms_ci
         return f"{self.frame_ms:.2f} ms [{lo:.2f}, {hi:.2f}]"
 
@@ -159,6 +169,9 @@ class TargetAnswer:
     #: Configurations that reach the target but were placed, not timed: slower than a timed one by the level rule
     #: (a coarser level of their mode and sampling reaches it).
     by_level_rule: tuple = ()
+    #: Configurations that reach the target but were placed, not timed: slower than the pick by their probe frames
+    #: (PROBE_SLOWER times its frame or more), each a Versus of decision NOT_TIMED.
+    slower_by_probe: tuple = ()
 
     @property
     def tie_set(self) -> tuple:
@@ -180,6 +193,8 @@ class TargetAnswer:
             out["other_mode_note"] = self.other_mode_note
         if self.by_level_rule:
             out["by_level_rule"] = [c.as_json() for c in self.by_level_rule]
+        if self.slower_by_probe:
+            out["slower_by_probe"] = [v.as_json() for v in self.slower_by_probe]
         return {**out, "sentence": self.sentence}
 
     @classmethod
@@ -191,7 +206,8 @@ class TargetAnswer:
                    tuple(Versus.read(v) for v in d["comparisons"]), tuple(Versus.read(v) for v in d["tie_set"][1:]),
                    d["decided"], _num(d["bound"]), Versus.read(d["other_mode"]) if d["other_mode"] else None,
                    d.get("other_mode_note"), d["status"],
-                   by_level_rule=tuple(Picked.read(c) for c in d.get("by_level_rule") or ()))
+                   by_level_rule=tuple(Picked.read(c) for c in d.get("by_level_rule") or ()),
+                   slower_by_probe=tuple(Versus.read(v) for v in d.get("slower_by_probe") or ()))
 
 
 @dataclass(frozen=True)
@@ -215,6 +231,8 @@ class SeedAnswer:
     #: Where the crossover was searched between the grid's levels (bench.sweep.search): (estimate, low, high) in
     #: times the triangles of `level`, `high` the matching level's, `low` the finest that does not match.
     crossover: tuple | None = None
+    #: Where the crossover's bracket ends at levels made two ways, the two ways (reports.analysis._recipes).
+    crossover_recipes: str | None = None
 
     def as_json(self) -> dict:
         out = {"sampling": self.sampling, "level": self.level}
@@ -228,6 +246,8 @@ class SeedAnswer:
                        percent=self.percent)
         if self.crossover is not None:
             out["crossover"] = list(self.crossover)
+        if self.crossover_recipes is not None:
+            out["crossover_recipes"] = self.crossover_recipes
         return {**out, "sentence": self.sentence}
 
     @classmethod
@@ -239,7 +259,8 @@ class SeedAnswer:
                    picked("best_vertex"), Versus.read(d["vertex"]) if matched else None,
                    _num(d["triangles_ratio"]) if matched else math.nan, d["decision"] if matched else None,
                    _num(d["percent"]) if matched else math.nan,
-                   tuple(_num(x) for x in d["crossover"]) if d.get("crossover") is not None else None)
+                   tuple(_num(x) for x in d["crossover"]) if d.get("crossover") is not None else None,
+                   d.get("crossover_recipes"))
 
 
 @dataclass(frozen=True)
@@ -384,7 +405,7 @@ _CASE = Kind("a case key (a list)", lambda v: isinstance(v, list))
 PICKED = obj({"mode": one_of(MODE_WORDS), "lod": TEXT, "sampling": TEXT, "samples": count(1), "triangles": count(1),
               "width": count(1), "height": count(1), ACCURACY: SSIM_OR_NAN, "accuracy": SSIM_OR_NAN,
               "frame_ms": _NUMBER, "frame_ms_ci": list_of(_NUMBER, test=lambda v: len(v) == 2, words="two numbers"),
-              "bounded_by": TEXT, "cases": list_of(_CASE)},
+              "bounded_by": TEXT, "cases": list_of(_CASE), "placed": FLAG},
              ("mode", "lod", "sampling", "samples", "triangles", "width", "height", ACCURACY, "accuracy", "frame_ms",
               "frame_ms_ci", "bounded_by", "cases"))
 VERSUS = obj({**PICKED.fields, "ratio": _NUMBER, "ratio_ci": PICKED.fields["frame_ms_ci"],
@@ -407,7 +428,7 @@ TARGET = obj({"target": number(), "reached": FLAG, "sentence": TEXT, "configurat
               "other_mode": obj(VERSUS.fields, VERSUS.required, null=True), "status": TEXT,
               "other_mode_note": TEXT, "bounded_by": _TEXT_OR_NULL, "best": obj(PICKED.fields, PICKED.required,
                                                                                null=True),
-              "by_level_rule": list_of(obj(PICKED.fields, PICKED.required))},
+              "by_level_rule": list_of(obj(PICKED.fields, PICKED.required)), "slower_by_probe": list_of(VERSUS)},
              ("target", "reached", "sentence"), test=_target_ok,
              words="a target's answer (reached: with configuration, comparisons, tie_set, decided, bound, other_mode "
                    "and status)")
@@ -423,7 +444,8 @@ SEED = obj({"sampling": TEXT, "level": _TEXT_OR_NULL, "matched": FLAG, "sentence
             "fragment": obj(PICKED.fields, PICKED.required), "best_vertex": obj(PICKED.fields, PICKED.required,
                                                                                 null=True),
             "vertex": VERSUS, "triangles_ratio": _NUMBER, "decision": one_of(("slower", "faster", "tied", NOT_TIMED)),
-            "percent": _NUMBER, "crossover": list_of(_NUMBER, test=lambda v: len(v) == 3, words="three numbers")}, ("sampling", "level", "matched", "sentence"), test=_seed_ok,
+            "percent": _NUMBER, "crossover": list_of(_NUMBER, test=lambda v: len(v) == 3, words="three numbers"),
+            "crossover_recipes": TEXT}, ("sampling", "level", "matched", "sentence"), test=_seed_ok,
            words="a seed question's answer (matched: with fragment, vertex, triangles_ratio, decision, percent)")
 SIZE = obj({"width": count(1), "height": count(1), "targets": list_of(TARGET), "per_sampling": list_of(SEED),
             "regions": list_of(obj({"region": TEXT, "targets": list_of(TARGET), "per_sampling": list_of(SEED)},
@@ -517,11 +539,17 @@ def target_sentence(t: TargetAnswer) -> str:
     slower = len(versus) - len(ties)
     rule = (f"; {len(t.by_level_rule)} more that reach it were placed, not timed: slower by the level rule (a "
             "coarser level of their mode and sampling reaches it)") if t.by_level_rule else ""
+    if t.slower_by_probe:
+        far = sorted(t.slower_by_probe, key=lambda v: v.ratio)
+        named = "; ".join(f"{v.name}: {v.ratio:.2g}x" for v in far[:3]) + (f"; and {len(far) - 3} more"
+                                                                             if len(far) > 3 else "")
+        rule += (f"; {len(far)} more that reach it were placed, not timed: slower by their probe frames, at least "
+                 f"{PROBE_SLOWER:g}x the pick's frame time ({named})")
     if t.status == BY_PROBE:
         words = (f"the cheapest by frame time is {c.name}, about {c.frame_ms:.3g} ms a frame ({c.accuracy:.3f}); "
                  "nothing decided: some configurations that reach it were placed by probe frames, not timed")
     elif not ties:
-        timed = " timed" if t.by_level_rule else ""
+        timed = " timed" if t.by_level_rule or t.slower_by_probe else ""
         words = (f"cheapest is {c.name}, {c.ms} a frame ({c.accuracy:.3f}); decided: "
                  + (f"the {len(versus)} other configuration(s){timed} that reach it are slower at 95% (Holm)"
                     if versus else f"no other{timed} configuration reaches it")) + rule
@@ -535,9 +563,14 @@ def target_sentence(t: TargetAnswer) -> str:
     if o is None:
         words += f"; {t.other_mode_note}." if t.other_mode_note else "."
     else:
-        relation = {"slower": "slower", "faster": "faster", "tied": "tied with it"}[o.decision]
-        words += (f"; the cheapest {MODE_WORDS[o.mode]} is level {o.lod} with {sampling_words(o.sampling)}, "
-                  f"{o.ms}, {o.ratio_words} the time: {relation}.")
+        if o.decision == NOT_TIMED:
+            words += (f"; the cheapest {MODE_WORDS[o.mode]} is level {o.lod} with {sampling_words(o.sampling)}, "
+                      f"about {o.frame_ms:.3g} ms a frame by probe frames, {o.ratio:.3g}x the time: slower by "
+                      "probe frames (placed, not timed).")
+        else:
+            relation = {"slower": "slower", "faster": "faster", "tied": "tied with it"}[o.decision]
+            words += (f"; the cheapest {MODE_WORDS[o.mode]} is level {o.lod} with {sampling_words(o.sampling)}, "
+                      f"{o.ms}, {o.ratio_words} the time: {relation}.")
     return capital(f"{where_words(t.region)}highlight SSIM {t.target}: " + words)
 
 
@@ -581,9 +614,11 @@ def seed_sentence(q: SeedAnswer) -> str:
                   f"{abs(v.difference_ms):.2f} ms (decided at 95%)")
     if q.crossover is not None:
         estimate, low, high = q.crossover
+        recipes = (f"; {q.crossover_recipes}: the bracket's ends are made two ways, and the accuracy moves with the "
+                   "recipe as well as the triangles") if q.crossover_recipes else ""
         return capital(lead + f", per-vertex needs {estimate:.3g}x [{low:.3g}, {high:.3g}] the triangles (searched "
                               f"between the grid's levels: level {v.lod} matches, {v.accuracy:.3f}, and is the one "
-                              f"timed), {effect}.")
+                              f"timed{recipes}), {effect}.")
     return capital(lead + f", per-vertex {needs} {times:.3g} times the triangles (level {v.lod}, "
                           f"{v.accuracy:.3f}), {effect}.")
 
@@ -604,6 +639,9 @@ def other_mode_words(t: TargetAnswer) -> str:
     o = t.other_mode
     if o is None:
         return t.other_mode_note or ""
+    if o.decision == NOT_TIMED:
+        return (f"{MODE_WORDS[o.mode]} at {o.lod}, {o.sampling}: about {o.frame_ms:.3g} ms by probe frames, "
+                f"{o.ratio:.3g}x the time (slower by probe frames, not timed)")
     return (f"{MODE_WORDS[o.mode]} at {o.lod}, {o.sampling}: {o.frame_ms:.2f} ms, {o.ratio_words} the time "
             f"({o.decision})")
 

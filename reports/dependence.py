@@ -4,17 +4,18 @@ claims compare, so that the sweep times those in rounds and only places the othe
 
 The answer (reports.analysis) picks, per target, the cheapest configuration that reaches it. Along one mode and
 sampling, frame time grows with the triangles (the level rule), so only the cheapest level of each mode and
-sampling that reaches a target can be the pick or tie with it; the seed question compares per-fragment at the
-original with the cheapest per-vertex level that matches it. The level rule is an assumption: checked on every
-chain of levels with the probes (and again on what was timed, in the report), and where a chain breaks it,
-every level of it is timed. A configuration whose probe lies within PROBE_MARGIN of a pick's could tie with it
+sampling that reaches a target can be the pick or tie with it, and of those only the ones whose probe is within
+FAR_MARGIN times the cheapest's are timed (the others are said slower by their probe frames); the seed question
+compares per-fragment at the original with the cheapest per-vertex level that matches it. The level rule is an
+assumption: checked on every chain of levels with the probes (and again on what was timed, in the report), and
+where a chain breaks it, every level of it is timed. A configuration whose probe lies within PROBE_MARGIN of a pick's could tie with it
 and is timed too. Everything else is placed: its probe is its frame time, drawn as a probe in the figure, and no
 claim is decided on it.
 
 The regions ask the same questions on their highlights, and are answered from what the whole picture's answer
 timed: a region's comparison with a configuration it alone needs is said by accuracy and probe frames, not
-decided (on nissan-gtr the regions' own comparisons would time most of the sweep, x16 with 4x MSAA among them:
-README "Timing" has the numbers).
+decided (on nissan-gtr at 640x360 with 1 sample and 4x MSAA, the regions' own claims would time 20
+configurations instead of 6, x16 with 4x MSAA among them: README "Timing").
 """
 from __future__ import annotations
 
@@ -24,13 +25,20 @@ from dataclasses import dataclass
 from .analysis import MATCH_TOLERANCE, WHOLE, Configuration, Measure, _match_level, configurations
 from .results import Results
 
-__all__ = ["PROBE_MARGIN", "LEVEL_RULE_SLACK", "Chain", "Dependence", "depends_on", "chains"]
+__all__ = ["PROBE_MARGIN", "FAR_MARGIN", "LEVEL_RULE_SLACK", "Chain", "Dependence", "depends_on", "chains"]
 
-#: The most frames a probe draws after the warm one (bench.sweep.cases.probe; reports show it).
+#: The most frames a probe draws after a mesh's first draw in a mode, and the frame time from which that draw is
+#: its own probe (bench.sweep.cases.probe, where they are measured; reports show them).
 PROBE_FRAMES = 3
+PROBE_ALONE = 0.5
 #: A configuration whose probe frame is within this fraction of the cheapest candidate's could tie with it (a
 #: probe's noise on this kind of machine is a few percent; the decisions' precision 2%): it is timed too.
 PROBE_MARGIN = 0.25
+#: A target's candidate whose probe is at least this many times the cheapest candidate's is not timed: the answer
+#: says it is slower by its probe frames (reports.answer.PROBE_SLOWER, 2x its pick's timed frame, leaves the 1.5x
+#: between them for the drift between the accuracy pass and the timing). On nissan-gtr these are the x4 and x16
+#: per-vertex levels with 4x MSAA and 2x2 SSAA against per-fragment at the original: 4 to 40 times its frame.
+FAR_MARGIN = 3.0
 #: A finer level of one mode and sampling whose probe is this much faster than a coarser one's breaks the level
 #: rule (a probe of one or two frames is off by its first draw's costs and the machine's noise: up to 20% seen).
 LEVEL_RULE_SLACK = 0.3
@@ -112,9 +120,10 @@ def _targets(at: list[Configuration], targets, measure: Measure, broken: set, ad
         if not candidates:
             continue  # not reached: the best is an accuracy, no timing claim
         where = f" on the {measure.region}" if measure.region else ""
-        for c in candidates:
-            add(c, f"the cheapest of its mode and sampling that reaches {target:g}{where}")
         cheapest = min((c.frame_ms for c in candidates if math.isfinite(c.frame_ms)), default=math.nan)
+        for c in candidates:
+            if not c.frame_ms >= FAR_MARGIN * cheapest:  # NaN probes are timed
+                add(c, f"the cheapest of its mode and sampling that reaches {target:g}{where}")
         for c in at:
             if measure(c) >= target and c.frame_ms <= cheapest * (1 + PROBE_MARGIN) and c not in candidates:
                 add(c, f"could tie with the pick of {target:g}{where} (its probe within {100 * PROBE_MARGIN:.0f}%)")

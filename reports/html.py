@@ -14,7 +14,7 @@ from markupsafe import Markup
 
 from . import analysis, pictures, plots
 from .answer import BY_PROBE, Answer, dumps, results_sha256, short_of
-from .dependence import PROBE_FRAMES, chains
+from .dependence import PROBE_ALONE, PROBE_FRAMES, chains
 from .files import write_atomic
 from .results import Results, read_results
 from .schema import GATE_DOCUMENT, ResultsError, problem, read_json, render_name
@@ -250,7 +250,7 @@ def build_report(folder) -> Path:
         regions=_region_pictures(folder, results, analysis.region_names(df)),
         skipped_parts=list(results.diagnostics.skipped_parts) if results.diagnostics else [],
         timing=analysis.timing_summary(results), plan=results.plan, plan_total=len(typed_configs),
-        level_rule=chains(typed_configs), by_probe=BY_PROBE, probe_frames=PROBE_FRAMES)
+        level_rule=chains(typed_configs), by_probe=BY_PROBE, probe_frames=PROBE_FRAMES, probe_alone=PROBE_ALONE)
     write_atomic(folder / "report.html", html.encode(errors="backslashreplace"))
     write_atomic(folder / "summary.md", _markdown(results, answer, summary, missing, gate).encode(
         errors="backslashreplace"))

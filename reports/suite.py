@@ -194,23 +194,31 @@ def trade_plot(items: list[Entry]) -> bytes | None:
     samplings = _samplings(items)
     if not samplings:
         return None
+    pairs = [_pairs(e) for e in items]
+    drawn = {column: any(not p.empty and np.isfinite(p[column]).any() for p in pairs)
+             for column in ("cost_ratio", "ssim_gap")}
+    if not any(drawn.values()):
+        return None
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4), dpi=100)
-    for i, e in enumerate(items):
+    for i, p_all in enumerate(pairs):
         color = MODEL_COLORS[i % len(MODEL_COLORS)]
-        pairs = _pairs(e)
-        for sampling, p in (pairs.groupby("sampling", sort=False) if not pairs.empty else []):
+        for sampling, p in (p_all.groupby("sampling", sort=False) if not p_all.empty else []):
             marker = SAMPLING_MARKERS[samplings.index(sampling) % len(SAMPLING_MARKERS)]
             left.plot(p.triangles, p.cost_ratio, marker=marker, color=color, ms=4)
             left.fill_between(p.triangles, p.low, p.high, color=color, alpha=0.12)
             right.plot(p.triangles, p.ssim_gap, marker=marker, color=color, ms=4)
     left.axhline(1.0, color="#555", lw=0.8)
     right.axhline(0.0, color="#555", lw=0.8)
-    left.set(xscale="log", xlabel="triangles", ylabel="cost ratio (fragment / vertex)",
-             title="What per-fragment costs over per-vertex")
-    right.set(xscale="log", xlabel="triangles", ylabel="highlight SSIM: fragment minus vertex",
+    left.set(xlabel="triangles", ylabel="cost ratio (fragment / vertex)", title="What per-fragment costs over per-vertex")
+    right.set(xlabel="triangles", ylabel="highlight SSIM: fragment minus vertex",
               title="What per-fragment gains in the highlights")
-    for ax in (left, right):
+    for ax, column, absent in ((left, "cost_ratio", "no level had both modes timed"),
+                               (right, "ssim_gap", "no level had both modes measured")):
         ax.grid(True, alpha=0.3)
+        if drawn[column]:
+            ax.set_xscale("log")
+        else:  # a log axis of no point is matplotlib's error: the panel says why it is empty
+            ax.text(0.5, 0.5, absent, transform=ax.transAxes, ha="center", va="center", color="#555")
     _legend(right, items, samplings, modes=False)
     return _png(fig)
 

@@ -479,4 +479,6 @@ def test_the_quick_run_draws_the_same_examples_everywhere():
 
     from tests import quick
     assert settings().derandomize is (not quick.FULL)
-    assert (settings().database is None) is (not quick.FULL)
+    # The quick run carries nothing from one run to the next. (The full run's database is Hypothesis's default: a
+    # folder here, none where Hypothesis sees a CI environment, whose own profile sets database=None.)
+    assert settings().database is None or quick.FULL

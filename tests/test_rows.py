@@ -168,3 +168,20 @@ def test_a_stored_file_of_each_version_is_read_reported_and_gated(tmp_path, vers
     assert main(["report", str(folder)]) == 0 and (folder / "report.html").stat().st_size > 0
     assert main(["baseline", "--from", str(folder), "--out", str(tmp_path / "b.json")]) == 0
     assert main(["gate", "--baseline", str(tmp_path / "b.json"), "--current", str(folder)]) == 0
+
+
+def test_the_suite_plots_of_a_model_with_no_timed_pair_draw_what_was_measured(tmp_path):
+    """A suite's slice may time no pair of modes (the timing its answer asks; the rest placed by a probe frame): no
+    level has a cost ratio. The trade plot drew a log axis of no point, matplotlib's ValueError, and the suite lost
+    its report (CI, issue 27); now that panel says why it is empty and the accuracy panel is drawn."""
+    from reports import suite
+    folder = _run(tmp_path / "suite" / "m", 5)
+    doc = json.loads((folder / "results.json").read_text())
+    placed = {"cost_ratio": None, "cost_ratio_ci_low": None, "cost_ratio_ci_high": None, "ratios": [],
+              "calibration_ratios": [], "rounds": 0, "frames": 1, "timing_stop": "placed", "samples_ms": [2.0]}
+    doc["rows"] = [{**r, **placed} for r in doc["rows"]]
+    (folder / "results.json").write_text(json.dumps(doc))
+    items = suite.entries(tmp_path / "suite", {"models": [{"folders": [{"folder": "m"}]}]})
+    assert suite._pairs(items[0]).cost_ratio.isna().all()
+    for png in (suite.trade_plot(items), suite.frame_time_plot(items)):
+        assert png is not None and png.startswith(b"\x89PNG")

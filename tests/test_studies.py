@@ -196,3 +196,16 @@ def test_busy_work_does_not_replace_a_failed_job_and_stop_raises_it():
     work.futures[1].set_result(({}, {"metrics": 1.0, "pictures": 0.0}))
     thread.join(5)
     assert isinstance(out.get("error"), RuntimeError) and "helper process ended" in str(out["error"])
+
+
+def test_the_first_draw_study_times_each_mode_of_each_view_and_says_which_draw_is_a_mesh_s_first():
+    # On the real renderer, a tiny model: one row per (sampling, level, view, mode) in the order drawn; every
+    # time positive; the first view's draws flagged first, and the table's two summary lines present.
+    from bench.studies import _first_draw_text, first_draw_study
+    found = first_draw_study("builtin:sphere:8", levels=(1.0,), samplings=("1",), views=(0, 1), frames=2,
+                             size=(64, 36))
+    assert [(c["view"], c["mode"], c["first"]) for c in found["cases"]] == \
+        [(0, "vertex", True), (0, "fragment", True), (1, "vertex", False), (1, "fragment", False)]
+    assert all(c["draw_ms"] > 0 and c["after_ms"] > 0 for c in found["cases"])
+    table = _first_draw_text(found)
+    assert "a mesh's first draw in a mode: draw/after" in table and "a later view's draw: draw/after" in table

@@ -54,7 +54,6 @@ def test_the_answer_depends_on_each_chains_cheapest_level_that_reaches_a_target_
 
 
 def test_a_chain_whose_cost_does_not_grow_with_the_level_is_timed_whole():
-    broken = [(lod, f, tri, ssim, 50.0 if lod == "x4" else ms) for lod, f, tri, ssim, ms in VERTEX]  # x4 < original? no
     broken = [(lod, f, tri, ssim, {"25%": 4.0, "original": 10.0, "x4": 5.0}.get(lod, ms))
               for lod, f, tri, ssim, ms in VERTEX]  # x4's probe half the coarser original's
     found = depends_on(results({("vertex", "1"): broken, ("fragment", "1"): FRAGMENT}))
@@ -71,6 +70,20 @@ def test_a_configuration_that_could_tie_with_a_pick_is_timed():
     found = depends_on(results({("vertex", "1"): VERTEX, ("fragment", "1"): close}))
     assert any("could tie" in why for why in found.reasons(("fragment", "original", "1", 64, 64))) or \
         ("fragment", "original", "1", 64, 64) in found.timed
+
+
+def test_a_candidate_far_slower_by_its_probe_is_placed_not_timed():
+    # Target 0.93: per-fragment reaches it at 25% (probe 6 ms), per-vertex first at x4 (40 ms, 6.7x: at least
+    # FAR_MARGIN, 3x): placed. The seed question's match (per-vertex x16, 0.97 against per-fragment original's
+    # 0.96) is timed whatever its probe: its cost is the question.
+    from reports.dependence import FAR_MARGIN
+    vertex = [(lod, f, tri, {"x4": 0.94}.get(lod, ssim), ms) for lod, f, tri, ssim, ms in VERTEX]
+    found = depends_on(results({("vertex", "1"): vertex, ("fragment", "1"): FRAGMENT}, targets=(0.93,)))
+    timed = {(m, lod) for m, lod, *_ in found.timed}
+    assert 40.0 / 6.0 >= FAR_MARGIN and ("vertex", "x4") not in timed
+    assert timed == {("fragment", "25%"), ("fragment", "original"), ("vertex", "x16")}
+    assert found.reasons(("vertex", "x16", "1", 64, 64)) == ["the seed question: the cheapest per-vertex level "
+                                                             "that matches it"]
 
 
 def _timed_and_placed(seed=3):
@@ -101,6 +114,72 @@ def test_a_placed_configuration_gets_no_racing_rounds_and_is_slower_by_the_level
     assert t.reached and all(c.lod == "x4" for c in t.by_level_rule) and len(t.by_level_rule) == 2
     assert all(v.lod != "x4" for v in t.comparisons)  # no claim decided on a probe
     assert "were placed, not timed: slower by the level rule" in t.sentence
+
+
+def test_a_placed_configuration_far_above_the_pick_is_slower_by_its_probe_frames_and_nothing_is_decided_on_it():
+    # Per-vertex with 4x MSAA at x4 reaches 0.9 (no timed level of its chain does: the level rule cannot say
+    # it), placed by a 1000 ms probe, 100x the pick's 10 ms: slower by its probe frames (PROBE_SLOWER, 2x), in
+    # slower_by_probe and as the other mode's cheapest only where no timed one of that mode reaches it.
+    machine, spec, doc = _timed_and_placed()
+    doc["rows"] += [{**r, "model": "fake", "width": 64, "height": 64}
+                    for r in placed_rows("x4", 4.0, 40000, "vertex", 0.97, 1000.0, sampling="msaa4")]
+    t = analysis.answer(typed(doc)).sizes[0].targets[0]
+    assert t.reached and t.status != "by probe frames, not decided"
+    assert all(v.sampling != "msaa4" for v in t.comparisons)
+    (far,) = t.slower_by_probe
+    assert (far.mode, far.lod, far.sampling, far.decision) == ("vertex", "x4", "msaa4", "not timed")
+    assert far.ratio == pytest.approx(1000.0 / t.configuration.frame_ms) and far.ratio > 50
+    assert "slower by their probe frames, at least 2x the pick's frame time" in t.sentence
+    assert t.other_mode.decision != "not timed"  # per-vertex at the original is timed and reaches it
+    # One that is not far (its probe 1.5x the pick's) leaves the claim open: said by probe frames, not decided.
+    doc["rows"] += [{**r, "model": "fake", "width": 64, "height": 64}
+                    for r in placed_rows("x4", 4.0, 40000, "fragment", 0.97, 1.5 * t.configuration.frame_ms,
+                                         sampling="msaa4")]
+    t = analysis.answer(typed(doc)).sizes[0].targets[0]
+    assert t.status == "by probe frames, not decided" and not t.comparisons
+
+
+def test_the_other_modes_cheapest_may_be_one_slower_by_its_probe_frames():
+    # Per-vertex at the original made short of 0.9: the only per-vertex configuration that reaches it is the
+    # placed x4 (40 ms, 4x the pick's 10 ms), the other mode's cheapest, said slower by its probe frames.
+    _, _, doc = _timed_and_placed()
+    for r in doc["rows"]:
+        if r["lod"] == "original" and r["mode"] == "vertex":
+            r["ssim_highlight_ref"] = 0.85
+    t = analysis.answer(typed(doc)).sizes[0].targets[0]
+    o = t.other_mode
+    assert (o.mode, o.lod, o.decision) == ("vertex", "x4", "not timed") and o.ratio > 2
+    assert "the cheapest per-vertex is level x4 with 1 sample a pixel, about 40 ms a frame by probe frames" in \
+        t.sentence and t.sentence.endswith("slower by probe frames (placed, not timed).")
+
+
+def test_the_other_modes_cheapest_is_the_cheapest_of_timed_and_far_placed_alike():
+    # Per-vertex at the original timed at 100 ms (10x the 25% per-fragment pick's 10 ms; per-fragment there 40 ms)
+    # and a placed per-vertex
+    # with 4x MSAA at x4 by a 30 ms probe (3x: far, PROBE_SLOWER 2x): the other mode's cheapest is the placed one,
+    # said by its probe frames; the sentence lists the far ones by name and ratio.
+    machine = fake.Machine(3)
+    spec = fake.levels(0.0)
+    spec["original"][2].update(vertex=(100.0, 0.96), fragment=(40.0, 0.962))
+    doc = fake.first_pass(machine, spec)
+    doc["rows"] += [{**r, "model": "fake", "width": 64, "height": 64}
+                    for r in placed_rows("x4", 4.0, 40000, "vertex", 0.97, 30.0, sampling="msaa4")]
+    t = analysis.answer(typed(doc)).sizes[0].targets[0]
+    assert (t.configuration.mode, t.configuration.lod, t.configuration.placed) == ("fragment", "25%", False)
+    o = t.other_mode
+    assert (o.mode, o.lod, o.sampling, o.decision, o.config.placed) == ("vertex", "x4", "msaa4", "not timed", True)
+    assert o.ratio == pytest.approx(30.0 / t.configuration.frame_ms)
+    assert any(v.mode == "vertex" and v.lod == "original" and v.ratio > 5 for v in t.comparisons)
+    assert f"(per-vertex at level x4 with 4x MSAA: {o.ratio:.2g}x)" in t.sentence, t.sentence
+
+
+def test_a_placed_configurations_frame_time_is_said_by_its_probe_frames_not_as_an_interval():
+    (v,) = [r for r in analysis.configurations(results({("vertex", "1"): VERTEX[:1]})) if r.mode == "vertex"]
+    picked = analysis._picked(v)
+    assert picked.placed and picked.ms == "about 2 ms by probe frames"
+    assert analysis.Picked.read(picked.as_json()) == picked and picked.as_json()["placed"] is True
+    timed = analysis.Picked.read({**picked.as_json(), "placed": False})
+    assert timed.ms.startswith("2.00 ms [") and "placed" not in timed.as_json()
 
 
 def test_a_region_whose_cheapest_is_placed_is_said_by_probe_frames_not_decided():
@@ -148,6 +227,14 @@ def test_placed_decoys_leave_the_false_decision_rate_of_a_tie_unchanged():
     assert wrong <= 5, f"{wrong} of 100 seeds crowned a winner where the true gap is 0"
 
 
+def test_a_placed_rows_probe_frames_are_not_counted_as_timed_seconds():
+    # The race's budget and the log's "first pass (N s)" count timed frames only: a placed row's samples_ms are
+    # its probe frames (accuracy pass), 2 x 10 ms here, and a run of placed rows only has timed nothing.
+    placed = results({("vertex", "1"): VERTEX}).rows
+    assert sum(sum(r.timing.samples_ms) for r in placed) == pytest.approx(sum(2 * ms for *_, ms in VERTEX) * 3)
+    assert racing.timed_seconds(placed) == 0.0
+
+
 def test_probe_frames_are_the_warm_frame_alone_for_a_long_frame_and_more_for_a_short_one():
     from bench.sweep.cases import PROBE_ALONE, probe
 
@@ -168,3 +255,16 @@ def test_probe_frames_are_the_warm_frame_alone_for_a_long_frame_and_more_for_a_s
     assert len(frames) == 3 and spent == pytest.approx(0.04)
     assert len(probe(fast.frame, fast, more=False)[0]) == 1
     assert np.all(np.isfinite(frames))
+
+
+def test_a_crossover_whose_bracket_ends_are_made_two_ways_says_so():
+    # The ladder's methods (results.json `ladder`): a searched level decimated from the next power against the
+    # grid's subdivided power of 4, or the original mesh, are two recipes; two searched levels are one.
+    from reports.analysis import _recipes
+    methods = {"x4": "midpoint", "x4.36": "midpoint x16, then decimated to x4.36", "original": "original",
+               "x8": "midpoint x16, then decimated to x8", "40%": "meshoptimizer"}
+    assert _recipes("x4", "x4.36", methods) == ("x4.36 is midpoint x16, then decimated to x4.36, and x4 is "
+                                                "midpoint subdivision")
+    assert _recipes("40%", "original", methods) == \
+        "original is the original mesh, and 40% is decimated by meshoptimizer"
+    assert _recipes("x4.36", "x8", methods) is None and _recipes("x4", "unknown", methods) is None

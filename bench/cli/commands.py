@@ -172,17 +172,21 @@ def _what_to_time_arguments(p) -> None:
                         "as the seed question's crossover always is")
 
 
+RUN_DESCRIPTION = ("The main job, accuracy first: draw both shading modes on every LOD level, sampling, view and "
+                   "size, compare every picture with a 4x4-supersampled per-fragment reference of the finest level "
+                   "and split each error by cause (shading, geometry, sampling); search the seed question's "
+                   "crossover between the grid's levels; then time interleaved, in rounds, the configurations the "
+                   "answer depends on (the others are placed by probe frames; --time-all times all), race what is "
+                   "still open, and write DIR/results.json, results.csv, answer.json, renders/, report.html and "
+                   "summary.md. Results are saved as each case finishes.")
+
+
 def register_run(sub) -> None:
     from meshes.lod import DECIMATORS, DEFAULT_METHOD
     from reports.analysis import TARGETS
     from shading.sampling import DEFAULT_SAMPLINGS
     p = sub.add_parser("run", help="sweep LOD levels x samplings x modes x views x sizes; write results, the "
-                                   "answer and the report",
-                       description="The main job: time both shading modes interleaved on every LOD level, sampling, "
-                                   "view and size, compare every picture with a 4x4-supersampled per-fragment "
-                                   "reference of the finest level, split each error by cause (shading, geometry, "
-                                   "sampling), and write DIR/results.json, results.csv, answer.json, renders/, "
-                                   "report.html and summary.md. Results are saved as each case finishes.")
+                                   "answer and the report", description=RUN_DESCRIPTION)
     p.add_argument("--model", type=model_source, default=None, help="model source (default builtin:car)")
     p.add_argument("--scene", type=absolute, help="scene TOML file (default: built-in scene)")
     _framing_argument(p)
@@ -316,7 +320,8 @@ def register_gate(sub) -> None:
                                    "wholly beyond the tolerance. Prints the table and writes DIR/gate.md and "
                                    "DIR/gate.json. Exit 0: nothing regressed; 1: something did; 2: bad input or a "
                                    "baseline of another renderer or scene.")
-    p.add_argument("--baseline", type=absolute, required=True, metavar="FILE", help="baseline file, e.g. bench/baselines/NAME.json")
+    p.add_argument("--baseline", type=absolute, required=True, metavar="FILE",
+                   help="baseline file, e.g. bench/baselines/NAME.json")
     p.add_argument("--current", type=absolute, required=True, metavar="DIR", help="results folder of the run to gate")
     tolerance_arguments(p)
     p.add_argument("--html", action="store_true",
@@ -328,7 +333,8 @@ def register_gate(sub) -> None:
                        description="Keep what the gate needs of a finished run (the cases, accuracy metrics, "
                                    "per-round timing ratios, renderer string and scene) in one JSON file, to "
                                    "commit under bench/baselines/.")
-    p.add_argument("--from", dest="source", type=absolute, required=True, metavar="DIR", help="results folder of a finished run")
+    p.add_argument("--from", dest="source", type=absolute, required=True, metavar="DIR",
+                   help="results folder of a finished run")
     p.add_argument("--out", type=output_file("--out"), required=True, metavar="FILE",
                    help="baseline file to write, e.g. bench/baselines/NAME.json")
     p.set_defaults(outputs=lambda a: [a.out], inputs=lambda a: [a.source])

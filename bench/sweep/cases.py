@@ -11,7 +11,7 @@ from reports.schema import render_name
 from shading import MODES, Renderer
 from shading import calibration as calibration_draw
 from ..timing import TimingPlan, rounds
-from reports.dependence import PROBE_FRAMES
+from reports.dependence import PROBE_ALONE, PROBE_FRAMES
 
 from .config import SOFTWARE_RENDERERS
 
@@ -24,7 +24,6 @@ class SizeContext:
     size: tuple[int, int]
     references: dict
     finest: dict = field(default_factory=dict)
-    probe: bool = True      # probe each frame after its warm draw (False: the warm draw is the probe)
 
 
 @dataclass
@@ -120,18 +119,20 @@ def open_case(spec: CaseSpec, gl=None):
         yield OpenCase(renderer, mesh, case_frames(renderer, mesh, spec.view, calibration), info)
 
 
-#: A warm frame at least this long is its own probe (one untimed frame places it well enough: its first draw's
-#: shader compile and buffer uploads, 0.1-0.3 s on llvmpipe, are a few percent of it); a shorter one is probed by
-#: one more frame, or up to PROBE_FRAMES where they fit in PROBE_SECONDS.
-PROBE_ALONE = 1.0
+#: A mesh's first draw in a mode costs more than its later frames (buffers bound, the shader's first run): on
+#: nissan-gtr at 640x360, llvmpipe, quiet, two runs of `python -m bench.studies first-draw` (levels 40%, original
+#: and x4, 1 sample and 4x MSAA, views 0 and 1): the first draw of a mode after the upload was up to 61 ms over
+#: the median of the next five (x1.00 to x1.59; x1.05 at most at x4), while the first draw of a later view was
+#: within 4% of its median (x0.97 to x1.04). So a mesh's first draw in a mode is probed by up to PROBE_FRAMES more
+#: frames in PROBE_SECONDS, unless it takes PROBE_ALONE or more (its overhead then about 10% at most); a later
+#: view's picture draw is its own probe.
 PROBE_SECONDS = 0.3
 
 
 def probe(frame, clock, more: bool = True) -> tuple[list[float], float]:
-    """Draw a prepared frame warm (its first draw after the program, target or buffers changed), then a few more
-    times, each timed: the probe of its frame time (seconds) and the seconds all of them took. A frame of
-    PROBE_ALONE or more, or any frame without `more` (a level the crossover search tries), is probed by its warm
-    draw alone."""
+    """Draw a prepared frame (its picture), timed: with `more` (a mesh's first draw in this mode) and under
+    PROBE_ALONE, then up to PROBE_FRAMES more frames, each timed. Returns the probe of its frame time (seconds:
+    the picture's draw alone, or the frames after it) and the seconds all of them took."""
     start = clock()
     frame()
     warm = clock() - start
@@ -145,15 +146,17 @@ def probe(frame, clock, more: bool = True) -> tuple[list[float], float]:
     return out, warm + sum(out)
 
 
-def _accuracy_case(run, context: SizeContext, renderer, mesh, level, view: int) -> PendingCase:
-    """One case's pictures (each mode drawn warm, then probed: `probe`), submitted to the case work for its
-    metrics and PNGs; its rows, until the first pass times it, are placed: their frame time the probe."""
+def _accuracy_case(run, context: SizeContext, renderer, uploaded: tuple, view: int, first: bool = True) -> PendingCase:
+    """One case's pictures of `uploaded` (the level, and its mesh as the renderer holds it), each mode's draw its
+    probe, probed further where it is the mesh's `first` draw in that mode (`probe`), submitted to the case work
+    for its metrics and PNGs; its rows, until the first pass times it, are placed: their frame time the probe."""
     config, store, sampling = run.config, run.store, renderer.sampling
+    level, mesh = uploaded
     gpu_note = _gpu_note(renderer.gl.renderer)
     images, probes = {}, {}
     for mode in MODES:  # each mode drawn warm, probed, read back
         probes[mode], seconds = probe(timed_frame(renderer, renderer.prepare(mesh, mode, view)), config.clock,
-                                      context.probe)
+                                      first)
         store.spend("accuracy_frames", seconds)
         images[mode] = renderer.read_u8(mode).copy()
     if level is run.sweep.finest:

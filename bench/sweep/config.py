@@ -122,6 +122,10 @@ class RunConfig:
             _refuse("model", self.model, "give a model source (--model builtin:car)")
         if self.method not in DECIMATORS:
             _refuse("method", self.method, f"choose one of {', '.join(DECIMATORS)} (--method)")
+        self._check_plan_and_flags()
+
+    def _check_plan_and_flags(self) -> None:
+        """The timing plan, the budgets, the factors, the flags and the clock: each refused with its fix."""
         if not isinstance(self.plan, TimingPlan):
             _refuse("plan", self.plan, "give a bench.timing.TimingPlan")
         if self.plan.min_rounds < MIN_ROUNDS:
@@ -140,7 +144,8 @@ class RunConfig:
         if self.phase not in PHASES:
             _refuse("phase", self.phase, f"choose {' or '.join(PHASES)}")
         if self.timed is not None:
-            keep("timed", tuple(tuple(k) for k in _sequence("timed", self.timed, "((mode, lod, sampling, w, h), ...)")))
+            keys = _sequence("timed", self.timed, "((mode, lod, sampling, w, h), ...)")
+            object.__setattr__(self, "timed", tuple(tuple(k) for k in keys))
             if not all(len(k) == 5 for k in self.timed):
                 _refuse("timed", self.timed, "give (mode, lod, sampling, width, height) keys")
         if self.framing not in FRAMINGS:

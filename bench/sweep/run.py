@@ -116,8 +116,8 @@ def _run_sampling(run: Run, context: SizeContext, sampling, todo: list[Planned])
                         for v in (v for v in sweep.views if v not in pending):
                             renderer.draw(mesh, "fragment", v)
                             context.finest[v] = renderer.read_u8("fragment").copy()
-                    for v in pending:
-                        queue.append(_accuracy_case(run, context, renderer, mesh, level, v))
+                    for v in pending:  # the mesh's first case probes its first draws further (cases.probe)
+                        queue.append(_accuracy_case(run, context, renderer, (level, mesh), v, first=v == pending[0]))
                         save_done(run, queue, block=False)
             save_done(run, queue, block=True)
             run.finest[(context.size, sampling.name)] = dict(context.finest)

@@ -179,7 +179,7 @@ def _draw_level(run: Run, search: Search, level) -> float:
     case's rows) and saved; the search's mode's mean highlight SSIM over the views."""
     size = (search.width, search.height)
     sampling = next(s for s in run.sweep.samplings if s.name == search.sampling)
-    context = SizeContext(size, run.references[size], dict(run.finest[(size, sampling.name)]), probe=False)
+    context = SizeContext(size, run.references[size], dict(run.finest[(size, sampling.name)]))
     done = run.store.done
     queue = []
     with Renderer(run.gl, run.sweep.scene.with_resolution(*size), size, sampling) as renderer, \
@@ -187,8 +187,8 @@ def _draw_level(run: Run, search: Search, level) -> float:
         for view in run.sweep.views:
             key = dict(zip(KEY, (run.store.results.model, level.label, "vertex", sampling.name, sampling.samples,
                                  view, *size)))
-            if tuple(key.values()) not in done:
-                queue.append(_accuracy_case(run, context, renderer, mesh, level, view))
+            if tuple(key.values()) not in done:  # the mesh's first case probes its first draws (cases.probe)
+                queue.append(_accuracy_case(run, context, renderer, (level, mesh), view, first=not queue))
         save_done(run, queue, block=True, progress=Progress(len(queue), f"search {level.label}"))
     values = [r.accuracy.ssim_highlight_ref for r in run.store.rows if r.lod == level.label and
               r.mode == search.mode and r.sampling == search.sampling and r.size == size]

@@ -38,9 +38,12 @@ class Race:
 
 
 def timed_seconds(rows: list[CaseRow]) -> float:
-    """Seconds of timed frames the rows hold: every mode's frames and each case's calibration frames once."""
+    """Seconds of timed frames the rows hold: every mode's frames and each case's calibration frames once; a
+    placed row's probe frames are the accuracy pass's, not timed ones."""
     seen, total = set(), 0.0
     for r in rows:
+        if r.timing.placed:
+            continue
         total += sum(r.timing.samples_ms)
         if r.case not in seen:
             seen.add(r.case)
