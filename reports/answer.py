@@ -541,7 +541,7 @@ def target_sentence(t: TargetAnswer) -> str:
             "coarser level of their mode and sampling reaches it)") if t.by_level_rule else ""
     if t.slower_by_probe:
         far = sorted(t.slower_by_probe, key=lambda v: v.ratio)
-        named = "; ".join(f"{v.name}: {v.ratio:.2g}x" for v in far[:3]) + (f"; and {len(far) - 3} more"
+        named = "; ".join(f"{v.name}: {v.ratio:.3g}x" for v in far[:3]) + (f"; and {len(far) - 3} more"
                                                                              if len(far) > 3 else "")
         rule += (f"; {len(far)} more that reach it were placed, not timed: slower by their probe frames, at least "
                  f"{PROBE_SLOWER:g}x the pick's frame time ({named})")

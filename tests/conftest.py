@@ -72,3 +72,11 @@ def save_png(path, image):
     import numpy as np
     from PIL import Image
     Image.fromarray((np.clip(image, 0, 1) * 255).round().astype("uint8")).save(path)
+
+
+@pytest.fixture(scope="session")
+def real_runs(tmp_path_factory):
+    """Six real quick sweeps of builtin:car, the third and fourth with a slower fragment shader (tests/real_runs.py),
+    shared by compare's and history's slow tests."""
+    from tests.real_runs import six_runs
+    return six_runs(tmp_path_factory.mktemp("real-runs"))

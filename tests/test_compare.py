@@ -10,7 +10,8 @@ import pytest
 
 from bench.cli import main
 from bench.gate import make_baseline
-from tests import browser, hooks
+from tests import browser
+from tests.real_runs import LEVELS, SLOW
 from tests.test_bench_gate import pair, results, row
 
 
@@ -90,39 +91,15 @@ def test_gate_html_writes_the_page_beside_gate_json(tmp_path):
     assert set(case for case, _ in _verdicts(current / "compare.html")) == labels  # one name for a case
 
 
-# Real sweeps ------------------------------------------------------------------------------------------------
-#: More lighting evaluations a fragment (tests/hooks.py): the test-only slowdown of about 20%. At the original
-#: level of builtin:car (640x360, one sample, one llvmpipe thread) the fragment frame over the calibration draw
-#: was, per view, 1.13-1.20x with 5 more, 1.17-1.25x with 6 and 1.23-1.46x with 8 (four runs of 8; measured
-#: 2026-12-15).
-SLOW = 8
-LEVELS = (0.25, 1.0)
-#: Seconds of timed frames a case, as .ci/run's gate sweeps time them (README "Regression gates"). At the quick
-#: run's 0.7 s a 20% slower view was once "same within noise": its interval reached below the 10% tolerance.
-BUDGET = 3.5
+# Real sweeps (tests/real_runs.py): runs 1 and 2 of the same code, run 3 with a slower fragment shader -------------
+#: The slowdown is about 20% (1.13x at least, on CI's slower machine): a tolerance of 5% leaves room for its
+#: interval, as README "Regression gates" measured (with 0.05 the gate found +9% with no false alarm).
+TOLERANCE = ("--time-tolerance", "0.05")
 
 
-def sweep(out):
-    import os
-    from dataclasses import replace
-
-    from bench.sweep import QUICK, RunConfig, run_sweep
-    from reports.html import build_report
-    os.environ.setdefault("LP_NUM_THREADS", "1")  # as the CLI times (bench.environment.steady_software_rasterizer)
-    config = RunConfig.quick(model="builtin:car", levels=LEVELS, sizes=[QUICK.size], out=out, samplings=("1",),
-                             check_factor=0, plan=replace(QUICK.plan, budget=BUDGET))
-    folder = run_sweep(config, log=lambda *a: None)
-    build_report(folder)
-    return folder
-
-
-@pytest.fixture(scope="module")
-def three_runs(tmp_path_factory):
-    root = tmp_path_factory.mktemp("compare")
-    first, second = sweep(root / "first"), sweep(root / "second")
-    with hooks.slow_fragment(SLOW):
-        slow = sweep(root / "slow")
-    return first, second, slow
+@pytest.fixture
+def three_runs(real_runs):
+    return real_runs[0], real_runs[1], real_runs[2]
 
 
 @pytest.mark.slow
@@ -137,10 +114,16 @@ def test_two_runs_of_the_same_code_are_the_same_within_noise(three_runs, tmp_pat
 
 
 @pytest.mark.slow
-def test_a_slowed_fragment_shader_is_slower_at_the_original_level(three_runs, tmp_path):
+def test_a_slowed_fragment_shader_is_slower_at_the_original_level(three_runs, tmp_path, capsys):
+    from reports.results import read_results
     first, _, slow = three_runs
     out = tmp_path / "slow.html"
-    assert main(["compare", str(first), str(slow), "--out", str(out)]) == 1  # slower: the gate's fail
+    assert main(["compare", str(first), str(slow), "--out", str(out), *TOLERANCE]) == 1  # slower: the gate's fail
+    per = [{r.view_name: r.timing.frame_per_calibration for r in read_results(run).rows
+            if r.lod == "original" and r.mode == "fragment"} for run in (first, slow)]
+    with capsys.disabled():  # the slowdown as measured here (tests/real_runs.SLOW)
+        print(f"\nslow_fragment({SLOW}), the original's fragment frame over the calibration draw, slow / first: "
+              + ", ".join(f"{view} {per[1][view] / per[0][view]:.2f}x" for view in per[0]))
     verdicts = _verdicts(out)
     original = {case: v for (case, mode), v in verdicts.items() if case.startswith("original ") and mode == "fragment"}
     assert len(original) == 3 and set(original.values()) == {"slower"}, verdicts
@@ -152,7 +135,7 @@ def test_a_slowed_fragment_shader_is_slower_at_the_original_level(three_runs, tm
 def test_the_compare_page_in_chromium_shows_the_slower_verdict(three_runs, tmp_path):
     first, _, slow = three_runs
     out = tmp_path / "slow.html"
-    assert main(["compare", str(first), str(slow), "--out", str(out)]) == 1
+    assert main(["compare", str(first), str(slow), "--out", str(out), *TOLERANCE]) == 1
     found = browser.probe(out, """
       result = layout();
       result.slower = Array.prototype.filter.call(document.querySelectorAll('#cases tbody tr'), function (tr) {

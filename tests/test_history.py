@@ -13,7 +13,7 @@ from bench.cli import main
 from bench.gate import make_baseline
 from reports import history
 from reports.results import read_baseline
-from tests import browser, hooks
+from tests import browser
 from tests.test_bench_gate import RENDERER, results, row
 
 # Made-up histories at the quick plan's noise -------------------------------------------------------------------
@@ -285,51 +285,17 @@ def test_commit_times_order_runs_and_fall_back_to_start_times():
     assert [r.ordered_by for r in ordered(runs)] == ["commit time", "start time", "commit time", "unknown"]
 
 
-# Real quick runs ---------------------------------------------------------------------------------------------
-#: Seconds of timed frames a case: twice the gate sweeps' 3.5 s (tests/test_compare.BUDGET). A step between two
-#: segments of two runs each needs each run's median to +-3% or so; at 3.5 s a case on this shared machine one view
-#: of the original level (the front, slowed least: +13-22%) was once left undecided.
-HISTORY_BUDGET = 7.0
-
-
-def sweep(out):
-    import os
-    from dataclasses import replace
-
-    from bench.sweep import QUICK, RunConfig, run_sweep
-    from tests.test_compare import LEVELS
-    os.environ.setdefault("LP_NUM_THREADS", "1")  # as the CLI times (bench.environment.steady_software_rasterizer)
-    config = RunConfig.quick(model="builtin:car", levels=LEVELS, sizes=[QUICK.size], out=out, samplings=("1",),
-                             check_factor=0, plan=replace(QUICK.plan, budget=HISTORY_BUDGET))
-    return run_sweep(config, log=lambda *a: None)
-
-
-@pytest.fixture(scope="module")
-def six_real_runs(tmp_path_factory):
-    """Six quick sweeps (builtin:car, 25% and original, one sampling, 640x360), the third and fourth with the
-    test-only fragment slowdown (hooks.slow_fragment, as tests/test_compare slows it)."""
-    from tests.test_compare import SLOW
-    root = tmp_path_factory.mktemp("history")
-    runs = []
-    for i in range(1, 7):
-        if i in (3, 4):
-            with hooks.slow_fragment(SLOW):
-                runs.append(sweep(root / f"run{i}"))
-        else:
-            runs.append(sweep(root / f"run{i}"))
-    return runs
-
-
+# Real quick runs (the fixture real_runs, tests/real_runs.py: six, shared with compare's tests, 3 and 4 slowed) --
 @pytest.mark.slow
-def test_six_real_runs_step_up_at_the_third_and_down_at_the_fifth(six_real_runs, tmp_path, capsys):
+def test_six_real_runs_step_up_at_the_third_and_down_at_the_fifth(real_runs, tmp_path, capsys):
     import os
     import shutil
     out = tmp_path / "history.html"
     keep = os.environ.get("SHADEBENCH_KEEP_HISTORY")  # a folder to keep the six runs in, to look at them again
     if keep:
-        for run in six_real_runs:
+        for run in real_runs:
             shutil.copytree(run, f"{keep}/{run.name}", dirs_exist_ok=True)
-    assert main(["history", *map(str, six_real_runs), "--out", str(out)]) == 0
+    assert main(["history", *map(str, real_runs), "--out", str(out)]) == 0
     data = json.loads(out.with_suffix(".json").read_text())
     steps = [(s["case"], s["quantity"], s["mode"], s["run"], s["direction"], s["words"]) for s in data["steps"]]
     with capsys.disabled():
@@ -352,9 +318,9 @@ def test_six_real_runs_step_up_at_the_third_and_down_at_the_fifth(six_real_runs,
 
 @pytest.mark.slow
 @pytest.mark.skipif(browser.CHROMIUM is None, reason=browser.SKIP_REASON)
-def test_the_history_page_in_chromium_has_the_figure_on_the_first_screen(six_real_runs, tmp_path):
+def test_the_history_page_in_chromium_has_the_figure_on_the_first_screen(real_runs, tmp_path):
     out = tmp_path / "history.html"
-    assert main(["history", *map(str, six_real_runs), "--out", str(out)]) == 0
+    assert main(["history", *map(str, real_runs), "--out", str(out)]) == 0
     found = browser.probe(out, """
       var f = document.querySelector('figure.history svg').getBoundingClientRect();
       var t = document.querySelector('#steps').getBoundingClientRect();

@@ -170,7 +170,7 @@ def test_the_other_modes_cheapest_is_the_cheapest_of_timed_and_far_placed_alike(
     assert (o.mode, o.lod, o.sampling, o.decision, o.config.placed) == ("vertex", "x4", "msaa4", "not timed", True)
     assert o.ratio == pytest.approx(30.0 / t.configuration.frame_ms)
     assert any(v.mode == "vertex" and v.lod == "original" and v.ratio > 5 for v in t.comparisons)
-    assert f"(per-vertex at level x4 with 4x MSAA: {o.ratio:.2g}x)" in t.sentence, t.sentence
+    assert f"(per-vertex at level x4 with 4x MSAA: {o.ratio:.3g}x)" in t.sentence, t.sentence
 
 
 def test_a_placed_configurations_frame_time_is_said_by_its_probe_frames_not_as_an_interval():
