@@ -58,7 +58,15 @@ def claim(folder: Path, index: str, what: str, *, resume: bool = False, force: b
     if resume and force:
         raise BenchError(f"--resume keeps the {what} in --out and --force replaces it: give one of them")
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    existing = next((f for f in (folder, *folder.parents) if f.exists()), None)
+    if existing is not None and not existing.is_dir():
+        raise BenchError(f"--out {folder}: {existing} is a file, not a folder; give a folder for the {what} (made "
+                         "where it is missing)")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise BenchError(f"--out {folder}: the folder cannot be made ({e.strerror or e}); give a folder this "
+                         "process can write in") from None
     held = Claim(folder, index, what, resume=resume, force=force, handle=_lock(folder))
     if held.holds and not (resume or force):
         held.close()
@@ -108,6 +116,10 @@ def check_output(path, inputs=(), *, own: Path | None = None) -> None:
     is the command's `own` (gate writes gate.json into the run it gates). The one check every command that writes
     a file makes before any work (bench.cli applies it)."""
     target = Path(path).expanduser().absolute().resolve()
+    if target.exists() and not target.is_file() and not target.is_dir():
+        # A device, FIFO or socket: the atomic writer would rename a new file over it (/dev/null replaced).
+        raise BenchError(f"{path} is not a regular file (a device, FIFO or socket): writing would replace it; "
+                         "give the path of a file")
     for given in inputs:
         if given is None or str(given).startswith("builtin:"):
             continue

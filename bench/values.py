@@ -11,6 +11,9 @@ from meshes import limits
 #: The largest LOD level a parser takes: x4096, six subdivision steps (each makes 4 triangles of one); whether
 #: a level fits is meshes.limits' to say (MAX_TRIANGLES, the free memory).
 MAX_LEVEL = 4096.0
+#: The coarsest level: a millionth of the triangles (a level of 1e-30 passed the parser and was refused only when
+#: its rows were saved, as a damaged results file). Below it no model within the triangle limit keeps 17.
+MIN_LEVEL = 1e-6
 #: The most frames of one mode in a row a round (--batch, --batches), and the most rounds a case must have
 #: (--rounds): past these a case's first pass never ends on any renderer this runs on.
 MAX_BATCH = 1024
@@ -30,17 +33,17 @@ def parse_size(text: str) -> tuple[int, int]:
 
 
 def parse_lod(text: str) -> float:
-    """A level as its label ('2%', 'original', 'x4') or a fraction ('0.02', '1', '4'); finite, > 0 and at most
-    MAX_LEVEL."""
+    """A level as its label ('2%', 'original', 'x4') or a fraction ('0.02', '1', '4'); finite, at least MIN_LEVEL
+    and at most MAX_LEVEL."""
     t = text.strip().lower()
     try:
         value = 1.0 if t == "original" else float(t[:-1]) / 100 if t.endswith("%") else \
             float(t[1:]) if t.startswith("x") else float(t)
     except ValueError:
         value = math.nan
-    if not (math.isfinite(value) and 0 < value <= MAX_LEVEL):
-        raise argparse.ArgumentTypeError(f"--lod takes a level such as 2%, 0.02, original or x4 (> 0, at most "
-                                         f"x{MAX_LEVEL:g}); got {text!r}")
+    if not (math.isfinite(value) and MIN_LEVEL <= value <= MAX_LEVEL):
+        raise argparse.ArgumentTypeError(f"--lod takes a level such as 2%, 0.02, original or x4 (at least "
+                                         f"{MIN_LEVEL:g}, at most x{MAX_LEVEL:g}); got {text!r}")
     return value
 
 

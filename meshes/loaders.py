@@ -458,6 +458,17 @@ def _obj_text(path: Path, data: bytes) -> str:
         return data.decode("latin-1")
 
 
+def _obj_zero_index(path: Path, text: str) -> None:
+    """Refuse an OBJ face that indexes vertex 0: OBJ counts from 1 (negative indices count back from the end), and
+    trimesh read `f 0 1 2` as a triangle of the vertex before the first."""
+    for number, line in enumerate(text.splitlines(), 1):
+        if line.startswith("f ") or line.startswith("f\t"):
+            for corner in line[1:].split("#", 1)[0].split():
+                if corner.split("/", 1)[0] in ("0", "+0", "-0"):
+                    raise MeshError(f"{path}: line {number}: face index 0 ({line.strip()[:60]!r}); OBJ indices "
+                                    "start at 1 (or count back from -1): give 1-based indices")
+
+
 def _mtl_names(path: Path, text: str) -> list[str]:
     """The MTL file names an OBJ's mtllib lines give (one name with spaces where that file exists)."""
     names = []
@@ -589,6 +600,8 @@ def _load_trimesh(path: Path, inputs: Inputs) -> Model:
     import trimesh
     data = inputs.files[0][1]
     text = _obj_text(path, data) if path.suffix.lower() in (".obj", ".off") else None
+    if path.suffix.lower() == ".obj":
+        _obj_zero_index(path, text)
     mtl = _obj_materials(path, text, inputs.referenced) if path.suffix.lower() == ".obj" else {}
     scene = _trimesh_scene(path, data if text is None else text.encode("utf-8"), _resolver(path, list(mtl), inputs))
     raws = []

@@ -14,8 +14,9 @@ claim is decided on it.
 
 The regions ask the same questions on their highlights, and are answered from what the whole picture's answer
 timed: a region's comparison with a configuration it alone needs is said by accuracy and probe frames, not
-decided (on nissan-gtr at 640x360 with 1 sample and 4x MSAA, the regions' own claims would time 20
-configurations instead of 6, x16 with 4x MSAA among them: README "Timing").
+decided (on nissan-gtr at 640x360 with 1 sample and 4x MSAA, the regions' own claims would time 19
+configurations instead of 5, their probe frames 9.0 s a round of all of them against 0.9 s, x16 with 4x MSAA
+among them: README "Timing").
 """
 from __future__ import annotations
 

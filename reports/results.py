@@ -699,14 +699,20 @@ def read_document(doc, path, required=schema.REPORT_FIELDS) -> Results:
 
 
 def check_one_run(results: Results) -> None:
-    """Refuse (ResultsError) rows of another model than the header's, or of a size, sampling or level the
-    header's plan does not hold: the rows of two runs pasted into one file would be reported as one."""
+    """Refuse (ResultsError) rows of another model than the header's, of a view its scene does not have, or of a
+    size, sampling or level the header's plan does not hold: the rows of two runs pasted into one file would be
+    reported as one."""
     if results.model is not None:
         other = next((i for i, r in enumerate(results.rows) if r.model is not None and r.model != results.model),
                      None)
         if other is not None:
             raise ResultsError(f"{results.name}: rows[{other}] is of model {results.rows[other].model!r}, the "
                                f"document of {results.model!r}; a results file holds one run: {schema.RERUN}")
+    views = len(results.scene.views) if results.scene is not None else 0
+    wrong_view = next((i for i, r in enumerate(results.rows) if views and not 0 <= r.view < views), None)
+    if wrong_view is not None:  # a view the scene does not have would be joined with no picture and no name
+        raise ResultsError(f"{results.name}: rows[{wrong_view}].view is {results.rows[wrong_view].view}, and the "
+                           f"document's scene has views 0 to {views - 1}: {schema.RERUN}")
     if not results.planned:
         return
     sizes = {(k[KEY.index('width')], k[KEY.index('height')]) for k in results.planned}

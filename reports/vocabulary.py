@@ -25,6 +25,8 @@ def sampling_problem(kind: str, samples: int) -> str | None:
         return f"single sampling has 1 sample a pixel, not {samples}"
     if kind == "msaa" and samples < 2:
         return f"MSAA needs 2 or more samples a pixel, got {samples}"
+    if kind == "msaa" and samples & (samples - 1):  # GL drivers take powers of 2 (moderngl: "invalid" else)
+        return f"MSAA takes a power of 2 samples a pixel (2, 4, 8, 16), got {samples}"
     if kind == "ssaa" and (samples < 4 or math.isqrt(samples) ** 2 != samples):
         return f"SSAA takes k*k samples a pixel (4, 9, 16, ...), got {samples}"
     return None

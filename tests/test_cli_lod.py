@@ -72,8 +72,9 @@ def test_bad_part_file_through_the_cli(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_nissan_ladder_from_2_to_400_percent(nissan_zip, capsys):
-    assert main(["lod", "--model", str(nissan_zip), "--method", "pymeshlab",
-                 "--levels", "0.02,0.05,0.15,0.4,1,4"]) == 0
+    # The default method (pymeshlab's ladder of nissan-gtr is the decimation benchmark's, which took 45 s of
+    # CI's full run; this one took 58 s with it).
+    assert main(["lod", "--model", str(nissan_zip), "--levels", "0.02,0.05,0.15,0.4,1,4"]) == 0
     rows = [line.split() for line in capsys.readouterr().out.splitlines()[2:8]]
     assert [r[0] for r in rows] == ["2%", "5%", "15%", "40%", "original", "x4"]
     for r in rows:

@@ -143,7 +143,7 @@ def test_rows_of_two_models_are_refused_wherever_results_are_read(two_runs, argv
 def test_a_row_of_a_size_the_plan_does_not_hold_is_refused(two_runs):
     _, b, base = two_runs
     doc = json.loads((b / "results.json").read_text())
-    doc["rows"].append({**doc["rows"][0], "width": 128, "view": 5})
+    doc["rows"].append({**doc["rows"][0], "width": 128})
     (b / "results.json").write_text(json.dumps(doc))
     code, err = cli(["gate", "--baseline", base, "--current", b])
     assert code == 2 and "which the document's plan does not hold" in one_error_line(err)

@@ -60,7 +60,8 @@ def inside(value, interval):
     return not (np.isfinite(value) and np.isfinite(low) and np.isfinite(high)) or low <= value <= high
 
 
-@settings(max_examples=examples(500), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# 200 examples in CI's full run (500 took 24 s of it), new ones each run; the quick command 20.
+@settings(max_examples=examples(200), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(frame_samples(min_size=2), frame_samples(min_size=2), frame_samples(min_size=2), frame_samples(min_size=2))
 def test_every_estimate_lies_inside_its_interval(a, b, c, d):
     for x in (a, b, c, d):

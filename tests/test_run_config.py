@@ -32,7 +32,7 @@ def test_sequences_are_kept_as_tuples():
     (dict(total_budget=-3.0), r"^RunConfig.total_budget -3.0: give a positive number of seconds \(--total-budget\)$"),
     (dict(total_budget=float("nan")), r"^RunConfig.total_budget nan: "),
     (dict(levels=()), r"^RunConfig.levels is empty: give at least one level"),
-    (dict(levels=(0.5, -1)), r"^RunConfig.levels -1: give levels above 0"),
+    (dict(levels=(0.5, -1)), r"^RunConfig.levels -1: give levels from 1e-06 to 4096"),
     (dict(levels="0.5"), r"^RunConfig.levels '0.5': give a list"),
     (dict(sizes=[]), r"^RunConfig.sizes is empty"),
     (dict(sizes=[(640, 0)]), r"^RunConfig.sizes \(640, 0\): give positive integer \(width, height\) pairs"),

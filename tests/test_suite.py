@@ -82,11 +82,11 @@ BAD = [
     ("[suite]\ntiming = 3" + CAR, "[suite] timing must be a [suite.timing] table"),
     ("[suite.timing]\nbatch = 1.5" + CAR, "[suite] timing.batch must be an integer"),
     ('[suite.timing]\nbudget = "1"' + CAR, "[suite] timing.budget must be a number"),
-    ("[suite.timing]\nbatch = 0" + CAR, "[suite] timing: timing plan needs"),
+    ("[suite.timing]\nbatch = 0" + CAR, "[suite] timing: batch is 0, needs 1 or more"),
     ("[suite.timing]\nbatch = 100000" + CAR, "[suite] timing.batch is 100,000; at most 1,024"),  # MAX_BATCH
     ("[suite.timing]\nmin_rounds = 10001" + CAR, "[suite] timing.min_rounds is 10,001; at most 10,000"),
-    ("[suite]\nlevels = [1048576]" + CAR, "[suite] levels: 1048576 is not a level; give a fraction > 0 such as "
-                                          "0.05, or \"5%\", \"original\", \"x4\" (at most x4096)"),
+    ("[suite]\nlevels = [1048576]" + CAR, "[suite] levels: 1048576 is not a level; give a fraction such as "
+                                          "0.05, or \"5%\", \"original\", \"x4\" (at least 1e-06, at most x4096)"),
     ('[[model]]\nsource = "builtin:boat"', "[[model]] 1 source 'builtin:boat': no such builtin"),
     ('[[model]]\nsource = "missing.zip"', "missing.zip does not exist"),
     ("[[model]]\nsource = 3", "[[model]] 1 source must be a non-empty string"),
@@ -265,34 +265,6 @@ def _rows(out: Path) -> set:
     return keys
 
 
-# Three suite runs (the first in a subprocess, interrupted with SIGINT): the tiny suite cannot be smaller and still
-# be interrupted part way; the embedded suite above stays in the quick run.
-@pytest.mark.slow
-def test_an_interrupted_suite_resumes_running_only_the_missing_cases(embedded, tmp_path):
-    path, reference, _ = embedded
-    out = tmp_path / "out"
-    suite = subprocess.Popen([sys.executable, "-m", "bench.cli", "suite", str(path), "--out", str(out)],
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ.copy())
-    try:
-        _wait(lambda: len(_rows(out)) >= 2, 120, "a first case row")
-        suite.send_signal(signal.SIGINT)  # Ctrl-C: the embedded cluster is closed, its worker with it
-        printed, _ = suite.communicate(timeout=120)
-    finally:
-        if suite.poll() is None:
-            suite.kill()
-    assert suite.returncode == 130 and "--resume runs the rest" in printed, printed
-    kept = _rows(out)
-    assert 0 < len(kept) < 24
-    assert main([str(path), "--out", str(out)]) == 2  # an interrupted suite is refused without --resume
-    assert main([str(path), "--out", str(out), "--resume"]) == 0
-    for model in MODELS:
-        keys = cases(out, model)
-        assert len(keys) == len(set(keys)) and sorted(keys) == sorted(cases(reference, model))
-    runs = json.loads((out / "suite.json").read_text())["runs"]
-    assert len(runs) == 2 and runs[0]["finished"] is None and runs[1]["finished"]  # interrupted, then resumed
-    assert sum(w["cases"] for w in runs[1]["workers"]) == 12 - len(kept) // 2  # only the missing cases ran
-
-
 @EMBEDDED
 def test_slices_of_two_machines_are_never_merged(embedded, tmp_path):
     import shutil
@@ -442,9 +414,11 @@ def _interrupt(path: Path, out: Path, signum: int, *options: str) -> tuple[int, 
 
 
 def _resumed(path: Path, out: Path, *options: str) -> None:
-    """--resume finishes the interrupted suite: every planned case once, the rows kept from before among them."""
+    """--resume finishes the interrupted suite (refused without it): every planned case once, the rows kept from
+    before among them."""
     kept = _rows(out)  # (on an existing cluster the slice timed at the interrupt runs on there)
-    assert kept and main([str(path), "--out", str(out), "--resume", "--quiet", *options]) == 0
+    assert kept and main([str(path), "--out", str(out), "--quiet", *options]) == 2  # interrupted: needs --resume
+    assert main([str(path), "--out", str(out), "--resume", "--quiet", *options]) == 0
     keys = cases(out, "sphere-8")
     assert len(keys) == len(set(keys)) == len(read_raw(out / "sphere-8")["planned"]) == 12 and kept <= set(keys)
     runs = json.loads((out / "suite.json").read_text())["runs"]

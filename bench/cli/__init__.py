@@ -167,15 +167,23 @@ def _run(argv: list[str] | None) -> int:
 def _check_outputs(args) -> None:
     """Before any work: no file the command writes (its `outputs`, a function of its arguments set with its
     parser's defaults) is one of its `inputs` or a file of a run's results (bench.folder.check_output)."""
+    from pathlib import Path
+
+    from ..errors import BenchError
     from ..folder import check_output
     outputs = getattr(args, "outputs", None)
     if outputs is None:
         return
     own = getattr(args, "own", lambda a: None)(args)
     inputs = getattr(args, "inputs", lambda a: ())(args)
+    seen = {}
     for path in outputs(args):
-        if path is not None:
-            check_output(path, inputs, own=own)
+        if path is None:
+            continue
+        check_output(path, inputs, own=own)
+        same = seen.setdefault(Path(path).expanduser().absolute().resolve(), path)
+        if same is not path:  # history --out H --json H: the second would replace the first
+            raise BenchError(f"{path} is given for two of this command's outputs; give each its own file")
 
 
 def _then(args) -> str:

@@ -93,19 +93,21 @@ def cmd_run(args) -> int:
     config = RunConfig.quick(**options) if args.quick else RunConfig(**{k: v for k, v in options.items()
                                                                         if v is not None})
     start = time.perf_counter()
-    folder = run_sweep(config, log=(lambda message: None) if args.quiet else print)
-    if args.batch is not None:
-        _warn_cut_batches(folder, config.plan)
-    print(f"{folder}: results.json, results.csv, regions.csv, answer.json, renders/ in "
-          f"{time.perf_counter() - start:.0f} s")
-    if not args.no_report:
-        from reports.html import build_report
-        try:
-            print(build_report(folder))
-        except BaseException:
-            sys.stderr.write(f"shadebench: the results are saved in {folder}; the report failed, "
-                             f"`shadebench report {folder}` retries it\n")
-            raise
+
+    def then(folder: Path) -> None:  # while the run holds --out's lock
+        if args.batch is not None:
+            _warn_cut_batches(folder, config.plan)
+        print(f"{folder}: results.json, results.csv, regions.csv, answer.json, renders/ in "
+              f"{time.perf_counter() - start:.0f} s")
+        if not args.no_report:
+            from reports.html import build_report
+            try:
+                print(build_report(folder))
+            except BaseException:
+                sys.stderr.write(f"shadebench: the results are saved in {folder}; the report failed, "
+                                 f"`shadebench report {folder}` retries it\n")
+                raise
+    run_sweep(config, log=(lambda message: None) if args.quiet else print, then=then)
     return 0
 
 
@@ -222,7 +224,10 @@ def register_run(sub) -> None:
                    help="replace a run already in --out; its files move to --out/replaced-TIME/")
     p.add_argument("--no-report", action="store_true", help="do not write report.html")
     progress.add_quiet_option(p)
-    p.set_defaults(func=cmd_run)
+    # Its results.json stands for the folder's files: refused inside another run's renders/ or in the model's
+    # own folder (bench.folder.check_output); --out itself is the run's own.
+    p.set_defaults(func=cmd_run, outputs=lambda a: [a.out / "results.json"], inputs=lambda a: [a.model, a.scene],
+                   own=lambda a: a.out)
 
 
 def cmd_report(args) -> int:

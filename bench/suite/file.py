@@ -221,7 +221,7 @@ def _samplings(value, where: str) -> tuple[str, ...]:
 
 
 def _levels(value, where: str) -> tuple[float, ...]:
-    from ..values import MAX_LEVEL, parse_lod
+    from ..values import MAX_LEVEL, MIN_LEVEL, parse_lod
     out = []
     for item in _list(value, f"{where} levels", "fractions or labels such as 0.05, \"5%\", \"x4\""):
         if isinstance(item, bool) or not isinstance(item, (str, int, float)):
@@ -229,8 +229,8 @@ def _levels(value, where: str) -> tuple[float, ...]:
         try:
             level = parse_lod(str(item))
         except argparse.ArgumentTypeError:
-            raise BenchError(f"{where} levels: {item!r} is not a level; give a fraction > 0 such as 0.05, or "
-                             f"\"5%\", \"original\", \"x4\" (at most x{MAX_LEVEL:g})") from None
+            raise BenchError(f"{where} levels: {item!r} is not a level; give a fraction such as 0.05, or "
+                             f"\"5%\", \"original\", \"x4\" (at least {MIN_LEVEL:g}, at most x{MAX_LEVEL:g})") from None
         out.append(level)
     return tuple(sorted(_once(out, f"{where} levels")))
 

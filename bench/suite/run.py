@@ -36,15 +36,15 @@ def _task(suite: Suite, s: Slice, run: str, cache: Path, timed: tuple | None = N
 
 def submit(client, suite: Suite, todo: list[Slice], run: str, cache: Path) -> tuple[dict, dict]:
     """One ladder task per model (any worker), then its slices' accuracy passes (a GPU worker each, after the
-    ladder)."""
+    ladder); in a quick suite, the slices' whole runs."""
     ladders, slices = {}, {}
     for m in dict.fromkeys(s.model for s in todo):
         first = _task(suite, next(s for s in todo if s.model == m), run, cache)
         ladders[m.name] = client.submit(build_ladder, first, key=f"ladder-{m.name}-{run}", pure=False)
-    for s in todo:
-        key = f"accuracy-{s.model.name}-{s.size[0]}x{s.size[1]}-{s.sampling}-{run}"
-        slices[s.name] = client.submit(run_slice, _task(suite, s, run, cache), ladders[s.model.name], key=key,
-                                       resources={"GPU": 1}, pure=False)
+    for s in todo:  # a quick suite times every case: one task a slice does it all, as `run --quick` does
+        key = f"{'slice' if suite.quick else 'accuracy'}-{s.model.name}-{s.size[0]}x{s.size[1]}-{s.sampling}-{run}"
+        slices[s.name] = client.submit(run_slice, _task(suite, s, run, cache, () if suite.quick else None),
+                                       ladders[s.model.name], key=key, resources={"GPU": 1}, pure=False)
     return ladders, slices
 
 
@@ -99,28 +99,40 @@ def execute(connection: Connection, suite: Suite, todo: list[Slice], run: str, l
     raised."""
     client = connection.client
     done = Executed(cluster=connection.described)
-    tracker = Tracker(todo, run)  # before the tasks start: the cases already there are not this run's
-    ladders, accuracy = submit(client, suite, todo, run, connection.cache)
-    follow(client, {**ladders, **accuracy}, tracker, sum(s.cases for s in todo) - tracker.start, "accuracy")
+    # Before the tasks start: the cases already there are not this run's. A quick suite's one task a slice times
+    # every case (the gates compare every case), and its progress is its timed cases.
+    tracker = Tracker(todo, run, timed=suite.quick)
+    if suite.quick:
+        log("timing plan: every configuration (quick: the gates compare every case)")
+    ladders, first = submit(client, suite, todo, run, connection.cache)
+    follow(client, {**ladders, **first}, tracker, sum(s.cases for s in todo) - tracker.start,
+           "suite" if suite.quick else "accuracy")
     done.ladders = _gather({f"ladder of {m}": f for m, f in ladders.items()}, done.failures)
     done.ladders = {name[len("ladder of "):]: result for name, result in done.ladders.items()}
-    drawn = _gather(accuracy, done.failures)  # a slice whose accuracy pass failed is not timed
-    todo = [s for s in todo if s.name in drawn]
-    plans = {} if suite.quick else _timing_plans(suite, todo)
-    cases = {s.name: len({k[1] for k in plans.get(s.name, ())}) * len(s.model.scene.views) for s in todo}
-    log("timing plan: every configuration (quick: the gates compare every case)" if suite.quick else
-        f"timing plan: {sum(len(p) for p in plans.values())} configuration(s), {sum(cases.values())} case(s) of "
-        f"{len(plans)} slice(s), what the models' answers depend on")
-    timing = Tracker(todo, run, timed=True)
-    slices = submit_timing(client, suite, todo, run, connection.cache, (done.ladders, plans))
-    total = sum(s.cases for s in todo) if suite.quick else sum(cases.values())
-    follow(client, slices, timing, max(1, total - timing.start if suite.quick else total), "timing")
+    drawn = _gather(first, done.failures)  # a slice whose accuracy pass failed is not timed
+    if suite.quick:
+        done.results = list(drawn.values())
+    else:
+        done.results = _timed(connection, suite, [s for s in todo if s.name in drawn], run, (log, done))
     done.cases = tracker.per_worker()
-    done.results = list(_gather(slices, done.failures).values())
     for model, ladder in done.ladders.items():
         levels = ", ".join(f"{lv['lod']} {lv['triangles']:,}" for lv in ladder["levels"])
         log(f"ladder of {model} ({levels} triangles): {ladder['seconds']:.1f} s on {ladder['worker']}")
     return done
+
+
+def _timed(connection: Connection, suite: Suite, todo: list[Slice], run: str, said: tuple) -> list:
+    """The timing phase: the plan of what to time over each model's slices, then each slice's timing task; their
+    results (failures appended to the Executed's)."""
+    log, done = said
+    plans = _timing_plans(suite, todo)
+    cases = {s.name: len({k[1] for k in plans.get(s.name, ())}) * len(s.model.scene.views) for s in todo}
+    log(f"timing plan: {sum(len(p) for p in plans.values())} configuration(s), {sum(cases.values())} case(s) of "
+        f"{len(plans)} slice(s), what the models' answers depend on")
+    timing = Tracker(todo, run, timed=True)
+    slices = submit_timing(connection.client, suite, todo, run, connection.cache, (done.ladders, plans))
+    follow(connection.client, slices, timing, max(1, sum(cases.values())), "timing")
+    return list(_gather(slices, done.failures).values())
 
 
 def _gather(futures: dict, failures: list) -> dict:

@@ -17,6 +17,7 @@ from shading.sampling import DEFAULT_SAMPLINGS
 
 from ..errors import BenchError
 from ..timing import MIN_ROUNDS, TimingPlan
+from ..values import MAX_LEVEL, MIN_LEVEL
 
 
 
@@ -104,8 +105,9 @@ class RunConfig:
         if self.sizes is not None:
             keep("sizes", tuple(_size(s) for s in _sequence("sizes", self.sizes, "--sizes 640x360")))
             _nonempty("sizes", self.sizes, "give at least one WIDTHxHEIGHT (--sizes), or none for the scene's")
-        keep("levels", tuple(_number("levels", v, "give levels above 0 (--levels 0.05,1)", low=0.0) for v in
-                           _sequence("levels", self.levels, "--levels 0.05,1")))
+        keep("levels", tuple(_number("levels", v, f"give levels from {MIN_LEVEL:g} to {MAX_LEVEL:g} (--levels "
+                                     "0.05,1)", low=MIN_LEVEL * (1 - 1e-12), high=MAX_LEVEL) for v in
+                             _sequence("levels", self.levels, "--levels 0.05,1")))
         _nonempty("levels", self.levels, "give at least one level (--levels 0.05,0.25,1)")
         keep("samplings", tuple(_sequence("samplings", self.samplings, "--samples 1,ssaa4")))
         _nonempty("samplings", self.samplings, "give at least one sampling (--samples 1,msaa4,ssaa4)")

@@ -29,18 +29,23 @@ from .search import search_crossovers, searched_levels
 from .timed import first_pass, plan_record, plan_timing
 
 # The run ------------------------------------------------------------------------------------------------------
-def run_sweep(config: RunConfig, *, log=print, gl: GLContext | None = None) -> Path:
+def run_sweep(config: RunConfig, *, log=print, gl: GLContext | None = None, then=None) -> Path:
     """Run the sweep into config.out; returns the folder. Rows are saved as each case finishes; answer.json is
     written at the end. `gl`: a context to draw with, which stays open (a suite worker's, made once per
-    process); default: one made and closed here."""
+    process); default: one made and closed here. `then(folder)`: work on the finished folder while the run still
+    holds its lock (the CLI's report: a --force run started meanwhile would get the old run's pages)."""
     started = time.perf_counter()
     config = replace(config, out=Path(config.out).expanduser().absolute())  # the helper writes there too
     lock = claim(config.out, resume=config.resume, force=config.force)  # refuse a busy folder before any work
     try:
         if gl is not None:
-            return _sweep(config, started, lock, log, gl)
-        with GLContext() as own:
-            return _sweep(config, started, lock, log, own)
+            folder = _sweep(config, started, lock, log, gl)
+        else:
+            with GLContext() as own:
+                folder = _sweep(config, started, lock, log, own)
+        if then is not None:
+            then(folder)
+        return folder
     finally:
         lock.close()
 
@@ -91,7 +96,9 @@ def _run_size(run: Run, size: tuple[int, int], todo: list[Planned]) -> None:
     run.references[size] = references
     context = SizeContext(size, references)
     for sampling in run.sweep.samplings:
-        if _pending(todo, sampling=sampling.name, width=size[0], height=size[1]):
+        # A resumed run whose accuracy pass of this sampling is done still draws the finest level's pictures when
+        # it searches: the crossover search measures its levels' geometry term against them.
+        if _pending(todo, sampling=sampling.name, width=size[0], height=size[1]) or run.config.search:
             _run_sampling(run, context, sampling, todo)
 
 

@@ -50,10 +50,17 @@ class TimingPlan:
     lead_in_below: float = 0.02
 
     def __post_init__(self):
-        if (self.batch < 1 or self.warmup < 0 or self.min_rounds < 1 or self.max_rounds < self.min_rounds
-                or not self.precision > 0 or not self.budget > 0 or self.lead_in_below < 0):
-            raise ValueError(f"timing plan needs batch >= 1, warmup >= 0, 1 <= min_rounds <= max_rounds, "
-                             f"precision > 0, budget > 0, lead_in_below >= 0: {self}")
+        wrong = [words for bad, words in (
+            (self.batch < 1, f"batch is {self.batch}, needs 1 or more"),
+            (self.warmup < 0, f"warmup is {self.warmup}, needs 0 or more"),
+            (self.min_rounds < 1, f"min_rounds is {self.min_rounds}, needs 1 or more"),
+            (self.max_rounds < self.min_rounds, f"max_rounds is {self.max_rounds}, needs min_rounds "
+                                                f"({self.min_rounds}) or more"),
+            (not self.precision > 0, f"precision is {self.precision}, needs a number > 0"),
+            (not self.budget > 0, f"budget is {self.budget}, needs a number > 0"),
+            (self.lead_in_below < 0, f"lead_in_below is {self.lead_in_below}, needs 0 or more")) if bad]
+        if wrong:  # each field named (a suite's [suite.timing] says which key to fix)
+            raise ValueError("; ".join(wrong))
 
 
 @dataclass
