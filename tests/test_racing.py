@@ -13,7 +13,6 @@ import pytest
 
 from bench.timing import racing, rounds
 from bench.timing import TimingPlan, measure_interleaved
-from dataclasses import replace
 
 from reports import analysis, decisions
 from reports.schema import case_key
