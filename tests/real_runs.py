@@ -21,8 +21,9 @@ BUDGET = 7.0
 SLOWED = (3, 4)
 
 
-def sweep(out):
-    """One quick sweep of builtin:car at LEVELS, timed BUDGET seconds a case, with its report."""
+def sweep(out, report: bool = False):
+    """One quick sweep of builtin:car at LEVELS, timed BUDGET seconds a case, and its report where asked (compare
+    and history read results.json and answer.json; the first run's report is the one opened in Chromium)."""
     import os
     from dataclasses import replace
 
@@ -32,7 +33,8 @@ def sweep(out):
     config = RunConfig.quick(model="builtin:car", levels=LEVELS, sizes=[QUICK.size], out=out, samplings=("1",),
                              check_factor=0, plan=replace(QUICK.plan, budget=BUDGET))
     folder = run_sweep(config, log=lambda *a: None)
-    build_report(folder)
+    if report:
+        build_report(folder)
     return folder
 
 
@@ -44,5 +46,5 @@ def six_runs(root) -> list:
             with hooks.slow_fragment(SLOW):
                 runs.append(sweep(root / f"run{i}"))
         else:
-            runs.append(sweep(root / f"run{i}"))
+            runs.append(sweep(root / f"run{i}", report=i == 1))
     return runs

@@ -131,21 +131,27 @@ def test_an_accuracy_change_is_found_at_its_run():
     assert [s.run for s in history.accuracy_steps(range(3), [math.nan, math.nan, 0.9], 0.002)] == [2]
 
 
+#: Seeds of the shifted and the power histories: 50 each keep CI's full run under its 30 minutes (the three sets
+#: of 100 took 120 s of it); README "History" gives the rates measured over 100 each.
+SHIFTED_SEEDS = 50
+
+
 @pytest.mark.slow
 def test_false_step_rate_and_power_over_100_seeds(noise, capsys):
     flat = [sum(1 for _ in found_steps(history.decide_steps(made_up(seed, noise=noise)))) > 0 for seed in range(100)]
     shifted = [bool(found_steps(history.decide_steps(made_up(1000 + seed, shift=0.02, noise=noise))))
-               for seed in range(100)]
+               for seed in range(SHIFTED_SEEDS)]
     power = 0
-    for seed in range(100):
+    for seed in range(SHIFTED_SEEDS):
         d = history.decide_steps(made_up(2000 + seed, step=1.15, shift=0.02, noise=noise))
         steps = d.series[0].steps
         power += len(steps) == 1 and steps[0].run == 5 and steps[0].ci[0] < 1.15 < steps[0].ci[1]
     with capsys.disabled():
-        print(f"\nhistory: flat histories with a step: {sum(flat)}/100 (rounds' noise only), {sum(shifted)}/100 "
-              f"(and a 2% shift a run); +15% at run 6 of 12 found there, its interval holding 1.15: {power}/100")
-    assert sum(flat) <= 5 and sum(shifted) <= 5
-    assert power >= 90
+        print(f"\nhistory: flat histories with a step: {sum(flat)}/100 (rounds' noise only), {sum(shifted)}/"
+              f"{SHIFTED_SEEDS} (and a 2% shift a run); +15% at run 6 of 12 found there, its interval holding 1.15: "
+              f"{power}/{SHIFTED_SEEDS}")
+    assert sum(flat) <= 5 and sum(shifted) <= 0.05 * SHIFTED_SEEDS
+    assert power >= 0.9 * SHIFTED_SEEDS
 
 
 # The command on made-up run folders ----------------------------------------------------------------------------

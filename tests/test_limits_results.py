@@ -256,10 +256,10 @@ def check_report_and_gate(mutable, mutation) -> None:
 _SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
-# 120 examples of the whole of `report` but its plots (which alone take about 0.8 s a report), and the gate: an
+# 80 examples of the whole of `report` but its plots (which alone take about 0.8 s a report), and the gate: an
 # accepted mutation (about a third) takes some 0.1 s, a refused one milliseconds. 300 took 68 s of CI's full run
-# here (2026-12-18), too much of its 30 minutes; each CI run draws new ones (tests/quick.py; the quick command 12).
-@settings(max_examples=examples(120), **_SETTINGS)
+# here (2026-12-18), too much of its 30 minutes; each CI run draws new ones (tests/quick.py; the quick command 10).
+@settings(max_examples=examples(80), **_SETTINGS)
 @given(mutation=MUTATIONS)
 # A failure the search found (a newcomer's first pytest drew it): a mode's cost model null, which report's cost
 # model table read as a mapping (TypeError, "this is a bug").
@@ -271,9 +271,9 @@ def test_a_mutated_results_file_gives_a_report_a_verdict_or_one_line(mutable, mu
         check_report_and_gate(mutable, mutation)
 
 
-# 24 examples of the whole report, its plots included (about 0.9 s each accepted; 60 took 48 s of CI's full run
+# 16 examples of the whole report, its plots included (about 0.9 s each accepted; 60 took 48 s of CI's full run
 # here, 2026-12-18); each CI run draws new ones (the quick command 10).
-@settings(max_examples=examples(24), **_SETTINGS)
+@settings(max_examples=examples(16), **_SETTINGS)
 @given(mutation=MUTATIONS)
 @example(mutation=(("cost_model", "vertex"), "replace", None, ""))
 def test_a_mutated_results_file_gives_a_report_with_its_plots_or_one_line(mutable, mutation):

@@ -219,6 +219,7 @@ def test_resume_on_a_complete_suite_runs_nothing(embedded, capsys):
     assert "already holds a suite" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # two phases of four slices on the embedded cluster, the full plan: 48 s of the quick command
 def test_a_suite_times_what_each_models_answer_depends_on(tmp_path, capsys):
     """Not quick: each slice's accuracy pass first, then the plan over the model's slices (reports.dependence on
     their merged accuracy), then each slice's timing of its share of that plan; the rest is placed."""
@@ -400,9 +401,12 @@ def _interrupt(path: Path, out: Path, signum: int, *options: str) -> tuple[int, 
     """`shadebench suite PATH --out OUT` in a process group of its own (a terminal's foreground job), `signum` sent
     to the whole group (as Ctrl-C is, and a service manager's SIGTERM) once a first case row is saved: (exit
     code, the lines of stderr but its one-line warnings)."""
+    # SIGINT as a terminal leaves it: a shell's background job (CI started with `&`) ignores SIGINT, and the child
+    # would inherit that and never be interrupted.
     suite = subprocess.Popen([sys.executable, "-m", "bench.cli", "suite", str(path), "--out", str(out), "--quiet",
                               *options], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                             env=os.environ.copy(), start_new_session=True)
+                             env=os.environ.copy(), start_new_session=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         _wait(lambda: _rows(out) or suite.poll() is not None, 120, "a first case row")
         os.killpg(suite.pid, signum)

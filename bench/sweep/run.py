@@ -52,30 +52,28 @@ def run_sweep(config: RunConfig, *, log=print, gl: GLContext | None = None, then
 
 def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
     sweep = prepare(config, gl)
+    # The store writes under run_sweep's lock, which run_sweep releases (after its `then`), not the store.
     store = ResultsStore(config.out, sweep.header, resume=config.resume, force=config.force, lock=lock)
-    try:
-        with CaseWork(sweep.header.case_work.beside_timing, flip=config.time_all) as work:
-            todo = [Planned(*k) for k in sweep.header.planned if k not in store.done]
-            if config.resume:
-                log(f"resume: {len(store.rows)} rows kept, {len(todo) // 2} case(s) to run")
-            run = Run(gl, config, sweep, store, work, Progress(len(todo) // 2, "accuracy"), log)
-            run.searched.extend(searched_levels(run))  # a resumed run's searched levels (bench.sweep.search)
-            for size in sweep.sizes:  # accuracy first: every case's pictures, metrics and probe frames
-                _run_size(run, size, todo)
-            search_crossovers(run)
-            if config.phase == "accuracy":  # a suite's first task of a slice: its timing is planned over the model
-                return store.folder
-            dependence = plan_timing(run)
-            store.set_plan(plan_record(dependence, config.time_all))
-            first_pass(run, dependence)
-            if not config.time_all:
-                flip_where_used(run, dependence)
-        _race(run)
-        if config.ablate:
-            store.set_ablation(_ablation(run))
-        _finish(run, started)
-    finally:
-        store.close()
+    with CaseWork(sweep.header.case_work.beside_timing, flip=config.time_all) as work:
+        todo = [Planned(*k) for k in sweep.header.planned if k not in store.done]
+        if config.resume:
+            log(f"resume: {len(store.rows)} rows kept, {len(todo) // 2} case(s) to run")
+        run = Run(gl, config, sweep, store, work, Progress(len(todo) // 2, "accuracy"), log)
+        run.searched.extend(searched_levels(run))  # a resumed run's searched levels (bench.sweep.search)
+        for size in sweep.sizes:  # accuracy first: every case's pictures, metrics and probe frames
+            _run_size(run, size, todo)
+        search_crossovers(run)
+        if config.phase == "accuracy":  # a suite's first task of a slice: its timing is planned over the model
+            return store.folder
+        dependence = plan_timing(run)
+        store.set_plan(plan_record(dependence, config.time_all))
+        first_pass(run, dependence)
+        if not config.time_all:
+            flip_where_used(run, dependence)
+    _race(run)
+    if config.ablate:
+        store.set_ablation(_ablation(run))
+    _finish(run, started)
     return store.folder
 
 
