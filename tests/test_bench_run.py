@@ -96,13 +96,14 @@ def test_bad_run_input_is_one_line(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_quick_run_with_ablation(tmp_path):
-    assert main(["run", "--quick", "--out", str(tmp_path), "--ablate", "--no-report", "--rounds", "6",
-                 "--budget", "0.001"]) == 0
+    # One sampling: the ablation draws one sample a pixel whatever the run's samplings (ssaa4 doubled this test).
+    assert main(["run", "--quick", "--samples", "1", "--out", str(tmp_path), "--ablate", "--no-report",
+                 "--rounds", "6", "--budget", "0.001"]) == 0
     doc = read_raw(tmp_path)
-    assert len(doc["rows"]) == 3 * 2 * 3 * 2  # levels x samplings (1, ssaa4) x views x modes
+    assert len(doc["rows"]) == 3 * 1 * 3 * 2  # levels x samplings x views x modes
     terms = {(a["term"], a["mode"]) for a in doc["ablation"]}
     assert ("specular", "fragment") in terms and ("blend", "vertex") in terms
-    assert set(doc["cost_model"]) == {"vertex", "fragment"} and set(doc["cost_model"]["vertex"]) == {"1", "ssaa4"}
+    assert set(doc["cost_model"]) == {"vertex", "fragment"} and set(doc["cost_model"]["vertex"]) == {"1"}
     assert np.isfinite(doc["cost_model"]["fragment"]["1"]["ms_per_mtri"])
     table = pd.DataFrame(doc["rows"])
     frag = table[(table["mode"] == "vertex") & (table.sampling == "1")].groupby("lod")["ssim_highlight_shading"].mean()

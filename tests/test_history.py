@@ -5,6 +5,7 @@ run, a folder of many), and on real quick runs with the test-only fragment slowd
 import json
 import math
 import zlib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,24 +13,21 @@ import pytest
 from bench.cli import main
 from bench.gate import make_baseline
 from reports import history
-from reports.results import read_baseline
 from tests import browser
 from tests.test_bench_gate import RENDERER, results, row
 
 # Made-up histories at the quick plan's noise -------------------------------------------------------------------
-QUICK_BASELINE = "bench/baselines/llvmpipe-car-quick.json"
+#: (rounds, per-round noise) of every series of the quick baseline of 2026-12-15 (bench/baselines/
+#: llvmpipe-car-quick.json at b4c6e12, builtin:car, 18 cases): each mode's frames over the calibration draw and each
+#: case's cost ratio; the noise is the robust standard deviation (1.4826 MAD) of the log of the per-round ratios,
+#: 0.7% to 13%. Kept here, so that a refreshed baseline does not change the made-up histories the rates were
+#: measured on (README "History").
+QUICK_NOISE = Path(__file__).parent / "data" / "quick_noise.json"
 
 
 def quick_noise() -> list[tuple[int, float]]:
-    """(rounds, per-round noise) of every series of the committed quick baseline (builtin:car, 18 cases): each
-    mode's frames over the calibration draw and each case's cost ratio; the noise is the robust standard deviation
-    (1.4826 MAD) of the log of the per-round ratios, 0.7% to 13%."""
-    out = []
-    for r in read_baseline(QUICK_BASELINE).rows:
-        for samples in (r.timing.calibration_ratios, *((r.timing.ratios,) if r.mode == "fragment" else ())):
-            x = np.log(np.asarray(samples))
-            out.append((x.size, float(1.4826 * np.median(np.abs(x - np.median(x))))))
-    return out
+    """The series' (rounds, per-round noise), QUICK_NOISE."""
+    return [(int(n), float(sigma)) for n, sigma in json.loads(QUICK_NOISE.read_text())["series"]]
 
 
 #: The robust standard deviation of Student's t with 3 degrees of freedom (1.4826 MAD): the rounds' noise is
