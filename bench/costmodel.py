@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from reports.results import CostModel, Fit
+from bench.results.document import CostModel, Fit
 
 
 def fit(frame_ms, triangles, pixels) -> dict:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import errno
 
-from reports.files import ShadebenchError
+from bench.results.files import ShadebenchError
 
 #: OSErrors about the user's files or machine, not bugs: a missing or unreadable file, a folder where a file was
 #: meant (or the other way), a file in the way, a full disk, a quota, a read-only file system.

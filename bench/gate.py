@@ -13,17 +13,17 @@ from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
-from reports.files import write_atomic
+from bench.results.files import write_atomic
 
 from shading import MODES
 
 from .errors import BenchError
 from .timing.stats import ratio_of_medians
 from .timing import MIN_ROUNDS
-from reports.results import BASELINE_KIND, BASELINE_SCHEMA, Environment, Results, Scene, plain, read_results
-from reports.results import read_baseline
-from reports.rows import CaseRow
-from reports.schema import GATE_FIELDS, KEY, clean
+from bench.results.document import BASELINE_KIND, BASELINE_SCHEMA, Environment, Results, SceneRecord, plain, read_results
+from bench.results.document import read_baseline
+from bench.results.rows import CaseRow
+from bench.results.schema import GATE_FIELDS, KEY, clean
 
 DEFAULT_TIME_TOLERANCE = 0.10
 DEFAULT_SSIM_TOLERANCE = 0.002
@@ -70,7 +70,7 @@ def switches_on(results: Results) -> dict | None:
 
 def check_rounds(rows, where) -> None:
     """Refuse (BenchError) rows timed in fewer rounds than a 95% interval needs (timing.MIN_ROUNDS); a placed row
-    (its frame time a probe, not timed in rounds: reports.dependence) is not timed, and not gated on time."""
+    (its frame time a probe, not timed in rounds: bench.analysis.dependence) is not timed, and not gated on time."""
     short = [r for r in rows if not r.timing.placed and len(r.timing.calibration_ratios) < MIN_ROUNDS]
     if short:
         fewest = min(len(r.timing.calibration_ratios) for r in short)
@@ -167,7 +167,7 @@ def _check_same_run_kind(old: Results, new: Results) -> None:
     if old.model != new.model:
         raise BenchError(f"{old.name} is a baseline of model {old.model!r}, {new.name} a run of {new.model!r}; pass "
                          "the baseline of that model")
-    differs = Scene.difference(old.scene, new.scene)
+    differs = SceneRecord.difference(old.scene, new.scene)
     if differs:
         key, a, b = differs
         raise BenchError(f"{old.name} and {new.name} differ in scene field {key!r} ({a!r} against {b!r}); run with "
@@ -187,7 +187,7 @@ def _check_same_run_kind(old: Results, new: Results) -> None:
 # Checks ------------------------------------------------------------------------------------------------------
 @dataclass
 class Check:
-    """One check of the gate: the case's name (for people) and key (reports.schema.CASE, for joins: pages find
+    """One check of the gate: the case's name (for people) and key (bench.results.schema.CASE, for joins: pages find
     a case's checks by it, never by the name), the mode it is about (None: the case as a whole), the metric, its
     value on each side, the change in words and the verdict."""
 
@@ -240,7 +240,7 @@ def time_check(case, metric, baseline: tuple, current: tuple, tolerance) -> Chec
 
 
 def _cases(results: Results) -> dict:
-    """The case key (reports.schema.CASE) -> {mode: typed row}, in the rows' order."""
+    """The case key (bench.results.schema.CASE) -> {mode: typed row}, in the rows' order."""
     out: dict = {}
     for row in results.rows:
         out.setdefault(row.case, {})[row.mode] = row

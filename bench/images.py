@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reports.files import write_atomic
+from bench.results.files import write_atomic
 from reports.html import encode_png
 
 

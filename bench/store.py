@@ -8,11 +8,11 @@ from dataclasses import replace
 from datetime import datetime, timezone
 from pathlib import Path
 
-from reports.files import write_atomic
-from reports.results import (CostModel, Decisions, LadderLevel, PlanRecord, ReferenceEntry, Results, SearchRecord,
+from bench.results.files import write_atomic
+from bench.results.document import (CostModel, Decisions, LadderLevel, PlanRecord, ReferenceEntry, Results, SearchRecord,
                              WallSeconds, read_results)
-from reports.rows import CaseRow
-from reports.schema import COLUMNS, KEY, REGION_COLUMNS, REGION_METRICS, SCHEMA_VERSION, clean, row_key
+from bench.results.rows import CaseRow
+from bench.results.schema import COLUMNS, KEY, REGION_COLUMNS, REGION_METRICS, SCHEMA_VERSION, clean, row_key
 
 from . import folder as claims
 
@@ -97,7 +97,7 @@ class ResultsStore:
 
     @property
     def done(self) -> set[tuple]:
-        """The keys (reports.schema.KEY) of the rows the store holds."""
+        """The keys (bench.results.schema.KEY) of the rows the store holds."""
         return self._results.done
 
     @property
@@ -134,7 +134,7 @@ class ResultsStore:
         self._set(searches=(*self._results.searches, record))
 
     def set_plan(self, record: PlanRecord) -> None:
-        """What the run chose to time and why (reports.dependence), and the level rule's check."""
+        """What the run chose to time and why (bench.analysis.dependence), and the level rule's check."""
         self._set(plan=record)
 
     def set_decisions(self, decisions: Decisions) -> None:

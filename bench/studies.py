@@ -297,7 +297,7 @@ def _raw_frame(ctx, fbo, clear: tuple, uniforms: list, draws: tuple) -> Frame:
 
 def _case_job(renderer: Renderer, mesh, view: int, folder: Path, sampling: str) -> tuple:
     """CaseWork.submit's arguments for one case as the sweep submits them: each mode's picture (drawn once),
-    PNGs into `folder`, against a reference made as bench.sweep.references' _references makes one but without
+    PNGs into `folder`, against a reference made as bench.sweep.references' draw_references makes one but without
     supersampling: the plain per-fragment picture, its highlights (metrics.highlights) from a specular-only
     pass of it on black."""
     fx, (w, h) = renderer.effects(mesh), renderer.size
@@ -405,14 +405,15 @@ def _beside_text(result: dict) -> str:
 def quantity_study(results) -> dict:
     """Which quantity compares two configurations timed in different cases: for every pair of one size whose
     cases differ at every view, the relative half-width of the 95% interval of their time ratio from frames per
-    calibration draw (what the answer uses) and from milliseconds (reports.decisions.compare on either);
+    calibration draw (what the answer uses) and from milliseconds (bench.analysis.decisions.compare on either);
     and, for each raced case, how far its racing rounds' estimate lies from its first pass's (the same case, so
     the truth is 1): |log(race / first)| of the median frame per calibration and of the median milliseconds.
     Medians over the pairs and cases; a drift-free quantity has the smaller phase gap."""
-    from reports import analysis, decisions
-    timed, rows = analysis.configurations(results), results.rows
+    from bench.analysis import findings
+    from bench.analysis import decisions
+    timed, rows = findings.configurations(results), results.rows
     ms = {c.timed.name: decisions.Timed(c.timed.name, {r.view: (r.case, list(r.timing.samples_ms)) for r in rows
-                                                       if analysis.configuration_name(r) == c.timed.name})
+                                                       if findings.configuration_name(r) == c.timed.name})
           for c in timed}
     widths = {"frame_per_calibration": [], "frame_ms": []}
     for i, a in enumerate(timed):
@@ -438,7 +439,7 @@ def aa_study(model: str = "builtin:car", levels: tuple = (0.25, 1.0), *, reps: i
     hold against that level (pairs share repetitions, so they are not independent)."""
     import itertools
 
-    from reports import decisions
+    from bench.analysis import decisions
 
     from .sweep import QUICK
     steady_software_rasterizer()
@@ -524,7 +525,7 @@ def _first_draw_text(result: dict) -> str:
 
 
 def _phase_gaps(rows: list) -> dict:
-    """Per raced row (reports.rows.CaseRow): |log| of the racing rounds' median over the first pass's, in ms and
+    """Per raced row (bench.results.rows.CaseRow): |log| of the racing rounds' median over the first pass's, in ms and
     frames/calibration."""
     out = {"frame_per_calibration": [], "frame_ms": []}
     for r in rows:
@@ -577,7 +578,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.study == "quantity":
-        from reports.results import read_results
+        from bench.results.document import read_results
         if args.results is None:
             build_parser().error("quantity needs --results DIR")
         print(_quantity_text(quantity_study(read_results(args.results))))

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
-from reports.files import write_atomic
+from bench.results.files import write_atomic
 
 from . import limits
 from .model import MeshError

@@ -9,7 +9,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from reports.files import ShadebenchError
+from bench.results.files import ShadebenchError
 
 from . import tolerances as tol
 

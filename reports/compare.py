@@ -15,12 +15,13 @@ from pathlib import Path
 import numpy as np
 from markupsafe import Markup
 
-from . import analysis, pictures
-from .answer import Answer, TargetAnswer, read_answer
-from .files import write_atomic
-from .results import Environment, Results
-from .rows import CaseRow
-from .schema import render_name
+from . import pictures
+from bench.analysis import findings
+from bench.analysis.answer import Answer, TargetAnswer, read_answer
+from bench.results.files import write_atomic
+from bench.results.document import Environment, Results
+from bench.results.rows import CaseRow
+from bench.results.schema import render_name
 
 TEMPLATES = Path(__file__).parent / "templates"
 #: The gate's time verdicts in the page's words (bench.gate.time_check: regressed only when the whole 95%
@@ -51,8 +52,8 @@ class Side:
     def answer(self) -> Answer:
         """The side's answer: its answer.json read back where it is the answer of these results, else worked out."""
         if self.folder is None:
-            return analysis.answer(self.results)
-        return read_answer(self.folder, self.results, analysis.answer)
+            return findings.answer(self.results)
+        return read_answer(self.folder, self.results, findings.answer)
 
 
 def case_label(row: CaseRow) -> str:
@@ -121,7 +122,7 @@ def case_table(old: Side, new: Side, checks: list[dict]) -> list[dict]:
 
 
 def _key(check: dict) -> tuple:
-    """The case key (reports.schema.CASE) a gate check is about: how the page joins checks to rows."""
+    """The case key (bench.results.schema.CASE) a gate check is about: how the page joins checks to rows."""
     return tuple(check["key"])
 
 

@@ -1,9 +1,9 @@
 """The history of runs across commits (`shadebench history RUN... --out history.html`): per case and mode, over
 the runs, each run's frames over the calibration draw and cost ratio with the run's own interval and its
-highlight SSIM; the steps between them, decided (reports.history); the page (self-contained, as the report) and
+highlight SSIM; the steps between them, decided (bench.analysis.steps); the page (self-contained, as the report) and
 history.json, the same content for scripts.
 
-It reads results files only: each run is a run's document or a baseline's (reports.results), with when its
+It reads results files only: each run is a run's document or a baseline's (bench.results.document), with when its
 commit was made where the caller could find it (bench/cli/history.py asks git). The caller has refused runs
 that do not compare (bench.gate.check_comparable); this module orders, measures, decides and words.
 """
@@ -18,12 +18,14 @@ from pathlib import Path
 
 from markupsafe import Markup
 
-from . import analysis, history
-from .answer import Answer, read_answer
+from bench.analysis import findings
+from bench.analysis import steps as step_stats
+from bench.analysis.answer import Answer, read_answer
+from bench.results.document import Results
+from bench.results.files import write_atomic
+from bench.results.schema import clean
+
 from .compare import case_label
-from .files import write_atomic
-from .results import Results
-from .schema import clean
 
 __all__ = ["HISTORY_KIND", "HistoryRun", "History", "work_out", "ordered", "as_json", "write_page", "write_json"]
 
@@ -108,7 +110,7 @@ class Value:
 @dataclass(frozen=True)
 class Series:
     """One quantity of one case (and mode, or None for the case's cost ratio) over the runs that have it, and
-    what was decided about it: time steps (reports.history.SeriesSteps) or accuracy steps."""
+    what was decided about it: time steps (bench.analysis.steps.SeriesSteps) or accuracy steps."""
 
     case: tuple
     label: str
@@ -167,7 +169,7 @@ class History:
 
     runs: tuple
     time: tuple
-    decision: history.Decision
+    decision: step_stats.Decision
     accuracy: tuple
     answers: tuple
     ssim_tolerance: float
@@ -176,15 +178,15 @@ class History:
 
 
 def _seed(key: tuple, run: int) -> list[int]:
-    return [history.SEED, zlib.crc32(repr((key, run)).encode())]
+    return [step_stats.SEED, zlib.crc32(repr((key, run)).encode())]
 
 
-def _time_series(gathered: dict, labels: dict) -> tuple[list[Series], history.Decision]:
+def _time_series(gathered: dict, labels: dict) -> tuple[list[Series], step_stats.Decision]:
     """The time series (TIME_QUANTITIES of every case) and their steps, decided together."""
     keys = [k for k in gathered if k[1] != ACCURACY]
-    points = [[p for p in (history.run_point(v.run, s, seed=_seed(k, v.run)) for v, s in gathered[k])
+    points = [[p for p in (step_stats.run_point(v.run, s, seed=_seed(k, v.run)) for v, s in gathered[k])
                if p is not None] for k in keys]
-    decision = history.decide_steps(points)
+    decision = step_stats.decide_steps(points)
     series = [Series(k[0], *labels[k[0]], k[1], k[2], tuple(v for v, _ in gathered[k]), found)
               for k, found in zip(keys, decision.series)]
     return series, decision
@@ -196,7 +198,7 @@ def _accuracy_series(gathered: dict, labels: dict, tolerance: float) -> list[Ser
         if k[1] != ACCURACY:
             continue
         values = tuple(v for v, _ in found)
-        steps = history.accuracy_steps([v.run for v in values], [v.value for v in values], tolerance)
+        steps = step_stats.accuracy_steps([v.run for v in values], [v.value for v in values], tolerance)
         out.append(Series(k[0], *labels[k[0]], k[1], k[2], values, None, tuple(steps)))
     return out
 
@@ -204,8 +206,8 @@ def _accuracy_series(gathered: dict, labels: dict, tolerance: float) -> list[Ser
 def _answer(run: HistoryRun) -> Answer | None:
     """The run's answer: its answer.json where it is the answer of these results, else worked out."""
     if run.folder is None:
-        return analysis.answer(run.results)
-    return read_answer(run.folder, run.results, analysis.answer)
+        return findings.answer(run.results)
+    return read_answer(run.folder, run.results, findings.answer)
 
 
 def work_out(runs, *, ssim_tolerance: float, across: str | None = None) -> History:
@@ -222,7 +224,7 @@ def percent(ratio: float) -> str:
     return f"{100 * (ratio - 1):+.1f}%" if math.isfinite(ratio) else "n/a"
 
 
-def step_words(step: history.Step) -> str:
+def step_words(step: step_stats.Step) -> str:
     """'+23.4% [+18.1%, +29.0%]': a time step's size with its interval."""
     return f"{percent(step.ratio)} [{percent(step.ci[0])}, {percent(step.ci[1])}]"
 

@@ -12,12 +12,13 @@ import pandas as pd
 
 from markupsafe import Markup
 
-from . import analysis, pictures, plots
-from .answer import BY_PROBE, Answer, dumps, results_sha256, short_of
-from .dependence import PROBE_ALONE, PROBE_FRAMES, chains
-from .files import write_atomic
-from .results import Results, read_results
-from .schema import GATE_DOCUMENT, ResultsError, problem, read_json, render_name
+from . import pictures, plots
+from bench.analysis import findings
+from bench.analysis.answer import BY_PROBE, Answer, dumps, results_sha256, short_of
+from bench.analysis.dependence import PROBE_ALONE, PROBE_FRAMES, chains
+from bench.results.files import write_atomic
+from bench.results.document import Results, read_results
+from bench.results.schema import GATE_DOCUMENT, ResultsError, problem, read_json, render_name
 
 TEMPLATES = Path(__file__).parent / "templates"
 SUMMARY_COLUMNS = ["width", "height", "lod", "sampling", "mode", "triangles", "frame_ms", "frame_ms_ci_low", "frame_ms_ci_high",
@@ -25,7 +26,7 @@ SUMMARY_COLUMNS = ["width", "height", "lod", "sampling", "mode", "triangles", "f
                    "ssim_highlight_sampling", "bounded_by", "cost_ratio"]
 
 
-_data_uri = pictures.data_uri
+data_uri = pictures.data_uri
 _folded = pictures.folded
 _file_uri = pictures.file_uri
 _mask = pictures.mask
@@ -44,7 +45,7 @@ def _crop(path: Path, center, box: int, zoom: int = 3) -> str | None:
     if image is None:
         return None
     window = pictures.Window.around(center, box, image.shape)
-    return _data_uri(encode_png(pictures.Window(window.row, window.col, window.side, zoom).cut(image)))
+    return data_uri(encode_png(pictures.Window(window.row, window.col, window.side, zoom).cut(image)))
 
 
 def _pictures(folder: Path, df: pd.DataFrame) -> list[dict]:
@@ -76,7 +77,7 @@ def _pictures(folder: Path, df: pd.DataFrame) -> list[dict]:
 
 
 def _first_size_rows(results: Results) -> list:
-    """The typed rows of the first picture size (reports.rows), in the file's order."""
+    """The typed rows of the first picture size (bench.results.rows), in the file's order."""
     typed = results.rows
     return [r for r in typed if r.size == typed[0].size] if typed else []
 
@@ -166,7 +167,7 @@ def _headlines(answer: Answer, configs: pd.DataFrame) -> list[dict]:
     return out
 
 
-def _fmt(value, digits=3):
+def fmt_value(value, digits=3):
     if value is None or (isinstance(value, float) and not np.isfinite(value)):
         return "n/a"
     if isinstance(value, float):
@@ -182,11 +183,11 @@ def summary_table(configs: pd.DataFrame) -> pd.DataFrame:
 
 
 def write_answer(folder, results: Results, answer: Answer | None = None) -> Path:
-    """DIR/answer.json: reports.analysis.answer of the results (given, or worked out here), machine-readable,
+    """DIR/answer.json: bench.analysis.findings.answer of the results (given, or worked out here), machine-readable,
     naming the DIR/results.json it was worked out from (answer.results_sha256)."""
     from dataclasses import replace
     path = Path(folder) / "answer.json"
-    answer = analysis.answer(results) if answer is None else answer
+    answer = findings.answer(results) if answer is None else answer
     write_atomic(path, dumps(replace(answer, results_sha256=results_sha256(folder))).encode())
     return path
 
@@ -229,11 +230,11 @@ def build_report(folder) -> Path:
     returns the HTML path."""
     folder = Path(folder)
     results = read_results(folder)
-    df = analysis.table(results)
-    typed_configs = analysis.configurations(results)
-    configs = analysis.configuration_table(typed_configs)
-    answer = analysis.answer(results)
-    missing = analysis.missing_cases(results)
+    df = findings.table(results)
+    typed_configs = findings.configurations(results)
+    configs = findings.configuration_table(typed_configs)
+    answer = findings.answer(results)
+    missing = findings.missing_cases(results)
     gate = _gate(folder)
     full_columns = [c for c in FULL_COLUMNS if c in df.columns]
     summary = summary_table(configs)
@@ -246,10 +247,10 @@ def build_report(folder) -> Path:
         pictures=_pictures(folder, df), summary=summary.to_dict("records"), summary_columns=list(summary.columns),
         rows=df[full_columns].to_dict("records") if not df.empty else [], full_columns=full_columns,
         ladder=ladder.to_dict("records"), ladder_columns=list(ladder.columns),
-        behaviour=analysis.decimation_behaviour(typed_configs), cost_model=_cost_model_rows(results), gate=gate,
-        regions=_region_pictures(folder, results, analysis.region_names(df)),
+        behaviour=findings.decimation_behaviour(typed_configs), cost_model=_cost_model_rows(results), gate=gate,
+        regions=_region_pictures(folder, results, findings.region_names(df)),
         skipped_parts=list(results.diagnostics.skipped_parts) if results.diagnostics else [],
-        timing=analysis.timing_summary(results), plan=results.plan, plan_total=len(typed_configs),
+        timing=findings.timing_summary(results), plan=results.plan, plan_total=len(typed_configs),
         level_rule=chains(typed_configs), by_probe=BY_PROBE, probe_frames=PROBE_FRAMES, probe_alone=PROBE_ALONE)
     write_atomic(folder / "report.html", html.encode(errors="backslashreplace"))
     write_atomic(folder / "summary.md", _markdown(results, answer, summary, missing, gate).encode(
@@ -264,7 +265,7 @@ def templates():
     import jinja2
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=True,
                              undefined=jinja2.StrictUndefined)
-    env.filters["fmt"] = _fmt
+    env.filters["fmt"] = fmt_value
     env.filters["short_of"] = short_of
     return env
 
@@ -297,7 +298,7 @@ def _gate(folder: Path) -> dict | None:
 
 
 def _cost_model_rows(results: Results) -> list:
-    """The cost model's fits (reports.results.Fit), mode by mode; none where the run has no cost model (a mode or
+    """The cost model's fits (bench.results.document.Fit), mode by mode; none where the run has no cost model (a mode or
     sampling without a fit is left out)."""
     return list(results.cost_model.fits) if results.cost_model is not None else []
 
@@ -344,7 +345,7 @@ def _markdown(results: Results, answer: Answer, summary: pd.DataFrame, missing, 
         lines += ["## Regions", ""] + [f"- {md(s)}" for s in answer.region_sentences] + [""]
     if not summary.empty:
         lines.append(markdown_table(summary, floatfmt=".3f"))
-    timing = analysis.timing_summary(results)
+    timing = findings.timing_summary(results)
     if timing["short"]:
         lines += ["", f"{len(timing['short'])} of {timing['cases']} case(s) did not reach the +-"
                       f"{100 * timing['precision_asked']:g}% precision asked for: " +

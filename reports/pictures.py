@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .schema import ResultsError, byte_limit, read_bytes, render_name
+from bench.results.schema import ResultsError, byte_limit, read_bytes, render_name
 
 #: Bytes read from one picture of renders/ (a PNG the run wrote: 1280x720 takes about 1 MB); the environment
 #: variable raises it. A larger file, one that is not a regular file, or not a PNG, is left out with a warning.
@@ -197,12 +197,12 @@ def colour_bar(vmax: float, label: str = "1 \u2212 SSIM against the reference") 
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
 
-    from .plots import _svg
+    from .plots import svg_text
     fig, ax = plt.subplots(figsize=(1.25, 3.0), dpi=100)
     bar = fig.colorbar(ScalarMappable(Normalize(0, vmax), ERROR_MAP), cax=ax)
     bar.set_label(label, fontsize=8)
     bar.ax.tick_params(labelsize=7)
-    return _svg(fig)
+    return svg_text(fig)
 
 
 @dataclass(frozen=True)

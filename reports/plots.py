@@ -1,5 +1,5 @@
-"""Plots from the results table (matplotlib, Agg). The report's plots are inline SVG text (_svg: crisp at any
-zoom, text kept as text); the suite report's are PNG bytes (_png). The same colour per mode everywhere."""
+"""Plots from the results table (matplotlib, Agg). The report's plots are inline SVG text (svg_text: crisp at any
+zoom, text kept as text); the suite report's are PNG bytes (png_bytes). The same colour per mode everywhere."""
 from __future__ import annotations
 
 import io
@@ -12,7 +12,7 @@ COLORS = {"vertex": "#d95f02", "fragment": "#1b9e77"}
 LABELS = {"vertex": "per-vertex (Gouraud)", "fragment": "per-fragment (Phong)"}
 
 
-def _figure(width=6.4, height=4.0):
+def new_figure(width=6.4, height=4.0):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -21,7 +21,7 @@ def _figure(width=6.4, height=4.0):
     return fig, ax
 
 
-def _png(fig, layout: bool = True) -> bytes:
+def png_bytes(fig, layout: bool = True) -> bytes:
     import matplotlib.pyplot as plt
     buffer = io.BytesIO()
     if layout:
@@ -31,7 +31,7 @@ def _png(fig, layout: bool = True) -> bytes:
     return buffer.getvalue()
 
 
-def _svg(fig, layout: bool = True) -> str:
+def svg_text(fig, layout: bool = True) -> str:
     """The figure as an <svg> element to put inline in a page: no XML prologue, text as text (the page's
     sans-serif), scaled down with its container (its width in pt is its largest size)."""
     import matplotlib.pyplot as plt
@@ -56,7 +56,7 @@ def _finite(value) -> bool:
 
 
 _MARKERS = ("o", "s", "^", "D", "v", "P")
-#: The accuracy a configuration of the answer carries (reports.analysis.ACCURACY).
+#: The accuracy a configuration of the answer carries (bench.analysis.findings.ACCURACY).
 ACCURACY_KEY = "ssim_highlight_ref"
 _STYLES = ("-", "--", ":", "-.")
 
@@ -84,9 +84,9 @@ def error_bars(value: pd.Series, low: pd.Series, high: pd.Series) -> list:
 
 
 def frame_time(configs: pd.DataFrame, cost_model) -> str:
-    """Frame time against triangles per mode and sampling, with the fitted cost model's line (reports.results
+    """Frame time against triangles per mode and sampling, with the fitted cost model's line (bench.results.document
     CostModel; None: no lines) where it has a fit."""
-    fig, ax = _figure()
+    fig, ax = new_figure()
     for sampling, marker, style, s in _by_sampling(configs):
         for mode, c in s.groupby("mode"):
             c = c.sort_values("triangles")
@@ -102,7 +102,7 @@ def frame_time(configs: pd.DataFrame, cost_model) -> str:
     ax.set(xscale="log", yscale="log", xlabel="triangles", ylabel="frame time (ms, mean of views, 95% CI)",
            title="Frame time against triangles (lines: fitted cost model)")
     ax.legend(fontsize=7)
-    return _svg(fig)
+    return svg_text(fig)
 
 
 def accuracy(configs: pd.DataFrame) -> str:
@@ -120,7 +120,7 @@ def accuracy(configs: pd.DataFrame) -> str:
         ax.set(xscale="log", xlabel="triangles", ylabel=label)
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=7)
-    return _svg(fig)
+    return svg_text(fig)
 
 
 #: One colour per target of the answer (its line, the ring of its pick and of those tied with it).
@@ -151,14 +151,14 @@ def headline(configs: pd.DataFrame, targets) -> str | None:
     """The report's first figure, for one picture size: every configuration's frame time (log x) against its
     highlight SSIM (as 1 - SSIM on a log scale, better up); colour the mode, marker the sampling, label the level.
     A configuration timed in rounds is filled, with its 95% interval; one placed by probe frames (no answer rests
-    on it: reports.dependence) is hollow, without an interval. The Pareto front; each target (the answer's targets
+    on it: bench.analysis.dependence) is hollow, without an interval. The Pareto front; each target (the answer's targets
     of the size) a line, its pick ringed and the configurations tied with the pick ringed dashed, in the target's
     colour. None where no configuration has highlights."""
     from matplotlib.lines import Line2D
     judged = configs[np.isfinite(configs.ssim_highlight_ref)]
     if judged.empty:
         return None
-    fig, ax = _figure(11.0, 4.8)
+    fig, ax = new_figure(11.0, 4.8)
     placed = judged["placed"] if "placed" in judged else pd.Series(False, index=judged.index)
     handles = [Line2D([], [], ls="", marker="o", color=COLORS[m], label=LABELS[m]) for m in COLORS]
     for sampling, marker, _, s in _by_sampling(judged):
@@ -187,7 +187,7 @@ def headline(configs: pd.DataFrame, targets) -> str | None:
     _plain_log_ticks(ax.xaxis)
     _level_labels(ax, judged)
     ax.legend(handles=handles, fontsize=9, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    return _svg(fig)
+    return svg_text(fig)
 
 
 #: Where a level's label may sit beside its point (offset in points from it, the label's left or right end), in
@@ -293,7 +293,7 @@ def causes(configs: pd.DataFrame) -> str | None:
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=5, fontsize=7, frameon=False)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
-    return _svg(fig, layout=False)
+    return svg_text(fig, layout=False)
 
 
 def cost_ratio(df: pd.DataFrame) -> str | None:
@@ -301,7 +301,7 @@ def cost_ratio(df: pd.DataFrame) -> str | None:
     where no case was (every case placed, or timed in one mode)."""
     if not np.isfinite(df[df["mode"] == "fragment"].cost_ratio.astype(float)).any():
         return None
-    fig, ax = _figure()
+    fig, ax = new_figure()
     for sampling, marker, _, s in _by_sampling(df[df["mode"] == "fragment"]):
         f = s.groupby("lod").agg(triangles=("triangles", "first"), ratio=("cost_ratio", "median"),
                                  low=("cost_ratio_ci_low", "min"), high=("cost_ratio_ci_high", "max"))
@@ -312,11 +312,11 @@ def cost_ratio(df: pd.DataFrame) -> str | None:
     ax.set(xscale="log", xlabel="triangles", ylabel="cost ratio (fragment / vertex)",
            title="Cost ratio, measured pair by pair, interleaved (band: widest 95% CI of the views)")
     ax.legend(fontsize=7)
-    return _svg(fig)
+    return svg_text(fig)
 
 
 def ablation(items: list[dict]) -> str:
-    fig, ax = _figure()
+    fig, ax = new_figure()
     a = pd.DataFrame(items)
     terms = list(dict.fromkeys(a.term))
     x = np.arange(len(terms))
@@ -327,18 +327,18 @@ def ablation(items: list[dict]) -> str:
     ax.axhline(0, color="#555", lw=0.8)
     ax.set(ylabel="cost of the term (ms a frame)", title="What each effect costs (full minus without it)")
     ax.legend(fontsize=8)
-    return _svg(fig)
+    return svg_text(fig)
 
 
 def pixels(df: pd.DataFrame) -> str:
-    fig, ax = _figure()
+    fig, ax = new_figure()
     for mode, c in df.groupby("mode"):
         g = c.groupby(["width", "height"]).frame_ms.median().reset_index()
         ax.plot(g.width * g.height, g.frame_ms, "o-", color=COLORS[mode], label=LABELS[mode])
     ax.set(xscale="log", yscale="log", xlabel="pixels", ylabel="frame time (ms, median)",
            title="Frame time against pixels")
     ax.legend(fontsize=8)
-    return _svg(fig)
+    return svg_text(fig)
 
 
 #: How the history figure marks a step: per mode in its colour; the cost ratio's and accuracy's in their own.
@@ -403,4 +403,4 @@ def history(panels: list[dict], runs: int) -> str:
                 Line2D([], [], color=STEP_COLORS["accuracy"], lw=1.3, ls="-.", label="step in highlight SSIM")]
     fig.legend(handles=handles, loc="upper center", ncol=3, fontsize=7.5, frameon=False, bbox_to_anchor=(0.5, 1.0))
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / (0.5 + 1.75 * rows)))
-    return _svg(fig, layout=False)
+    return svg_text(fig, layout=False)

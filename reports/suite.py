@@ -16,13 +16,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import analysis, plots
-from .answer import MODE_WORDS, Answer, other_mode_words, read_answer, short_of
-from .files import write_atomic
-from .html import _data_uri, _fmt, markdown_table, markdown_text, templates
-from .plots import LABELS, _figure, _png
-from .results import Results, read_results
-from .schema import ANY, FOLDER, NON_NEGATIVE, ResultsError, check, list_of, obj, read_json, text
+from . import plots
+from bench.analysis import findings
+from bench.analysis.answer import MODE_WORDS, Answer, other_mode_words, read_answer, short_of
+from bench.results.files import write_atomic
+from .html import data_uri, fmt_value, markdown_table, markdown_text, templates
+from .plots import LABELS, new_figure, png_bytes
+from bench.results.document import Results, read_results
+from bench.results.schema import ANY, FOLDER, NON_NEGATIVE, ResultsError, check, list_of, obj, read_json, text
 
 SUITE_INDEX = "suite.json"
 #: The table per worker of a suite run (bench.suite.report.worker_table), as suite.json keeps it.
@@ -54,7 +55,7 @@ def read_suite_index(folder) -> dict:
 
 
 @dataclass(frozen=True)
-class Entry:
+class SuiteEntry:
     """One model folder of the suite: its label (folder name), results, answer and configurations."""
 
     label: str
@@ -71,7 +72,7 @@ class Entry:
         return renderer + (f" on {', '.join(hosts)}" if hosts else "")
 
 
-def entries(folder: Path, index: dict) -> list[Entry]:
+def entries(folder: Path, index: dict) -> list[SuiteEntry]:
     """Every model folder the index names that holds results, in the suite's order (main folder first), with its
     answer (its answer.json read back where it is the answer of these results, else worked out from them)."""
     out = []
@@ -81,12 +82,12 @@ def entries(folder: Path, index: dict) -> list[Entry]:
             if not (path / "results.json").exists():
                 continue
             results = read_results(path)
-            out.append(Entry(f["folder"], path, results, read_answer(path, results, analysis.answer),
-                             analysis.per_configuration(results), bool(f.get("main"))))
+            out.append(SuiteEntry(f["folder"], path, results, read_answer(path, results, findings.answer),
+                             findings.per_configuration(results), bool(f.get("main"))))
     return out
 
 
-def answer_rows(items: list[Entry]) -> list[dict]:
+def answer_rows(items: list[SuiteEntry]) -> list[dict]:
     """Per model, size and target: the cheapest configuration and its time, or what bounds the best one."""
     rows = []
     for e in items:
@@ -117,7 +118,7 @@ def _first_size(configs: pd.DataFrame) -> pd.DataFrame:
     return configs[(configs.width == w) & (configs.height == h)]
 
 
-def _pairs(e: Entry) -> pd.DataFrame:
+def _pairs(e: SuiteEntry) -> pd.DataFrame:
     """Per level and sampling (first size): triangles, the cost ratio (median over views, widest 95% interval
     of the views), per-vertex and per-fragment highlight SSIM and their gap (fragment minus vertex)."""
     c = _first_size(e.configs)
@@ -131,13 +132,13 @@ def _pairs(e: Entry) -> pd.DataFrame:
                         "high": r.timing.cost_ratio_ci_high} for r in frag_rows], columns=["lod", "sampling", "low", "high"])
     ci = ci.groupby(["lod", "sampling"]).agg(low=("low", "min"), high=("high", "max"))
     out = f[["triangles", "fraction", "cost_ratio"]].join(ci).copy()
-    out["ssim_vertex"] = v[analysis.ACCURACY].reindex(out.index)
-    out["ssim_fragment"] = f[analysis.ACCURACY]
+    out["ssim_vertex"] = v[findings.ACCURACY].reindex(out.index)
+    out["ssim_fragment"] = f[findings.ACCURACY]
     out["ssim_gap"] = out.ssim_fragment - out.ssim_vertex
     return out.reset_index().sort_values(["sampling", "triangles"], kind="stable")
 
 
-def trade_rows(items: list[Entry]) -> list[dict]:
+def trade_rows(items: list[SuiteEntry]) -> list[dict]:
     """Per model and sampling, at the level nearest the original (first size): the cost ratio with its
     interval, both modes' highlight SSIM and their gap, and the answer's sentence on matching per-fragment."""
     out = []
@@ -147,13 +148,13 @@ def trade_rows(items: list[Entry]) -> list[dict]:
         for sampling, p in (pairs.groupby("sampling", sort=False) if not pairs.empty else []):
             r = p.iloc[int(np.argmin(np.abs(np.log(p.fraction.astype(float)))))]
             out.append({"model": e.label, "sampling": sampling, "lod": r["lod"], "triangles": int(r.triangles),
-                        "cost_ratio": r.cost_ratio, "cost_ratio_ci": f"{_fmt(r.low, 2)} - {_fmt(r.high, 2)}",
+                        "cost_ratio": r.cost_ratio, "cost_ratio_ci": f"{fmt_value(r.low, 2)} - {fmt_value(r.high, 2)}",
                         "ssim_vertex": r.ssim_vertex, "ssim_fragment": r.ssim_fragment, "ssim_gap": r.ssim_gap,
                         "sentence": sentences.get(sampling, "")})
     return out
 
 
-def _legend(ax, items: list[Entry], samplings: list[str], modes: bool = True) -> None:
+def _legend(ax, items: list[SuiteEntry], samplings: list[str], modes: bool = True) -> None:
     """One legend: colours are models, line styles modes (where `modes`), markers samplings."""
     from matplotlib.lines import Line2D
     handles = [Line2D([], [], color=MODEL_COLORS[i % len(MODEL_COLORS)], lw=2, label=e.label)
@@ -164,17 +165,17 @@ def _legend(ax, items: list[Entry], samplings: list[str], modes: bool = True) ->
     ax.legend(handles=handles, fontsize=7)
 
 
-def _samplings(items: list[Entry]) -> list[str]:
+def _samplings(items: list[SuiteEntry]) -> list[str]:
     return list(dict.fromkeys(s for e in items if not e.configs.empty for s in e.configs.sampling))
 
 
-def frame_time_plot(items: list[Entry]) -> bytes | None:
+def frame_time_plot(items: list[SuiteEntry]) -> bytes | None:
     """Frame time (mean of views, 95% interval) against triangles: every model, both modes, every sampling, at
     each model's first size."""
     samplings = _samplings(items)
     if not samplings:
         return None
-    fig, ax = _figure(7.6, 4.6)
+    fig, ax = new_figure(7.6, 4.6)
     for i, e in enumerate(items):
         for (mode, sampling), c in _first_size(e.configs).groupby(["mode", "sampling"], sort=False):
             c = c.sort_values("triangles")
@@ -184,10 +185,10 @@ def frame_time_plot(items: list[Entry]) -> bytes | None:
     ax.set(xscale="log", yscale="log", xlabel="triangles", ylabel="frame time (ms, mean of views, 95% CI)",
            title="Frame time against triangles, every model")
     _legend(ax, items, samplings)
-    return _png(fig)
+    return png_bytes(fig)
 
 
-def trade_plot(items: list[Entry]) -> bytes | None:
+def trade_plot(items: list[SuiteEntry]) -> bytes | None:
     """Two panels against triangles, one line per model and sampling: the fragment/vertex cost ratio (band: the
     widest 95% interval of the views) and the highlight SSIM gap (per-fragment minus per-vertex)."""
     import matplotlib.pyplot as plt
@@ -220,7 +221,7 @@ def trade_plot(items: list[Entry]) -> bytes | None:
         else:  # a log axis of no point is matplotlib's error: the panel says why it is empty
             ax.text(0.5, 0.5, absent, transform=ax.transAxes, ha="center", va="center", color="#555")
     _legend(right, items, samplings, modes=False)
-    return _png(fig)
+    return png_bytes(fig)
 
 
 def build_suite_report(folder) -> Path:
@@ -238,7 +239,7 @@ def build_suite_report(folder) -> Path:
     run["reruns"] = [{"slice": "", "workers": [], **r} for r in run["reruns"] or []]
     index = {"name": folder.name, "file": None, "skipped": [], **index}
     context = dict(index=index, items=items, answers=answer_rows(items), trade=trade_rows(items), run=run,
-                   charts=[(t, _data_uri(p)) for t, p in charts])
+                   charts=[(t, data_uri(p)) for t, p in charts])
     html = templates().get_template("suite.html.j2").render(**context)
     write_atomic(folder / "report.html", html.encode(errors="backslashreplace"))
     write_atomic(folder / "summary.md", _markdown(index, items, context).encode(errors="backslashreplace"))
@@ -254,7 +255,7 @@ def _table(rows: list[dict], columns: list[str]) -> str:
     return markdown_table(frame, floatfmt=".3f")
 
 
-def _markdown(index: dict, items: list[Entry], context: dict) -> str:
+def _markdown(index: dict, items: list[SuiteEntry], context: dict) -> str:
     """summary.md: every piece of text from the files (names, labels, machines, errors) through markdown_text."""
     md, run = markdown_text, context["run"]
     lines = [f"# shadebench suite: {md(index.get('name'))}", "",

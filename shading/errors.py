@@ -1,5 +1,5 @@
 """The error type of the shading package."""
-from reports.files import ShadebenchError
+from bench.results.files import ShadebenchError
 
 
 class ShadingError(ShadebenchError):

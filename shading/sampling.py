@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from reports import vocabulary
+from bench.results import vocabulary
 
 from .errors import ShadingError
 
@@ -32,7 +32,7 @@ class Sampling:
 
     @property
     def name(self) -> str:
-        """The name in case keys, file names and tables: '1', 'msaa4', 'ssaa4' (reports.vocabulary)."""
+        """The name in case keys, file names and tables: '1', 'msaa4', 'ssaa4' (bench.results.vocabulary)."""
         return vocabulary.sampling_name(self.kind, self.samples)
 
     @property
@@ -59,7 +59,7 @@ SINGLE = Sampling("single", 1)
 
 def parse_sampling(text: str) -> Sampling:
     """'1' -> one sample; '4' or 'msaa4' -> 4x MSAA; 'ssaa4' -> 2x2 SSAA, 'ssaa16' -> 4x4 SSAA
-    (reports.vocabulary.read_sampling)."""
+    (bench.results.vocabulary.read_sampling)."""
     try:
         return Sampling(*vocabulary.read_sampling(text))
     except ValueError as e:

@@ -13,16 +13,27 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("meshes", "shading", "bench", "reports")
 #: A function longer than this does too much to read at once: split it.
 MAX_FUNCTION_LINES = 50
-#: What each package may import of the others (DESIGN.md: bench -> shading -> meshes; reports reads files only).
-#: reports.files (the error base and the atomic writer, standard library only) is open to all.
+#: The layers the import rule is about: the four packages, with bench's two subpackages that are rooms of their
+#: own (the results document's types, and the analysis) counted apart from the rest of bench, the harness.
+LAYERS = ("bench.results", "bench.analysis", "meshes", "shading", "reports", "bench")
+#: What each layer may import of the others (docs/DESIGN.md, Packages): the harness -> shading -> meshes; the harness
+#: -> reports (pages) -> the analysis -> the results document.
 ALLOWED = {
+    "bench.results": set(),
+    "bench.analysis": {"bench.results"},
     "meshes": set(),
     "shading": {"meshes"},
-    "bench": {"meshes", "shading", "reports"},
-    "reports": set(),
+    "reports": {"bench.analysis", "bench.results"},
+    "bench": {"meshes", "shading", "reports", "bench.analysis", "bench.results"},
 }
-#: reports.vocabulary (the names every package shares: the sampling grammar) is too; both standard library only.
-OPEN_TO_ALL = {"reports.files", "reports.vocabulary"}
+#: Open to every layer: bench.results.files (the error base and the atomic writer) and bench.results.vocabulary
+#: (the names every package shares: the sampling grammar); both standard library only.
+OPEN_TO_ALL = {"bench.results.files", "bench.results.vocabulary"}
+
+
+def layer(module: str) -> str:
+    """The layer (LAYERS) a dotted module name belongs to."""
+    return next(name for name in LAYERS if module == name or module.startswith(name + "."))
 
 
 @cache
@@ -181,7 +192,7 @@ def test_the_import_reader_sees_function_level_and_relative_imports():
     # level.
     edges = graph()
     assert "bench.cli.commands" in edges["bench.cli"] and "bench.progress" in edges["bench.cli"]
-    assert "reports.files" in edges["meshes.cache"] and "meshes.model" in edges["meshes.cache"]
+    assert "bench.results.files" in edges["meshes.cache"] and "meshes.model" in edges["meshes.cache"]
     assert "bench.sweep" in edges["bench.cli.commands"]  # `from ..sweep import ...` inside cmd_run
     assert len(modules()) > 30 and all(p.is_file() for p in modules().values())
 
@@ -193,9 +204,9 @@ def test_no_import_cycle():
 
 def test_packages_import_only_downwards():
     wrong = sorted(f"{m} imports {target}" for m, targets in graph().items() for target in targets
-                   if target.split(".")[0] != m.split(".")[0] and target not in OPEN_TO_ALL
-                   and target.split(".")[0] not in ALLOWED[m.split(".")[0]])
-    assert not wrong, "imports against the layering (bench -> shading -> meshes; reports imports none): " + \
+                   if layer(target) != layer(m) and target not in OPEN_TO_ALL and target != "bench"
+                   and layer(target) not in ALLOWED[layer(m)])
+    assert not wrong, "imports against the layering (docs/DESIGN.md, Packages): " + \
         "; ".join(wrong)
 
 
@@ -220,8 +231,8 @@ def test_one_definition(name):
 def test_the_user_errors_share_one_base():
     from bench.errors import BenchError
     from meshes import MeshError
-    from reports.files import ShadebenchError
-    from reports.schema import ResultsError
+    from bench.results.files import ShadebenchError
+    from bench.results.schema import ResultsError
     from shading import ShaderCompileError, ShadingError
     for error in (MeshError, ShadingError, ShaderCompileError, BenchError, ResultsError):
         assert issubclass(error, ShadebenchError) and issubclass(error, ValueError), error
@@ -268,24 +279,26 @@ def test_no_function_has_more_than_six_parameters():
 
 
 # Typed rows --------------------------------------------------------------------------------------------------
-#: Where a results row may be a dict: the format's definition and its upgrades (reports.schema) and the typed rows
-#: made from it (reports.rows). Everywhere else, the store and the suite's merge included, a row is a
-#: reports.rows.CaseRow and a document a reports.results.Results.
-ROW_DICT_MODULES = {"reports.schema", "reports.rows"}
+#: Where a results row may be a dict: the format's definition and its upgrades (bench.results.schema) and the typed rows
+#: made from it (bench.results.rows). Everywhere else, the store and the suite's merge included, a row is a
+#: bench.results.rows.CaseRow and a document a bench.results.document.Results.
+ROW_DICT_MODULES = {"bench.results.schema", "bench.results.rows"}
 
 
 def row_only_names() -> set[str]:
     """The field names only a case row has: results.csv's columns and results.json's raw lists, less the names
     that other documents share as a word of their own (the case key, which planned cases and labels are made
-    of; the fields of the results document; the configurations of reports.analysis and answer.json, which are
+    of; the fields of the results document; the configurations of bench.analysis.findings and answer.json, which are
     typed and documented apart)."""
     from dataclasses import fields
 
-    from reports import analysis, rows, schema
+    from bench.analysis import findings
+    from bench.results import rows
+    from bench.results import schema
     answer = {"accuracy", "frame_ms_ci", "cases", *schema.KEY, "triangles", "frame_ms", "bounded_by",
-              analysis.ACCURACY}
+              findings.ACCURACY}
     names = set(schema.COLUMNS) | {f.name for f in fields(rows.Timing)}
-    return names - set(schema.KEY) - set(schema.DOCUMENT_FIELDS) - {f.name for f in fields(analysis.Configuration)} \
+    return names - set(schema.KEY) - set(schema.DOCUMENT_FIELDS) - {f.name for f in fields(findings.Configuration)} \
         - answer
 
 
@@ -353,18 +366,18 @@ def test_the_lookup_finder_finds_subscripts_and_gets():
 
 
 def test_rows_are_read_typed_not_by_literal_column_names():
-    """No module outside reports.schema and reports.rows looks a row's column up by a string literal, and only
+    """No module outside bench.results.schema and bench.results.rows looks a row's column up by a string literal, and only
     the writers (ROW_DICT_MODULES) go through a document's raw "rows": everywhere else a row is a
-    reports.rows.CaseRow, read by attribute. Checked on the source: every `x["col"]` and `x.get("col")` whose name only a case row has."""
+    bench.results.rows.CaseRow, read by attribute. Checked on the source: every `x["col"]` and `x.get("col")` whose name only a case row has."""
     names = row_only_names()
     assert {"ratios", "frame_ms_p10", "calibration_ratios", "ssim_pair"} <= names  # the check checks something
     found = sorted(f"{module}:{line} [{key!r}]" for module, tree in trees().items()
-                   if module not in {"reports.schema", "reports.rows"}
+                   if module not in {"bench.results.schema", "bench.results.rows"}
                    for line, key in literal_lookups(tree, names) if (module, key) not in SAME_WORD_ELSEWHERE)
     raw = sorted(f"{module}:{line}" for module, tree in trees().items() if module not in ROW_DICT_MODULES
                  for line in raw_row_loops(tree))
     assert not found, "rows looked up by a literal column name (read the typed row's attribute): " + ", ".join(found)
-    assert not raw, "a document's raw rows read one by one outside the writers (use reports.rows.case_rows): " + \
+    assert not raw, "a document's raw rows read one by one outside the writers (use bench.results.rows.case_rows): " + \
         ", ".join(raw)
 
 
@@ -387,7 +400,7 @@ def design_table(header: str) -> list[list[str]]:
 def test_the_design_names_the_packages_and_their_arrows_as_the_code_has_them():
     named = {}
     for package, _, imports in design_table("package"):
-        name = package.strip("`/")
+        name = package.strip("`/").replace("/", ".")
         named[name] = set() if imports == "none" else {p.strip() for p in imports.split(",")}
     assert named == ALLOWED
 
@@ -482,3 +495,23 @@ def test_the_quick_run_draws_the_same_examples_everywhere():
     # The quick run carries nothing from one run to the next. (The full run's database is Hypothesis's default: a
     # folder here, none where Hypothesis sees a CI environment, whose own profile sets database=None.)
     assert settings().database is None or quick.FULL
+
+
+def test_one_class_name_one_meaning():
+    """No class name is defined in two layers (LAYERS): a Scene of the results document and the Scene that draws
+    would read alike in a traceback and mean two things."""
+    where: dict[str, set[str]] = {}
+    for module, tree in trees().items():
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ClassDef):
+                where.setdefault(node.name, set()).add(module)
+    twice = {name: sorted(mods) for name, mods in where.items() if len(mods) > 1}
+    assert not twice, f"class names defined in two modules: {twice}"
+
+
+def test_no_private_name_is_imported_across_modules():
+    """A `_name` is its module's own: another module that needs it needs it public."""
+    found = sorted(f"{module} imports {alias.name}" for module, tree in trees().items() for node in ast.walk(tree)
+                   if isinstance(node, ast.ImportFrom) for alias in node.names
+                   if alias.name.startswith("_") and alias.name != "__future__" or (alias.asname or "").startswith("_"))
+    assert not found, "; ".join(found)

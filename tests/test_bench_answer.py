@@ -173,6 +173,6 @@ def test_dim_plastic_highlights_are_judged_and_no_specular_is_nan_with_a_reason(
 
 def test_an_accuracy_short_of_its_target_is_shown_short_of_it():
     """'not reached, best 0.980' against a target of 0.98 would read as reached: the digits that show the gap."""
-    from reports.answer import short_of
+    from bench.analysis.answer import short_of
     assert short_of(0.9798, 0.98) == "0.9798" and short_of(0.97996, 0.98) == "0.97996"
     assert short_of(0.9712, 0.98) == "0.971" and short_of(float("nan"), 0.9) == "n/a"

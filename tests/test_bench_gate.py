@@ -11,9 +11,9 @@ import pytest
 from bench.cli import main
 from bench.errors import BenchError
 from bench.gate import accuracy_check, make_baseline, run_gate, time_check
-from reports.results import read_baseline
+from bench.results.document import read_baseline
 from bench.store import SCHEMA_VERSION
-from reports.schema import row_key
+from bench.results.schema import row_key
 from tests import hooks
 
 RENDERER = "llvmpipe (LLVM 15.0.6, 256 bits)"

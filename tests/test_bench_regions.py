@@ -45,7 +45,7 @@ def run(tmp_path_factory):
     return out
 
 
-def _png(path):
+def png_bytes(path):
     return np.asarray(Image.open(path).convert("RGB"), dtype=np.float64) / 255
 
 
@@ -55,9 +55,9 @@ def test_each_region_is_exactly_its_parts_pixels(run):
         "lamp": ["front_lamp"], "body": ["blue_body"], "core": ["inner_core"], "ghost": [], "all":
         ["front_lamp", "blue_body", "inner_core"]}
     for view in range(3):
-        reference = _png(run / "renders" / f"reference_v{view}_96x64.png")
-        lamp = _png(run / "renders" / f"region-lamp_v{view}_96x64.png")[..., 0] > 0.5
-        body = _png(run / "renders" / f"region-body_v{view}_96x64.png")[..., 0] > 0.5
+        reference = png_bytes(run / "renders" / f"reference_v{view}_96x64.png")
+        lamp = png_bytes(run / "renders" / f"region-lamp_v{view}_96x64.png")[..., 0] > 0.5
+        body = png_bytes(run / "renders" / f"region-body_v{view}_96x64.png")[..., 0] > 0.5
         red = reference[..., 0] > reference[..., 2]
         blue = reference[..., 2] > reference[..., 0]
         dark = reference.max(axis=2) < 0.02  # the silhouette lit at a grazing angle, as dark as the background

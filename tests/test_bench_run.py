@@ -136,7 +136,7 @@ def test_a_folder_holding_a_run_is_refused_replaced_with_force_and_resumed_only_
 def test_a_second_run_into_a_locked_folder_refuses(tmp_path, capsys):
     from bench.errors import BenchError
     from bench.store import ResultsStore
-    from reports.results import Results
+    from bench.results.document import Results
     first = ResultsStore(tmp_path, Results(model="a"))
     with pytest.raises(BenchError, match="in use by another shadebench run"):
         ResultsStore(tmp_path, Results(model="b"))

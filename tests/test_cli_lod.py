@@ -106,7 +106,7 @@ def test_os_errors_about_the_users_files_are_one_line_and_exit_2(monkeypatch, ca
 def test_every_packages_error_is_a_user_error(monkeypatch, capsys):
     import meshes
     from bench.errors import BenchError
-    from reports.schema import ResultsError
+    from bench.results.schema import ResultsError
     from shading import ShadingError
     for kind in (meshes.MeshError, ShadingError, BenchError, ResultsError):
         monkeypatch.setattr(meshes, "load", _failing(kind("m.zip: field 'Kd' must be 3 numbers;\n  give Kd r g b")))

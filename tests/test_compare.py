@@ -115,7 +115,7 @@ def test_two_runs_of_the_same_code_are_the_same_within_noise(three_runs, tmp_pat
 
 @pytest.mark.slow
 def test_a_slowed_fragment_shader_is_slower_at_the_original_level(three_runs, tmp_path, capsys):
-    from reports.results import read_results
+    from bench.results.document import read_results
     first, _, slow = three_runs
     out = tmp_path / "slow.html"
     assert main(["compare", str(first), str(slow), "--out", str(out), *TOLERANCE]) == 1  # slower: the gate's fail

@@ -12,7 +12,7 @@ import pytest
 
 from bench.cli import main
 from bench.gate import make_baseline
-from reports import history
+from bench.analysis import steps as step_stats
 from tests import browser
 from tests.test_bench_gate import RENDERER, results, row
 
@@ -36,7 +36,7 @@ T3 = 1.4826 * 0.7648923284
 
 
 def made_up(seed: int, *, runs: int = 12, shift: float = 0.0, step: float | None = None, at: int = 5,
-            noise=None) -> list[list[history.RunPoint]]:
+            noise=None) -> list[list[step_stats.RunPoint]]:
     """A made-up history: every series of the quick plan (quick_noise), `runs` runs each of its rounds at its
     noise (t3), each run shifted as a whole by N(0, shift) per series; series 0 multiplied by `step` from run
     index `at` on."""
@@ -47,7 +47,7 @@ def made_up(seed: int, *, runs: int = 12, shift: float = 0.0, step: float | None
         for i in range(runs):
             level = rng.normal(0, shift) + (math.log(step) if step and s == 0 and i >= at else 0.0)
             x = np.exp(level + sigma * rng.standard_t(3, n) / T3)
-            points.append(history.run_point(i, x, seed=[seed, s, i]))
+            points.append(step_stats.run_point(i, x, seed=[seed, s, i]))
         out.append(points)
     return out
 
@@ -63,19 +63,19 @@ def noise():
 
 
 def test_a_step_of_15_percent_at_run_6_of_12_is_found_at_run_6_with_its_interval(noise):
-    d = history.decide_steps(made_up(1, step=1.15, shift=0.02, noise=noise))
+    d = step_stats.decide_steps(made_up(1, step=1.15, shift=0.02, noise=noise))
     assert found_steps(d) == [(0, 5)]
     step = d.series[0].steps[0]
     assert step.ci[0] < 1.15 < step.ci[1] and step.ci[0] > 1 and step.direction == "slower"
     assert step.before < step.after and math.isclose(step.ratio, step.after / step.before)
     # Bonferroni over every place: 54 series of 12 runs, 11 places each.
-    assert d.places == len(noise) * 11 and d.z == pytest.approx(history.critical_z(594))
+    assert d.places == len(noise) * 11 and d.z == pytest.approx(step_stats.critical_z(594))
     segments = d.series[0].segments
     assert [(g.first, g.last) for g in segments] == [(0, 4), (5, 11)]
 
 
 def test_a_flat_history_has_no_step_and_says_what_it_could_have_seen(noise):
-    d = history.decide_steps(made_up(2, shift=0.02, noise=noise))
+    d = step_stats.decide_steps(made_up(2, shift=0.02, noise=noise))
     assert found_steps(d) == []
     seen = [s.detectable for s in d.series]
     assert all(0 < x < 0.15 for x in seen), seen  # +15% would have been seen in every series
@@ -83,26 +83,26 @@ def test_a_flat_history_has_no_step_and_says_what_it_could_have_seen(noise):
 
 
 def test_the_smallest_detectable_change_is_the_critical_value_times_the_smallest_se():
-    points = [history.RunPoint(i, 0.0, 0.01, 20) for i in range(4)]
-    found = history.series_steps(points, 0.0, 3.0)
+    points = [step_stats.RunPoint(i, 0.0, 0.01, 20) for i in range(4)]
+    found = step_stats.series_steps(points, 0.0, 3.0)
     # the best place splits 2 | 2: SE = sqrt(0.01^2 / 2 + 0.01^2 / 2) = 0.01
     assert found.steps == () and found.detectable == pytest.approx(math.exp(3.0 * 0.01) - 1)
-    assert math.isnan(history.series_steps(points[:1], 0.0, 3.0).detectable)
+    assert math.isnan(step_stats.series_steps(points[:1], 0.0, 3.0).detectable)
 
 
 def test_a_step_must_rest_on_two_runs_on_each_side_and_no_run_may_contradict_it():
     def points(values, se=0.005):
-        return [history.RunPoint(i, math.log(v), se, 20) for i, v in enumerate(values)]
-    z = history.critical_z(10)
+        return [step_stats.RunPoint(i, math.log(v), se, 20) for i, v in enumerate(values)]
+    z = step_stats.critical_z(10)
     # The last run alone: a change, not yet a step.
-    last = history.series_steps(points([1, 1, 1, 1, 1.3]), 0.0, z)
+    last = step_stats.series_steps(points([1, 1, 1, 1, 1.3]), 0.0, z)
     assert last.steps == () and last.unsettled[0].run == 4 and "next run" in last.unsettled[0].why
     # One run of the new level contradicts it: it is nearer the old level (noisy runs: the three after the change
     # are not told apart, the change itself is beyond z).
-    torn = history.series_steps(points([1] * 8 + [1.3, 1.3, 1.02], se=0.08), 0.0, z)
+    torn = step_stats.series_steps(points([1] * 8 + [1.3, 1.3, 1.02], se=0.08), 0.0, z)
     assert torn.steps == () and "nearer the level on the other side" in torn.unsettled[0].why
     # Two runs that agree: a step, up and then down again.
-    both = history.series_steps(points([1, 1, 1.3, 1.3, 1, 1]), 0.0, z)
+    both = step_stats.series_steps(points([1, 1, 1.3, 1.3, 1, 1]), 0.0, z)
     assert [(s.run, s.direction) for s in both.steps] == [(2, "slower"), (4, "faster")]
 
 
@@ -111,22 +111,22 @@ def test_the_between_run_shift_is_estimated_through_steps():
     series = []
     for s in range(30):
         m = rng.normal(0, 0.03, 10) + (0.3 if s < 5 else 0) * (np.arange(10) >= 5)  # 5 series step
-        series.append([history.RunPoint(i, float(v), 0.01, 20) for i, v in enumerate(m)])
-    tau = math.sqrt(history.between_run_variance(series))
+        series.append([step_stats.RunPoint(i, float(v), 0.01, 20) for i, v in enumerate(m)])
+    tau = math.sqrt(step_stats.between_run_variance(series))
     assert 0.02 < tau < 0.04
-    assert history.between_run_variance([[history.RunPoint(0, 0.0, 0.01, 9)]]) == 0.0
+    assert step_stats.between_run_variance([[step_stats.RunPoint(0, 0.0, 0.01, 9)]]) == 0.0
 
 
 def test_an_accuracy_change_is_found_at_its_run():
     values = [0.95, 0.9505, 0.9498, 0.95, 0.94, 0.9401, 0.9399]
-    found = history.accuracy_steps(range(7), values, 0.002)
+    found = step_stats.accuracy_steps(range(7), values, 0.002)
     assert [(s.run, s.before, s.after) for s in found] == [(4, 0.95, 0.94)]
     assert found[0].change == pytest.approx(-0.01)
     # Drift within the tolerance each run, beyond it from the segment's first: a step where it passes it.
-    drift = history.accuracy_steps(range(4), [0.95, 0.9485, 0.947, 0.9455], 0.002)
+    drift = step_stats.accuracy_steps(range(4), [0.95, 0.9485, 0.947, 0.9455], 0.002)
     assert [s.run for s in drift] == [2]
     # A value where there was none (no highlight): a change.
-    assert [s.run for s in history.accuracy_steps(range(3), [math.nan, math.nan, 0.9], 0.002)] == [2]
+    assert [s.run for s in step_stats.accuracy_steps(range(3), [math.nan, math.nan, 0.9], 0.002)] == [2]
 
 
 #: Seeds of the shifted and the power histories: 50 each keep CI's full run under its 30 minutes (the three sets
@@ -136,12 +136,12 @@ SHIFTED_SEEDS = 50
 
 @pytest.mark.slow
 def test_false_step_rate_and_power_over_100_seeds(noise, capsys):
-    flat = [sum(1 for _ in found_steps(history.decide_steps(made_up(seed, noise=noise)))) > 0 for seed in range(100)]
-    shifted = [bool(found_steps(history.decide_steps(made_up(1000 + seed, shift=0.02, noise=noise))))
+    flat = [sum(1 for _ in found_steps(step_stats.decide_steps(made_up(seed, noise=noise)))) > 0 for seed in range(100)]
+    shifted = [bool(found_steps(step_stats.decide_steps(made_up(1000 + seed, shift=0.02, noise=noise))))
                for seed in range(SHIFTED_SEEDS)]
     power = 0
     for seed in range(SHIFTED_SEEDS):
-        d = history.decide_steps(made_up(2000 + seed, step=1.15, shift=0.02, noise=noise))
+        d = step_stats.decide_steps(made_up(2000 + seed, step=1.15, shift=0.02, noise=noise))
         steps = d.series[0].steps
         power += len(steps) == 1 and steps[0].run == 5 and steps[0].ci[0] < 1.15 < steps[0].ci[1]
     with capsys.disabled():
@@ -277,7 +277,7 @@ def test_a_run_timed_in_too_few_rounds_is_refused(tmp_path, capsys):
 
 def test_commit_times_order_runs_and_fall_back_to_start_times():
     from reports.history_page import HistoryRun, ordered
-    from reports.results import Environment, Results
+    from bench.results.document import Environment, Results
 
     def run(name, commit_time, started):
         return HistoryRun(name, Results(environment=Environment(git_commit=name), started=started), None, commit_time)

@@ -98,7 +98,7 @@ def test_a_run_interrupted_before_its_crossover_search_resumes(tmp_path, monkeyp
     # Interrupted after every accuracy case was saved and before the search: --resume died with
     # KeyError ((64, 36), '1') in bench/sweep/search.py (the finest level's pictures were drawn only with a case).
     from bench.sweep import run as sweep_run
-    from reports.results import read_results
+    from bench.results.document import read_results
     out = tmp_path / "o"
     argv = ["run", "--model", "builtin:sphere", "--levels", "0.25,0.5,1", "--sizes", "64x36", "--samples", "1",
             "--rounds", "6", "--budget", "0.05", "--total-budget", "0.5", "--quiet", "--no-report", "--out", out]

@@ -194,7 +194,7 @@ def test_two_views_of_one_name_keep_their_own_verdicts(tmp_path):
 
 def _checks(base: Path, new: Path) -> list:
     from bench.gate import compare
-    from reports.results import read_results
-    from reports.schema import GATE_FIELDS
+    from bench.results.document import read_results
+    from bench.results.schema import GATE_FIELDS
     checks, _ = compare(read_results(base, GATE_FIELDS), read_results(new, GATE_FIELDS))
     return [c.__dict__ for c in checks]

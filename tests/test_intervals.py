@@ -13,8 +13,9 @@ from bench.timing import rounds
 from bench.cli import main
 from bench.timing.stats import median_ci, ratio_of_medians, summarize
 from bench.timing import Interleaved
-from reports import analysis, decisions
-from reports.schema import clean
+from bench.analysis import findings
+from bench.analysis import decisions
+from bench.results.schema import clean
 from tests.typed import typed
 from tests.quick import examples
 
@@ -70,15 +71,15 @@ def test_every_estimate_lies_inside_its_interval(a, b, c, d):
         assert inside(s["median"], (s["ci_low"], s["ci_high"]))
     r = ratio_of_medians(a, b)
     assert inside(r["ratio"], (r["ci_low"], r["ci_high"]))
-    ms, low, high = analysis.frame_time([a, b], "x")
+    ms, low, high = findings.frame_time([a, b], "x")
     assert inside(ms, (low, high))
     # Two levels, two views each: per_configuration's frame times and the answer's every ratio.
     doc = {"rows": rows_of("original", 0, case(a, b, c), (0.95, 0.96)) + rows_of("original", 1, case(b, a, d), (0.95, 0.96))
            + rows_of("25%", 0, case(c, d, a), (0.91, 0.97)) + rows_of("25%", 1, case(d, c, b), (0.91, 0.97)),
            "targets": [0.9], "reference": {}, "references": [], "regions": {}}
-    for _, row in analysis.per_configuration(typed(doc)).iterrows():
+    for _, row in findings.per_configuration(typed(doc)).iterrows():
         assert inside(row["frame_ms"], (row["frame_ms_ci_low"], row["frame_ms_ci_high"]))
-    size = analysis.answer(typed(doc)).as_json()["sizes"][0]
+    size = findings.answer(typed(doc)).as_json()["sizes"][0]
     for t in size["targets"]:
         if t["reached"]:
             assert inside(t["configuration"]["frame_ms"], t["configuration"]["frame_ms_ci"])
@@ -143,7 +144,7 @@ def test_the_report_of_the_crashed_case_is_written_with_its_step_named(small_run
                               batch=t.batch)
     (small_run / "results.json").write_text(json.dumps(clean(doc)))
     assert main(["report", str(small_run)]) == 0
-    configs = analysis.per_configuration(typed(doc))
+    configs = findings.per_configuration(typed(doc))
     frag = configs[(configs["mode"] == "fragment") & (configs["lod"] == "original")].iloc[0]
     assert frag["frame_ms_ci_low"] <= frag["frame_ms"] <= frag["frame_ms_ci_high"]
     html = (small_run / "report.html").read_text()

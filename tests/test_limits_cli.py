@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from bench.cli import main
-from reports.schema import render_name
+from bench.results.schema import render_name
 from tests.typed import read_raw
 
 REPO = Path(__file__).resolve().parents[1]

@@ -1,5 +1,5 @@
 """Issue 20, results readers: every field that `report` and `gate` read is checked where the file enters
-(reports.schema: one table of kinds), so a hand-edited results.json or baseline gives a report, a verdict, or one
+(bench.results.schema: one table of kinds), so a hand-edited results.json or baseline gives a report, a verdict, or one
 line with exit 2, never a traceback or a lie; region names map to distinct files; summary.md shows text from the
 files as text; JSON and picture readers read regular files of bounded size only."""
 from __future__ import annotations
@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from bench.cli import main
-from reports.schema import (KEY, REPORT_FIELDS, ROW_FIELDS, ResultsError, check_rows, read_json,
+from bench.results.schema import (KEY, REPORT_FIELDS, ROW_FIELDS, ResultsError, check_rows, read_json,
                             region_file_name, render_name)
 from tests.quick import examples
 from tests.typed import read_raw
@@ -287,7 +287,7 @@ def test_the_unmutated_run_reports_and_passes_its_own_gate(mutable):
     assert code == 0, err
 
 
-# The same of answer.json, which compare and the suite read back (reports.answer.read_answer) ------------------
+# The same of answer.json, which compare and the suite read back (bench.analysis.answer.read_answer) ------------------
 OTHER_KINDS = (None, 1, -1.5, "x", [], {}, True)
 
 
@@ -327,19 +327,19 @@ def answered(run, tmp_path_factory):
 def test_every_mutation_of_answer_json_is_read_back_or_refused_in_one_line(answered):
     """Every part of answer.json set to null, removed or of another kind: read_answer gives an Answer or one
     ResultsError naming answer.json, never another exception (systematically, every place: some 900 reads)."""
-    from reports import analysis
-    from reports.answer import Answer, read_answer
-    from reports.results import read_results
+    from bench.analysis import findings
+    from bench.analysis.answer import Answer, read_answer
+    from bench.results.document import read_results
     folder, valid, _ = answered
     results = read_results(folder)
-    assert read_answer(folder, results, analysis.answer) == Answer.read(valid)  # read back, not worked out
+    assert read_answer(folder, results, findings.answer) == Answer.read(valid)  # read back, not worked out
     refused = 0
     mutations = answer_mutations(valid)
     assert len(mutations) > 800
     for mutation in mutations:
         (folder / "answer.json").write_text(json.dumps(mutated_answer(valid, mutation)))
         try:
-            assert isinstance(read_answer(folder, results, analysis.answer), Answer)
+            assert isinstance(read_answer(folder, results, findings.answer), Answer)
         except ResultsError as e:
             assert str(e).startswith(f"{folder / 'answer.json'}: ") and "\n" not in str(e), e
             refused += 1

@@ -1,6 +1,6 @@
 """Decisions and racing on a fake clock: configurations of known frame times, timed by the real timing code
 (measure_interleaved) with bursty noise and a machine whose speed changes between cases, answered by the real
-answer (reports.analysis) and raced by the real race (bench.timing.racing).
+answer (bench.analysis.findings) and raced by the real race (bench.timing.racing).
 
 The noise, as seen on this kind of machine (README "Timing"): each frame +-3% (normal, sd), 5% of frames stalled
 by 30-50%, and every case timed at its own machine speed (x0.7 to x1.3: the drift between cases that the
@@ -14,8 +14,9 @@ import pytest
 from bench.timing import racing, rounds
 from bench.timing import TimingPlan, measure_interleaved
 
-from reports import analysis, decisions
-from reports.schema import case_key
+from bench.analysis import findings
+from bench.analysis import decisions
+from bench.results.schema import case_key
 from tests.typed import typed
 
 NOISE, STALL_P, STALL = 0.03, 0.05, (1.3, 1.5)
@@ -110,7 +111,7 @@ def raced_answer(seed, gap, budget=6.0):
     doc = first_pass(machine, spec)
     rows, record = racing.race(typed(doc), retimer(machine, spec, doc), racing.Race(budget))
     raced = typed(doc).updated(rows=tuple(rows), decisions=record)
-    return raced.as_json(), analysis.answer(raced).as_json()["sizes"][0]
+    return raced.as_json(), findings.answer(raced).as_json()["sizes"][0]
 
 
 # Rates over 100 seeds of the simulated machine (about 0.1-0.25 s a seed): fewer seeds could not tell a 5% false

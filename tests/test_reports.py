@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from bench.cli import main
-from reports.schema import SCHEMA_VERSION, render_name
+from bench.results.schema import SCHEMA_VERSION, render_name
 from tests.typed import read_raw
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -102,7 +102,7 @@ def test_report_in_a_real_browser(hostile_run, tmp_path):
     assert "<b onmouseover=alert(2)>" in result["title"]  # the model's name as text: escaped in HTML, not lost
 
 
-def _png(path):
+def png_bytes(path):
     from PIL import Image
     return np.asarray(Image.open(path).convert("RGB"), dtype=np.float64) / 255
 
@@ -121,13 +121,13 @@ def test_the_pictures_in_renders_are_the_ones_the_results_describe(hostile_run):
     differing = 0
     for view in sorted({r["view"] for r in doc["rows"]}):
         name = dict(view=view, size=(96, 64))
-        reference = _png(renders / render_name("reference", **name))
-        highlights = _png(renders / render_name("highlights", **name))[..., 0] > 0.5
-        everything = _png(renders / render_name("region", region="all", **name))[..., 0] > 0.5
+        reference = png_bytes(renders / render_name("reference", **name))
+        highlights = png_bytes(renders / render_name("highlights", **name))[..., 0] > 0.5
+        everything = png_bytes(renders / render_name("region", region="all", **name))[..., 0] > 0.5
         assert highlights.sum() == references[view]["pixels"] > 0
         for lod in sorted({r["lod"] for r in doc["rows"]}):
             vertex_row, fragment_row = rows[(lod, view, "vertex")], rows[(lod, view, "fragment")]
-            pictures = {mode: _png(renders / render_name(mode, lod=lod, sampling="1", **name))
+            pictures = {mode: png_bytes(renders / render_name(mode, lod=lod, sampling="1", **name))
                         for mode in ("vertex", "fragment")}
             for mode, row in (("vertex", vertex_row), ("fragment", fragment_row)):
                 assert row["highlight_pixels"] == highlights.sum()
@@ -141,7 +141,7 @@ def test_the_pictures_in_renders_are_the_ones_the_results_describe(hostile_run):
             assert np.array_equal(pictures["vertex"], pictures["fragment"]) == (vertex_row["ssim_pair"] == 1.0)
             differing += vertex_row["ssim_pair"] < 1.0
             heatmap = metrics.difference_heatmap(pictures["vertex"], pictures["fragment"])
-            diff = _png(renders / render_name("diff", lod=lod, sampling="1", **name))
+            diff = png_bytes(renders / render_name("diff", lod=lod, sampling="1", **name))
             assert np.abs(diff - heatmap).max() <= 0.5 / 255 + 1e-9
     assert differing > 0  # per-vertex and per-fragment differ somewhere, or the comparison above proves little
 
@@ -226,7 +226,7 @@ def test_a_bug_is_a_traceback_with_exit_1_not_a_bad_input_line(monkeypatch, tmp_
 
 def test_write_atomic_makes_the_folder_and_leaves_nothing_behind_when_writing_fails(tmp_path, monkeypatch):
     import os
-    from reports import files
+    from bench.results import files
     target = tmp_path / "new" / "answer.json"
     files.write_atomic(target, b"first")
     assert target.read_bytes() == b"first" and os.listdir(target.parent) == ["answer.json"]

@@ -1,4 +1,4 @@
-"""reports.rows: a case row read into its typed parts and written back is the same row, column for column; a
+"""bench.results.rows: a case row read into its typed parts and written back is the same row, column for column; a
 field that breaks its kind is refused in one line that names the file, the row and the field."""
 from __future__ import annotations
 
@@ -10,8 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from reports import rows, schema
-from reports.rows import CaseRow
+from bench.results import rows
+from bench.results import schema
+from bench.results.rows import CaseRow
 
 
 def full_row(**changes) -> dict:
@@ -97,7 +98,7 @@ def test_rows_are_frozen():
 # Schema history: the previous version is read (upgraded), an older one refused in one line ---------------------
 def _run(folder, version: int):
     """A finished two-row run (one case, both modes) written as schema `version`: 5 as a run writes it, 4
-    without what schema 5 added (reports.results.upgrade_4 says which fields)."""
+    without what schema 5 added (bench.results.document.upgrade_4 says which fields)."""
     rng = np.random.default_rng(5)
     rows_ = []
     for mode in ("vertex", "fragment"):
@@ -125,7 +126,7 @@ def test_report_gate_and_suite_read_the_previous_schema(tmp_path):
     assert main(["gate", "--baseline", str(tmp_path / "b.json"), "--current", str(old)]) == 0
     assert json.loads((old / "gate.json").read_text())["verdict"] == "pass"
     assert main(["report", str(old)]) == 0 and (old / "report.html").stat().st_size > 0
-    from reports.results import read_results
+    from bench.results.document import read_results
     typed = read_results(old).rows
     assert [r.timing.rounds_raced for r in typed] == [0, 0] and typed[0].timing.gpu_ns == ()
     entries = suite.entries(tmp_path / "suite", {"models": [{"folders": [{"folder": "m"}]}]})
@@ -156,7 +157,7 @@ DATA = Path(__file__).parent / "data"
 @pytest.mark.parametrize("version", [4, 5])
 def test_a_stored_file_of_each_version_is_read_reported_and_gated(tmp_path, version):
     from bench.cli import main
-    from reports.results import read_results
+    from bench.results.document import read_results
     assert set(schema.UPGRADES) | {schema.SCHEMA_VERSION} == {4, 5, 6}  # a new version adds its stored file here
     folder = tmp_path / "run"
     folder.mkdir()

@@ -17,7 +17,7 @@ import pytest
 from bench.cli import main as shadebench
 from bench.errors import BenchError
 from bench.suite.file import load_suite
-from reports.schema import case_key, row_key
+from bench.results.schema import case_key, row_key
 from tests.typed import read_raw
 
 
@@ -221,9 +221,9 @@ def test_resume_on_a_complete_suite_runs_nothing(embedded, capsys):
 
 @pytest.mark.slow  # two phases of four slices on the embedded cluster, the full plan: 48 s of the quick command
 def test_a_suite_times_what_each_models_answer_depends_on(tmp_path, capsys):
-    """Not quick: each slice's accuracy pass first, then the plan over the model's slices (reports.dependence on
+    """Not quick: each slice's accuracy pass first, then the plan over the model's slices (bench.analysis.dependence on
     their merged accuracy), then each slice's timing of its share of that plan; the rest is placed."""
-    from reports.results import read_results
+    from bench.results.document import read_results
     text = TINY.replace("quick = true", "quick = false").replace("samples = [\"1\"]", "samples = [\"1\", \"msaa4\"]")
     text = text.replace("levels = [0.25, 1.0]", "levels = [0.05, 0.25, 1.0]")
     path = write(tmp_path, text.replace('[[model]]\nsource = "builtin:torus"\n', ""))

@@ -1,5 +1,5 @@
 """Issue 27: time what the answer depends on. On made-up results with known answers (no GL): which configurations
-the answer depends on (reports.dependence), a chain that breaks the level rule timed whole, placed configurations
+the answer depends on (bench.analysis.dependence), a chain that breaks the level rule timed whole, placed configurations
 never raced and never decided on, the answer's words for them, the crossover search's bisection on a made-up
 accuracy curve; and, on the fake clock of tests/test_racing.py, the false-decision rate with placed decoys beside
 the timed configurations."""
@@ -12,8 +12,8 @@ import pytest
 
 from bench.sweep.search import SEARCH_PRECISION, bisect
 from bench.timing import racing, rounds
-from reports import analysis
-from reports.dependence import depends_on
+from bench.analysis import findings
+from bench.analysis.dependence import depends_on
 from tests import test_racing as fake
 from tests.typed import typed
 
@@ -76,7 +76,7 @@ def test_a_candidate_far_slower_by_its_probe_is_placed_not_timed():
     # Target 0.93: per-fragment reaches it at 25% (probe 6 ms), per-vertex first at x4 (40 ms, 6.7x: at least
     # FAR_MARGIN, 3x): placed. The seed question's match (per-vertex x16, 0.97 against per-fragment original's
     # 0.96) is timed whatever its probe: its cost is the question.
-    from reports.dependence import FAR_MARGIN
+    from bench.analysis.dependence import FAR_MARGIN
     vertex = [(lod, f, tri, {"x4": 0.94}.get(lod, ssim), ms) for lod, f, tri, ssim, ms in VERTEX]
     found = depends_on(results({("vertex", "1"): vertex, ("fragment", "1"): FRAGMENT}, targets=(0.93,)))
     timed = {(m, lod) for m, lod, *_ in found.timed}
@@ -109,7 +109,7 @@ def test_a_placed_configuration_gets_no_racing_rounds_and_is_slower_by_the_level
     assert not any(key[1] == "x4" for key in asked)  # never raced
     placed = [r for r in rows if r.lod == "x4"]
     assert placed and all(r.timing.rounds_raced == 0 and r.timing.timing_stop == "placed" for r in placed)
-    answer = analysis.answer(typed({**doc, "rows": [r.as_record() for r in rows]}))
+    answer = findings.answer(typed({**doc, "rows": [r.as_record() for r in rows]}))
     t = answer.sizes[0].targets[0]
     assert t.reached and all(c.lod == "x4" for c in t.by_level_rule) and len(t.by_level_rule) == 2
     assert all(v.lod != "x4" for v in t.comparisons)  # no claim decided on a probe
@@ -123,7 +123,7 @@ def test_a_placed_configuration_far_above_the_pick_is_slower_by_its_probe_frames
     machine, spec, doc = _timed_and_placed()
     doc["rows"] += [{**r, "model": "fake", "width": 64, "height": 64}
                     for r in placed_rows("x4", 4.0, 40000, "vertex", 0.97, 1000.0, sampling="msaa4")]
-    t = analysis.answer(typed(doc)).sizes[0].targets[0]
+    t = findings.answer(typed(doc)).sizes[0].targets[0]
     assert t.reached and t.status != "by probe frames, not decided"
     assert all(v.sampling != "msaa4" for v in t.comparisons)
     (far,) = t.slower_by_probe
@@ -135,7 +135,7 @@ def test_a_placed_configuration_far_above_the_pick_is_slower_by_its_probe_frames
     doc["rows"] += [{**r, "model": "fake", "width": 64, "height": 64}
                     for r in placed_rows("x4", 4.0, 40000, "fragment", 0.97, 1.5 * t.configuration.frame_ms,
                                          sampling="msaa4")]
-    t = analysis.answer(typed(doc)).sizes[0].targets[0]
+    t = findings.answer(typed(doc)).sizes[0].targets[0]
     assert t.status == "by probe frames, not decided" and not t.comparisons
 
 
@@ -146,7 +146,7 @@ def test_the_other_modes_cheapest_may_be_one_slower_by_its_probe_frames():
     for r in doc["rows"]:
         if r["lod"] == "original" and r["mode"] == "vertex":
             r["ssim_highlight_ref"] = 0.85
-    t = analysis.answer(typed(doc)).sizes[0].targets[0]
+    t = findings.answer(typed(doc)).sizes[0].targets[0]
     o = t.other_mode
     assert (o.mode, o.lod, o.decision) == ("vertex", "x4", "not timed") and o.ratio > 2
     assert "the cheapest per-vertex is level x4 with 1 sample a pixel, about 40 ms a frame by probe frames" in \
@@ -164,7 +164,7 @@ def test_the_other_modes_cheapest_is_the_cheapest_of_timed_and_far_placed_alike(
     doc = fake.first_pass(machine, spec)
     doc["rows"] += [{**r, "model": "fake", "width": 64, "height": 64}
                     for r in placed_rows("x4", 4.0, 40000, "vertex", 0.97, 30.0, sampling="msaa4")]
-    t = analysis.answer(typed(doc)).sizes[0].targets[0]
+    t = findings.answer(typed(doc)).sizes[0].targets[0]
     assert (t.configuration.mode, t.configuration.lod, t.configuration.placed) == ("fragment", "25%", False)
     o = t.other_mode
     assert (o.mode, o.lod, o.sampling, o.decision, o.config.placed) == ("vertex", "x4", "msaa4", "not timed", True)
@@ -174,11 +174,11 @@ def test_the_other_modes_cheapest_is_the_cheapest_of_timed_and_far_placed_alike(
 
 
 def test_a_placed_configurations_frame_time_is_said_by_its_probe_frames_not_as_an_interval():
-    (v,) = [r for r in analysis.configurations(results({("vertex", "1"): VERTEX[:1]})) if r.mode == "vertex"]
-    picked = analysis._picked(v)
+    (v,) = [r for r in findings.configurations(results({("vertex", "1"): VERTEX[:1]})) if r.mode == "vertex"]
+    picked = findings._picked(v)
     assert picked.placed and picked.ms == "about 2 ms by probe frames"
-    assert analysis.Picked.read(picked.as_json()) == picked and picked.as_json()["placed"] is True
-    timed = analysis.Picked.read({**picked.as_json(), "placed": False})
+    assert findings.Picked.read(picked.as_json()) == picked and picked.as_json()["placed"] is True
+    timed = findings.Picked.read({**picked.as_json(), "placed": False})
     assert timed.ms.startswith("2.00 ms [") and "placed" not in timed.as_json()
 
 
@@ -190,7 +190,7 @@ def test_a_region_whose_cheapest_is_placed_is_said_by_probe_frames_not_decided()
                                "pixels": 10, "highlight_pixels": 5, "note": ""}}
             rows += [dict(r, regions=region) for r in placed_rows(lod, f, tri, mode, ssim, ms)]
     doc = {"model": "m", "targets": [0.9], "rows": rows}
-    answer = analysis.answer(typed(doc))
+    answer = findings.answer(typed(doc))
     (lamp,) = answer.sizes[0].regions
     assert lamp.targets[0].status == "by probe frames, not decided" and not lamp.targets[0].comparisons
     assert "nothing decided" in lamp.targets[0].sentence and "5%" in lamp.targets[0].sentence
@@ -221,7 +221,7 @@ def test_placed_decoys_leave_the_false_decision_rate_of_a_tie_unchanged():
     for seed in range(100):
         machine, spec, doc = _timed_and_placed(seed)
         rows, record = racing.race(typed(doc), fake.retimer(machine, spec, doc), racing.Race(6.0))
-        size = analysis.answer(typed({**doc, "rows": [r.as_record() for r in rows]})).sizes[0]
+        size = findings.answer(typed({**doc, "rows": [r.as_record() for r in rows]})).sizes[0]
         target, question = size.targets[0], size.per_sampling[0]
         wrong += bool(target.decided) or question.decision not in ("tied", None)
     assert wrong <= 5, f"{wrong} of 100 seeds crowned a winner where the true gap is 0"
@@ -260,7 +260,7 @@ def test_probe_frames_are_the_warm_frame_alone_for_a_long_frame_and_more_for_a_s
 def test_a_crossover_whose_bracket_ends_are_made_two_ways_says_so():
     # The ladder's methods (results.json `ladder`): a searched level decimated from the next power against the
     # grid's subdivided power of 4, or the original mesh, are two recipes; two searched levels are one.
-    from reports.analysis import _recipes
+    from bench.analysis.findings import _recipes
     methods = {"x4": "midpoint", "x4.36": "midpoint x16, then decimated to x4.36", "original": "original",
                "x8": "midpoint x16, then decimated to x8", "40%": "meshoptimizer"}
     assert _recipes("x4", "x4.36", methods) == ("x4.36 is midpoint x16, then decimated to x4.36, and x4 is "

@@ -8,7 +8,7 @@ import sys
 import threading
 import warnings
 
-from reports.files import ShadebenchError
+from bench.results.files import ShadebenchError
 
 from .. import progress
 from ..errors import is_user_error, one_line

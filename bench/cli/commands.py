@@ -116,7 +116,7 @@ def _warn_cut_batches(folder: Path, plan) -> None:
     take at most --budget / --rounds seconds: bench.timing)."""
     import warnings
 
-    from reports.results import read_results
+    from bench.results.document import read_results
     batches = [r.timing.batch for r in read_results(folder).rows if r.mode == "vertex"]
     cut = [b for b in batches if isinstance(b, int) and b < plan.batch]
     if cut:
@@ -185,7 +185,7 @@ RUN_DESCRIPTION = ("The main job, accuracy first: draw both shading modes on eve
 
 def register_run(sub) -> None:
     from meshes.lod import DECIMATORS, DEFAULT_METHOD
-    from reports.analysis import TARGETS
+    from bench.analysis.findings import TARGETS
     from shading.sampling import DEFAULT_SAMPLINGS
     p = sub.add_parser("run", help="sweep LOD levels x samplings x modes x views x sizes; write results, the "
                                    "answer and the report", description=RUN_DESCRIPTION)
@@ -302,7 +302,7 @@ def register_batches(sub) -> None:
 def cmd_batches(args) -> int:
     import json
 
-    from reports.files import write_atomic
+    from bench.results.files import write_atomic
 
     from ..batches import batch_benchmark, text
     from ..sweep import CaseSpec

@@ -12,11 +12,11 @@ COMPARE_PAGE = "compare.html"
 def read_side(path: Path, *, run_only: bool = False):
     """One side of a comparison: a run folder (its results, with its pictures) or a baseline file."""
     from reports.compare import Side
-    from reports.results import read_results
-    from reports.schema import GATE_FIELDS
+    from bench.results.document import read_results
+    from bench.results.schema import GATE_FIELDS
 
     from ..errors import BenchError
-    from reports.results import read_baseline
+    from bench.results.document import read_baseline
     if path.is_file() and path.name != "results.json":
         if run_only:
             raise BenchError(f"{path}: NEW must be a run folder (written by `shadebench run`), not a file")

@@ -12,8 +12,8 @@ from .args import absolute, output_file, tolerance
 def _one(path: Path):
     """A run folder (or its results.json) or a baseline file, as a HistoryRun."""
     from reports.history_page import HistoryRun
-    from reports.results import read_baseline, read_results
-    from reports.schema import GATE_FIELDS
+    from bench.results.document import read_baseline, read_results
+    from bench.results.schema import GATE_FIELDS
     if path.is_file() and path.name != "results.json":
         return HistoryRun(str(path), read_baseline(path), None)
     folder = path.parent if path.name == "results.json" else path
@@ -24,7 +24,7 @@ def _inside(folder: Path) -> list[Path]:
     """The runs a folder holds: each sub-folder with a results.json and each baseline file, by name; its own
     history.json and other JSON files are passed over (the others with a warning)."""
     from reports.history_page import HISTORY_KIND
-    from reports.results import BASELINE_KIND, document_kind
+    from bench.results.document import BASELINE_KIND, document_kind
     found = []
     for child in sorted(folder.iterdir()):
         if child.is_dir() and (child / "results.json").is_file():

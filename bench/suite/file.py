@@ -109,7 +109,7 @@ def _build(path: Path, table: dict, model_tables) -> Suite:
     from ..sweep import QUICK
     from meshes import FRAMINGS
     from meshes.lod import DEFAULT_METHOD, DEFAULT_LEVELS
-    from reports.analysis import TARGETS
+    from bench.analysis.findings import TARGETS
     from shading.sampling import DEFAULT_SAMPLINGS
     where = f"{path}: [suite]"
     quick = _bool(table.get("quick", False), f"{where} quick")

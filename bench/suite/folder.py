@@ -6,7 +6,7 @@ import contextlib
 import json
 from pathlib import Path
 
-from reports.schema import clean
+from bench.results.schema import clean
 
 from ..folder import LOCK, Claim, claim
 from .file import Suite

@@ -11,8 +11,8 @@ import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from reports.results import Decisions, PlanRecord, Results, SuiteInfo, WallSeconds, plain, read_results
-from reports.schema import clean, read_json
+from bench.results.document import Decisions, PlanRecord, Results, SuiteInfo, WallSeconds, plain, read_results
+from bench.results.schema import clean, read_json
 
 from .. import costmodel
 from ..errors import BenchError
@@ -149,7 +149,7 @@ def _first_by(items, key) -> tuple:
 
 def _decisions(slices) -> Decisions:
     """The slices' racing records, and the most looks any slice took at the answer: the merged answer decides at
-    that look's level (reports.decisions.look_alpha), the strictest of any slice's. Each slice raced only its own
+    that look's level (bench.analysis.decisions.look_alpha), the strictest of any slice's. Each slice raced only its own
     comparisons; one across slices (another sampling or size) rests on the rounds its slices gave it."""
     records = tuple(s.decisions or Decisions() for _, s in slices)
     return Decisions(looks=max((d.looks for d in records), default=0), slices=records)

@@ -7,8 +7,8 @@ import warnings
 from collections import Counter
 from pathlib import Path
 
-from reports.results import read_results
-from reports.schema import KEY
+from bench.results.document import read_results
+from bench.results.schema import KEY
 
 from .merge import machine_folders
 from .slices import Slice
@@ -66,7 +66,7 @@ def follow(client, futures: dict, tracker: Tracker, total: int, label: str = "su
         finished = all(f.done() for f in futures.values())
         now = tracker.done() - tracker.start
         if now > counted:
-            per = ", ".join(f"{_short(w)} {n}" for w, n in sorted(tracker.per_worker().items()))
+            per = ", ".join(f"{worker_name(w)} {n}" for w, n in sorted(tracker.per_worker().items()))
             for i in range(now - counted, 0, -1):
                 bar.step(per if i == 1 else "")
             counted = now
@@ -88,5 +88,5 @@ def _watch_workers(client, alone_since, warned) -> tuple:
     return alone_since, warned
 
 
-def _short(worker: str | None) -> str:
+def worker_name(worker: str | None) -> str:
     return str(worker).replace("tcp://", "")

@@ -8,11 +8,11 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from reports.schema import clean
+from bench.results.schema import clean
 
 from .file import Suite
 from .merge import Merged
-from .progress import _short
+from .progress import worker_name
 from .slices import Slice
 from .tasks import read_attempts
 
@@ -66,7 +66,7 @@ def table_text(rows: list[dict], reruns: list[dict], failures: list[dict]) -> st
         lines = [pd.DataFrame(rows + [total]).to_string(index=False)]
     else:
         lines = ["no task ran"]
-    lines.append(f"reruns: {len(reruns)}" + "".join(f"\n  {r['slice']}: " + " -> ".join(map(_short, r["workers"]))
+    lines.append(f"reruns: {len(reruns)}" + "".join(f"\n  {r['slice']}: " + " -> ".join(map(worker_name, r["workers"]))
                                                    for r in reruns))
     lines.append(f"failures: {len(failures)}" + "".join(f"\n  {f['task']}: {f['error']}" for f in failures))
     return "\n".join(lines)
@@ -89,7 +89,7 @@ class Outcome:
     ladders: dict = field(default_factory=dict)
 
 
-def _show_warnings(executed: Executed) -> None:
+def show_warnings(executed: Executed) -> None:
     """Each warning a task raised, once (every slice of a model raises the same ones)."""
     seen = dict.fromkeys(f"{r['model']}: {w}" for r in [*executed.ladders.values(), *executed.results]
                          if "model" in r for w in r.get("warnings", []))
@@ -97,7 +97,7 @@ def _show_warnings(executed: Executed) -> None:
         warnings.warn(message, stacklevel=2)
 
 
-def _record(outcome: Outcome) -> dict:
+def suite_record(outcome: Outcome) -> dict:
     """What suite.json keeps of a finished run: cluster, wall time, the table per worker, reruns, failures and
     the ladder tasks."""
     return {"finished": datetime.now(timezone.utc).isoformat(timespec="seconds"), "cluster": outcome.cluster,
@@ -109,7 +109,7 @@ def _record(outcome: Outcome) -> dict:
 def write_index(out: Path, suite: Suite, record: dict, merged: list[Merged] | None = None) -> None:
     """DIR/suite.json: the suite's identity (what --resume checks), its model folders (the merged ones, else
     those already listed), and a record of each run, this one's replaced; reports.suite reads it."""
-    from reports.files import write_atomic
+    from bench.results.files import write_atomic
     from reports.suite import SUITE_INDEX, read_suite_index
     previous = read_suite_index(out) if (out / SUITE_INDEX).exists() else {}
     listed = {m["name"]: m.get("folders", []) for m in previous.get("models", [])}

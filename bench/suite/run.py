@@ -12,7 +12,7 @@ from .cluster import ClusterSpec, Connection, connected
 from .file import Suite
 from .folder import prepare, remove_if_unused
 from .progress import Tracker, follow
-from .report import Executed, Outcome, _record, _show_warnings, worker_table, write_index, write_reports
+from .report import Executed, Outcome, suite_record, show_warnings, worker_table, write_index, write_reports
 from .slices import Slice, merge_all, plan_slices, slice_complete
 from .tasks import build_ladder, run_slice
 
@@ -64,10 +64,10 @@ def submit_timing(client, suite: Suite, todo: list[Slice], run: str, cache: Path
 
 def _timing_plans(suite: Suite, todo: list[Slice]) -> dict:
     """Per slice to run, the configurations to time: what the answer of its model depends on
-    (reports.dependence), worked out over the accuracy of every slice of the model on each machine (the union
+    (bench.analysis.dependence), worked out over the accuracy of every slice of the model on each machine (the union
     where several machines ran it); a machine whose slices cannot be merged plans nothing."""
-    from reports.dependence import depends_on
-    from reports.results import read_results
+    from bench.analysis.dependence import depends_on
+    from bench.results.document import read_results
 
     from ..errors import BenchError
     from .merge import machine_folders, merged_results
@@ -179,14 +179,14 @@ def run_suite(suite: Suite, out, *, where: ClusterSpec = ClusterSpec(), resume: 
             with connected(where, out, log) as connection:
                 write_index(out, suite, record)  # at once: an interrupted suite is a suite, which --resume finishes
                 executed = execute(connection, suite, todo, run, log)
-        _show_warnings(executed)
+        show_warnings(executed)
         merged = merge_all(suite, slices, executed.ladders, out)
         table, reruns = worker_table(todo, run, executed)
         failures = [{"task": f["task"], "error": f"{type(f['error']).__name__}: {one_line(f['error'])}"}
                     for f in executed.failures]
         outcome = Outcome(out, run, merged, table, reruns, failures, [f["error"] for f in executed.failures],
                           executed.cluster, cases, time.perf_counter() - started, executed.ladders)
-        write_index(out, suite, {**record, **_record(outcome)}, outcome.merged)
+        write_index(out, suite, {**record, **suite_record(outcome)}, outcome.merged)
         write_reports(outcome)
     except BaseException:
         lock.close()

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from reports.results import read_results
+from bench.results.document import read_results
 
 from .file import Suite, SuiteModel
 from .merge import Merged, machine_folders, merge_model

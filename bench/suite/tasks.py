@@ -152,7 +152,7 @@ def _sweep(task: dict, out: Path, tags: dict, gl) -> None:
 
 
 def _write_machine(out: Path, machine: dict) -> None:
-    from reports.files import write_atomic
+    from bench.results.files import write_atomic
     if not (out / MACHINE).exists():
         write_atomic(out / MACHINE, (json.dumps(machine, indent=1, default=str) + "\n").encode())
 

@@ -10,7 +10,7 @@ from ..timing.stats import ratio_summary
 from .cases import timed_frame
 
 
-def _ablation(run) -> list[dict]:
+def run_ablation(run) -> list[dict]:
     """What each effect costs: full shader against the variant without it, interleaved, per mode, at the level
     nearest the original, view 0, one sample a pixel, the run's (plan.Run) first size."""
     sweep, config = run.sweep, run.config

@@ -6,12 +6,12 @@ import time
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 
-from reports.rows import CaseRow
-from reports.schema import render_name
+from bench.results.rows import CaseRow
+from bench.results.schema import render_name
 from shading import MODES, Renderer
 from shading import calibration as calibration_draw
 from ..timing import TimingPlan, rounds
-from reports.dependence import PROBE_ALONE, PROBE_FRAMES
+from bench.analysis.dependence import PROBE_ALONE, PROBE_FRAMES
 
 from .config import SOFTWARE_RENDERERS
 
@@ -146,13 +146,13 @@ def probe(frame, clock, more: bool = True) -> tuple[list[float], float]:
     return out, warm + sum(out)
 
 
-def _accuracy_case(run, context: SizeContext, renderer, uploaded: tuple, view: int, first: bool = True) -> PendingCase:
+def accuracy_case(run, context: SizeContext, renderer, uploaded: tuple, view: int, first: bool = True) -> PendingCase:
     """One case's pictures of `uploaded` (the level, and its mesh as the renderer holds it), each mode's draw its
     probe, probed further where it is the mesh's `first` draw in that mode (`probe`), submitted to the case work
     for its metrics and PNGs; its rows, until the first pass times it, are placed: their frame time the probe."""
     config, store, sampling = run.config, run.store, renderer.sampling
     level, mesh = uploaded
-    gpu_note = _gpu_note(renderer.gl.renderer)
+    note = gpu_note(renderer.gl.renderer)
     images, probes = {}, {}
     for mode in MODES:  # each mode drawn warm, probed, read back
         probes[mode], seconds = probe(timed_frame(renderer, renderer.prepare(mesh, mode, view)), config.clock,
@@ -171,7 +171,7 @@ def _accuracy_case(run, context: SizeContext, renderer, uploaded: tuple, view: i
               "view_name": renderer.scene.views[view].name, "width": w, "height": h,
               "effects": renderer.effects(mesh).label(), **dict(config.row_tags)}
     return PendingCase({mode: {**common, "mode": mode, "submit_ms": renderer.submit_s[mode] * 1e3,
-                               **rounds.placed([s * 1e3 for s in probes[mode]], gpu_note)} for mode in MODES},
+                               **rounds.placed([s * 1e3 for s in probes[mode]], note)} for mode in MODES},
                        future)
 
 
@@ -197,7 +197,7 @@ def _level_columns(level) -> dict:
             "geometric_error": level.hausdorff_max, "geometric_error_mean": level.hausdorff_mean}
 
 
-def _gpu_note(gl_renderer: str) -> str:
+def gpu_note(gl_renderer: str) -> str:
     if SOFTWARE_RENDERERS.search(gl_renderer or ""):
         return f"no GPU time: {gl_renderer} is a software rasterizer, its timer query times no GPU work"
     return ""

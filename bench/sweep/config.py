@@ -12,7 +12,7 @@ from typing import Callable
 
 from meshes import FRAMINGS
 from meshes.lod import DECIMATORS, DEFAULT_METHOD, DEFAULT_LEVELS
-from reports import analysis
+from bench.analysis import findings
 from shading.sampling import DEFAULT_SAMPLINGS
 
 from ..errors import BenchError
@@ -77,7 +77,7 @@ class RunConfig:
     levels: tuple[float, ...] = DEFAULT_LEVELS
     method: str = DEFAULT_METHOD
     samplings: tuple[str, ...] = DEFAULT_SAMPLINGS
-    targets: tuple[float, ...] = analysis.TARGETS
+    targets: tuple[float, ...] = findings.TARGETS
     plan: TimingPlan = DEFAULT_PLAN
     total_budget: float | None = None   # seconds of timed frames for the run (None: TOTAL_PER_BUDGET x budget a case)
     reference_factor: int = REFERENCE_FACTOR   # the reference has reference_factor^2 shaded samples a pixel
@@ -87,7 +87,7 @@ class RunConfig:
     framing: str = "body"               # what the camera frames: "body" (meshes.framing) or "all" parts
     ablate: bool = False
     time_all: bool = False              # time every configuration in rounds (the gates' runs), not only those
-                                        # the answer depends on (reports.dependence)
+                                        # the answer depends on (bench.analysis.dependence)
     search: bool = True                 # search the seed question's crossover between the grid's levels
     phase: str = "all"                  # "accuracy": stop after the accuracy pass and the search (a suite's
                                         # first task of a slice); "all": the whole run

@@ -9,8 +9,8 @@ import time
 from dataclasses import replace
 
 from reports import pictures
-from reports.dependence import Dependence
-from reports.schema import render_name
+from bench.analysis.dependence import Dependence
+from bench.results.schema import render_name
 
 from .. import metrics
 from .plan import Run

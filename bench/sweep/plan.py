@@ -12,8 +12,8 @@ from datetime import datetime, timezone
 
 import meshes
 from meshes import limits
-from reports.results import Results
-from reports.schema import clean, row_key
+from bench.results.document import Results
+from bench.results.schema import clean, row_key
 from shading import MODES, GLContext, Scene, load_scene
 from shading import calibration as calibration_draw
 from shading.programs import installed_patches

@@ -5,12 +5,12 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ..timing import racing
-from .cases import _gpu_note
+from .cases import gpu_note
 from .plan import Run
-from .timed import Case, Job, time_cases
+from .timed import Case, TimingJob, time_cases
 
 
-def _race(run: Run) -> None:
+def race_open(run: Run) -> None:
     """The answer's open comparisons get the rest of the run's timing budget (bench.timing.racing); each case is timed
     again as the first pass timed it, and the seconds count as timed (and untimed) frames."""
     store, log = run.store, run.log
@@ -18,7 +18,7 @@ def _race(run: Run) -> None:
 
     def retime(cases, left, n):
         return _retime(run, cases, left, n)
-    rows, decided = racing.race(store.results, retime, racing.Race(budget, _gpu_note(run.gl.renderer)),
+    rows, decided = racing.race(store.results, retime, racing.Race(budget, gpu_note(run.gl.renderer)),
                                 save=store.update_rows, log=log)
     store.update_rows(rows)
     store.set_decisions(decided)
@@ -47,5 +47,5 @@ def _retime(run: Run, cases: list, left: float, n: int) -> dict:
         calibration_lead_in = True if t.calibration_lead_in is None else t.calibration_lead_in
         like = (t.batch, (*(r.timing.lead_in for r in rows), calibration_lead_in))
         plan = replace(run.config.plan, min_rounds=1, max_rounds=n, budget=left)
-        jobs.append(Job(Case._make(key), tuple(r.mode for r in rows), plan, None, like))
+        jobs.append(TimingJob(Case._make(key), tuple(r.mode for r in rows), plan, None, like))
     return time_cases(run, jobs, left)

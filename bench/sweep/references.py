@@ -8,8 +8,8 @@ from dataclasses import replace
 import numpy as np
 
 from meshes import limits
-from reports.results import ReferenceEntry
-from reports.schema import clean, render_name
+from bench.results.document import ReferenceEntry
+from bench.results.schema import clean, render_name
 from shading import Renderer, effects_for
 from shading.renderer import apply_overrides
 from shading.sampling import SINGLE
@@ -56,7 +56,7 @@ def _supersampled(run, size, factor: int, specular_only=None, regions=None) -> d
         renderer.release()
 
 
-def _references(run, size) -> dict:
+def draw_references(run, size) -> dict:
     """Per view of the run (plan.Run): the reference (per-fragment, finest level, reference_factor^2 shaded
     samples a pixel) and its highlight mask from a specular-only pass of the same; the reference is checked
     against a denser one."""

@@ -10,21 +10,21 @@ from dataclasses import replace
 from pathlib import Path
 
 from reports.html import write_answer
-from reports.results import WallSeconds
-from reports.schema import KEY
+from bench.results.document import WallSeconds
+from bench.results.schema import KEY
 from shading import MODES, GLContext, Renderer
 
 from .. import costmodel
 from ..casework import CaseWork
 from ..progress import Progress
 from ..store import ResultsStore, claim
-from .ablation import _ablation
-from .cases import PendingCase, SizeContext, _accuracy_case, save_done
+from .ablation import run_ablation
+from .cases import PendingCase, SizeContext, accuracy_case, save_done
 from .config import RunConfig
 from .flip import flip_where_used
 from .plan import Run, prepare
-from .race import _race
-from .references import _references
+from .race import race_open
+from .references import draw_references
 from .search import search_crossovers, searched_levels
 from .timed import first_pass, plan_record, plan_timing
 
@@ -70,14 +70,14 @@ def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
         first_pass(run, dependence)
         if not config.time_all:
             flip_where_used(run, dependence)
-    _race(run)
+    race_open(run)
     if config.ablate:
-        store.set_ablation(_ablation(run))
+        store.set_ablation(run_ablation(run))
     _finish(run, started)
     return store.folder
 
 
-#: A planned case row: its key fields (reports.schema.KEY) by name.
+#: A planned case row: its key fields (bench.results.schema.KEY) by name.
 Planned = namedtuple("Planned", KEY)
 
 
@@ -90,7 +90,7 @@ def _run_size(run: Run, size: tuple[int, int], todo: list[Planned]) -> None:
     """The accuracy of every case of one size: its references (kept for the run: the crossover search and FLIP
     measure against them too), then sampling by sampling."""
     with _spending(run.store, "references"):
-        references = _references(run, size)
+        references = draw_references(run, size)
     run.references[size] = references
     context = SizeContext(size, references)
     for sampling in run.sweep.samplings:
@@ -122,7 +122,7 @@ def _run_sampling(run: Run, context: SizeContext, sampling, todo: list[Planned])
                             renderer.draw(mesh, "fragment", v)
                             context.finest[v] = renderer.read_u8("fragment").copy()
                     for v in pending:  # the mesh's first case probes its first draws further (cases.probe)
-                        queue.append(_accuracy_case(run, context, renderer, (level, mesh), v, first=v == pending[0]))
+                        queue.append(accuracy_case(run, context, renderer, (level, mesh), v, first=v == pending[0]))
                         save_done(run, queue, block=False)
             save_done(run, queue, block=True)
             run.finest[(context.size, sampling.name)] = dict(context.finest)

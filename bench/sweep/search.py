@@ -16,13 +16,13 @@ import time
 from dataclasses import dataclass
 
 import meshes
-from reports.analysis import MATCH_TOLERANCE, _match_level, configurations
-from reports.results import SearchRecord
-from reports.schema import KEY, row_key
+from bench.analysis.findings import MATCH_TOLERANCE, match_level, configurations
+from bench.results.document import SearchRecord
+from bench.results.schema import KEY, row_key
 from shading import MODES, Renderer
 
 from ..progress import Progress
-from .cases import SizeContext, _accuracy_case, save_done
+from .cases import SizeContext, accuracy_case, save_done
 from .plan import Run
 
 #: The bracket a search ends at: its two levels' triangles within this ratio (10%).
@@ -54,7 +54,7 @@ def seed_searches(run: Run) -> list[Search]:
     configs = configurations(run.store.results)
     for (w, h, sampling) in dict.fromkeys((c.width, c.height, c.sampling) for c in configs):
         at = [c for c in configs if (c.width, c.height, c.sampling) == (w, h, sampling)]
-        level = _match_level(at)
+        level = match_level(at)
         fragment = next((c for c in at if c.mode == "fragment" and c.lod == level), None)
         if fragment is None or not math.isfinite(fragment.ssim_highlight_ref):
             continue
@@ -188,7 +188,7 @@ def _draw_level(run: Run, search: Search, level) -> float:
             key = dict(zip(KEY, (run.store.results.model, level.label, "vertex", sampling.name, sampling.samples,
                                  view, *size)))
             if tuple(key.values()) not in done:  # the mesh's first case probes its first draws (cases.probe)
-                queue.append(_accuracy_case(run, context, renderer, (level, mesh), view, first=not queue))
+                queue.append(accuracy_case(run, context, renderer, (level, mesh), view, first=not queue))
         save_done(run, queue, block=True, progress=Progress(len(queue), f"search {level.label}"))
     values = [r.accuracy.ssim_highlight_ref for r in run.store.rows if r.lod == level.label and
               r.mode == search.mode and r.sampling == search.sampling and r.size == size]

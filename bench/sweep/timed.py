@@ -1,4 +1,4 @@
-"""Cases timed in rounds through GL: the first pass of the cases the answer depends on (reports.dependence), and
+"""Cases timed in rounds through GL: the first pass of the cases the answer depends on (bench.analysis.dependence), and
 the race's further rounds (bench.sweep.race). One renderer per size and sampling, one upload per level, the
 calibration draw per size, held while consecutive cases share them."""
 from __future__ import annotations
@@ -7,24 +7,24 @@ from collections import namedtuple
 from contextlib import ExitStack
 from dataclasses import dataclass, replace
 
-from reports.analysis import configurations
-from reports.dependence import Dependence, chains, depends_on
-from reports.results import ChainRecord, PlanRecord, TimedRecord
-from reports.schema import CASE
+from bench.analysis.findings import configurations
+from bench.analysis.dependence import Dependence, chains, depends_on
+from bench.results.document import ChainRecord, PlanRecord, TimedRecord
+from bench.results.schema import CASE
 from shading import Renderer
 from shading import calibration as calibration_draw
 
 from ..progress import Progress
 from ..timing import TimingPlan, measure_interleaved
-from .cases import _gpu_note, case_frames, timed_rows
+from .cases import gpu_note, case_frames, timed_rows
 from .plan import Run
 
-#: A case's key (reports.schema.CASE) by name.
+#: A case's key (bench.results.schema.CASE) by name.
 Case = namedtuple("Case", CASE)
 
 
 @dataclass(frozen=True)
-class Job:
+class TimingJob:
     """One case to time: its key, the modes to time (vertex first), the plan, the ratio whose precision stops it
     (frame indices, None: the plan's budget or rounds), and the batch and lead-in frames to keep (an earlier
     timing of the same frames, whose rounds these are pooled with; None: found by the warm-up)."""
@@ -36,7 +36,7 @@ class Job:
     like: tuple | None = None
 
 
-def time_cases(run: Run, jobs: list[Job], left: float | None = None, done=None) -> dict:
+def time_cases(run: Run, jobs: list[TimingJob], left: float | None = None, done=None) -> dict:
     """Time each job in order (its modes and the calibration draw, interleaved in rounds) until `left` seconds
     of timed frames are spent (None: no limit); {case key: Interleaved}, each also handed to `done(job, timing)`
     as it is timed. Cases of one size, sampling and level share a renderer and an upload, so the jobs are grouped
@@ -44,9 +44,9 @@ def time_cases(run: Run, jobs: list[Job], left: float | None = None, done=None) 
     gl, sweep, config = run.gl, run.sweep, run.config
     levels = run.levels
     by_sampling = {s.name: s for s in sweep.samplings}
-    gpu_time = not _gpu_note(gl.renderer)
+    gpu_time = not gpu_note(gl.renderer)
 
-    def together(job: Job) -> tuple:
+    def together(job: TimingJob) -> tuple:
         c = job.case
         return c.width, c.height, c.sampling, c.lod
     group: dict = {}
@@ -90,7 +90,7 @@ def _held(stack: ExitStack, held: dict, kind: str, key, make):
 
 def plan_timing(run: Run) -> Dependence:
     """What the first pass times: every configuration where the run times all (--time-all, the quick sweep:
-    what the gates compare case by case), else those the answer depends on (reports.dependence)."""
+    what the gates compare case by case), else those the answer depends on (bench.analysis.dependence)."""
     results = run.store.results
     if run.config.timed is not None:  # a suite's plan over every slice of the model
         keys = tuple(dict.fromkeys(run.config.timed))
@@ -130,15 +130,15 @@ def first_pass(run: Run, dependence: Dependence) -> None:
         modes = tuple(m for m in dependence.modes((c.lod, c.sampling, c.width, c.height)) if m in rows)
         if modes:
             target = (1, 0) if len(modes) == 2 else (0, 1)
-            jobs.append(Job(c, modes, config.plan, target))
-    gpu_note = _gpu_note(run.gl.renderer)
+            jobs.append(TimingJob(c, modes, config.plan, target))
+    note = gpu_note(run.gl.renderer)
     progress = Progress(len(jobs), "timing")
 
-    def save(job: Job, timing) -> None:  # each case saved as soon as it is timed
+    def save(job: TimingJob, timing) -> None:  # each case saved as soon as it is timed
         store.spend("timed_frames", timing.timed_s)
         store.spend("untimed_frames", timing.untimed_s)
         rows = placed[tuple(job.case)]
-        timed = {r.mode: r for r in timed_rows([rows[m] for m in job.modes], timing, config.plan, gpu_note)}
+        timed = {r.mode: r for r in timed_rows([rows[m] for m in job.modes], timing, config.plan, note)}
         store.update_rows([timed.get(r.mode, r) if r.case == tuple(job.case) else r for r in store.rows])
         c = job.case
         progress.step(f"{c.lod} {c.sampling} view {c.view} {c.width}x{c.height} ({', '.join(job.modes)}): "

@@ -19,7 +19,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from reports import decisions
+from bench.analysis import decisions
 
 from .stats import median_ci
 
@@ -27,7 +27,7 @@ from .stats import median_ci
 Frame = Callable[[], "int | None"]
 #: How a case's timing stopped.
 STOPS = ("precision", "budget", "max_rounds")
-#: The fewest rounds whose median has a 95% interval (stats.median_ci: 6 values give 96.9%): reports.decisions'
+#: The fewest rounds whose median has a 95% interval (stats.median_ci: 6 values give 96.9%): bench.analysis.decisions'
 #: one definition; the gate refuses runs with fewer, and the answer decides nothing from them.
 MIN_ROUNDS = decisions.MIN_ROUNDS
 

@@ -8,11 +8,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from reports import analysis, decisions
-from reports.answer import Counts
-from reports.results import Decisions, Phase, RacedCase, RaceRecord, Results, Tally
-from reports.rows import CaseRow
-from reports.schema import CASE
+from bench.analysis import findings
+from bench.analysis import decisions
+from bench.analysis.answer import Counts
+from bench.results.document import Decisions, Phase, RacedCase, RaceRecord, Results, Tally
+from bench.results.rows import CaseRow
+from bench.results.schema import CASE
 
 from . import rounds
 from .interleaved import MIN_ROUNDS, Interleaved
@@ -52,9 +53,9 @@ def timed_seconds(rows: list[CaseRow]) -> float:
 
 
 def _tally(results: Results, rows: list[CaseRow], looks: int) -> Counts:
-    """The typed answer's decisions at this look (reports.decisions.look_alpha), over these rows: how many are
+    """The typed answer's decisions at this look (bench.analysis.decisions.look_alpha), over these rows: how many are
     decided and tied, and the cases the open ones rest on."""
-    found = analysis.answer(results.with_rows(rows), looks=looks)
+    found = findings.answer(results.with_rows(rows), looks=looks)
     return found.decisions or Counts(0, 0, ())
 
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from reports.rows import PLACED, CaseRow, replace
+from bench.results.rows import PLACED, CaseRow, replace
 
 from .stats import median_ci, ratio_summary, summarize
 from .interleaved import Interleaved, relative_halfwidth

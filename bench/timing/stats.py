@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from reports.decisions import generator, percentile_interval, resampled_medians
+from bench.analysis.decisions import generator, percentile_interval, resampled_medians
 
 
 def median_ci(samples, level: float = 0.95) -> tuple[float, float]:
@@ -47,7 +47,7 @@ def ratio_summary(ratios) -> dict:
 def ratio_of_medians(current, baseline, *, name: str = "", level: float = 0.95) -> dict:
     """median(current) / median(baseline) with a percentile bootstrap interval (widened to hold the ratio), the
     two sample sets resampled independently (they come from two runs) by the one bootstrap
-    (reports.decisions.resampled_medians, its generator seeded by `name`). ratio, ci_low, ci_high are nan when
+    (bench.analysis.decisions.resampled_medians, its generator seeded by `name`). ratio, ci_low, ci_high are nan when
     either side is empty."""
     c = np.asarray(current, dtype=np.float64)
     b = np.asarray(baseline, dtype=np.float64)

@@ -1,8 +1,8 @@
 """What every package shares about files and errors: the error base of bad input, and the one atomic writer.
 
-It lives in reports/ because reports may import nothing of meshes, shading or bench, while those three may import
-reports.files; reports/__init__ is empty, so importing this module costs nothing more than itself (standard
-library only). Keep it that way: no numpy, pandas or other package here.
+Every package imports it (docs/DESIGN.md, Packages); bench/__init__ and bench/results/__init__ are docstrings only,
+so importing this module costs nothing more than itself (standard library only). Keep it that way: no numpy,
+pandas or other package here.
 """
 from __future__ import annotations
 

@@ -1,8 +1,8 @@
 """The names every package shares, defined once: the grammar of sampling names ('1', 'msaa4', 'ssaa4') and their
-words. shading.sampling builds its Sampling from it, reports.schema checks results files with it, and the answer
+words. shading.sampling builds its Sampling from it, bench.results.schema checks results files with it, and the answer
 says them with it.
 
-Like reports.files, this module is open to every package (docs/DESIGN.md) and imports the standard library only.
+Like bench.results.files, this module is open to every package (docs/DESIGN.md) and imports the standard library only.
 """
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 its ratio, interval, level and verdict), the other mode's cheapest, the seed question per sampling, the regions;
 its serialisation (answer.json) and the one reader of it; and every sentence the answer says, made here from it.
 
-reports.analysis works the answer out of a run's results (reports.results.Results); this module holds what it
+bench.analysis.findings works the answer out of a run's results (bench.results.document.Results); this module holds what it
 found and says it. answer.json is Answer.as_json(); read_answer() reads it back into an Answer, checked, or works
 it out again where the file is absent or was written from other results than the run's own.
 """
@@ -14,9 +14,9 @@ import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from . import schema
-from .vocabulary import sampling_words
-from .schema import (ANY, FLAG, ResultsError, SSIM_OR_NAN, TEXT, Kind, check, count, list_of, number, obj, one_of,
+from bench.results import schema
+from bench.results.vocabulary import sampling_words
+from bench.results.schema import (ANY, FLAG, ResultsError, SSIM_OR_NAN, TEXT, Kind, check, count, list_of, number, obj, one_of,
                      text)
 
 __all__ = ["Answer", "Picked", "Versus", "TargetAnswer", "SeedAnswer", "RegionAnswer", "SizeAnswer",
@@ -36,7 +36,7 @@ BY_PROBE = "by probe frames, not decided"
 NOT_TIMED = "not timed"
 #: A placed configuration that reaches a target, beaten by no timed one of its chain (the level rule), whose probe
 #: frame time is at least this many times the pick's timed one, is said slower by its probe frames, not decided
-#: at 95% (reports.analysis; reports.dependence places a candidate at FAR_MARGIN, 3x, the cheapest's probe: the
+#: at 95% (bench.analysis.findings; bench.analysis.dependence places a candidate at FAR_MARGIN, 3x, the cheapest's probe: the
 #: 1.5x between the two leaves room for the machine's drift between the accuracy pass and the timing).
 PROBE_SLOWER = 2.0
 
@@ -56,7 +56,7 @@ class Picked:
     """A configuration as the answer names it: mode, level, sampling, its triangles and size, its accuracy
     (the whole picture's highlight SSIM, and the one the claim is judged on: a region's where the claim is a
     region's), its frame time for display with the 95% interval, the cause that bounds it, and the cases (each
-    view's reports.schema.CASE key) its timing comes from."""
+    view's bench.results.schema.CASE key) its timing comes from."""
 
     mode: str
     lod: str
@@ -231,7 +231,7 @@ class SeedAnswer:
     #: Where the crossover was searched between the grid's levels (bench.sweep.search): (estimate, low, high) in
     #: times the triangles of `level`, `high` the matching level's, `low` the finest that does not match.
     crossover: tuple | None = None
-    #: Where the crossover's bracket ends at levels made two ways, the two ways (reports.analysis._recipes).
+    #: Where the crossover's bracket ends at levels made two ways, the two ways (bench.analysis.findings._recipes).
     crossover_recipes: str | None = None
 
     def as_json(self) -> dict:

@@ -1,8 +1,8 @@
 """The results format: schema version, the case key, the columns of a case row, the kind of every field that
 report and gate read, and the names of render files.
 
-reports/ reads results files only and bench/ writes them; both import these definitions from here (bench may
-import reports, never the other way), so the format has one definition.
+bench/ writes results files, bench.analysis and reports/ read them; all import these definitions from here, so the
+format has one definition.
 """
 from __future__ import annotations
 
@@ -214,7 +214,7 @@ def mapping(each: Kind, keys: Kind | None = None, *, null: bool = False) -> Kind
 
 
 def _sampling(name) -> bool:
-    """A sampling's name as shading.sampling gives it (reports.vocabulary's grammar)."""
+    """A sampling's name as shading.sampling gives it (bench.results.vocabulary's grammar)."""
     return vocabulary.parse_sampling_name(name) is not None
 
 

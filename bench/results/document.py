@@ -1,5 +1,5 @@
 """The results document, typed: a run's results.json (or a baseline) read and checked once where it enters, as one
-frozen Results whose header parts are frozen dataclasses and whose rows are reports.rows.CaseRow.
+frozen Results whose header parts are frozen dataclasses and whose rows are bench.results.rows.CaseRow.
 
 Every part is what the file holds under its key, with the fields its readers use typed; a part a valid file may
 lack is None (a partial run's decisions, a run without cost model or ablation), and each reader says what it
@@ -19,7 +19,7 @@ from . import schema
 from .rows import case_rows
 from .schema import KEY, ResultsError
 
-__all__ = ["Results", "Part", "Environment", "Scene", "LadderLevel", "TimingPlanInfo", "ReferenceSpec",
+__all__ = ["Results", "PartRecord", "Environment", "SceneRecord", "LadderLevel", "TimingPlanInfo", "ReferenceSpec",
            "ReferenceEntry", "Region", "Decisions", "CostModel", "Fit", "WallSeconds", "read_document"]
 
 
@@ -34,7 +34,7 @@ def _frozen(value):
 
 def plain(value):
     """A typed value as JSON holds it: parts as their objects, tuples as lists, mappings as dicts."""
-    if isinstance(value, Part):
+    if isinstance(value, PartRecord):
         return value.as_json()
     if isinstance(value, (list, tuple)):
         return [plain(v) for v in value]
@@ -44,7 +44,7 @@ def plain(value):
 
 
 @dataclass(frozen=True)
-class Part:
+class PartRecord:
     """One object of a results document. Subclasses list the fields their readers use (every one optional, None
     where the file lacks it); NESTED names the fields that are parts themselves (a class) or lists of parts (a
     one-item tuple of the class). `rest` keeps the object's other fields as JSON text, `present` which typed
@@ -90,7 +90,7 @@ class Part:
         out.update(json.loads(self.rest))
         return out
 
-    def updated(self, **values) -> "Part":
+    def updated(self, **values) -> "PartRecord":
         """The part with `values` set, each then counted as present (dataclasses.replace alone would keep a read
         part's `present`, and as_json() would leave the new fields out)."""
         present = None if self.present is None else self.present | set(values)
@@ -102,7 +102,7 @@ class Part:
 
 
 @dataclass(frozen=True)
-class View(Part):
+class ViewRecord(PartRecord):
     """One camera of the scene (shading.scene.View as results.json holds it)."""
 
     azimuth: float | None = None
@@ -113,11 +113,11 @@ class View(Part):
 
 
 @dataclass(frozen=True)
-class Scene(Part):
+class SceneRecord(PartRecord):
     """The scene a run drew (shading.Scene.to_dict): its views by index, and the rest (lights, materials,
     regions, resolution...) as the file has it; `source` the scene file it came from, if any."""
 
-    NESTED: ClassVar[dict] = {"views": (View,)}
+    NESTED: ClassVar[dict] = {"views": (ViewRecord,)}
     views: tuple = ()
     lights: tuple = ()
     source: str | None = None
@@ -130,7 +130,7 @@ class Scene(Part):
         return {k: v for k, v in self.as_json().items() if k != "source"}
 
     @staticmethod
-    def difference(a: "Scene | None", b: "Scene | None") -> tuple | None:
+    def difference(a: "SceneRecord | None", b: "SceneRecord | None") -> tuple | None:
         """The first field (by name) in which two scenes differ, as (field, a's value, b's), the file each came
         from aside; None where they agree (a missing scene is an empty one)."""
         x, y = (s.identity() if s is not None else {} for s in (a, b))
@@ -139,7 +139,7 @@ class Scene(Part):
 
 
 @dataclass(frozen=True)
-class Environment(Part):
+class Environment(PartRecord):
     """Where a run was timed (bench.environment.fingerprint): GL, CPU, OS, Python, packages, commit, and
     llvmpipe's rendering threads."""
 
@@ -162,7 +162,7 @@ class Environment(Part):
 
 
 @dataclass(frozen=True)
-class LadderLevel(Part):
+class LadderLevel(PartRecord):
     """One level of the LOD ladder (meshes.lod.Level.info): its label, fraction, triangles and how it was made."""
 
     lod: str | None = None
@@ -181,7 +181,7 @@ class LadderLevel(Part):
 
 
 @dataclass(frozen=True)
-class SamplingInfo(Part):
+class SamplingInfo(PartRecord):
     sampling: str | None = None
     kind: str | None = None
     samples: int | None = None
@@ -190,7 +190,7 @@ class SamplingInfo(Part):
 
 
 @dataclass(frozen=True)
-class TimingPlanInfo(Part):
+class TimingPlanInfo(PartRecord):
     """The timing plan a run's first pass followed (bench.timing.TimingPlan) and the run's total budget."""
 
     warmup: int | None = None
@@ -204,7 +204,7 @@ class TimingPlanInfo(Part):
 
 
 @dataclass(frozen=True)
-class ReferenceSpec(Part):
+class ReferenceSpec(PartRecord):
     """What the reference is: per-fragment at the finest level with samples_per_pixel shaded samples, checked
     against a picture of checked_against samples (None: not checked)."""
 
@@ -216,7 +216,7 @@ class ReferenceSpec(Part):
 
 
 @dataclass(frozen=True)
-class ReferenceEntry(Part):
+class ReferenceEntry(PartRecord):
     """One view's reference at one size: its highlight mask (peak, threshold, pixels, note) and how far it is
     from a denser one (check_*; check_note says why not measured)."""
 
@@ -234,7 +234,7 @@ class ReferenceEntry(Part):
 
 
 @dataclass(frozen=True)
-class Region(Part):
+class Region(PartRecord):
     """A region of the scene on the model: its name, the part-name patterns and the parts they matched."""
 
     name: str = ""
@@ -247,13 +247,13 @@ class Region(Part):
 
 
 @dataclass(frozen=True)
-class Calibration(Part):
+class CalibrationRecord(PartRecord):
     version: int | None = None
     draw: str | None = None
 
 
 @dataclass(frozen=True)
-class TestSwitches(Part):
+class TestSwitches(PartRecord):
     """The test-only switches a run had (tests/hooks.py): shader patches, defines, a wrong normal matrix."""
 
     __test__ = False  # not a pytest test class
@@ -267,7 +267,7 @@ class TestSwitches(Part):
 
 
 @dataclass(frozen=True)
-class PartInfo(Part):
+class PartInfo(PartRecord):
     name: str | None = None
     material: str | None = None
     triangles: int | None = None
@@ -275,14 +275,14 @@ class PartInfo(Part):
 
 
 @dataclass(frozen=True)
-class Diagnostics(Part):
+class DiagnosticsRecord(PartRecord):
     isolated_vertices: int | None = None
     degenerate_triangles: int | None = None
     skipped_parts: tuple = ()
 
 
 @dataclass(frozen=True)
-class WallSeconds(Part):
+class WallSeconds(PartRecord):
     """Where a run's wall time went, in seconds (results.json wall_seconds): the timed frames (the first pass and
     the race), the untimed ones (warm-up and lead-in), the accuracy pass's frames (each case drawn warm and
     probed), references, metrics (FLIP where it is used apart: flip), pictures, the ladder and the crossover
@@ -308,7 +308,7 @@ class WallSeconds(Part):
 
 
 @dataclass(frozen=True)
-class FrameInfo(Part):
+class FrameInfo(PartRecord):
     """How the views frame the model (meshes.framing): 'body' or 'all', the centre and radius, parts left out."""
 
     frame: str | None = None
@@ -318,13 +318,13 @@ class FrameInfo(Part):
 
 
 @dataclass(frozen=True)
-class CaseWorkInfo(Part):
+class CaseWorkInfo(PartRecord):
     beside_timing: bool | None = None
     why: str | None = None
 
 
 @dataclass(frozen=True)
-class Tally(Part):
+class Tally(PartRecord):
     """Comparisons decided and tied (still open)."""
 
     decided: int = 0
@@ -343,8 +343,8 @@ class Phase(Tally):
 
 
 @dataclass(frozen=True)
-class RacedCase(Part):
-    """A case the race timed again (its key fields, reports.schema.CASE) and the rounds it got."""
+class RacedCase(PartRecord):
+    """A case the race timed again (its key fields, bench.results.schema.CASE) and the rounds it got."""
 
     model: str | None = None
     lod: str | None = None
@@ -357,7 +357,7 @@ class RacedCase(Part):
 
 
 @dataclass(frozen=True)
-class RaceRecord(Part):
+class RaceRecord(PartRecord):
     """What the race did: steps, seconds of timed and untimed frames, the first step's rounds, the cases raced."""
 
     NESTED: ClassVar[dict] = {"cases": (RacedCase,)}
@@ -369,7 +369,7 @@ class RaceRecord(Part):
 
 
 @dataclass(frozen=True)
-class Decisions(Part):
+class Decisions(PartRecord):
     """What the answer decided and where the timed seconds went (bench.timing.racing): the looks the racing
     took at the answer, the first pass, the race, the final counts, the run's total budget and why it stopped.
     A suite's merged folder has the looks and each slice's own record (`slices`)."""
@@ -394,7 +394,7 @@ Decisions.NESTED = {**Decisions.NESTED, "slices": (Decisions,)}
 
 
 @dataclass(frozen=True)
-class Fit(Part):
+class Fit(PartRecord):
     """The cost model of one mode and sampling (bench.costmodel.fit): t = a + b triangles + c pixels."""
 
     mode: str = ""
@@ -454,7 +454,7 @@ class CostModel:
 
 
 @dataclass(frozen=True)
-class AblationRow(Part):
+class AblationRow(PartRecord):
     """What one lighting term costs in one mode: the full shader against the variant without it."""
 
     term: str | None = None
@@ -473,7 +473,7 @@ class AblationRow(Part):
 
 
 @dataclass(frozen=True)
-class SearchRecord(Part):
+class SearchRecord(PartRecord):
     """One crossover search (bench.sweep.search): at one size and sampling, along one mode, the level where the
     accuracy crosses `goal` (`what` says for which claim), from the grid's bracket (lower, upper level) through
     the levels tried ((lod, triangles, accuracy), ...) to the bracket found (its levels and their triangles)."""
@@ -492,7 +492,7 @@ class SearchRecord(Part):
 
 
 @dataclass(frozen=True)
-class ChainRecord(Part):
+class ChainRecord(PartRecord):
     """The level rule on one mode and sampling at one size, as the sweep's plan saw it (probe frames): its levels
     ((lod, triangles, ms), coarse to fine) and where a finer one was faster ('' where the rule held)."""
 
@@ -505,8 +505,8 @@ class ChainRecord(Part):
 
 
 @dataclass(frozen=True)
-class TimedRecord(Part):
-    """A configuration the sweep timed in rounds, and why (the answer depends on it: reports.dependence)."""
+class TimedRecord(PartRecord):
+    """A configuration the sweep timed in rounds, and why (the answer depends on it: bench.analysis.dependence)."""
 
     mode: str | None = None
     lod: str | None = None
@@ -517,7 +517,7 @@ class TimedRecord(Part):
 
 
 @dataclass(frozen=True)
-class PlanRecord(Part):
+class PlanRecord(PartRecord):
     """What the sweep chose to time (results.json plan): every configuration it timed and why, and the level
     rule's check on each chain; `time_all` where it timed everything (--time-all, the quick sweep)."""
 
@@ -528,7 +528,7 @@ class PlanRecord(Part):
 
 
 @dataclass(frozen=True)
-class SuiteInfo(Part):
+class SuiteInfo(PartRecord):
     """A suite's merged folder: the machine that timed its rows, its host and the slices merged."""
 
     machine: str | None = None
@@ -537,7 +537,7 @@ class SuiteInfo(Part):
 
 
 @dataclass(frozen=True)
-class BaselineInfo(Part):
+class BaselineInfo(PartRecord):
     """What a baseline file adds (bench.gate.make_baseline): its own kind and schema, when and from which run it
     was made, and the results schema of that run."""
 
@@ -557,15 +557,15 @@ def _regions_json(regions: tuple) -> dict:
 
 
 @dataclass(frozen=True)
-class Results(Part):
+class Results(PartRecord):
     """One results document (see the module docstring), in the order results.json holds it; `path` is the file
     it was read from ('' where it was made in code)."""
 
     NESTED: ClassVar[dict] = {
-        "scene": Scene, "environment": Environment, "ladder": (LadderLevel,), "samplings": (SamplingInfo,),
+        "scene": SceneRecord, "environment": Environment, "ladder": (LadderLevel,), "samplings": (SamplingInfo,),
         "timing_plan": TimingPlanInfo, "reference": ReferenceSpec, "references": (ReferenceEntry,),
-        "calibration": Calibration, "test_switches": TestSwitches, "parts": (PartInfo,),
-        "diagnostics": Diagnostics, "wall_seconds": WallSeconds, "frame": FrameInfo, "case_work": CaseWorkInfo,
+        "calibration": CalibrationRecord, "test_switches": TestSwitches, "parts": (PartInfo,),
+        "diagnostics": DiagnosticsRecord, "wall_seconds": WallSeconds, "frame": FrameInfo, "case_work": CaseWorkInfo,
         "decisions": Decisions, "ablation": (AblationRow,), "suite": SuiteInfo, "searches": (SearchRecord,),
         "plan": PlanRecord}
 
@@ -574,7 +574,7 @@ class Results(Part):
     model_hash: str | None = None
     method: str | None = None
     source: str | None = None
-    scene: Scene | None = None
+    scene: SceneRecord | None = None
     environment: Environment | None = None
     started: str | None = None
     ladder: tuple = ()
@@ -585,10 +585,10 @@ class Results(Part):
     reference: ReferenceSpec | None = None
     references: tuple = ()
     regions: tuple = ()
-    calibration: Calibration | None = None
+    calibration: CalibrationRecord | None = None
     test_switches: TestSwitches | None = None
     parts: tuple | None = None
-    diagnostics: Diagnostics | None = None
+    diagnostics: DiagnosticsRecord | None = None
     wall_seconds: WallSeconds | None = None
     frame: FrameInfo | None = None
     case_work: CaseWorkInfo | None = None
@@ -641,7 +641,7 @@ class Results(Part):
 
     @property
     def done(self) -> set[tuple]:
-        """The keys (reports.schema.KEY) of its rows."""
+        """The keys (bench.results.schema.KEY) of its rows."""
         return {r.key for r in self.rows}
 
     def missing(self) -> list[tuple]:

@@ -1,11 +1,11 @@
 """Typed case rows: what one row of results.json holds, as frozen dataclasses.
 
 A CaseRow is one mode of one case: the case's own fields (mode, sampling, view, size, effects) and four parts,
-Level (the mesh level it drew), Timing (how long its frames took, with the raw per-frame lists), Accuracy (its
+LevelColumns (the mesh level it drew), Timing (how long its frames took, with the raw per-frame lists), Accuracy (its
 picture against the reference) and Regions (the accuracy on each named region). Every field is named as its
-column of results.csv (reports.schema.COLUMNS), so `as_columns()` is that flat row, `as_record()` the row of
+column of results.csv (bench.results.schema.COLUMNS), so `as_columns()` is that flat row, `as_record()` the row of
 results.json (the columns, the raw lists and the regions) and `from_columns()` reads either back, checking every
-field's type and range against its kind (reports.schema.ROW_FIELDS) and refusing a row in one ResultsError that
+field's type and range against its kind (bench.results.schema.ROW_FIELDS) and refusing a row in one ResultsError that
 names the file, the row, the field and the fix.
 
 A row need not have every field: a baseline keeps some (bench.gate BASELINE_FIELDS), a schema-4 file lacks a few.
@@ -21,7 +21,7 @@ from typing import Iterator, Mapping
 from . import schema
 from .schema import COLUMNS, KEY, REGION_METRICS, ROW_FIELDS, ResultsError
 
-__all__ = ["Accuracy", "CaseRow", "Level", "RegionMetrics", "Regions", "Timing", "case_rows", "replace"]
+__all__ = ["Accuracy", "CaseRow", "LevelColumns", "RegionMetrics", "Regions", "Timing", "case_rows", "replace"]
 
 NAN = math.nan
 #: A row's timing_stop where its frame time is a probe (bench.sweep.cases.probe: a few untimed frames), not
@@ -30,7 +30,7 @@ PLACED = "placed"
 
 
 @dataclass(frozen=True)
-class Level:
+class LevelColumns:
     """The mesh level a row drew: its label ('25%', 'original'), the fraction of the original's triangles it
     asked for, how it was made, what it holds, and its distance from the original surface (NaN: not measured)."""
 
@@ -161,7 +161,7 @@ class CaseRow:
     width: int | None = None
     height: int | None = None
     effects: str | None = None
-    level: Level = field(default_factory=Level)
+    level: LevelColumns = field(default_factory=LevelColumns)
     timing: Timing = field(default_factory=Timing)
     accuracy: Accuracy = field(default_factory=Accuracy)
     regions: Regions = field(default_factory=Regions)
@@ -180,12 +180,12 @@ class CaseRow:
 
     @property
     def key(self) -> tuple:
-        """The case row's key (reports.schema.KEY): what makes it unique in a results file."""
+        """The case row's key (bench.results.schema.KEY): what makes it unique in a results file."""
         return tuple(self._value(k) for k in KEY)
 
     @property
     def case(self) -> tuple:
-        """The case's key (reports.schema.CASE): the key without the mode, shared by a case's two rows."""
+        """The case's key (bench.results.schema.CASE): the key without the mode, shared by a case's two rows."""
         return tuple(self._value(k) for k in schema.CASE)
 
     @property
@@ -196,7 +196,7 @@ class CaseRow:
         return dict(self.tags).get(name, default)
 
     def with_timing(self, columns: Mapping) -> "CaseRow":
-        """The row with these timing columns (reports.rows.Timing fields, as a sweep computes them: lists for the
+        """The row with these timing columns (bench.results.rows.Timing fields, as a sweep computes them: lists for the
         raw lists, NaN or None where a number is not measured) in place of its own."""
         values = {k: _typed(k, schema.clean(v)) if not isinstance(v, float) else v for k, v in columns.items()}
         return replace(self, timing=replace(self.timing, **values))
@@ -207,7 +207,7 @@ class CaseRow:
         return getattr(self if part is None else getattr(self, part), name)
 
     def as_columns(self) -> dict:
-        """The row of results.csv: every column of reports.schema.COLUMNS, in order (NaN where it has none)."""
+        """The row of results.csv: every column of bench.results.schema.COLUMNS, in order (NaN where it has none)."""
         return {name: self._value(name) for name in COLUMNS}
 
     def as_record(self) -> dict:
@@ -230,7 +230,7 @@ class CaseRow:
     def from_columns(cls, row: Mapping, *, where: str = "row", path="results", required=KEY,
                      fix: str = schema.RERUN) -> "CaseRow":
         """A typed row from a row of results.json or of results.csv read as records (NaN or null where a number is
-        absent), checking every field it has against its kind (reports.schema.ROW_FIELDS) and that it has the
+        absent), checking every field it has against its kind (bench.results.schema.ROW_FIELDS) and that it has the
         `required` ones: else one ResultsError naming `path`, `where`, the field, what was found and `fix`."""
         if not isinstance(row, Mapping):
             raise ResultsError(f"{path}: {where} is not an object: found {type(row).__name__}; {fix}")
@@ -250,7 +250,7 @@ class CaseRow:
                    absent=frozenset(k for k in (*COLUMNS, *_RAW_FIELDS) if k not in values))
 
 
-_PARTS = {"level": Level, "timing": Timing, "accuracy": Accuracy}
+_PARTS = {"level": LevelColumns, "timing": Timing, "accuracy": Accuracy}
 #: The part each field of a row belongs to (fields of the case itself are not here).
 _PART_OF = {f.name: part for part, kind in _PARTS.items() for f in fields(kind)}
 #: The fields that hold a number (NaN where null or absent).

@@ -1,5 +1,5 @@
 """Decisions between timed configurations: a time ratio with its interval, decided at a family-wise 95% (Holm) or
-named a tie with the bound reached. Pure functions over per-round samples (numpy); the answer (reports.analysis)
+named a tie with the bound reached. Pure functions over per-round samples (numpy); the answer (bench.analysis.findings)
 builds its claims from these only.
 
 What is compared (README "Reading the answer"): each case times its two modes and a calibration draw in

@@ -1,9 +1,9 @@
-"""The answers a report gives, computed from the results' typed rows only (reports.rows).
+"""The answers a report gives, computed from the results' typed rows only (bench.results.rows).
 
 A configuration is (mode, level, sampling) at one picture size; its accuracy is the mean over views of the
 highlight SSIM against the reference, its frame time (for display) the mean over views of each view's median
 frame with a 95% bootstrap interval of that statistic. For each target the answer is the set of configurations
-that reach it and are not decided slower than the cheapest (reports.decisions: time ratios on drift-free
+that reach it and are not decided slower than the cheapest (bench.analysis.decisions: time ratios on drift-free
 quantities, Holm over each target's comparisons), or the cause that bounds the best one.
 """
 from __future__ import annotations
@@ -20,9 +20,9 @@ from . import answer as words
 from . import decisions
 from .answer import (ACCURACY, Answer, Counts, Picked, ReferenceCheck, RegionAnswer, SeedAnswer, SizeAnswer,
                      TargetAnswer, Versus, sampling_words)
-from .results import Results
-from .rows import CaseRow
-from .schema import CAUSES, KEY, region_column
+from bench.results.document import Results
+from bench.results.rows import CaseRow
+from bench.results.schema import CAUSES, KEY, region_column
 
 __all__ = ["ACCURACY", "TARGETS", "Configuration", "answer", "configurations", "per_configuration", "table"]
 
@@ -34,7 +34,7 @@ REGION_SSIMS = ("ssim_highlight_ref", "ssim_highlight_shading")
 
 
 def table(results: Results) -> pd.DataFrame:
-    """The case rows (reports.rows) as a table of results.csv's columns, without the raw per-frame lists; each
+    """The case rows (bench.results.rows) as a table of results.csv's columns, without the raw per-frame lists; each
     region's metrics as columns 'ssim_highlight_ref[REGION]' and 'ssim_highlight_shading[REGION]'."""
     def flat(r: CaseRow):
         return {**r.as_columns(), **{region_column(m, name): getattr(metrics, m) for name, metrics in r.regions
@@ -109,7 +109,7 @@ class Configuration:
     regions: tuple
     timed: decisions.Timed
     bounded_by: str
-    #: Placed, not timed in rounds: its frame time is a probe of a few untimed frames (reports.dependence), and
+    #: Placed, not timed in rounds: its frame time is a probe of a few untimed frames (bench.analysis.dependence), and
     #: no claim is decided on it.
     placed: bool = False
 
@@ -276,7 +276,7 @@ def _target(configs: list[Configuration], target: float, measure: Measure = WHOL
     return words.with_sentence(t, words.target_sentence(t))
 
 
-def _match_level(configs: list[Configuration]) -> str | None:
+def match_level(configs: list[Configuration]) -> str | None:
     """The level the seed's question starts from: the original, or the level nearest it."""
     levels = list({c.lod: c.fraction for c in configs}.items())
     if not levels:
@@ -289,7 +289,7 @@ def _seed_question(configs: list[Configuration], sampling: str, measure: Measure
     """To match per-fragment's highlight accuracy (`measure`) at level L, how many triangles per-vertex needs,
     and what that costs a frame."""
     at = [c for c in configs if c.sampling == sampling]
-    level = _match_level(at)
+    level = match_level(at)
     frag = [c for c in at if c.mode == "fragment" and c.lod == level]
     if not frag or not np.isfinite(measure(frag[0])):
         q = SeedAnswer(sampling, level, False, region=measure.region)
@@ -481,7 +481,7 @@ def timing_summary(results: Results) -> dict:
     """How the run's timing went: the precision asked for (`precision_asked`), the cases (fragment rows carry
     each case's cost ratio) that did not reach it, the cases whose speed changed part way through (`steps`: their
     timing_note), and where the wall time went (`wall`: results.json wall_seconds, None where it has none).
-    `short` and `steps` are typed rows (reports.rows)."""
+    `short` and `steps` are typed rows (bench.results.rows)."""
     cases = [r for r in results.rows if r.mode == "fragment" and not r.timing.placed]
     target = next((r.timing.precision_target for r in cases if np.isfinite(r.timing.precision_target)), None)
     short = [r for r in cases if target is not None and not r.timing.precision <= target]

@@ -2,7 +2,7 @@
 and view needs no clock) and a probe of its frame time (a few untimed frames), which configurations an answer's
 claims compare, so that the sweep times those in rounds and only places the others (README "Timing").
 
-The answer (reports.analysis) picks, per target, the cheapest configuration that reaches it. Along one mode and
+The answer (bench.analysis.findings) picks, per target, the cheapest configuration that reaches it. Along one mode and
 sampling, frame time grows with the triangles (the level rule), so only the cheapest level of each mode and
 sampling that reaches a target can be the pick or tie with it, and of those only the ones whose probe is within
 FAR_MARGIN times the cheapest's are timed (the others are said slower by their probe frames); the seed question
@@ -23,8 +23,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .analysis import MATCH_TOLERANCE, WHOLE, Configuration, Measure, _match_level, configurations
-from .results import Results
+from .findings import MATCH_TOLERANCE, WHOLE, Configuration, Measure, match_level, configurations
+from bench.results.document import Results
 
 __all__ = ["PROBE_MARGIN", "FAR_MARGIN", "LEVEL_RULE_SLACK", "Chain", "Dependence", "depends_on", "chains"]
 
@@ -36,7 +36,7 @@ PROBE_ALONE = 0.5
 #: probe's noise on this kind of machine is a few percent; the decisions' precision 2%): it is timed too.
 PROBE_MARGIN = 0.25
 #: A target's candidate whose probe is at least this many times the cheapest candidate's is not timed: the answer
-#: says it is slower by its probe frames (reports.answer.PROBE_SLOWER, 2x its pick's timed frame, leaves the 1.5x
+#: says it is slower by its probe frames (bench.analysis.answer.PROBE_SLOWER, 2x its pick's timed frame, leaves the 1.5x
 #: between them for the drift between the accuracy pass and the timing). On nissan-gtr these are the x4 and x16
 #: per-vertex levels with 4x MSAA and 2x2 SSAA against per-fragment at the original: 4 to 40 times its frame.
 FAR_MARGIN = 3.0
@@ -135,7 +135,7 @@ def _seed(at: list[Configuration], measure: Measure, add) -> None:
     per-vertex level that matches it."""
     for sampling in dict.fromkeys(c.sampling for c in at):
         mine = [c for c in at if c.sampling == sampling]
-        level = _match_level(mine)
+        level = match_level(mine)
         fragment = next((c for c in mine if c.mode == "fragment" and c.lod == level), None)
         if fragment is None or not math.isfinite(measure(fragment)):
             continue
