@@ -1,6 +1,6 @@
 """The batch benchmark: one case's cost ratio measured at several batch sizes in one run. Steady-state frames
 give the same ratio at every batch; intervals that do not overlap mean the batch changes what is measured
-(README "Timing")."""
+(docs/METHOD.md, The yardstick and the batch benchmark)."""
 from __future__ import annotations
 
 import time

@@ -152,10 +152,9 @@ def _region(name: str, mask: np.ndarray, found: metrics.Highlights, ref_map, pai
 
 def free_core(gl_renderer: str, software: bool) -> tuple[bool, str]:
     """Whether a case's work can go beside the timing on this machine, and why (recorded in results.json).
-    Never on a software rasterizer: measured with `python -m bench.studies beside` (README "Timing"), the work
-    beside the timing widened the cost ratio's interval by +262% (median half-width 22.9% against 6.3%, llvmpipe
-    with LP_NUM_THREADS=1 on 2 cores), though the frames drew on the other core: the two share the memory
-    bandwidth and caches the rasterizer needs."""
+    Never on a software rasterizer: work beside the timing widens the cost ratio's interval several times over,
+    though the frames draw on another core, since the two share the memory bandwidth and caches the rasterizer
+    needs (`python -m bench.studies beside`; docs/MEASUREMENTS.md, free_core)."""
     cores = os.cpu_count() or 1
     if cores < 2:
         return False, "one CPU core: the work waits for the timing"

@@ -43,8 +43,8 @@ def commit_time(commit: str) -> str | None:
     return out.stdout.strip() or None if out.returncode == 0 else None
 
 
-#: llvmpipe's rendering threads where the user has not chosen (README "Timing"): with one, another process's
-#: burst on a shared machine takes the spare core instead of stalling half of every frame.
+#: llvmpipe's rendering threads where the user has not chosen: with one, another process's burst on a shared
+#: machine takes the spare core instead of stalling half of every frame (docs/MEASUREMENTS.md, LP_NUM_THREADS).
 SOFTWARE_THREADS = "1"
 
 

@@ -117,17 +117,17 @@ DOWNLOAD_MARGIN_BYTES = 64 * KIB
 #: compresses 1000x); the archive's total still is.
 ZIP_RATIO_FLOOR_BYTES = 1 * MIB
 
-#: Peak memory of parsing a model per byte of its files: measured with tracemalloc, 10.4 for a JSON part of
-#: nothing but "0," (8 bytes of float64 or int64 and a list slot per 2 bytes of text), 4.4 for the GT-R.
+#: Peak memory of parsing a model per byte of its files, above the worst case measured with tracemalloc (a JSON
+#: part of nothing but "0,"; docs/MEASUREMENTS.md, Memory estimates).
 MODEL_BYTES_PER_INPUT_BYTE = 12
 
 #: Memory a level keeps per triangle: float32 positions and normals (about half a vertex per triangle, 24
-#: bytes a vertex) and uint32 indices (12 bytes); measured with tracemalloc on midpoint_subdivide: 24.0.
+#: bytes a vertex) and uint32 indices (12 bytes), as tracemalloc confirms (docs/MEASUREMENTS.md, Memory estimates).
 LEVEL_BYTES_PER_TRIANGLE = 24
 
 #: Peak memory of one subdivision step per output triangle of the part being split, beyond what the level
-#: keeps, measured with tracemalloc: midpoint 117 - 24 (edges and their inverse in int64, float64 copies),
-#: loop (trimesh's subdivide_loop, float64 and its caches) 1137, both rounded up.
+#: keeps: midpoint (edges and their inverse in int64, float64 copies) and loop (trimesh's subdivide_loop, float64
+#: and its caches), measured with tracemalloc and rounded up (docs/MEASUREMENTS.md, Memory estimates).
 SUBDIVISION_PEAK_BYTES_PER_TRIANGLE = {"midpoint": 96, "loop": 1140}
 
 #: A part's vertices are indexed by uint32: a part may not have more vertices than this.

@@ -369,7 +369,7 @@ def _name_materials(parts: list[Part]) -> list[Part]:
 
 
 def _material_from_trimesh(visual, name: str) -> Material:
-    """Map a trimesh material to the lab's Phong terms; see README "Materials from other formats"."""
+    """Map a trimesh material to the lab's Phong terms; see docs/METHOD.md, "Models and materials"."""
     mat = getattr(visual, "material", None)
     if mat is None:
         return Material(name, **DEFAULT_MATERIAL)
@@ -526,7 +526,7 @@ class Inputs:
     budget: limits.ReadBudget
 
     def digest(self) -> str:
-        """SHA-256 over every input file's name, length and bytes (7.2 MB of nissan-gtr.zip: about 5 ms)."""
+        """SHA-256 over every input file's name, length and bytes (docs/MEASUREMENTS.md, Model cache key)."""
         digest = hashlib.sha256()
         for name, data in [*self.files, *sorted(self.referenced.items())]:
             digest.update(f"{name}\0{len(data)}\0".encode())

@@ -18,11 +18,9 @@ from .normals import face_cross, vertex_normals
 DECIMATORS = ("meshoptimizer", "fast-simplification", "pymeshlab")
 SUBDIVIDERS = ("midpoint", "loop")
 
-#: The decimation method the CLI, the sweep and the ladder use unless told otherwise. Measured on nissan-gtr
-#: (welded parts, 2/5/15/40%, 2 shared cores): meshoptimizer alone ends +70/+18/+2/-0.1% off in ~0.55 s a
-#: level, since a few parts stall; with FALLBACK to pymeshlab for those (3 to 7 parts) every level is within
-#: 0.2% in 0.6-2 s a level; pymeshlab alone is as close in 5-7 s a level; fast-simplification alone ends
-#: +604/+199/+44/+5% off in 2.4-3 s a level.
+#: The decimation method the CLI, the sweep and the ladder use unless told otherwise: with FALLBACK to pymeshlab
+#: for the few parts that stall, as close to the targets as pymeshlab alone and several times faster
+#: (docs/MEASUREMENTS.md, DEFAULT_METHOD).
 DEFAULT_METHOD = "meshoptimizer"
 
 #: Where a part stalls with a method (see tolerances.PART_STALL_REL), the method it is decimated with again.

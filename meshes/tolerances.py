@@ -38,8 +38,7 @@ MESHOPT_TARGET_ERROR = 1.0
 
 #: A part with fewer than MIN_PART_TRIANGLES triangles at min(fraction, this) is kept whole: the parts too
 #: small for a 2% level stay whole at every level, so a finer level never carries the error of small parts
-#: that a coarser one left alone (on nissan-gtr, decimating them at 15% and 40% made those levels' Hausdorff
-#: max larger than the 5% level's; kept whole, it falls 3.6e-2, 1.0e-2, 3.7e-3, 1.6e-3 from 2% to 40%).
+#: that a coarser one left alone (docs/MEASUREMENTS.md, WHOLE_PART_FRACTION).
 WHOLE_PART_FRACTION = 0.02
 
 #: Framing the body (meshes.model.framing): the per-axis quantiles of the area-weighted surface that bound its
@@ -58,10 +57,6 @@ CORNER_NORMAL_TOL = 1e-6
 #: A level above 1 between powers of 4 (x2.7) is the next power's midpoint subdivision decimated by meshoptimizer's
 #: simplifyWithAttributes, the original's vertices locked and the vertex normals weighted by this against the
 #: geometric error (relative to the mesh's extent), so that it keeps the midpoints where the normal varies most
-#: (meshes.lod.decimate_keeping_normals). Measured with tests/test_meshes_lod.py's per_vertex_error (per-vertex
-#: shading against the original's per-fragment, RMS over 14 lights), builtin:sphere:24 at x2 / x2.7, original
-#: 0.00406 and x4 0.00114: 0.00329 / 0.00273 at weight 0 (positions alone), 0.00228 / 0.00161 at 5, 0.00218 /
-#: 0.00144 at 20 (sphere:48: 0.00092 / 0.00076 at 0, 0.00071 / 0.00052 at 20); nissan-gtr's hausdorff_max at x2
-#: and x2.7 at 20, 1.9e-3 and 4.1e-4 (unlocked, weight 5: 5.9e-3 and 4.2e-4: the geometry gives way where
-#: original vertices may go).
+#: (meshes.lod.decimate_keeping_normals); chosen by tests/test_meshes_lod.py's per_vertex_error
+#: (docs/MEASUREMENTS.md, NORMAL_ATTRIBUTE_WEIGHT).
 NORMAL_ATTRIBUTE_WEIGHT = 20.0

@@ -12,10 +12,11 @@ from tests import hooks
 #: runs of 8; measured 2026-12-15); tests/test_compare prints the figures of its runs.
 SLOW = 8
 LEVELS = (0.25, 1.0)
-#: Seconds of timed frames a case: twice the gate sweeps' 3.5 s (README "Regression gates"). A step between two
-#: segments of two runs each needs each run's median to +-3% or so; at 3.5 s a case on this shared machine one view
-#: of the original level (the front, slowed least: +13-22%) was once left undecided by `history`, and once "same
-#: within noise" for `compare` on CI's slower machine (its interval reached below the 10% tolerance).
+#: Seconds of timed frames a case: twice the gate sweeps' 3.5 s (docs/MEASUREMENTS.md, Gate budget and tolerance).
+#: A step between two segments of two runs each needs each run's median to +-3% or so; at 3.5 s a case on this
+#: shared machine one view of the original level (the front, slowed least: +13-22%) was once left undecided by
+#: `history`, and once "same within noise" for `compare` on CI's slower machine (its interval reached below the
+#: 10% tolerance).
 BUDGET = 7.0
 #: The runs (1-based) drawn with the slower fragment shader.
 SLOWED = (3, 4)

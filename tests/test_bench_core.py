@@ -119,7 +119,7 @@ def test_three_frames_interleaved_in_rounds():
 
 class SwitchingClock(FakeClock):
     """A frame after a different frame costs `switch` seconds more (llvmpipe's first frame after another
-    program, framebuffer or buffers, README "Timing")."""
+    program, framebuffer or buffers: docs/METHOD.md, Lead-in frames)."""
 
     def __init__(self, switch):
         super().__init__()

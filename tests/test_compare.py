@@ -93,7 +93,8 @@ def test_gate_html_writes_the_page_beside_gate_json(tmp_path):
 
 # Real sweeps (tests/real_runs.py): runs 1 and 2 of the same code, run 3 with a slower fragment shader -------------
 #: The slowdown is about 20% (1.13x at least, on CI's slower machine): a tolerance of 5% leaves room for its
-#: interval, as README "Regression gates" measured (with 0.05 the gate found +9% with no false alarm).
+#: interval, as docs/MEASUREMENTS.md, Gate budget and tolerance, has it (with 0.05 the gate found +9% with no
+#: false alarm).
 TOLERANCE = ("--time-tolerance", "0.05")
 
 

@@ -21,7 +21,7 @@ from tests.test_bench_gate import RENDERER, results, row
 #: llvmpipe-car-quick.json at b4c6e12, builtin:car, 18 cases): each mode's frames over the calibration draw and each
 #: case's cost ratio; the noise is the robust standard deviation (1.4826 MAD) of the log of the per-round ratios,
 #: 0.7% to 13%. Kept here, so that a refreshed baseline does not change the made-up histories the rates were
-#: measured on (README "History").
+#: measured on (docs/MEASUREMENTS.md, History: false steps and power).
 QUICK_NOISE = Path(__file__).parent / "data" / "quick_noise.json"
 
 
@@ -130,7 +130,8 @@ def test_an_accuracy_change_is_found_at_its_run():
 
 
 #: Seeds of the shifted and the power histories: 50 each keep CI's full run under its 30 minutes (the three sets
-#: of 100 took 120 s of it); README "History" gives the rates measured over 100 each.
+#: of 100 took 120 s of it); docs/MEASUREMENTS.md (History: false steps and power) gives the rates measured over
+#: 100 each.
 SHIFTED_SEEDS = 50
 
 
@@ -311,7 +312,7 @@ def test_six_real_runs_step_up_at_the_third_and_down_at_the_fifth(real_runs, tmp
     # The fragment rows at the original level: in each case the slowdown is found at run 3 and its return at run 5,
     # in the fragment's frames over the calibration draw or in the case's cost ratio (fragment over vertex, the
     # same rounds). On this shared machine a case timed while other processes doubled the calibration draw's time
-    # can move both modes' frames over it by 17-31%, and then only the cost ratio tells (README "History").
+    # can move both modes' frames over it by 17-31%, and then only the cost ratio tells (MEASUREMENTS.md).
     for case in {s["case"] for s in data["time"] if s["case"].startswith("original ")}:
         fragment = {(s["run"], s["direction"]) for s in data["steps"] if s["case"] == case}
         assert fragment == {(3, "slower"), (5, "faster")}, (case, steps)

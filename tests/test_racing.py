@@ -2,9 +2,9 @@
 (measure_interleaved) with bursty noise and a machine whose speed changes between cases, answered by the real
 answer (bench.analysis.findings) and raced by the real race (bench.timing.racing).
 
-The noise, as seen on this kind of machine (README "Timing"): each frame +-3% (normal, sd), 5% of frames stalled
-by 30-50%, and every case timed at its own machine speed (x0.7 to x1.3: the drift between cases that the
-calibration draw of each case's own rounds cancels). "Twice the noise bound" is a true gap of 6%.
+The noise, as seen on this kind of machine (docs/MEASUREMENTS.md, look_alpha): each frame +-3% (normal, sd), 5% of
+frames stalled by 30-50%, and every case timed at its own machine speed (x0.7 to x1.3: the drift between cases
+that the calibration draw of each case's own rounds cancels). "Twice the noise bound" is a true gap of 6%.
 """
 import math
 

@@ -2,13 +2,14 @@
 named a tie with the bound reached. Pure functions over per-round samples (numpy); the answer (bench.analysis.findings)
 builds its claims from these only.
 
-What is compared (README "Reading the answer"): each case times its two modes and a calibration draw in
+What is compared (docs/METHOD.md, Decisions): each case times its two modes and a calibration draw in
 interleaved rounds, and stores per round each mode's frame over the calibration draw (`calibration_ratios`).
 - Two configurations that share their cases (the two modes of one level and sampling) are compared per view by
   the median of their per-round ratio: frames drawn side by side, no drift between them.
 - Configurations from different cases (another level or sampling, timed at other moments) are compared per view
   by the ratio of the medians of their frames-per-calibration: the calibration draw of each case's own rounds
-  cancels the machine's drift between cases (README "Timing" has the study that chose it over milliseconds).
+  cancels the machine's drift between cases (the study that chose it over milliseconds:
+  docs/MEASUREMENTS.md, Frames per calibration).
 - Over views: the geometric mean of the per-view ratios.
 The interval is a percentile bootstrap of that same statistic (rounds resampled, in pairs where a case is shared),
 widened to hold its estimate where the percentiles miss it (which only widens it); a value and its interval

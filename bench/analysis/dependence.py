@@ -1,6 +1,7 @@
 """What the answer depends on, known before any timing: from every configuration's accuracy (one frame per mode
 and view needs no clock) and a probe of its frame time (a few untimed frames), which configurations an answer's
-claims compare, so that the sweep times those in rounds and only places the others (README "Timing").
+claims compare, so that the sweep times those in rounds and only places the others (docs/METHOD.md, What the
+answer depends on).
 
 The answer (bench.analysis.findings) picks, per target, the cheapest configuration that reaches it. Along one mode and
 sampling, frame time grows with the triangles (the level rule), so only the cheapest level of each mode and
@@ -14,9 +15,8 @@ claim is decided on it.
 
 The regions ask the same questions on their highlights, and are answered from what the whole picture's answer
 timed: a region's comparison with a configuration it alone needs is said by accuracy and probe frames, not
-decided (on nissan-gtr at 640x360 with 1 sample and 4x MSAA, the regions' own claims would time 19
-configurations instead of 5, their probe frames 9.0 s a round of all of them against 0.9 s, x16 with 4x MSAA
-among them: README "Timing").
+decided (timing the regions' own claims would time several times the configurations: docs/MEASUREMENTS.md,
+Regions answered from the whole picture's timing).
 """
 from __future__ import annotations
 
@@ -37,11 +37,11 @@ PROBE_ALONE = 0.5
 PROBE_MARGIN = 0.25
 #: A target's candidate whose probe is at least this many times the cheapest candidate's is not timed: the answer
 #: says it is slower by its probe frames (bench.analysis.answer.PROBE_SLOWER, 2x its pick's timed frame, leaves the 1.5x
-#: between them for the drift between the accuracy pass and the timing). On nissan-gtr these are the x4 and x16
-#: per-vertex levels with 4x MSAA and 2x2 SSAA against per-fragment at the original: 4 to 40 times its frame.
+#: between them for the drift between the accuracy pass and the timing; docs/MEASUREMENTS.md, FAR_MARGIN).
 FAR_MARGIN = 3.0
 #: A finer level of one mode and sampling whose probe is this much faster than a coarser one's breaks the level
-#: rule (a probe of one or two frames is off by its first draw's costs and the machine's noise: up to 20% seen).
+#: rule (a probe of one or two frames is off by its first draw's costs and the machine's noise:
+#: docs/MEASUREMENTS.md, LEVEL_RULE_SLACK).
 LEVEL_RULE_SLACK = 0.3
 
 

@@ -8,9 +8,8 @@ The model of a time series: run i's log median m_i = (its segment's level) + u_i
 - e_i is the median's own noise over the run's rounds: se_i, the bootstrap standard error of the log median
   (each run's rounds resampled, as the gate resamples them; seeded, so a page is reproducible);
 - u_i is the run's own shift, the same for all its rounds: on a shared machine the load of the moment moves a
-  frame over the calibration draw by a few percent for a whole run (measured here: 2-11% between two runs of the
-  same code whose own intervals were about +-3%, and 17-31% for a case timed while other processes doubled the
-  calibration draw's own time). Its variance tau^2 is shared by every series of the history
+  frame over the calibration draw by a few percent for a whole run, more than the run's own interval
+  (docs/MEASUREMENTS.md, History: the runs' own shift). Its variance tau^2 is shared by every series of the history
   and estimated from them all (between_run_variance: robust to steps, from the median of the successive
   differences), so that a run's shift is not taken for a step.
 
@@ -22,12 +21,12 @@ number of places in the whole history (each series' runs less one, summed over t
 place a step could be, in every series. (Bottom-up rather than top-down binary segmentation: a short bump in the
 middle of a history, two slow runs between fast ones, has no single split that stands out from the whole, and
 binary segmentation misses it.) Because the segments are chosen by the data, the family-wise rate is measured, not
-only bounded: on flat made-up histories at the quick plan's noise, 54 series of 12 runs, 2 and 3 of 100 seeds had
-a step (tests/test_history.py). A step's interval is at the level it was tested at (exp(D +- z* SE)), so "a step"
+only bounded, on made-up histories (tests/test_history.py; docs/MEASUREMENTS.md, History: false steps and power).
+A step's interval is at the level it was tested at (exp(D +- z* SE)), so "a step"
 is exactly "its interval excludes 1"; the smallest change a series could have seen is z* times its smallest SE
 over the places of the whole series. A change beyond z* is a decided step only where it rests on two runs or more
 on each side and no run contradicts it (each run nearer its own side's level than the other's): on a shared
-machine one run can be off by 17% with a tight interval of its own, and one run is not a step.
+machine one run can be far off with a tight interval of its own, and one run is not a step.
 
 An accuracy step is a change beyond the gate's tolerance (absolute: pictures are deterministic on one
 renderer): a run whose value moves more than the tolerance from the first run of its segment, or that has a

@@ -18,7 +18,7 @@ EXIT_BUG = 1
 #: Ctrl-C (SIGINT) and SIGTERM end a command with the shell's codes for them: 128 + the signal's number.
 EXIT_INTERRUPTED = 128 + signal.SIGINT
 EXIT_TERMINATED = 128 + signal.SIGTERM
-#: Where a bug is reported (README: the repository's issue tracker).
+#: Where a bug is reported (docs/METHOD.md, Commands: the repository's issue tracker).
 REPORT_BUGS = "the shadebench repository's issue tracker"
 
 

@@ -160,7 +160,7 @@ def timing_plan(plan, *, precision=None, budget=None, batch=None, rounds=None):
 
 
 def _what_to_time_arguments(p) -> None:
-    """run's options of what is timed in rounds and what is searched (README "Timing")."""
+    """run's options of what is timed in rounds and what is searched (docs/METHOD.md, Placed configurations)."""
     p.add_argument("--time-all", action=argparse.BooleanOptionalAction, default=None,
                    help="time every configuration in rounds, not only those the answer depends on (the others are "
                         "placed by probe frames); the default for --quick, whose runs the gates compare case by case "

@@ -119,13 +119,10 @@ def open_case(spec: CaseSpec, gl=None):
         yield OpenCase(renderer, mesh, case_frames(renderer, mesh, spec.view, calibration), info)
 
 
-#: A mesh's first draw in a mode costs more than its later frames (buffers bound, the shader's first run): on
-#: nissan-gtr at 640x360, llvmpipe, quiet, two runs of `python -m bench.studies first-draw` (levels 40%, original
-#: and x4, 1 sample and 4x MSAA, views 0 and 1): the first draw of a mode after the upload was up to 61 ms over
-#: the median of the next five (x1.00 to x1.59; x1.05 at most at x4), while the first draw of a later view was
-#: within 4% of its median (x0.97 to x1.04). So a mesh's first draw in a mode is probed by up to PROBE_FRAMES more
-#: frames in PROBE_SECONDS, unless it takes PROBE_ALONE or more (its overhead then about 10% at most); a later
-#: view's picture draw is its own probe.
+#: A mesh's first draw in a mode costs more than its later frames (buffers bound, the shader's first run), a later
+#: view's draw does not: so a mesh's first draw in a mode is probed by up to PROBE_FRAMES more frames in
+#: PROBE_SECONDS, unless it takes PROBE_ALONE or more; a later view's picture draw is its own probe
+#: (docs/MEASUREMENTS.md, PROBE_SECONDS).
 PROBE_SECONDS = 0.3
 
 

@@ -25,8 +25,8 @@ from ..values import MAX_LEVEL, MIN_LEVEL
 class QuickPlan:
     """The quick sweep, one definition for `run --quick` and a suite's `quick = true`: three levels, one size,
     samplings 1 and 2x2 SSAA; its first pass at the full sweep's precision on a smaller budget a case; and the
-    whole quick run's seconds of timed frames, first pass and racing (60 s of wall time on this kind of machine:
-    README "Timing"), which a suite shares out among a model's slices in proportion to their cases."""
+    whole quick run's seconds of timed frames, first pass and racing (about a minute of wall time:
+    docs/MEASUREMENTS.md, QuickPlan), which a suite shares out among a model's slices in proportion to their cases."""
 
     levels: tuple[float, ...] = (0.05, 0.25, 1.0)
     size: tuple[int, int] = (640, 360)
@@ -48,8 +48,9 @@ QUICK = QuickPlan()
 #: timing over all its slices' accuracy).
 PHASES = ("all", "accuracy")
 #: The full sweep's first pass: each case until its cost ratio is known to +-2% (95%), at most 3 s of timed
-#: frames a case once min_rounds rounds are in (a 6 s frame of x16 with MSAA on a software rasterizer has just
-#: those); then racing, the run's timed frames up to TOTAL_PER_BUDGET times the first pass's budget a case.
+#: frames a case once min_rounds rounds are in (the slowest frames of a software rasterizer have just those:
+#: docs/MEASUREMENTS.md, DEFAULT_PLAN); then racing, the run's timed frames up to TOTAL_PER_BUDGET times the
+#: first pass's budget a case.
 DEFAULT_PLAN = TimingPlan(budget=3.0)
 TOTAL_PER_BUDGET = 2.0
 #: The reference: per-fragment, finest level, REFERENCE_FACTOR^2 shaded samples a pixel; and the denser

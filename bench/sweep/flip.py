@@ -1,5 +1,5 @@
-"""FLIP where it is used: the accuracy pass leaves FLIP out (flip-evaluator takes 0.7 s a picture at 640x360 and
-3.4 s at 1280x720 on one core, and no answer rests on it); here it is measured for the configurations the answer
+"""FLIP where it is used: the accuracy pass leaves FLIP out (flip-evaluator is slow, and no answer rests on it:
+docs/MEASUREMENTS.md, FLIP where it is used); here it is measured for the configurations the answer
 depends on, whose rows the report's tables and the gate show. A placed row's flip_ref stays NaN: its
 timing_stop, 'placed', says why."""
 from __future__ import annotations

@@ -1,12 +1,11 @@
 """Frame timing: frames interleaved in rounds (A A B B C C, ...) until a ratio has the precision asked for or the
 case's time budget is spent; warm-up and lead-in frames apart, GC off, an injectable clock.
 
-What makes a steady-state frame (measured on llvmpipe, README "Timing"): the first frame drawn after a
-different draw (another program, framebuffer or the calibration's buffers) costs about 0.2 ms more than the next
-ones. A batch median over that first frame and its followers mixes the two, which is why a ratio measured at
-batch 1 differed from one at batch 4 by 3-4% on 3 ms frames. Each batch of a short frame therefore starts with
-one untimed lead-in frame, so that every recorded frame follows a frame like itself, whatever the batch size
-(frames of 20 ms or more skip it: the 0.2 ms is then under 0.5% of the ratio).
+What makes a steady-state frame: the first frame drawn after a different draw (another program, framebuffer or
+the calibration's buffers) costs more than the next ones, and a batch median over it and its followers mixes the
+two. Each batch of a short frame therefore starts with one untimed lead-in frame, so that every recorded frame
+follows a frame like itself, whatever the batch size; frames of lead_in_below or more skip it, the extra cost
+then under the precision asked for (docs/METHOD.md, Lead-in frames; docs/MEASUREMENTS.md, Lead-in frames).
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Racing: after the first pass, the run's remaining timing budget goes to the cases that the answer's open
 comparisons rest on, a few rounds at a time, round robin, until every comparison is decided or the budget is
-spent (README "Reading the answer"). Knows nothing of GL: the sweep passes a `retime` that times cases again as
+spent (docs/METHOD.md, Racing and looks). Knows nothing of GL: the sweep passes a `retime` that times cases again as
 they were prepared, and tests pass one on a fake clock.
 """
 from __future__ import annotations
