@@ -16,7 +16,7 @@ import numpy as np
 from markupsafe import Markup
 
 from . import pictures
-from bench.analysis import findings
+from . import words
 from bench.analysis.answer import Answer, TargetAnswer, read_answer
 from bench.results.files import write_atomic
 from bench.results.document import Environment, Results
@@ -52,8 +52,8 @@ class Side:
     def answer(self) -> Answer:
         """The side's answer: its answer.json read back where it is the answer of these results, else worked out."""
         if self.folder is None:
-            return findings.answer(self.results)
-        return read_answer(self.folder, self.results, findings.answer)
+            return words.answer_of(self.results)
+        return read_answer(self.folder, self.results, words.answer_of)
 
 
 def case_label(row: CaseRow) -> str:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from markupsafe import Markup
 
-from bench.analysis import findings
+from . import words
 from bench.analysis import steps as step_stats
 from bench.analysis.answer import Answer, read_answer
 from bench.results.document import Results
@@ -206,8 +206,8 @@ def _accuracy_series(gathered: dict, labels: dict, tolerance: float) -> list[Ser
 def _answer(run: HistoryRun) -> Answer | None:
     """The run's answer: its answer.json where it is the answer of these results, else worked out."""
     if run.folder is None:
-        return findings.answer(run.results)
-    return read_answer(run.folder, run.results, findings.answer)
+        return words.answer_of(run.results)
+    return read_answer(run.folder, run.results, words.answer_of)
 
 
 def work_out(runs, *, ssim_tolerance: float, across: str | None = None) -> History:
@@ -221,7 +221,7 @@ def work_out(runs, *, ssim_tolerance: float, across: str | None = None) -> Histo
 
 # What the page and the JSON say ----------------------------------------------------------------------------
 def percent(ratio: float) -> str:
-    return f"{100 * (ratio - 1):+.1f}%" if math.isfinite(ratio) else "n/a"
+    return f"{words.signed(100 * (ratio - 1))}%" if math.isfinite(ratio) else "n/a"
 
 
 def step_words(step: step_stats.Step) -> str:
@@ -288,19 +288,7 @@ def _series_record(h: History, s: Series) -> dict:
 def method(h: History) -> dict:
     d = h.decision
     return {"alpha": d.alpha, "places": d.places, "z": d.z, "level": d.level, "tau": d.tau,
-            "ssim_tolerance": h.ssim_tolerance, "sentence": method_sentence(h)}
-
-
-def method_sentence(h: History) -> str:
-    d = h.decision
-    if not d.places:
-        return "One run: nothing to compare yet (a step rests on two runs on each side)."
-    return (f"A step in time is decided at a family-wise {100 * (1 - d.alpha):.0f}% over every place a step could be "
-            f"({d.places}: {len(h.time)} series, each of its runs less one): each place is tested at "
-            f"{100 * d.alpha:g}%/{d.places} (Bonferroni, |z| > {d.z:.2f}), with each run's median over its rounds "
-            f"(bootstrap standard error) and a run's own shift of {100 * d.tau:.1f}% (standard deviation, from the "
-            f"history's runs); a step rests on two runs or more on each side and no run contradicts it. A step in "
-            f"accuracy is a change of the highlight SSIM by more than {h.ssim_tolerance:g} (the gate's tolerance).")
+            "ssim_tolerance": h.ssim_tolerance, "sentence": words.history_method(h.decision, len(h.time), h.ssim_tolerance)}
 
 
 def as_json(h: History) -> dict:
@@ -361,14 +349,7 @@ def value_table(h: History) -> list[tuple[str, list[str]]]:
     """Every series' values run by run, as text: time with the run's interval, accuracy alone, '-' where a run
     lacks the case."""
     def cell(v: Value | None, time: bool) -> str:
-        if v is None:
-            return "\u2013"
-        if not time:
-            return f"{v.value:.4f}" if math.isfinite(v.value) else "n/a"
-        if not math.isfinite(v.value):
-            return "n/a"
-        shown = f"{v.value:.3f}"
-        return f"{shown} [{v.low:.3f}, {v.high:.3f}]" if math.isfinite(v.low) and math.isfinite(v.high) else shown
+        return "\u2013" if v is None else words.history_value(v.value, v.low, v.high, time)
     out = []
     for s in (*h.time, *h.accuracy):
         by_run = {v.run: v for v in s.values}

@@ -12,9 +12,9 @@ import pandas as pd
 
 from markupsafe import Markup
 
-from . import pictures, plots
+from . import pictures, plots, words
 from bench.analysis import findings
-from bench.analysis.answer import BY_PROBE, Answer, dumps, results_sha256, short_of
+from bench.analysis.answer import BY_PROBE, Answer, dumps, results_sha256
 from bench.analysis.dependence import PROBE_ALONE, PROBE_FRAMES, chains
 from bench.results.files import write_atomic
 from bench.results.document import Results, read_results
@@ -167,18 +167,17 @@ def _headlines(answer: Answer, configs: pd.DataFrame) -> list[dict]:
     return out
 
 
-def fmt_value(value, digits=3):
-    if value is None or (isinstance(value, float) and not np.isfinite(value)):
-        return "n/a"
-    if isinstance(value, float):
-        return f"{value:.{digits}f}"
-    return str(value)
-
-
 def summary_table(configs: pd.DataFrame) -> pd.DataFrame:
+    """The configurations' table of the report and summary.md, on the one time scale; a placed configuration's
+    frame time is its probe frames' (marked 'placed' under `timed`), with no interval."""
     if configs.empty:
         return configs
     s = configs[[c for c in SUMMARY_COLUMNS if c in configs.columns]].copy()
+    placed = configs["placed"].astype(bool) if "placed" in configs else pd.Series(False, index=configs.index)
+    s.insert(s.columns.get_loc("frame_ms"), "timed", ["placed" if p else "rounds" for p in placed])
+    for column in ("frame_ms_ci_low", "frame_ms_ci_high"):
+        if column in s:
+            s[column] = [None if p else v for p, v in zip(placed, s[column])]
     return s.sort_values(["width", "height", "triangles", "sampling", "mode"]).reset_index(drop=True)
 
 
@@ -187,7 +186,7 @@ def write_answer(folder, results: Results, answer: Answer | None = None) -> Path
     naming the DIR/results.json it was worked out from (answer.results_sha256)."""
     from dataclasses import replace
     path = Path(folder) / "answer.json"
-    answer = findings.answer(results) if answer is None else answer
+    answer = words.answer_of(results) if answer is None else answer
     write_atomic(path, dumps(replace(answer, results_sha256=results_sha256(folder))).encode())
     return path
 
@@ -231,23 +230,24 @@ def build_report(folder) -> Path:
     folder = Path(folder)
     results = read_results(folder)
     df = findings.table(results)
-    typed_configs = findings.configurations(results)
+    typed_configs = findings.shown_configurations(results)
     configs = findings.configuration_table(typed_configs)
-    answer = findings.answer(results)
+    answer = words.answer_of(results)
     missing = findings.missing_cases(results)
     gate = _gate(folder)
     full_columns = [c for c in FULL_COLUMNS if c in df.columns]
     summary = summary_table(configs)
     ladder = pd.DataFrame([lv.as_json() for lv in results.ladder])
     html = templates().get_template("report.html.j2").render(
-        results=results, answer=answer, decisions=results.decisions, missing=missing,
+        results=results, answer=answer, parts=words.answer_parts(answer), decisions=results.decisions,
+        missing=missing,
         environment=results.environment, env_rows=results.environment.items() if results.environment else [],
         charts=[(t, Markup(svg)) for t, svg in _charts(results, df, configs)], headlines=_headlines(answer, configs),
         where_vertex_fails=_where_vertex_fails(folder, results),
         pictures=_pictures(folder, df), summary=summary.to_dict("records"), summary_columns=list(summary.columns),
         rows=df[full_columns].to_dict("records") if not df.empty else [], full_columns=full_columns,
         ladder=ladder.to_dict("records"), ladder_columns=list(ladder.columns),
-        behaviour=findings.decimation_behaviour(typed_configs), cost_model=_cost_model_rows(results), gate=gate,
+        behaviour=words.decimation_words(typed_configs), cost_model=_cost_model_rows(results), gate=gate,
         regions=_region_pictures(folder, results, findings.region_names(df)),
         skipped_parts=list(results.diagnostics.skipped_parts) if results.diagnostics else [],
         timing=findings.timing_summary(results), plan=results.plan, plan_total=len(typed_configs),
@@ -265,8 +265,9 @@ def templates():
     import jinja2
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=True,
                              undefined=jinja2.StrictUndefined)
-    env.filters["fmt"] = fmt_value
-    env.filters["short_of"] = short_of
+    for name in ("fmt", "short_of", "count", "percent", "percent_g", "signed", "ms", "times", "ms_interval", "ms_range",
+                 "ms_cell", "other_mode_words", "seconds"):
+        env.filters[name] = getattr(words, name)
     return env
 
 
@@ -339,7 +340,8 @@ def _markdown(results: Results, answer: Answer, summary: pd.DataFrame, missing, 
     lines = [f"# shadebench: {md(results.model)}", "",
              f"GL: {md(renderer)}; started {md(results.started)}, finished {md(results.finished or 'not finished')}",
              ""]
-    lines += ["## The answer", ""] + [f"- {md(s)}" for s in answer.sentences] + [""]
+    lines += ["## The answer", ""] + [line for s, more in words.answer_parts(answer)
+                                      for line in [f"- {md(s)}", *(f"  - {md(d)}" for d in more)]] + [""]
     lines += _decisions_lines(results.decisions)
     if answer.region_sentences:
         lines += ["## Regions", ""] + [f"- {md(s)}" for s in answer.region_sentences] + [""]
@@ -348,9 +350,8 @@ def _markdown(results: Results, answer: Answer, summary: pd.DataFrame, missing, 
     timing = findings.timing_summary(results)
     if timing["short"]:
         lines += ["", f"{len(timing['short'])} of {timing['cases']} case(s) did not reach the +-"
-                      f"{100 * timing['precision_asked']:g}% precision asked for: " +
-                  ", ".join(md(f"{r.lod} {r.sampling} view {r.view} (")
-                            + (f"+-{100 * r.timing.precision:.1f}%)" if math.isfinite(r.timing.precision) else "n/a)")
+                      f"{words.percent_g(timing['precision_asked'])} precision asked for: " +
+                  ", ".join(md(f"{r.lod} {r.sampling} view {r.view} (+-{words.percent(r.timing.precision)})")
                             for r in timing["short"][:20])]
     for r in timing["steps"]:
         lines += ["", md(f"Timing note, {r.lod} {r.sampling} view {r.view}: {r.timing.timing_note}")]
@@ -369,8 +370,8 @@ def _decisions_lines(decided) -> list[str]:
         return []
     first, race, final = decided.first_pass, decided.race, decided.final
     return [f"Decisions at 95% family-wise (Holm, over {decided.looks + 1} look(s)): the first pass "
-            f"({first.timed_s:.0f} s of timed frames) left {first.tied} of {first.total} comparison(s) open; racing "
-            f"({race.steps} step(s), {race.timed_s:.0f} s) ended with {final.tied} open "
+            f"({words.seconds(first.timed_s)} of timed frames) left {first.tied} of {first.total} comparison(s) open; "
+            f"racing ({race.steps} step(s), {words.seconds(race.timed_s)}) ended with {final.tied} open "
             f"({markdown_text(decided.stopped)}).", ""]
 
 

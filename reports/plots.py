@@ -181,8 +181,9 @@ def headline(configs: pd.DataFrame, targets) -> str | None:
     ax.set_yscale("log")
     ax.set_ylim(min(1.0, errors.max() * 1.6), errors.min() / 1.6)  # inverted: better (smaller error) up
     _ssim_ticks(ax.yaxis)
-    _draw_targets(ax, targets, handles)
-    ax.set(xscale="log", xlabel="frame time (ms, mean of views; bar: 95% interval of a timed one)",
+    shown = {(r.mode, r.lod, r.sampling): r.frame_ms for r in judged.itertuples()}
+    _draw_targets(ax, targets, handles, shown)
+    ax.set(xscale="log", xlabel="frame time (ms, the run's one scale; bar: 95% interval of a timed one)",
            ylabel="highlight SSIM against reference\n(1 − SSIM, log scale)")
     _plain_log_ticks(ax.xaxis)
     _level_labels(ax, judged)
@@ -235,8 +236,9 @@ def _plain_log_ticks(axis) -> None:
     axis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
 
 
-def _draw_targets(ax, targets, handles: list) -> None:
-    """Each target's line and label, its pick ringed (solid) and its tie set ringed (dashed); rings of later
+def _draw_targets(ax, targets, handles: list, shown: dict) -> None:
+    """Each target's line and label, its pick ringed (solid) and its tie set ringed (dashed), each ring on its
+    configuration's point (`shown`: (mode, lod, sampling) -> the frame time it is drawn at); rings of later
     targets larger, so that one configuration picked for several targets shows every ring. Labels sit just
     above their lines, pushed up where the one below would overlap them (the y limits are set first)."""
     from matplotlib.lines import Line2D
@@ -256,10 +258,12 @@ def _draw_targets(ax, targets, handles: list) -> None:
         size = 150 + 110 * i
         ties = t.tie_set
         pick = ties[0]
-        ax.scatter([pick.frame_ms], _error([pick.ssim_highlight_ref]), s=size, facecolors="none", edgecolors=color,
+        def x(v):
+            return shown.get((v.mode, v.lod, v.sampling), v.frame_ms)
+        ax.scatter([x(pick)], _error([pick.ssim_highlight_ref]), s=size, facecolors="none", edgecolors=color,
                    linewidths=1.8, zorder=4)
         if len(ties) > 1:
-            ax.scatter([v.frame_ms for v in ties[1:]], _error([v.ssim_highlight_ref for v in ties[1:]]), s=size,
+            ax.scatter([x(v) for v in ties[1:]], _error([v.ssim_highlight_ref for v in ties[1:]]), s=size,
                        facecolors="none", edgecolors=color, linewidths=1.0, linestyles="--", zorder=4)
         words = f"pick for \u2265 {t.target:g}" + (f" (+{len(ties) - 1} tied, dashed)" if len(ties) > 1 else "")
         handles.append(Line2D([], [], ls="", marker="o", ms=10, mfc="none", mec=color, mew=1.8, label=words))

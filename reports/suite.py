@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import plots
+from . import plots, words
 from bench.analysis import findings
-from bench.analysis.answer import MODE_WORDS, Answer, other_mode_words, read_answer, short_of
+from bench.analysis.answer import Answer, read_answer
 from bench.results.files import write_atomic
-from .html import data_uri, fmt_value, markdown_table, markdown_text, templates
+from .html import data_uri, markdown_table, markdown_text, templates
 from .plots import LABELS, new_figure, png_bytes
 from bench.results.document import Results, read_results
 from bench.results.schema import ANY, FOLDER, NON_NEGATIVE, ResultsError, check, list_of, obj, read_json, text
@@ -82,7 +82,7 @@ def entries(folder: Path, index: dict) -> list[SuiteEntry]:
             if not (path / "results.json").exists():
                 continue
             results = read_results(path)
-            out.append(SuiteEntry(f["folder"], path, results, read_answer(path, results, findings.answer),
+            out.append(SuiteEntry(f["folder"], path, results, read_answer(path, results, words.answer_of),
                              findings.per_configuration(results), bool(f.get("main"))))
     return out
 
@@ -96,15 +96,15 @@ def answer_rows(items: list[SuiteEntry]) -> list[dict]:
                 row = {"model": e.label, "size": f"{size.width}x{size.height}", "target": t.target}
                 if t.reached:
                     c = t.configuration
-                    tied = "".join(f"; tied: {MODE_WORDS[v.mode]}, {v.lod}, {v.sampling}" for v in t.ties)
-                    row.update(cheapest=f"{MODE_WORDS[c.mode]}, {c.lod}, {c.sampling}{tied}", decision=t.status,
+                    tied = "".join(f"; tied: {words.MODE_WORDS[v.mode]}, {v.lod}, {v.sampling}" for v in t.ties)
+                    row.update(cheapest=f"{words.MODE_WORDS[c.mode]}, {c.lod}, {c.sampling}{tied}", decision=t.status,
                                mode=c.mode, triangles=c.triangles, frame_ms=c.frame_ms,
-                               ci=f"{c.frame_ms_ci[0]:.2f} - {c.frame_ms_ci[1]:.2f}", ssim=c.ssim_highlight_ref,
-                               other=other_mode_words(t))
+                               ci=words.ms_range(c), ssim=c.ssim_highlight_ref,
+                               other=words.other_mode_words(t))
                 else:
                     best = t.best
                     row.update(cheapest="not reached", mode="", other=(
-                        f"best {short_of(best.ssim_highlight_ref, t.target)} ({best.mode}, {best.lod}, "
+                        f"best {words.short_of(best.ssim_highlight_ref, t.target)} ({best.mode}, {best.lod}, "
                         f"{best.sampling}), bounded by {t.bounded_by}" if best is not None else
                         "no highlights to judge"))
                 rows.append(row)
@@ -148,7 +148,7 @@ def trade_rows(items: list[SuiteEntry]) -> list[dict]:
         for sampling, p in (pairs.groupby("sampling", sort=False) if not pairs.empty else []):
             r = p.iloc[int(np.argmin(np.abs(np.log(p.fraction.astype(float)))))]
             out.append({"model": e.label, "sampling": sampling, "lod": r["lod"], "triangles": int(r.triangles),
-                        "cost_ratio": r.cost_ratio, "cost_ratio_ci": f"{fmt_value(r.low, 2)} - {fmt_value(r.high, 2)}",
+                        "cost_ratio": r.cost_ratio, "cost_ratio_ci": f"{words.fmt(r.low, 2)} - {words.fmt(r.high, 2)}",
                         "ssim_vertex": r.ssim_vertex, "ssim_fragment": r.ssim_fragment, "ssim_gap": r.ssim_gap,
                         "sentence": sentences.get(sampling, "")})
     return out
@@ -260,7 +260,7 @@ def _markdown(index: dict, items: list[SuiteEntry], context: dict) -> str:
     md, run = markdown_text, context["run"]
     lines = [f"# shadebench suite: {md(index.get('name'))}", "",
              f"{len(items)} model folder(s); last run on {md(run.get('cluster') or 'no cluster')}, "
-             f"wall time {run.get('wall_seconds') or 0:.0f} s", ""]
+             f"wall time {words.seconds(run.get('wall_seconds') or 0)}", ""]
     lines += [f"- {md(e.label)}/: {md(e.results.model)}, {len(e.results.rows) // 2} of "
               f"{len(e.results.planned) // 2} case(s), {md(e.machine)}" for e in items] + [""]
     if index.get("skipped"):

@@ -138,9 +138,9 @@ def test_answer_json_answers_every_target(small_run):
             assert t["bounded_by"] in ("shading", "geometry", "sampling") and "bounded by" in t["sentence"]
     assert [s["sampling"] for s in size["per_sampling"]] == ["1", "msaa4", "ssaa4"]
     for s in size["per_sampling"]:
-        assert s["level"] == "original" and "per-fragment's highlight accuracy at level original" in s["sentence"]
+        assert s["level"] == "original" and "per-fragment at original (" in s["sentence"]
         if s["matched"]:
-            assert s["triangles_ratio"] >= 1 and "times the triangles" in s["sentence"]
+            assert s["triangles_ratio"] >= 1 and "x the triangles" in s["sentence"]
     assert answer["reference_check"]["ok"] is True
     summary = (small_run / "summary.md").read_text()
     assert summary.index("## The answer") < summary.index("```") and size["targets"][0]["sentence"] in summary
@@ -173,6 +173,6 @@ def test_dim_plastic_highlights_are_judged_and_no_specular_is_nan_with_a_reason(
 
 def test_an_accuracy_short_of_its_target_is_shown_short_of_it():
     """'not reached, best 0.980' against a target of 0.98 would read as reached: the digits that show the gap."""
-    from bench.analysis.answer import short_of
+    from reports.words import short_of
     assert short_of(0.9798, 0.98) == "0.9798" and short_of(0.97996, 0.98) == "0.97996"
     assert short_of(0.9712, 0.98) == "0.971" and short_of(float("nan"), 0.9) == "n/a"

@@ -94,7 +94,7 @@ def test_the_answer_per_region(run):
     regions = {r["region"]: r for r in answer["sizes"][0]["regions"]}
     assert set(regions) == {"lamp", "body", "core", "ghost", "all"}
     (lamp,) = regions["lamp"]["per_sampling"]
-    assert lamp["sentence"].startswith("On the lamp, with 1 sample a pixel: to match per-fragment's highlight")
+    assert lamp["sentence"].startswith("On the lamp, with 1 sample: ") and "per-fragment at " in lamp["sentence"]
     assert all(not t["reached"] and "no highlights to judge" in t["sentence"] for t in regions["core"]["targets"])
     assert any(s.startswith("On the lamp") for s in answer["region_sentences"])
     html = (run / "report.html").read_text()

@@ -15,6 +15,7 @@ from bench.timing import racing, rounds
 from bench.timing import TimingPlan, measure_interleaved
 
 from bench.analysis import findings
+from reports import words
 from bench.analysis import decisions
 from bench.results.schema import case_key
 from tests.typed import typed
@@ -111,7 +112,7 @@ def raced_answer(seed, gap, budget=6.0):
     doc = first_pass(machine, spec)
     rows, record = racing.race(typed(doc), retimer(machine, spec, doc), racing.Race(budget))
     raced = typed(doc).updated(rows=tuple(rows), decisions=record)
-    return raced.as_json(), findings.answer(raced).as_json()["sizes"][0]
+    return raced.as_json(), words.answer_of(raced).as_json()["sizes"][0]
 
 
 # Rates over 100 seeds of the simulated machine (about 0.1-0.25 s a seed): fewer seeds could not tell a 5% false

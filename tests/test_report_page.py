@@ -44,8 +44,9 @@ def test_headline_figure_comes_first_as_inline_svg(small_run):
     figure = html[headline:html.index("</figure>", headline)]
     assert "<svg" in figure and "How to read it" in figure and "<?xml" not in figure
     assert "Pareto front" in figure and "pick for" in figure  # the legend's text is text, not paths
-    # The sentences fold under <details>, after the table.
-    assert html.index("<summary>The answer in sentences</summary>") > answer_table
+    # The first sentences follow the table, each with its details folded under <details>.
+    assert html.index('<div class="sentences">') > answer_table
+    assert html.index("<summary>details</summary>") > html.index('<div class="sentences">')
     # Every other plot is inline SVG too; the report holds no link to anything outside it.
     plots = html[html.index("<h2>Plots</h2>"):html.index("<h2>Pictures</h2>")]
     assert plots.count("<svg") >= 3 and "data:image/png" not in plots

@@ -13,9 +13,15 @@ import pytest
 from bench.sweep.search import SEARCH_PRECISION, bisect
 from bench.timing import racing, rounds
 from bench.analysis import findings
+from reports import words
 from bench.analysis.dependence import depends_on
 from tests import test_racing as fake
 from tests.typed import typed
+
+
+def said(part) -> str:
+    """A said target's whole text: its first sentence and its details."""
+    return " ".join((part.sentence, *part.details))
 
 
 def placed_rows(lod, fraction, triangles, mode, ssim, ms, sampling="1", views=3, **accuracy):
@@ -109,11 +115,11 @@ def test_a_placed_configuration_gets_no_racing_rounds_and_is_slower_by_the_level
     assert not any(key[1] == "x4" for key in asked)  # never raced
     placed = [r for r in rows if r.lod == "x4"]
     assert placed and all(r.timing.rounds_raced == 0 and r.timing.timing_stop == "placed" for r in placed)
-    answer = findings.answer(typed({**doc, "rows": [r.as_record() for r in rows]}))
+    answer = words.answer_of(typed({**doc, "rows": [r.as_record() for r in rows]}))
     t = answer.sizes[0].targets[0]
     assert t.reached and all(c.lod == "x4" for c in t.by_level_rule) and len(t.by_level_rule) == 2
     assert all(v.lod != "x4" for v in t.comparisons)  # no claim decided on a probe
-    assert "were placed, not timed: slower by the level rule" in t.sentence
+    assert "were placed, not timed: slower by the level rule" in said(t)
 
 
 def test_a_placed_configuration_far_above_the_pick_is_slower_by_its_probe_frames_and_nothing_is_decided_on_it():
@@ -123,19 +129,19 @@ def test_a_placed_configuration_far_above_the_pick_is_slower_by_its_probe_frames
     machine, spec, doc = _timed_and_placed()
     doc["rows"] += [{**r, "model": "fake", "width": 64, "height": 64}
                     for r in placed_rows("x4", 4.0, 40000, "vertex", 0.97, 1000.0, sampling="msaa4")]
-    t = findings.answer(typed(doc)).sizes[0].targets[0]
+    t = words.answer_of(typed(doc)).sizes[0].targets[0]
     assert t.reached and t.status != "by probe frames, not decided"
     assert all(v.sampling != "msaa4" for v in t.comparisons)
     (far,) = t.slower_by_probe
     assert (far.mode, far.lod, far.sampling, far.decision) == ("vertex", "x4", "msaa4", "not timed")
     assert far.ratio == pytest.approx(1000.0 / t.configuration.frame_ms) and far.ratio > 50
-    assert "slower by their probe frames, at least 2x the pick's frame time" in t.sentence
+    assert "slower by their probe frames, at least 2x the pick's frame time" in said(t)
     assert t.other_mode.decision != "not timed"  # per-vertex at the original is timed and reaches it
     # One that is not far (its probe 1.5x the pick's) leaves the claim open: said by probe frames, not decided.
     doc["rows"] += [{**r, "model": "fake", "width": 64, "height": 64}
                     for r in placed_rows("x4", 4.0, 40000, "fragment", 0.97, 1.5 * t.configuration.frame_ms,
                                          sampling="msaa4")]
-    t = findings.answer(typed(doc)).sizes[0].targets[0]
+    t = words.answer_of(typed(doc)).sizes[0].targets[0]
     assert t.status == "by probe frames, not decided" and not t.comparisons
 
 
@@ -146,11 +152,11 @@ def test_the_other_modes_cheapest_may_be_one_slower_by_its_probe_frames():
     for r in doc["rows"]:
         if r["lod"] == "original" and r["mode"] == "vertex":
             r["ssim_highlight_ref"] = 0.85
-    t = findings.answer(typed(doc)).sizes[0].targets[0]
+    t = words.answer_of(typed(doc)).sizes[0].targets[0]
     o = t.other_mode
     assert (o.mode, o.lod, o.decision) == ("vertex", "x4", "not timed") and o.ratio > 2
-    assert "the cheapest per-vertex is level x4 with 1 sample a pixel, about 40 ms a frame by probe frames" in \
-        t.sentence and t.sentence.endswith("slower by probe frames (placed, not timed).")
+    assert "The cheapest per-vertex is level x4 with 1 sample a pixel, about 40 ms a frame by probe frames" in said(t)
+    assert said(t).endswith("slower by probe frames (placed, not timed).")
 
 
 def test_the_other_modes_cheapest_is_the_cheapest_of_timed_and_far_placed_alike():
@@ -164,22 +170,23 @@ def test_the_other_modes_cheapest_is_the_cheapest_of_timed_and_far_placed_alike(
     doc = fake.first_pass(machine, spec)
     doc["rows"] += [{**r, "model": "fake", "width": 64, "height": 64}
                     for r in placed_rows("x4", 4.0, 40000, "vertex", 0.97, 30.0, sampling="msaa4")]
-    t = findings.answer(typed(doc)).sizes[0].targets[0]
+    t = words.answer_of(typed(doc)).sizes[0].targets[0]
     assert (t.configuration.mode, t.configuration.lod, t.configuration.placed) == ("fragment", "25%", False)
     o = t.other_mode
     assert (o.mode, o.lod, o.sampling, o.decision, o.config.placed) == ("vertex", "x4", "msaa4", "not timed", True)
     assert o.ratio == pytest.approx(30.0 / t.configuration.frame_ms)
     assert any(v.mode == "vertex" and v.lod == "original" and v.ratio > 5 for v in t.comparisons)
-    assert f"(per-vertex at level x4 with 4x MSAA: {o.ratio:.3g}x)" in t.sentence, t.sentence
+    assert f"(per-vertex at level x4 with 4x MSAA: {o.ratio:.3g}x)" in said(t), t.sentence
 
 
 def test_a_placed_configurations_frame_time_is_said_by_its_probe_frames_not_as_an_interval():
     (v,) = [r for r in findings.configurations(results({("vertex", "1"): VERTEX[:1]})) if r.mode == "vertex"]
     picked = findings._picked(v)
-    assert picked.placed and picked.ms == "about 2 ms by probe frames"
+    assert picked.placed and words.ms_interval(picked) == "about 2 ms by probe frames"
     assert findings.Picked.read(picked.as_json()) == picked and picked.as_json()["placed"] is True
     timed = findings.Picked.read({**picked.as_json(), "placed": False})
-    assert timed.ms.startswith("2.00 ms [") and "placed" not in timed.as_json()
+    assert words.ms_interval(timed).startswith("2 ms [") and "placed" not in timed.as_json()
+    assert words.ms_cell(picked) == "about 2 (probe)" and words.ms_range(picked) == "placed: by probe frames"
 
 
 def test_a_region_whose_cheapest_is_placed_is_said_by_probe_frames_not_decided():
@@ -190,10 +197,10 @@ def test_a_region_whose_cheapest_is_placed_is_said_by_probe_frames_not_decided()
                                "pixels": 10, "highlight_pixels": 5, "note": ""}}
             rows += [dict(r, regions=region) for r in placed_rows(lod, f, tri, mode, ssim, ms)]
     doc = {"model": "m", "targets": [0.9], "rows": rows}
-    answer = findings.answer(typed(doc))
+    answer = words.answer_of(typed(doc))
     (lamp,) = answer.sizes[0].regions
     assert lamp.targets[0].status == "by probe frames, not decided" and not lamp.targets[0].comparisons
-    assert "nothing decided" in lamp.targets[0].sentence and "5%" in lamp.targets[0].sentence
+    assert "nothing decided" in said(lamp.targets[0]) and "5%" in lamp.targets[0].sentence
 
 
 @pytest.mark.parametrize("crossing", [1.37, 2.71, 3.9])
@@ -221,7 +228,7 @@ def test_placed_decoys_leave_the_false_decision_rate_of_a_tie_unchanged():
     for seed in range(100):
         machine, spec, doc = _timed_and_placed(seed)
         rows, record = racing.race(typed(doc), fake.retimer(machine, spec, doc), racing.Race(6.0))
-        size = findings.answer(typed({**doc, "rows": [r.as_record() for r in rows]})).sizes[0]
+        size = words.answer_of(typed({**doc, "rows": [r.as_record() for r in rows]})).sizes[0]
         target, question = size.targets[0], size.per_sampling[0]
         wrong += bool(target.decided) or question.decision not in ("tied", None)
     assert wrong <= 5, f"{wrong} of 100 seeds crowned a winner where the true gap is 0"

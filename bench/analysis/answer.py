@@ -1,9 +1,10 @@
 """The answer of a run, typed: per picture size each target's result (the pick, its tie set, every comparison with
 its ratio, interval, level and verdict), the other mode's cheapest, the seed question per sampling, the regions;
-its serialisation (answer.json) and the one reader of it; and every sentence the answer says, made here from it.
+its serialisation (answer.json) and the one reader of it. Its sentences are given by reports.words (say): the
+analysis works the answer out unsaid.
 
-bench.analysis.findings works the answer out of a run's results (bench.results.document.Results); this module holds what it
-found and says it. answer.json is Answer.as_json(); read_answer() reads it back into an Answer, checked, or works
+bench.analysis.findings works the answer out of a run's results (bench.results.document.Results); this module holds
+what it found. answer.json is Answer.as_json(); read_answer() reads it back into an Answer, checked, or works
 it out again where the file is absent or was written from other results than the run's own.
 """
 from __future__ import annotations
@@ -11,23 +12,20 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 from bench.results import schema
-from bench.results.vocabulary import sampling_words
 from bench.results.schema import (ANY, FLAG, ResultsError, SSIM_OR_NAN, TEXT, Kind, check, count, list_of, number, obj, one_of,
                      text)
 
 __all__ = ["Answer", "Picked", "Versus", "TargetAnswer", "SeedAnswer", "RegionAnswer", "SizeAnswer",
-           "ReferenceCheck", "Counts", "read_answer", "sampling_words", "short_of"]
+           "ReferenceCheck", "Counts", "read_answer"]
 
 #: The accuracy the answer is about.
 ACCURACY = "ssim_highlight_ref"
-MODE_WORDS = {"vertex": "per-vertex", "fragment": "per-fragment"}
-CAUSE_WORDS = {"shading": "shading (per-vertex interpolates colours)",
-               "geometry": "geometry (the level moves the surface)",
-               "sampling": "sampling (too few samples a pixel for the highlights)"}
+#: The two modes, as answer.json names them.
+MODES = ("vertex", "fragment")
 ANSWER_FILE = "answer.json"
 #: The status of a claim said by frame times of which some are probes (placed configurations: a region's claim,
 #: answered from what the whole picture's answer timed): not decided.
@@ -48,6 +46,11 @@ def _num(value) -> float:
 
 def _pair(value) -> tuple[float, float]:
     return tuple(_num(v) for v in value)  # type: ignore[return-value]
+
+
+def _details(details: tuple) -> dict:
+    """answer.json's "details" of a part: the sentences after its first, where it has any."""
+    return {"details": list(details)} if details else {}
 
 
 # The parts ---------------------------------------------------------------------------------------------------
@@ -88,22 +91,9 @@ class Picked:
                    d["bounded_by"], tuple(tuple(c) for c in d["cases"]), bool(d.get("placed", False)))
 
     @property
-    def name(self) -> str:
-        """'per-fragment at level 5% with 1 sample a pixel'."""
-        return f"{MODE_WORDS[self.mode]} at level {self.lod} with {sampling_words(self.sampling)}"
-
-    @property
     def label(self) -> str:
         """'fragment 5% 1': how a change of pick is named."""
         return f"{self.mode} {self.lod} {self.sampling}"
-
-    @property
-    def ms(self) -> str:
-        """'12.31 ms [12.20, 12.45]' (median and 95% interval), or 'about 476 ms by probe frames' where placed."""
-        if self.placed:
-            return f"about {self.frame_ms:.3g} ms by probe frames"
-        lo, hi = self.frame_ms_ci
-        return f"{self.frame_ms:.2f} ms [{lo:.2f}, {hi:.2f}]"
 
 
 @dataclass(frozen=True)
@@ -138,11 +128,6 @@ class Versus:
         return cls(Picked.read(d), _num(d["ratio"]), _pair(d["ratio_ci"]), d["decision"], _num(d["level"]),
                    _num(d["bound"]), d["paired_views"], _num(d["difference_ms"]), d.get("note"))
 
-    @property
-    def ratio_words(self) -> str:
-        lo, hi = self.ratio_ci
-        return f"{self.ratio:.3f}x [{lo:.3f}, {hi:.3f}]"
-
 
 @dataclass(frozen=True)
 class TargetAnswer:
@@ -172,6 +157,8 @@ class TargetAnswer:
     #: Configurations that reach the target but were placed, not timed: slower than the pick by their probe frames
     #: (PROBE_SLOWER times its frame or more), each a Versus of decision NOT_TIMED.
     slower_by_probe: tuple = ()
+    #: What the first sentence (`sentence`) leaves out, one sentence each (reports.words).
+    details: tuple = ()
 
     @property
     def tie_set(self) -> tuple:
@@ -183,7 +170,7 @@ class TargetAnswer:
             out = {"target": self.target, "reached": False, "bounded_by": self.bounded_by}
             if self.best is not None:
                 out["best"] = self.best.as_json()
-            return {**out, "sentence": self.sentence}
+            return {**out, "sentence": self.sentence, **_details(self.details)}
         out = {"target": self.target, "reached": True, "configuration": self.configuration.as_json(),
                "comparisons": [v.as_json() for v in self.comparisons],
                "tie_set": [self.configuration.as_json(), *(v.as_json() for v in self.ties)],
@@ -195,19 +182,21 @@ class TargetAnswer:
             out["by_level_rule"] = [c.as_json() for c in self.by_level_rule]
         if self.slower_by_probe:
             out["slower_by_probe"] = [v.as_json() for v in self.slower_by_probe]
-        return {**out, "sentence": self.sentence}
+        return {**out, "sentence": self.sentence, **_details(self.details)}
 
     @classmethod
     def read(cls, d: dict, region: str | None = None) -> "TargetAnswer":
         if not d["reached"]:
             return cls(d["target"], False, d["sentence"], region, bounded_by=d.get("bounded_by"),
-                       best=Picked.read(d["best"]) if d.get("best") is not None else None)
+                       best=Picked.read(d["best"]) if d.get("best") is not None else None,
+                       details=tuple(d.get("details") or ()))
         return cls(d["target"], True, d["sentence"], region, Picked.read(d["configuration"]),
                    tuple(Versus.read(v) for v in d["comparisons"]), tuple(Versus.read(v) for v in d["tie_set"][1:]),
                    d["decided"], _num(d["bound"]), Versus.read(d["other_mode"]) if d["other_mode"] else None,
                    d.get("other_mode_note"), d["status"],
                    by_level_rule=tuple(Picked.read(c) for c in d.get("by_level_rule") or ()),
-                   slower_by_probe=tuple(Versus.read(v) for v in d.get("slower_by_probe") or ()))
+                   slower_by_probe=tuple(Versus.read(v) for v in d.get("slower_by_probe") or ()),
+                   details=tuple(d.get("details") or ()))
 
 
 @dataclass(frozen=True)
@@ -233,6 +222,8 @@ class SeedAnswer:
     crossover: tuple | None = None
     #: Where the crossover's bracket ends at levels made two ways, the two ways (bench.analysis.findings._recipes).
     crossover_recipes: str | None = None
+    #: What the first sentence (`sentence`) leaves out, one sentence each (reports.words).
+    details: tuple = ()
 
     def as_json(self) -> dict:
         out = {"sampling": self.sampling, "level": self.level}
@@ -248,7 +239,7 @@ class SeedAnswer:
             out["crossover"] = list(self.crossover)
         if self.crossover_recipes is not None:
             out["crossover_recipes"] = self.crossover_recipes
-        return {**out, "sentence": self.sentence}
+        return {**out, "sentence": self.sentence, **_details(self.details)}
 
     @classmethod
     def read(cls, d: dict, region: str | None = None) -> "SeedAnswer":
@@ -260,7 +251,7 @@ class SeedAnswer:
                    _num(d["triangles_ratio"]) if matched else math.nan, d["decision"] if matched else None,
                    _num(d["percent"]) if matched else math.nan,
                    tuple(_num(x) for x in d["crossover"]) if d.get("crossover") is not None else None,
-                   d.get("crossover_recipes"))
+                   d.get("crossover_recipes"), tuple(d.get("details") or ()))
 
 
 @dataclass(frozen=True)
@@ -402,7 +393,7 @@ class Answer:
 _NUMBER = number(null=True)
 _TEXT_OR_NULL = text(null=True)
 _CASE = Kind("a case key (a list)", lambda v: isinstance(v, list))
-PICKED = obj({"mode": one_of(MODE_WORDS), "lod": TEXT, "sampling": TEXT, "samples": count(1), "triangles": count(1),
+PICKED = obj({"mode": one_of(MODES), "lod": TEXT, "sampling": TEXT, "samples": count(1), "triangles": count(1),
               "width": count(1), "height": count(1), ACCURACY: SSIM_OR_NAN, "accuracy": SSIM_OR_NAN,
               "frame_ms": _NUMBER, "frame_ms_ci": list_of(_NUMBER, test=lambda v: len(v) == 2, words="two numbers"),
               "bounded_by": TEXT, "cases": list_of(_CASE), "placed": FLAG},
@@ -428,7 +419,8 @@ TARGET = obj({"target": number(), "reached": FLAG, "sentence": TEXT, "configurat
               "other_mode": obj(VERSUS.fields, VERSUS.required, null=True), "status": TEXT,
               "other_mode_note": TEXT, "bounded_by": _TEXT_OR_NULL, "best": obj(PICKED.fields, PICKED.required,
                                                                                null=True),
-              "by_level_rule": list_of(obj(PICKED.fields, PICKED.required)), "slower_by_probe": list_of(VERSUS)},
+              "by_level_rule": list_of(obj(PICKED.fields, PICKED.required)), "slower_by_probe": list_of(VERSUS),
+              "details": list_of(TEXT)},
              ("target", "reached", "sentence"), test=_target_ok,
              words="a target's answer (reached: with configuration, comparisons, tie_set, decided, bound, other_mode "
                    "and status)")
@@ -445,7 +437,8 @@ SEED = obj({"sampling": TEXT, "level": _TEXT_OR_NULL, "matched": FLAG, "sentence
                                                                                 null=True),
             "vertex": VERSUS, "triangles_ratio": _NUMBER, "decision": one_of(("slower", "faster", "tied", NOT_TIMED)),
             "percent": _NUMBER, "crossover": list_of(_NUMBER, test=lambda v: len(v) == 3, words="three numbers"),
-            "crossover_recipes": TEXT}, ("sampling", "level", "matched", "sentence"), test=_seed_ok,
+            "crossover_recipes": TEXT, "details": list_of(TEXT)}, ("sampling", "level", "matched", "sentence"),
+           test=_seed_ok,
            words="a seed question's answer (matched: with fragment, vertex, triangles_ratio, decision, percent)")
 SIZE = obj({"width": count(1), "height": count(1), "targets": list_of(TARGET), "per_sampling": list_of(SEED),
             "regions": list_of(obj({"region": TEXT, "targets": list_of(TARGET), "per_sampling": list_of(SEED)},
@@ -494,161 +487,6 @@ def read_answer(folder, results, work_out) -> Answer:
     except (KeyError, TypeError, IndexError, ValueError) as e:  # a shape the kinds let through
         raise ResultsError(f"{path}: not an answer as shadebench writes it ({type(e).__name__}: {e}); "
                            f"`shadebench report {Path(folder)}` writes it again") from None
-
-
-# The words ----------------------------------------------------------------------------------------------------
-def short_of(value: float, target: float) -> str:
-    """An accuracy that does not reach `target`, with the digits that show it: 3 decimals, more where 3 would
-    round it up to the target (0.9798 against 0.98 is '0.9798', not '0.980')."""
-    if value is None or not math.isfinite(value):
-        return "n/a"
-    digits = 3
-    while digits < 6 and round(value, digits) >= target > value:
-        digits += 1
-    return f"{value:.{digits}f}"
-
-
-def capital(words: str) -> str:
-    return words[0].upper() + words[1:] if words else words
-
-
-def where_words(region: str | None) -> str:
-    """How a claim on a region starts ('On the headlights, '); '' for the whole picture."""
-    if region is None:
-        return ""
-    return "on all parts, " if region == "all" else f"on the {region}, "
-
-
-def no_highlights_sentence(t: TargetAnswer) -> str:
-    return capital(f"{where_words(t.region)}highlight SSIM {t.target}: there are no highlights to judge.")
-
-
-def unreached_sentence(t: TargetAnswer, term: float) -> str:
-    """A target no configuration reaches: the best, its accuracy, and the cause that bounds it (with that
-    term's own value where known)."""
-    cause = t.bounded_by or ""
-    because = (f", bounded by {CAUSE_WORDS.get(cause, 'an unknown cause')}" if cause else "") + (
-        f" (that term alone is {term:.3f})" if math.isfinite(term) else "")
-    return capital(f"{where_words(t.region)}no configuration reaches highlight SSIM {t.target}: the best, "
-                   f"{t.best.name}, reaches {short_of(t.best.accuracy, t.target)}{because}.")
-
-
-def target_sentence(t: TargetAnswer) -> str:
-    """A reached target: the pick, decided against the others or tied with some, and the other mode's cheapest."""
-    c, versus, ties = t.configuration, t.comparisons, t.ties
-    slower = len(versus) - len(ties)
-    rule = (f"; {len(t.by_level_rule)} more that reach it were placed, not timed: slower by the level rule (a "
-            "coarser level of their mode and sampling reaches it)") if t.by_level_rule else ""
-    if t.slower_by_probe:
-        far = sorted(t.slower_by_probe, key=lambda v: v.ratio)
-        named = "; ".join(f"{v.name}: {v.ratio:.3g}x" for v in far[:3]) + (f"; and {len(far) - 3} more"
-                                                                             if len(far) > 3 else "")
-        rule += (f"; {len(far)} more that reach it were placed, not timed: slower by their probe frames, at least "
-                 f"{PROBE_SLOWER:g}x the pick's frame time ({named})")
-    if t.status == BY_PROBE:
-        words = (f"the cheapest by frame time is {c.name}, about {c.frame_ms:.3g} ms a frame ({c.accuracy:.3f}); "
-                 "nothing decided: some configurations that reach it were placed by probe frames, not timed")
-    elif not ties:
-        timed = " timed" if t.by_level_rule or t.slower_by_probe else ""
-        words = (f"cheapest is {c.name}, {c.ms} a frame ({c.accuracy:.3f}); decided: "
-                 + (f"the {len(versus)} other configuration(s){timed} that reach it are slower at 95% (Holm)"
-                    if versus else f"no other{timed} configuration reaches it")) + rule
-    else:
-        listed = "; ".join(f"{v.name} {v.ratio_words}" for v in ties[:3])
-        more = f" and {len(ties) - 3} more" if len(ties) > 3 else ""
-        words = (f"no single cheapest at this precision: {c.name} ({c.ms} a frame, {c.accuracy:.3f}) is "
-                 f"{t.status} with {len(ties)} other(s), time ratio to it {listed}{more}"
-                 + (f"; the other {slower} are slower at 95% (Holm)" if slower else "") + rule)
-    o = t.other_mode
-    if o is None:
-        words += f"; {t.other_mode_note}." if t.other_mode_note else "."
-    else:
-        if o.decision == NOT_TIMED:
-            words += (f"; the cheapest {MODE_WORDS[o.mode]} is level {o.lod} with {sampling_words(o.sampling)}, "
-                      f"about {o.frame_ms:.3g} ms a frame by probe frames, {o.ratio:.3g}x the time: slower by "
-                      "probe frames (placed, not timed).")
-        else:
-            relation = {"slower": "slower", "faster": "faster", "tied": "tied with it"}[o.decision]
-            words += (f"; the cheapest {MODE_WORDS[o.mode]} is level {o.lod} with {sampling_words(o.sampling)}, "
-                      f"{o.ms}, {o.ratio_words} the time: {relation}.")
-    return capital(f"{where_words(t.region)}highlight SSIM {t.target}: " + words)
-
-
-def status_words(bound: float, ties: int) -> str:
-    """A target's status: 'decided', or 'tied within +-x%' (the widest bound of its ties)."""
-    if not ties:
-        return "decided"
-    return f"tied within ±{100 * bound:.1f}%" if math.isfinite(bound) else "tied (not measured)"
-
-
-def other_mode_note(mode: str) -> str:
-    other = "vertex" if mode == "fragment" else "fragment"
-    return f"{MODE_WORDS[other]} shading does not reach it in this sweep"
-
-
-def seed_sentence(q: SeedAnswer) -> str:
-    """The lab's question, answered: what per-vertex needs to match per-fragment at the level, and its cost,
-    said only as far as decided at 95%."""
-    words = f"{where_words(q.region)}with {sampling_words(q.sampling)}"
-    if q.fragment is None:
-        return capital(f"{words}: no per-fragment highlight accuracy to match at {q.level}.")
-    lead = (f"{words}: to match per-fragment's highlight accuracy at level {q.level} "
-            f"({q.fragment.accuracy:.3f}, {q.fragment.ms})")
-    if not q.matched:
-        b = q.best_vertex
-        return capital(lead + ", per-vertex is not enough on any level of this sweep" + (
-            f" (best {b.accuracy:.3f} at {b.lod})." if b is not None else "."))
-    v, times = q.vertex, q.triangles_ratio
-    needs = "needs" if times > 1 else "already matches it with"
-    lo, hi = (100 * (x - 1) for x in v.ratio_ci)
-    if v.decision == NOT_TIMED:
-        effect = (f"its cost not decided: about {100 * (v.ratio - 1):+.0f}% of the frame time by probe frames "
-                  "(placed, not timed in rounds)")
-    elif v.decision == "tied":
-        effect = (f"with no difference in time measurable at this precision (±{100 * v.bound:.1f}%: "
-                  f"{q.percent:+.1f}% [{lo:+.1f}, {hi:+.1f}])" if math.isfinite(v.bound) else
-                  f"with no difference in time measured ({v.note or 'no timing to compare'})")
-    else:
-        word = "costs {:.1f}% more time a frame" if v.decision == "slower" else "saves {:.1f}% of the frame time"
-        effect = (f"which {word.format(abs(q.percent))} [{lo:+.1f}%, {hi:+.1f}%], about "
-                  f"{abs(v.difference_ms):.2f} ms (decided at 95%)")
-    if q.crossover is not None:
-        estimate, low, high = q.crossover
-        recipes = (f"; {q.crossover_recipes}: the bracket's ends are made two ways, and the accuracy moves with the "
-                   "recipe as well as the triangles") if q.crossover_recipes else ""
-        return capital(lead + f", per-vertex needs {estimate:.3g}x [{low:.3g}, {high:.3g}] the triangles (searched "
-                              f"between the grid's levels: level {v.lod} matches, {v.accuracy:.3f}, and is the one "
-                              f"timed{recipes}), {effect}.")
-    return capital(lead + f", per-vertex {needs} {times:.3g} times the triangles (level {v.lod}, "
-                          f"{v.accuracy:.3f}), {effect}.")
-
-
-def reference_sentence(worst: float | None, smallest: float, dense, samples, notes: list) -> str:
-    if worst is None:
-        return "The reference was not checked against a denser one" + (f" ({notes[0]})." if notes else ".")
-    ok = worst < smallest
-    return (f"With {dense} samples a pixel instead of {samples}, the reference's highlight SSIM moves by at most "
-            f"{worst:.4f} (worst view): " + ("smaller than" if ok else "NOT smaller than")
-            + f" the smallest difference the answer draws conclusions from ({smallest:g})"
-            + ("." if ok else "; read answers closer than that to a target as undecided."))
-
-
-def other_mode_words(t: TargetAnswer) -> str:
-    """The other mode's cheapest in a table cell: 'per-vertex at 25%, 1: 14.06 ms, 2.041x [...] the time
-    (slower)', or why there is none."""
-    o = t.other_mode
-    if o is None:
-        return t.other_mode_note or ""
-    if o.decision == NOT_TIMED:
-        return (f"{MODE_WORDS[o.mode]} at {o.lod}, {o.sampling}: about {o.frame_ms:.3g} ms by probe frames, "
-                f"{o.ratio:.3g}x the time (slower by probe frames, not timed)")
-    return (f"{MODE_WORDS[o.mode]} at {o.lod}, {o.sampling}: {o.frame_ms:.2f} ms, {o.ratio_words} the time "
-            f"({o.decision})")
-
-
-def with_sentence(part, sentence: str):
-    """The part with its sentence (the builder makes the part, then says it)."""
-    return replace(part, sentence=sentence)
 
 
 def dumps(answer: Answer) -> str:

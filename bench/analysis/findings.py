@@ -9,17 +9,15 @@ quantities, Holm over each target's comparisons), or the cause that bounds the b
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 import pandas as pd
 
-from dataclasses import replace
 
-from . import answer as words
 from . import decisions
-from .answer import (ACCURACY, Answer, Counts, Picked, ReferenceCheck, RegionAnswer, SeedAnswer, SizeAnswer,
-                     TargetAnswer, Versus, sampling_words)
+from .answer import (ACCURACY, BY_PROBE, NOT_TIMED, PROBE_SLOWER, Answer, Counts, Picked, ReferenceCheck,
+                     RegionAnswer, SeedAnswer, SizeAnswer, TargetAnswer, Versus)
 from bench.results.document import Results
 from bench.results.rows import CaseRow
 from bench.results.schema import CAUSES, KEY, region_column
@@ -112,6 +110,9 @@ class Configuration:
     #: Placed, not timed in rounds: its frame time is a probe of a few untimed frames (bench.analysis.dependence), and
     #: no claim is decided on it.
     placed: bool = False
+    #: Its own frame time as measured (the mean over views of each view's median, at the moments its frames were
+    #: drawn), where `frame_ms` is on the size's one scale (on_one_scale); nan until put on it.
+    measured_ms: float = math.nan
 
     def term(self, cause: str) -> float:
         return {"shading": self.ssim_highlight_shading, "geometry": self.ssim_highlight_geometry,
@@ -173,8 +174,66 @@ def configuration_table(configs: list[Configuration]) -> pd.DataFrame:
 
 
 def per_configuration(results: Results) -> pd.DataFrame:
-    """The table of the results' configurations (configurations(), configuration_table())."""
-    return configuration_table(configurations(results))
+    """The table of the results' configurations on each size's one scale (shown_configurations(),
+    configuration_table())."""
+    return configuration_table(shown_configurations(results))
+
+
+# One time scale ----------------------------------------------------------------------------------------------
+def ratio_to(anchor: Configuration, c: Configuration) -> float:
+    """c's frame time over the anchor's, as the decisions estimate it (decisions.compare: per round where they
+    share their rounds, else through the calibration draw); the probe frames' ratio where either is placed, or
+    where they share no view with enough rounds."""
+    if c is anchor:
+        return 1.0
+    ratio = math.nan
+    if not (anchor.placed or c.placed):
+        ratio = decisions.compare(anchor.timed, c.timed, draws=1)["ratio"]
+    if not math.isfinite(ratio) and anchor.frame_ms > 0:
+        ratio = c.frame_ms / anchor.frame_ms
+    return ratio
+
+
+def on_one_scale(configs: list[Configuration], anchor: Configuration | None) -> list[Configuration]:
+    """The configurations of one size with their frame times on one scale: the anchor's measured frame time times
+    each one's ratio to it (ratio_to), each interval moved with its estimate, the measured time kept as
+    `measured_ms`. Two shown times then have the ratio the run measured (docs/METHOD.md, One time scale)."""
+    out = []
+    for c in configs:
+        k = 1.0
+        if anchor is not None and c.frame_ms > 0:
+            k = anchor.frame_ms * ratio_to(anchor, c) / c.frame_ms
+        out.append(replace(c, frame_ms=c.frame_ms * k, frame_ms_ci_low=c.frame_ms_ci_low * k,
+                           frame_ms_ci_high=c.frame_ms_ci_high * k, measured_ms=c.frame_ms))
+    return out
+
+
+def anchor_of(configs: list[Configuration], targets, alpha: float = decisions.ALPHA) -> Configuration | None:
+    """The configuration whose measured frame time sets its size's scale: the pick of the lowest target a timed
+    configuration reaches, else the cheapest timed configuration by drift-free cost; None where none was timed."""
+    timed = [c for c in configs if not c.placed and np.isfinite(c.cost)]
+    for target in sorted(targets):
+        reach = [c for c in timed if np.isfinite(c.ssim_highlight_ref) and c.ssim_highlight_ref >= target]
+        if reach:
+            return _family(reach, alpha)[0]
+    return _by_cost(timed)[0] if timed else None
+
+
+def by_size(configs: list[Configuration]) -> dict:
+    """(width, height) -> that size's configurations, in their order."""
+    sizes: dict = {}
+    for c in configs:
+        sizes.setdefault((c.width, c.height), []).append(c)
+    return sizes
+
+
+def shown_configurations(results: Results, targets=None, looks: int | None = None) -> list[Configuration]:
+    """configurations() with each size's frame times on its one scale (on_one_scale, anchor_of), as every page
+    shows them."""
+    targets = tuple(targets or results.targets or TARGETS)
+    alpha = decisions.look_alpha(results.looks if looks is None else looks)
+    return [c for at in by_size(configurations(results)).values() for c in on_one_scale(at, anchor_of(at, targets,
+                                                                                                       alpha))]
 
 
 @dataclass(frozen=True)
@@ -198,10 +257,15 @@ def _picked(c: Configuration, measure: Measure = WHOLE) -> Picked:
 
 
 def _versus(pick: Configuration, other: Configuration, measure: Measure, verdict: dict) -> Versus:
-    """`other` as compared with the pick: its configuration, time ratio to the pick with the interval, decision."""
-    return Versus(_picked(other, measure), verdict["ratio"], tuple(verdict["ci"]), verdict["decision"],
-                  verdict["level"], verdict["bound"], verdict["paired_views"], float(other.frame_ms - pick.frame_ms),
-                  verdict.get("note"))
+    """`other` as compared with the pick: its configuration, time ratio to the pick with the interval, decision;
+    its frame time shown as the pick's times that ratio (one scale: the shown times have the shown ratio), its
+    interval the pick's times the ratio's, and the difference the two shown times' (with its sign)."""
+    ratio, (lo, hi) = verdict["ratio"], verdict["ci"]
+    shown = replace(_picked(other, measure), frame_ms=float(pick.frame_ms * ratio),
+                    frame_ms_ci=(float(pick.frame_ms * lo), float(pick.frame_ms * hi)))
+    return Versus(shown, verdict["ratio"], tuple(verdict["ci"]), verdict["decision"],
+                  verdict["level"], verdict["bound"], verdict["paired_views"],
+                  float(pick.frame_ms * (verdict["ratio"] - 1)), verdict.get("note"))
 
 
 def _by_cost(configs: list[Configuration]) -> list[Configuration]:
@@ -241,25 +305,25 @@ def _target(configs: list[Configuration], target: float, measure: Measure = WHOL
     judged = [c for c in configs if np.isfinite(measure(c))]
     if not judged:
         t = TargetAnswer(target, False, region=measure.region)
-        return words.with_sentence(t, words.no_highlights_sentence(t))
+        return t
     reached = sorted((c for c in judged if measure(c) >= target), key=lambda c: c.frame_ms)
     reach = [c for c in reached if not c.placed]
     by_rule = [c for c in reached if c.placed and any(t.mode == c.mode and t.sampling == c.sampling and
                                                       t.triangles < c.triangles for t in reach)]
     pick, verdicts = _family(reach, alpha) if reach else (None, [])
     rest = [c for c in reached if c.placed and not any(c is r for r in by_rule)]
-    far = [c for c in rest if pick is not None and c.frame_ms >= words.PROBE_SLOWER * pick.frame_ms]
+    far = [c for c in rest if pick is not None and c.frame_ms >= PROBE_SLOWER * pick.frame_ms]
     if len(far) < len(rest):
         # A placed configuration that no timed one beats by the level rule or by far (a region's, answered from
         # what the whole picture timed): the cheapest by frame time, probes included, and nothing decided.
         c = _picked(reached[0], measure)
-        t = TargetAnswer(target, True, region=measure.region, configuration=c, decided=False, status=words.BY_PROBE)
-        return words.with_sentence(t, words.target_sentence(t))
+        t = TargetAnswer(target, True, region=measure.region, configuration=c, decided=False, status=BY_PROBE)
+        return t
     if not reach:
         best = max(judged, key=measure)
         cause = best.bounded_by if measure is WHOLE else ""
         t = TargetAnswer(target, False, region=measure.region, bounded_by=cause or None, best=_picked(best, measure))
-        return words.with_sentence(t, words.unreached_sentence(t, best.term(cause) if cause else math.nan))
+        return t
     c = _picked(pick, measure)
     versus = tuple(_versus(pick, other, measure, v) for other, v in verdicts)
     ties = tuple(v for v in versus if v.decision != "slower")
@@ -268,12 +332,12 @@ def _target(configs: list[Configuration], target: float, measure: Measure = WHOL
     # The other mode's cheapest, timed or placed far (by its probe frames: NOT_TIMED says so).
     other = [v for v in versus + by_probe if v.mode != c.mode]
     t = TargetAnswer(target, True, region=measure.region, configuration=c, comparisons=versus, ties=ties,
-                     decided=not ties, bound=bound, status=words.status_words(bound, len(ties)),
+                     decided=not ties, bound=bound, status="tied" if ties else "decided",
                      other_mode=min(other, key=lambda v: v.ratio if np.isfinite(v.ratio) else math.inf)
-                     if other else None, other_mode_note=None if other else words.other_mode_note(c.mode),
+                     if other else None, 
                      by_level_rule=tuple(_picked(c, measure) for c in by_rule),
                      slower_by_probe=by_probe)
-    return words.with_sentence(t, words.target_sentence(t))
+    return t
 
 
 def match_level(configs: list[Configuration]) -> str | None:
@@ -293,7 +357,7 @@ def _seed_question(configs: list[Configuration], sampling: str, measure: Measure
     frag = [c for c in at if c.mode == "fragment" and c.lod == level]
     if not frag or not np.isfinite(measure(frag[0])):
         q = SeedAnswer(sampling, level, False, region=measure.region)
-        return words.with_sentence(q, words.seed_sentence(q))
+        return q
     f = frag[0]
     goal = float(measure(f))
     vertex = [c for c in at if c.mode == "vertex" and np.isfinite(measure(c))]
@@ -302,7 +366,7 @@ def _seed_question(configs: list[Configuration], sampling: str, measure: Measure
         b = max(vertex, key=measure) if vertex else None
         q = SeedAnswer(sampling, level, False, region=measure.region, fragment=_picked(f, measure),
                        best_vertex=None if b is None else _picked(b, measure))
-        return words.with_sentence(q, words.seed_sentence(q))
+        return q
     v = match[0]
     crossover = _crossover(vertex, v, f, goal - MATCH_TOLERANCE, measure) if searched else None
     verdict = _by_probe(f, v) if f.placed or v.placed else \
@@ -312,7 +376,7 @@ def _seed_question(configs: list[Configuration], sampling: str, measure: Measure
                    decision=verdict["decision"], percent=float(100 * (verdict["ratio"] - 1)),
                    crossover=crossover[:3] if crossover else None,
                    crossover_recipes=_recipes(crossover[3], v.lod, methods or {}) if crossover else None)
-    return words.with_sentence(q, words.seed_sentence(q))
+    return q
 
 
 def _recipes(low: str, high: str, methods: dict) -> str | None:
@@ -339,7 +403,7 @@ def _by_probe(a: Configuration, b: Configuration) -> dict:
     """b against a where either was placed (its frame time a probe, not rounds: a region's seed question answered
     from what the whole picture timed): the ratio of their frame times, no interval, not decided."""
     return {"ratio": b.frame_ms / a.frame_ms if a.frame_ms > 0 else math.nan, "ci": [math.nan, math.nan],
-            "level": math.nan, "decision": words.NOT_TIMED, "bound": math.nan, "paired_views": 0,
+            "level": math.nan, "decision": NOT_TIMED, "bound": math.nan, "paired_views": 0,
             "note": "placed: a frame time of probe frames, not timed in rounds"}
 
 
@@ -376,25 +440,21 @@ def reference_check(results: Results, targets) -> ReferenceCheck:
     smallest = float(min([MATCH_TOLERANCE, *gaps[gaps > 0]]))
     errors = [1 - r.check_ssim_highlight for r in results.references
               if r.check_ssim_highlight is not None and np.isfinite(r.check_ssim_highlight)]
-    spec = results.reference
-    dense, samples = (spec.checked_against, spec.samples_per_pixel) if spec is not None else (None, None)
     if not errors:
-        notes = [r.check_note for r in results.references if r.check_note]
-        return ReferenceCheck(None, smallest, None, words.reference_sentence(None, smallest, dense, samples, notes))
+        return ReferenceCheck(None, smallest, None, "")
     worst = float(max(errors))
-    return ReferenceCheck(worst, smallest, worst < smallest, words.reference_sentence(worst, smallest, dense,
-                                                                                      samples, []))
+    return ReferenceCheck(worst, smallest, worst < smallest, "")
 
 
-def answer(results: Results, targets=None, *, looks: int | None = None) -> Answer:
+def answer(results: Results, targets=None, *, looks: int | None = None, configs: list | None = None) -> Answer:
     """The answer of a run, per picture size: every target's cheapest configuration (or bounding cause), and
     the seed's question per sampling. Its timing claims are decided at the level decisions.look_alpha gives the
     number of times the run's racing looked at them (`looks`; default the run's record of them, 0 for the
-    first pass)."""
+    first pass). `configs`: the results' configurations(), where the caller has them already."""
     targets = tuple(targets or results.targets or TARGETS)
     looks = results.looks if looks is None else looks
     alpha = decisions.look_alpha(looks)
-    configs = configurations(results)
+    configs = configurations(results) if configs is None else configs
     regions = [name for name, _ in configs[0].regions] if configs else []
     base = dict(metric=ACCURACY, targets=targets,
                 reference=results.reference.as_json() if results.reference is not None else None, looks=looks,
@@ -407,10 +467,8 @@ def answer(results: Results, targets=None, *, looks: int | None = None) -> Answe
     if not any(np.isfinite(c.ssim_highlight_ref) for c in configs):
         notes = list(dict.fromkeys(n for r in results.rows if (n := r.accuracy.highlight_note)))
         note = "no highlights to judge" + (f": {notes[0]}" if notes else "")
-    sizes: dict = {}
-    for c in configs:
-        sizes.setdefault((c.width, c.height), []).append(c)
-    out, sentences, region_sentences = [], [], []
+    sizes = {size: on_one_scale(at, anchor_of(at, targets, alpha)) for size, at in by_size(configs).items()}
+    out = []
     methods = {lv.lod: lv.method for lv in results.ladder if lv.method}
     for (w, h), at in sizes.items():
         searched = {r.sampling for r in results.searches if (r.width, r.height) == (w, h) and r.mode == "vertex"}
@@ -419,13 +477,7 @@ def answer(results: Results, targets=None, *, looks: int | None = None) -> Answe
                                 for s in dict.fromkeys(c.sampling for c in at)),
                           _regions(at, targets, regions, alpha))
         out.append(size)
-        prefix = f"{w}x{h}: " if len(sizes) > 1 else ""
-        sentences += [prefix + t.sentence for t in (*size.targets, *size.per_sampling)]
-        region_sentences += [prefix + s.sentence for r in size.regions for s in r.per_sampling]
-    if note is not None:
-        sentences, region_sentences = [words.capital(note) + "."], None
-    found = Answer(**base, sizes=tuple(out), sentences=tuple(sentences), note=note,
-                   region_sentences=None if region_sentences is None else tuple(region_sentences))
+    found = Answer(**base, sizes=tuple(out), note=note)
     return replace(found, decisions=decision_summary(found))
 
 
@@ -436,7 +488,7 @@ def _claims(found: Answer):
         for targets, per_sampling in [(size.targets, size.per_sampling)] + [(r.targets, r.per_sampling)
                                                                             for r in size.regions]:
             yield from (("target", t) for t in targets if t.reached)
-            yield from (("question", q) for q in per_sampling if q.decision and q.decision != words.NOT_TIMED)
+            yield from (("question", q) for q in per_sampling if q.decision and q.decision != NOT_TIMED)
 
 
 def decision_summary(found: Answer) -> Counts:
@@ -462,19 +514,6 @@ def missing_cases(results: Results) -> list[str]:
         c = dict(zip(KEY, key))
         out.append(f"{c['lod']} {c['sampling']} {c['mode']} view {c['view']} {c['width']}x{c['height']}")
     return out
-
-
-def decimation_behaviour(configs: list[Configuration]) -> str:
-    """How the shading term (per-vertex against per-fragment) moves across levels, at the first sampling."""
-    if not configs:
-        return ""
-    first = configs[0].sampling
-    v = sorted((c for c in configs if c.mode == "vertex" and c.sampling == first), key=lambda c: c.triangles)
-    parts = [f"{c.lod} {c.ssim_highlight_shading:.3f}" if np.isfinite(c.ssim_highlight_shading) else f"{c.lod} n/a"
-             for c in v]
-    return (f"Highlight SSIM of per-vertex against per-fragment (the shading term) with {sampling_words(first)}, "
-            "coarse to fine: " + ", ".join(parts) + ". Above the original (midpoint subdivision) the geometry stays the "
-            "same and only the sampling of the lighting grows, so per-vertex converges to per-fragment.")
 
 
 def timing_summary(results: Results) -> dict:
