@@ -188,8 +188,14 @@ def target_sentence(t: TargetAnswer) -> str:
         return _head(t) + (f"cheapest by frame time {config_words(c)} ({c.accuracy:.3f}, about "
                            f"{c.frame_ms:.3g} ms by probe frames); nothing decided.")
     decided = "decided" if not t.ties else f"{status_words(t)} with {len(t.ties)} other(s)"
-    return _head(t) + (f"{config_words(c)} ({c.accuracy:.3f}, {ms(c.frame_ms)}) is cheapest, {decided}; "
-                       f"{_other_short(t)}.")
+    pick = _head(t) + f"{config_words(c)} ({c.accuracy:.3f}, {ms(c.frame_ms)}) is cheapest, {decided}"
+    return _fit(f"{pick}; {_other_short(t)}.", f"{pick}; the other mode: see the details.")
+
+
+def _fit(sentence: str, shorter: str) -> str:
+    """`sentence`, or where it is longer than FIRST_SENTENCE (long region or level names), `shorter`: what it
+    leaves out is in the details."""
+    return sentence if len(sentence) <= FIRST_SENTENCE else shorter
 
 
 def _far_words(t: TargetAnswer) -> str:
@@ -284,7 +290,8 @@ def seed_sentence(q: SeedAnswer) -> str:
     else:
         needs = (f"per-vertex already matches {goal} with {q.triangles_ratio:.3g}x the triangles (level {v.lod}, "
                  f"{v.accuracy:.3f})")
-    return head + f"{needs}; {_effect(q)}."
+    decided = {"slower": "costs more (decided)", "faster": "saves time (decided)"}.get(v.decision, "not decided")
+    return _fit(head + f"{needs}; {_effect(q)}.", head + f"{needs}; it {decided}: see the details.")
 
 
 def seed_details(q: SeedAnswer, prediction: str | None = None) -> tuple:
@@ -298,7 +305,7 @@ def seed_details(q: SeedAnswer, prediction: str | None = None) -> tuple:
         return tuple(out)
     v = q.vertex
     out.append(f"Per-vertex at level {v.lod}: highlight SSIM {v.accuracy:.3f}, {ms_interval(v.config)}, "
-               f"{times(v.ratio, v.ratio_ci)} the time of per-fragment's.")
+               f"{times(v.ratio, v.ratio_ci)} the time of per-fragment's: {_effect(q)}.")
     if q.crossover is not None:
         out.append(f"Searched between the grid's levels: level {v.lod} matches ({v.accuracy:.3f}) and is the one "
                    "timed.")

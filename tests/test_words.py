@@ -122,3 +122,17 @@ def test_the_format_finder_finds_formats():
     assert NUMBER_FORMAT.search('f"{x:.2f} ms"') and NUMBER_FORMAT.search('{{ "%.4f"|format(a) }}')
     assert NUMBER_FORMAT.search('{{ "{:,}".format(n) }}') and NUMBER_FORMAT.search("{{ x|round|int }}")
     assert NUMBER_FORMAT.search('f"{v:+.1f}%"') and not NUMBER_FORMAT.search('f"{name} {lod}"')
+
+
+def test_a_long_region_name_moves_the_other_mode_to_the_details():
+    from dataclasses import replace
+    base = [10.0 + 0.01 * i for i in range(30)]
+    found = made_up(base, [2 * x for x in base], [0.5 * x for x in base], base)
+    t = next(t for t in found.sizes[0].targets if t.reached)
+    region = "front-left headlight glass and its chrome surround, both sides"
+    long = replace(t, region=region)
+    sentence = words.target_sentence(long)
+    assert len(sentence) <= words.FIRST_SENTENCE and sentence.startswith(f"On the {region}")
+    full = words.capital(f"on the {region}, ") + words.target_sentence(t)[0].lower() + words.target_sentence(t)[1:]
+    assert len(full) > words.FIRST_SENTENCE  # the whole sentence would not have fitted
+    assert any("cheapest per-" in d.lower() or "does not reach" in d for d in words.target_details(long))
