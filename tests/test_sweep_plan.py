@@ -185,7 +185,7 @@ def test_a_placed_configurations_frame_time_is_said_by_its_probe_frames_not_as_a
     assert picked.placed and words.ms_interval(picked) == "about 2 ms by probe frames"
     assert findings.Picked.read(picked.as_json()) == picked and picked.as_json()["placed"] is True
     timed = findings.Picked.read({**picked.as_json(), "placed": False})
-    assert words.ms_interval(timed).startswith("2 ms [") and "placed" not in timed.as_json()
+    assert words.ms_interval(timed).startswith("2.00 ms [") and "placed" not in timed.as_json()
     assert words.ms_cell(picked) == "about 2 (probe)" and words.ms_range(picked) == "placed: by probe frames"
 
 
