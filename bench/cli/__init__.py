@@ -110,8 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _add_later_commands(sub) -> None:
     """Commands whose code lives in the other modules of bench/cli/ register themselves here."""
-    from . import commands, history, suite
+    from . import commands, history, predict, suite
     commands.register(sub)
+    predict.register_predict(sub)
     history.register_history(sub)
     suite.register(sub)
 

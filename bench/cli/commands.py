@@ -47,7 +47,7 @@ def cmd_render(args) -> int:
     return 0
 
 
-def _framing_argument(p) -> None:
+def framing_argument(p) -> None:
     from meshes import FRAMINGS
     p.add_argument("--framing", choices=FRAMINGS, default=FRAMINGS[0],
                    help="what the views frame: body (default; the parts around the bulk of the surface, a stray "
@@ -70,7 +70,7 @@ def register(sub) -> None:
     p.add_argument("--view", type=int, default=0, help="index of the scene's view (default 0)")
     p.add_argument("--size", type=parse_size, help="WIDTHxHEIGHT (default: the scene's resolution)")
     p.add_argument("--scene", type=absolute, help="scene TOML file (default: built-in scene, see shading/scene.py)")
-    _framing_argument(p)
+    framing_argument(p)
     p.add_argument("--out", type=output_file("--out"), required=True, help="PNG file to write")
     p.set_defaults(outputs=lambda a: [a.out], inputs=lambda a: [a.model, a.scene])
     p.set_defaults(func=cmd_render)
@@ -191,7 +191,7 @@ def register_run(sub) -> None:
                                    "answer and the report", description=RUN_DESCRIPTION)
     p.add_argument("--model", type=model_source, default=None, help="model source (default builtin:car)")
     p.add_argument("--scene", type=absolute, help="scene TOML file (default: built-in scene)")
-    _framing_argument(p)
+    framing_argument(p)
     p.add_argument("--out", type=absolute, default="out", help="results folder (default out)")
     from ..sweep import QUICK
     from meshes.lod import level_label
