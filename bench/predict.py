@@ -75,9 +75,10 @@ GEOMETRY_SCALE = 0.01
 #: The loss to sampling of one shaded sample a pixel (either mode, at the original); SSAA with n shaded samples
 #: divides it by n, MSAA with n samples by sqrt(n) (edges smoothed, shading once a pixel).
 SAMPLING_LOSS = 0.002
-#: The half-width, in highlight SSIM, of the band the crossover's interval is read from: the study's mean
-#: absolute error of the SSIM predicted at one level (docs/PREDICTION.md).
-SSIM_BAND = 0.01
+#: The factor by which a level's measured gap between the modes strays from the predicted one (the geometric
+#: standard deviation of their ratio in the study, docs/PREDICTION.md): the crossover's interval is where the
+#: gaps divided and multiplied by it reach per-fragment.
+SCALE_SPREAD = 1.5
 
 
 class PredictError(BenchError):
@@ -440,7 +441,8 @@ def evaluate(mesh: LevelMesh, setup: ViewSetup, scene: Scene, rng, limit: int = 
     normals = _facing_normals(corners, mesh.normals[mesh.triangles[tri]] @ rot.T, scene.two_sided)
     k = len(BARYCENTRIC)
     q = _project(setup, corners.reshape(-1, 3))[0].reshape(-1, 3, 2)
-    area_px = 0.5 * np.abs(np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]))
+    e1, e2 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]
+    area_px = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
     mat_v, mat_p = _material_at(mesh, tri, 3), _material_at(mesh, tri, k)
     rgb_v = _shade_rgb(corners.reshape(-1, 3), normals.reshape(-1, 3), mat_v, setup.lights,
                        setup.attenuation).reshape(-1, 3, 3)
@@ -500,25 +502,35 @@ def level_statistics(t: Triangles, setup: ViewSetup, hausdorff_px: float) -> dic
             "triangle_px": float((per_triangle * t.area_px).sum() / covered) if covered > 0 else math.nan}
 
 
-def sampling_loss(sampling: str) -> float:
-    """1 - SSIM to sampling, for both modes: SAMPLING_LOSS at one sample a pixel, divided by the shaded samples
-    of SSAA, by sqrt(samples) for MSAA."""
+@dataclass(frozen=True)
+class Fit:
+    """The fitted constants a prediction uses (defaults: this module's, docs/PREDICTION.md)."""
+
+    scale: dict = field(default_factory=lambda: dict(SCALE))
+    geometry_scale: float = GEOMETRY_SCALE
+    sampling_loss: float = SAMPLING_LOSS
+    spread: float = SCALE_SPREAD
+
+    def as_json(self) -> dict:
+        return {"scale": dict(self.scale), "geometry_scale": self.geometry_scale, "sampling_loss": self.sampling_loss,
+                "spread": self.spread}
+
+
+def sampling_share(sampling: str) -> float:
+    """The share of one sample's sampling loss a sampling keeps: 1 at one sample a pixel, 1/n for SSAA with n
+    shaded samples, 1/sqrt(n) for MSAA (edges smoothed, shading once a pixel)."""
     from shading.sampling import parse_samplings
     s = parse_samplings([sampling])[0]
-    if s.kind == "ssaa":
-        return SAMPLING_LOSS / s.samples
-    return SAMPLING_LOSS / math.sqrt(s.samples)
+    return 1.0 / s.samples if s.kind == "ssaa" else 1.0 / math.sqrt(s.samples)
 
 
-def predicted_ssim(statistics: dict, sampling: str, scale=None, geometry_scale=None,
-                   loss=None) -> dict:
+def predicted_ssim(statistics: dict, sampling: str, fit: Fit | None = None) -> dict:
     """{candidate: (vertex, fragment)} highlight SSIM against the reference of one level and view:
-    fragment = 1 - sampling - GEOMETRY_SCALE x geometric error in pixels, vertex = fragment - SCALE x statistic."""
-    scale = SCALE if scale is None else scale
-    geometry_scale = GEOMETRY_SCALE if geometry_scale is None else geometry_scale
-    loss = sampling_loss(sampling) if loss is None else loss
-    fragment = 1.0 - loss - geometry_scale * statistics["hausdorff_px"]
-    return {c: (fragment - scale[c] * statistics[c], fragment) for c in CANDIDATES}
+    fragment = 1 - sampling_loss x sampling_share - geometry_scale x Hausdorff pixels,
+    vertex = fragment - scale[candidate] x the candidate's statistic."""
+    fit = fit or Fit()
+    fragment = 1.0 - fit.sampling_loss * sampling_share(sampling) - fit.geometry_scale * statistics["hausdorff_px"]
+    return {c: (fragment - fit.scale[c] * statistics[c], fragment) for c in CANDIDATES}
 
 
 def pixels_per_unit(scene: Scene, view: int, size, radius: float) -> float:
@@ -527,22 +539,21 @@ def pixels_per_unit(scene: Scene, view: int, size, radius: float) -> float:
     return size[1] / (2.0 * math.tan(math.radians(v.fov) / 2.0) * v.distance * radius)
 
 
-def crossover(fractions, vertex, goal: float, band: float = SSIM_BAND) -> tuple[tuple | None, str]:
-    """Where the vertex SSIMs along the ladder (fractions ascending) reach `goal`: (estimate, low, high) in times
-    the original's triangles, log-interpolated between the cheapest level that reaches it and the finest below
-    that does not, as the sweep's search reads it; the interval where they reach goal + band and goal - band.
-    None with the words when no level reaches it."""
-    est = _reach(fractions, vertex, goal)
+def crossover(fractions, fragment, gap, goal: float, spread: float = SCALE_SPREAD) -> tuple[tuple | None, str]:
+    """Where per-vertex's SSIMs along the ladder (fractions ascending; per-vertex = fragment - gap at each level)
+    reach `goal`: (estimate, low, high) in times the original's triangles, log-interpolated between the cheapest
+    level that reaches it and the finest below that does not, as the sweep's search reads it; low and high where
+    the gaps divided and multiplied by `spread` reach it (high: the finest level where they do not). None with
+    the words where no level reaches it."""
+    fragment, gap = np.asarray(fragment, dtype=float), np.asarray(gap, dtype=float)
+    est = _reach(fractions, fragment - gap, goal)
     if est is None:
         return None, (f"beyond the ladder: no level up to x{fractions[-1]:g} is predicted to reach per-fragment's "
                       f"{goal + MATCH_TOLERANCE:.3f}")
-    low = _reach(fractions, vertex, goal - band)
-    high = _reach(fractions, vertex, goal + band)
-    high = fractions[-1] if high is None else high
-    low = est if low is None else min(low, est)
-    value = (est, low, max(high, est))
-    words = "at or below the coarsest level" if est <= fractions[0] else ""
-    return value, words
+    low = _reach(fractions, fragment - gap / spread, goal)
+    high = _reach(fractions, fragment - gap * spread, goal)
+    value = (est, est if low is None else min(low, est), fractions[-1] if high is None else max(high, est))
+    return value, "at or below the coarsest level" if est <= fractions[0] else ""
 
 
 def _reach(fractions, values, goal: float) -> float | None:
@@ -595,13 +606,14 @@ def size_statistics(meshes_: list[LevelMesh], scene: Scene, size, model: Model, 
     return out, reasons
 
 
-def _sampling_record(meshes_: list[LevelMesh], stats, sampling: str) -> dict:
+def sampling_record(meshes_, stats, sampling: str, fit: Fit | None = None) -> dict:
     """One sampling at one size: each level's predicted SSIMs (mean over the views with highlights, and each
-    view's) and each candidate's crossover."""
+    view's) and each candidate's crossover. meshes_ : LevelMesh (or anything with label, fraction and
+    triangle_count) per level, coarse to fine; stats : size_statistics' per level, per view."""
     fractions = [m.fraction for m in meshes_]
     levels, means = [], {c: [] for c in CANDIDATES}
     for mesh, per_view in zip(meshes_, stats):
-        views = [predicted_ssim(s, sampling) if s is not None else None for s in per_view]
+        views = [predicted_ssim(s, sampling, fit) if s is not None else None for s in per_view]
         seen = [v for v in views if v is not None]
         mean = {c: tuple(float(np.mean([v[c][i] for v in seen])) for i in (0, 1)) for c in CANDIDATES}
         for c in CANDIDATES:
@@ -614,7 +626,8 @@ def _sampling_record(meshes_: list[LevelMesh], stats, sampling: str) -> dict:
     candidates = {}
     for c in CANDIDATES:
         goal = means[c][at][1] - MATCH_TOLERANCE
-        value, words = crossover(fractions, [m[0] for m in means[c]], goal)
+        value, words = crossover(fractions, [m[1] for m in means[c]], [m[1] - m[0] for m in means[c]], goal,
+                                 (fit or Fit()).spread)
         candidates[c] = {"crossover": None if value is None else list(value), "words": words}
     return {"sampling": sampling, "level": meshes_[at].label, **candidates[BEST],
             "candidates": candidates, "levels": levels}
@@ -643,15 +656,14 @@ def predict(levels, scene: Scene, sizes, samplings, model: Model, *, frame: str 
         if all(reasons):
             entry.update(nothing_to_match="; ".join(reasons), per_sampling=[])
         else:
-            entry["per_sampling"] = [_sampling_record(meshes_, stats, s) for s in samplings]
+            entry["per_sampling"] = [sampling_record(meshes_, stats, s) for s in samplings]
         doc["sizes"].append(entry)
     return doc
 
 
 def constants() -> dict:
     """The fitted constants the prediction used (docs/PREDICTION.md)."""
-    return {"scale": dict(SCALE), "geometry_scale": GEOMETRY_SCALE, "sampling_loss": SAMPLING_LOSS,
-            "ssim_band": SSIM_BAND, "match_tolerance": MATCH_TOLERANCE}
+    return {**Fit().as_json(), "match_tolerance": MATCH_TOLERANCE}
 
 
 def text(doc: dict) -> str:
