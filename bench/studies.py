@@ -553,12 +553,15 @@ def _quantity_text(result: dict) -> str:
 def build_parser() -> argparse.ArgumentParser:
     from .values import parse_lod, parse_size
     p = argparse.ArgumentParser(prog="python -m bench.studies", description=__doc__)
-    p.add_argument("study", choices=("abab", "beside", "quantity", "aa", "first-draw"),
+    p.add_argument("study", choices=("abab", "beside", "quantity", "aa", "first-draw", "predict"),
                    help="abab: raw A B frames against the sweep's rounds; beside: case work beside the timing "
                         "against between cases; quantity: frames per calibration against milliseconds for "
                         "comparisons across cases, over --results DIR; aa: one configuration timed as many "
                         "cases, compared pairwise (false decisions); first-draw: a picture's draw against the "
-                        "frames after it, the first view of a level and a later one (the accuracy pass's probes)")
+                        "frames after it, the first view of a level and a later one (the accuracy pass's probes); predict: "
+                        "bench.predict against finished runs (--runs), leaving one model out (docs/PREDICTION.md)")
+    p.add_argument("--runs", type=Path, nargs="+", help="predict: finished run folders (shadebench run ... --out DIR)")
+    p.add_argument("--json", type=Path, help="predict: also write the outcomes and the table to this JSON file")
     p.add_argument("--results", type=Path, help="quantity: a finished run's folder (or results.json)")
     p.add_argument("--model", default="builtin:car", help="model source (default builtin:car)")
     p.add_argument("--lod", type=parse_lod, default=1.0, help="LOD level: 5%%, 0.05, original (default)")
@@ -582,6 +585,8 @@ def main(argv: list[str] | None = None) -> int:
             build_parser().error("quantity needs --results DIR")
         print(_quantity_text(quantity_study(read_results(args.results))))
         return 0
+    if args.study == "predict":
+        return _predict_study(args)
     if args.study == "first-draw":
         print(_first_draw_text(first_draw_study(args.model, size=args.size)))
         return 0
@@ -594,6 +599,19 @@ def main(argv: list[str] | None = None) -> int:
     else:
         result = beside_against_between(case, rounds=args.rounds, repeats=args.repeats)
     print(text(result))
+    return 0
+
+
+def _predict_study(args) -> int:
+    import json
+
+    from . import predict_study
+    if not args.runs:
+        build_parser().error("predict needs --runs DIR ...")
+    result = predict_study.study(args.runs)
+    print(predict_study.text(result))
+    if args.json is not None:
+        args.json.write_text(json.dumps(predict_study.as_json(result), indent=1, default=str) + "\n")
     return 0
 
 
