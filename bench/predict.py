@@ -338,8 +338,7 @@ def _pixels(setup: ViewSetup, points: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return np.column_stack([np.clip(row, 0, h - 1), np.clip(col, 0, w - 1)]), inside
 
 
-def view_setup(finest: LevelMesh, scene: Scene, view: int, size, frame: tuple, model: Model, *,
-               limit: int = 2 * MAX_TRIANGLES) -> ViewSetup:
+def view_setup(finest: LevelMesh, scene: Scene, view: int, size, frame: tuple, model: Model) -> ViewSetup:
     """The camera and lights of `view` at `size` (frame: the original's (center, radius), as the sweep frames
     every level), and the finest level's highlight mask and depth buffer (the reference's), from its points."""
     from scipy.ndimage import binary_dilation, minimum_filter
@@ -348,7 +347,7 @@ def view_setup(finest: LevelMesh, scene: Scene, view: int, size, frame: tuple, m
     lights = _lights(scene, camera, np.asarray(center, dtype=np.float64), model)
     setup = ViewSetup(view, tuple(size), camera.view, camera.projection, lights, float(radius), None, None,
                       attenuation=bool(scene.attenuation))
-    tri, _ = _choose(finest, limit, np.random.default_rng(view))
+    tri, _ = _choose(finest, 2 * MAX_TRIANGLES, np.random.default_rng(view))
     corners = _to_view(camera.view, finest.positions[finest.triangles[tri]].reshape(-1, 3)).reshape(-1, 3, 3)
     normals = _facing_normals(corners, finest.normals[finest.triangles[tri]] @ camera.view[:3, :3].T,
                               scene.two_sided)
