@@ -61,6 +61,8 @@ _PLANE_FIT = np.linalg.pinv(np.column_stack([np.ones(len(BARYCENTRIC)), BARYCENT
 #: At most this many triangles of a level are evaluated a view (those near the highlight, then a seeded random
 #: share of them, each weighted by how many it stands for): it bounds the seconds a level costs.
 MAX_TRIANGLES = 20_000
+#: Of a level with more triangles, PRESAMPLE x MAX_TRIANGLES are drawn at random and those near the highlight kept.
+PRESAMPLE = 8
 #: A point is hidden where the depth buffer (from the finest level) is nearer by more than this, in radii.
 DEPTH_TOLERANCE = 0.03
 #: The seed question's match tolerance (reports.analysis.MATCH_TOLERANCE: per-vertex within 0.005 of
@@ -70,6 +72,11 @@ MATCH_TOLERANCE = 0.005
 # Fitted constants, each one number: docs/PREDICTION.md says on which runs, by which command, and how well.
 #: 1 - SSIM per unit of each candidate's statistic (the scale from statistic to predicted SSIM loss).
 SCALE = {"blythe": 0.5, "integral": 1.0, "geometric": 0.02}
+#: The sampling loss at which the gap between the modes is halved: aliasing in both pictures hides part of
+#: per-vertex's error from SSIM (its variance joins both patches' in cs), per candidate.
+DILUTION = {"blythe": 1.0, "integral": 1.0, "geometric": 1.0}
+#: The sampling loss of one sample a pixel per unit of edge_statistic (borders and silhouettes in the mask).
+EDGE_SCALE = 0.0
 #: Per-fragment's loss to the geometry of a level, per pixel of its geometric error (the baseline's statistic).
 GEOMETRY_SCALE = 0.01
 #: The loss to sampling of one shaded sample a pixel (either mode, at the original); SSAA with n shaded samples
@@ -377,13 +384,27 @@ def _replace(setup: ViewSetup, **changes) -> ViewSetup:
     return replace(setup, **changes)
 
 
-def _near_mask(mesh: LevelMesh, setup: ViewSetup) -> np.ndarray:
-    """(m,) bool: triangles with a corner in the (twice dilated) highlight mask, the only ones that can count."""
+def _near_mask(mesh: LevelMesh, setup: ViewSetup, tri: np.ndarray) -> np.ndarray:
+    """(len(tri),) bool: which of triangles `tri` have a corner in the (twice dilated) highlight mask, the only
+    ones that can count."""
     from scipy.ndimage import binary_dilation
     near = binary_dilation(setup.mask, iterations=SSIM_RADIUS)
-    pix, inside = _pixels(setup, _to_view(setup.modelview, mesh.positions))
-    hit = inside & near[pix[:, 0], pix[:, 1]]
-    return hit[mesh.triangles].any(axis=1)
+    corners = mesh.positions[mesh.triangles[tri]].reshape(-1, 3)
+    pix, inside = _pixels(setup, _to_view(setup.modelview, corners))
+    return (inside & near[pix[:, 0], pix[:, 1]]).reshape(-1, 3).any(axis=1)
+
+
+def _evaluated(mesh: LevelMesh, setup: ViewSetup, rng, limit: int) -> tuple[np.ndarray, float]:
+    """The triangles evaluated in a view and how many each stands for: all of a level of at most `limit`; of a
+    larger one, a seeded random PRESAMPLE x limit of them, those near the highlight, at most `limit` of those."""
+    count = len(mesh.triangles)
+    if count <= limit:
+        return np.arange(count), 1.0
+    first = np.sort(rng.choice(count, size=min(count, PRESAMPLE * limit), replace=False))
+    near = first[_near_mask(mesh, setup, first)]
+    if len(near) <= limit:
+        return near, count / len(first)
+    return np.sort(rng.choice(near, size=limit, replace=False)), count / len(first) * len(near) / limit
 
 
 def _screen_gradient(q: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -433,8 +454,7 @@ def _integral(i_f, i_v, g_f, g_v, area_px) -> np.ndarray:
 
 def evaluate(mesh: LevelMesh, setup: ViewSetup, scene: Scene, rng, limit: int = MAX_TRIANGLES) -> Triangles:
     """Each (chosen) triangle's statistics in one view (see Triangles)."""
-    keep = _near_mask(mesh, setup) if len(mesh.triangles) > limit else None
-    tri, stands_for = _choose(mesh, limit, rng, keep)
+    tri, stands_for = _evaluated(mesh, setup, rng, limit)
     rot = setup.modelview[:3, :3]
     corners = _to_view(setup.modelview, mesh.positions[mesh.triangles[tri]].reshape(-1, 3)).reshape(-1, 3, 3)
     normals = _facing_normals(corners, mesh.normals[mesh.triangles[tri]] @ rot.T, scene.two_sided)
@@ -506,13 +526,15 @@ class Fit:
     """The fitted constants a prediction uses (defaults: this module's, docs/PREDICTION.md)."""
 
     scale: dict = field(default_factory=lambda: dict(SCALE))
+    dilution: dict = field(default_factory=lambda: dict(DILUTION))
     geometry_scale: float = GEOMETRY_SCALE
     sampling_loss: float = SAMPLING_LOSS
+    edge_scale: float = EDGE_SCALE
     spread: float = SCALE_SPREAD
 
     def as_json(self) -> dict:
-        return {"scale": dict(self.scale), "geometry_scale": self.geometry_scale, "sampling_loss": self.sampling_loss,
-                "spread": self.spread}
+        return {"scale": dict(self.scale), "dilution": dict(self.dilution), "geometry_scale": self.geometry_scale,
+                "sampling_loss": self.sampling_loss, "edge_scale": self.edge_scale, "spread": self.spread}
 
 
 def sampling_share(sampling: str) -> float:
@@ -524,12 +546,17 @@ def sampling_share(sampling: str) -> float:
 
 
 def predicted_ssim(statistics: dict, sampling: str, fit: Fit | None = None) -> dict:
-    """{candidate: (vertex, fragment)} highlight SSIM against the reference of one level and view:
-    fragment = 1 - sampling_loss x sampling_share - geometry_scale x Hausdorff pixels,
-    vertex = fragment - scale[candidate] x the candidate's statistic."""
+    """{candidate: (vertex, fragment)} highlight SSIM against the reference of one level and view.
+
+    The sampling loss of both modes is share x (sampling_loss + edge_scale x edges) (sampling_share; edges:
+    edge_statistic), fragment = 1 - sampling loss - geometry_scale x Hausdorff pixels, and per-vertex loses the
+    candidate's gap scale x statistic more, diluted by the sampling noise both pictures carry:
+    vertex = fragment - gap / (1 + sampling loss / dilution)."""
     fit = fit or Fit()
-    fragment = 1.0 - fit.sampling_loss * sampling_share(sampling) - fit.geometry_scale * statistics["hausdorff_px"]
-    return {c: (fragment - fit.scale[c] * statistics[c], fragment) for c in CANDIDATES}
+    loss = sampling_share(sampling) * (fit.sampling_loss + fit.edge_scale * statistics.get("edges", 0.0))
+    fragment = 1.0 - loss - fit.geometry_scale * statistics["hausdorff_px"]
+    return {c: (fragment - fit.scale[c] * statistics[c] / (1.0 + loss / fit.dilution[c]), fragment)
+            for c in CANDIDATES}
 
 
 def pixels_per_unit(scene: Scene, view: int, size, radius: float) -> float:
@@ -589,19 +616,69 @@ def _original_index(fractions) -> int:
     return int(np.argmin([abs(math.log(f)) for f in fractions]))
 
 
+def mesh_edges(mesh: LevelMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each edge of the index mesh once: (corners (e, 2) int, first triangle (e,), second triangle (e,) or -1 on
+    a border). A border is the mesh's own edge, a part's, or a crease where the normals are split."""
+    tris = mesh.triangles
+    pairs = np.sort(np.stack([tris, np.roll(tris, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    owner = np.repeat(np.arange(len(tris)), 3)
+    key = pairs[:, 0] * (int(pairs.max()) + 1) + pairs[:, 1]
+    order = np.argsort(key, kind="stable")
+    key, pairs, owner = key[order], pairs[order], owner[order]
+    first = np.concatenate([[True], key[1:] != key[:-1]])
+    starts = np.flatnonzero(first)
+    second = np.full(len(starts), -1)
+    shared = np.flatnonzero(~first)  # the second triangle of an edge follows its first
+    second[np.searchsorted(starts, shared, side="right") - 1] = owner[shared]
+    return pairs[starts], owner[starts], second
+
+
+def edge_statistic(mesh: LevelMesh, edges: tuple, setup: ViewSetup) -> float:
+    """Discontinuities that one sample a pixel aliases, in the highlight mask: the length in pixels of the
+    borders and silhouettes (edges whose two triangles face apart) of `mesh`, each weighted by the squared
+    luminance of per-vertex shading at its ends, per mask pixel."""
+    corners, first, second = edges
+    p_view = _to_view(setup.modelview, mesh.positions)
+    face = np.cross(p_view[mesh.triangles[:, 1]] - p_view[mesh.triangles[:, 0]],
+                    p_view[mesh.triangles[:, 2]] - p_view[mesh.triangles[:, 0]])
+    facing = np.einsum("ij,ij->i", face, -p_view[mesh.triangles].mean(axis=1)) > 0
+    apart = (second < 0) | (facing[first] != facing[np.maximum(second, 0)])
+    ends = corners[apart]
+    xy, front = _project(setup, p_view.reshape(-1, 3))
+    length = np.linalg.norm(xy[ends[:, 0]] - xy[ends[:, 1]], axis=1)
+    middle = 0.5 * (p_view[ends[:, 0]] + p_view[ends[:, 1]])
+    pix, inside = _pixels(setup, middle)
+    seen = inside & (-middle[:, 2] <= setup.depth[pix[:, 0], pix[:, 1]] + DEPTH_TOLERANCE * setup.radius)
+    seen &= setup.mask[pix[:, 0], pix[:, 1]] & front[ends].all(axis=1)
+    if not seen.any():
+        return 0.0
+    ends, length = ends[seen], np.minimum(length[seen], max(setup.size))
+    tri = first[apart][seen]
+    normals = mesh.normals[ends] @ setup.modelview[:3, :3].T
+    normals /= np.maximum(np.linalg.norm(normals, axis=2, keepdims=True), 1e-300)
+    lum = np.stack([_shade_lum(p_view[ends[:, i]], normals[:, i], tuple(m[mesh.part[tri]] for m in mesh.materials),
+                               setup.lights, setup.attenuation) for i in (0, 1)], axis=1)
+    return float((length * (lum ** 2).mean(axis=1)).sum() / max(setup.mask_pixels, 1))
+
+
 def size_statistics(meshes_: list[LevelMesh], scene: Scene, size, model: Model, frame: tuple,
                     diagonal: float) -> tuple[list[list[dict | None]], list[str]]:
-    """Per level, per view, the statistics (None where the view has no highlight), and the views' reasons."""
+    """Per level, per view, the statistics (None where the view has no highlight), and the views' reasons. The
+    edge statistic (edge_statistic) is the original's (or the level nearest it), for every level of a view."""
     rng = np.random.default_rng(0)
     out: list[list[dict | None]] = [[] for _ in meshes_]
     reasons = []
+    base = meshes_[_original_index([m.fraction for m in meshes_])]
+    edges = mesh_edges(base)
     for view in range(len(scene.views)):
         setup = view_setup(meshes_[-1], scene, view, size, frame, model)
         reasons.append(setup.reason)
         px = pixels_per_unit(scene, view, size, frame[1]) * diagonal
+        along = 0.0 if setup.mask is None else edge_statistic(base, edges, setup)
         for i, mesh in enumerate(meshes_):
             out[i].append(None if setup.mask is None else
-                          level_statistics(evaluate(mesh, setup, scene, rng), setup, mesh.hausdorff * px))
+                          {**level_statistics(evaluate(mesh, setup, scene, rng), setup, mesh.hausdorff * px),
+                           "edges": along})
     return out, reasons
 
 

@@ -114,23 +114,46 @@ def _pairs(cells: list[Cell]):
 
 def fit(cells: list[Cell]) -> P.Fit:
     """The constants by least squares over every level and view of `cells`: per-fragment's loss
-    1 - fragment = sampling_loss x share + geometry_scale x Hausdorff pixels (two constants), and each
-    candidate's scale, the measured gap fragment - vertex = scale x statistic (one each, through the origin)."""
+    1 - fragment = share x (sampling_loss + edge_scale x edges) + geometry_scale x Hausdorff pixels (three
+    constants, linear), then per candidate the gap fragment - vertex = scale x statistic / (1 + loss / dilution),
+    dilution on a grid (DILUTIONS) and scale in closed form for each (two constants a candidate), and the spread
+    of the best candidate's gaps."""
     rows = list(_pairs(cells))
     if not rows:
         return P.Fit()
-    a = np.array([[P.sampling_share(c.sampling), s["hausdorff_px"]] for c, _, _, s, _, _ in rows])
-    loss = np.array([1.0 - f for *_, f in rows])
-    (sampling_loss, geometry_scale), *_ = np.linalg.lstsq(a, loss, rcond=None)
+    share = np.array([P.sampling_share(c.sampling) for c, *_ in rows])
+    edges = np.array([s.get("edges", 0.0) for _, _, _, s, _, _ in rows])
+    a = np.column_stack([share, share * edges, [s["hausdorff_px"] for _, _, _, s, _, _ in rows]])
+    (sampling_loss, edge_scale, geometry_scale), *_ = np.linalg.lstsq(a, np.array([1.0 - f for *_, f in rows]),
+                                                                      rcond=None)
+    sampling_loss, edge_scale = max(float(sampling_loss), 0.0), max(float(edge_scale), 0.0)
+    loss = share * (sampling_loss + edge_scale * edges)
     gap = np.array([f - v for *_, v, f in rows])
-    scale = {}
+    scale, dilution = {}, {}
     for c in P.CANDIDATES:
         x = np.array([s[c] for _, _, _, s, _, _ in rows])
-        scale[c] = float((x * gap).sum() / (x * x).sum()) if (x * x).sum() > 0 else 0.0
-    best = np.array([s[P.BEST] for _, _, _, s, _, _ in rows]) * scale[P.BEST]
+        scale[c], dilution[c] = _gap_fit(x, loss, gap)
+    best = np.array([s[P.BEST] for _, _, _, s, _, _ in rows]) * scale[P.BEST] / (1 + loss / dilution[P.BEST])
     seen = (gap > SPREAD_FLOOR) & (best > SPREAD_FLOOR)
     spread = math.exp(float(np.std(np.log(gap[seen] / best[seen])))) if seen.sum() > 2 else P.SCALE_SPREAD
-    return P.Fit(scale, max(float(geometry_scale), 0.0), max(float(sampling_loss), 0.0), max(spread, 1.0))
+    return P.Fit(scale, dilution, max(float(geometry_scale), 0.0), sampling_loss, edge_scale, max(spread, 1.0))
+
+
+#: The dilutions tried (sampling loss at which the gap halves), the last as good as none.
+DILUTIONS = tuple(np.geomspace(0.002, 1.0, 28)) + (1e9,)
+
+
+def _gap_fit(x: np.ndarray, loss: np.ndarray, gap: np.ndarray) -> tuple[float, float]:
+    """(scale, dilution) of gap = scale x / (1 + loss / dilution) with the least squared error."""
+    best = (math.inf, 0.0, DILUTIONS[-1])
+    for d in DILUTIONS:
+        xd = x / (1.0 + loss / d)
+        denominator = float((xd * xd).sum())
+        s = float((xd * gap).sum()) / denominator if denominator > 0 else 0.0
+        error = float(((gap - s * xd) ** 2).sum())
+        if error < best[0]:
+            best = (error, s, float(d))
+    return best[1], best[2]
 
 
 # Testing ------------------------------------------------------------------------------------------------------

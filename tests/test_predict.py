@@ -130,7 +130,8 @@ def test_cli_predict_writes_predict_json(capsys, tmp_path):
     assert "64x36 sampling 1 (match per-fragment at original):" in out and "crossover (integral):" in out
     doc = json.loads((tmp_path / "predict.json").read_text())
     assert doc["kind"] == "shadebench prediction" and doc["candidate"] == "integral"
-    assert set(doc["constants"]) == {"scale", "geometry_scale", "sampling_loss", "spread", "match_tolerance"}
+    assert set(doc["constants"]) == {"scale", "dilution", "geometry_scale", "sampling_loss", "edge_scale", "spread",
+                                    "match_tolerance"}
     size = doc["sizes"][0]
     assert (size["width"], size["height"]) == (64, 36)
     assert [r["sampling"] for r in size["per_sampling"]] == ["1", "ssaa4"]
