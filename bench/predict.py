@@ -555,8 +555,8 @@ def predicted_ssim(statistics: dict, sampling: str, fit: Fit | None = None) -> d
     fit = fit or Fit()
     loss = sampling_share(sampling) * (fit.sampling_loss + fit.edge_scale * statistics.get("edges", 0.0))
     fragment = 1.0 - loss - fit.geometry_scale * statistics["hausdorff_px"]
-    return {c: (fragment - fit.scale[c] * statistics[c] / (1.0 + loss / fit.dilution[c]), fragment)
-            for c in CANDIDATES}
+    vertex = {c: fragment - fit.scale[c] * statistics[c] / (1.0 + loss / fit.dilution[c]) for c in CANDIDATES}
+    return {c: (min(max(vertex[c], 0.0), 1.0), min(max(fragment, 0.0), 1.0)) for c in CANDIDATES}
 
 
 def pixels_per_unit(scene: Scene, view: int, size, radius: float) -> float:

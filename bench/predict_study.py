@@ -17,6 +17,8 @@ BOOTSTRAP = 2000
 SEED = 35
 #: Gaps between the modes below this (in highlight SSIM) are left out of the spread's fit: their ratio is noise.
 SPREAD_FLOOR = 0.002
+#: Where no training cell has an edge statistic this large, edge_scale is not fitted (0): nothing to learn it from.
+EDGES_SEEN = 0.005
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,6 +125,8 @@ def fit(cells: list[Cell]) -> P.Fit:
         return P.Fit()
     share = np.array([P.sampling_share(c.sampling) for c, *_ in rows])
     edges = np.array([s.get("edges", 0.0) for _, _, _, s, _, _ in rows])
+    if edges.max(initial=0.0) < EDGES_SEEN:  # no model with borders to learn edge_scale from: none
+        edges = np.zeros_like(edges)
     a = np.column_stack([share, share * edges, [s["hausdorff_px"] for _, _, _, s, _, _ in rows]])
     (sampling_loss, edge_scale, geometry_scale), *_ = np.linalg.lstsq(a, np.array([1.0 - f for *_, f in rows]),
                                                                       rcond=None)
