@@ -34,6 +34,9 @@ from meshes import Model, framing
 from shading.reference import Lights
 from shading.scene import Scene, camera_for
 
+from reports.pictures import LUMA  # the one luminance (Rec. 709) the pictures' SSIM is taken of
+
+from .analysis.findings import MATCH_TOLERANCE  # per-vertex within it of per-fragment counts as a match
 from .errors import BenchError
 
 CANDIDATES = ("blythe", "integral", "geometric")
@@ -48,8 +51,6 @@ SSIM_SIGMA = 1.5
 HIGHLIGHT_FRACTION = 0.1
 HIGHLIGHT_FLOOR = 1.0 / 255.0
 SSIM_RADIUS = 5
-#: Rec. 709 luminance, as reports.pictures.LUMA.
-LUMA = np.array([0.2126, 0.7152, 0.0722])
 #: Effective area (pixels^2) of the SSIM window, 1 / sum(w^2) of a unit Gaussian of width SSIM_SIGMA: the
 #: pixels whose errors one window averages.
 WINDOW_AREA = 4.0 * math.pi * SSIM_SIGMA ** 2
@@ -65,9 +66,6 @@ MAX_TRIANGLES = 20_000
 PRESAMPLE = 8
 #: A point is hidden where the depth buffer (from the finest level) is nearer by more than this, in radii.
 DEPTH_TOLERANCE = 0.03
-#: The seed question's match tolerance (reports.analysis.MATCH_TOLERANCE: per-vertex within 0.005 of
-#: per-fragment counts as a match).
-MATCH_TOLERANCE = 0.005
 
 # Fitted constants, each one number: docs/PREDICTION.md says on which runs, by which command, and how well.
 #: 1 - SSIM per unit of each candidate's statistic (the scale from statistic to predicted SSIM loss).
@@ -522,7 +520,7 @@ def level_statistics(t: Triangles, setup: ViewSetup, hausdorff_px: float) -> dic
 
 
 @dataclass(frozen=True)
-class Fit:
+class PredictorFit:
     """The fitted constants a prediction uses (defaults: this module's, docs/PREDICTION.md)."""
 
     scale: dict = field(default_factory=lambda: dict(SCALE))
@@ -545,14 +543,14 @@ def sampling_share(sampling: str) -> float:
     return 1.0 / s.samples if s.kind == "ssaa" else 1.0 / math.sqrt(s.samples)
 
 
-def predicted_ssim(statistics: dict, sampling: str, fit: Fit | None = None) -> dict:
+def predicted_ssim(statistics: dict, sampling: str, fit: PredictorFit | None = None) -> dict:
     """{candidate: (vertex, fragment)} highlight SSIM against the reference of one level and view.
 
     The sampling loss of both modes is share x (sampling_loss + edge_scale x edges) (sampling_share; edges:
     edge_statistic), fragment = 1 - sampling loss - geometry_scale x Hausdorff pixels, and per-vertex loses the
     candidate's gap scale x statistic more, diluted by the sampling noise both pictures carry:
     vertex = fragment - gap / (1 + sampling loss / dilution)."""
-    fit = fit or Fit()
+    fit = fit or PredictorFit()
     loss = sampling_share(sampling) * (fit.sampling_loss + fit.edge_scale * statistics.get("edges", 0.0))
     fragment = 1.0 - loss - fit.geometry_scale * statistics["hausdorff_px"]
     vertex = {c: fragment - fit.scale[c] * statistics[c] / (1.0 + loss / fit.dilution[c]) for c in CANDIDATES}
@@ -612,7 +610,7 @@ def prediction_words(record: dict | None, candidate: str = "integral") -> str:
 
 
 def _original_index(fractions) -> int:
-    """The level the seed question starts from: the original, or the level nearest it (reports.analysis)."""
+    """The level the seed question starts from: the original, or the level nearest it (bench.analysis.findings)."""
     return int(np.argmin([abs(math.log(f)) for f in fractions]))
 
 
@@ -682,7 +680,7 @@ def size_statistics(meshes_: list[LevelMesh], scene: Scene, size, model: Model, 
     return out, reasons
 
 
-def sampling_record(meshes_, stats, sampling: str, fit: Fit | None = None) -> dict:
+def sampling_record(meshes_, stats, sampling: str, fit: PredictorFit | None = None) -> dict:
     """One sampling at one size: each level's predicted SSIMs (mean over the views with highlights, and each
     view's) and each candidate's crossover. meshes_ : LevelMesh (or anything with label, fraction and
     triangle_count) per level, coarse to fine; stats : size_statistics' per level, per view."""
@@ -703,7 +701,7 @@ def sampling_record(meshes_, stats, sampling: str, fit: Fit | None = None) -> di
     for c in CANDIDATES:
         goal = means[c][at][1] - MATCH_TOLERANCE
         value, words = crossover(fractions, [m[1] for m in means[c]], [m[1] - m[0] for m in means[c]], goal,
-                                 (fit or Fit()).spread)
+                                 (fit or PredictorFit()).spread)
         candidates[c] = {"crossover": None if value is None else list(value), "words": words}
     return {"sampling": sampling, "level": meshes_[at].label, **candidates[BEST],
             "candidates": candidates, "levels": levels}
@@ -739,7 +737,7 @@ def predict(levels, scene: Scene, sizes, samplings, model: Model, *, frame: str 
 
 def constants() -> dict:
     """The fitted constants the prediction used (docs/PREDICTION.md)."""
-    return {**Fit().as_json(), "match_tolerance": MATCH_TOLERANCE}
+    return {**PredictorFit().as_json(), "match_tolerance": MATCH_TOLERANCE}
 
 
 def text(doc: dict) -> str:

@@ -65,9 +65,9 @@ def read_cells(folder) -> list[Cell]:
     """The cells of one finished run: its ladder rebuilt (from the cache where the run left it) and each level's
     statistics computed, beside what its results.json and answer.json measured."""
     import meshes
-    from reports.analysis import answer as work_out
-    from reports.answer import read_answer
-    from reports.results import read_results
+    from .analysis.findings import answer as work_out
+    from .analysis.answer import read_answer
+    from .results.document import read_results
     from shading import Scene, load_scene
     results = read_results(folder)
     found = read_answer(folder, results, work_out)
@@ -114,7 +114,7 @@ def _pairs(cells: list[Cell]):
                     yield cell, i, v, s, vertex, fragment
 
 
-def fit(cells: list[Cell]) -> P.Fit:
+def fit(cells: list[Cell]) -> P.PredictorFit:
     """The constants by least squares over every level and view of `cells`: per-fragment's loss
     1 - fragment = share x (sampling_loss + edge_scale x edges) + geometry_scale x Hausdorff pixels (three
     constants, linear), then per candidate the gap fragment - vertex = scale x statistic / (1 + loss / dilution),
@@ -122,7 +122,7 @@ def fit(cells: list[Cell]) -> P.Fit:
     of the best candidate's gaps."""
     rows = list(_pairs(cells))
     if not rows:
-        return P.Fit()
+        return P.PredictorFit()
     share = np.array([P.sampling_share(c.sampling) for c, *_ in rows])
     edges = np.array([s.get("edges", 0.0) for _, _, _, s, _, _ in rows])
     if edges.max(initial=0.0) < EDGES_SEEN:  # no model with borders to learn edge_scale from: none
@@ -140,7 +140,7 @@ def fit(cells: list[Cell]) -> P.Fit:
     best = np.array([s[P.BEST] for _, _, _, s, _, _ in rows]) * scale[P.BEST] / (1 + loss / dilution[P.BEST])
     seen = (gap > SPREAD_FLOOR) & (best > SPREAD_FLOOR)
     spread = math.exp(float(np.std(np.log(gap[seen] / best[seen])))) if seen.sum() > 2 else P.SCALE_SPREAD
-    return P.Fit(scale, dilution, max(float(geometry_scale), 0.0), sampling_loss, edge_scale, max(spread, 1.0))
+    return P.PredictorFit(scale, dilution, max(float(geometry_scale), 0.0), sampling_loss, edge_scale, max(spread, 1.0))
 
 
 #: The dilutions tried (sampling loss at which the gap halves), the last as good as none.
@@ -163,7 +163,7 @@ def _gap_fit(x: np.ndarray, loss: np.ndarray, gap: np.ndarray) -> tuple[float, f
 # Testing ------------------------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class Outcome:
+class CellOutcome:
     """One cell predicted by one candidate under a fit: the crossovers and the SSIM errors."""
 
     cell: str
@@ -180,7 +180,7 @@ class _Level:
         self.label, self.fraction, self.triangle_count = label, fraction, triangles
 
 
-def outcome(cell: Cell, candidate: str, fitted: P.Fit) -> Outcome:
+def outcome(cell: Cell, candidate: str, fitted: P.PredictorFit) -> CellOutcome:
     """How `candidate` under `fitted` predicts `cell`."""
     record = P.sampling_record([_Level(*lv) for lv in cell.levels], cell.stats, cell.sampling, fitted)
     got = record["candidates"][candidate]["crossover"]
@@ -190,7 +190,7 @@ def outcome(cell: Cell, candidate: str, fitted: P.Fit) -> Outcome:
             measured = [pair[i] for pair, s in zip(per_view, lv["views"]) if s is not None and np.isfinite(pair[i])]
             if measured:
                 errors.append(abs(lv["ssim"][candidate][mode] - float(np.mean(measured))))
-    return Outcome(cell.name, cell.model, candidate, None if got is None else tuple(got), cell.crossover,
+    return CellOutcome(cell.name, cell.model, candidate, None if got is None else tuple(got), cell.crossover,
                    _log2_error(got, cell.crossover, cell.levels[0][1]), tuple(errors))
 
 
@@ -206,7 +206,7 @@ def _log2_error(predicted, measured, coarsest: float) -> float:
 
 
 def leave_one_model_out(cells: list[Cell]) -> dict:
-    """{candidate: [Outcome per cell]}: each model's cells predicted with constants fitted on the other models'
+    """{candidate: [CellOutcome per cell]}: each model's cells predicted with constants fitted on the other models'
     (on all cells where there is one model only), and the fits used, by held-out model."""
     groups = sorted({c.model for c in cells})
     out: dict = {c: [] for c in P.CANDIDATES}
@@ -220,7 +220,7 @@ def leave_one_model_out(cells: list[Cell]) -> dict:
     return {"outcomes": out, "fits": fits}
 
 
-def _spearman(outcomes: list[Outcome]) -> float:
+def _spearman(outcomes: list[CellOutcome]) -> float:
     from scipy.stats import spearmanr
     both = [(o.predicted[0], o.measured[0]) for o in outcomes if o.predicted and o.measured]
     if len(both) < 3:
@@ -229,7 +229,7 @@ def _spearman(outcomes: list[Outcome]) -> float:
     return float(rho)
 
 
-def metrics(outcomes: list[Outcome]) -> dict:
+def metrics(outcomes: list[CellOutcome]) -> dict:
     """The issue's figures over cells: median |log2(predicted/measured)|, the share within a factor 1.5 and 2
     (of cells where the run found a crossover), the share of 'beyond the ladder' cells predicted so, the SSIM's
     mean absolute error, Spearman's rho of the crossovers."""
@@ -245,7 +245,7 @@ def metrics(outcomes: list[Outcome]) -> dict:
             "ssim_mae": float(ssim.mean()) if len(ssim) else math.nan, "spearman": _spearman(outcomes)}
 
 
-def bootstrap(outcomes: list[Outcome], resamples: int = BOOTSTRAP, seed: int = SEED) -> dict:
+def bootstrap(outcomes: list[CellOutcome], resamples: int = BOOTSTRAP, seed: int = SEED) -> dict:
     """{metric: (low, high)}, the 95% percentile interval of each metric over cells resampled with replacement."""
     rng = np.random.default_rng(seed)
     draws = [metrics([outcomes[i] for i in rng.integers(0, len(outcomes), len(outcomes))])

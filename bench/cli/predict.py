@@ -19,7 +19,7 @@ DESCRIPTION = ("Predict, from the LOD ladder's meshes and the scene alone (no GL
 
 def cmd_predict(args) -> int:
     import meshes
-    from reports.files import write_atomic
+    from ..results.files import write_atomic
     from shading.sampling import DEFAULT_SAMPLINGS
 
     from ..predict import predict, text

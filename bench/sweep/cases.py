@@ -6,12 +6,12 @@ import time
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 
-from reports.rows import CaseRow
-from reports.schema import render_name
+from bench.results.rows import CaseRow
+from bench.results.schema import render_name
 from shading import MODES, Renderer
 from shading import calibration as calibration_draw
 from ..timing import TimingPlan, rounds
-from reports.dependence import PROBE_ALONE, PROBE_FRAMES
+from bench.analysis.dependence import PROBE_ALONE, PROBE_FRAMES
 
 from .config import SOFTWARE_RENDERERS
 
@@ -119,13 +119,10 @@ def open_case(spec: CaseSpec, gl=None):
         yield OpenCase(renderer, mesh, case_frames(renderer, mesh, spec.view, calibration), info)
 
 
-#: A mesh's first draw in a mode costs more than its later frames (buffers bound, the shader's first run): on
-#: nissan-gtr at 640x360, llvmpipe, quiet, two runs of `python -m bench.studies first-draw` (levels 40%, original
-#: and x4, 1 sample and 4x MSAA, views 0 and 1): the first draw of a mode after the upload was up to 61 ms over
-#: the median of the next five (x1.00 to x1.59; x1.05 at most at x4), while the first draw of a later view was
-#: within 4% of its median (x0.97 to x1.04). So a mesh's first draw in a mode is probed by up to PROBE_FRAMES more
-#: frames in PROBE_SECONDS, unless it takes PROBE_ALONE or more (its overhead then about 10% at most); a later
-#: view's picture draw is its own probe.
+#: A mesh's first draw in a mode costs more than its later frames (buffers bound, the shader's first run), a later
+#: view's draw does not: so a mesh's first draw in a mode is probed by up to PROBE_FRAMES more frames in
+#: PROBE_SECONDS, unless it takes PROBE_ALONE or more; a later view's picture draw is its own probe
+#: (docs/MEASUREMENTS.md, PROBE_SECONDS).
 PROBE_SECONDS = 0.3
 
 
@@ -146,13 +143,13 @@ def probe(frame, clock, more: bool = True) -> tuple[list[float], float]:
     return out, warm + sum(out)
 
 
-def _accuracy_case(run, context: SizeContext, renderer, uploaded: tuple, view: int, first: bool = True) -> PendingCase:
+def accuracy_case(run, context: SizeContext, renderer, uploaded: tuple, view: int, first: bool = True) -> PendingCase:
     """One case's pictures of `uploaded` (the level, and its mesh as the renderer holds it), each mode's draw its
     probe, probed further where it is the mesh's `first` draw in that mode (`probe`), submitted to the case work
     for its metrics and PNGs; its rows, until the first pass times it, are placed: their frame time the probe."""
     config, store, sampling = run.config, run.store, renderer.sampling
     level, mesh = uploaded
-    gpu_note = _gpu_note(renderer.gl.renderer)
+    note = gpu_note(renderer.gl.renderer)
     images, probes = {}, {}
     for mode in MODES:  # each mode drawn warm, probed, read back
         probes[mode], seconds = probe(timed_frame(renderer, renderer.prepare(mesh, mode, view)), config.clock,
@@ -171,7 +168,7 @@ def _accuracy_case(run, context: SizeContext, renderer, uploaded: tuple, view: i
               "view_name": renderer.scene.views[view].name, "width": w, "height": h,
               "effects": renderer.effects(mesh).label(), **dict(config.row_tags)}
     return PendingCase({mode: {**common, "mode": mode, "submit_ms": renderer.submit_s[mode] * 1e3,
-                               **rounds.placed([s * 1e3 for s in probes[mode]], gpu_note)} for mode in MODES},
+                               **rounds.placed([s * 1e3 for s in probes[mode]], note)} for mode in MODES},
                        future)
 
 
@@ -197,7 +194,7 @@ def _level_columns(level) -> dict:
             "geometric_error": level.hausdorff_max, "geometric_error_mean": level.hausdorff_mean}
 
 
-def _gpu_note(gl_renderer: str) -> str:
+def gpu_note(gl_renderer: str) -> str:
     if SOFTWARE_RENDERERS.search(gl_renderer or ""):
         return f"no GPU time: {gl_renderer} is a software rasterizer, its timer query times no GPU work"
     return ""
