@@ -67,23 +67,24 @@ PRESAMPLE = 8
 #: A point is hidden where the depth buffer (from the finest level) is nearer by more than this, in radii.
 DEPTH_TOLERANCE = 0.03
 
-# Fitted constants, each one number: docs/PREDICTION.md says on which runs, by which command, and how well.
+# Fitted constants, each one number: docs/PREDICTION.md says on which runs, by which command, and how well
+# (`python -m bench.studies predict --runs ...`, the fit on all its cells, rounded to 3 digits).
 #: 1 - SSIM per unit of each candidate's statistic (the scale from statistic to predicted SSIM loss).
-SCALE = {"blythe": 0.5, "integral": 1.0, "geometric": 0.02}
+SCALE = {"blythe": 1.337, "integral": 1.556, "geometric": 0.0525}
 #: The sampling loss at which the gap between the modes is halved: aliasing in both pictures hides part of
 #: per-vertex's error from SSIM (its variance joins both patches' in cs), per candidate.
-DILUTION = {"blythe": 1.0, "integral": 1.0, "geometric": 1.0}
+DILUTION = {"blythe": 0.159, "integral": 0.00399, "geometric": 0.00317}
 #: The sampling loss of one sample a pixel per unit of edge_statistic (borders and silhouettes in the mask).
-EDGE_SCALE = 0.0
+EDGE_SCALE = 4.02
 #: Per-fragment's loss to the geometry of a level, per pixel of its geometric error (the baseline's statistic).
-GEOMETRY_SCALE = 0.01
+GEOMETRY_SCALE = 0.205
 #: The loss to sampling of one shaded sample a pixel (either mode, at the original); SSAA with n shaded samples
 #: divides it by n, MSAA with n samples by sqrt(n) (edges smoothed, shading once a pixel).
-SAMPLING_LOSS = 0.002
+SAMPLING_LOSS = 0.0
 #: The factor by which a level's measured gap between the modes strays from the predicted one (the geometric
 #: standard deviation of their ratio in the study, docs/PREDICTION.md): the crossover's interval is where the
 #: gaps divided and multiplied by it reach per-fragment.
-SCALE_SPREAD = 1.5
+SCALE_SPREAD = 1.99
 
 
 class PredictError(BenchError):
