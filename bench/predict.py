@@ -6,22 +6,22 @@ predicted highlight SSIM per mode against the reference, and the predicted SSIMs
 crossover: how many times the triangles per-vertex needs to match per-fragment at the original. The method, its
 fitted constants and how well it predicts are docs/PREDICTION.md's.
 
-Three candidates predict per-vertex's shading error (CANDIDATES):
+Three candidates predict per-vertex's loss against per-fragment at the same level, the gap (CANDIDATES):
 
+- ``integral`` (the prediction's own): the integral over each triangle of per-fragment against interpolated
+  shading, as SSIM sees it: at barycentric points of each triangle, both pictures treated as linear inside an SSIM
+  window (Wang et al. 2004, doi:10.1109/TIP.2003.819861: a linear patch of gradient g has variance
+  |g|^2 sigma^2 in a Gaussian window of width sigma), 1 - l(x, y) cs(x, y) of the two patches, weighted by
+  projected area; a triangle smaller than the window is averaged with its neighbours.
 - ``blythe``: Blythe and McReynolds' rule for Phong shading by adaptive tessellation (SIGGRAPH course notes),
-  the specular term's spread across a triangle's vertices, max - min of (N.H)^Ns Ks Li, squared and summed over
-  the highlight's pixels; one fitted scale.
-- ``integral``: the integral over each triangle of per-fragment against interpolated shading, as SSIM sees it:
-  at barycentric points of each triangle, both pictures treated as linear inside an SSIM window (Wang et al.
-  2004, doi:10.1109/TIP.2003.819861: a linear patch of gradient g has variance |g|^2 sigma^2 in a Gaussian
-  window of width sigma), l(x, y) cs(x, y) of the two patches, weighted by projected area; the gradient's error
-  averages over the triangles a window holds (a triangle smaller than the window). One fitted scale, 1 if the
-  model were exact.
+  the specular term's spread across a triangle's vertices, max - min of Ks Li (N.H)^Ns, squared, over the
+  highlight's pixels.
 - ``geometric`` (the baseline): geometric error in pixels, blind to Ns and the light: each level's Hausdorff
-  distance to the original plus the sagitta of its triangles (edge x turn / 8), projected; one fitted scale.
+  distance to the original plus the sagitta of its triangles (edge x turn / 8), projected.
 
-Both modes share the sampling term (one fitted constant a sampling kind) and the geometry term of a level (the
-baseline's statistic, one fitted scale), so that the candidates differ only in per-vertex's shading error.
+Both modes share the sampling loss (from the borders and silhouettes one sample a pixel aliases) and a level's
+geometry loss (its Hausdorff distance in pixels); a candidate's gap is its statistic times a fitted scale, diluted
+by the sampling loss (PredictorFit: eight fitted constants in all, named below).
 """
 from __future__ import annotations
 
@@ -221,17 +221,25 @@ def toksvig_exponent(ns, mean_normal_length) -> np.ndarray:
 
 # Camera, lights and the finest level's mask ---------------------------------------------------------------------
 
+def _rows(points: np.ndarray, m: np.ndarray, rows: int = 3) -> np.ndarray:
+    """points (k, 3) times the first `rows` rows of m's 3x3 block, plus its translation where m is 4x4: written
+    out per component (six times faster than a (k, 3) @ (3, 3) product here)."""
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    shift = m[:rows, 3] if m.shape[1] == 4 else np.zeros(rows)
+    return np.column_stack([m[i, 0] * x + m[i, 1] * y + m[i, 2] * z + shift[i] for i in range(rows)])
+
+
 def _to_view(setup_modelview: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    return positions @ setup_modelview[:3, :3].T + setup_modelview[:3, 3]
+    return _rows(positions, setup_modelview)
 
 
 def _project(setup: ViewSetup, p_view: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pixel coordinates (k, 2), x right and y down, and whether each point is in front of the eye."""
     w, h = setup.size
-    clip = p_view @ setup.projection[:3, :3].T + setup.projection[:3, 3]
+    clip = _rows(p_view, setup.projection, rows=2)
     depth = -p_view[:, 2]
     front = depth > 1e-9
-    ndc = clip[:, :2] / np.where(front, depth, 1.0)[:, None]
+    ndc = clip / np.where(front, depth, 1.0)[:, None]
     return np.column_stack([(ndc[:, 0] + 1) * 0.5 * w, (1 - ndc[:, 1]) * 0.5 * h]), front
 
 
@@ -355,8 +363,8 @@ def view_setup(finest: LevelMesh, scene: Scene, view: int, size, frame: tuple, m
                       attenuation=bool(scene.attenuation))
     tri, _ = _choose(finest, 2 * MAX_TRIANGLES, np.random.default_rng(view))
     corners = _to_view(camera.view, finest.positions[finest.triangles[tri]].reshape(-1, 3)).reshape(-1, 3, 3)
-    normals = _facing_normals(corners, finest.normals[finest.triangles[tri]] @ camera.view[:3, :3].T,
-                              scene.two_sided)
+    normals = _facing_normals(corners, _rows(finest.normals[finest.triangles[tri]].reshape(-1, 3),
+                                             camera.view[:3, :3]).reshape(-1, 3, 3), scene.two_sided)
     points = (BARYCENTRIC @ corners).reshape(-1, 3)
     n = (BARYCENTRIC @ normals).reshape(-1, 3)
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
@@ -456,7 +464,8 @@ def evaluate(mesh: LevelMesh, setup: ViewSetup, scene: Scene, rng, limit: int = 
     tri, stands_for = _evaluated(mesh, setup, rng, limit)
     rot = setup.modelview[:3, :3]
     corners = _to_view(setup.modelview, mesh.positions[mesh.triangles[tri]].reshape(-1, 3)).reshape(-1, 3, 3)
-    normals = _facing_normals(corners, mesh.normals[mesh.triangles[tri]] @ rot.T, scene.two_sided)
+    normals = _facing_normals(corners, _rows(mesh.normals[mesh.triangles[tri]].reshape(-1, 3), rot).reshape(-1, 3, 3),
+                              scene.two_sided)
     k = len(BARYCENTRIC)
     q = _project(setup, corners.reshape(-1, 3))[0].reshape(-1, 3, 2)
     e1, e2 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]
@@ -566,22 +575,27 @@ def pixels_per_unit(scene: Scene, view: int, size, radius: float) -> float:
 
 def crossover(fractions, fragment, gap, goal: float, spread: float = SCALE_SPREAD) -> tuple[tuple | None, str]:
     """Where per-vertex's SSIMs along the ladder (fractions ascending; per-vertex = fragment - gap at each level)
-    reach `goal`: (estimate, low, high) in times the original's triangles, log-interpolated between the cheapest
-    level that reaches it and the finest below that does not, as the sweep's search reads it; low and high where
+    reach `goal`: (estimate, low, high) in times the original's triangles, interpolated between the cheapest
+    level that reaches it and the finest below that does not (_reach); low and high where
     the gaps divided and multiplied by `spread` reach it (high: the finest level where they do not). None with
     the words where no level reaches it."""
     fragment, gap = np.asarray(fragment, dtype=float), np.asarray(gap, dtype=float)
-    est = _reach(fractions, fragment - gap, goal)
+    est = _reach(fractions, fragment, gap, goal)
     if est is None:
         return None, (f"beyond the ladder: no level up to x{fractions[-1]:g} is predicted to reach per-fragment's "
                       f"{goal + MATCH_TOLERANCE:.3f}")
-    low = _reach(fractions, fragment - gap / spread, goal)
-    high = _reach(fractions, fragment - gap * spread, goal)
+    low = _reach(fractions, fragment, gap / spread, goal)
+    high = _reach(fractions, fragment, gap * spread, goal)
     value = (est, est if low is None else min(low, est), fractions[-1] if high is None else max(high, est))
     return value, "at or below the coarsest level" if est <= fractions[0] else ""
 
 
-def _reach(fractions, values, goal: float) -> float | None:
+def _reach(fractions, fragment, gap, goal: float) -> float | None:
+    """The fraction where per-vertex (fragment - gap) first reaches `goal`, between the cheapest level that
+    reaches it and the finest below that does not: there the gap is taken as a power of the triangle count
+    (a straight line in log gap against log triangles, as a gap of triangles smaller than the lobe falls), else
+    (a gap of 0, or no room under per-fragment) the SSIM linear in log triangles, as the sweep's search reads it."""
+    values = fragment - gap
     match = [i for i, v in enumerate(values) if v >= goal]
     if not match:
         return None
@@ -590,10 +604,13 @@ def _reach(fractions, values, goal: float) -> float | None:
     if not below:
         return float(fractions[i])
     j = below[-1]
-    a, b = values[j], values[i]
-    share = (goal - a) / (b - a) if b > a else 1.0
-    return float(math.exp(math.log(fractions[j]) + min(max(share, 0.0), 1.0) *
-                          (math.log(fractions[i]) - math.log(fractions[j]))))
+    lo, hi = math.log(fractions[j]), math.log(fractions[i])
+    room = fragment[i] - goal
+    if gap[i] > 0 and gap[j] > gap[i] and room > 0:
+        share = math.log(gap[j] / room) / math.log(gap[j] / gap[i])
+    else:
+        share = (goal - values[j]) / (values[i] - values[j]) if values[i] > values[j] else 1.0
+    return float(math.exp(lo + min(max(share, 0.0), 1.0) * (hi - lo)))
 
 
 def prediction_words(record: dict | None, candidate: str = "integral") -> str:
@@ -653,7 +670,7 @@ def edge_statistic(mesh: LevelMesh, edges: tuple, setup: ViewSetup) -> float:
         return 0.0
     ends, length = ends[seen], np.minimum(length[seen], max(setup.size))
     tri = first[apart][seen]
-    normals = mesh.normals[ends] @ setup.modelview[:3, :3].T
+    normals = _rows(mesh.normals[ends].reshape(-1, 3), setup.modelview[:3, :3]).reshape(-1, 2, 3)
     normals /= np.maximum(np.linalg.norm(normals, axis=2, keepdims=True), 1e-300)
     lum = np.stack([_shade_lum(p_view[ends[:, i]], normals[:, i], tuple(m[mesh.part[tri]] for m in mesh.materials),
                                setup.lights, setup.attenuation) for i in (0, 1)], axis=1)

@@ -102,12 +102,20 @@ def test_a_scene_without_specular_predicts_nothing_to_match():
                                   model)["nothing_to_match"]
 
 
-def test_crossover_reads_the_ladder_as_the_search_does():
+def test_crossover_between_two_levels_takes_the_gap_as_a_power_of_the_triangles():
     fractions, fragment = [0.25, 1.0, 4.0, 16.0], [0.99] * 4
-    # gaps 0.1, 0.03, 0.002 (the last within the 0.005 tolerance) -> log-interpolated between x4 and x16:
-    # the gap crosses 0.005 at share (0.03 - 0.005) / (0.03 - 0.002) = 25/28 of the way
+    # gaps 0.03 at x4 and 0.002 at x16 (within the 0.005 tolerance): gap = 0.03 (f / 4)^-p with 4^p = 15, which is
+    # 0.005 at f = 4 x 4^(log 6 / log 15)
     value, words = P.crossover(fractions, fragment, [0.2, 0.1, 0.03, 0.002], 0.99 - 0.005, spread=1.0)
-    assert value[0] == pytest.approx(4 * 4 ** (25 / 28)) and value[1] == value[0] == value[2] and words == ""
+    assert value[0] == pytest.approx(4 * 4 ** (math.log(6) / math.log(15))) and value[1] == value[0] == value[2]
+    assert words == ""
+    # a gap of 0 at x16: the SSIM linear in log triangles, (0.985 - 0.96) / (0.99 - 0.96) = 5/6 of the way
+    value, _ = P.crossover(fractions, fragment, [0.2, 0.1, 0.03, 0.0], 0.985, spread=1.0)
+    assert value[0] == pytest.approx(4 * 4 ** (5 / 6))
+    # the interval: the gaps halved and doubled
+    value, _ = P.crossover(fractions, fragment, [0.2, 0.1, 0.03, 0.002], 0.985, spread=2.0)
+    assert value[1] == pytest.approx(4 * 4 ** (math.log(3) / math.log(15)))
+    assert value[2] == pytest.approx(4 * 4 ** (math.log(12) / math.log(15)))
     value, words = P.crossover(fractions, fragment, [0.2, 0.1, 0.03, 0.02], 0.985)
     assert value is None and words.startswith("beyond the ladder: no level up to x16")
     assert P.prediction_words({"crossover": None, "words": words}) == "predicted: beyond the ladder"
