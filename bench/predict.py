@@ -729,9 +729,10 @@ def sampling_record(meshes_, stats, sampling: str, fit: PredictorFit | None = No
 BEST = "integral"
 
 
-def predict(levels, scene: Scene, sizes, samplings, model: Model, *, frame: str = "body") -> dict:
+def predict(levels, scene: Scene, sizes, samplings, model: Model, *, frame="body") -> dict:
     """The prediction document (predict.json) for a ladder (meshes.Level, coarse to fine; the finest stands for
-    the reference) of `model`, at each size (width, height) and sampling name."""
+    the reference) of `model`, at each size (width, height) and sampling name. frame : what the views frame, a
+    meshes.FRAMINGS name or the (center, radius) the sweep frames every level by."""
     if not levels:
         raise PredictError("no level to predict; give --levels")
     doc = {"kind": "shadebench prediction", "model": model.name, "scene": scene.source, "candidate": BEST,
@@ -739,7 +740,7 @@ def predict(levels, scene: Scene, sizes, samplings, model: Model, *, frame: str 
     why = specular_words(model, scene)
     if why:
         return {**doc, "nothing_to_match": why}
-    framed = framing(model, frame=frame, warn=False)
+    framed = framing(model, frame=frame, warn=False) if isinstance(frame, str) else tuple(frame)
     meshes_ = [level_mesh(lv.model, scene, label=lv.label, fraction=lv.fraction, hausdorff=lv.hausdorff_mean)
                for lv in levels]
     for size in sizes:
@@ -784,3 +785,14 @@ def text(doc: dict) -> str:
                 extra = f" ({got['words']})" if got["words"] and got["crossover"] is not None else ""
                 lines.append(f"  crossover ({c}): {words}{extra}")
     return "\n".join(lines)
+
+
+def prediction_record(doc: dict, seconds: float):
+    """The prediction document as results.json keeps it (bench.results.document.PredictionRecord): per size and
+    sampling the best candidate's crossover and words."""
+    from .results.document import PredictedCrossover, PredictionRecord
+    crossovers = tuple(PredictedCrossover(size["width"], size["height"], rec["sampling"], rec["level"],
+                                          None if rec["crossover"] is None else tuple(rec["crossover"]),
+                                          rec["words"])
+                       for size in doc["sizes"] for rec in size["per_sampling"])
+    return PredictionRecord(doc["candidate"], float(seconds), doc.get("nothing_to_match"), crossovers)

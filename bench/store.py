@@ -9,8 +9,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from bench.results.files import write_atomic
-from bench.results.document import (CostModel, Decisions, LadderLevel, PlanRecord, ReferenceEntry, Results, SearchRecord,
-                             WallSeconds, read_results)
+from bench.results.document import (CostModel, Decisions, LadderLevel, PlanRecord, PredictionRecord, ReferenceEntry,
+                                    Results, SearchRecord, WallSeconds, read_results)
 from bench.results.rows import CaseRow
 from bench.results.schema import COLUMNS, KEY, REGION_COLUMNS, REGION_METRICS, SCHEMA_VERSION, clean, row_key
 
@@ -132,6 +132,10 @@ class ResultsStore:
 
     def add_search(self, record: SearchRecord) -> None:
         self._set(searches=(*self._results.searches, record))
+
+    def set_prediction(self, record: PredictionRecord) -> None:
+        """What bench.predict predicted before the search (the seed question's crossover per size and sampling)."""
+        self._set(prediction=record)
 
     def set_plan(self, record: PlanRecord) -> None:
         """What the run chose to time and why (bench.analysis.dependence), and the level rule's check."""

@@ -148,3 +148,29 @@ def test_cli_predict_writes_predict_json(capsys, tmp_path):
         assert record["crossover"] is None or len(record["crossover"]) == 3
         assert [lv["lod"] for lv in record["levels"]] == ["original", "x4"]
         assert set(record["levels"][0]["ssim"]["integral"]) == {"vertex", "fragment"}
+
+
+def _document_with(prediction) -> dict:
+    """tests/data/results-v5.json (a stored run of schema 5, upgraded where read) with a `prediction` record."""
+    from pathlib import Path
+    doc = json.loads((Path(__file__).parent / "data" / "results-v5.json").read_text())
+    return {**doc, "prediction": prediction}
+
+
+def test_results_json_keeps_the_prediction_typed_and_refuses_a_malformed_one(tmp_path):
+    from bench.results.document import read_document
+    from bench.results.files import ShadebenchError
+    record = P.prediction_record({"candidate": "integral", "sizes": [{"width": 64, "height": 36, "per_sampling": [
+        {"sampling": "1", "level": "original", "crossover": [1.6, 1.2, 2.2], "words": ""},
+        {"sampling": "msaa4", "level": "original", "crossover": None, "words": "beyond the ladder: no level"}]}]},
+        0.5)
+    results = read_document(_document_with(record.as_json()), tmp_path / "results.json")
+    got = results.prediction
+    assert got.candidate == "integral" and got.seconds == 0.5
+    assert [c.crossover for c in got.crossovers] == [(1.6, 1.2, 2.2), None]
+    assert P.prediction_words(got.crossovers[0].as_json()) == "predicted 1.6x [1.2, 2.2]"
+    assert P.prediction_words(got.crossovers[1].as_json()) == "predicted: beyond the ladder"
+    bad = record.as_json()
+    bad["crossovers"][0]["crossover"] = [1.6, 1.2]
+    with pytest.raises(ShadebenchError, match="prediction"):
+        read_document(_document_with(bad), tmp_path / "results.json")

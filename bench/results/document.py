@@ -528,6 +528,32 @@ class PlanRecord(PartRecord):
 
 
 @dataclass(frozen=True)
+class PredictedCrossover(PartRecord):
+    """The seed question's crossover bench.predict predicted at one size and sampling, before the search:
+    (estimate, low, high) in times the triangles of `level`, or None with `words` (beyond the ladder)."""
+
+    width: int | None = None
+    height: int | None = None
+    sampling: str | None = None
+    level: str | None = None
+    crossover: tuple | None = None
+    words: str | None = None
+
+
+@dataclass(frozen=True)
+class PredictionRecord(PartRecord):
+    """What bench.predict predicted from the ladder's meshes and the scene before the run's search (results.json
+    prediction): its candidate, its constants, the seconds it took and each size and sampling's crossover;
+    `nothing_to_match` where the scene has no specular term (then no crossovers)."""
+
+    NESTED: ClassVar[dict] = {"crossovers": (PredictedCrossover,)}
+    candidate: str | None = None
+    seconds: float | None = None
+    nothing_to_match: str | None = None
+    crossovers: tuple = ()
+
+
+@dataclass(frozen=True)
 class SuiteInfo(PartRecord):
     """A suite's merged folder: the machine that timed its rows, its host and the slices merged."""
 
@@ -567,7 +593,7 @@ class Results(PartRecord):
         "calibration": CalibrationRecord, "test_switches": TestSwitches, "parts": (PartInfo,),
         "diagnostics": DiagnosticsRecord, "wall_seconds": WallSeconds, "frame": FrameInfo, "case_work": CaseWorkInfo,
         "decisions": Decisions, "ablation": (AblationRow,), "suite": SuiteInfo, "searches": (SearchRecord,),
-        "plan": PlanRecord}
+        "plan": PlanRecord, "prediction": PredictionRecord}
 
     schema_version: int = schema.SCHEMA_VERSION
     model: str | None = None
@@ -598,6 +624,7 @@ class Results(PartRecord):
     ablation: tuple | None = None
     searches: tuple = ()
     plan: PlanRecord | None = None
+    prediction: PredictionRecord | None = None
     suite: SuiteInfo | None = None
     upgraded_from: int | None = None
     baseline: BaselineInfo | None = None

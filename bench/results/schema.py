@@ -328,6 +328,13 @@ DOCUMENT_FIELDS = {
                              "triangles": list_of(count())})),
     "plan": obj({"time_all": FLAG, "timed": list_of(obj({"why": list_of(TEXT)})),
                  "chains": list_of(obj({"levels": list_of(list_of(ANY)), "broken": TEXT}))}, null=True),
+    "prediction": obj({"candidate": TEXT, "seconds": number(0), "nothing_to_match": text(null=True),
+                       "crossovers": list_of(obj({"width": count(1), "height": count(1), "sampling": TEXT,
+                                                  "level": TEXT, "words": TEXT,
+                                                  "crossover": list_of(number(0), null=True, test=lambda v: len(v) == 3,
+                                                                       words="[estimate, low, high]")},
+                                                 ("width", "height", "sampling")))},
+                      ("candidate", "crossovers"), null=True),
 }
 
 

@@ -62,6 +62,8 @@ def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
         run.searched.extend(searched_levels(run))  # a resumed run's searched levels (bench.sweep.search)
         for size in sweep.sizes:  # accuracy first: every case's pictures, metrics and probe frames
             _run_size(run, size, todo)
+        if config.search:
+            _predict(run)
         search_crossovers(run)
         if config.phase == "accuracy":  # a suite's first task of a slice: its timing is planned over the model
             return store.folder
@@ -75,6 +77,25 @@ def _sweep(config: RunConfig, started: float, lock, log, gl: GLContext) -> Path:
         store.set_ablation(run_ablation(run))
     _finish(run, started)
     return store.folder
+
+
+def _predict(run: Run) -> None:
+    """The seed question's crossover predicted from the ladder and the scene (bench.predict, no GL draw), stored
+    before the search so that the run's document has the prediction beside what it measures."""
+    from ..predict import PredictError, predict, prediction_record, prediction_words
+    sweep, start = run.sweep, time.perf_counter()
+    try:
+        doc = predict(sweep.levels, sweep.scene, sweep.sizes, [s.name for s in sweep.samplings], sweep.model,
+                      frame=sweep.bounds)
+    except PredictError as e:
+        import warnings
+        warnings.warn(f"no prediction of the crossover: {e}", stacklevel=2)
+        return
+    record = prediction_record(doc, time.perf_counter() - start)
+    run.store.set_prediction(record)
+    for c in record.crossovers:
+        run.log(f"prediction ({c.sampling}, {c.width}x{c.height}): {prediction_words(c.as_json())} "
+                f"({record.seconds:.1f} s, no GL draw)")
 
 
 #: A planned case row: its key fields (bench.results.schema.KEY) by name.
