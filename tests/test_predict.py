@@ -174,3 +174,27 @@ def test_results_json_keeps_the_prediction_typed_and_refuses_a_malformed_one(tmp
     bad["crossovers"][0]["crossover"] = [1.6, 1.2]
     with pytest.raises(ShadebenchError, match="prediction"):
         read_document(_document_with(bad), tmp_path / "results.json")
+
+
+@pytest.mark.parametrize("crossing, predicted, most", [(2.71, 2.71, 2), (2.71, 2.5, 4), (2.71, 1.2, 5)])
+def test_the_search_starts_from_the_predicted_crossover(crossing, predicted, most):
+    """tests/test_sweep_plan.py's made-up accuracy curve crossing the goal at `crossing` times the original's, its
+    search from the grid's bracket (original, x4) started at the two probes around a prediction
+    (bench.sweep.search.predicted_probes): a right prediction ends it in two levels (a plain bisection takes 4
+    here), a wrong one here at most one level more (two probes on one side of the crossing can cost two), and the
+    bracket still holds the crossing."""
+    from bench.results.document import PredictedCrossover, PredictionRecord
+    from bench.sweep.search import SEARCH_PRECISION, bisect, predicted_probes
+    goal = 0.95
+
+    def measure(fraction):
+        return f"x{fraction:g}", int(round(10000 * fraction)), goal + 0.02 * math.log(fraction / crossing)
+    record = PredictionRecord("integral", 0.1, None, (PredictedCrossover(64, 36, "1", "original",
+                                                                          (predicted, predicted, predicted), ""),))
+    first = predicted_probes(record, 64, 36, "1")
+    assert predicted_probes(record, 64, 36, "msaa4") == () and predicted_probes(None, 64, 36, "1") == ()
+    tried, low, high = bisect(("original", 1.0, 10000), ("x4", 4.0, 40000), goal, measure, first)
+    assert high[2] <= low[2] * SEARCH_PRECISION and low[2] / 10000 <= crossing <= high[2] / 10000
+    assert len(tried) <= most
+    plain, _, _ = bisect(("original", 1.0, 10000), ("x4", 4.0, 40000), goal, measure)
+    assert len(plain) == 4

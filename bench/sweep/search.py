@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import meshes
 from bench.analysis.findings import MATCH_TOLERANCE, match_level, configurations
@@ -44,6 +44,7 @@ class Search:
     low: tuple            # (lod, fraction, triangles)
     high: tuple
     what: str
+    first: tuple = ()     # fractions to try before bisecting, each where it lies inside the bracket then
 
 
 def seed_searches(run: Run) -> list[Search]:
@@ -60,8 +61,22 @@ def seed_searches(run: Run) -> list[Search]:
             continue
         search = bracket(at, "vertex", fragment.ssim_highlight_ref - MATCH_TOLERANCE, "the seed question")
         if search is not None:
-            out.append(search)
+            out.append(replace(search, first=predicted_probes(run.store.results.prediction, w, h, sampling)))
     return out
+
+
+def predicted_probes(prediction, width: int, height: int, sampling: str) -> tuple:
+    """Where a search starts when bench.predict predicted the crossover (results.json prediction): just above and
+    just below the predicted estimate, SEARCH_PRECISION apart, so that a right prediction ends the search in two
+    levels; () where there is no prediction of this size and sampling."""
+    if prediction is None:
+        return ()
+    found = next((c for c in prediction.crossovers if (c.width, c.height, c.sampling) == (width, height, sampling)
+                  and c.crossover is not None), None)
+    if found is None:
+        return ()
+    half = SEARCH_PRECISION ** 0.45  # two probes a little within SEARCH_PRECISION of each other
+    return (found.crossover[0] * half, found.crossover[0] / half)
 
 
 def target_searches(run: Run) -> list[Search]:
@@ -109,20 +124,25 @@ def search_crossovers(run: Run) -> None:
             width=search.width, height=search.height, sampling=search.sampling, mode=search.mode, goal=search.goal,
             what=search.what, grid=(search.low[0], search.high[0]), tried=tuple(tried), bracket=(low[0], high[0]),
             triangles=(low[2], high[2]), seconds=seconds))
+        start_words = f" from the predicted x{search.first[0]:.3g} and x{search.first[1]:.3g}" if search.first else ""
         run.log(f"search ({search.what}, {search.mode}, {search.sampling}, {search.width}x{search.height}): "
-                f"between {search.low[0]} and {search.high[0]}, {len(tried)} level(s) tried, bracket "
+                f"between {search.low[0]} and {search.high[0]}{start_words}, {len(tried)} level(s) tried, bracket "
                 f"{low[0]} to {high[0]} ({high[2] / max(low[2], 1):.3f}x the triangles), {seconds:.0f} s")
 
 
-def bisect(low: tuple, high: tuple, goal: float, measure) -> tuple[list, tuple, tuple]:
+def bisect(low: tuple, high: tuple, goal: float, measure, first=()) -> tuple[list, tuple, tuple]:
     """Bisect a bracket in log(triangles) until its two levels are within SEARCH_PRECISION: `low` and `high` are
     (lod, fraction, triangles), `low` not reaching the goal and `high` reaching it; measure(fraction) makes and
-    measures the level at the bracket's geometric mean (rounded to LEVEL_DIGITS) and returns (lod, triangles,
-    accuracy), or None where it cannot. Returns the levels tried ((lod, triangles, accuracy), ...) and the bracket
-    found (low, high)."""
+    measures the level at the bracket's geometric mean (rounded to LEVEL_DIGITS), or first at each of `first`
+    (predicted fractions) that lies inside the bracket then, and returns (lod, triangles, accuracy), or None where
+    it cannot. Returns the levels tried ((lod, triangles, accuracy), ...) and the bracket found (low, high)."""
     tried = []
+    queue = list(first)
     while high[2] > low[2] * SEARCH_PRECISION:
-        fraction = float(f"{math.sqrt(low[1] * high[1]):.{LEVEL_DIGITS}g}")
+        ahead = [f for f in queue if low[1] < f < high[1]]
+        queue = ahead[1:]
+        middle = ahead[0] if ahead else math.sqrt(low[1] * high[1])
+        fraction = float(f"{middle:.{LEVEL_DIGITS}g}")
         if not low[1] < fraction < high[1]:
             break  # the rounding leaves nothing between them
         found = measure(fraction)
@@ -146,7 +166,7 @@ def _search(run: Run, search: Search) -> tuple[list, tuple, tuple]:
             run.log(f"search ({search.what}): level {fraction:g} could not be made ({e}); the bracket stays")
             return None
         return level.label, level.achieved_triangles, _draw_level(run, search, level)
-    return bisect(search.low, search.high, search.goal, measure)
+    return bisect(search.low, search.high, search.goal, measure, search.first)
 
 
 def _level(run: Run, search: Search, fraction: float):
