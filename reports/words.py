@@ -302,7 +302,7 @@ def seed_details(q: SeedAnswer, prediction: str | None = None) -> tuple:
     out = [f"Per-fragment at level {q.level} with {sampling_words(q.sampling)}: highlight SSIM "
            f"{q.fragment.accuracy:.3f}, {ms_interval(q.fragment)}."]
     if not q.matched:
-        return tuple(out)
+        return (*out, prediction) if prediction else tuple(out)
     v = q.vertex
     out.append(f"Per-vertex at level {v.lod}: highlight SSIM {v.accuracy:.3f}, {ms_interval(v.config)}, "
                f"{times(v.ratio, v.ratio_ci)} the time of per-fragment's: {_effect(q)}.")
@@ -340,23 +340,44 @@ def _said_target(t: TargetAnswer, terms: dict) -> TargetAnswer:
     return replace(t, sentence=target_sentence(t), details=target_details(t, term))
 
 
-def _said_seed(q: SeedAnswer, predictions: dict) -> SeedAnswer:
-    return replace(q, sentence=seed_sentence(q), details=seed_details(q, predictions.get((q.sampling, q.region))))
+def _said_seed(q: SeedAnswer, predictions: dict, size: tuple) -> SeedAnswer:
+    said = predictions.get((*size, q.sampling)) if q.region is None else None
+    return replace(q, sentence=seed_sentence(q), details=seed_details(q, said and prediction_words(said, q)))
+
+
+def prediction_words(p, q: SeedAnswer) -> str:
+    """The crossover bench.predict predicted from the mesh before the sweep (a results.json PredictedCrossover),
+    beside the one measured: 'Predicted from the mesh before the sweep: 1.6x [1.2, 2.2]; measured 1.78x [1.68,
+    1.83].'"""
+    if p.crossover is not None:
+        estimate, low, high = p.crossover
+        predicted = f"{estimate:.3g}x [{low:.3g}, {high:.3g}]"
+    else:
+        predicted = (p.words or "beyond the ladder").split(":")[0]
+    if q.crossover is not None:
+        estimate, low, high = q.crossover
+        measured = f"{estimate:.3g}x [{low:.3g}, {high:.3g}]"
+    elif q.matched:
+        measured = f"{q.triangles_ratio:.3g}x (a level of the grid)"
+    else:
+        measured = "none on this sweep's levels"
+    return f"Predicted from the mesh before the sweep: {predicted}; measured {measured}."
 
 
 def say(found: Answer, *, terms: dict | None = None, reference_notes=(), predictions: dict | None = None) -> Answer:
     """The answer with its words: every target's and seed question's first sentence and details, the statuses,
-    the reference's sentence and the answer's list of first sentences. `terms`: (mode, lod, sampling) -> the
-    bounding cause's term of an unreached target's best; `predictions`: (sampling, region) -> the prediction's
-    words beside a seed question."""
+    the reference's sentence and the answer's list of first sentences. `terms`: (mode, lod, sampling, width,
+    height) -> the bounding cause's term of an unreached target's best; `predictions`: (width, height, sampling)
+    -> the crossover bench.predict predicted there (results.json's PredictedCrossover), said beside the seed
+    question's measured one."""
     terms, predictions = terms or {}, predictions or {}
     sizes = []
     for s in found.sizes:
         regions = tuple(replace(r, targets=tuple(_said_target(t, terms) for t in r.targets),
-                                per_sampling=tuple(_said_seed(q, predictions) for q in r.per_sampling))
+                                per_sampling=tuple(_said_seed(q, predictions, s.size) for q in r.per_sampling))
                         for r in s.regions)
         sizes.append(replace(s, targets=tuple(_said_target(t, terms) for t in s.targets),
-                             per_sampling=tuple(_said_seed(q, predictions) for q in s.per_sampling),
+                             per_sampling=tuple(_said_seed(q, predictions, s.size) for q in s.per_sampling),
                              regions=regions))
     sentences, region_sentences = [], []
     for s in sizes:
@@ -379,7 +400,9 @@ def answer_of(results, targets=None, *, looks: int | None = None) -> Answer:
     found = findings.answer(results, targets, looks=looks, configs=configs)
     terms = {(c.mode, c.lod, c.sampling, c.width, c.height): c.term(c.bounded_by) for c in configs if c.bounded_by}
     notes = [r.check_note for r in results.references if r.check_note]
-    return say(found, terms=terms, reference_notes=notes)
+    predicted = results.prediction.crossovers if results.prediction is not None else ()
+    predictions = {(p.width, p.height, p.sampling): p for p in predicted}
+    return say(found, terms=terms, reference_notes=notes, predictions=predictions)
 
 
 def decimation_words(configs) -> str:

@@ -136,3 +136,19 @@ def test_a_long_region_name_moves_the_other_mode_to_the_details():
     full = words.capital(f"on the {region}, ") + words.target_sentence(t)[0].lower() + words.target_sentence(t)[1:]
     assert len(full) > words.FIRST_SENTENCE  # the whole sentence would not have fitted
     assert any("cheapest per-" in d.lower() or "does not reach" in d for d in words.target_details(long))
+
+
+def test_the_prediction_is_said_beside_the_measured_crossover():
+    # Issue 35 item 4: "predicted 1.6x [1.2, 2.2]; measured ...", from results.json's prediction record.
+    base = [10.0 + 0.01 * i for i in range(30)]
+    a, b, c, d = base, [2 * x for x in base], [0.5 * x for x in base], base
+    doc = {"rows": rows_of("original", 0, case(a, b, c), (0.95, 0.96)) + rows_of("original", 1, case(b, a, d), (0.95, 0.96))
+           + rows_of("25%", 0, case(c, d, a), (0.91, 0.97)) + rows_of("25%", 1, case(d, c, b), (0.91, 0.97)),
+           "targets": [0.9], "reference": {}, "references": [], "regions": {},
+           "prediction": {"candidate": "integral", "seconds": 0.5, "crossovers": [
+               {"width": 32, "height": 32, "sampling": "1", "level": "original", "crossover": [1.6, 1.2, 2.2]}]}}
+    (q,) = words.answer_of(typed(doc)).sizes[0].per_sampling
+    assert any(d.startswith("Predicted from the mesh before the sweep: 1.6x [1.2, 2.2]; measured ") for d in q.details)
+    doc["prediction"]["crossovers"][0].update(crossover=None, words="beyond the ladder: no level up to x16")
+    (q,) = words.answer_of(typed(doc)).sizes[0].per_sampling
+    assert any(d.startswith("Predicted from the mesh before the sweep: beyond the ladder; measured") for d in q.details)
