@@ -99,10 +99,13 @@ def aside_folder(folder: Path) -> Path:
     return aside
 
 
+#: Every file a command writes into a run's folder (run, report, gate and gate --html's compare.html): the
+#: folder's own, moved aside by run --force (bench.store).
+RUN_OUTPUTS = ("results.json", "results.csv", "regions.csv", "answer.json", "report.html", "summary.md", "gate.json",
+               "gate.md", "compare.html", "renders")
 #: What a results folder owns (a run's, a suite's): no command writes one of these except into its own folder
 #: (check_output). renders/ and what is inside it count as one.
-RUN_FILES = ("results.json", "results.csv", "regions.csv", "answer.json", "report.html", "summary.md", "gate.json",
-             "gate.md", "renders", LOCK, "suite.json")
+RUN_FILES = (*RUN_OUTPUTS, LOCK, "suite.json")
 
 
 def holds_results(folder: Path) -> bool:
@@ -112,9 +115,9 @@ def holds_results(folder: Path) -> bool:
 
 def check_output(path, inputs=(), *, own: Path | None = None) -> None:
     """Refuse (BenchError) to write `path` where it is one of the command's `inputs` (files, or folders whose
-    files are inputs), or a file a results folder owns (RUN_FILES, anything under its renders/), unless that folder
-    is the command's `own` (gate writes gate.json into the run it gates). The one check every command that writes
-    a file makes before any work (bench.cli applies it)."""
+    files are inputs), or a file inside a results folder (its RUN_FILES, its renders/, any other), unless that
+    folder is the command's `own` (gate writes gate.json into the run it gates). The one check every command that
+    writes a file makes before any work (bench.cli applies it)."""
     target = Path(path).expanduser().absolute().resolve()
     if target.exists() and not target.is_file() and not target.is_dir():
         # A device, FIFO or socket: the atomic writer would rename a new file over it (/dev/null replaced).
@@ -131,7 +134,11 @@ def check_output(path, inputs=(), *, own: Path | None = None) -> None:
     for folder in (target.parent, *target.parents):
         if folder == own or not holds_results(folder):
             continue
+        # Every file in a run's folder is its own commands' (run, report, gate): another command's page there
+        # would replace one (gate --html's compare.html) or stay beside the next run after its --force. A folder
+        # held by its lock alone (a run that has saved nothing yet; `.lock` is a common name) owns its RUN_FILES.
+        index = any((folder / name).exists() for name in ("results.json", "suite.json"))
         owned = target.parent == folder and target.name in RUN_FILES
-        if owned or (folder / "renders") in (target, *target.parents):
-            raise BenchError(f"{path} is a file of the results in {folder} (its {target.relative_to(folder)}); "
-                             "writing it would replace that run's data: give a path outside the run's own files")
+        if index or owned or (folder / "renders") in (target, *target.parents):
+            raise BenchError(f"{path} is a file of the results in {folder} (its {target.relative_to(folder)}); a "
+                             "run's folder holds only what its own commands write there: give a path outside it")

@@ -20,11 +20,8 @@ __all__ = ["COLUMNS", "SCHEMA_VERSION", "ResultsStore", "read_results", "row_key
 
 #: What defines a run's cases: --resume refuses a folder where any of these differs (renderer: environment's).
 IDENTITY = ("model", "model_hash", "method", "scene", "timing_plan", "reference", "test_switches", "frame")
-#: What a run writes into its folder; --force moves these aside.
-OUTPUTS = ("results.json", "results.csv", "regions.csv", "answer.json", "report.html", "summary.md", "gate.json", "gate.md",
-           "renders")
-#: A run's own files: no command writes another file over one of them (bench.cli.args.output_file).
-RUN_FILES = (*OUTPUTS, "compare.html", claims.LOCK)
+#: What a run's folder holds of the commands' outputs; --force moves these aside (one list: bench.folder's).
+OUTPUTS = claims.RUN_OUTPUTS
 
 
 def identity(results: Results) -> dict:

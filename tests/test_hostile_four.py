@@ -66,8 +66,8 @@ def test_no_command_writes_over_an_input_or_a_runs_own_files(two_runs, argv, say
 
 def test_a_page_beside_the_run_and_the_gates_own_files_are_written(two_runs):
     a, b, base = two_runs
-    code, err = cli(["compare", base, b, "--out", b / "compare.html"])  # the page gate --html writes there too
-    assert code == 0 and (b / "compare.html").stat().st_size > 0, err
+    code, err = cli(["compare", base, b, "--out", b.parent / "compare.html"])  # beside the run, not in it (issue 36)
+    assert code == 0 and (b.parent / "compare.html").stat().st_size > 0, err
     code, err = cli(["gate", "--baseline", base, "--current", b, "--html"])  # writes only gate.*, compare.html
     assert code == 0 and json.loads((b / "results.json").read_text())["rows"], err
 

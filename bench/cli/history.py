@@ -20,9 +20,10 @@ def _one(path: Path):
     return HistoryRun(str(path), read_results(folder, GATE_FIELDS), folder)
 
 
-def _inside(folder: Path) -> list[Path]:
+def _inside(folder: Path, *, warn: bool = True) -> list[Path]:
     """The runs a folder holds: each sub-folder with a results.json and each baseline file, by name; its own
-    history.json and other JSON files are passed over (the others with a warning)."""
+    history.json and other JSON files are passed over (the others with a warning where
+    `warn`)."""
     from reports.history_page import HISTORY_KIND
     from reports.results import BASELINE_KIND, document_kind
     found = []
@@ -31,11 +32,26 @@ def _inside(folder: Path) -> list[Path]:
             found.append(child)
         elif child.is_file() and child.suffix == ".json":
             kind = document_kind(child)
+            why = f"not a baseline (its kind is {kind!r})"
             if kind == BASELINE_KIND:
                 found.append(child)
-            elif kind != HISTORY_KIND:
-                warnings.warn(f"{child}: not a baseline (its kind is {kind!r}); the history leaves it out",
-                              stacklevel=2)
+            elif kind != HISTORY_KIND and warn:
+                warnings.warn(f"{child}: {why}; the history leaves it out", stacklevel=2)
+    return found
+
+
+def _many(path: Path) -> bool:
+    """Whether RUN `path` is a folder of runs (not a run folder itself)."""
+    return path.is_dir() and not (path / "results.json").is_file()
+
+
+def inputs(args) -> list[Path]:
+    """What the command reads: each RUN, and the runs found inside a folder of them (no output may be one)."""
+    found = []
+    for path in args.runs:
+        found.append(path)
+        if _many(path):
+            found.extend(_inside(path, warn=False))
     return found
 
 
@@ -47,7 +63,7 @@ def collect(paths) -> list:
         if not path.exists():
             raise BenchError(f"{path}: no such run folder, baseline or folder of runs; pass a folder written by "
                              "`shadebench run`, a baseline file, or a folder holding them")
-        many = path.is_dir() and not (path / "results.json").is_file()
+        many = _many(path)
         inside = _inside(path) if many else [path]
         if many and not inside:
             raise BenchError(f"{path}: holds no run (no sub-folder with a results.json, no baseline file); pass run "
@@ -128,4 +144,4 @@ def register_history(sub) -> None:
     p.add_argument("--ssim-tolerance", type=tolerance("ssim"), default=DEFAULT_SSIM_TOLERANCE,
                    metavar="DELTA", help="a step in accuracy is a change of the highlight SSIM beyond this "
                                          f"(default {DEFAULT_SSIM_TOLERANCE}, the gate's)")
-    p.set_defaults(func=cmd_history, outputs=lambda a: [a.out, _json_path(a)], inputs=lambda a: a.runs)
+    p.set_defaults(func=cmd_history, outputs=lambda a: [a.out, _json_path(a)], inputs=inputs)
