@@ -43,9 +43,15 @@ def tolerance(kind: str, value) -> float:
         raise BenchError(f"--{kind}-tolerance must be {words}, got {value!r}")
     return float(value)
 #: Verdicts that fail the gate. "improved" and "ok" pass; improvements are listed so they are not hidden;
-#: "not timed" (a placed row on either side: its frame time a probe) passes, and says it was not compared.
+#: "not timed" (a placed row on either side: its frame time a probe) passes, and says it was not compared, as
+#: "not compared" does (a metric of SOME_ROWS not measured on a side).
 FAILING = ("regressed", "changed", "missing")
 NOT_TIMED = "not timed"
+NOT_COMPARED = "not compared"
+#: Accuracy metrics measured for some rows only: FLIP, for the configurations the answer depends on
+#: (bench.sweep.flip; a placed row has none by design). n/a on one side is not measured there, not a change; the
+#: SSIMs are measured for every row, and one n/a (no highlight pixels) where the other side has a value is one.
+SOME_ROWS = ("flip_ref",)
 
 #: Gated accuracy metrics: (name, per "case" or per "mode", +1 when higher is better, -1 when lower is). The
 #: baseline keeps each (BASELINE_FIELDS follows from this list), and the gate's help names them from it.
@@ -209,12 +215,16 @@ def _number(value):
 
 
 def accuracy_check(case, metric, baseline, current, tolerance, sign) -> Check:
-    """Absolute: regressed when it moved the wrong way by more than `tolerance`, improved the other way."""
+    """Absolute: regressed when it moved the wrong way by more than `tolerance`, improved the other way; n/a on
+    one side changed, or not compared where the metric is one of SOME_ROWS (`metric` may name the mode after it:
+    'flip_ref [vertex]')."""
     b, c = _number(baseline), _number(current)
     if b is None or c is None:
-        same = b is None and c is None
-        return Check(case, metric, "accuracy", b, c, "both n/a" if same else "n/a on one side",
-                     "ok" if same else "changed")
+        if b is None and c is None:
+            return Check(case, metric, "accuracy", b, c, "both n/a", "ok")
+        if metric.split(" ")[0] in SOME_ROWS:
+            return Check(case, metric, "accuracy", b, c, "n/a on one side: not measured there", NOT_COMPARED)
+        return Check(case, metric, "accuracy", b, c, "n/a on one side", "changed")
     delta = c - b
     worse = -sign * delta
     verdict = "regressed" if worse > tolerance else "improved" if -worse > tolerance else "ok"
@@ -390,8 +400,8 @@ def text_table(checks) -> str:
 
 def summary_line(result: GateResult) -> str:
     counts = result.counts
-    parts = [f"{counts[v]} {v}" for v in ("regressed", "changed", "missing", "improved", "ok", NOT_TIMED)
-             if v in counts]
+    order = ("regressed", "changed", "missing", "improved", "ok", NOT_TIMED, NOT_COMPARED)
+    parts = [f"{counts[v]} {v}" for v in order if v in counts]
     return f"gate {result.verdict.upper()}: {', '.join(parts)} ({len(result.checks)} checks)"
 
 

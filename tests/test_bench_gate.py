@@ -68,6 +68,8 @@ def test_accuracy_rule_is_absolute():
     assert accuracy_check("c", "flip_ref", 0.020, 0.015, 0.002, -1).verdict == "improved"
     assert accuracy_check("c", "ssim_highlight_shading", None, None, 0.002, +1).verdict == "ok"  # no highlights
     assert accuracy_check("c", "ssim_highlight_shading", 0.9, None, 0.002, +1).verdict == "changed"
+    # FLIP is measured for the configurations the answer depends on only: n/a on one side is not a change
+    assert accuracy_check("c", "flip_ref [vertex]", 0.02, None, 0.002, -1).verdict == "not compared"
     assert accuracy_check("c", "ssim_ref", 0.990, 0.987, 0.002, +1).change == "-0.0030"
 
 

@@ -79,3 +79,51 @@ def test_run_force_moves_the_old_runs_gate_page_aside(tmp_path):
     aside = [p for p in out.iterdir() if p.name.startswith("replaced-")]
     assert not (out / "compare.html").exists() and len(aside) == 1
     assert (aside[0] / "compare.html").read_bytes() == page
+
+
+# The gate and compare ----------------------------------------------------------------------------------------
+#: A small real run of builtin:car: two levels at 64x36, one sampling, no search, six short rounds a case (by
+#: default its original level's per-vertex configuration is placed: 13 s a run here, under the shared load).
+CAR = ["run", "--model", "builtin:car", "--levels", "0.05,1", "--sizes", "64x36", "--samples", "1", "--no-search",
+       "--rounds", "6", "--budget", "0.01", "--total-budget", "0.1", "--quiet", "--no-report"]
+
+
+@pytest.fixture(scope="module")
+def placed_and_timed(tmp_path_factory):
+    """The same code run twice: by default (what the answer does not depend on is placed, its FLIP not computed)
+    and with --time-all (every configuration timed, FLIP for each); a baseline of each."""
+    root = tmp_path_factory.mktemp("placed-and-timed")
+    runs = {}
+    for name, option in (("placed", "--no-time-all"), ("timed", "--time-all")):
+        code, err = cli([*CAR, option, "--out", root / name])
+        assert code == 0, err
+        make_baseline(root / name, root / f"{name}.json")
+        runs[name] = (root / name, root / f"{name}.json")
+    return runs
+
+
+@pytest.mark.parametrize("baseline, current", [("timed", "placed"), ("placed", "timed")])
+def test_the_gate_passes_a_default_run_against_a_time_all_run_of_the_same_code(placed_and_timed, baseline, current):
+    # A placed configuration has no FLIP by design; "flip_ref: n/a on one side" was a change: two runs of the
+    # same code failed the gate ("gate FAIL: 9 changed" on this run of the issue). The time tolerance is wide: six
+    # rounds a case on a shared machine are noise, and the accuracy checks are what this is about.
+    from reports.results import read_results
+    placed = [r for r in read_results(placed_and_timed["placed"][0]).rows if r.timing.placed]
+    assert placed and all(r.accuracy.flip_ref != r.accuracy.flip_ref for r in placed)  # NaN: not computed
+    folder = placed_and_timed[current][0]
+    code, err = cli(["gate", "--baseline", placed_and_timed[baseline][1], "--current", folder,
+                     "--time-tolerance", "0.9"])
+    gate = json.loads((folder / "gate.json").read_text())
+    assert code == 0 and gate["verdict"] == "pass", [c for c in gate["checks"] if c["verdict"] == "changed"]
+    flip = [c for c in gate["checks"] if c["metric"].startswith("flip_ref") and c["baseline"] != c["current"]]
+    unmeasured = [c for c in flip if None in (c["baseline"], c["current"])]
+    assert unmeasured and {c["verdict"] for c in unmeasured} == {"not compared"}
+    assert gate["counts"]["not compared"] == len(unmeasured) == len(placed)  # one flip_ref check a placed row
+
+
+def test_compare_does_not_list_an_unmeasured_flip_as_an_accuracy_change(placed_and_timed, tmp_path):
+    page = tmp_path / "page.html"
+    code, err = cli(["compare", placed_and_timed["timed"][0], placed_and_timed["placed"][0], "--out", page,
+                     "--time-tolerance", "0.9"])
+    assert code == 0, err
+    assert "no case changed beyond" in page.read_text()
