@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from reports.pictures import LUMA
-from reports.pictures import ssim_map
+from reports import pictures
 
 from .errors import BenchError
 #: SSIM window half-width: skimage uses an 11x11 window for sigma 1.5 (truncate 3.5).
@@ -43,7 +43,7 @@ def luminance(image) -> np.ndarray:
 
 def ssim_map(a, b) -> np.ndarray:
     """The SSIM map (h, w) of the luminance of two pictures (checked: same shape, finite, large enough)."""
-    return ssim_map(*_check_pair(a, b, "ssim"))
+    return pictures.ssim_map(*_check_pair(a, b, "ssim"))
 
 
 @dataclass(frozen=True)

@@ -107,7 +107,7 @@ def test_the_gate_passes_a_default_run_against_a_time_all_run_of_the_same_code(p
     # A placed configuration has no FLIP by design; "flip_ref: n/a on one side" was a change: two runs of the
     # same code failed the gate ("gate FAIL: 9 changed" on this run of the issue). The time tolerance is wide: six
     # rounds a case on a shared machine are noise, and the accuracy checks are what this is about.
-    from reports.results import read_results
+    from bench.results.document import read_results
     placed = [r for r in read_results(placed_and_timed["placed"][0]).rows if r.timing.placed]
     assert placed and all(r.accuracy.flip_ref != r.accuracy.flip_ref for r in placed)  # NaN: not computed
     folder = placed_and_timed[current][0]
