@@ -127,3 +127,45 @@ def test_compare_does_not_list_an_unmeasured_flip_as_an_accuracy_change(placed_a
                      "--time-tolerance", "0.9"])
     assert code == 0, err
     assert "no case changed beyond" in page.read_text()
+
+
+# Paths -----------------------------------------------------------------------------------------------------------
+@pytest.fixture
+def loop(tmp_path):
+    """A symbolic link that points at a link that points back at it (`ln -s b a; ln -s a b`)."""
+    (tmp_path / "a").symlink_to(tmp_path / "b")
+    (tmp_path / "b").symlink_to(tmp_path / "a")
+    return tmp_path / "a"
+
+
+@pytest.mark.parametrize("argv", [
+    lambda loop, run, base: ["run", "--model", loop, "--out", loop.parent / "o"],
+    lambda loop, run, base: ["run", "--scene", loop, "--out", loop.parent / "o"],
+    lambda loop, run, base: ["run", "--out", loop],
+    lambda loop, run, base: ["run", "--out", loop / "sub"],
+    lambda loop, run, base: ["render", "--mode", "vertex", "--out", loop],
+    lambda loop, run, base: ["render", "--mode", "vertex", "--model", loop, "--out", loop.parent / "x.png"],
+    lambda loop, run, base: ["history", loop, "--out", loop.parent / "h.html"],
+    lambda loop, run, base: ["history", run, "--out", loop],
+    lambda loop, run, base: ["history", run, "--out", loop.parent / "h.html", "--json", loop],
+    lambda loop, run, base: ["compare", loop, run, "--out", loop.parent / "c.html"],
+    lambda loop, run, base: ["compare", base, loop, "--out", loop.parent / "c.html"],
+    lambda loop, run, base: ["compare", base, run, "--out", loop],
+    lambda loop, run, base: ["gate", "--baseline", loop, "--current", run],
+    lambda loop, run, base: ["gate", "--baseline", base, "--current", loop],
+    lambda loop, run, base: ["baseline", "--from", loop, "--out", loop.parent / "b.json"],
+    lambda loop, run, base: ["baseline", "--from", run, "--out", loop],
+    lambda loop, run, base: ["suite", loop, "--out", loop.parent / "s"],
+    lambda loop, run, base: ["suite", loop.parent / "suite.toml", "--out", loop],
+    lambda loop, run, base: ["batches", "--json", loop],
+    lambda loop, run, base: ["fetch", "nissan-gtr", "--dest", loop],
+])
+def test_a_symlink_loop_given_as_any_path_is_refused_in_one_line(loop, argv):
+    # run, render, history, compare, gate, baseline and suite ended in a traceback (RuntimeError "Symlink loop",
+    # OSError [Errno 40]); report and lod already answered in one line.
+    run = results(loop.parent / "run", pair())
+    make_baseline(run, loop.parent / "base.json")
+    code, err = cli(argv(loop, run, loop.parent / "base.json"))
+    assert code == 2 and "Traceback" not in err, err
+    assert f"{loop}" in err.splitlines()[-1] and "a loop of symbolic links" in err.splitlines()[-1], err
+    assert not (loop.parent / "o").exists() and not (loop.parent / "s").exists()

@@ -78,9 +78,15 @@ def absolute(text: str) -> Path:
     process that later reads it (the case-work helper, a Dask worker) then names the same file. Links are kept
     as named (messages name what the user gave), and so is '..' (which the system resolves after a link)."""
     try:
-        return Path(text).expanduser().absolute()
+        path = Path(text).expanduser().absolute()
     except (RuntimeError, OSError) as e:  # ~nobody (no such user), a working folder that is gone
         raise argparse.ArgumentTypeError(f"{text!r} is not a usable path ({e})") from None
+    try:
+        path.resolve()  # a link loop (`ln -s b a; ln -s a b`) anywhere on it: RuntimeError before 3.13, ELOOP after
+    except (RuntimeError, OSError):
+        raise argparse.ArgumentTypeError(f"{path}: a loop of symbolic links (Too many levels of symbolic links) "
+                                         "on this path; give a path that leads to a file or folder") from None
+    return path
 
 
 def model_source(text: str) -> str:
