@@ -130,6 +130,10 @@ LEVEL_BYTES_PER_TRIANGLE = 24
 #: and its caches), measured with tracemalloc and rounded up (docs/MEASUREMENTS.md, Memory estimates).
 SUBDIVISION_PEAK_BYTES_PER_TRIANGLE = {"midpoint": 96, "loop": 1140}
 
+#: The most values one raw list of a results row may hold (samples_ms, ratios, ...): the sweep times a case's
+#: mode in at most this many frames (first pass and racing), as a median's bootstrap over more costs minutes.
+MAX_ROW_SAMPLES = 100_000
+
 #: A part's vertices are indexed by uint32: a part may not have more vertices than this.
 MAX_PART_VERTICES = (1 << 32) - 1
 

@@ -515,3 +515,10 @@ def test_no_private_name_is_imported_across_modules():
                    if isinstance(node, ast.ImportFrom) for alias in node.names
                    if alias.name.startswith("_") and alias.name != "__future__" or (alias.asname or "").startswith("_"))
     assert not found, "; ".join(found)
+
+
+def test_the_samples_a_row_may_hold_are_one_bound():
+    """bench.results imports no other package, so it writes meshes.limits' bound on a row's raw lists again."""
+    from bench.results import schema
+    from meshes import limits
+    assert schema.MAX_ROW_SAMPLES == limits.MAX_ROW_SAMPLES

@@ -169,3 +169,117 @@ def test_a_symlink_loop_given_as_any_path_is_refused_in_one_line(loop, argv):
     assert code == 2 and "Traceback" not in err, err
     assert f"{loop}" in err.splitlines()[-1] and "a loop of symbolic links" in err.splitlines()[-1], err
     assert not (loop.parent / "o").exists() and not (loop.parent / "s").exists()
+
+
+# Documents -------------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    """A small finished run of builtin:sphere:8 (one level, 48x32, every case timed) and a baseline of it."""
+    from tests.test_hostile_five import SPHERE
+    root = tmp_path_factory.mktemp("small-run")
+    code, err = cli(["run", *SPHERE, "--levels", "0.5,1", "--time-all", "--out", root / "run"])
+    assert code == 0, err
+    make_baseline(root / "run", root / "base.json")
+    return root / "run", root / "base.json"
+
+
+def edited(small_run, tmp_path, edit) -> object:
+    """A copy of the small run whose results.json `edit(doc)` changed (its answer.json removed: it is of the
+    results as they were)."""
+    import shutil
+    folder = tmp_path / "edited"
+    shutil.copytree(small_run[0], folder)
+    doc = json.loads((folder / "results.json").read_text())
+    edit(doc)
+    (folder / "results.json").write_text(json.dumps(doc))
+    (folder / "answer.json").unlink(missing_ok=True)
+    return folder
+
+
+@pytest.mark.parametrize("argv", [
+    lambda run, base, out: ["report", run],
+    lambda run, base, out: ["compare", base, run, "--out", out / "c.html"],
+    lambda run, base, out: ["history", base, run, "--out", out / "h.html"],
+    lambda run, base, out: ["gate", "--baseline", base, "--current", run],
+])
+def test_a_row_with_more_samples_than_a_run_writes_is_refused_naming_it(small_run, tmp_path, argv):
+    # 2,000,000 samples_ms in one row (an 8 MB file, under the results size limit): report, compare and history
+    # asked numpy for 59.6 GiB for the bootstrap and died with its MemoryError.
+    from meshes.limits import MAX_ROW_SAMPLES
+
+    def many(doc):  # one more than a row may hold: the same refusal as 2,000,000, faster to write and read
+        doc["rows"][0]["samples_ms"] = [1.0] * (MAX_ROW_SAMPLES + 1)
+    folder = edited(small_run, tmp_path, many)
+    code, err = cli(argv(folder, small_run[1], tmp_path))
+    line = one_error_line(err)
+    assert code == 2 and "rows[0].samples_ms" in line and f"at most {MAX_ROW_SAMPLES:,} values" in line, err
+    assert f"found a list of {MAX_ROW_SAMPLES + 1:,} values" in line
+
+
+def test_the_bootstrap_draws_many_samples_a_block_at_a_time(monkeypatch):
+    # The bootstrap of a median drew (draws, n) indices at once: 59.6 GiB for 2,000,000 samples. In blocks of
+    # BOOTSTRAP_BLOCK values its memory is bounded; at or under one block it is the one draw it was (the same
+    # numbers as before for every row a run writes at its defaults).
+    import tracemalloc
+
+    import numpy as np
+
+    from bench.analysis import decisions
+    x = np.random.default_rng(1).random(1000)
+    one = np.median(x[decisions.generator("x").integers(0, x.size, size=(400, x.size))], axis=1)
+    assert np.array_equal(decisions.resampled_medians(x, decisions.generator("x"), 400), one)
+    monkeypatch.setattr(decisions, "BOOTSTRAP_BLOCK", 1 << 14)  # 16 draws of 1000 a block
+    rng = decisions.generator("x")
+    blocks = np.concatenate([np.median(x[rng.integers(0, x.size, size=(16, x.size))], axis=1) for _ in range(25)])
+    tracemalloc.start()
+    blocked = decisions.resampled_medians(x, decisions.generator("x"), 400)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert np.array_equal(blocked, blocks)
+    assert peak < 4 * 8 * (1 << 14) + 8 * 400 * 2  # a few blocks' arrays, and the draws: not 400 x 1000 x 8 bytes
+
+
+def test_a_run_whose_rounds_and_batch_would_hold_more_samples_than_a_row_may_is_refused(tmp_path):
+    # The bound on what a row may hold is the timing's too: --rounds 10000 --batch 11 would time 110,000 frames of
+    # a mode a case, and the run's own results.json would be refused.
+    from meshes.limits import MAX_ROW_SAMPLES
+    from tests.test_hostile_five import SPHERE
+    rounds = 10_000
+    batch = MAX_ROW_SAMPLES // rounds + 1
+    code, err = cli(["run", *SPHERE, "--levels", "1", "--rounds", rounds, "--batch", batch, "--out", tmp_path / "o"])
+    line = one_error_line(err)
+    assert code == 2 and f"--rounds {rounds} x --batch {batch}" in line and f"{MAX_ROW_SAMPLES:,}" in line, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_run_times_a_case_in_no_more_frames_than_a_row_may_hold(tmp_path, monkeypatch):
+    # The bound where the document is read is the sweep's too: the first pass and the racing stop a case there,
+    # so a run's own results.json is never refused for it. A bound of 24 frames here: 12 rounds of 2, where the
+    # plan's precision (unreachable) and budget would go on to its 400.
+    from bench.results import schema
+    from bench.results.document import read_results
+    from meshes import limits
+    from tests.test_hostile_five import SPHERE
+    monkeypatch.setattr(limits, "MAX_ROW_SAMPLES", 24)
+    monkeypatch.setattr(schema, "MAX_ROW_SAMPLES", 24)
+    argv = ["run", *SPHERE, "--levels", "1", "--time-all", "--budget", "5", "--precision", "1e-9",
+            "--total-budget", "20", "--batch", "2", "--out", tmp_path / "o"]
+    code, err = cli(argv)
+    assert code == 0, err
+    rows = read_results(tmp_path / "o").rows
+    held = [len(r.timing.samples_ms) for r in rows] + [len(r.timing.calibration_samples_ms) for r in rows]
+    assert max(held) == 24 and {r.timing.timing_stop for r in rows} == {"max_rounds"}
+    assert cli(["report", tmp_path / "o"])[0] == 0
+
+
+def test_the_racing_gives_a_case_no_rounds_past_what_a_row_may_hold(monkeypatch):
+    # The race's steps double a case's rounds (6, 12, 24 ...) until its comparison is decided: each is cut to what
+    # the case's rows still have room for, and a case whose rows are full is timed no more.
+    from bench.sweep.timed import within_row
+    from bench.timing import TimingPlan
+    from meshes import limits
+    monkeypatch.setattr(limits, "MAX_ROW_SAMPLES", 24)
+    step = TimingPlan(min_rounds=1, max_rounds=48)
+    assert within_row(step, 2, held=12).max_rounds == 6  # 12 frames held, room for 12 more: 6 rounds of 2
+    assert within_row(step, 2, held=23) is None and within_row(step, 2, held=24) is None
+    assert within_row(TimingPlan(), 2).max_rounds == 12 and within_row(TimingPlan(), 2).min_rounds == 6

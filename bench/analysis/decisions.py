@@ -72,9 +72,20 @@ def generator(name: str) -> np.random.Generator:
     return np.random.default_rng([SEED, zlib.crc32(name.encode())])
 
 
+#: The most values one block of bootstrap draws holds (8M: 64 MB of indices, as much again resampled): more draws
+#: are made a block at a time, so that a row of many samples costs time, not all the memory (a row's lists are
+#: bounded where the document is read: bench.results.schema.MAX_ROW_SAMPLES).
+BOOTSTRAP_BLOCK = 1 << 23
+
+
 def resampled_medians(x: np.ndarray, rng: np.random.Generator, draws: int = DRAWS) -> np.ndarray:
-    """(draws,) medians of `x` (n,) resampled with replacement: the one bootstrap of a median."""
-    return np.median(x[rng.integers(0, x.size, size=(draws, x.size))], axis=1)
+    """(draws,) medians of `x` (n,) resampled with replacement: the one bootstrap of a median. Draws of more than
+    BOOTSTRAP_BLOCK values in all are made in blocks (the same generator, in turn)."""
+    per_block = max(1, BOOTSTRAP_BLOCK // max(x.size, 1))
+    if draws <= per_block:
+        return np.median(x[rng.integers(0, x.size, size=(draws, x.size))], axis=1)
+    return np.concatenate([np.median(x[rng.integers(0, x.size, size=(min(per_block, draws - start), x.size))],
+                                     axis=1) for start in range(0, draws, per_block)])
 
 
 def percentile_interval(estimate: float, draws: np.ndarray, level: float = 0.95) -> tuple[float, float]:

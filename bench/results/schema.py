@@ -240,7 +240,17 @@ REGION_NAME = Kind("a region's name (a non-empty string)", lambda v: isinstance(
 #: One region's metrics in a row (regions.NAME); NaN (null) where the region is not visible or has no highlight.
 REGION = obj({"ssim_highlight_ref": SSIM_OR_NAN, "ssim_highlight_shading": SSIM_OR_NAN, "pixels": count(),
               "highlight_pixels": count(), "note": text(null=True)})
-_RATIOS = list_of(POSITIVE)
+#: The most values one raw list of a row may hold: meshes.limits.MAX_ROW_SAMPLES, written again (bench.results
+#: imports no other package; tests/test_architecture.py checks the two agree). The sweep writes no more.
+MAX_ROW_SAMPLES = 100_000
+
+
+def _bounded(values) -> bool:
+    return len(values) <= MAX_ROW_SAMPLES
+
+
+_SAMPLES_WORDS = f"a list of at most {MAX_ROW_SAMPLES:,} values (as many as a run writes)"
+_RATIOS = list_of(POSITIVE, test=_bounded, words=f"{_SAMPLES_WORDS}, each a number > 0 (1e-12 to 1e15)")
 #: Every field of a case row that report or gate reads, and its kind. Columns documented to hold NaN (no GPU
 #: time, no highlight, identical pictures' PSNR, a fit or statistic without data) allow null. Fields not named
 #: here (a suite's worker and host tags, fields of a later version) are let through.
@@ -267,7 +277,8 @@ ROW_FIELDS = {
     "highlight_pixels": count(), "highlight_threshold": number(0, LARGEST, "a number >= 0", null=True),
     "highlight_note": TEXT,
     "samples_ms": _RATIOS, "ratios": _RATIOS, "calibration_ratios": _RATIOS, "calibration_samples_ms": _RATIOS,
-    "gpu_ns": list_of(NON_NEGATIVE), "regions": mapping(REGION, REGION_NAME, null=True),
+    "gpu_ns": list_of(NON_NEGATIVE, test=_bounded, words=f"{_SAMPLES_WORDS}, each a number >= 0"),
+    "regions": mapping(REGION, REGION_NAME, null=True),
     "worker": TEXT, "host": text(null=True), "machine": TEXT,
 }
 #: The fields every results row has (KEY first, so a refusal names the case key's first): what a run writes,
@@ -340,7 +351,9 @@ GATE_DOCUMENT = obj({"verdict": TEXT, "baseline": TEXT, "renderer": text(null=Tr
 
 
 def _found(value) -> str:
-    """A value as the file has it (JSON), cut to 60 characters."""
+    """A value as the file has it (JSON), cut to 60 characters; a long list by its length."""
+    if isinstance(value, list) and len(value) > 60:
+        return f"a list of {len(value):,} values"
     shown = json.dumps(value)
     return shown if len(shown) <= 60 else shown[:57] + "..."
 

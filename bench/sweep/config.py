@@ -10,7 +10,7 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Callable
 
-from meshes import FRAMINGS
+from meshes import FRAMINGS, limits
 from meshes.lod import DECIMATORS, DEFAULT_METHOD, DEFAULT_LEVELS
 from bench.analysis import findings
 from shading.sampling import DEFAULT_SAMPLINGS
@@ -135,6 +135,12 @@ class RunConfig:
             _refuse("plan", self.plan, f"min_rounds {self.plan.min_rounds} is under {MIN_ROUNDS}, the fewest rounds "
                                        f"whose median has a 95% interval; give min_rounds={MIN_ROUNDS} or more "
                                        f"(--rounds {MIN_ROUNDS})")
+        frames = self.plan.min_rounds * self.plan.batch
+        if frames > limits.MAX_ROW_SAMPLES:
+            _refuse("plan", self.plan, f"--rounds {self.plan.min_rounds} x --batch {self.plan.batch} would time "
+                                       f"{frames:,} frames of a mode a case, over the {limits.MAX_ROW_SAMPLES:,} a "
+                                       "results row may hold (meshes.limits.MAX_ROW_SAMPLES); lower --rounds or "
+                                       "--batch")
         if self.total_budget is not None:
             _number("total_budget", self.total_budget, "give a positive number of seconds (--total-budget)", low=0.0)
         if not _integer(self.reference_factor) or self.reference_factor < 1:

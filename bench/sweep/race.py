@@ -7,7 +7,7 @@ from dataclasses import replace
 from ..timing import racing
 from .cases import gpu_note
 from .plan import Run
-from .timed import Case, TimingJob, time_cases
+from .timed import Case, TimingJob, time_cases, within_row
 
 
 def race_open(run: Run) -> None:
@@ -46,6 +46,8 @@ def _retime(run: Run, cases: list, left: float, n: int) -> dict:
         t = rows[0].timing
         calibration_lead_in = True if t.calibration_lead_in is None else t.calibration_lead_in
         like = (t.batch, (*(r.timing.lead_in for r in rows), calibration_lead_in))
-        plan = replace(run.config.plan, min_rounds=1, max_rounds=n, budget=left)
-        jobs.append(TimingJob(Case._make(key), tuple(r.mode for r in rows), plan, None, like))
+        held = max(max(len(r.timing.samples_ms), len(r.timing.calibration_samples_ms)) for r in rows)
+        plan = within_row(replace(run.config.plan, min_rounds=1, max_rounds=n, budget=left), t.batch, held)
+        if plan is not None:  # a case whose rows hold all the frames a row may is timed no more
+            jobs.append(TimingJob(Case._make(key), tuple(r.mode for r in rows), plan, None, like))
     return time_cases(run, jobs, left)

@@ -11,6 +11,7 @@ from bench.analysis.findings import configurations
 from bench.analysis.dependence import Dependence, chains, depends_on
 from bench.results.document import ChainRecord, PlanRecord, TimedRecord
 from bench.results.schema import CASE
+from meshes import limits
 from shading import Renderer
 from shading import calibration as calibration_draw
 
@@ -34,6 +35,16 @@ class TimingJob:
     plan: TimingPlan
     target: tuple | None = None
     like: tuple | None = None
+
+
+def within_row(plan: TimingPlan, batch: int, held: int = 0) -> TimingPlan | None:
+    """`plan` with its rounds cut so that a row, holding `held` frames of its mode already, holds at most
+    meshes.limits.MAX_ROW_SAMPLES after rounds of `batch` frames (what a results row may hold where the document is
+    read); None where no round fits."""
+    room = (limits.MAX_ROW_SAMPLES - held) // max(batch, 1)
+    if room < 1:
+        return None
+    return replace(plan, min_rounds=min(plan.min_rounds, room), max_rounds=min(plan.max_rounds, room))
 
 
 def time_cases(run: Run, jobs: list[TimingJob], left: float | None = None, done=None) -> dict:
@@ -130,7 +141,7 @@ def first_pass(run: Run, dependence: Dependence) -> None:
         modes = tuple(m for m in dependence.modes((c.lod, c.sampling, c.width, c.height)) if m in rows)
         if modes:
             target = (1, 0) if len(modes) == 2 else (0, 1)
-            jobs.append(TimingJob(c, modes, config.plan, target))
+            jobs.append(TimingJob(c, modes, within_row(config.plan, config.plan.batch), target))
     note = gpu_note(run.gl.renderer)
     progress = Progress(len(jobs), "timing")
 
