@@ -194,10 +194,12 @@ def test_damaged_results_are_one_line_for_report_gate_and_baseline(content, mess
 
 
 def test_an_empty_run_still_reports(tmp_path, capsys):
-    (tmp_path / "results.json").write_text(json.dumps({"schema_version": SCHEMA_VERSION, "rows": []}))
-    assert main(["report", str(tmp_path)]) == 0
-    assert "no finished case" in json.loads((tmp_path / "answer.json").read_text())["note"]
-    assert main(["baseline", "--from", str(tmp_path), "--out", str(tmp_path / "b.json")]) == 2
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "results.json").write_text(json.dumps({"schema_version": SCHEMA_VERSION, "rows": []}))
+    assert main(["report", str(run)]) == 0
+    assert "no finished case" in json.loads((run / "answer.json").read_text())["note"]
+    assert main(["baseline", "--from", str(run), "--out", str(tmp_path / "b.json")]) == 2
     assert "not finished" in capsys.readouterr().err
 
 
