@@ -283,3 +283,37 @@ def test_the_racing_gives_a_case_no_rounds_past_what_a_row_may_hold(monkeypatch)
     assert within_row(step, 2, held=12).max_rounds == 6  # 12 frames held, room for 12 more: 6 rounds of 2
     assert within_row(step, 2, held=23) is None and within_row(step, 2, held=24) is None
     assert within_row(TimingPlan(), 2).max_rounds == 12 and within_row(TimingPlan(), 2).min_rounds == 6
+
+
+#: One crossover search as bench.sweep.search records it (its fields and their forms), to edit.
+SEARCH = {"width": 48, "height": 32, "sampling": "1", "mode": "vertex", "goal": 0.95, "what": "the seed question",
+          "grid": ["50%", "original"], "tried": [["70.7%", 180, 0.9]], "bracket": ["70.7%", "original"],
+          "triangles": [180, 256], "seconds": 1.5}
+
+
+@pytest.mark.parametrize("searches, says", [
+    ([{"x": 1}], "searches[0] lacks"),
+    ([{**SEARCH, "tried": [[1]]}], "searches[0].tried[0]"),
+    ([{**SEARCH, "tried": [["70.7%", 180, "x"]]}], "searches[0].tried[0][2]"),
+    ([{**SEARCH, "bracket": ["x"]}], "searches[0].bracket"),
+    ([{**SEARCH, "triangles": [180]}], "searches[0].triangles"),
+    ([{k: v for k, v in SEARCH.items() if k != "grid"}], "searches[0] lacks grid"),
+    ([{**SEARCH, "grid": ["50%", "../x"]}], "searches[0].grid[1]"),
+    ([{**SEARCH, "mode": "both"}], "searches[0].mode"),
+    ([{**SEARCH, "seconds": -1}], "searches[0].seconds"),
+    ([7], "searches[0] is not"),
+])
+def test_a_malformed_search_record_is_refused_where_the_document_is_read(small_run, tmp_path, searches, says):
+    # `report` crashed in the Jinja template (a traceback) on each of these; every other part of a document is
+    # checked where it is read, and so is the search record now.
+    folder = edited(small_run, tmp_path, lambda doc: doc.__setitem__("searches", searches))
+    code, err = cli(["report", folder])
+    assert code == 2 and says in one_error_line(err), err
+    assert not (folder / "report.html").exists()
+
+
+def test_a_well_formed_search_record_is_reported(small_run, tmp_path):
+    folder = edited(small_run, tmp_path, lambda doc: doc.__setitem__("searches", [SEARCH]))
+    code, err = cli(["report", folder])
+    assert code == 0, err
+    assert "bracket found 70.7% to original (180 to 256 triangles)" in (folder / "report.html").read_text()

@@ -304,6 +304,22 @@ def _one_per_term(items: list) -> bool:
 
 
 _COUNTS = {"decided": count(), "tied": count()}
+
+
+def pair_of(kind: Kind, words: str) -> Kind:
+    """A list of exactly two values, each of `kind` (a bracket's lower and upper level)."""
+    return Kind(f"a list of two {words}", lambda v: isinstance(v, list), positions=(kind, kind))
+
+
+#: One crossover search (bench.sweep.search, results.json `searches`): every field its writer writes, the grid's
+#: bracket and the bracket found as two levels each, the levels tried as (level, triangles, highlight SSIM).
+SEARCH = obj({"width": count(1, WIDEST), "height": count(1, WIDEST), "sampling": SAMPLING, "mode": MODE,
+              "goal": number(null=True), "what": TEXT, "grid": pair_of(LEVEL, "levels"),
+              "tried": list_of(Kind("a level tried: [its label, its triangles, its highlight SSIM]",
+                                    lambda v: isinstance(v, list), positions=(LEVEL, count(1), SSIM_OR_NAN))),
+              "bracket": pair_of(LEVEL, "levels"), "triangles": pair_of(count(1), "triangle counts"),
+              "seconds": number(0, LARGEST, "a number >= 0", null=True)},
+             ("width", "height", "sampling", "mode", "goal", "what", "grid", "tried", "bracket", "triangles"))
 #: Every field of a results document (beside "rows") that report or gate read, and its kind.
 DOCUMENT_FIELDS = {
     "model": TEXT, "source": text(null=True), "started": text(null=True), "finished": text(null=True),
@@ -335,8 +351,7 @@ DOCUMENT_FIELDS = {
     "timing_plan": obj({k: number(null=True) for k in ("warmup", "batch", "precision", "budget", "min_rounds",
                                                       "max_rounds", "lead_in_below", "total_budget")}, null=True),
     "frame": obj(null=True), "samplings": list_of(obj()), "suite": obj(null=True),
-    "searches": list_of(obj({"tried": list_of(list_of(ANY)), "grid": list_of(TEXT), "bracket": list_of(TEXT),
-                             "triangles": list_of(count())})),
+    "searches": list_of(SEARCH),
     "plan": obj({"time_all": FLAG, "timed": list_of(obj({"why": list_of(TEXT)})),
                  "chains": list_of(obj({"levels": list_of(list_of(ANY)), "broken": TEXT}))}, null=True),
 }
