@@ -317,3 +317,17 @@ def test_a_well_formed_search_record_is_reported(small_run, tmp_path):
     code, err = cli(["report", folder])
     assert code == 0, err
     assert "bracket found 70.7% to original (180 to 256 triangles)" in (folder / "report.html").read_text()
+
+
+# History ---------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("stray", ['{"kind": "editor backup", "rows": [', '{"name": "x", "lockfileVersion": 3,'])
+def test_history_passes_over_an_unparseable_json_in_a_folder_with_a_warning(folder_of_baselines, stray):
+    # One JSON cut short (an editor's backup, a package-lock.json) refused the whole folder, though a parseable
+    # non-baseline there was passed over with a warning.
+    held = folder_of_baselines
+    (held / "package-lock.json").write_text(stray)
+    code, err = cli(["history", held, "--out", held.parent / "h.html"])
+    assert code == 0, err
+    warned = [line for line in err.splitlines() if "package-lock.json" in line]
+    assert len(warned) == 1 and warned[0].startswith("shadebench: warning: ") and "leaves it out" in warned[0]
+    assert len(json.loads((held.parent / "h.json").read_text())["runs"]) == 3

@@ -22,17 +22,22 @@ def _one(path: Path):
 
 def _inside(folder: Path, *, warn: bool = True) -> list[Path]:
     """The runs a folder holds: each sub-folder with a results.json and each baseline file, by name; its own
-    history.json and other JSON files are passed over (the others with a warning where
+    history.json and other JSON files, parseable or not, are passed over (the others with a warning where
     `warn`)."""
     from reports.history_page import HISTORY_KIND
     from bench.results.document import BASELINE_KIND, document_kind
+    from bench.results.schema import ResultsError
     found = []
     for child in sorted(folder.iterdir()):
         if child.is_dir() and (child / "results.json").is_file():
             found.append(child)
         elif child.is_file() and child.suffix == ".json":
-            kind = document_kind(child)
-            why = f"not a baseline (its kind is {kind!r})"
+            try:
+                kind = document_kind(child)
+            except ResultsError as e:  # an editor's backup, a package-lock.json cut short: not JSON at all
+                kind, why = None, f"not a baseline ({' '.join(str(e).split())})"
+            else:
+                why = f"not a baseline (its kind is {kind!r})"
             if kind == BASELINE_KIND:
                 found.append(child)
             elif kind != HISTORY_KIND and warn:
