@@ -331,3 +331,31 @@ def test_history_passes_over_an_unparseable_json_in_a_folder_with_a_warning(fold
     warned = [line for line in err.splitlines() if "package-lock.json" in line]
     assert len(warned) == 1 and warned[0].startswith("shadebench: warning: ") and "leaves it out" in warned[0]
     assert len(json.loads((held.parent / "h.json").read_text())["runs"]) == 3
+
+
+# The run and its options -----------------------------------------------------------------------------------------
+def test_a_target_the_command_line_takes_is_one_the_document_takes(tmp_path):
+    # `run --targets 1e-13` passed the command line, the sweep ran, and then report, gate and baseline refused
+    # the run's own results.json as "damaged or edited by hand", for good. One rule now, at both ends.
+    from tests.test_hostile_five import SPHERE
+    out = tmp_path / "o"
+    code, err = cli(["run", *SPHERE, "--levels", "1", "--targets", "1e-13,0.9", "--out", out])
+    assert code == 0, err
+    assert cli(["report", out])[0] == 0
+    code, err = cli(["baseline", "--from", out, "--out", tmp_path / "b.json"])
+    assert code == 0, err
+    assert json.loads((out / "results.json").read_text())["targets"] == [1e-13, 0.9]
+
+
+@pytest.mark.parametrize("targets", ["0", "-0.5", "1.5", "nan", "inf", "1e-400"])
+def test_a_target_outside_the_rule_is_refused_at_the_option(tmp_path, targets):
+    from tests.test_hostile_five import SPHERE
+    code, err = cli(["run", *SPHERE, "--levels", "1", "--targets", targets, "--out", tmp_path / "o"])
+    assert code == 2 and "--targets takes highlight SSIMs in (0, 1]" in err.splitlines()[-1], err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_target_outside_the_rule_is_refused_where_the_document_is_read(small_run, tmp_path):
+    folder = edited(small_run, tmp_path, lambda doc: doc.__setitem__("targets", [0.9, 0.0]))
+    code, err = cli(["report", folder])
+    assert code == 2 and "targets[1] is not a highlight SSIM in (0, 1]" in one_error_line(err), err

@@ -204,11 +204,13 @@ def samplings(text: str) -> tuple[str, ...]:
 
 
 def accuracy_targets(text: str) -> tuple[float, ...]:
+    """--targets: highlight SSIMs, each as a results file takes one (bench.results.schema.is_target: the one rule)."""
+    from bench.results.schema import is_target
     try:
         values = tuple(float(t) for t in _items("--targets", text))
     except ValueError:
         values = ()
-    if not values or not all(0.0 < v <= 1.0 for v in values):
+    if not values or not all(is_target(v) for v in values):
         raise argparse.ArgumentTypeError(f"--targets takes highlight SSIMs in (0, 1] such as 0.9,0.95,0.99; "
                                          f"got {text!r}")
     return tuple(sorted(set(values)))

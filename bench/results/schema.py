@@ -223,6 +223,13 @@ def _file_part(name) -> bool:
     return isinstance(name, str) and name not in ("", ".", "..") and not re.search(r"[/\\\x00]", name)
 
 
+def is_target(value) -> bool:
+    """The one rule of an accuracy target (--targets, a suite's targets, a document's): a highlight SSIM above 0
+    and at most 1."""
+    return type(value) in _NUMBER_TYPES and 0 < value <= 1  # bool is not a number here (its type is bool)
+
+
+TARGET = Kind("a highlight SSIM in (0, 1]", is_target)
 ANY = Kind("anything", null=True)
 TEXT = text()
 FLAG = Kind("true or false", lambda v: isinstance(v, bool))
@@ -326,7 +333,7 @@ DOCUMENT_FIELDS = {
     "environment": obj({"gl_renderer": text(null=True), "packages": mapping(ANY, null=True)}, null=True),
     "planned": list_of(Kind(f"a case key: a list of its {len(KEY)} values ({', '.join(KEY)})",
                             lambda v: isinstance(v, list), positions=tuple(ROW_FIELDS[k] for k in KEY))),
-    "targets": list_of(number(SMALLEST, 1, "a number > 0 and at most 1")),
+    "targets": list_of(TARGET),
     "ladder": list_of(obj({"lod": LEVEL, "triangles": count()}, ("lod", "triangles"))),
     "regions": mapping(obj({"part_names": list_of(TEXT)}), REGION_NAME, null=True),
     "reference": obj(), "references": list_of(obj({"check_ssim_highlight": SSIM_OR_NAN})),

@@ -237,7 +237,8 @@ def _levels(value, where: str) -> tuple[float, ...]:
 
 def _targets(value, where: str) -> tuple[float, ...]:
     items = _list(value, f"{where} targets", "highlight SSIMs in (0, 1] such as 0.95")
-    if not all(not isinstance(v, bool) and isinstance(v, (int, float)) and 0 < v <= 1 for v in items):
+    from bench.results.schema import is_target  # the one rule of a target, the command line's and the document's
+    if not all(is_target(v) for v in items):
         raise BenchError(f"{where} targets must be highlight SSIMs in (0, 1] such as [0.9, 0.95], got {value!r}")
     return tuple(sorted(set(float(v) for v in items)))
 

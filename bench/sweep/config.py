@@ -13,6 +13,7 @@ from typing import Callable
 from meshes import FRAMINGS, limits
 from meshes.lod import DECIMATORS, DEFAULT_METHOD, DEFAULT_LEVELS
 from bench.analysis import findings
+from bench.results.schema import is_target
 from shading.sampling import DEFAULT_SAMPLINGS
 
 from ..errors import BenchError
@@ -114,9 +115,10 @@ class RunConfig:
         _nonempty("samplings", self.samplings, "give at least one sampling (--samples 1,msaa4,ssaa4)")
         if not all(isinstance(v, str) and v for v in self.samplings):
             _refuse("samplings", self.samplings, "give sampling names (--samples 1,msaa4,ssaa4)")
-        keep("targets", tuple(_number("targets", v, "give highlight-SSIM targets in (0, 1] (--targets 0.9,0.95)",
-                                      low=0.0, high=1.0) for v in
-                              _sequence("targets", self.targets, "--targets 0.9,0.95")))
+        keep("targets", tuple(_sequence("targets", self.targets, "--targets 0.9,0.95")))
+        for v in self.targets:  # the one rule, the command line's and the document's
+            if not is_target(v):
+                _refuse("targets", v, "give highlight-SSIM targets in (0, 1] (--targets 0.9,0.95)")
         keep("row_tags", tuple(self.row_tags.items()) if isinstance(self.row_tags, dict) else
              tuple(tuple(pair) for pair in self.row_tags))
         if not all(len(pair) == 2 and isinstance(pair[0], str) for pair in self.row_tags):
