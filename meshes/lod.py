@@ -473,9 +473,9 @@ def _words(labels: list[str]) -> str:
 
 
 def _kept_once(model: Model, same: list[Level]) -> Level:
-    """One level for levels that came out the same, the first (the coarsest asked for): its note names the
-    others, and a warning names all of them."""
-    kept = same[0]
+    """One level for levels that came out the same, the original where it is one of them (the ladder's point of
+    reference), else the first (the coarsest asked for): its note names the others, and a warning names all."""
+    kept = next((lv for lv in same if lv.fraction == 1.0), same[0])
     asked = [level_label(lv.fraction) for lv in same]
     held = (f"all {kept.achieved_triangles:,} triangles" if kept.achieved_triangles == model.triangle_count
             else f"the same {kept.achieved_triangles:,} triangles")
@@ -490,17 +490,16 @@ def _kept_once(model: Model, same: list[Level]) -> Level:
 def _distinct(model: Model, levels: list[Level]) -> list[Level]:
     """The levels with those that came out the same kept once (_kept_once), and no two sharing a label.
 
-    The same: one mesh (content hash), as levels below 1 whose parts are all kept whole are, or one label and
-    one triangle count. The original is itself whatever a decimated level came out as: a level below 1 that
-    kept every part whole is the original's mesh labelled by what it reached ("100%"), as the original is the
-    ladder's point of reference. Levels of different counts that share a label (both labelled by what they
-    reached, to 2 digits) are labelled to more digits until they differ."""
+    The same: one mesh (content hash), as levels below 1 whose parts are all kept whole are (the original's own
+    mesh: kept once, as the original, which the answer compares every level with), or one label and one
+    triangle count below or above the original. Levels of different counts that share a label (both labelled by
+    what they reached, to 2 digits) are labelled to more digits until they differ."""
+    def same(a: Level, b: Level) -> bool:
+        return a.model.content_hash == b.model.content_hash or (
+            1.0 not in (a.fraction, b.fraction) and (a.label, a.achieved_triangles) == (b.label, b.achieved_triangles))
     groups: dict = {}
     for level in levels:
-        key = None if level.fraction == 1.0 else next(
-            (k for k, g in groups.items() if g[0].fraction != 1.0 and (
-                g[0].model.content_hash == level.model.content_hash
-                or (g[0].label, g[0].achieved_triangles) == (level.label, level.achieved_triangles))), None)
+        key = next((k for k, g in groups.items() if same(g[0], level)), None)
         groups.setdefault(level if key is None else key, []).append(level)
     out = [group[0] if len(group) == 1 else _kept_once(model, group) for group in groups.values()]
     requested = [lv.label == level_label(lv.fraction) for lv in out]

@@ -173,12 +173,12 @@ def test_a_run_whose_levels_come_out_the_same_keeps_them_once(tmp_path, capsys):
                  "1", "--rounds", "6", "--budget", "0.001", "--total-budget", "0.001", "--out", str(out),
                  "--quiet"]) == 0
     err = capsys.readouterr().err
-    assert "shadebench: warning: levels 5% and 25% of model 'fan' both hold all 13 triangles: kept once, as 100%\n" \
-        in err
+    assert ("shadebench: warning: levels 5%, 25% and original of model 'fan' all hold all 13 triangles: kept once, "
+            "as original\n") in err  # the original's own mesh, kept as the original (issue 36)
     doc = read_raw(out)
-    assert [lv["lod"] for lv in doc["ladder"]] == ["100%", "original"]
+    assert [lv["lod"] for lv in doc["ladder"]] == ["original"]
     keys = [(r["lod"], r["mode"], r["sampling"], r["view"]) for r in doc["rows"]]
-    assert len(keys) == len(set(keys)) == 2 * 2 * 3  # levels x modes x views
+    assert len(keys) == len(set(keys)) == 1 * 2 * 3  # levels x modes x views
 
 
 def test_lod_keeps_levels_that_come_out_the_same_once_with_their_own_label(tmp_path, capsys):

@@ -53,8 +53,8 @@ def test_lod_of_a_part_without_area_does_not_crash_and_says_what_it_left_out(tmp
     elsewhere = {**bad, "alias": "elsewhere", "vertices": [-0.5] * len(bad["vertices"])}
     parts = [bad] if bad is not COINCIDENT else [bad, elsewhere]
     alone = meshes.load(write_folder(tmp_path / "alone", parts), use_cache=False)
-    levels = lod_ladder(alone, (0.25, 1, 4), use_cache=False)
-    assert [(lv.hausdorff_max, lv.hausdorff_mean) for lv in levels] == [(0.0, 0.0)] * 3
+    levels = lod_ladder(alone, (0.25, 4), use_cache=False)  # no original: 25% would be kept once as it (issue 36)
+    assert [(lv.hausdorff_max, lv.hausdorff_mean) for lv in levels] == [(0.0, 0.0)] * 2
     named = ", ".join(repr(p["alias"]) for p in parts)
     assert f"hausdorff leaves out {len(parts)} part(s) with no area (every triangle degenerate): {named}" in \
         levels[0].note

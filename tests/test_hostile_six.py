@@ -359,3 +359,18 @@ def test_a_target_outside_the_rule_is_refused_where_the_document_is_read(small_r
     folder = edited(small_run, tmp_path, lambda doc: doc.__setitem__("targets", [0.9, 0.0]))
     code, err = cli(["report", folder])
     assert code == 2 and "targets[1] is not a highlight SSIM in (0, 1]" in one_error_line(err), err
+
+
+def test_levels_that_come_out_the_same_as_the_original_are_kept_once_as_the_original(tmp_path):
+    # On a model too small to decimate, --levels 0.5,0.51,1 kept a level "100%" (all 224 triangles) beside
+    # "original" (the same 224): drawn twice, and the answer compared "level 100%" with "level original".
+    from bench.results.document import read_results
+    from tests.test_hostile_five import SPHERE
+    out = tmp_path / "o"
+    code, err = cli(["run", *SPHERE, "--levels", "0.5,0.51,1", "--out", out])
+    assert code == 0, err
+    warned = [line for line in err.splitlines() if "kept once" in line]
+    assert warned == ["shadebench: warning: levels 50%, 51% and original of model 'builtin:sphere' all hold all "
+                      "224 triangles: kept once, as original"], err
+    done = read_results(out)
+    assert [lv.lod for lv in done.ladder] == ["original"] and {r.lod for r in done.rows} == {"original"}

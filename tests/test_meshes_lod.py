@@ -205,16 +205,19 @@ def test_levels_that_share_a_label_are_told_apart_or_kept_once():
     assert levels[0].note == "also asked for as 3.1%, which came out the same"
 
 
-def test_levels_below_the_floor_are_kept_once_beside_the_original():
+def test_levels_below_the_floor_are_kept_once_as_the_original():
     # 224 triangles: under 8 at 2%, so 2%, 5% and 25% keep the part whole: each is the original's mesh, kept once
-    # as what it reached ("100%"); the original stays the ladder's own.
+    # with the original, as the original (issue 36: a "100%" beside "original" was drawn twice and compared).
     small = sphere(8)
-    with pytest.warns(MeshWarning, match=r"^levels 2%, 5% and 25% of model 'builtin:sphere' all hold all 224 "
-                                         r"triangles: kept once, as 100%$"):
+    with pytest.warns(MeshWarning, match=r"^levels 2%, 5%, 25% and original of model 'builtin:sphere' all hold all "
+                                         r"224 triangles: kept once, as original$"):
         levels = lod_ladder(small, (0.02, 0.05, 0.25, 1), use_cache=False)
-    assert [(lv.label, lv.fraction) for lv in levels] == [("100%", 0.02), ("original", 1.0)]
-    assert levels[0].note.endswith("; also asked for as 5% and 25%, which came out the same")
-    assert levels[0].model.content_hash == levels[1].model.content_hash == small.content_hash
+    assert [(lv.label, lv.fraction) for lv in levels] == [("original", 1.0)]
+    assert levels[0].note == "also asked for as 2%, 5% and 25%, which came out the same"
+    assert levels[0].model.content_hash == small.content_hash
+    # Without the original among them, the first is kept, labelled by what it reached.
+    with pytest.warns(MeshWarning, match=r"kept once, as 100%$"):
+        assert [lv.label for lv in lod_ladder(small, (0.02, 0.05), use_cache=False)] == ["100%"]
 
 
 def test_level_info_has_the_results_keys(ball):
