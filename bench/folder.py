@@ -4,6 +4,7 @@ where what it holds differs from what is asked) or `force` (replace it: its outp
 nothing is deleted)."""
 from __future__ import annotations
 
+from contextlib import contextmanager
 from datetime import datetime
 from pathlib import Path
 
@@ -75,10 +76,31 @@ def claim(folder: Path, index: str, what: str, *, resume: bool = False, force: b
     return held
 
 
+@contextmanager
+def hold(folder: Path):
+    """DIR's lock while a command that writes into an existing results folder works (report, gate): refused, as
+    `run` refuses, where another command holds it, and where DIR is not a folder this process can write in (before
+    any work). A folder that is not there is left to the command's own reading to name."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        yield
+        return
+    handle = _lock(folder)
+    try:
+        yield
+    finally:
+        handle.close()
+
+
 def _lock(folder: Path):
-    """An exclusive lock on DIR/.lock for this process, or a BenchError when another command holds it."""
+    """An exclusive lock on DIR/.lock for this process, or a BenchError when another command holds it or DIR
+    cannot be written."""
     import fcntl
-    handle = open(folder / LOCK, "a+")
+    try:
+        handle = open(folder / LOCK, "a+")
+    except OSError as e:
+        raise BenchError(f"cannot write {folder}: {e.strerror or e}; give a results folder this process can write "
+                         "in (copy it elsewhere)") from None
     try:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:

@@ -171,8 +171,9 @@ def check_comparable(old: Results, new: Results, *, allow: tuple = ()) -> str | 
 def _check_same_run_kind(old: Results, new: Results) -> None:
     """The model, scene, reference, framing and calibration draw must agree, on any machine."""
     if old.model != new.model:
-        raise BenchError(f"{old.name} is a baseline of model {old.model!r}, {new.name} a run of {new.model!r}; pass "
-                         "the baseline of that model")
+        kind = "a baseline" if old.baseline is not None else "a run"
+        raise BenchError(f"{old.name} is {kind} of model {old.model!r}, {new.name} a run of {new.model!r}; pass "
+                         f"{kind} of that model")
     differs = SceneRecord.difference(old.scene, new.scene)
     if differs:
         key, a, b = differs

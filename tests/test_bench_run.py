@@ -221,7 +221,7 @@ def test_every_gl_object_a_sweep_makes_is_released(gl, tmp_path, monkeypatch):
     def live():
         return sorted({name for name, obj in made if type(obj.mglo).__name__ != "InvalidObject"})
     for run in ("first", "second"):
-        config = RunConfig(model="builtin:torus:8", levels=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / run,
+        config = RunConfig(model="builtin:torus:12", levels=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / run,
                            samplings=("1", "msaa4", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001),
                            ablate=True)
         run_sweep(config, log=lambda *a: None, gl=gl)
@@ -244,7 +244,7 @@ def test_case_work_beside_the_timing_gives_the_same_rows(gl, tmp_path, monkeypat
     docs = {}
     for name, where in (("between", free_core(gl.renderer, True)), ("beside", (True, "beside, for this test"))):
         monkeypatch.setattr(sweep, "free_core", lambda *args, where=where: where)
-        config = RunConfig(model="builtin:sphere:8", levels=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / name,
+        config = RunConfig(model="builtin:sphere:12", levels=(0.25, 1.0), sizes=[(48, 32)], out=tmp_path / name,
                            samplings=("1", "ssaa4"), plan=TimingPlan(warmup=1, budget=0.001), time_all=True)
         run_sweep(config, log=lambda *a: None, gl=gl)
         docs[name] = read_raw(tmp_path / name)
@@ -270,7 +270,7 @@ def test_the_sweep_races_open_comparisons_through_gl_until_its_budget(gl, tmp_pa
         def __call__(self):
             self.now += 0.001  # a frame reads the clock at its start and at its end: 1 ms apart
             return self.now
-    config = RunConfig(model="builtin:sphere:8", levels=(0.25, 1.0), sizes=[(48, 32)], samplings=("1",),
+    config = RunConfig(model="builtin:sphere:12", levels=(0.25, 1.0), sizes=[(48, 32)], samplings=("1",),
                        out=tmp_path / "race", plan=TimingPlan(warmup=1, budget=0.01, min_rounds=6),
                        total_budget=0.4, clock=Ticks(), time_all=True)
     run_sweep(config, log=lambda *a: None, gl=gl)
@@ -285,4 +285,7 @@ def test_the_sweep_races_open_comparisons_through_gl_until_its_budget(gl, tmp_pa
         assert len(r["ratios"]) == len(r["calibration_ratios"]) == r["rounds"] and r["frames"] == r["rounds"] * r["batch"]
         assert r["frame_ms"] == pytest.approx(1.0) and r["cost_ratio"] == pytest.approx(1.0)
     answer = json.loads((tmp_path / "race" / "answer.json").read_text())
-    assert all("tied within" in t["status"] for s in answer["sizes"] for t in s["targets"] if t["reached"])
+    # sphere:12's 25% is a level of its own (sphere:8's was the original's mesh, now kept once as the original):
+    # a target only one configuration reaches is decided with nothing to race; the one two reach stays tied.
+    statuses = [t["status"] for s in answer["sizes"] for t in s["targets"] if t["reached"]]
+    assert "tied within ±0.0%" in statuses and set(statuses) <= {"tied within ±0.0%", "decided"}, statuses

@@ -152,7 +152,7 @@ def test_a_row_of_a_size_the_plan_does_not_hold_is_refused(two_runs):
 @pytest.fixture(scope="module")
 def real_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("real") / "run"
-    code, err = cli(["run", "--model", "builtin:sphere:8", "--levels", "0.25,1", "--sizes", "48x32", "--samples", "1",
+    code, err = cli(["run", "--model", "builtin:sphere:12", "--levels", "0.25,1", "--sizes", "48x32", "--samples", "1",
                      "--rounds", "6", "--budget", "0.001", "--total-budget", "0.001", "--quiet", "--no-report",
                      "--out", out])
     assert code == 0, err

@@ -15,8 +15,9 @@ import pytest
 from bench.cli import main
 from bench.errors import BenchError
 
-#: The smallest sweep: 224 triangles, two levels, one sampling, 48x32, the fewest rounds, a tiny budget.
-TINY = ["--model", "builtin:sphere:8", "--levels", "0.25,1", "--sizes", "48x32", "--samples", "1", "--rounds", "6",
+#: The smallest sweep: 528 triangles, two levels, one sampling, 48x32, the fewest rounds, a tiny budget (sphere:12,
+#: whose 25% decimates).
+TINY = ["--model", "builtin:sphere:12", "--levels", "0.25,1", "--sizes", "48x32", "--samples", "1", "--rounds", "6",
         "--budget", "0.001", "--quiet", "--no-report"]
 
 #: The smallest suite (what a refusal's test runs should the refusal be lost): one model, one case a view.

@@ -374,3 +374,90 @@ def test_levels_that_come_out_the_same_as_the_original_are_kept_once_as_the_orig
                       "224 triangles: kept once, as original"], err
     done = read_results(out)
     assert [lv.lod for lv in done.ladder] == ["original"] and {r.lod for r in done.rows} == {"original"}
+
+
+# Messages --------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("argv", [
+    lambda run, base, tmp: ["report", base],
+    lambda run, base, tmp: ["gate", "--baseline", base, "--current", base],
+    lambda run, base, tmp: ["baseline", "--from", base, "--out", tmp / "b2.json"],
+])
+def test_a_baseline_given_where_a_run_folder_is_expected_is_named_a_baseline(small_run, tmp_path, argv):
+    # It said "schema version 2, this shadebench reads 6 ... rerun with this version".
+    run, base = small_run
+    code, err = cli(argv(run, base, tmp_path))
+    line = one_error_line(err)
+    assert code == 2 and f"{base} is a baseline, not a run's results" in line and f"its run: {run}" in line, err
+    assert "schema version" not in line
+
+
+def test_two_run_folders_of_different_models_are_named_runs(tmp_path):
+    # compare and history of two run folders said "A is a baseline of model 'car'".
+    a = results(tmp_path / "A", pair())
+    b = results(tmp_path / "B", [{**r, "model": "torus"} for r in pair()])
+    doc = json.loads((b / "results.json").read_text())
+    doc["model"] = "torus"
+    (b / "results.json").write_text(json.dumps(doc))
+    for argv in (["compare", a, b, "--out", tmp_path / "c.html"], ["history", a, b, "--out", tmp_path / "h.html"]):
+        code, err = cli(argv)
+        line = one_error_line(err)
+        assert code == 2 and "is a run of model 'car'" in line and "is a baseline" not in line, err
+
+
+def test_time_all_and_no_time_all_together_are_refused(tmp_path):
+    from tests.test_hostile_five import SPHERE
+    code, err = cli(["run", *SPHERE, "--levels", "1", "--time-all", "--no-time-all", "--out", tmp_path / "o"])
+    assert code == 2 and "--time-all and --no-time-all" in err.splitlines()[-1], err
+    assert not (tmp_path / "o").exists()
+
+
+def test_report_refuses_a_folder_another_run_holds(small_run, tmp_path):
+    # `report DIR` while a run held DIR's lock wrote the report of a run still being written.
+    import shutil
+
+    from bench.folder import claim
+    folder = tmp_path / "held"
+    shutil.copytree(small_run[0], folder)
+    (folder / "report.html").unlink(missing_ok=True)
+    held = claim(folder, "results.json", "run", resume=True)
+    try:
+        code, err = cli(["report", folder])
+    finally:
+        held.close()
+    assert code == 2 and "is in use by another shadebench run" in one_error_line(err), err
+    assert not (folder / "report.html").exists()
+
+
+@pytest.mark.parametrize("command", ["report", "gate"])
+def test_a_read_only_run_folder_is_refused_before_the_work_naming_it(small_run, tmp_path, command):
+    # report and gate did the work, then named a temporary file they could not make.
+    import os
+    import shutil
+    if os.geteuid() == 0:
+        pytest.skip("root writes into a read-only folder")
+    folder = tmp_path / "ro"
+    shutil.copytree(small_run[0], folder)
+    os.chmod(folder, 0o555)
+    try:
+        argv = ["report", folder] if command == "report" else ["gate", "--baseline", small_run[1], "--current", folder]
+        code, err = cli(argv)
+    finally:
+        os.chmod(folder, 0o755)
+    assert code == 2 and f"cannot write {folder}" in one_error_line(err), err
+
+
+def test_a_full_disk_names_the_file_being_written(small_run, tmp_path, monkeypatch):
+    # It said "shadebench: error: No space left on device", naming no file.
+    import errno
+    import io
+
+    from bench.results import files
+
+    class Full(io.BytesIO):
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(files.os, "fdopen", lambda fd, mode: (files.os.close(fd), Full())[1])
+    out = tmp_path / "b.json"
+    code, err = cli(["baseline", "--from", small_run[0], "--out", out])
+    assert code == 2 and one_error_line(err) == f"shadebench: error: {out}: No space left on device", err
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]

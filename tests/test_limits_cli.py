@@ -21,8 +21,9 @@ from bench.results.schema import render_name
 from tests.typed import read_raw
 
 REPO = Path(__file__).resolve().parents[1]
-#: The smallest sweep: 224 triangles, two levels, one sampling, 48x32, the fewest rounds the gate takes.
-TINY = ["--model", "builtin:sphere:8", "--levels", "0.25,1", "--sizes", "48x32", "--samples", "1", "--rounds", "6",
+#: The smallest sweep: 528 triangles, two levels, one sampling, 48x32, the fewest rounds the gate takes (sphere:12,
+#: whose 25% decimates: sphere:8 is kept whole, so its 25% is the original, kept once).
+TINY = ["--model", "builtin:sphere:12", "--levels", "0.25,1", "--sizes", "48x32", "--samples", "1", "--rounds", "6",
         "--budget", "0.001", "--total-budget", "0.001"]
 SUITE = '[suite]\nsizes = [[48, 32]]\nsamples = ["1"]\nlevels = [1.0]\n[[model]]\nsource = "builtin:sphere:8"\n'
 

@@ -159,13 +159,25 @@ def timing_plan(plan, *, precision=None, budget=None, batch=None, rounds=None):
     return replace(plan, **changes)
 
 
+class Either(argparse.BooleanOptionalAction):
+    """--X and --no-X: refused together (argparse's one line), where the later would silently win."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = vars(namespace).setdefault("_either", {})
+        other = given.get(self.dest)
+        if other is not None and other != option_string:
+            raise argparse.ArgumentError(self, f"{other} and {option_string} say opposite things: give one")
+        given[self.dest] = option_string
+        super().__call__(parser, namespace, values, option_string)
+
+
 def _what_to_time_arguments(p) -> None:
     """run's options of what is timed in rounds and what is searched (docs/METHOD.md, Placed configurations)."""
-    p.add_argument("--time-all", action=argparse.BooleanOptionalAction, default=None,
+    p.add_argument("--time-all", action=Either, default=None,
                    help="time every configuration in rounds, not only those the answer depends on (the others are "
                         "placed by probe frames); the default for --quick, whose runs the gates compare case by case "
                         "(--no-time-all to place them there too)")
-    p.add_argument("--search", action=argparse.BooleanOptionalAction, default=None,
+    p.add_argument("--search", action=Either, default=None,
                    help="search the seed question's crossover (the level where per-vertex matches per-fragment at "
                         "the original) between the grid's levels, to 10%% in triangles (default on; off with "
                         "--quick, which keeps the grid)")
@@ -232,7 +244,10 @@ def register_run(sub) -> None:
 
 def cmd_report(args) -> int:
     from reports.html import build_report
-    print(build_report(args.folder))
+
+    from ..folder import hold
+    with hold(args.folder):  # not while another run writes the folder (its own report is built under its lock)
+        print(build_report(args.folder))
     return 0
 
 
@@ -246,6 +261,12 @@ def register_report(sub) -> None:
 
 
 def cmd_gate(args) -> int:
+    from ..folder import hold
+    with hold(args.current):  # not while a run writes the folder, nor into one that cannot be written
+        return _gate(args)
+
+
+def _gate(args) -> int:
     from ..gate import run_gate, summary_line, text_table
     result = run_gate(args.baseline, args.current, time_tolerance=args.time_tolerance,
                       ssim_tolerance=args.ssim_tolerance)

@@ -729,6 +729,10 @@ def read_results(folder, required=schema.REPORT_FIELDS) -> Results:
     path = Path(folder)
     path = path / "results.json" if path.is_dir() else path
     doc = schema.read_json(path, "results", f"run `shadebench run --out {path.parent}` first")
+    if isinstance(doc, dict) and doc.get("kind") == BASELINE_KIND:
+        made_from = f" (its run: {doc['from']})" if isinstance(doc.get("from"), str) else ""
+        raise ResultsError(f"{path} is a baseline, not a run's results: pass the run folder written by `shadebench "
+                           f"run`{made_from}; a baseline is read as gate --baseline, compare's OLD or a history's RUN")
     return read_document(doc, path, required)
 
 
