@@ -78,9 +78,15 @@ def absolute(text: str) -> Path:
     process that later reads it (the case-work helper, a Dask worker) then names the same file. Links are kept
     as named (messages name what the user gave), and so is '..' (which the system resolves after a link)."""
     try:
-        return Path(text).expanduser().absolute()
+        path = Path(text).expanduser().absolute()
     except (RuntimeError, OSError) as e:  # ~nobody (no such user), a working folder that is gone
         raise argparse.ArgumentTypeError(f"{text!r} is not a usable path ({e})") from None
+    try:
+        path.resolve()  # a link loop (`ln -s b a; ln -s a b`) anywhere on it: RuntimeError before 3.13, ELOOP after
+    except (RuntimeError, OSError):
+        raise argparse.ArgumentTypeError(f"{path}: a loop of symbolic links (Too many levels of symbolic links) "
+                                         "on this path; give a path that leads to a file or folder") from None
+    return path
 
 
 def model_source(text: str) -> str:
@@ -198,11 +204,13 @@ def samplings(text: str) -> tuple[str, ...]:
 
 
 def accuracy_targets(text: str) -> tuple[float, ...]:
+    """--targets: highlight SSIMs, each as a results file takes one (bench.results.schema.is_target: the one rule)."""
+    from bench.results.schema import is_target
     try:
         values = tuple(float(t) for t in _items("--targets", text))
     except ValueError:
         values = ()
-    if not values or not all(0.0 < v <= 1.0 for v in values):
+    if not values or not all(is_target(v) for v in values):
         raise argparse.ArgumentTypeError(f"--targets takes highlight SSIMs in (0, 1] such as 0.9,0.95,0.99; "
                                          f"got {text!r}")
     return tuple(sorted(set(values)))
