@@ -212,7 +212,6 @@ def test_baseline_refuses_unfinished_or_switched_runs(tmp_path, capsys):
 
 # Real runs on this renderer ----------------------------------------------------------------------------------
 GATE_LODS = (0.05, 0.25)  # the levels where the fragment shader is a large part of a frame on llvmpipe
-SLOW = 4  # 4 more lighting evaluations a fragment (tests/hooks.py): ~+25-40% a fragment frame at these levels
 
 
 def sweep(out, size=None, **kwargs):
@@ -232,11 +231,19 @@ def tiny_sweep(out):
     return sweep(out, size=(160, 90), plan=TimingPlan(warmup=1, budget=0.01, min_rounds=6), total_budget=0.1)
 
 
-@pytest.fixture(scope="module")
-def car_baseline(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("gate")
-    make_baseline(sweep(folder / "first"), folder / "baseline.json")
-    return folder / "baseline.json"
+def gated_copy(run: Path, folder: Path) -> Path:
+    """A copy of one of the shared real runs (tests/real_runs.py) to gate: the gate writes gate.json and the
+    report writes its pages into the run's folder, and compare's and history's tests read the originals."""
+    import shutil
+    return Path(shutil.copytree(run, folder))
+
+
+@pytest.fixture
+def car_baseline(real_runs, tmp_path):
+    """A baseline of the first shared real run (builtin:car, quick sweep, one sampling, timed twice as long a case
+    as CI's gate)."""
+    make_baseline(real_runs[0], tmp_path / "baseline.json")
+    return tmp_path / "baseline.json"
 
 
 @pytest.fixture(scope="module")
@@ -246,19 +253,21 @@ def tiny_car_baseline(tmp_path_factory):
     return folder / "baseline.json"
 
 
-# The time gate's runs are the quick sweep's, timed as long as CI's gate (a 9% slower fragment frame is what that
-# budget detects): a shorter budget would make "same code passes" a coin toss and hide the slowdown in noise.
+# The time gate's runs are the shared real runs (tests/real_runs.py: quick sweeps of builtin:car timed twice as
+# long a case as CI's gate): a shorter budget would make "same code passes" a coin toss and hide the slowdown in
+# noise. Run 2 is the same code as run 1; run 3 has the slower fragment shader (real_runs.SLOW).
 @pytest.mark.slow
-def test_same_code_twice_passes(car_baseline, tmp_path):
-    result = run_gate(car_baseline, sweep(tmp_path / "second"))
+def test_same_code_twice_passes(car_baseline, real_runs, tmp_path):
+    result = run_gate(car_baseline, gated_copy(real_runs[1], tmp_path / "second"))
     assert result.verdict == "pass", [(c.case, c.metric, c.change) for c in result.failed]
     assert all(c.change == "+0.0000" for c in result.checks if c.kind == "accuracy" and c.metric != "triangles")
 
 
 @pytest.mark.slow
-def test_slower_fragment_shader_fails_the_time_gate(car_baseline, tmp_path, capsys):
-    with hooks.slow_fragment(SLOW):
-        current = sweep(tmp_path / "slow")
+def test_slower_fragment_shader_fails_the_time_gate(car_baseline, real_runs, tmp_path, capsys):
+    from tests.real_runs import SLOW, SLOWED
+    assert SLOWED[0] == 3 and SLOW > 0  # run 3 is drawn with hooks.slow_fragment(SLOW)
+    current = gated_copy(real_runs[2], tmp_path / "slow")
     assert main(["gate", "--baseline", str(car_baseline), "--current", str(current)]) == 1
     assert "this run had test-only switches on" in capsys.readouterr().out
     result = run_gate(car_baseline, current)
