@@ -155,7 +155,8 @@ def test_dim_plastic_highlights_are_judged_and_no_specular_is_nan_with_a_reason(
     plastic = sphere_part(tmp_path, "plastic", Ks=[0.04, 0.04, 0.04], Ns=256)
     matte = sphere_part(tmp_path, "matte")  # no Ks: no specular term is compiled
     small = ["--levels", "1,4", "--sizes", "96x64", "--rounds", "6", "--budget", "0.001", "--samples", "1"]
-    assert main(["run", "--model", str(plastic), "--out", str(tmp_path / "plastic"), *small]) == 0
+    plastic_run = ["run", "--model", str(plastic), "--out", str(tmp_path / "plastic"), *small, "--no-report"]
+    assert main(plastic_run) == 0  # its rows are read, not its report
     rows = read_raw(tmp_path / "plastic")["rows"]
     assert all(np.isfinite(r["ssim_highlight_ref"]) and r["highlight_pixels"] > 0 for r in rows)
     assert all(0.0035 < r["highlight_threshold"] < 0.0045 for r in rows)  # a tenth of the ~0.04 peak

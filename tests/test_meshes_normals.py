@@ -8,6 +8,7 @@ from hypothesis.extra.numpy import arrays
 from meshes import normals_and_valid, split_creases, vertex_normals
 from meshes import tolerances as tol
 from meshes.procedural import sphere, torus, torus_exact_normals
+from tests.quick import examples
 
 
 def _mean_angle_deg(a, b):
@@ -129,7 +130,7 @@ def test_normals_equal_trimeshs_weighted_by_area(make):
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False, width=32)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)  # the quick command 20 (tests/quick.py)
 @given(arrays(np.float64, st.tuples(st.integers(1, 12), st.just(3)), elements=finite), st.data())
 def test_random_meshes_never_give_nan(positions, data):
     n = len(positions)
@@ -141,7 +142,7 @@ def test_random_meshes_never_give_nan(positions, data):
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, rtol=1e-5)
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 @given(st.floats(1e-30, 1e6), st.integers(0, 2))
 def test_tiny_and_huge_scales_stay_finite(scale, axis):
     p = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 1e-9]], float) * scale
