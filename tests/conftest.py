@@ -52,6 +52,19 @@ def nissan(nissan_zip):
     return meshes.load(nissan_zip)
 
 
+#: The default method's nissan-gtr ladder that meshes' slow test checks and the decimation benchmark builds.
+NISSAN_LADDER = (0.02, 0.05, 0.15, 0.4)
+
+
+@pytest.fixture(scope="session")
+def nissan_ladder(nissan):
+    """The default method's ladder of nissan-gtr at NISSAN_LADDER, built once a session, uncached (no cache entry
+    read or written: the decimation and the Hausdorff measurement of each level run), shared by the tests that read
+    it (built twice, it took a minute of CI's full run)."""
+    import meshes
+    return meshes.lod_ladder(nissan, NISSAN_LADDER, use_cache=False)
+
+
 @pytest.fixture(scope="session")
 def gl():
     """The one GL context of the test session (llvmpipe here)."""

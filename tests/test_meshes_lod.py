@@ -446,8 +446,9 @@ def test_a_level_between_powers_of_4_is_held_to_the_limits_of_the_power_above_it
 
 
 @pytest.mark.slow
-def test_nissan_default_ladder_hits_its_targets_and_error_falls(nissan):
-    levels = lod_ladder(nissan, (0.02, 0.05, 0.15, 0.4), use_cache=False)
+def test_nissan_default_ladder_hits_its_targets_and_error_falls(nissan_ladder):
+    levels = nissan_ladder  # lod_ladder(nissan, (0.02, 0.05, 0.15, 0.4), use_cache=False), once a session
+    assert [lv.fraction for lv in levels] == [0.02, 0.05, 0.15, 0.4]
     assert [lv.method for lv in levels] == [lod.DEFAULT_METHOD] * 4
     for lv in levels:
         assert lv.off_target <= 0.05 or "the floor is" in lv.note, (lv.label, lv.achieved_triangles, lv.note)

@@ -53,16 +53,20 @@ LADDER_METHODS = [("meshoptimizer", False), ("meshoptimizer", True), ("fast-simp
 @pytest.mark.slow
 @pytest.mark.benchmark(group="decimate ladder nissan-gtr")
 @pytest.mark.parametrize("method, fallback", LADDER_METHODS, ids=[f"{m}{'+fallback' * f}" for m, f in LADDER_METHODS])
-def test_decimate_ladder_nissan(benchmark, nissan, method, fallback):
+def test_decimate_ladder_nissan(benchmark, nissan, method, fallback, request):
     """The 2/5/15/40% ladder, uncached, one round (each level's time, off-target and error go to extra_info;
     the timed ladder includes the Hausdorff measurement of each level, as a user's ladder does). The methods other
     than the default run only where benchmarks are timed (--benchmark-only): in the ordinary run they took 70 s of
     CI's 30 minutes, and the default method's ladder is what the sweep builds."""
     if benchmark.disabled and method != "meshoptimizer":
         pytest.skip(f"{method}'s nissan-gtr ladder is timed with --benchmark-only (70 s of CI's full run otherwise)")
-    levels = benchmark.pedantic(meshes.lod_ladder, args=(nissan, (0.02, 0.05, 0.15, 0.4)),
-                                kwargs={"recipe": meshes.Recipe(method, fallback=fallback), "use_cache": False},
-                                rounds=1)
+    if benchmark.disabled and meshes.Recipe(method, fallback=fallback) == meshes.Recipe():
+        # Untimed, the default recipe's ladder is the session's (tests/conftest.py nissan_ladder: the same call).
+        levels = request.getfixturevalue("nissan_ladder")
+    else:
+        levels = benchmark.pedantic(meshes.lod_ladder, args=(nissan, (0.02, 0.05, 0.15, 0.4)),
+                                    kwargs={"recipe": meshes.Recipe(method, fallback=fallback), "use_cache": False},
+                                    rounds=1)
     for lv in levels:
         benchmark.extra_info[f"{lv.fraction:g}"] = {
             "off": round(lv.achieved_triangles / lv.requested_triangles - 1, 4), "decimate_seconds": lv.seconds,
