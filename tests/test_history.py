@@ -135,16 +135,29 @@ def test_an_accuracy_change_is_found_at_its_run():
 SHIFTED_SEEDS = 50
 
 
+def _history_outcome(case: tuple[str, int]) -> bool:
+    """One seed of test_false_step_rate_and_power_over_100_seeds: ("flat", seed): a step was found in a flat
+    history; ("shifted", seed): in one with a 2% shift a run; ("power", seed): the +15% at run 6 was found there,
+    alone, its interval holding 1.15."""
+    kind, seed = case
+    if kind == "flat":
+        return bool(found_steps(step_stats.decide_steps(made_up(seed, noise=quick_noise()))))
+    if kind == "shifted":
+        return bool(found_steps(step_stats.decide_steps(made_up(1000 + seed, shift=0.02, noise=quick_noise()))))
+    d = step_stats.decide_steps(made_up(2000 + seed, step=1.15, shift=0.02, noise=quick_noise()))
+    steps = d.series[0].steps
+    return len(steps) == 1 and steps[0].run == 5 and steps[0].ci[0] < 1.15 < steps[0].ci[1]
+
+
 @pytest.mark.slow
 def test_false_step_rate_and_power_over_100_seeds(noise, capsys):
-    flat = [sum(1 for _ in found_steps(step_stats.decide_steps(made_up(seed, noise=noise)))) > 0 for seed in range(100)]
-    shifted = [bool(found_steps(step_stats.decide_steps(made_up(1000 + seed, shift=0.02, noise=noise))))
-               for seed in range(SHIFTED_SEEDS)]
-    power = 0
-    for seed in range(SHIFTED_SEEDS):
-        d = step_stats.decide_steps(made_up(2000 + seed, step=1.15, shift=0.02, noise=noise))
-        steps = d.series[0].steps
-        power += len(steps) == 1 and steps[0].run == 5 and steps[0].ci[0] < 1.15 < steps[0].ci[1]
+    # Each seed's history is made and decided alone, so the seeds are drawn in parallel (tests/seeds.py).
+    from tests.seeds import over_seeds
+    assert noise == quick_noise()  # what the workers make their histories with
+    cases = ([("flat", seed) for seed in range(100)] + [("shifted", seed) for seed in range(SHIFTED_SEEDS)]
+             + [("power", seed) for seed in range(SHIFTED_SEEDS)])
+    outcome = over_seeds(_history_outcome, cases)
+    flat, shifted, power = outcome[:100], outcome[100:100 + SHIFTED_SEEDS], sum(outcome[100 + SHIFTED_SEEDS:])
     with capsys.disabled():
         print(f"\nhistory: flat histories with a step: {sum(flat)}/100 (rounds' noise only), {sum(shifted)}/"
               f"{SHIFTED_SEEDS} (and a 2% shift a run); +15% at run 6 of 12 found there, its interval holding 1.15: "
