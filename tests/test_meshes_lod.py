@@ -266,8 +266,9 @@ def test_midpoint_level_has_zero_error_and_loop_moves_the_surface():
 
 def test_hausdorff_of_a_scaled_sphere_is_the_radius_difference():
     # Exact: a sphere of radius 1 against one of radius 1.1 is 0.1 apart everywhere (up to tessellation);
-    # the diagonal of the unit sphere's bounding box is 2*sqrt(3).
-    a = sphere(64)
+    # the diagonal of the unit sphere's bounding box is 2*sqrt(3). 32 segments (3,968 triangles): the faceted
+    # spheres' mean distance is as close to 0.1 as 64 segments' for the 2% asked, in under half the time.
+    a = sphere(32)
     p = a.parts[0]
     b = meshes.Model("b", (meshes.Part("s", p.positions * 1.1, p.triangles, p.normals, p.material),))
     h_max, h_mean = hausdorff(a, b)
