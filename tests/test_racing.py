@@ -117,35 +117,46 @@ def raced_answer(seed, gap, budget=6.0):
 
 # Rates over 100 seeds of the simulated machine (about 0.1-0.25 s a seed): fewer seeds could not tell a 5% false
 # decision rate from a larger one, so these two run in the full run only.
+def _tie_outcome(seed: int) -> tuple[bool, bool]:
+    """One seed of a true tie: (a winner was crowned, the sentences say a tie where none was)."""
+    doc, size = raced_answer(seed, 0.0)
+    target, question = size["targets"][0], size["per_sampling"][0]
+    crowned = bool(target["decided"] or question["decision"] != "tied")
+    said_a_tie = ("costs" not in question["sentence"] and "saves" not in question["sentence"]
+                  and "no difference in time measurable" in question["sentence"] and "tied within" in target["status"])
+    return crowned, crowned or said_a_tie
+
+
+def _gap_outcome(seed: int) -> tuple[bool, bool]:
+    """One seed of a gap of twice the noise: (the truly cheapest found and decided, the racing settled a tie)."""
+    doc, size = raced_answer(seed, 2 * NOISE)
+    target, question = size["targets"][0], size["per_sampling"][0]
+    c = target["configuration"]
+    found = (c["mode"], c["lod"]) == ("fragment", "25%") and bool(target["decided"]) \
+        and question["decision"] == "faster"  # per-vertex saves (1 + gap) against per-fragment
+    return found, doc["decisions"]["first_pass"]["tied"] > doc["decisions"]["final"]["tied"]
+
+
+# Rates over 100 seeds of the simulated machine (about 0.1-0.25 s a seed): fewer seeds could not tell a 5% false
+# decision rate from a larger one, so these two run in the full run only; each seed alone, in parallel worker
+# processes (tests/seeds.py).
 @pytest.mark.slow
 def test_a_tie_is_never_crowned():
     # True gap 0: the pick of target 0.9 (per-fragment 25% against per-vertex original, different cases) and
     # the seed question (per-vertex against per-fragment at the original, one case) must be ties, never a
     # decided winner; the answer never says "costs" or "saves" for them.
-    wrong = 0
-    for seed in range(100):
-        doc, size = raced_answer(seed, 0.0)
-        target, question = size["targets"][0], size["per_sampling"][0]
-        crowned = target["decided"] or question["decision"] != "tied"
-        wrong += crowned
-        if not crowned:
-            assert "costs" not in question["sentence"] and "saves" not in question["sentence"]
-            assert "no difference in time measurable" in question["sentence"]
-            assert "tied within" in target["status"]
+    from tests.seeds import over_seeds
+    outcomes = over_seeds(_tie_outcome, range(100))
+    assert all(worded for _, worded in outcomes), [seed for seed, (_, worded) in enumerate(outcomes) if not worded]
+    wrong = sum(crowned for crowned, _ in outcomes)
     assert wrong <= 5, f"{wrong} of 100 seeds crowned a winner where the true gap is 0"
 
 
 @pytest.mark.slow
 def test_racing_finds_the_cheapest_when_the_gap_is_twice_the_noise():
-    found = 0
-    settled = 0
-    for seed in range(100):
-        doc, size = raced_answer(seed, 2 * NOISE)
-        target, question = size["targets"][0], size["per_sampling"][0]
-        c = target["configuration"]
-        found += (c["mode"], c["lod"]) == ("fragment", "25%") and target["decided"] \
-            and question["decision"] == "faster"  # per-vertex saves (1 + gap) against per-fragment
-        settled += doc["decisions"]["first_pass"]["tied"] > doc["decisions"]["final"]["tied"]
+    from tests.seeds import over_seeds
+    outcomes = over_seeds(_gap_outcome, range(100))
+    found, settled = sum(f for f, _ in outcomes), sum(s for _, s in outcomes)
     assert found >= 95, f"the truly cheapest was found, decided, in {found} of 100 seeds"
     assert settled > 0  # the first pass alone does not decide them all: the racing does
 

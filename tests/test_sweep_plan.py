@@ -220,17 +220,22 @@ def test_the_search_finds_a_known_crossover_within_its_bracket(crossing):
     assert accuracy(high[1]) >= goal > accuracy(low[1]) and 2 <= len(tried) <= 5
 
 
+def _crowned_beside_decoys(seed: int) -> bool:
+    """One seed of test_placed_decoys_leave_the_false_decision_rate_of_a_tie_unchanged: a winner was crowned."""
+    machine, spec, doc = _timed_and_placed(seed)
+    rows, record = racing.race(typed(doc), fake.retimer(machine, spec, doc), racing.Race(6.0))
+    size = words.answer_of(typed({**doc, "rows": [r.as_record() for r in rows]})).sizes[0]
+    target, question = size.targets[0], size.per_sampling[0]
+    return bool(target.decided) or question.decision not in ("tied", None)
+
+
 @pytest.mark.slow
 def test_placed_decoys_leave_the_false_decision_rate_of_a_tie_unchanged():
     """tests/test_racing.py's 100 seeds of a true tie, each with a placed x4 level beside the timed ones: the pick
-    of 0.9 and the seed question are never crowned in more than 5 seeds, as without decoys."""
-    wrong = 0
-    for seed in range(100):
-        machine, spec, doc = _timed_and_placed(seed)
-        rows, record = racing.race(typed(doc), fake.retimer(machine, spec, doc), racing.Race(6.0))
-        size = words.answer_of(typed({**doc, "rows": [r.as_record() for r in rows]})).sizes[0]
-        target, question = size.targets[0], size.per_sampling[0]
-        wrong += bool(target.decided) or question.decision not in ("tied", None)
+    of 0.9 and the seed question are never crowned in more than 5 seeds, as without decoys (each seed alone, in
+    parallel worker processes: tests/seeds.py)."""
+    from tests.seeds import over_seeds
+    wrong = sum(over_seeds(_crowned_beside_decoys, range(100)))
     assert wrong <= 5, f"{wrong} of 100 seeds crowned a winner where the true gap is 0"
 
 
