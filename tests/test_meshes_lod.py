@@ -269,8 +269,9 @@ def test_midpoint_level_has_zero_error_and_loop_moves_the_surface():
 
 def test_hausdorff_of_a_scaled_sphere_is_the_radius_difference():
     # Exact: a sphere of radius 1 against one of radius 1.1 is 0.1 apart everywhere (up to tessellation);
-    # the diagonal of the unit sphere's bounding box is 2*sqrt(3).
-    a = sphere(64)
+    # the diagonal of the unit sphere's bounding box is 2*sqrt(3). 32 segments (3,968 triangles): the faceted
+    # spheres' mean distance is as close to 0.1 as 64 segments' for the 2% asked, in under half the time.
+    a = sphere(32)
     p = a.parts[0]
     b = meshes.Model("b", (meshes.Part("s", p.positions * 1.1, p.triangles, p.normals, p.material),))
     h_max, h_mean = hausdorff(a, b)
@@ -449,8 +450,9 @@ def test_a_level_between_powers_of_4_is_held_to_the_limits_of_the_power_above_it
 
 
 @pytest.mark.slow
-def test_nissan_default_ladder_hits_its_targets_and_error_falls(nissan):
-    levels = lod_ladder(nissan, (0.02, 0.05, 0.15, 0.4), use_cache=False)
+def test_nissan_default_ladder_hits_its_targets_and_error_falls(nissan_ladder):
+    levels = nissan_ladder  # lod_ladder(nissan, (0.02, 0.05, 0.15, 0.4), use_cache=False), once a session
+    assert [lv.fraction for lv in levels] == [0.02, 0.05, 0.15, 0.4]
     assert [lv.method for lv in levels] == [lod.DEFAULT_METHOD] * 4
     for lv in levels:
         assert lv.off_target <= 0.05 or "the floor is" in lv.note, (lv.label, lv.achieved_triangles, lv.note)
