@@ -152,3 +152,28 @@ def test_the_prediction_is_said_beside_the_measured_crossover():
     doc["prediction"]["crossovers"][0].update(crossover=None, words="beyond the ladder: no level up to x16")
     (q,) = words.answer_of(typed(doc)).sizes[0].per_sampling
     assert any(d.startswith("Predicted from the mesh before the sweep: beyond the ladder; measured") for d in q.details)
+
+
+def test_the_seed_crossover_is_the_searchs_bracket_and_its_matching_level_the_one_said():
+    # Issue 36 item 9: with --time-all the answer took the matching level cheapest by frame time (x5 here) as
+    # the crossover's upper end, where the search found the bracket x3 to x4 and x4 matched. Per-fragment at the
+    # original reaches 0.96; per-vertex 0.90 at the original, 0.94 at x3, 0.958 at x4, 0.97 at x5 (x5 drawn
+    # faster than x4, as a busy machine may time it).
+    base = [10.0 + 0.01 * i for i in range(30)]
+    rows = []
+    for lod, fraction, vertex_ssim, vertex_ms in (("original", 1.0, 0.90, 10.0), ("x3", 3.0, 0.94, 30.0),
+                                                   ("x4", 4.0, 0.958, 40.0), ("x5", 5.0, 0.97, 20.0)):
+        for view in (0, 1):
+            t = case([vertex_ms + 0.01 * i for i in range(30)], [x * 1.5 for x in base], base)
+            for r in rows_of(lod, view, t, (vertex_ssim, 0.96)):
+                rows.append({**r, "fraction": fraction, "triangles": int(100 * fraction)})
+    rows = [r for r in rows if r["mode"] == "vertex" or r["lod"] == "original"]
+    search = {"width": 32, "height": 32, "sampling": "1", "mode": "vertex", "goal": 0.955, "what": "the seed question",
+              "grid": ["original", "x16"], "tried": [["x3", 300, 0.94], ["x4", 400, 0.958]], "bracket": ["x3", "x4"],
+              "triangles": [300, 400], "seconds": 1.0}
+    doc = {"rows": rows, "targets": [0.9], "reference": {}, "references": [], "regions": {}, "searches": [search]}
+    (q,) = words.answer_of(typed(doc)).sizes[0].per_sampling
+    assert q.matched and q.vertex.lod == "x4"
+    estimate, low, high = q.crossover
+    assert (low, high) == (3.0, 4.0) and 3.0 < estimate < 4.0
+    assert "needs " in q.sentence and "[3, 4] the triangles" in q.sentence

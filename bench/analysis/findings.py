@@ -349,9 +349,10 @@ def match_level(configs: list[Configuration]) -> str | None:
 
 
 def _seed_question(configs: list[Configuration], sampling: str, measure: Measure = WHOLE, *,
-                   alpha: float = decisions.ALPHA, searched: bool = False, methods=None) -> SeedAnswer:
+                   alpha: float = decisions.ALPHA, searched=None, methods=None) -> SeedAnswer:
     """To match per-fragment's highlight accuracy (`measure`) at level L, how many triangles per-vertex needs,
-    and what that costs a frame."""
+    and what that costs a frame. `searched`: the crossover search of this size and sampling (a results.json
+    SearchRecord), whose bracket the crossover is, or None where none was made."""
     at = [c for c in configs if c.sampling == sampling]
     level = match_level(at)
     frag = [c for c in at if c.mode == "fragment" and c.lod == level]
@@ -368,7 +369,10 @@ def _seed_question(configs: list[Configuration], sampling: str, measure: Measure
                        best_vertex=None if b is None else _picked(b, measure))
         return q
     v = match[0]
-    crossover = _crossover(vertex, v, f, goal - MATCH_TOLERANCE, measure) if searched else None
+    found = searched.bracket if searched is not None and len(searched.bracket) == 2 else None
+    if found is not None and measure is WHOLE:  # the search's bracket: its matching level is the one timed
+        v = next((c for c in match if c.lod == found[1]), v)
+    crossover = _crossover(vertex, v, f, goal - MATCH_TOLERANCE, measure, found) if searched else None
     verdict = _by_probe(f, v) if f.placed or v.placed else \
         decisions.decide([decisions.compare(f.timed, v.timed)], alpha)[0]
     q = SeedAnswer(sampling, level, True, region=measure.region, fragment=_picked(f, measure),
@@ -408,7 +412,7 @@ def _by_probe(a: Configuration, b: Configuration) -> dict:
 
 
 def _crossover(vertex: list, match: Configuration, fragment: Configuration, goal: float,
-               measure: Measure) -> tuple | None:
+               measure: Measure, found: tuple | None = None) -> tuple | None:
     """Where per-vertex's accuracy crosses the goal, in times the triangles of `fragment`'s level: (estimate, low,
     high, the low level's label), `high` the match's, `low` the finest per-vertex level below it that does not
     match, the estimate interpolated between them on log(triangles); None where no level below the match was
@@ -417,6 +421,8 @@ def _crossover(vertex: list, match: Configuration, fragment: Configuration, goal
     if not below:
         return None
     low = max(below, key=lambda c: c.triangles)
+    if found is not None and match.lod == found[1]:  # the search's bracket, where its lower level was drawn
+        low = next((c for c in below if c.lod == found[0]), low)
     a, b = measure(low), measure(match)
     share = (goal - a) / (b - a) if b > a else 1.0
     estimate = math.exp(math.log(low.triangles) + min(max(share, 0.0), 1.0) *
@@ -471,9 +477,10 @@ def answer(results: Results, targets=None, *, looks: int | None = None, configs:
     out = []
     methods = {lv.lod: lv.method for lv in results.ladder if lv.method}
     for (w, h), at in sizes.items():
-        searched = {r.sampling for r in results.searches if (r.width, r.height) == (w, h) and r.mode == "vertex"}
+        searched = {r.sampling: r for r in results.searches if (r.width, r.height) == (w, h) and r.mode == "vertex"
+                    and r.what in (None, "the seed question")}
         size = SizeAnswer(int(w), int(h), tuple(_target(at, t, alpha=alpha) for t in targets),
-                          tuple(_seed_question(at, s, alpha=alpha, searched=s in searched, methods=methods)
+                          tuple(_seed_question(at, s, alpha=alpha, searched=searched.get(s), methods=methods)
                                 for s in dict.fromkeys(c.sampling for c in at)),
                           _regions(at, targets, regions, alpha))
         out.append(size)
