@@ -128,7 +128,10 @@ class ResultsStore:
         self._set(ladder=ladder, planned=(*self._results.planned, *(tuple(k) for k in planned if tuple(k) not in known)))
 
     def add_search(self, record: SearchRecord) -> None:
+        """A finished crossover search's record, saved at once (a run cut right after it keeps it: a resumed run
+        does not search again what is recorded, bench.sweep.search)."""
         self._set(searches=(*self._results.searches, record))
+        self.save()
 
     def set_prediction(self, record: PredictionRecord) -> None:
         """What bench.predict predicted before the search (the seed question's crossover per size and sampling)."""

@@ -461,3 +461,57 @@ def test_a_full_disk_names_the_file_being_written(small_run, tmp_path, monkeypat
     code, err = cli(["baseline", "--from", small_run[0], "--out", out])
     assert code == 2 and one_error_line(err) == f"shadebench: error: {out}: No space left on device", err
     assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+# Interrupted and resumed -----------------------------------------------------------------------------------------
+SEARCHED = ["run", "--model", "builtin:sphere", "--levels", "0.05,1", "--sizes", "48x32", "--samples", "1",
+            "--rounds", "6", "--budget", "0.001", "--total-budget", "0.001", "--quiet", "--no-report"]
+
+
+@pytest.mark.slow
+def test_a_run_interrupted_during_its_search_resumes_the_same_search(tmp_path, monkeypatch):
+    # Item 10: SIGTERM during the search and --resume recorded the search as if it had started where it was cut
+    # (grid ["47.3%", "original"] where the grid is 5% and original, "3 level(s) tried" where 5 were). A second
+    # interruption, after the search and before the timing, keeps the finished search's one record.
+    import os
+    import signal
+    from bench.results.document import read_results
+    from bench.sweep import run as sweep_run, search
+    out = tmp_path / "o"
+    argv = [*SEARCHED, "--out", out]
+    drawn, draw = [], search._draw_level
+
+    def cut_at_the_third_level(run, s, level):
+        drawn.append(level.label)
+        if len(drawn) == 3:  # SIGTERM as a user's `kill` would send it, during the search's third level
+            os.kill(os.getpid(), signal.SIGTERM)
+        return draw(run, s, level)
+    monkeypatch.setattr(search, "_draw_level", cut_at_the_third_level)
+    assert cli(argv)[0] == 128 + signal.SIGTERM
+    cut = read_results(out)
+    assert not cut.searches and len(drawn) == 3
+    kept = {r.key: r for r in cut.rows if r.lod in drawn[:2]}
+    assert {r.lod for r in kept.values()} == set(drawn[:2])  # the two levels tried before the cut kept their rows
+    monkeypatch.setattr(search, "_draw_level", draw)
+    first_pass = sweep_run.first_pass
+
+    def cut_before_the_timing(*args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(sweep_run, "first_pass", cut_before_the_timing)
+    assert cli([*argv, "--resume"])[0] == 130
+    monkeypatch.setattr(sweep_run, "first_pass", first_pass)
+    code, err = cli([*argv, "--resume"])
+    assert code == 0, err
+    done = read_results(out)
+    assert len(done.searches) == 1, done.searches
+    record = done.searches[0]
+    grid = {lv.lod for lv in done.ladder[:2]}
+    assert record.grid == ("5%", "original") and grid == set(record.grid)  # the command's --levels 0.05,1
+    tried = [t[0] for t in record.tried]
+    assert tried[:2] == drawn[:2]  # the levels tried before the cut, then those after it
+    assert sorted(tried) == sorted(lv.lod for lv in done.ladder[2:])  # every level the search added, once
+    assert set(record.bracket) <= set(tried)
+    assert record.triangles[1] <= record.triangles[0] * search.SEARCH_PRECISION
+    rows = {r.key: r for r in done.rows}
+    assert len(rows) == len(done.rows) and all(
+        rows[k].accuracy.ssim_highlight_ref == r.accuracy.ssim_highlight_ref for k, r in kept.items())

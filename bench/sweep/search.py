@@ -8,6 +8,12 @@ A searched level below the original is the original decimated to it; above it, t
 next power of 4 and decimated to it, keeping the interpolated normals (meshes.lod_ladder). Every level tried keeps
 its rows (placed: drawn for its accuracy, probed, not timed), and results.json `searches` records each search:
 its grid bracket, the levels tried with their accuracy, and the bracket found.
+
+A run interrupted during a search and resumed continues the same search: it starts again from the grid's bracket
+(the levels tried before are not grid levels), walks the same levels (the bisection is the same on the same
+accuracy), and reuses the rows those levels kept instead of drawing them again, so that its record has the grid's
+bracket and every level tried before and after the cut; its seconds are the resumed attempt's. A search the
+document records finished is not searched again.
 """
 from __future__ import annotations
 
@@ -52,7 +58,7 @@ def seed_searches(run: Run) -> list[Search]:
     from the coarsest level that matches per-fragment at the original (within the match tolerance) down to the
     finer of the levels below it that does not."""
     out = []
-    configs = configurations(run.store.results)
+    configs = grid_configurations(run)
     for (w, h, sampling) in dict.fromkeys((c.width, c.height, c.sampling) for c in configs):
         at = [c for c in configs if (c.width, c.height, c.sampling) == (w, h, sampling)]
         level = match_level(at)
@@ -82,7 +88,7 @@ def predicted_probes(prediction, width: int, height: int, sampling: str) -> tupl
 def target_searches(run: Run) -> list[Search]:
     """--refine: per size, target, mode and sampling, the search below the cheapest level that reaches it."""
     out = []
-    configs = configurations(run.store.results)
+    configs = grid_configurations(run)
     for (w, h, sampling) in dict.fromkeys((c.width, c.height, c.sampling) for c in configs):
         at = [c for c in configs if (c.width, c.height, c.sampling) == (w, h, sampling)]
         for target in run.config.targets:
@@ -91,6 +97,13 @@ def target_searches(run: Run) -> list[Search]:
                 if search is not None:
                     out.append(search)
     return out
+
+
+def grid_configurations(run: Run) -> list:
+    """The configurations of the sweep's grid levels alone: a search starts from the grid's bracket, also in a
+    resumed run whose document holds the levels an interrupted search tried (which would narrow it)."""
+    grid = {lv.label for lv in run.sweep.levels}
+    return [c for c in configurations(run.store.results) if c.lod in grid]
 
 
 def bracket(configs: list, mode: str, goal: float, what: str) -> Search | None:
@@ -115,7 +128,8 @@ def search_crossovers(run: Run) -> None:
     its levels tried kept as rows and the search recorded (results.json searches)."""
     searches = (seed_searches(run) if run.config.search else []) + \
         (target_searches(run) if run.config.refine else [])
-    for search in searches:
+    recorded = {_identity(r) for r in run.store.results.searches}
+    for search in (s for s in searches if _identity(s) not in recorded):
         start = time.perf_counter()
         tried, low, high = _search(run, search)
         seconds = time.perf_counter() - start
@@ -128,6 +142,12 @@ def search_crossovers(run: Run) -> None:
         run.log(f"search ({search.what}, {search.mode}, {search.sampling}, {search.width}x{search.height}): "
                 f"between {search.low[0]} and {search.high[0]}{start_words}, {len(tried)} level(s) tried, bracket "
                 f"{low[0]} to {high[0]} ({high[2] / max(low[2], 1):.3f}x the triangles), {seconds:.0f} s")
+
+
+def _identity(search) -> tuple:
+    """What one search is of (a Search or its SearchRecord): a resumed run's search that its document records
+    finished is not searched again."""
+    return search.width, search.height, search.sampling, search.mode, search.what
 
 
 def bisect(low: tuple, high: tuple, goal: float, measure, first=()) -> tuple[list, tuple, tuple]:
