@@ -20,7 +20,7 @@ from markupsafe import Markup
 
 from . import words
 from bench.analysis import steps as step_stats
-from bench.analysis.answer import Answer, read_answer
+from bench.analysis.answer import BY_PROBE, Answer, read_answer
 from bench.results.document import Results
 from bench.results.files import write_atomic
 from bench.results.schema import clean
@@ -230,14 +230,27 @@ def step_words(step: step_stats.Step) -> str:
 
 
 def picks(answer: Answer | None) -> list[dict]:
-    """A run's answer in short: per size and target, the pick ('vertex 25% 1', or 'not reached') and how many
-    are tied with it."""
+    """A run's answer in short: per size and target, the pick ('vertex 25% 1', or 'not reached'), how many are
+    tied with it, and `by_probe`: whether the pick is said by probe frames, not decided (its status BY_PROBE, or
+    a placed pick: the answer of a run interrupted before its timing)."""
     if answer is None:
         return []
     return [{"size": f"{s.width}x{s.height}", "target": t.target,
              "pick": t.configuration.label if t.reached else "not reached", "tied": len(t.ties) if t.reached else 0,
-             "status": t.status if t.reached else f"bounded by {t.bounded_by}" if t.bounded_by else "not reached"}
+             "status": t.status if t.reached else f"bounded by {t.bounded_by}" if t.bounded_by else "not reached",
+             "by_probe": bool(t.reached and (t.status == BY_PROBE or t.configuration.placed))}
             for s in answer.sizes for t in s.targets]
+
+
+def interrupted(run: HistoryRun) -> str:
+    """'' for a finished run with a row for every planned case; else what it lacks, in words (a run interrupted
+    and not resumed: its picks may be by probe frames)."""
+    results = run.results
+    missing = len(results.missing())
+    if results.finished and not missing:
+        return ""
+    lacks = f"{missing} of {len(results.planned)} planned case(s) missing" if missing else "not finished"
+    return f"interrupted: {lacks}"
 
 
 def _step_record(h: History, series: Series, step, kind: str) -> dict:
@@ -268,7 +281,8 @@ def _run_record(h: History, i: int) -> dict:
     run = h.runs[i]
     return {"run": i + 1, "name": run.name, "commit": run.commit, "commit_time": run.commit_time,
             "started": run.started, "ordered_by": run.ordered_by, "baseline": run.folder is None,
-            "renderer": run.results.renderer, "test_switches": list(run.switches), "answer": picks(h.answers[i])}
+            "renderer": run.results.renderer, "test_switches": list(run.switches), "answer": picks(h.answers[i]),
+            "complete": not interrupted(run), **({"interrupted": interrupted(run)} if interrupted(run) else {})}
 
 
 def _series_record(h: History, s: Series) -> dict:
@@ -331,7 +345,8 @@ def figures(h: History) -> list[dict]:
 
 
 def answer_lines(h: History) -> list[dict]:
-    """Each run's answer in one line: per size and target the pick, marked where it changed from the run before."""
+    """Each run's answer in one line: per size and target the pick, marked where it changed from the run before
+    and where it is by probe frames, not decided; an interrupted run says so."""
     out, before = [], {}
     for i, run in enumerate(h.runs):
         cells = []
@@ -341,7 +356,7 @@ def answer_lines(h: History) -> list[dict]:
             before[where] = p["pick"]
         out.append({"run": i + 1, "commit": run.short, "date": run.date, "ordered_by": run.ordered_by,
                     "started": run.started, "name": run.name, "baseline": run.folder is None, "cells": cells,
-                    "switches": run.switches})
+                    "switches": run.switches, "interrupted": interrupted(run)})
     return out
 
 
@@ -365,7 +380,7 @@ def write_page(h: History, out) -> Path:
     html = templates().get_template("history.html.j2").render(
         h=h, model=first.model, renderer=first.renderer, figures=figures(h), steps=steps(h),
         unsettled=unsettled(h), lines=answer_lines(h), quiet=quiet, method=method(h), percent=percent,
-        values=value_table(h))
+        by_probe=BY_PROBE, values=value_table(h))
     out = Path(out)
     write_atomic(out, html.encode(errors="backslashreplace"))
     return out

@@ -333,6 +333,34 @@ def test_history_passes_over_an_unparseable_json_in_a_folder_with_a_warning(fold
     assert len(json.loads((held.parent / "h.json").read_text())["runs"]) == 3
 
 
+def test_history_marks_the_picks_of_an_interrupted_run_as_by_probe_frames(tmp_path, monkeypatch):
+    # Item 14: `history` showed an interrupted run's picks (every configuration placed by its probe frames, the
+    # run cut before its timing) as if decided, beside a finished run's decided ones.
+    from bench.sweep import run as sweep_run
+    from tests.test_hostile_five import SPHERE
+    argv = ["run", *SPHERE, "--model", "builtin:sphere:12", "--levels", "0.25,1"]
+    assert cli([*argv, "--out", tmp_path / "finished"])[0] == 0
+
+    def cut_before_the_timing(*args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(sweep_run, "first_pass", cut_before_the_timing)
+    assert cli([*argv, "--out", tmp_path / "cut"])[0] == 130
+    code, err = cli(["history", tmp_path / "finished", tmp_path / "cut", "--out", tmp_path / "h.html"])
+    assert code == 0, err
+    finished, cut = json.loads((tmp_path / "h.json").read_text())["runs"]
+    assert (finished["complete"], "interrupted" in finished) == (True, False)
+    assert (cut["complete"], cut["interrupted"]) == (False, "interrupted: not finished")  # every row placed
+    assert [p["by_probe"] for p in cut["answer"]] == [True] * 4  # the run's four default targets
+    # the finished run timed what its answer depends on: a pick is marked where its status says so alone (a
+    # placed level that no timed one beats by the level rule or by far, which the probes' noise decides)
+    marked = [p["by_probe"] for p in finished["answer"]]
+    assert marked == [p["status"] == "by probe frames, not decided" for p in finished["answer"]]
+    assert len(marked) == 4 and not all(marked)  # the original reaches 0.99 and was timed: decided
+    page = (tmp_path / "h.html").read_text()
+    assert page.count("(by probe frames, not decided)") == 4 + sum(marked)
+    assert page.count("interrupted: not finished") == 1
+
+
 # The run and its options -----------------------------------------------------------------------------------------
 def test_a_target_the_command_line_takes_is_one_the_document_takes(tmp_path):
     # `run --targets 1e-13` passed the command line, the sweep ran, and then report, gate and baseline refused
