@@ -333,6 +333,34 @@ def test_history_passes_over_an_unparseable_json_in_a_folder_with_a_warning(fold
     assert len(json.loads((held.parent / "h.json").read_text())["runs"]) == 3
 
 
+def test_history_marks_the_picks_of_an_interrupted_run_as_by_probe_frames(tmp_path, monkeypatch):
+    # Item 14: `history` showed an interrupted run's picks (every configuration placed by its probe frames, the
+    # run cut before its timing) as if decided, beside a finished run's decided ones.
+    from bench.sweep import run as sweep_run
+    from tests.test_hostile_five import SPHERE
+    argv = ["run", *SPHERE, "--model", "builtin:sphere:12", "--levels", "0.25,1"]
+    assert cli([*argv, "--out", tmp_path / "finished"])[0] == 0
+
+    def cut_before_the_timing(*args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(sweep_run, "first_pass", cut_before_the_timing)
+    assert cli([*argv, "--out", tmp_path / "cut"])[0] == 130
+    code, err = cli(["history", tmp_path / "finished", tmp_path / "cut", "--out", tmp_path / "h.html"])
+    assert code == 0, err
+    finished, cut = json.loads((tmp_path / "h.json").read_text())["runs"]
+    assert (finished["complete"], "interrupted" in finished) == (True, False)
+    assert (cut["complete"], cut["interrupted"]) == (False, "interrupted: not finished")  # every row placed
+    assert [p["by_probe"] for p in cut["answer"]] == [True] * 4  # the run's four default targets
+    # the finished run timed what its answer depends on: a pick is marked where its status says so alone (a
+    # placed level that no timed one beats by the level rule or by far, which the probes' noise decides)
+    marked = [p["by_probe"] for p in finished["answer"]]
+    assert marked == [p["status"] == "by probe frames, not decided" for p in finished["answer"]]
+    assert len(marked) == 4 and not all(marked)  # the original reaches 0.99 and was timed: decided
+    page = (tmp_path / "h.html").read_text()
+    assert page.count("(by probe frames, not decided)") == 4 + sum(marked)
+    assert page.count("interrupted: not finished") == 1
+
+
 # The run and its options -----------------------------------------------------------------------------------------
 def test_a_target_the_command_line_takes_is_one_the_document_takes(tmp_path):
     # `run --targets 1e-13` passed the command line, the sweep ran, and then report, gate and baseline refused
@@ -461,3 +489,57 @@ def test_a_full_disk_names_the_file_being_written(small_run, tmp_path, monkeypat
     code, err = cli(["baseline", "--from", small_run[0], "--out", out])
     assert code == 2 and one_error_line(err) == f"shadebench: error: {out}: No space left on device", err
     assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+# Interrupted and resumed -----------------------------------------------------------------------------------------
+SEARCHED = ["run", "--model", "builtin:sphere", "--levels", "0.05,1", "--sizes", "48x32", "--samples", "1",
+            "--rounds", "6", "--budget", "0.001", "--total-budget", "0.001", "--quiet", "--no-report"]
+
+
+@pytest.mark.slow
+def test_a_run_interrupted_during_its_search_resumes_the_same_search(tmp_path, monkeypatch):
+    # Item 10: SIGTERM during the search and --resume recorded the search as if it had started where it was cut
+    # (grid ["47.3%", "original"] where the grid is 5% and original, "3 level(s) tried" where 5 were). A second
+    # interruption, after the search and before the timing, keeps the finished search's one record.
+    import os
+    import signal
+    from bench.results.document import read_results
+    from bench.sweep import run as sweep_run, search
+    out = tmp_path / "o"
+    argv = [*SEARCHED, "--out", out]
+    drawn, draw = [], search._draw_level
+
+    def cut_at_the_third_level(run, s, level):
+        drawn.append(level.label)
+        if len(drawn) == 3:  # SIGTERM as a user's `kill` would send it, during the search's third level
+            os.kill(os.getpid(), signal.SIGTERM)
+        return draw(run, s, level)
+    monkeypatch.setattr(search, "_draw_level", cut_at_the_third_level)
+    assert cli(argv)[0] == 128 + signal.SIGTERM
+    cut = read_results(out)
+    assert not cut.searches and len(drawn) == 3
+    kept = {r.key: r for r in cut.rows if r.lod in drawn[:2]}
+    assert {r.lod for r in kept.values()} == set(drawn[:2])  # the two levels tried before the cut kept their rows
+    monkeypatch.setattr(search, "_draw_level", draw)
+    first_pass = sweep_run.first_pass
+
+    def cut_before_the_timing(*args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(sweep_run, "first_pass", cut_before_the_timing)
+    assert cli([*argv, "--resume"])[0] == 130
+    monkeypatch.setattr(sweep_run, "first_pass", first_pass)
+    code, err = cli([*argv, "--resume"])
+    assert code == 0, err
+    done = read_results(out)
+    assert len(done.searches) == 1, done.searches
+    record = done.searches[0]
+    grid = {lv.lod for lv in done.ladder[:2]}
+    assert record.grid == ("5%", "original") and grid == set(record.grid)  # the command's --levels 0.05,1
+    tried = [t[0] for t in record.tried]
+    assert tried[:2] == drawn[:2]  # the levels tried before the cut, then those after it
+    assert sorted(tried) == sorted(lv.lod for lv in done.ladder[2:])  # every level the search added, once
+    assert set(record.bracket) <= set(tried)
+    assert record.triangles[1] <= record.triangles[0] * search.SEARCH_PRECISION
+    rows = {r.key: r for r in done.rows}
+    assert len(rows) == len(done.rows) and all(
+        rows[k].accuracy.ssim_highlight_ref == r.accuracy.ssim_highlight_ref for k, r in kept.items())
