@@ -7,9 +7,10 @@ import errno
 from bench.results.files import ShadebenchError
 
 #: OSErrors about the user's files or machine, not bugs: a missing or unreadable file, a folder where a file was
-#: meant (or the other way), a file in the way, a full disk, a quota, a read-only file system, a loop of links.
+#: meant (or the other way), a file in the way, a full disk, a quota, a read-only file system, a loop of links, a
+#: file name longer than the file system takes.
 USER_OS_ERRORS = (FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError, FileExistsError)
-USER_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.ELOOP})
+USER_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.ELOOP, errno.ENAMETOOLONG})
 
 
 class BenchError(ShadebenchError):

@@ -625,6 +625,10 @@ def _yardstick_main(args) -> int:
         build_parser().error("yardstick needs RUN, a finished run's folder")
     if args.pairs < 6:
         build_parser().error(f"--pairs is {args.pairs}, needs 6 or more (a median with a 95% interval)")
+    if args.out is not None and args.out.resolve().is_relative_to(args.run.resolve()):
+        print(f"error: --out {args.out} is inside the run's folder {args.run}, whose files are the run's own: "
+              "write it elsewhere", file=sys.stderr)
+        return 2
     try:
         result = yardstick.yardstick(args.run, pairs=args.pairs, alone=not args.no_alone, regions=args.regions)
     except ShadebenchError as e:

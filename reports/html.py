@@ -322,14 +322,13 @@ def markdown_table(frame: pd.DataFrame, **options) -> str:
     """A table as markdown: tabulate's, its text cells markdown_text, where tabulate is installed; else
     pandas' text in a fenced block (where nothing is markup), its fence longer than any run of backticks in it."""
     if not _has_tabulate():
-        body = frame.to_string(index=False)
+        body = frame.to_string(index=False, na_rep="n/a")  # a missing value reads 'n/a', never 'NaN'
         fence = "`" * max(3, 1 + max((len(run) for run in re.findall(r"`+", body)), default=0))
         return f"{fence}\n{body}\n{fence}"
-    frame = frame.copy()
+    frame = frame.astype(object).where(frame.notna(), None)  # a missing value reads 'n/a', never 'nan'
     for column in frame.columns:
-        if frame[column].dtype == object:
-            frame[column] = [markdown_text(v) if isinstance(v, str) else v for v in frame[column]]
-    return frame.to_markdown(index=False, **options)
+        frame[column] = [markdown_text(v) if isinstance(v, str) else v for v in frame[column]]
+    return frame.to_markdown(index=False, missingval="n/a", **options)
 
 
 def _markdown(results: Results, answer: Answer, summary: pd.DataFrame, missing, gate) -> str:

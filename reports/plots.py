@@ -83,9 +83,19 @@ def error_bars(value: pd.Series, low: pd.Series, high: pd.Series) -> list:
             np.clip((high - value).fillna(0).to_numpy(dtype=float), 0, None)]
 
 
-def frame_time(configs: pd.DataFrame, cost_model) -> str:
+def with_frames(frame: pd.DataFrame) -> pd.DataFrame:
+    """The rows with a frame time a log axis can show (finite, > 0): a run whose rows hold no frames (emptied
+    samples) has none, and its time plots are left out (None), as a plot with nothing to show is."""
+    ms = pd.to_numeric(frame.frame_ms, errors="coerce")
+    return frame[np.isfinite(ms) & (ms > 0)]
+
+
+def frame_time(configs: pd.DataFrame, cost_model) -> str | None:
     """Frame time against triangles per mode and sampling, with the fitted cost model's line (bench.results.document
-    CostModel; None: no lines) where it has a fit."""
+    CostModel; None: no lines) where it has a fit; None where no configuration has a frame time."""
+    configs = with_frames(configs)
+    if configs.empty:
+        return None
     fig, ax = new_figure()
     for sampling, marker, style, s in _by_sampling(configs):
         for mode, c in s.groupby("mode"):
@@ -153,9 +163,9 @@ def headline(configs: pd.DataFrame, targets) -> str | None:
     A configuration timed in rounds is filled, with its 95% interval; one placed by probe frames (no answer rests
     on it: bench.analysis.dependence) is hollow, without an interval. The Pareto front; each target (the answer's targets
     of the size) a line, its pick ringed and the configurations tied with the pick ringed dashed, in the target's
-    colour. None where no configuration has highlights."""
+    colour. None where no configuration has highlights and a frame time."""
     from matplotlib.lines import Line2D
-    judged = configs[np.isfinite(configs.ssim_highlight_ref)]
+    judged = with_frames(configs[np.isfinite(configs.ssim_highlight_ref)])
     if judged.empty:
         return None
     fig, ax = new_figure(11.0, 4.8)
@@ -334,7 +344,10 @@ def ablation(items: list[dict]) -> str:
     return svg_text(fig)
 
 
-def pixels(df: pd.DataFrame) -> str:
+def pixels(df: pd.DataFrame) -> str | None:
+    df = with_frames(df)
+    if df.empty:
+        return None
     fig, ax = new_figure()
     for mode, c in df.groupby("mode"):
         g = c.groupby(["width", "height"]).frame_ms.median().reset_index()

@@ -543,3 +543,44 @@ def test_a_run_interrupted_during_its_search_resumes_the_same_search(tmp_path, m
     rows = {r.key: r for r in done.rows}
     assert len(rows) == len(done.rows) and all(
         rows[k].accuracy.ssim_highlight_ref == r.accuracy.ssim_highlight_ref for k, r in kept.items())
+
+
+# The fresh hostile pass (issue 36: what it found and what was fixed) ---------------------------------------------
+def test_the_yardstick_refuses_an_output_inside_the_run_it_reads(small_run, tmp_path):
+    # `python -m bench.studies yardstick r --out r/results.json` replaced the run's results with the study's JSON.
+    import contextlib
+    import io
+    import shutil
+
+    from bench import studies
+    run = tmp_path / "r"
+    shutil.copytree(small_run[0], run)
+    before = digest(run)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = studies.main(["yardstick", str(run), "--pairs", "6", "--no-alone", "--out", str(run / "results.json")])
+    assert code == 2 and "inside the run's folder" in err.getvalue() and len(err.getvalue().splitlines()) == 1
+    assert digest(run) == before
+
+
+@pytest.mark.parametrize("argv", [
+    lambda run, long: ["baseline", "--from", run, "--out", long.with_suffix(".json")],
+    lambda run, long: ["report", long],
+])
+def test_a_file_name_too_long_for_the_file_system_is_one_line(small_run, tmp_path, argv):
+    # A 300-character name ended in OSError [Errno 36] and the "this is a bug" line.
+    long = tmp_path / ("L" * 300)
+    code, err = cli(argv(small_run[0], long))
+    assert code == 2 and "File name too long" in one_error_line(err), err
+
+
+def test_a_run_whose_rows_hold_no_frames_is_reported_without_a_time_plot(small_run, tmp_path):
+    # Every row's samples_ms emptied: report crashed in matplotlib ("Data cannot be log-scaled"); the table read NaN.
+    def empty(doc):
+        for r in doc["rows"]:
+            r["samples_ms"] = []
+    folder = edited(small_run, tmp_path, empty)
+    code, err = cli(["report", folder])
+    assert code == 0, err
+    summary = (folder / "summary.md").read_text()
+    assert "NaN" not in summary and "nan" not in summary.split("## The answer")[1] and "n/a" in summary
