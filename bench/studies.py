@@ -37,6 +37,8 @@ REPEATS = 4
 IN_FLIGHT = 2
 CONDITIONS = ("beside", "between")
 PAIRS = yardstick.PAIRS
+#: The most A B pairs a view the yardstick draws: as many as a run's --rounds may ask.
+MAX_PAIRS = 10_000
 
 
 # Pure parts: frames in, numbers out (tests/test_studies.py runs them on a fake clock) ---------------------------
@@ -623,8 +625,9 @@ def _yardstick_main(args) -> int:
     from bench.results.files import ShadebenchError, write_atomic
     if args.run is None:
         build_parser().error("yardstick needs RUN, a finished run's folder")
-    if args.pairs < 6:
-        build_parser().error(f"--pairs is {args.pairs}, needs 6 or more (a median with a 95% interval)")
+    if not 6 <= args.pairs <= MAX_PAIRS:
+        build_parser().error(f"--pairs is {args.pairs}, needs 6 or more (a median with a 95% interval) and at most "
+                             f"{MAX_PAIRS} (as --rounds)")
     if args.out is not None and args.out.resolve().is_relative_to(args.run.resolve()):
         print(f"error: --out {args.out} is inside the run's folder {args.run}, whose files are the run's own: "
               "write it elsewhere", file=sys.stderr)

@@ -584,3 +584,15 @@ def test_a_run_whose_rows_hold_no_frames_is_reported_without_a_time_plot(small_r
     assert code == 0, err
     summary = (folder / "summary.md").read_text()
     assert "NaN" not in summary and "nan" not in summary.split("## The answer")[1] and "n/a" in summary
+
+
+def test_the_yardsticks_pairs_are_bounded(small_run):
+    # --pairs 100000000 was accepted and ran on (the pass killed it at 120 s).
+    import contextlib
+    import io
+
+    from bench import studies
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), pytest.raises(SystemExit) as stop:
+        studies.main(["yardstick", str(small_run[0]), "--pairs", "100000000", "--no-alone"])
+    assert stop.value.code == 2 and "at most 10000" in err.getvalue().splitlines()[-1]
