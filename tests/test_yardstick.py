@@ -110,9 +110,10 @@ def _made_up_run(folder):
 
 
 def test_the_study_times_a_made_up_runs_pair_by_the_loop_and_writes_its_table(tmp_path, capsys):
-    _made_up_run(tmp_path)
-    out = tmp_path / "yardstick.json"
-    assert studies.main(["yardstick", str(tmp_path), "--pairs", "6", "--no-alone", "--out", str(out)]) == 0
+    (tmp_path / "run").mkdir()
+    _made_up_run(tmp_path / "run")
+    out = tmp_path / "yardstick.json"  # beside the run: its folder is the run's own
+    assert studies.main(["yardstick", str(tmp_path / "run"), "--pairs", "6", "--no-alone", "--out", str(out)]) == 0
     table = capsys.readouterr()
     assert "| fragment original ssaa4 / vertex original 1 (64x36) | target 0.9 | 3.000 [2.000, 4.000] |" in table.out
     assert "yardstick 1/1" in table.err  # progress on stderr
