@@ -596,3 +596,14 @@ def test_the_yardsticks_pairs_are_bounded(small_run):
     with contextlib.redirect_stderr(err), pytest.raises(SystemExit) as stop:
         studies.main(["yardstick", str(small_run[0]), "--pairs", "100000000", "--no-alone"])
     assert stop.value.code == 2 and "at most 10000" in err.getvalue().splitlines()[-1]
+
+
+def test_history_warns_of_a_run_whose_results_file_is_not_a_file(small_run, tmp_path):
+    # A run folder whose results.json is a folder (or a FIFO) was left out of the history without a word.
+    import shutil
+    runs = tmp_path / "runs"
+    shutil.copytree(small_run[0], runs / "good")
+    (runs / "odd" / "results.json").mkdir(parents=True)
+    code, err = cli(["history", runs, "--out", tmp_path / "h.html"])
+    assert code == 0, err
+    assert any("odd/results.json: not a regular file" in line and "leaves" in line for line in err.splitlines()), err

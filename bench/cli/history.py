@@ -31,6 +31,9 @@ def _inside(folder: Path, *, warn: bool = True) -> list[Path]:
     for child in sorted(folder.iterdir()):
         if child.is_dir() and (child / "results.json").is_file():
             found.append(child)
+        elif child.is_dir() and (child / "results.json").exists() and warn:  # a folder, a FIFO: not a run's file
+            warnings.warn(f"{child / 'results.json'}: not a regular file; the history leaves {child} out",
+                          stacklevel=2)
         elif child.is_file() and child.suffix == ".json":
             try:
                 kind = document_kind(child)
