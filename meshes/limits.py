@@ -133,6 +133,9 @@ SUBDIVISION_PEAK_BYTES_PER_TRIANGLE = {"midpoint": 96, "loop": 1140}
 #: The most values one raw list of a results row may hold (samples_ms, ratios, ...): the sweep times a case's
 #: mode in at most this many frames (first pass and racing), as a median's bootstrap over more costs minutes.
 MAX_ROW_SAMPLES = 100_000
+#: The most seconds of timed frames `--budget` (a case) and `--total-budget` (a run) may ask: a million seconds is
+#: 11.6 days, far past any sweep, and a bound where 1e300 was taken (with a warning) and run on.
+MAX_BUDGET_SECONDS = 1_000_000
 
 #: A part's vertices are indexed by uint32: a part may not have more vertices than this.
 MAX_PART_VERTICES = (1 << 32) - 1

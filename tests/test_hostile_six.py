@@ -607,3 +607,11 @@ def test_history_warns_of_a_run_whose_results_file_is_not_a_file(small_run, tmp_
     code, err = cli(["history", runs, "--out", tmp_path / "h.html"])
     assert code == 0, err
     assert any("odd/results.json: not a regular file" in line and "leaves" in line for line in err.splitlines()), err
+
+
+@pytest.mark.parametrize("option", ["--budget", "--total-budget"])
+def test_a_timing_budget_is_bounded(tmp_path, option):
+    # --budget 1e300 was taken with a warning and run on.
+    code, err = cli(["run", "--quick", option, "1e300", "--out", tmp_path / "out"])
+    assert code == 2 and f"{option} takes at most 1,000,000" in err.splitlines()[-1], err
+    assert not (tmp_path / "out").exists()

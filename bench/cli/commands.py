@@ -128,14 +128,16 @@ def _warn_cut_batches(folder: Path, plan) -> None:
 
 def _timing_arguments(p) -> None:
     """run's options of the timing plan (bench/timing/interleaved.py)."""
+    from meshes.limits import MAX_BUDGET_SECONDS
+
     from ..sweep import DEFAULT_PLAN, QUICK, TOTAL_PER_BUDGET
     p.add_argument("--precision", type=positive(float, "--precision"), metavar="P",
                    help="first pass: time each case until the 95%% interval of its cost ratio is within +-P of it, "
                         f"or its budget is spent (default {DEFAULT_PLAN.precision:g})")
-    p.add_argument("--budget", type=positive(float, "--budget"), metavar="S",
+    p.add_argument("--budget", type=positive(float, "--budget", maximum=MAX_BUDGET_SECONDS), metavar="S",
                    help=f"first pass: seconds of timed frames a case may spend (default {DEFAULT_PLAN.budget:g}; "
                         f"quick {QUICK.plan.budget:g}); its first --rounds rounds are always run")
-    p.add_argument("--total-budget", type=positive(float, "--total-budget"), metavar="S",
+    p.add_argument("--total-budget", type=positive(float, "--total-budget", maximum=MAX_BUDGET_SECONDS), metavar="S",
                    help="seconds of timed frames for the whole run: after the first pass, the cases of the "
                         "comparisons the answer has not decided get more rounds until every one is decided or "
                         f"this is spent (default {TOTAL_PER_BUDGET:g} x --budget a case; quick "
