@@ -615,3 +615,23 @@ def test_a_timing_budget_is_bounded(tmp_path, option):
     code, err = cli(["run", "--quick", option, "1e300", "--out", tmp_path / "out"])
     assert code == 2 and f"{option} takes at most 1,000,000" in err.splitlines()[-1], err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_report_of_a_run_cut_before_its_timing_says_its_placed_frame_times_as_placed(tmp_path, monkeypatch):
+    # Item 8: the report of a run interrupted before its timing showed a placed pick's probe range under
+    # "95% CI (ms)", the literal None as the other mode, and its tables listed probe ranges as intervals.
+    from bench.sweep import run as sweep_run
+    from tests.test_hostile_five import SPHERE
+
+    def cut_before_the_timing(*args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(sweep_run, "first_pass", cut_before_the_timing)
+    out = tmp_path / "cut"
+    assert cli(["run", *SPHERE, "--model", "builtin:sphere:12", "--levels", "0.25,1", "--out", out])[0] == 130
+    assert cli(["report", out])[0] == 0
+    html = (out / "report.html").read_text()
+    table = html[html.index('<table id="answer-'):html.index("</table>", html.index('<table id="answer-'))]
+    assert "None" not in table and "(probe)" in table and "placed: by probe frames" in table
+    summary = (out / "summary.md").read_text()
+    assert "placed" in summary and "nan" not in summary.lower().replace("nan ", "") and "NaN" not in summary
+    assert "by probe frames" in summary and "about " in summary  # the sentences say it, never as an interval
