@@ -635,3 +635,27 @@ def test_a_report_of_a_run_cut_before_its_timing_says_its_placed_frame_times_as_
     summary = (out / "summary.md").read_text()
     assert "placed" in summary and "nan" not in summary.lower().replace("nan ", "") and "NaN" not in summary
     assert "by probe frames" in summary and "about " in summary  # the sentences say it, never as an interval
+
+
+def test_the_seed_sentences_milliseconds_are_the_shown_difference_with_its_sign(tmp_path):
+    # Item 7: "saves 40.2% of the frame time [...], about 9.05 ms" where per-vertex was 9.05 ms slower, and
+    # "about 0.97 ms" on a 0.34 ms frame (+289%, outside the decided interval).
+    from reports import words
+    from tests.test_hostile_five import SPHERE
+    folder = tmp_path / "r"
+    code, err = cli(["run", *SPHERE, "--model", "builtin:sphere:12", "--levels", "0.25,1", "--time-all",
+                     "--targets", "0.5,0.9", "--out", folder])
+    assert code == 0, err
+    answer = json.loads((folder / "answer.json").read_text())
+    checked = 0
+    for size in answer["sizes"]:
+        pairs = [(t["configuration"], v, None) for t in size["targets"] if t["reached"] for v in t["comparisons"]]
+        pairs += [(q["fragment"], q["vertex"], q) for q in size["per_sampling"] if q["matched"]]
+        for f, v, q in pairs:
+            assert v["frame_ms"] / f["frame_ms"] == pytest.approx(v["ratio"], rel=1e-6)
+            assert v["difference_ms"] == pytest.approx(v["frame_ms"] - f["frame_ms"], rel=1e-6)
+            assert (v["difference_ms"] > 0) == (v["ratio"] > 1)
+            if q is not None and v["decision"] in ("slower", "faster"):
+                assert words.difference(v["difference_ms"]) in q["sentence"]
+            checked += 1
+    assert checked
