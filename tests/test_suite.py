@@ -390,9 +390,10 @@ def _timing_worker(out: Path) -> int | None:
 
 
 # Ctrl-C and SIGTERM: one line ----------------------------------------------------------------------------------
-#: One small model, one slice of 6 quick cases: a suite to interrupt once its first case is saved.
+#: One small model, one slice of 6 quick cases: a suite to interrupt once its first case is saved (sphere:12, whose
+#: 25% decimates: sphere:8 is never decimated, and a level that comes out as the original is kept once).
 SMALL = TINY.replace("sizes = [[160, 90]]", "sizes = [[48, 32]]").replace("quick = true\n", "").replace(
-    '[[model]]\nsource = "builtin:car"\n[[model]]\nsource = "builtin:torus"\n', '[[model]]\nsource = "builtin:sphere:8"\n')
+    '[[model]]\nsource = "builtin:car"\n[[model]]\nsource = "builtin:torus"\n', '[[model]]\nsource = "builtin:sphere:12"\n')
 INTERRUPTED = {signal.SIGINT: (130, "shadebench: interrupted; finished work is kept, --resume runs the rest"),
                signal.SIGTERM: (143, "shadebench: interrupted (SIGTERM); finished work is kept, --resume runs the rest")}
 
@@ -423,8 +424,8 @@ def _resumed(path: Path, out: Path, *options: str) -> None:
     kept = _rows(out)  # (on an existing cluster the slice timed at the interrupt runs on there)
     assert kept and main([str(path), "--out", str(out), "--quiet", *options]) == 2  # interrupted: needs --resume
     assert main([str(path), "--out", str(out), "--resume", "--quiet", *options]) == 0
-    keys = cases(out, "sphere-8")
-    assert len(keys) == len(set(keys)) == len(read_raw(out / "sphere-8")["planned"]) == 12 and kept <= set(keys)
+    keys = cases(out, "sphere-12")
+    assert len(keys) == len(set(keys)) == len(read_raw(out / "sphere-12")["planned"]) == 12 and kept <= set(keys)
     runs = json.loads((out / "suite.json").read_text())["runs"]
     assert len(runs) == 2 and runs[0]["finished"] is None and runs[1]["finished"]  # interrupted, then resumed
 

@@ -135,4 +135,6 @@ def test_the_alone_design_runs_each_configuration_in_a_process_of_its_own(tmp_pa
     _made_up_run(tmp_path)
     result = yardstick.yardstick(tmp_path, pairs=6)
     row = result["pairs"][0]
-    assert row["alone"] > 1 and list(row["alone_views"]) == [0]
+    # A ratio of medians from separate processes, at 64x36 where a frame's fixed cost can outweigh 4x the shading:
+    # CI read 0.60 on a loaded machine. What this checks is that each configuration ran in a process of its own.
+    assert math.isfinite(row["alone"]) and row["alone"] > 0 and list(row["alone_views"]) == [0]
