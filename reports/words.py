@@ -73,10 +73,16 @@ def ms(value) -> str:
     return f"{value:.3g} ms" if abs(value) < 1 else f"{value:.2f} ms"
 
 
+def probe_ms(value, *, a_frame: bool = False) -> str:
+    """A placed configuration's frame time, the one way it is said: 'about 476 ms by probe frames' (never with an
+    interval: a probe of a few untimed frames)."""
+    return f"about {value:.3g} ms{' a frame' if a_frame else ''} by probe frames"
+
+
 def ms_interval(p: Picked) -> str:
     """A configuration's frame time as shown: '12.31 ms [12.20, 12.45]', or 'about 476 ms by probe frames'."""
     if p.placed:
-        return f"about {p.frame_ms:.3g} ms by probe frames"
+        return probe_ms(p.frame_ms)
     lo, hi = p.frame_ms_ci
     digits = 2 if finite(p.frame_ms) and p.frame_ms >= 1 else 3
     return f"{ms(p.frame_ms)} [{fmt(lo, digits)}, {fmt(hi, digits)}]"
@@ -153,7 +159,7 @@ def other_mode_words(t: TargetAnswer) -> str:
     if o is None:
         return t.other_mode_note or ""
     if o.decision == NOT_TIMED:
-        return (f"{MODE_WORDS[o.mode]} at {o.lod}, {o.sampling}: about {o.frame_ms:.3g} ms by probe frames, "
+        return (f"{MODE_WORDS[o.mode]} at {o.lod}, {o.sampling}: {probe_ms(o.frame_ms)}, "
                 f"{o.ratio:.3g}x the time (slower by probe frames, not timed)")
     return f"{MODE_WORDS[o.mode]} at {o.lod}, {o.sampling}: {ms(o.frame_ms)}, {times(o.ratio, o.ratio_ci)} the time " \
            f"({o.decision})"
@@ -185,8 +191,8 @@ def target_sentence(t: TargetAnswer) -> str:
                            f"{short_of(t.best.accuracy, t.target)}{cause}.")
     c = t.configuration
     if t.status == BY_PROBE:
-        return _head(t) + (f"cheapest by frame time {config_words(c)} ({c.accuracy:.3f}, about "
-                           f"{c.frame_ms:.3g} ms by probe frames); nothing decided.")
+        return _head(t) + (f"cheapest by frame time {config_words(c)} ({c.accuracy:.3f}, "
+                           f"{probe_ms(c.frame_ms)}); nothing decided.")
     decided = "decided" if not t.ties else f"{status_words(t)} with {len(t.ties)} other(s)"
     pick = _head(t) + f"{config_words(c)} ({c.accuracy:.3f}, {ms(c.frame_ms)}) is cheapest, {decided}"
     return _fit(f"{pick}; {_other_short(t)}.", f"{pick}; the other mode: see the details.")
@@ -245,7 +251,7 @@ def _other_long(t: TargetAnswer) -> str:
         return capital(t.other_mode_note or "") + "."
     name = f"The cheapest {MODE_WORDS[o.mode]} is level {o.lod} with {sampling_words(o.sampling)}"
     if o.decision == NOT_TIMED:
-        return (f"{name}, about {o.frame_ms:.3g} ms a frame by probe frames, {o.ratio:.3g}x the time: slower by "
+        return (f"{name}, {probe_ms(o.frame_ms, a_frame=True)}, {o.ratio:.3g}x the time: slower by "
                 "probe frames (placed, not timed).")
     return f"{name}, {ms_interval(o.config)}, {times(o.ratio, o.ratio_ci)} the time: {DECISION_WORDS[o.decision]}."
 
