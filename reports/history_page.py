@@ -86,12 +86,12 @@ def _when(text: str | None) -> datetime | None:
 
 def ordered(runs) -> list[HistoryRun]:
     """The runs by commit time, or by start time where the commit's time is unknown; runs of one commit by their
-    start time; runs with neither last, by name."""
+    start time; runs with neither last. Ties (start times are recorded to the second) keep the order given."""
     never = datetime.max.replace(tzinfo=timezone.utc)
 
     def key(run: HistoryRun):
-        return (_when(run.commit_time) or _when(run.started) or never, _when(run.started) or never, run.name)
-    return sorted(runs, key=key)
+        return (_when(run.commit_time) or _when(run.started) or never, _when(run.started) or never)
+    return sorted(runs, key=key)  # stable: runs of one second stay in the order the command line gave
 
 
 # The series ------------------------------------------------------------------------------------------------

@@ -369,3 +369,15 @@ def test_a_placed_case_is_left_out_of_the_time_series_not_read_as_a_step(six, tm
         assert runs == ([1, 2, 3, 5, 6] if key[0].startswith("25%") else [1, 2, 3, 4, 5, 6]), key
     assert all(not s["case"].startswith("25%") for s in data["steps"])
     assert any(s["case"].startswith("25%") and len(s["values"]) == 6 for s in data["accuracy"])
+
+def test_runs_of_one_second_keep_the_order_they_were_given():
+    # CI failed when a finished run and the cut run after it started in one second (start times are recorded to
+    # the second): the tie went to their names, "cut" before "finished", and the later run came first.
+    from reports.history_page import HistoryRun, ordered
+    from bench.results.document import Environment, Results
+
+    def run(name):
+        return HistoryRun(name, Results(environment=Environment(git_commit="c0ffee"), started="2026-12-22T07:00:00"))
+    given = [run("finished"), run("cut"), run("b")]
+    assert [r.name for r in ordered(given)] == ["finished", "cut", "b"]
+    assert [r.name for r in ordered(given[::-1])] == ["b", "cut", "finished"]
