@@ -35,6 +35,15 @@ def fmt(value, digits: int = 3) -> str:
     return str(value)
 
 
+def g3(value) -> str:
+    """Three significant digits, never an exponent: 0.342, 12.3, 476, 1,130, 12,900 ('n/a' where not finite)."""
+    if not finite(value):
+        return "n/a"
+    if abs(value) < 1000:
+        return f"{value:.3g}"
+    return f"{round(value, 2 - int(math.floor(math.log10(abs(value))))):,.0f}"
+
+
 def count(value) -> str:
     """A count with thousands separators: 1,234,567."""
     return f"{int(value):,}" if finite(value) else "n/a"
@@ -76,7 +85,7 @@ def ms(value) -> str:
 def probe_ms(value, *, a_frame: bool = False) -> str:
     """A placed configuration's frame time, the one way it is said: 'about 476 ms by probe frames' (never with an
     interval: a probe of a few untimed frames)."""
-    return f"about {value:.3g} ms{' a frame' if a_frame else ''} by probe frames"
+    return f"about {g3(value)} ms{' a frame' if a_frame else ''} by probe frames"
 
 
 def ms_interval(p: Picked) -> str:
@@ -90,7 +99,7 @@ def ms_interval(p: Picked) -> str:
 
 def ms_cell(p: Picked) -> str:
     """A configuration's frame time in a table cell: '12.31', or 'about 476 (probe)' where placed."""
-    return f"about {p.frame_ms:.3g} (probe)" if p.placed else fmt(p.frame_ms, 2)
+    return f"about {g3(p.frame_ms)} (probe)" if p.placed else fmt(p.frame_ms, 2)
 
 
 def ms_range(p: Picked) -> str:
@@ -160,7 +169,7 @@ def other_mode_words(t: TargetAnswer) -> str:
         return t.other_mode_note or ""
     if o.decision == NOT_TIMED:
         return (f"{MODE_WORDS[o.mode]} at {o.lod}, {o.sampling}: {probe_ms(o.frame_ms)}, "
-                f"{o.ratio:.3g}x the time (slower by probe frames, not timed)")
+                f"{g3(o.ratio)}x the time (slower by probe frames, not timed)")
     return f"{MODE_WORDS[o.mode]} at {o.lod}, {o.sampling}: {ms(o.frame_ms)}, {times(o.ratio, o.ratio_ci)} the time " \
            f"({o.decision})"
 
@@ -176,7 +185,7 @@ def _other_short(t: TargetAnswer) -> str:
         other = "vertex" if t.configuration.mode == "fragment" else "fragment"
         return f"{MODE_WORDS[other]} does not reach it"
     if o.decision == NOT_TIMED:
-        return f"cheapest {config_words(o)}: about {o.ratio:.3g}x the time by probe frames"
+        return f"cheapest {config_words(o)}: about {g3(o.ratio)}x the time by probe frames"
     return f"cheapest {config_words(o)}: {times(o.ratio)} the time, {DECISION_WORDS[o.decision]}"
 
 
@@ -206,7 +215,7 @@ def _fit(sentence: str, shorter: str) -> str:
 
 def _far_words(t: TargetAnswer) -> str:
     far = sorted(t.slower_by_probe, key=lambda v: v.ratio)
-    named = "; ".join(f"{config_words(v.config, long=True)}: {v.ratio:.3g}x" for v in far[:3]) + (
+    named = "; ".join(f"{config_words(v.config, long=True)}: {g3(v.ratio)}x" for v in far[:3]) + (
         f"; and {len(far) - 3} more" if len(far) > 3 else "")
     return (f"{len(far)} more that reach it were placed, not timed: slower by their probe frames, at least "
             f"{PROBE_SLOWER:g}x the pick's frame time ({named}).")
@@ -251,7 +260,7 @@ def _other_long(t: TargetAnswer) -> str:
         return capital(t.other_mode_note or "") + "."
     name = f"The cheapest {MODE_WORDS[o.mode]} is level {o.lod} with {sampling_words(o.sampling)}"
     if o.decision == NOT_TIMED:
-        return (f"{name}, {probe_ms(o.frame_ms, a_frame=True)}, {o.ratio:.3g}x the time: slower by "
+        return (f"{name}, {probe_ms(o.frame_ms, a_frame=True)}, {g3(o.ratio)}x the time: slower by "
                 "probe frames (placed, not timed).")
     return f"{name}, {ms_interval(o.config)}, {times(o.ratio, o.ratio_ci)} the time: {DECISION_WORDS[o.decision]}."
 
@@ -288,13 +297,14 @@ def seed_sentence(q: SeedAnswer) -> str:
     v = q.vertex
     if q.crossover is not None:
         estimate, low, high = q.crossover
-        needs = f"per-vertex needs {estimate:.3g}x [{low:.3g}, {high:.3g}] the triangles to match {goal}"
+        needs = f"per-vertex needs {g3(estimate)}x [{g3(low)}, {g3(high)}] the triangles to match {goal}"
     elif q.triangles_ratio > 1:
-        needs = f"per-vertex needs {q.triangles_ratio:.3g}x the triangles (level {v.lod}, {v.accuracy:.3f}) to match {goal}"
+        needs = (f"per-vertex needs {g3(q.triangles_ratio)}x the triangles (level {v.lod}, {v.accuracy:.3f}) to "
+                 f"match {goal}")
     elif v.lod == q.level:
         needs = f"per-vertex already matches {goal} at the same level ({v.accuracy:.3f})"
     else:
-        needs = (f"per-vertex already matches {goal} with {q.triangles_ratio:.3g}x the triangles (level {v.lod}, "
+        needs = (f"per-vertex already matches {goal} with {g3(q.triangles_ratio)}x the triangles (level {v.lod}, "
                  f"{v.accuracy:.3f})")
     decided = {"slower": "costs more (decided)", "faster": "saves time (decided)"}.get(v.decision, "not decided")
     return _fit(head + f"{needs}; {_effect(q)}.", head + f"{needs}; it {decided}: see the details.")
@@ -357,14 +367,14 @@ def prediction_words(p, q: SeedAnswer) -> str:
     1.83].'"""
     if p.crossover is not None:
         estimate, low, high = p.crossover
-        predicted = f"{estimate:.3g}x [{low:.3g}, {high:.3g}]"
+        predicted = f"{g3(estimate)}x [{g3(low)}, {g3(high)}]"
     else:
         predicted = (p.words or "beyond the ladder").split(":")[0]
     if q.crossover is not None:
         estimate, low, high = q.crossover
-        measured = f"{estimate:.3g}x [{low:.3g}, {high:.3g}]"
+        measured = f"{g3(estimate)}x [{g3(low)}, {g3(high)}]"
     elif q.matched:
-        measured = f"{q.triangles_ratio:.3g}x (a level of the grid)"
+        measured = f"{g3(q.triangles_ratio)}x (a level of the grid)"
     else:
         measured = "none on this sweep's levels"
     return f"Predicted from the mesh before the sweep: {predicted}; measured {measured}."

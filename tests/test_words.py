@@ -97,6 +97,10 @@ def test_numbers_in_words():
     assert words.short_of(0.9798, 0.98) == "0.9798" and words.short_of(0.912, 0.95) == "0.912"
     assert words.percent_g(0.05) == "5%" and words.percent(0.1234) == "12.3%"
     assert words.ms(113.544) == "113.54 ms" and words.ms(0.3421) == "0.342 ms" and words.ms(7.468) == "7.47 ms"
+    # three significant digits and never an exponent: nissan-gtr's answer said "about 1.13e+03 ms by probe frames"
+    assert [words.g3(x) for x in (0.3421, 12.34, 476.4, 1127.4, 12949.0, math.nan)] == [
+        "0.342", "12.3", "476", "1,130", "12,900", "n/a"]
+    assert words.probe_ms(1127.4) == "about 1,130 ms by probe frames"
 
 
 #: Where a number may be formatted for a reader: the words module and the figure code. The plan record's reasons
