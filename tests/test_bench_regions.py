@@ -99,3 +99,37 @@ def test_the_answer_per_region(run):
     assert any(s.startswith("On the lamp") for s in answer["region_sentences"])
     html = (run / "report.html").read_text()
     assert "Regions of the model" in html and "lamp outlined" in html
+
+
+def test_each_default_view_is_drawn_from_its_own_side(tmp_path):
+    # Issue 34's swapped view: two default views' angles exchanged (or a sweep drawing view i with another's
+    # camera) passed every pytest test; only CI's gate against its baseline saw it. Four coloured balls on the
+    # axes: red at +Z (the front), blue at -Z, green at +X, yellow at -X. A view at azimuth a (around +Y from +Z)
+    # has the screen's right along (cos a, 0, -sin a), so the balls' left-to-right order on screen is, from the
+    # angles the scene documents (shading.scene, DEFAULT_VIEWS): front-left (35 deg): yellow, red, blue, green;
+    # front (0 deg): yellow, red, green, and blue behind red (the 8 deg elevation shows its top, above red, at
+    # red's x); rear-right (120 deg): red, green, yellow, blue.
+    model = tmp_path / "model"
+    model.mkdir()
+    balls = {"red": ((0, 0, 1), (1, 0, 0)), "blue": ((0, 0, -1), (0, 0, 1)), "green": ((1, 0, 0), (0, 1, 0)),
+             "yellow": ((-1, 0, 0), (1, 1, 0))}
+    for i, (name, (center, kd)) in enumerate(balls.items()):
+        (model / f"part{i}.json").write_text(json.dumps(part(name, center, 0.35, kd, ks=(0.0, 0.0, 0.0))))
+    out = tmp_path / "out"
+    with contextlib.redirect_stderr(io.StringIO()):
+        assert main(["run", "--model", str(model), "--levels", "1", "--sizes", "160x96", "--samples", "1",
+                     "--rounds", "6", "--budget", "0.001", "--no-report", "--out", str(out)]) == 0
+    expected = {0: ["yellow", "red", "blue", "green"], 1: ["yellow", "red", "green"],
+                2: ["red", "green", "yellow", "blue"]}
+    assert [v["name"] for v in read_raw(out)["scene"]["views"]] == ["front-left", "front", "rear-right"]
+    for view, order in expected.items():
+        rgb = png_bytes(out / "renders" / f"reference_v{view}_160x96.png")
+        r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+        lit = rgb.max(axis=-1) > 0.15
+        masks = {"red": lit & (g < 0.4 * r) & (b < 0.4 * r), "yellow": lit & (g > 0.6 * r) & (b < 0.4 * r),
+                 "green": lit & (r < 0.4 * g) & (b < 0.4 * g), "blue": lit & (r < 0.4 * b) & (g < 0.4 * b)}
+        seen = {name: np.nonzero(m)[1].mean() for name, m in masks.items() if m.sum() >= 20}
+        where = (view, {k: round(v, 1) for k, v in seen.items()})
+        assert sorted((c for c in seen if c in order), key=seen.get) == order, where
+        if view == 1:  # blue straight behind red
+            assert "blue" not in seen or abs(seen["blue"] - seen["red"]) < 3, where
