@@ -10,9 +10,13 @@ REPO = Path(__file__).resolve().parents[1]
 NISSAN_ZIP = REPO.parent / "shared" / "meshes" / "nissan-gtr.zip"
 
 # Set before any test imports the packages, so no test reads or writes the user's own cache.
+# Removed when the process ends (each xdist worker has its own).
 if "SHADEBENCH_CACHE" not in os.environ or os.environ.get("CI") != "true":
+    import atexit
+    import shutil
     import tempfile
-    _tmp = Path(tempfile.mkdtemp(prefix="shadebench-tests-"))
+    _tmp = Path(tempfile.mkdtemp(prefix="shadebench-cache-"))
+    atexit.register(shutil.rmtree, _tmp, ignore_errors=True)
     os.environ["SHADEBENCH_CACHE"] = str(_tmp / "cache")
     os.environ["SHADEBENCH_DATA"] = str(_tmp / "data")
 
@@ -20,12 +24,50 @@ if "SHADEBENCH_CACHE" not in os.environ or os.environ.get("CI") != "true":
 @pytest.hookimpl(tryfirst=True)
 def pytest_configure(config):
     """Benchmarks run once, untimed, in the ordinary test run, and timed with `pytest --benchmark-only` (or
-    --benchmark-enable). A --benchmark-disable in addopts would refuse --benchmark-only, hence this hook."""
+    --benchmark-enable), then in one process (no xdist workers). A --benchmark-disable in addopts would refuse
+    --benchmark-only, hence this hook."""
     if not (config.getoption("benchmark_only", False) or config.getoption("benchmark_enable", False)):
         config.option.benchmark_disable = True
-    from tests import quick
+    elif getattr(config.option, "dist", "no") != "no":  # timed benchmarks run in one process, with nothing beside
+        config.option.dist, config.option.tx, config.option.numprocesses = "no", [], 0
+    from tests import alone, quick
     quick.FULL = runs_slow_tests(config)
     quick.load_profile(quick.FULL)
+    alone.controller_configure(config)
+
+
+def pytest_unconfigure(config):
+    from tests import alone
+    alone.controller_unconfigure(config)
+
+
+def pytest_collection_modifyitems(config, items):
+    """A test that reads the six real runs runs alone (their sweeps are timed in its set-up)."""
+    from tests import alone
+    for item in items:
+        if "real_runs" in getattr(item, "fixturenames", ()):
+            item.add_marker(alone.MARK)
+
+
+_room = None
+
+
+@pytest.hookimpl(wrapper=True, tryfirst=True)
+def pytest_runtest_protocol(item, nextitem):
+    """On an xdist worker, a test marked `alone` (it asserts on frame times) runs with no other worker's test
+    beside it; the others run side by side (tests/alone.py)."""
+    global _room
+    from tests import alone
+    folder = alone.run_folder()
+    if folder is None:
+        return (yield)
+    if _room is None:
+        _room = alone.Room(folder)
+    _room.enter(item.get_closest_marker(alone.MARK) is not None)
+    try:
+        return (yield)
+    finally:
+        _room.leave()
 
 
 def runs_slow_tests(config) -> bool:
@@ -90,6 +132,13 @@ def save_png(path, image):
 @pytest.fixture(scope="session")
 def real_runs(tmp_path_factory):
     """Six real quick sweeps of builtin:car, the third and fourth with a slower fragment shader (tests/real_runs.py),
-    shared by compare's and history's slow tests."""
-    from tests.real_runs import six_runs
-    return six_runs(tmp_path_factory.mktemp("real-runs"))
+    shared by the slow tests of compare, history and the gate: made once a run, by the first worker that asks
+    where the suite runs on several (tests/alone.py), and only inside a test marked `alone`."""
+    from tests import alone
+    from tests.real_runs import RUNS, six_runs
+    with alone.shared_once("real-runs", tmp_path_factory.mktemp("real-runs")) as (root, made):
+        if made:
+            return [root / f"run{i}" for i in RUNS]
+        runs = six_runs(root)
+        (root / "made").touch()
+        return runs

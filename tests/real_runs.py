@@ -20,6 +20,8 @@ LEVELS = (0.25, 1.0)
 BUDGET = 7.0
 #: The runs (1-based) drawn with the slower fragment shader.
 SLOWED = (3, 4)
+#: The runs' numbers (1-based): run1 .. run6.
+RUNS = range(1, 7)
 
 
 def sweep(out, report: bool = False):
@@ -42,7 +44,7 @@ def sweep(out, report: bool = False):
 def six_runs(root) -> list:
     """The six run folders under `root`, runs SLOWED with hooks.slow_fragment(SLOW)."""
     runs = []
-    for i in range(1, 7):
+    for i in RUNS:
         if i in SLOWED:
             with hooks.slow_fragment(SLOW):
                 runs.append(sweep(root / f"run{i}"))

@@ -95,6 +95,7 @@ def test_bad_run_input_is_one_line(capsys, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.alone  # it orders the fragment frame times of the levels
 def test_quick_run_with_ablation(tmp_path):
     # One sampling: the ablation draws one sample a pixel whatever the run's samplings (ssaa4 doubled this test).
     assert main(["run", "--quick", "--samples", "1", "--out", str(tmp_path), "--ablate", "--no-report",
