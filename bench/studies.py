@@ -19,7 +19,7 @@ import meshes
 from shading import MODES, GLContext, Renderer, Scene
 from shading import calibration as calibration_draw
 
-from . import metrics
+from . import metrics, yardstick
 from .casework import CaseWork, Reference, free_core
 from .environment import steady_software_rasterizer
 from .errors import BenchError
@@ -36,6 +36,7 @@ REPEATS = 4
 #: Case-work jobs kept in flight in the helper during a "beside" block: when one ends the next is already queued.
 IN_FLIGHT = 2
 CONDITIONS = ("beside", "between")
+PAIRS = yardstick.PAIRS
 
 
 # Pure parts: frames in, numbers out (tests/test_studies.py runs them on a fake clock) ---------------------------
@@ -553,12 +554,21 @@ def _quantity_text(result: dict) -> str:
 def build_parser() -> argparse.ArgumentParser:
     from .values import parse_lod, parse_size
     p = argparse.ArgumentParser(prog="python -m bench.studies", description=__doc__)
-    p.add_argument("study", choices=("abab", "beside", "quantity", "aa", "first-draw"),
+    p.add_argument("study", choices=("abab", "beside", "quantity", "aa", "first-draw", "yardstick"),
                    help="abab: raw A B frames against the sweep's rounds; beside: case work beside the timing "
                         "against between cases; quantity: frames per calibration against milliseconds for "
                         "comparisons across cases, over --results DIR; aa: one configuration timed as many "
                         "cases, compared pairwise (false decisions); first-draw: a picture's draw against the "
-                        "frames after it, the first view of a level and a later one (the accuracy pass's probes)")
+                        "frames after it, the first view of a level and a later one (the accuracy pass's probes); "
+                        "yardstick: the comparisons RUN's answer decided, timed again by a plain A B A B loop in "
+                        "one process and by each configuration alone in its own process (bench.yardstick)")
+    p.add_argument("run", nargs="?", type=Path, help="yardstick: a finished run's folder (answer.json and "
+                   "results.json)")
+    p.add_argument("--pairs", type=int, default=PAIRS, help=f"yardstick: A B pairs a view in the loop, and "
+                   f"frames a view of each alone process (default {PAIRS})")
+    p.add_argument("--out", type=Path, help="yardstick: also write the result as JSON to this file")
+    p.add_argument("--no-alone", action="store_true", help="yardstick: the loop only (no alone processes)")
+    p.add_argument("--regions", action="store_true", help="yardstick: the regions' decided comparisons too")
     p.add_argument("--results", type=Path, help="quantity: a finished run's folder (or results.json)")
     p.add_argument("--model", default="builtin:car", help="model source (default builtin:car)")
     p.add_argument("--lod", type=parse_lod, default=1.0, help="LOD level: 5%%, 0.05, original (default)")
@@ -576,6 +586,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.study == "yardstick":
+        return _yardstick_main(args)
     if args.study == "quantity":
         from reports.results import read_results
         if args.results is None:
@@ -594,6 +606,27 @@ def main(argv: list[str] | None = None) -> int:
     else:
         result = beside_against_between(case, rounds=args.rounds, repeats=args.repeats)
     print(text(result))
+    return 0
+
+
+def _yardstick_main(args) -> int:
+    """The yardstick's table on stdout (and --out JSON); a bad RUN is one line on stderr, exit 2."""
+    import json
+    import sys
+
+    from reports.files import ShadebenchError, write_atomic
+    if args.run is None:
+        build_parser().error("yardstick needs RUN, a finished run's folder")
+    if args.pairs < 6:
+        build_parser().error(f"--pairs is {args.pairs}, needs 6 or more (a median with a 95% interval)")
+    try:
+        result = yardstick.yardstick(args.run, pairs=args.pairs, alone=not args.no_alone, regions=args.regions)
+    except ShadebenchError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(yardstick.text(result))
+    if args.out is not None:
+        write_atomic(args.out, json.dumps(result, indent=1, default=str).encode())
     return 0
 
 
