@@ -124,17 +124,16 @@ def decided_pairs(answer: dict, fractions: dict, *, regions: bool = False) -> li
 def read_pairs(folder: Path, *, regions: bool = False) -> tuple[list[Pair], dict]:
     """The decided pairs of the run in `folder` and what sets its cases up again (model source, scene)."""
     from reports.files import ShadebenchError
+    from reports.results import read_results
     folder = Path(folder)
     try:
         answer = json.loads((folder / "answer.json").read_text())
-        results = json.loads((folder / "results.json").read_text())
     except (OSError, ValueError) as e:
-        raise BenchError(f"{folder}: cannot read answer.json and results.json ({e}): pass a finished run's "
-                         "folder") from e
-    if not isinstance(answer, dict) or not isinstance(results, dict) or not isinstance(results.get("rows"), list):
-        raise BenchError(f"{folder}: answer.json or results.json is not a run's (no rows): pass a finished run's "
-                         "folder")
-    fractions = {r["lod"]: r["fraction"] for r in results["rows"] if isinstance(r, dict) and "lod" in r}
+        raise BenchError(f"{folder}: cannot read answer.json ({e}): pass a finished run's folder") from e
+    results = read_results(folder, required=("lod", "fraction"))
+    if not isinstance(answer, dict):
+        raise BenchError(f"{folder / 'answer.json'}: not an answer (an object): pass a finished run's folder")
+    fractions = {r.lod: r.level.fraction for r in results.rows}
     try:
         pairs = decided_pairs(answer, fractions, regions=regions)
     except (KeyError, TypeError, ValueError) as e:
@@ -142,8 +141,8 @@ def read_pairs(folder: Path, *, regions: bool = False) -> tuple[list[Pair], dict
             raise
         raise BenchError(f"{folder / 'answer.json'}: a comparison lacks a field ({e!r}): write it again with "
                          "`shadebench report`") from e
-    scene = (results.get("scene") or {}).get("source")
-    return pairs, {"model": results.get("source") or results.get("model"),
+    scene = results.scene.source if results.scene is not None else None
+    return pairs, {"model": results.source or results.model,
                    "scene": None if scene in (None, "", "defaults") else scene}
 
 

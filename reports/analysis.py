@@ -133,7 +133,8 @@ def _configuration(rows: list[CaseRow], regions: list[str]) -> Configuration:
     """The configuration of `rows`, its rows at every view."""
     first = rows[0]
     name = configuration_name(first)
-    timed = decisions.Timed(name, {r.view: (r.case, list(r.timing.calibration_ratios)) for r in rows})
+    timed = decisions.Timed(name, {r.view: (r.case, list(r.timing.calibration_ratios), r.timing.round_keys)
+                                   for r in rows})
     ms, low, high = frame_time([r.timing.samples_ms for r in rows], name)
     accuracy = [r.accuracy for r in rows]
     terms = {c: _mean(a.term(c) for a in accuracy) for c in CAUSES}
@@ -194,7 +195,7 @@ def _picked(c: Configuration, measure: Measure = WHOLE) -> Picked:
     return Picked(c.mode, c.lod, c.sampling, c.samples, c.triangles, int(c.width), int(c.height),
                   float(c.ssim_highlight_ref), float(measure(c)), float(c.frame_ms),
                   (float(c.frame_ms_ci_low), float(c.frame_ms_ci_high)), c.bounded_by,
-                  tuple(tuple(case) for case, _ in c.timed.views.values()), bool(c.placed))
+                  tuple(tuple(entry[0]) for entry in c.timed.views.values()), bool(c.placed))
 
 
 def _versus(pick: Configuration, other: Configuration, measure: Measure, verdict: dict) -> Versus:

@@ -2,10 +2,12 @@
 named a tie with the bound reached. Pure functions over per-round samples (numpy); the answer (reports.analysis)
 builds its claims from these only.
 
-What is compared (README "Reading the answer"): each case times its two modes and a calibration draw in
-interleaved rounds, and stores per round each mode's frame over the calibration draw (`calibration_ratios`).
-- Two configurations that share their cases (the two modes of one level and sampling) are compared per view by
-  the median of their per-round ratio: frames drawn side by side, no drift between them.
+What is compared (README "Reading the answer", docs/TIMING.md): the sweep times every configuration of a size
+and view with a calibration draw in the same rounds, and stores per round each configuration's frame over the
+calibration draw (`calibration_ratios`).
+- Two configurations drawn in the same rounds (every timed pair of one size since docs/TIMING.md; before it the
+  two modes of one level and sampling) are compared per view by the median of their per-round ratio, over the
+  rounds they share: frames drawn side by side, no drift between them.
 - Configurations from different cases (another level or sampling, timed at other moments) are compared per view
   by the ratio of the medians of their frames-per-calibration: the calibration draw of each case's own rounds
   cancels the machine's drift between cases (README "Timing" has the study that chose it over milliseconds).
@@ -39,15 +41,38 @@ MIN_ROUNDS = 6
 
 @dataclass(frozen=True)
 class Timed:
-    """One configuration's timing: per view, the case it was timed in (any hashable id: configurations with the
-    same id at a view were timed in the same rounds) and its per-round frame over the calibration draw,
-    (n,) float64 > 0."""
+    """One configuration's timing: per view, the case it was timed in (any hashable id), its per-round frame
+    over the calibration draw, (n,) float64 > 0, and optionally each round's key (n hashables: rounds with the
+    same key were the same round, their frames drawn moments apart; the sweep's rows are known by their
+    calibration frames, reports.rows.Timing.round_keys). Without keys, configurations with the same case id and
+    as many rounds at a view were timed in the same rounds."""
 
     name: str
-    views: dict          # view -> (case id, per-round ratios)
+    views: dict          # view -> (case id, per-round ratios) or (case id, per-round ratios, round keys)
 
     def samples(self, view) -> np.ndarray:
         return np.asarray(self.views[view][1], dtype=np.float64)
+
+    def keys(self, view) -> tuple:
+        entry = self.views[view]
+        return tuple(entry[2]) if len(entry) > 2 and entry[2] is not None else ()
+
+
+def aligned(a: Timed, b: Timed, view) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The two configurations' per-round ratios at a view, and whether they pair round by round: on the rounds
+    both were drawn in where both have round keys and share MIN_ROUNDS or more (those rounds only, in a's
+    order); else, without keys, where they share a case id and their number of rounds; else all of each,
+    unpaired."""
+    xa, xb = a.samples(view), b.samples(view)
+    ka, kb = a.keys(view), b.keys(view)
+    if len(ka) == xa.size and len(kb) == xb.size and ka and kb:
+        at = {k: i for i, k in enumerate(kb)}
+        shared = [(i, at[k]) for i, k in enumerate(ka) if k in at]
+        if len(shared) >= MIN_ROUNDS:
+            ia, ib = (np.asarray(x, dtype=np.intp) for x in zip(*shared))
+            return xa[ia], xb[ib], True
+        return xa, xb, False
+    return xa, xb, a.views[view][0] == b.views[view][0] and xa.size == xb.size
 
 
 def look_alpha(looks: int, alpha: float = ALPHA) -> float:
@@ -116,8 +141,7 @@ def compare(a: Timed, b: Timed, *, draws: int = DRAWS) -> dict:
     for v in a.views:
         if v not in b.views:
             continue
-        xa, xb = a.samples(v), b.samples(v)
-        same = a.views[v][0] == b.views[v][0] and xa.size == xb.size
+        xa, xb, same = aligned(a, b, v)
         ok_a, ok_b = np.isfinite(xa) & (xa > 0), np.isfinite(xb) & (xb > 0)
         if same:  # rounds in pairs: a round is kept where both of its ratios are
             ok_a = ok_b = ok_a & ok_b

@@ -87,6 +87,17 @@ class Timing:
         """Whether the frame time is a probe's (no rounds, no ratios), not timed."""
         return self.timing_stop == PLACED
 
+    @property
+    def round_keys(self) -> tuple:
+        """Each round's key: its calibration frames (the batch of them, ms). Rows drawn in the same round hold
+        the same calibration frames, measured to the nanosecond, and no two rounds do: the key says which rows'
+        frames were drawn moments apart (reports.decisions.aligned). () where the row keeps no calibration frames
+        (schema 4) or they do not split into its rounds."""
+        n, batch, frames = len(self.calibration_ratios), self.batch or 0, self.calibration_samples_ms
+        if not n or batch < 1 or len(frames) != n * batch:
+            return ()
+        return tuple(tuple(frames[k * batch:(k + 1) * batch]) for k in range(n))
+
 
 @dataclass(frozen=True)
 class Accuracy:

@@ -7,6 +7,7 @@ import pytest
 
 from bench import studies, yardstick
 from bench.errors import BenchError
+from reports.schema import SCHEMA_VERSION
 
 
 def _entry(mode, lod, sampling="1", views=(0, 1), **more):
@@ -102,8 +103,8 @@ def _made_up_run(folder):
         {"target": 0.9, "configuration": _entry("vertex", "original", views=(0,)), "comparisons": [
             _entry("fragment", "original", "ssaa4", views=(0,), ratio=3.0, ratio_ci=[2.0, 4.0],
                    decision="slower")]}]}]}
-    results = {"source": "builtin:sphere", "scene": {"source": "defaults"},
-               "rows": [{"lod": "original", "fraction": 1.0}]}
+    results = {"schema_version": SCHEMA_VERSION, "model": "builtin:sphere", "source": "builtin:sphere",
+               "scene": {"source": "defaults"}, "rows": [{"lod": "original", "fraction": 1.0}]}
     (folder / "answer.json").write_text(json.dumps(answer))
     (folder / "results.json").write_text(json.dumps(results))
 

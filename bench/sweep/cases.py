@@ -175,17 +175,19 @@ def _accuracy_case(run, context: SizeContext, renderer, uploaded: tuple, view: i
                        future)
 
 
-def timed_rows(rows: list[CaseRow], timing, plan: TimingPlan, gpu_note: str) -> list[CaseRow]:
-    """A case's rows of the modes the timing timed (vertex first, as its frames are), with the timing's rounds
-    as their timing columns (bench.timing.rounds): the first pass of a case the answer depends on."""
-    modes = tuple(r.mode for r in rows)
-    raws = [rounds.raw_lists(timing, index, modes) for index in range(len(modes))]
+def timed_rows(rows: list[CaseRow], timing, plan: TimingPlan, gpu_note: str, members=None) -> list[CaseRow]:
+    """The rows of the configurations the timing timed, in its frame order (members: (case key, mode) per frame;
+    None: one case's rows, vertex first), with the timing's rounds as their timing columns (bench.timing.rounds):
+    the first pass of the configurations the answer depends on."""
+    members = members or [(None, r.mode) for r in rows]
+    raws = rounds.drawn_raws(timing, members)
     out = []
     for index, row in enumerate(rows):
-        other = raws[1 - index].samples_ms if len(rows) == 2 else ()
-        columns = {**rounds.columns(raws[index], timing.batch, gpu_note, other), **raws[index].as_dict(),
-                   "batch": timing.batch, "lead_in": timing.lead_in[index],
-                   "calibration_lead_in": timing.lead_in[len(modes)], "timing_stop": timing.stop,
+        other = rounds.partner(members, index)
+        columns = {**rounds.columns(raws[index], timing.batch, gpu_note,
+                                    raws[other].samples_ms if other is not None else ()),
+                   **raws[index].as_dict(), "batch": timing.batch, "lead_in": timing.lead_in[index],
+                   "calibration_lead_in": timing.lead_in[len(members)], "timing_stop": timing.stop,
                    "precision_target": plan.precision, "rounds_raced": 0}
         out.append(row.with_timing(columns))
     return out

@@ -1,5 +1,6 @@
 """Racing through GL: the answer's open comparisons get the run's remaining timing budget (bench.timing.racing),
-each case timed again as the first pass timed it (the same modes, batch and lead-in frames: bench.sweep.timed)."""
+their configurations of one size and view timed again together, in the same rounds, as the first pass timed
+them (the same modes, batch and lead-in frames: bench.sweep.timed)."""
 from __future__ import annotations
 
 from dataclasses import replace
@@ -7,7 +8,7 @@ from dataclasses import replace
 from ..timing import racing
 from .cases import _gpu_note
 from .plan import Run
-from .timed import Case, Job, time_cases
+from .timed import Case, job_of, time_cases
 
 
 def _race(run: Run) -> None:
@@ -32,20 +33,27 @@ def _race(run: Run) -> None:
 
 
 def _retime(run: Run, cases: list, left: float, n: int) -> dict:
-    """Time each case again (the modes its first pass timed and the calibration draw, `n` rounds with the case's
-    own batch and lead-in frames), in order, until the `left` seconds of timed frames are spent."""
+    """Time the open cases again, every timed configuration of theirs of one size and view in the same rounds
+    (the modes their first pass timed, and the calibration draw; `n` rounds with the first pass's batch and
+    lead-in frames), until the `left` seconds of timed frames are spent: {(width, height, view, batch):
+    racing.Drawn}."""
     timed: dict = {}
     for r in run.store.rows:
         if not r.timing.placed:
             timed.setdefault(r.case, []).append(r)
-    jobs = []
+    groups: dict = {}
     for key in cases:
-        rows = sorted(timed.get(tuple(key), []), key=lambda r: r.mode != "vertex")
-        if not rows:
-            continue
-        t = rows[0].timing
-        calibration_lead_in = True if t.calibration_lead_in is None else t.calibration_lead_in
-        like = (t.batch, (*(r.timing.lead_in for r in rows), calibration_lead_in))
-        plan = replace(run.config.plan, min_rounds=1, max_rounds=n, budget=left)
-        jobs.append(Job(Case._make(key), tuple(r.mode for r in rows), plan, None, like))
-    return time_cases(run, jobs, left)
+        for r in timed.get(tuple(key), []):
+            groups.setdefault((r.width, r.height, r.view, r.timing.batch), []).append(r)
+    plan = replace(run.config.plan, min_rounds=1, max_rounds=n, budget=left)
+    jobs, members = [], {}  # a size and view whose rows differ in batch (a resumed run's) are timed apart
+    for (w, h, view, batch), rows in groups.items():
+        job = job_of([(Case._make(r.case), r.mode) for r in rows], plan)
+        by_key = {(r.case, r.mode): r for r in rows}
+        ordered = [by_key[(tuple(c), m)] for c, m in job.members]
+        last = ordered[-1].timing.calibration_lead_in
+        like = (batch, (*(r.timing.lead_in for r in ordered), True if last is None else last))
+        job = replace(job, plan=plan, target=None, like=like)
+        jobs.append(job)
+        members[job.key] = tuple((r.case, r.mode) for r in ordered)
+    return {key: racing.Drawn(members[key], timing) for key, timing in time_cases(run, jobs, left).items()}

@@ -1,6 +1,8 @@
-"""Cases timed in rounds through GL: the first pass of the cases the answer depends on (reports.dependence), and
-the race's further rounds (bench.sweep.race). One renderer per size and sampling, one upload per level, the
-calibration draw per size, held while consecutive cases share them."""
+"""Configurations timed in rounds through GL: the first pass of those the answer depends on (reports.dependence),
+and the race's further rounds (bench.sweep.race). Every configuration of a size and view is drawn in the same
+rounds, so that every comparison of the answer is a per-round ratio of frames drawn moments apart
+(docs/TIMING.md). One renderer per size and sampling, one upload per sampling and level, the calibration draw
+per size, held while the size lasts."""
 from __future__ import annotations
 
 from collections import namedtuple
@@ -16,7 +18,7 @@ from shading import calibration as calibration_draw
 
 from ..progress import Progress
 from ..timing import TimingPlan, measure_interleaved
-from .cases import _gpu_note, case_frames, timed_rows
+from .cases import _gpu_note, timed_frame, timed_rows
 from .plan import Run
 
 #: A case's key (reports.schema.CASE) by name.
@@ -25,67 +27,101 @@ Case = namedtuple("Case", CASE)
 
 @dataclass(frozen=True)
 class Job:
-    """One case to time: its key, the modes to time (vertex first), the plan, the ratio whose precision stops it
-    (frame indices, None: the plan's budget or rounds), and the batch and lead-in frames to keep (an earlier
-    timing of the same frames, whose rounds these are pooled with; None: found by the warm-up)."""
+    """The configurations of one size and view to time in the same rounds (docs/TIMING.md): members, (case, mode)
+    each in frame order (by case, vertex first), the calibration draw after them; the plan; the ratios whose
+    precision stops it (pairs of frame indices, None: the plan's budget or rounds); and the batch and lead-in
+    frames to keep (an earlier timing of the same frames, whose rounds these are pooled with; None: found by
+    the warm-up)."""
 
-    case: Case
-    modes: tuple
+    members: tuple
     plan: TimingPlan
     target: tuple | None = None
     like: tuple | None = None
 
+    @property
+    def size(self) -> tuple:
+        c = self.members[0][0]
+        return c.width, c.height
+
+    @property
+    def key(self) -> tuple:
+        """(width, height, view) of the job's frames, and the batch it keeps where it keeps one (a resumed run's
+        rows of one size and view may hold two)."""
+        return (*self.size, self.members[0][0].view, *((self.like[0],) if self.like else ()))
+
+
+def job_of(members, plan: TimingPlan, like: tuple | None = None) -> Job:
+    """A job of `members` ((Case, mode) each), its members ordered by case then vertex first, its target each
+    case's cost ratio (fragment over vertex) where both modes are timed, else its frame over the calibration
+    draw, and its budget the plan's for each case it holds (as when each case had its own rounds)."""
+    members = sorted(members, key=lambda m: (tuple(m[0]), m[1] != "vertex"))
+    at = {(tuple(c), m): i for i, (c, m) in enumerate(members)}
+    cases = list(dict.fromkeys(tuple(c) for c, _ in members))
+    target = tuple((at[(k, "fragment")], at[(k, "vertex")]) if (k, "vertex") in at and (k, "fragment") in at
+                   else (at.get((k, "fragment"), at.get((k, "vertex"))), len(members)) for k in cases)
+    return Job(tuple(members), replace(plan, budget=plan.budget * len(cases)), target, like)
+
 
 def time_cases(run: Run, jobs: list[Job], left: float | None = None, done=None) -> dict:
-    """Time each job in order (its modes and the calibration draw, interleaved in rounds) until `left` seconds
-    of timed frames are spent (None: no limit); {case key: Interleaved}, each also handed to `done(job, timing)`
-    as it is timed. Cases of one size, sampling and level share a renderer and an upload, so the jobs are grouped
-    by them, the groups in the order the jobs came."""
+    """Time each job in order (its configurations and the calibration draw, in the same rounds, each round in
+    rotating order) until `left` seconds of timed frames are spent (None: no limit); {job key: Interleaved},
+    each also handed to `done(job, timing)` as it is timed. The jobs of one size share its renderers (one a
+    sampling), uploads (one a sampling and level) and calibration draw, so they are grouped by size."""
     gl, sweep, config = run.gl, run.sweep, run.config
-    levels = run.levels
     by_sampling = {s.name: s for s in sweep.samplings}
     gpu_time = not _gpu_note(gl.renderer)
-
-    def together(job: Job) -> tuple:
-        c = job.case
-        return c.width, c.height, c.sampling, c.lod
-    group: dict = {}
+    order: dict = {}
     for job in jobs:
-        group.setdefault(together(job), len(group))
+        order.setdefault(job.size, len(order))
     out: dict = {}
-    with ExitStack() as stack:
-        held: dict = {}
-        for job in sorted(jobs, key=lambda j: group[together(j)]):
-            c, spent = job.case, sum(t.timed_s for t in out.values())
+    held = _Held(gl, sweep, run.levels, by_sampling)
+    with held:
+        for job in sorted(jobs, key=lambda j: order[j.size]):
+            spent = sum(t.timed_s for t in out.values())
             if left is not None and spent >= left:
                 break
-            size = (c.width, c.height)
-            calibration = _held(stack, held, "calibration", size, lambda: calibration_draw.Calibration(gl, size))
-            renderer = _held(stack, held, "renderer", (size, c.sampling), lambda: Renderer(
-                gl, sweep.scene.with_resolution(*size), size, by_sampling[c.sampling]))
-            mesh = _held(stack, held, "mesh", (size, c.sampling, c.lod),
-                         lambda: renderer.upload(levels[c.lod].model, sweep.bounds))
-            frames = case_frames(renderer, mesh, c.view, calibration, gpu_time, modes=job.modes)
+            frames = [held.frame(c, mode, gpu_time) for c, mode in job.members] + [held.calibration(job.size).frame]
             plan = job.plan if left is None else replace(job.plan, budget=min(job.plan.budget, left - spent))
-            out[tuple(c)] = measure_interleaved(frames, plan, clock=config.clock, target=job.target, like=job.like)
+            out[job.key] = measure_interleaved(frames, plan, clock=config.clock, target=job.target, like=job.like,
+                                               rotate=True)
             if done is not None:
-                done(job, out[tuple(c)])
+                done(job, out[job.key])
     return out
 
 
-def _held(stack: ExitStack, held: dict, kind: str, key, make):
-    """The GL object of `kind` for `key`, made (and entered on the stack) when the key changes; the one it
-    replaces is released first."""
-    if kind in held and held[kind][0] == key:
-        return held[kind][1]
-    for inner in ("mesh", "renderer", "calibration")[:("mesh", "renderer", "calibration").index(kind) + 1]:
-        if inner in held:
-            held.pop(inner)[2].close()
-    sub = ExitStack()
-    obj = sub.enter_context(make())
-    stack.callback(sub.close)
-    held[kind] = (key, obj, sub)
-    return obj
+class _Held:
+    """The GL objects of one size at a time: its calibration draw, a renderer a sampling, an upload a sampling
+    and level; all released when the size changes and at the end."""
+
+    def __init__(self, gl, sweep, levels, by_sampling):
+        self.gl, self.sweep, self.levels, self.by_sampling = gl, sweep, levels, by_sampling
+        self.size, self.objects, self.stack = None, {}, ExitStack()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stack.close()
+
+    def _get(self, size, key, make):
+        if size != self.size:
+            self.stack.close()
+            self.size, self.objects, self.stack = size, {}, ExitStack()
+        if key not in self.objects:
+            self.objects[key] = self.stack.enter_context(make())
+        return self.objects[key]
+
+    def calibration(self, size):
+        return self._get(size, ("calibration",), lambda: calibration_draw.Calibration(self.gl, size))
+
+    def frame(self, c, mode: str, gpu_time: bool):
+        """The timed frame of case `c` in `mode` (bench.sweep.cases.timed_frame)."""
+        size = (c.width, c.height)
+        renderer = self._get(size, ("renderer", c.sampling), lambda: Renderer(
+            self.gl, self.sweep.scene.with_resolution(*size), size, self.by_sampling[c.sampling]))
+        mesh = self._get(size, ("mesh", c.sampling, c.lod),
+                         lambda: renderer.upload(self.levels[c.lod].model, self.sweep.bounds))
+        return timed_frame(renderer, renderer.prepare(mesh, mode, c.view), gpu_time)
 
 
 def plan_timing(run: Run) -> Dependence:
@@ -116,31 +152,33 @@ def plan_record(dependence: Dependence, time_all: bool) -> PlanRecord:
 
 
 def first_pass(run: Run, dependence: Dependence) -> None:
-    """Time, case by case, the modes the answer depends on that are still placed (a resumed run keeps what was
-    timed): the run's timing plan, to its precision (of the cost ratio where both modes are timed, else of the
-    frame over the calibration draw) or its budget; each case's rows saved as it is timed."""
+    """Time the modes the answer depends on that are still placed (a resumed run keeps what was timed), every
+    configuration of a size and view in the same rounds (job_of): the run's timing plan, to its precision (of
+    each case's cost ratio where both modes are timed, else of the frame over the calibration draw) or its
+    budget; the rows saved as each size and view is timed."""
     store, config = run.store, run.config
-    placed = {}
+    placed: dict = {}
     for r in store.rows:
         if r.timing.placed:
             placed.setdefault(r.case, {})[r.mode] = r
-    jobs = []
+    groups: dict = {}
     for key, rows in placed.items():
         c = Case._make(key)
-        modes = tuple(m for m in dependence.modes((c.lod, c.sampling, c.width, c.height)) if m in rows)
-        if modes:
-            target = (1, 0) if len(modes) == 2 else (0, 1)
-            jobs.append(Job(c, modes, config.plan, target))
+        for m in dependence.modes((c.lod, c.sampling, c.width, c.height)):
+            if m in rows:
+                groups.setdefault((c.width, c.height, c.view), []).append((c, m))
+    jobs = [job_of(members, config.plan) for members in groups.values()]
     gpu_note = _gpu_note(run.gl.renderer)
     progress = Progress(len(jobs), "timing")
 
-    def save(job: Job, timing) -> None:  # each case saved as soon as it is timed
+    def save(job: Job, timing) -> None:  # each size and view saved as soon as it is timed
         store.spend("timed_frames", timing.timed_s)
         store.spend("untimed_frames", timing.untimed_s)
-        rows = placed[tuple(job.case)]
-        timed = {r.mode: r for r in timed_rows([rows[m] for m in job.modes], timing, config.plan, gpu_note)}
-        store.update_rows([timed.get(r.mode, r) if r.case == tuple(job.case) else r for r in store.rows])
-        c = job.case
-        progress.step(f"{c.lod} {c.sampling} view {c.view} {c.width}x{c.height} ({', '.join(job.modes)}): "
+        rows = [placed[tuple(c)][m] for c, m in job.members]
+        members = [(tuple(c), m) for c, m in job.members]
+        timed = {(r.case, r.mode): r for r in timed_rows(rows, timing, config.plan, gpu_note, members)}
+        store.update_rows([timed.get((r.case, r.mode), r) for r in store.rows])
+        w, h, view = job.key[:3]
+        progress.step(f"{w}x{h} view {view}, {len(job.members)} configuration(s) in the same rounds: "
                       f"{timing.stop} after {len(timing.rounds)} rounds")
     time_cases(run, jobs, done=save)

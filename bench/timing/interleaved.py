@@ -132,10 +132,18 @@ def _warm_up(frames: Sequence[Frame], plan: TimingPlan, clock) -> tuple[int, tup
     return batch, tuple(t < plan.lead_in_below for t in times), spent
 
 
-def _round(frames, out: Interleaved, clock) -> None:
-    medians = []
-    for frame, samples, gpu, lead_in in zip(frames, out.samples, out.gpu, out.lead_in):
-        if lead_in:
+def rotation(n: int, k: int, rotate: bool) -> list[int]:
+    """The order of n frames in round k: 0 .. n-1, or with `rotate` starting at frame k mod n (0 1 2, 1 2 0,
+    2 0 1, ...), so that no frame is always drawn after the same one."""
+    start = k % n if rotate and n else 0
+    return list(range(start, n)) + list(range(start))
+
+
+def _round(frames, out: Interleaved, clock, rotate: bool = False) -> None:
+    medians = [0.0] * len(frames)
+    for i in rotation(len(frames), len(out.rounds), rotate):
+        frame, samples, gpu = frames[i], out.samples[i], out.gpu[i]
+        if out.lead_in[i]:
             out.untimed_s += _timed(frame, clock)[0]
         times = []
         for _ in range(out.batch):
@@ -144,20 +152,27 @@ def _round(frames, out: Interleaved, clock) -> None:
             if gpu_ns is not None:
                 gpu.append(gpu_ns)
         samples.extend(times)
-        medians.append(float(np.median(times)))
+        medians[i] = float(np.median(times))
     out.rounds.append(medians)
 
 
-def _stop(out: Interleaved, plan: TimingPlan, target: tuple[int, int] | None) -> str:
-    """Why to stop after this round, or '' to go on."""
+def targets_of(target) -> tuple:
+    """A target as a tuple of (numerator, denominator) frame-index pairs: one pair (1, 0) or several."""
+    if target is None:
+        return ()
+    return (tuple(target),) if isinstance(target[0], int) else tuple(tuple(t) for t in target)
+
+
+def _stop(out: Interleaved, plan: TimingPlan, target) -> str:
+    """Why to stop after this round, or '' to go on. Several targets: the least precise of them decides."""
     if len(out.rounds) < plan.min_rounds:
         return ""
-    if target is not None:
-        ratios = out.ratios(*target)
-        out.precision = relative_halfwidth(ratios)
+    pairs = targets_of(target)
+    if pairs:
+        out.precision = max(relative_halfwidth(out.ratios(*t)) for t in pairs)
         # Under MIN_ROUNDS ratios the "interval" is their range, of no width for steady frames: not a precision
         # reached, whatever min_rounds a plan (the race's, a study's) has.
-        if len(ratios) >= MIN_ROUNDS and out.precision <= plan.precision:
+        if len(out.rounds) >= MIN_ROUNDS and out.precision <= plan.precision:
             return "precision"
     if out.timed_s >= plan.budget:
         return "budget"
@@ -178,20 +193,22 @@ def gc_off():
 
 def measure_interleaved(frames: Sequence[Frame], plan: TimingPlan = TimingPlan(), *,
                         clock: Callable[[], float] = time.perf_counter,
-                        target: tuple[int, int] | None = (1, 0), like: tuple[int, tuple] | None = None
+                        target=(1, 0), like: tuple[int, tuple] | None = None, rotate: bool = False
                         ) -> Interleaved:
     """Time several frames in rounds of one batch each (A A B B C C, A A B B C C, ...), so that drift of the
     machine hits all of them alike, until the ratio frame target[0] / frame target[1] is as precise as the plan
-    asks, or the budget is spent (see TimingPlan). target None: until the budget or max_rounds. like: (batch,
-    lead-in per frame) of an earlier timing of the same frames, kept so that more rounds pool with its rounds
-    (the warm-up still runs)."""
+    asks (target a tuple of such pairs: each of them), or the budget is spent (see TimingPlan). target None:
+    until the budget or max_rounds. like: (batch, lead-in per frame) of an earlier timing of the same frames,
+    kept so that more rounds pool with its rounds (the warm-up still runs). rotate: round k starts at frame
+    k mod n (B B C C A A in the second round, ...: rotation), as the sweep times every configuration of a size
+    and view in the same rounds."""
     batch, lead_in, warm = _warm_up(frames, plan, clock)
     if like is not None:
         batch, lead_in = like
     out = Interleaved([[] for _ in frames], [[] for _ in frames], batch=batch, lead_in=lead_in, untimed_s=warm)
     with gc_off():
         while not out.stop:
-            _round(frames, out, clock)
+            _round(frames, out, clock, rotate)
             out.stop = _stop(out, plan, target)
     return out
 

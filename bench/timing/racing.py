@@ -22,10 +22,20 @@ from .interleaved import MIN_ROUNDS, Interleaved
 #: grow with the logarithm of the rounds, not with the rounds.
 RACE_ROUNDS = MIN_ROUNDS
 
-#: retime(cases, seconds left, rounds) -> {case key: Interleaved of its vertex, fragment and calibration
-#: frames}: times the cases in order, `rounds` rounds each, and none once the seconds of timed frames given are
-#: spent (a case stops after the round that spends them).
+#: retime(cases, seconds left, rounds) -> {key: Drawn (the sweep: every timed configuration of the open cases of
+#: one size and view in the same rounds) or Interleaved (one case's vertex, fragment and calibration frames, key
+#: the case's key)}: times them in order, `rounds` rounds each, and none once the seconds of timed frames given
+#: are spent (a timing stops after the round that spends them).
 Retime = Callable[[list, float, int], dict]
+
+
+@dataclass(frozen=True)
+class Drawn:
+    """Configurations drawn in the same rounds: members[i] the (case key, mode) of frame i of the timing, the
+    calibration draw after them."""
+
+    members: tuple
+    timing: Interleaved
 
 
 @dataclass(frozen=True)
@@ -38,16 +48,19 @@ class Race:
 
 
 def timed_seconds(rows: list[CaseRow]) -> float:
-    """Seconds of timed frames the rows hold: every mode's frames and each case's calibration frames once; a
-    placed row's probe frames are the accuracy pass's, not timed ones."""
+    """Seconds of timed frames the rows hold: every mode's frames and each round's calibration frames once (a
+    round known by its calibration frames: reports.rows.Timing.round_keys; rows without them, each case's
+    calibration frames once); a placed row's probe frames are the accuracy pass's, not timed ones."""
     seen, total = set(), 0.0
     for r in rows:
         if r.timing.placed:
             continue
         total += sum(r.timing.samples_ms)
-        if r.case not in seen:
-            seen.add(r.case)
-            total += sum(r.timing.calibration_samples_ms)
+        keys = r.timing.round_keys
+        for key in keys or ((r.case,) if r.case not in seen else ()):
+            if key not in seen:
+                seen.add(key)
+                total += sum(key) if keys else sum(r.timing.calibration_samples_ms)
     return total / 1e3
 
 
@@ -76,9 +89,12 @@ def race(results: Results, retime: Retime, plan: Race, *, save: Callable[[list],
         timings = retime(cases, plan.total_budget - first_s - race_s, RACE_ROUNDS * 2 ** steps)
         if not timings:
             break
-        for key, timing in timings.items():
-            _pool(rows, key, timing, plan.gpu_note)
-            raced[key] = raced.get(key, 0) + len(timing.rounds)
+        for key, drawn in timings.items():
+            timing = drawn.timing if isinstance(drawn, Drawn) else drawn
+            members = drawn.members if isinstance(drawn, Drawn) else None
+            _pool(rows, key, timing, plan.gpu_note, members)
+            for case in dict.fromkeys(c for c, _ in members) if members else (key,):
+                raced[case] = raced.get(case, 0) + len(timing.rounds)
             race_s += timing.timed_s
             untimed_s += timing.untimed_s
         steps, offset = steps + 1, offset + len(timings)
@@ -97,10 +113,15 @@ def race(results: Results, retime: Retime, plan: Race, *, save: Callable[[list],
     return rows, decided
 
 
-def _pool(rows: list[CaseRow], key: tuple, timing: Interleaved, gpu_note: str) -> None:
-    """Replace the case's timed rows in the list (one mode or both; a placed one is not timed) by the rows with the
-    timing's rounds appended (vertex row first, as the sweep times them)."""
-    at = sorted((i for i, r in enumerate(rows) if r.case == key and not r.timing.placed),
-                key=lambda i: rows[i].mode != "vertex")
-    for i, row in zip(at, rounds.pooled([rows[i] for i in at], timing, gpu_note)):
+def _pool(rows: list[CaseRow], key: tuple, timing: Interleaved, gpu_note: str, members=None) -> None:
+    """Replace the timed rows of the timing's frames in the list by the rows with its rounds appended: `members`
+    the (case key, mode) of each frame; None: the frames are case `key`'s timed rows, vertex first (a case timed
+    alone; a placed one is not timed)."""
+    if members is not None:
+        where = {(r.case, r.mode): i for i, r in enumerate(rows) if not r.timing.placed}
+        at = [where[m] for m in members]
+    else:
+        at = sorted((i for i, r in enumerate(rows) if r.case == key and not r.timing.placed),
+                    key=lambda i: rows[i].mode != "vertex")
+    for i, row in zip(at, rounds.pooled([rows[i] for i in at], timing, gpu_note, members)):
         rows[i] = row

@@ -49,14 +49,32 @@ BOTH = ("vertex", "fragment")
 
 
 def raw_lists(timing: Interleaved, index: int, modes: tuple = BOTH) -> Raw:
-    """The raw lists of the mode at frame `index` of one timing whose frames are `modes` then the calibration
-    draw: its frames, the per-round ratios fragment / vertex (where both modes were timed; else none), its frame
-    over the calibration draw per round, the calibration's frames, its GPU nanoseconds."""
-    calibration = len(modes)
-    ratios = timing.ratios(modes.index("fragment"), modes.index("vertex")) if set(BOTH) <= set(modes) else []
-    return Raw(tuple(s * 1e3 for s in timing.samples[index]), tuple(ratios),
-               tuple(timing.ratios(index, calibration)), tuple(s * 1e3 for s in timing.samples[calibration]),
-               tuple(timing.gpu[index]))
+    """The raw lists of the mode at frame `index` of one timing whose frames are `modes` (one case's) then the
+    calibration draw: drawn_raws of that case."""
+    return drawn_raws(timing, [(None, m) for m in modes])[index]
+
+
+def partner(members, index: int) -> int | None:
+    """The frame of the other mode of member `index`'s case (members: (case key, mode) per frame), or None."""
+    case, mode = members[index]
+    other = [i for i, (c, m) in enumerate(members) if c == case and m != mode]
+    return other[0] if other else None
+
+
+def drawn_raws(timing: Interleaved, members) -> list[Raw]:
+    """The raw lists of each frame of one timing whose frames are `members` ((case key, mode) each: the
+    configurations of one size and view, in the same rounds) then the calibration draw: its frames, the
+    per-round ratios fragment / vertex of its case (where both modes were timed; else none), its frame over the
+    calibration draw per round, the calibration's frames, its GPU nanoseconds."""
+    calibration = len(members)
+    out = []
+    for index, (_, mode) in enumerate(members):
+        other = partner(members, index)
+        ratios = [] if other is None else timing.ratios(*((index, other) if mode == "fragment" else (other, index)))
+        out.append(Raw(tuple(s * 1e3 for s in timing.samples[index]), tuple(ratios),
+                       tuple(timing.ratios(index, calibration)),
+                       tuple(s * 1e3 for s in timing.samples[calibration]), tuple(timing.gpu[index])))
+    return out
 
 
 def columns(raw: Raw, batch: int, gpu_note: str, other_samples_ms) -> dict:
@@ -139,16 +157,16 @@ def step_note(frames_ms: list, batch: int) -> str:
             f"{half} ({100 * (b / a - 1):+.0f}%); the per-round ratios are drift-free, the frame times mix both")
 
 
-def pooled(rows: list[CaseRow], timing: Interleaved, gpu_note: str) -> list[CaseRow]:
-    """The case's timed rows (vertex first; one or both modes, as its frames were) with `timing`'s rounds appended
-    to their raw lists and their columns computed again; rounds_raced counts the appended rounds."""
-    modes = tuple(row.mode for row in rows)
-    raws = [Raw(*(getattr(row.timing, k) for k in RAW)) + raw_lists(timing, index, modes)
-            for index, row in enumerate(rows)]
+def pooled(rows: list[CaseRow], timing: Interleaved, gpu_note: str, members=None) -> list[CaseRow]:
+    """The timed rows of `timing`'s frames (members: (case key, mode) per frame, in frame order; None: one
+    case's rows, vertex first) with its rounds appended to their raw lists and their columns computed again;
+    rounds_raced counts the appended rounds."""
+    members = members or [(None, row.mode) for row in rows]
+    raws = [Raw(*(getattr(row.timing, k) for k in RAW)) + more for row, more in zip(rows, drawn_raws(timing, members))]
     out = []
     for index, row in enumerate(rows):
-        other = raws[1 - index].samples_ms if len(rows) == 2 else ()
-        cols = columns(raws[index], row.timing.batch, gpu_note, other)
+        other = partner(members, index)
+        cols = columns(raws[index], row.timing.batch, gpu_note, raws[other].samples_ms if other is not None else ())
         raced = (row.timing.rounds_raced or 0) + len(timing.rounds)
         out.append(replace(row, timing=replace(row.timing, **vars(raws[index]), **cols, rounds_raced=raced)))
     return out
