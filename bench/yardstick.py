@@ -42,7 +42,7 @@ DECIDED = ("slower", "faster")
 
 
 @dataclass(frozen=True)
-class Side:
+class YardstickSide:
     """One configuration of a pair, as the run named it: mode, level (label and fraction), sampling, size."""
 
     mode: str
@@ -62,8 +62,8 @@ class Pair:
     """A decided comparison of the run: b's time over a's (a: the pick, or per-fragment in the seed question),
     the run's ratio and interval, the views both were timed at, and where the answer drew it."""
 
-    a: Side
-    b: Side
+    a: YardstickSide
+    b: YardstickSide
     ratio: float
     ci_low: float
     ci_high: float
@@ -71,17 +71,17 @@ class Pair:
     where: str
 
 
-def _side(entry: dict, fractions: dict, where: str) -> Side:
+def _side(entry: dict, fractions: dict, where: str) -> YardstickSide:
     lod = entry.get("lod")
     if lod not in fractions:
         raise BenchError(f"answer.json: {where} names level {lod!r}, which results.json's rows do not have: "
                          "pass the folder of one run (its answer.json and results.json together)")
-    return Side(entry["mode"], lod, float(fractions[lod]), str(entry["sampling"]), int(entry["width"]),
+    return YardstickSide(entry["mode"], lod, float(fractions[lod]), str(entry["sampling"]), int(entry["width"]),
                 int(entry["height"]))
 
 
 def _views(*entries: dict) -> tuple:
-    """The views every entry's cases hold (a case key's view is its fifth field: reports.schema.CASE)."""
+    """The views every entry's cases hold (a case key's view is its fifth field: bench.results.schema.CASE)."""
     sets = [{int(c[4]) for c in e.get("cases") or ()} for e in entries]
     return tuple(sorted(set.intersection(*sets))) if sets else ()
 
@@ -123,8 +123,8 @@ def decided_pairs(answer: dict, fractions: dict, *, regions: bool = False) -> li
 
 def read_pairs(folder: Path, *, regions: bool = False) -> tuple[list[Pair], dict]:
     """The decided pairs of the run in `folder` and what sets its cases up again (model source, scene)."""
-    from reports.files import ShadebenchError
-    from reports.results import read_results
+    from bench.results.files import ShadebenchError
+    from bench.results.document import read_results
     folder = Path(folder)
     try:
         answer = json.loads((folder / "answer.json").read_text())
@@ -202,7 +202,7 @@ def tally(rows: list[dict]) -> dict:
 
 
 # The GL side ------------------------------------------------------------------------------------------------------
-def _spec(source: dict, side: Side, view: int = 0):
+def _spec(source: dict, side: YardstickSide, view: int = 0):
     from .sweep import CaseSpec
     return CaseSpec(source["model"], (side.width, side.height), side.fraction, view, side.sampling, source["scene"])
 
@@ -226,7 +226,7 @@ def time_loop(pair: Pair, source: dict, pairs: int = PAIRS) -> dict:
     return {"ratio": geometric_mean(list(per_view.values())), "views": per_view}
 
 
-def draw_alone(source: dict, side: Side, views: Sequence[int], frames: int) -> dict:
+def draw_alone(source: dict, side: YardstickSide, views: Sequence[int], frames: int) -> dict:
     """This process's part of the alone design: one configuration set up, per view WARMUP frames then `frames`
     timed ones; {view: median seconds}."""
     from .sweep import open_case
@@ -246,7 +246,7 @@ def draw_alone(source: dict, side: Side, views: Sequence[int], frames: int) -> d
     return out
 
 
-def _run_alone(source: dict, side: Side, views: Sequence[int], frames: int) -> dict:
+def _run_alone(source: dict, side: YardstickSide, views: Sequence[int], frames: int) -> dict:
     """One process of the alone design (`python -m bench.yardstick draw`), its medians read from its stdout."""
     command = [sys.executable, "-m", "bench.yardstick", "draw", "--source", json.dumps(source), "--side",
                json.dumps(asdict(side)), "--views", ",".join(str(v) for v in views), "--frames", str(frames)]
@@ -319,14 +319,14 @@ def _draw_main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="python -m bench.yardstick draw",
                                 description="one configuration's frames, for the yardstick's alone design")
     p.add_argument("--source", required=True, help="JSON: model and scene, as read_pairs gives them")
-    p.add_argument("--side", required=True, help="JSON: the configuration (a Side's fields)")
+    p.add_argument("--side", required=True, help="JSON: the configuration (a YardstickSide's fields)")
     p.add_argument("--views", required=True, help="views, comma-separated")
     p.add_argument("--frames", type=int, required=True, help="timed frames a view")
     args = p.parse_args(argv)
     from .environment import steady_software_rasterizer
     steady_software_rasterizer()
     views = [int(v) for v in args.views.split(",")]
-    print(json.dumps(draw_alone(json.loads(args.source), Side(**json.loads(args.side)), views, args.frames)))
+    print(json.dumps(draw_alone(json.loads(args.source), YardstickSide(**json.loads(args.side)), views, args.frames)))
     return 0
 
 

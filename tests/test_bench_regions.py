@@ -45,7 +45,7 @@ def run(tmp_path_factory):
     return out
 
 
-def _png(path):
+def png_bytes(path):
     return np.asarray(Image.open(path).convert("RGB"), dtype=np.float64) / 255
 
 
@@ -55,9 +55,9 @@ def test_each_region_is_exactly_its_parts_pixels(run):
         "lamp": ["front_lamp"], "body": ["blue_body"], "core": ["inner_core"], "ghost": [], "all":
         ["front_lamp", "blue_body", "inner_core"]}
     for view in range(3):
-        reference = _png(run / "renders" / f"reference_v{view}_96x64.png")
-        lamp = _png(run / "renders" / f"region-lamp_v{view}_96x64.png")[..., 0] > 0.5
-        body = _png(run / "renders" / f"region-body_v{view}_96x64.png")[..., 0] > 0.5
+        reference = png_bytes(run / "renders" / f"reference_v{view}_96x64.png")
+        lamp = png_bytes(run / "renders" / f"region-lamp_v{view}_96x64.png")[..., 0] > 0.5
+        body = png_bytes(run / "renders" / f"region-body_v{view}_96x64.png")[..., 0] > 0.5
         red = reference[..., 0] > reference[..., 2]
         blue = reference[..., 2] > reference[..., 0]
         dark = reference.max(axis=2) < 0.02  # the silhouette lit at a grazing angle, as dark as the background
@@ -94,7 +94,7 @@ def test_the_answer_per_region(run):
     regions = {r["region"]: r for r in answer["sizes"][0]["regions"]}
     assert set(regions) == {"lamp", "body", "core", "ghost", "all"}
     (lamp,) = regions["lamp"]["per_sampling"]
-    assert lamp["sentence"].startswith("On the lamp, with 1 sample a pixel: to match per-fragment's highlight")
+    assert lamp["sentence"].startswith("On the lamp, with 1 sample: ") and "per-fragment at " in lamp["sentence"]
     assert all(not t["reached"] and "no highlights to judge" in t["sentence"] for t in regions["core"]["targets"])
     assert any(s.startswith("On the lamp") for s in answer["region_sentences"])
     html = (run / "report.html").read_text()

@@ -8,7 +8,7 @@ import pytest
 from bench.sweep.timed import Case, job_of
 from bench.timing import TimingPlan, measure_interleaved, racing, rounds
 from bench.timing.interleaved import rotation
-from reports import analysis, decisions
+from bench.analysis import decisions, findings as analysis
 from tests.typed import typed
 
 CALIBRATION_MS = 8.0

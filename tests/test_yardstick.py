@@ -7,7 +7,7 @@ import pytest
 
 from bench import studies, yardstick
 from bench.errors import BenchError
-from reports.schema import SCHEMA_VERSION
+from bench.results.schema import SCHEMA_VERSION
 
 
 def _entry(mode, lod, sampling="1", views=(0, 1), **more):

@@ -6,12 +6,12 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ..timing import racing
-from .cases import _gpu_note
+from .cases import gpu_note
 from .plan import Run
 from .timed import Case, job_of, time_cases
 
 
-def _race(run: Run) -> None:
+def race_open(run: Run) -> None:
     """The answer's open comparisons get the rest of the run's timing budget (bench.timing.racing); each case is timed
     again as the first pass timed it, and the seconds count as timed (and untimed) frames."""
     store, log = run.store, run.log
@@ -19,7 +19,7 @@ def _race(run: Run) -> None:
 
     def retime(cases, left, n):
         return _retime(run, cases, left, n)
-    rows, decided = racing.race(store.results, retime, racing.Race(budget, _gpu_note(run.gl.renderer)),
+    rows, decided = racing.race(store.results, retime, racing.Race(budget, gpu_note(run.gl.renderer)),
                                 save=store.update_rows, log=log)
     store.update_rows(rows)
     store.set_decisions(decided)

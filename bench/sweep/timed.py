@@ -1,4 +1,4 @@
-"""Configurations timed in rounds through GL: the first pass of those the answer depends on (reports.dependence),
+"""Configurations timed in rounds through GL: the first pass of those the answer depends on (bench.analysis.dependence),
 and the race's further rounds (bench.sweep.race). Every configuration of a size and view is drawn in the same
 rounds, so that every comparison of the answer is a per-round ratio of frames drawn moments apart
 (docs/TIMING.md). One renderer per size and sampling, one upload per sampling and level, the calibration draw
@@ -9,24 +9,24 @@ from collections import namedtuple
 from contextlib import ExitStack
 from dataclasses import dataclass, replace
 
-from reports.analysis import configurations
-from reports.dependence import Dependence, chains, depends_on
-from reports.results import ChainRecord, PlanRecord, TimedRecord
-from reports.schema import CASE
+from bench.analysis.findings import configurations
+from bench.analysis.dependence import Dependence, chains, depends_on
+from bench.results.document import ChainRecord, PlanRecord, TimedRecord
+from bench.results.schema import CASE
 from shading import Renderer
 from shading import calibration as calibration_draw
 
 from ..progress import Progress
 from ..timing import TimingPlan, measure_interleaved
-from .cases import _gpu_note, timed_frame, timed_rows
+from .cases import gpu_note, timed_frame, timed_rows
 from .plan import Run
 
-#: A case's key (reports.schema.CASE) by name.
+#: A case's key (bench.results.schema.CASE) by name.
 Case = namedtuple("Case", CASE)
 
 
 @dataclass(frozen=True)
-class Job:
+class TimingJob:
     """The configurations of one size and view to time in the same rounds (docs/TIMING.md): members, (case, mode)
     each in frame order (by case, vertex first), the calibration draw after them; the plan; the ratios whose
     precision stops it (pairs of frame indices, None: the plan's budget or rounds); and the batch and lead-in
@@ -50,7 +50,7 @@ class Job:
         return (*self.size, self.members[0][0].view, *((self.like[0],) if self.like else ()))
 
 
-def job_of(members, plan: TimingPlan, like: tuple | None = None) -> Job:
+def job_of(members, plan: TimingPlan, like: tuple | None = None) -> TimingJob:
     """A job of `members` ((Case, mode) each), its members ordered by case then vertex first, its target each
     case's cost ratio (fragment over vertex) where both modes are timed, else its frame over the calibration
     draw, and its budget the plan's for each case it holds (as when each case had its own rounds)."""
@@ -59,17 +59,17 @@ def job_of(members, plan: TimingPlan, like: tuple | None = None) -> Job:
     cases = list(dict.fromkeys(tuple(c) for c, _ in members))
     target = tuple((at[(k, "fragment")], at[(k, "vertex")]) if (k, "vertex") in at and (k, "fragment") in at
                    else (at.get((k, "fragment"), at.get((k, "vertex"))), len(members)) for k in cases)
-    return Job(tuple(members), replace(plan, budget=plan.budget * len(cases)), target, like)
+    return TimingJob(tuple(members), replace(plan, budget=plan.budget * len(cases)), target, like)
 
 
-def time_cases(run: Run, jobs: list[Job], left: float | None = None, done=None) -> dict:
+def time_cases(run: Run, jobs: list[TimingJob], left: float | None = None, done=None) -> dict:
     """Time each job in order (its configurations and the calibration draw, in the same rounds, each round in
     rotating order) until `left` seconds of timed frames are spent (None: no limit); {job key: Interleaved},
     each also handed to `done(job, timing)` as it is timed. The jobs of one size share its renderers (one a
     sampling), uploads (one a sampling and level) and calibration draw, so they are grouped by size."""
     gl, sweep, config = run.gl, run.sweep, run.config
     by_sampling = {s.name: s for s in sweep.samplings}
-    gpu_time = not _gpu_note(gl.renderer)
+    gpu_time = not gpu_note(gl.renderer)
     order: dict = {}
     for job in jobs:
         order.setdefault(job.size, len(order))
@@ -126,7 +126,7 @@ class _Held:
 
 def plan_timing(run: Run) -> Dependence:
     """What the first pass times: every configuration where the run times all (--time-all, the quick sweep:
-    what the gates compare case by case), else those the answer depends on (reports.dependence)."""
+    what the gates compare case by case), else those the answer depends on (bench.analysis.dependence)."""
     results = run.store.results
     if run.config.timed is not None:  # a suite's plan over every slice of the model
         keys = tuple(dict.fromkeys(run.config.timed))
@@ -168,15 +168,15 @@ def first_pass(run: Run, dependence: Dependence) -> None:
             if m in rows:
                 groups.setdefault((c.width, c.height, c.view), []).append((c, m))
     jobs = [job_of(members, config.plan) for members in groups.values()]
-    gpu_note = _gpu_note(run.gl.renderer)
+    note = gpu_note(run.gl.renderer)
     progress = Progress(len(jobs), "timing")
 
-    def save(job: Job, timing) -> None:  # each size and view saved as soon as it is timed
+    def save(job: TimingJob, timing) -> None:  # each size and view saved as soon as it is timed
         store.spend("timed_frames", timing.timed_s)
         store.spend("untimed_frames", timing.untimed_s)
         rows = [placed[tuple(c)][m] for c, m in job.members]
         members = [(tuple(c), m) for c, m in job.members]
-        timed = {(r.case, r.mode): r for r in timed_rows(rows, timing, config.plan, gpu_note, members)}
+        timed = {(r.case, r.mode): r for r in timed_rows(rows, timing, config.plan, note, members)}
         store.update_rows([timed.get((r.case, r.mode), r) for r in store.rows])
         w, h, view = job.key[:3]
         progress.step(f"{w}x{h} view {view}, {len(job.members)} configuration(s) in the same rounds: "

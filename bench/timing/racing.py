@@ -1,6 +1,6 @@
 """Racing: after the first pass, the run's remaining timing budget goes to the cases that the answer's open
 comparisons rest on, a few rounds at a time, round robin, until every comparison is decided or the budget is
-spent (README "Reading the answer"). Knows nothing of GL: the sweep passes a `retime` that times cases again as
+spent (docs/METHOD.md, Racing and looks). Knows nothing of GL: the sweep passes a `retime` that times cases again as
 they were prepared, and tests pass one on a fake clock.
 """
 from __future__ import annotations
@@ -8,11 +8,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from reports import analysis, decisions
-from reports.answer import Counts
-from reports.results import Decisions, Phase, RacedCase, RaceRecord, Results, Tally
-from reports.rows import CaseRow
-from reports.schema import CASE
+from bench.analysis import findings
+from bench.analysis import decisions
+from bench.analysis.answer import Counts
+from bench.results.document import Decisions, Phase, RacedCase, RaceRecord, Results, Tally
+from bench.results.rows import CaseRow
+from bench.results.schema import CASE
 
 from . import rounds
 from .interleaved import MIN_ROUNDS, Interleaved
@@ -49,7 +50,7 @@ class Race:
 
 def timed_seconds(rows: list[CaseRow]) -> float:
     """Seconds of timed frames the rows hold: every mode's frames and each round's calibration frames once (a
-    round known by its calibration frames: reports.rows.Timing.round_keys; rows without them, each case's
+    round known by its calibration frames: bench.results.rows.Timing.round_keys; rows without them, each case's
     calibration frames once); a placed row's probe frames are the accuracy pass's, not timed ones."""
     seen, total = set(), 0.0
     for r in rows:
@@ -65,9 +66,9 @@ def timed_seconds(rows: list[CaseRow]) -> float:
 
 
 def _tally(results: Results, rows: list[CaseRow], looks: int) -> Counts:
-    """The typed answer's decisions at this look (reports.decisions.look_alpha), over these rows: how many are
+    """The typed answer's decisions at this look (bench.analysis.decisions.look_alpha), over these rows: how many are
     decided and tied, and the cases the open ones rest on."""
-    found = analysis.answer(results.with_rows(rows), looks=looks)
+    found = findings.answer(results.with_rows(rows), looks=looks)
     return found.decisions or Counts(0, 0, ())
 
 

@@ -1,8 +1,8 @@
 """Decisions between timed configurations: a time ratio with its interval, decided at a family-wise 95% (Holm) or
-named a tie with the bound reached. Pure functions over per-round samples (numpy); the answer (reports.analysis)
+named a tie with the bound reached. Pure functions over per-round samples (numpy); the answer (bench.analysis.findings)
 builds its claims from these only.
 
-What is compared (README "Reading the answer", docs/TIMING.md): the sweep times every configuration of a size
+What is compared (docs/METHOD.md, Decisions; docs/TIMING.md): the sweep times every configuration of a size
 and view with a calibration draw in the same rounds, and stores per round each configuration's frame over the
 calibration draw (`calibration_ratios`).
 - Two configurations drawn in the same rounds (every timed pair of one size since docs/TIMING.md; before it the
@@ -10,7 +10,8 @@ calibration draw (`calibration_ratios`).
   rounds they share: frames drawn side by side, no drift between them.
 - Configurations from different cases (another level or sampling, timed at other moments) are compared per view
   by the ratio of the medians of their frames-per-calibration: the calibration draw of each case's own rounds
-  cancels the machine's drift between cases (README "Timing" has the study that chose it over milliseconds).
+  cancels the machine's drift between cases (the study that chose it over milliseconds:
+  docs/MEASUREMENTS.md, Frames per calibration).
 - Over views: the geometric mean of the per-view ratios.
 The interval is a percentile bootstrap of that same statistic (rounds resampled, in pairs where a case is shared),
 widened to hold its estimate where the percentiles miss it (which only widens it); a value and its interval
@@ -44,7 +45,7 @@ class Timed:
     """One configuration's timing: per view, the case it was timed in (any hashable id), its per-round frame
     over the calibration draw, (n,) float64 > 0, and optionally each round's key (n hashables: rounds with the
     same key were the same round, their frames drawn moments apart; the sweep's rows are known by their
-    calibration frames, reports.rows.Timing.round_keys). Without keys, configurations with the same case id and
+    calibration frames, bench.results.rows.Timing.round_keys). Without keys, configurations with the same case id and
     as many rounds at a view were timed in the same rounds."""
 
     name: str
