@@ -555,17 +555,13 @@ def _quantity_text(result: dict) -> str:
 def build_parser() -> argparse.ArgumentParser:
     from .values import parse_lod, parse_size
     p = argparse.ArgumentParser(prog="python -m bench.studies", description=__doc__)
-<<<<<<< HEAD
-    p.add_argument("study", choices=("abab", "beside", "quantity", "aa", "first-draw", "yardstick"),
-=======
-    p.add_argument("study", choices=("abab", "beside", "quantity", "aa", "first-draw", "predict"),
->>>>>>> main
+    p.add_argument("study", choices=("abab", "beside", "quantity", "aa", "first-draw", "predict", "yardstick"),
                    help="abab: raw A B frames against the sweep's rounds; beside: case work beside the timing "
                         "against between cases; quantity: frames per calibration against milliseconds for "
                         "comparisons across cases, over --results DIR; aa: one configuration timed as many "
                         "cases, compared pairwise (false decisions); first-draw: a picture's draw against the "
-<<<<<<< HEAD
-                        "frames after it, the first view of a level and a later one (the accuracy pass's probes); "
+                        "frames after it, the first view of a level and a later one (the accuracy pass's probes); predict: "
+                        "bench.predict against finished runs (--runs), leaving one model out (docs/PREDICTION.md); "
                         "yardstick: the comparisons RUN's answer decided, timed again by a plain A B A B loop in "
                         "one process and by each configuration alone in its own process (bench.yardstick)")
     p.add_argument("run", nargs="?", type=Path, help="yardstick: a finished run's folder (answer.json and "
@@ -575,12 +571,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="yardstick: also write the result as JSON to this file")
     p.add_argument("--no-alone", action="store_true", help="yardstick: the loop only (no alone processes)")
     p.add_argument("--regions", action="store_true", help="yardstick: the regions' decided comparisons too")
-=======
-                        "frames after it, the first view of a level and a later one (the accuracy pass's probes); predict: "
-                        "bench.predict against finished runs (--runs), leaving one model out (docs/PREDICTION.md)")
     p.add_argument("--runs", type=Path, nargs="+", help="predict: finished run folders (shadebench run ... --out DIR)")
     p.add_argument("--json", type=Path, help="predict: also write the outcomes and the table to this JSON file")
->>>>>>> main
     p.add_argument("--results", type=Path, help="quantity: a finished run's folder (or results.json)")
     p.add_argument("--model", default="builtin:car", help="model source (default builtin:car)")
     p.add_argument("--lod", type=parse_lod, default=1.0, help="LOD level: 5%%, 0.05, original (default)")
@@ -623,7 +615,6 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-<<<<<<< HEAD
 def _yardstick_main(args) -> int:
     """The yardstick's table on stdout (and --out JSON); a bad RUN is one line on stderr, exit 2."""
     import json
@@ -642,7 +633,9 @@ def _yardstick_main(args) -> int:
     print(yardstick.text(result))
     if args.out is not None:
         write_atomic(args.out, json.dumps(result, indent=1, default=str).encode())
-=======
+    return 0
+
+
 def _predict_study(args) -> int:
     import json
 
@@ -653,7 +646,6 @@ def _predict_study(args) -> int:
     print(predict_study.text(result))
     if args.json is not None:
         args.json.write_text(json.dumps(predict_study.as_json(result), indent=1, default=str) + "\n")
->>>>>>> main
     return 0
 
 
