@@ -223,6 +223,13 @@ def _file_part(name) -> bool:
     return isinstance(name, str) and name not in ("", ".", "..") and not re.search(r"[/\\\x00]", name)
 
 
+def is_target(value) -> bool:
+    """The one rule of an accuracy target (--targets, a suite's targets, a document's): a highlight SSIM above 0
+    and at most 1."""
+    return type(value) in _NUMBER_TYPES and 0 < value <= 1  # bool is not a number here (its type is bool)
+
+
+TARGET = Kind("a highlight SSIM in (0, 1]", is_target)
 ANY = Kind("anything", null=True)
 TEXT = text()
 FLAG = Kind("true or false", lambda v: isinstance(v, bool))
@@ -240,7 +247,17 @@ REGION_NAME = Kind("a region's name (a non-empty string)", lambda v: isinstance(
 #: One region's metrics in a row (regions.NAME); NaN (null) where the region is not visible or has no highlight.
 REGION = obj({"ssim_highlight_ref": SSIM_OR_NAN, "ssim_highlight_shading": SSIM_OR_NAN, "pixels": count(),
               "highlight_pixels": count(), "note": text(null=True)})
-_RATIOS = list_of(POSITIVE)
+#: The most values one raw list of a row may hold: meshes.limits.MAX_ROW_SAMPLES, written again (bench.results
+#: imports no other package; tests/test_architecture.py checks the two agree). The sweep writes no more.
+MAX_ROW_SAMPLES = 100_000
+
+
+def _bounded(values) -> bool:
+    return len(values) <= MAX_ROW_SAMPLES
+
+
+_SAMPLES_WORDS = f"a list of at most {MAX_ROW_SAMPLES:,} values (as many as a run writes)"
+_RATIOS = list_of(POSITIVE, test=_bounded, words=f"{_SAMPLES_WORDS}, each a number > 0 (1e-12 to 1e15)")
 #: Every field of a case row that report or gate reads, and its kind. Columns documented to hold NaN (no GPU
 #: time, no highlight, identical pictures' PSNR, a fit or statistic without data) allow null. Fields not named
 #: here (a suite's worker and host tags, fields of a later version) are let through.
@@ -267,7 +284,8 @@ ROW_FIELDS = {
     "highlight_pixels": count(), "highlight_threshold": number(0, LARGEST, "a number >= 0", null=True),
     "highlight_note": TEXT,
     "samples_ms": _RATIOS, "ratios": _RATIOS, "calibration_ratios": _RATIOS, "calibration_samples_ms": _RATIOS,
-    "gpu_ns": list_of(NON_NEGATIVE), "regions": mapping(REGION, REGION_NAME, null=True),
+    "gpu_ns": list_of(NON_NEGATIVE, test=_bounded, words=f"{_SAMPLES_WORDS}, each a number >= 0"),
+    "regions": mapping(REGION, REGION_NAME, null=True),
     "worker": TEXT, "host": text(null=True), "machine": TEXT,
 }
 #: The fields every results row has (KEY first, so a refusal names the case key's first): what a run writes,
@@ -293,13 +311,29 @@ def _one_per_term(items: list) -> bool:
 
 
 _COUNTS = {"decided": count(), "tied": count()}
+
+
+def pair_of(kind: Kind, words: str) -> Kind:
+    """A list of exactly two values, each of `kind` (a bracket's lower and upper level)."""
+    return Kind(f"a list of two {words}", lambda v: isinstance(v, list), positions=(kind, kind))
+
+
+#: One crossover search (bench.sweep.search, results.json `searches`): every field its writer writes, the grid's
+#: bracket and the bracket found as two levels each, the levels tried as (level, triangles, highlight SSIM).
+SEARCH = obj({"width": count(1, WIDEST), "height": count(1, WIDEST), "sampling": SAMPLING, "mode": MODE,
+              "goal": number(null=True), "what": TEXT, "grid": pair_of(LEVEL, "levels"),
+              "tried": list_of(Kind("a level tried: [its label, its triangles, its highlight SSIM]",
+                                    lambda v: isinstance(v, list), positions=(LEVEL, count(1), SSIM_OR_NAN))),
+              "bracket": pair_of(LEVEL, "levels"), "triangles": pair_of(count(1), "triangle counts"),
+              "seconds": number(0, LARGEST, "a number >= 0", null=True)},
+             ("width", "height", "sampling", "mode", "goal", "what", "grid", "tried", "bracket", "triangles"))
 #: Every field of a results document (beside "rows") that report or gate read, and its kind.
 DOCUMENT_FIELDS = {
     "model": TEXT, "source": text(null=True), "started": text(null=True), "finished": text(null=True),
     "environment": obj({"gl_renderer": text(null=True), "packages": mapping(ANY, null=True)}, null=True),
     "planned": list_of(Kind(f"a case key: a list of its {len(KEY)} values ({', '.join(KEY)})",
                             lambda v: isinstance(v, list), positions=tuple(ROW_FIELDS[k] for k in KEY))),
-    "targets": list_of(number(SMALLEST, 1, "a number > 0 and at most 1")),
+    "targets": list_of(TARGET),
     "ladder": list_of(obj({"lod": LEVEL, "triangles": count()}, ("lod", "triangles"))),
     "regions": mapping(obj({"part_names": list_of(TEXT)}), REGION_NAME, null=True),
     "reference": obj(), "references": list_of(obj({"check_ssim_highlight": SSIM_OR_NAN})),
@@ -324,8 +358,7 @@ DOCUMENT_FIELDS = {
     "timing_plan": obj({k: number(null=True) for k in ("warmup", "batch", "precision", "budget", "min_rounds",
                                                       "max_rounds", "lead_in_below", "total_budget")}, null=True),
     "frame": obj(null=True), "samplings": list_of(obj()), "suite": obj(null=True),
-    "searches": list_of(obj({"tried": list_of(list_of(ANY)), "grid": list_of(TEXT), "bracket": list_of(TEXT),
-                             "triangles": list_of(count())})),
+    "searches": list_of(SEARCH),
     "plan": obj({"time_all": FLAG, "timed": list_of(obj({"why": list_of(TEXT)})),
                  "chains": list_of(obj({"levels": list_of(list_of(ANY)), "broken": TEXT}))}, null=True),
     "prediction": obj({"candidate": TEXT, "seconds": number(0), "nothing_to_match": text(null=True),
@@ -347,7 +380,9 @@ GATE_DOCUMENT = obj({"verdict": TEXT, "baseline": TEXT, "renderer": text(null=Tr
 
 
 def _found(value) -> str:
-    """A value as the file has it (JSON), cut to 60 characters."""
+    """A value as the file has it (JSON), cut to 60 characters; a long list by its length."""
+    if isinstance(value, list) and len(value) > 60:
+        return f"a list of {len(value):,} values"
     shown = json.dumps(value)
     return shown if len(shown) <= 60 else shown[:57] + "..."
 

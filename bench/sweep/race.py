@@ -8,7 +8,7 @@ from dataclasses import replace
 from ..timing import racing
 from .cases import gpu_note
 from .plan import Run
-from .timed import Case, job_of, time_cases
+from .timed import Case, job_of, time_cases, within_row
 
 
 def race_open(run: Run) -> None:
@@ -45,9 +45,13 @@ def _retime(run: Run, cases: list, left: float, n: int) -> dict:
     for key in cases:
         for r in timed.get(tuple(key), []):
             groups.setdefault((r.width, r.height, r.view, r.timing.batch), []).append(r)
-    plan = replace(run.config.plan, min_rounds=1, max_rounds=n, budget=left)
+    race = replace(run.config.plan, min_rounds=1, max_rounds=n, budget=left)
     jobs, members = [], {}  # a size and view whose rows differ in batch (a resumed run's) are timed apart
     for (w, h, view, batch), rows in groups.items():
+        held = max(max(len(r.timing.samples_ms), len(r.timing.calibration_samples_ms)) for r in rows)
+        plan = within_row(race, batch, held)
+        if plan is None:  # rows that hold all the frames a row may are timed no more
+            continue
         job = job_of([(Case._make(r.case), r.mode) for r in rows], plan)
         by_key = {(r.case, r.mode): r for r in rows}
         ordered = [by_key[(tuple(c), m)] for c, m in job.members]

@@ -13,6 +13,7 @@ from bench.analysis.findings import configurations
 from bench.analysis.dependence import Dependence, chains, depends_on
 from bench.results.document import ChainRecord, PlanRecord, TimedRecord
 from bench.results.schema import CASE
+from meshes import limits
 from shading import Renderer
 from shading import calibration as calibration_draw
 
@@ -60,6 +61,16 @@ def job_of(members, plan: TimingPlan, like: tuple | None = None) -> TimingJob:
     target = tuple((at[(k, "fragment")], at[(k, "vertex")]) if (k, "vertex") in at and (k, "fragment") in at
                    else (at.get((k, "fragment"), at.get((k, "vertex"))), len(members)) for k in cases)
     return TimingJob(tuple(members), replace(plan, budget=plan.budget * len(cases)), target, like)
+
+
+def within_row(plan: TimingPlan, batch: int, held: int = 0) -> TimingPlan | None:
+    """`plan` with its rounds cut so that a row, holding `held` frames of its mode already, holds at most
+    meshes.limits.MAX_ROW_SAMPLES after rounds of `batch` frames (what a results row may hold where the document is
+    read); None where no round fits."""
+    room = (limits.MAX_ROW_SAMPLES - held) // max(batch, 1)
+    if room < 1:
+        return None
+    return replace(plan, min_rounds=min(plan.min_rounds, room), max_rounds=min(plan.max_rounds, room))
 
 
 def time_cases(run: Run, jobs: list[TimingJob], left: float | None = None, done=None) -> dict:
@@ -167,7 +178,8 @@ def first_pass(run: Run, dependence: Dependence) -> None:
         for m in dependence.modes((c.lod, c.sampling, c.width, c.height)):
             if m in rows:
                 groups.setdefault((c.width, c.height, c.view), []).append((c, m))
-    jobs = [job_of(members, config.plan) for members in groups.values()]
+    plan = within_row(config.plan, config.plan.batch)
+    jobs = [job_of(members, plan) for members in groups.values()] if plan is not None else []
     note = gpu_note(run.gl.renderer)
     progress = Progress(len(jobs), "timing")
 
