@@ -156,3 +156,16 @@ def test_the_race_adds_rounds_to_the_open_comparisons_configurations_together():
         assert len({r.timing.round_keys for r in together}) == 1
         assert {(r.case, r.mode) for r in together} == set(next(m for m in calls if m[0][0][4] == v))
     assert racing.timed_seconds(rows) == pytest.approx(record.first_pass.timed_s + record.race.timed_s)
+
+
+def test_rounds_that_drew_the_same_calibration_frames_are_told_apart_by_their_order():
+    # A coarse clock can give two rounds the same calibration milliseconds: keyed by those alone, the second
+    # round would stand for the first and a pair would be drawn from two moments.
+    from bench.results.rows import Timing
+    t = Timing(batch=2, calibration_ratios=(1.0, 1.1, 1.2), calibration_samples_ms=(8.0, 8.5, 8.0, 8.5, 9.0, 9.0))
+    keys = t.round_keys
+    assert len(set(keys)) == 3 and keys[0] != keys[1]
+    a = decisions.Timed("a", {0: ("x", [1.0, 2.0, 3.0, 4.0, 5.0, 6.0], [("k", i % 2) for i in range(6)])})
+    b = decisions.Timed("b", {0: ("y", [2.0, 4.0, 6.0, 8.0, 10.0, 12.0], [("k", i % 2) for i in range(6)])})
+    assert len(set(a.keys(0))) == 2  # keys that repeat in a row cannot pair: both sides kept whole, unpaired
+    assert decisions.aligned(a, b, 0)[2] is False

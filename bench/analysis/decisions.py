@@ -61,12 +61,13 @@ class Timed:
 
 def aligned(a: Timed, b: Timed, view) -> tuple[np.ndarray, np.ndarray, bool]:
     """The two configurations' per-round ratios at a view, and whether they pair round by round: on the rounds
-    both were drawn in where both have round keys and share MIN_ROUNDS or more (those rounds only, in a's
-    order); else, without keys, where they share a case id and their number of rounds; else all of each,
+    both were drawn in where both have round keys, each key once, and share MIN_ROUNDS or more (those rounds
+    only, in a's order); else, without keys, where they share a case id and their number of rounds; else all of each,
     unpaired."""
     xa, xb = a.samples(view), b.samples(view)
     ka, kb = a.keys(view), b.keys(view)
-    if len(ka) == xa.size and len(kb) == xb.size and ka and kb:
+    if len(ka) == xa.size and len(kb) == xb.size and ka and kb and len(set(ka)) == len(ka) \
+            and len(set(kb)) == len(kb):
         at = {k: i for i, k in enumerate(kb)}
         shared = [(i, at[k]) for i, k in enumerate(ka) if k in at]
         if len(shared) >= MIN_ROUNDS:

@@ -90,13 +90,20 @@ class Timing:
     @property
     def round_keys(self) -> tuple:
         """Each round's key: its calibration frames (the batch of them, ms). Rows drawn in the same round hold
-        the same calibration frames, measured to the nanosecond, and no two rounds do: the key says which rows'
-        frames were drawn moments apart (bench.analysis.decisions.aligned). () where the row keeps no calibration frames
-        (schema 4) or they do not split into its rounds."""
+        the same calibration frames, measured to the nanosecond: the key says which rows' frames were drawn moments
+        apart (bench.analysis.decisions.aligned). Two rounds of one row that drew the same frames to the nanosecond
+        (a coarse clock) are told apart by their order, as the rows of those rounds all see them. () where the row
+        keeps no calibration frames (schema 4) or they do not split into its rounds."""
         n, batch, frames = len(self.calibration_ratios), self.batch or 0, self.calibration_samples_ms
         if not n or batch < 1 or len(frames) != n * batch:
             return ()
-        return tuple(tuple(frames[k * batch:(k + 1) * batch]) for k in range(n))
+        seen: dict = {}
+        keys = []
+        for k in range(n):
+            drawn = tuple(frames[k * batch:(k + 1) * batch])
+            seen[drawn] = seen.get(drawn, -1) + 1
+            keys.append((drawn, seen[drawn]))
+        return tuple(keys)
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,7 @@ def timed_seconds(rows: list[CaseRow]) -> float:
         for key in keys or ((r.case,) if r.case not in seen else ()):
             if key not in seen:
                 seen.add(key)
-                total += sum(key) if keys else sum(r.timing.calibration_samples_ms)
+                total += sum(key[0]) if keys else sum(r.timing.calibration_samples_ms)  # key: (frames, nth)
     return total / 1e3
 
 
