@@ -287,6 +287,11 @@ def test_the_sweep_races_open_comparisons_through_gl_until_its_budget(gl, tmp_pa
         assert r["frame_ms"] == pytest.approx(1.0) and r["cost_ratio"] == pytest.approx(1.0)
     answer = json.loads((tmp_path / "race" / "answer.json").read_text())
     # sphere:12's 25% is a level of its own (sphere:8's was the original's mesh, now kept once as the original):
-    # a target only one configuration reaches is decided with nothing to race; the one two reach stays tied.
+    # a target only one configuration reaches is decided with nothing to race; the one two reach stays tied. Every
+    # ratio is exactly 1, so the tie's bound is the spread between timing designs of the two levels' triangles
+    # alone (bench.analysis.decisions.DESIGN_SPREAD): exp(0.05 |ln(t_b / t_a)|) - 1.
+    from bench.analysis.decisions import DESIGN_SPREAD
+    triangles = sorted({r["triangles"] for r in doc["rows"]})
+    bound = f"tied within ±{100 * (np.exp(DESIGN_SPREAD * np.log(triangles[-1] / triangles[0])) - 1):.1f}%"
     statuses = [t["status"] for s in answer["sizes"] for t in s["targets"] if t["reached"]]
-    assert "tied within ±0.0%" in statuses and set(statuses) <= {"tied within ±0.0%", "decided"}, statuses
+    assert bound in statuses and set(statuses) <= {bound, "decided"}, (bound, statuses)

@@ -2,18 +2,20 @@
 named a tie with the bound reached. Pure functions over per-round samples (numpy); the answer (bench.analysis.findings)
 builds its claims from these only.
 
-What is compared (docs/METHOD.md, Decisions): each case times its two modes and a calibration draw in
-interleaved rounds, and stores per round each mode's frame over the calibration draw (`calibration_ratios`).
-- Two configurations that share their cases (the two modes of one level and sampling) are compared per view by
-  the median of their per-round ratio: frames drawn side by side, no drift between them.
-- Configurations from different cases (another level or sampling, timed at other moments) are compared per view
-  by the ratio of the medians of their frames-per-calibration: the calibration draw of each case's own rounds
-  cancels the machine's drift between cases (the study that chose it over milliseconds:
-  docs/MEASUREMENTS.md, Frames per calibration).
+What is compared (docs/METHOD.md, Rounds and the first pass; Decisions): the sweep times every configuration of a
+size and view with a calibration draw in the same rounds, and stores per round each configuration's frame over the
+calibration draw (`calibration_ratios`).
+- Two configurations drawn in the same rounds (every timed pair of one size and view; in runs before the same
+  rounds, the two modes of one level and sampling) are compared per view by the median of their per-round ratio,
+  over the rounds they share: frames drawn side by side, no drift between them.
+- Configurations timed in rounds of their own are compared per view by the ratio of the medians of their
+  frames-per-calibration: the calibration draw of each one's rounds cancels the machine's drift between them (the
+  study that chose it over milliseconds: docs/MEASUREMENTS.md, Frames per calibration).
 - Over views: the geometric mean of the per-view ratios.
-The interval is a percentile bootstrap of that same statistic (rounds resampled, in pairs where a case is shared),
-widened to hold its estimate where the percentiles miss it (which only widens it); a value and its interval
-always come from the same samples by the same statistic.
+The interval is a percentile bootstrap of that same statistic (rounds resampled, in pairs where rounds are shared),
+widened to hold its estimate where the percentiles miss it, and widened by the spread between timing designs where
+the two draw different numbers of triangles (DESIGN_SPREAD); a value and its interval always come from the same
+samples by the same statistic.
 """
 from __future__ import annotations
 
@@ -36,19 +38,50 @@ SEED = 20041
 #: The fewest rounds whose median has a 95% interval (the sign-test interval of 6 values covers 96.9%; of 5,
 #: 93.8%): a comparison with fewer rounds at a view decides nothing (bench.timing refuses to plan fewer).
 MIN_ROUNDS = 6
+#: How far apart timing designs read the ratio of two configurations, per unit of |ln| of their triangle ratio:
+#: the interval of such a comparison is widened by exp(+-DESIGN_SPREAD * |ln(triangles_b / triangles_a)|) (0.15
+#: for builtin:car's original over its 5%, 20x the triangles; nothing for two modes or samplings of one level).
+#: The harness, a plain A B loop and the loop with a lead-in frame read the same pair up to 30% apart on llvmpipe,
+#: more the more the triangle counts differ (docs/MEASUREMENTS.md, DESIGN_SPREAD).
+DESIGN_SPREAD = 0.05
 
 
 @dataclass(frozen=True)
 class Timed:
-    """One configuration's timing: per view, the case it was timed in (any hashable id: configurations with the
-    same id at a view were timed in the same rounds) and its per-round frame over the calibration draw,
-    (n,) float64 > 0."""
+    """One configuration's timing: per view, the case it was timed in (any hashable id), its per-round frame
+    over the calibration draw, (n,) float64 > 0, and optionally each round's key (n hashables: rounds with the
+    same key were the same round, their frames drawn moments apart; the sweep's rows are known by their
+    calibration frames, bench.results.rows.Timing.round_keys). Without keys, configurations with the same case id and
+    as many rounds at a view were timed in the same rounds."""
 
     name: str
-    views: dict          # view -> (case id, per-round ratios)
+    views: dict          # view -> (case id, per-round ratios) or (case id, per-round ratios, round keys)
+    triangles: float = math.nan  # the triangles it draws (DESIGN_SPREAD); nan: unknown, no spread
 
     def samples(self, view) -> np.ndarray:
         return np.asarray(self.views[view][1], dtype=np.float64)
+
+    def keys(self, view) -> tuple:
+        entry = self.views[view]
+        return tuple(entry[2]) if len(entry) > 2 and entry[2] is not None else ()
+
+
+def aligned(a: Timed, b: Timed, view) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The two configurations' per-round ratios at a view, and whether they pair round by round: on the rounds
+    both were drawn in where both have round keys, each key once, and share MIN_ROUNDS or more (those rounds
+    only, in a's order); else, without keys, where they share a case id and their number of rounds; else all of each,
+    unpaired."""
+    xa, xb = a.samples(view), b.samples(view)
+    ka, kb = a.keys(view), b.keys(view)
+    if len(ka) == xa.size and len(kb) == xb.size and ka and kb and len(set(ka)) == len(ka) \
+            and len(set(kb)) == len(kb):
+        at = {k: i for i, k in enumerate(kb)}
+        shared = [(i, at[k]) for i, k in enumerate(ka) if k in at]
+        if len(shared) >= MIN_ROUNDS:
+            ia, ib = (np.asarray(x, dtype=np.intp) for x in zip(*shared))
+            return xa[ia], xb[ib], True
+        return xa, xb, False
+    return xa, xb, a.views[view][0] == b.views[view][0] and xa.size == xb.size
 
 
 def look_alpha(looks: int, alpha: float = ALPHA) -> float:
@@ -128,8 +161,7 @@ def compare(a: Timed, b: Timed, *, draws: int = DRAWS) -> dict:
     for v in a.views:
         if v not in b.views:
             continue
-        xa, xb = a.samples(v), b.samples(v)
-        same = a.views[v][0] == b.views[v][0] and xa.size == xb.size
+        xa, xb, same = aligned(a, b, v)
         ok_a, ok_b = np.isfinite(xa) & (xa > 0), np.isfinite(xb) & (xb > 0)
         if same:  # rounds in pairs: a round is kept where both of its ratios are
             ok_a = ok_b = ok_a & ok_b
@@ -144,19 +176,29 @@ def compare(a: Timed, b: Timed, *, draws: int = DRAWS) -> dict:
         est, total, paired, views = est + e, total + d, paired + same, views + 1
     if not views:
         return {"ratio": math.nan, "log_draws": None, "paired": 0, "views": 0}
-    return {"ratio": math.exp(est / views), "log_draws": total / views, "paired": paired, "views": views}
+    return {"ratio": math.exp(est / views), "log_draws": total / views, "paired": paired, "views": views,
+            "spread": design_spread(a, b)}
+
+
+def design_spread(a: Timed, b: Timed) -> float:
+    """The log widening of a's and b's comparison for the spread between timing designs: DESIGN_SPREAD times
+    |ln| of their triangle ratio (0 where either count is unknown or they draw as many)."""
+    ta, tb = a.triangles, b.triangles
+    if not (math.isfinite(ta) and math.isfinite(tb) and ta > 0 and tb > 0):
+        return 0.0
+    return DESIGN_SPREAD * abs(math.log(tb / ta))
 
 
 def _interval(c: dict, alpha: float) -> tuple[float, float]:
-    d = c["log_draws"]
+    d, spread = c["log_draws"], c.get("spread", 0.0)
     lo, hi = np.quantile(d, [alpha / 2, 1 - alpha / 2])
-    return hull(c["ratio"], math.exp(lo), math.exp(hi))
+    return hull(c["ratio"], math.exp(lo - spread), math.exp(hi + spread))
 
 
 def _p_value(c: dict) -> float:
-    """Two-sided bootstrap p-value of 'no difference' (used to order Holm's steps)."""
-    d = c["log_draws"]
-    return min(1.0, 2 * min(float(np.mean(d <= 0)), float(np.mean(d >= 0))))
+    """Two-sided bootstrap p-value of 'no difference' beyond the designs' spread (used to order Holm's steps)."""
+    d, spread = c["log_draws"], c.get("spread", 0.0)
+    return min(1.0, 2 * min(float(np.mean(d <= spread)), float(np.mean(d >= -spread))))
 
 
 def decide(comparisons: list[dict], alpha: float = ALPHA) -> list[dict]:
