@@ -50,12 +50,19 @@ class Machine:
 
 
 #: level -> (fraction, triangles, {mode: (true frame ms, highlight SSIM)})
-def levels(gap):
+def levels(gap, level_gap=None):
     """25%: per-fragment reaches 0.9 at 10 ms, per-vertex does not; original: per-vertex reaches it at 10 x
-    (1 + gap) ms and matches per-fragment's accuracy, per-fragment costs 10 x (1 + gap)^2 ms."""
-    slow = 10.0 * (1 + gap)
+    (1 + level_gap) ms (level_gap: gap unless given) and matches per-fragment's accuracy, per-fragment costs that x
+    (1 + gap) ms."""
+    slow = 10.0 * (1 + (gap if level_gap is None else level_gap))
     return {"25%": (0.25, 2500, {"vertex": (7.0, 0.80), "fragment": (10.0, 0.93)}),
             "original": (1.0, 10000, {"vertex": (slow, 0.96), "fragment": (slow * (1 + gap), 0.962)})}
+
+
+#: The gap between the two levels (10,000 against 2,500 triangles) that stands twice the noise beyond the spread
+#: between timing designs (decisions.DESIGN_SPREAD widens their interval by exp(+-0.05 ln 4), 7.2%): a gap of twice
+#: the noise alone between levels is a tie by design now.
+LEVEL_GAP = (1 + 2 * NOISE) * math.exp(decisions.DESIGN_SPREAD * math.log(10000 / 2500)) - 1
 
 
 def _rows(lod, spec, view, timing):
@@ -106,9 +113,9 @@ def retimer(machine, spec_by_level, doc):
     return retime
 
 
-def raced_answer(seed, gap, budget=6.0):
+def raced_answer(seed, gap, level_gap=None, budget=6.0):
     machine = Machine(seed)
-    spec = levels(gap)
+    spec = levels(gap, level_gap)
     doc = first_pass(machine, spec)
     rows, record = racing.race(typed(doc), retimer(machine, spec, doc), racing.Race(budget))
     raced = typed(doc).updated(rows=tuple(rows), decisions=record)
@@ -128,8 +135,9 @@ def _tie_outcome(seed: int) -> tuple[bool, bool]:
 
 
 def _gap_outcome(seed: int) -> tuple[bool, bool]:
-    """One seed of a gap of twice the noise: (the truly cheapest found and decided, the racing settled a tie)."""
-    doc, size = raced_answer(seed, 2 * NOISE)
+    """One seed of a gap of twice the noise between the modes, LEVEL_GAP between the levels: (the truly cheapest
+    found and decided, the racing settled a tie)."""
+    doc, size = raced_answer(seed, 2 * NOISE, LEVEL_GAP)
     target, question = size["targets"][0], size["per_sampling"][0]
     c = target["configuration"]
     found = (c["mode"], c["lod"]) == ("fragment", "25%") and bool(target["decided"]) \
