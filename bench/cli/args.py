@@ -102,6 +102,9 @@ def output_file(flag: str):
     process can write in, checked before any work so that a long benchmark's result is not lost at the end."""
     def parse(text: str) -> Path:
         path = absolute(text)
+        if text.endswith(("/", os.sep)) and not path.is_dir():  # Path drops the slash: a file there was replaced
+            raise argparse.ArgumentTypeError(f"{text!r} ends with '/', the name of a folder, and {flag} is a file; "
+                                             f"give a file name, e.g. {path / 'out'}")
         if path.is_dir():
             raise argparse.ArgumentTypeError(f"{path} is a folder; give a file name in it, e.g. {path / 'out'}")
         _check_writable(path)
