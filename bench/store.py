@@ -8,6 +8,7 @@ from dataclasses import replace
 from datetime import datetime, timezone
 from pathlib import Path
 
+from bench.errors import BenchError
 from bench.results.files import write_atomic
 from bench.results.document import (CostModel, Decisions, LadderLevel, PlanRecord, PredictionRecord, ReferenceEntry,
                                     Results, SearchRecord, WallSeconds, read_results)
@@ -71,6 +72,15 @@ class ResultsStore:
         grid = {lv.lod for lv in header.ladder}
         searched = tuple(lv for lv in previous.ladder if lv.lod not in grid)
         planned = {tuple(k) for k in header.planned}
+        lods = {lv.lod for lv in searched}
+        dropped = next((k for k in previous.planned if tuple(k) not in planned and k[KEY.index("lod")] not in lods),
+                       None)
+        if dropped is not None:  # its rows would stay, outside the plan: a document no command reads as one run
+            case = dict(zip(KEY, dropped))
+            raise BenchError(f"{self.folder}: --resume of a different run: the folder's run plans "
+                             f"{case['width']}x{case['height']}, sampling {case['sampling']}, level {case['lod']}, "
+                             "which this command does not; give its --sizes, --samples and --levels (more may be "
+                             "added), use another --out, or --force to replace it")
         kept["ladder"] = (*header.ladder, *searched)
         kept["planned"] = (*header.planned, *(k for k in previous.planned if k not in planned and
                                               k[KEY.index("lod")] in {lv.lod for lv in searched}))

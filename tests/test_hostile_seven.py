@@ -51,3 +51,46 @@ def test_a_row_of_a_level_the_plan_does_not_hold_is_refused(tmp_path, argv):
     code, err = cli(argv(b))
     assert code == 2 and "rows[0] is at level '7%'" in one_error_line(err), err
     assert {k: v for k, v in digest(b).items() if k != ".lock"} == before  # the gate takes the folder's lock
+
+
+# The run and its options -----------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    """A finished run of builtin:sphere:16 at two levels, 48x32, one sampling."""
+    from tests.test_hostile_five import SPHERE
+    out = tmp_path_factory.mktemp("hostile-seven") / "run"
+    code, err = cli(["run", *SPHERE, "--model", "builtin:sphere:16", "--levels", "0.25,1", "--out", out])
+    assert code == 0, err
+    return out
+
+
+@pytest.mark.parametrize("option", [["--sizes", "64x36"], ["--samples", "ssaa4"]])
+def test_a_resume_that_plans_fewer_cases_than_the_folders_run_is_refused(finished_run, tmp_path, option):
+    # `run --resume --sizes 64x36` on a run of 48x32 ran the new size and wrote a results.json whose plan no longer
+    # held the old rows: the report failed, and report, gate, baseline and every later --resume refused the folder
+    # as "damaged or edited by hand".
+    import shutil
+    from tests.test_hostile_five import SPHERE
+    out = tmp_path / "run"
+    shutil.copytree(finished_run, out)
+    before = digest(out)
+    code, err = cli(["run", *SPHERE, "--model", "builtin:sphere:16", "--levels", "0.25,1", *option, "--out", out,
+                     "--resume"])
+    assert code == 2 and "--resume of a different run" in one_error_line(err) and "48x32, sampling 1" in err, err
+    assert digest(out) == before
+    assert cli(["report", out])[0] == 0
+
+
+def test_a_resume_that_adds_a_size_keeps_the_folders_run(finished_run, tmp_path):
+    # More cases than the folder's run (and a level left out, kept as the folder's): the old ones are kept, the
+    # new ones run, the document reads as one run.
+    import shutil
+    from tests.test_hostile_five import SPHERE
+    out = tmp_path / "run"
+    shutil.copytree(finished_run, out)
+    code, err = cli(["run", *SPHERE, "--model", "builtin:sphere:16", "--levels", "1", "--sizes", "48x32,64x36",
+                     "--out", out, "--resume"])
+    assert code == 0, err
+    assert cli(["report", out])[0] == 0
+    assert {(r["width"], r["height"]) for r in json.loads((out / "results.json").read_text())["rows"]} == \
+        {(48, 32), (64, 36)}
