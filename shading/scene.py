@@ -31,8 +31,8 @@ A scene file (every key optional; the defaults are the values below):
     headlights = ["*headlight*", "*glassLight*"]   # name = list of case-insensitive globs over part names
     glass = ["*glass*"]
 
-Every number must be finite (nan and inf are an error naming the key), and of the type shown (azimuth = "35"
-is an error, not a string angle). A [regions] table replaces the default regions; `all = ["*"]` is added
+Every number must be finite (nan and inf are an error naming the key, and so is one beyond a GL float, 3.4e38),
+and of the type shown (azimuth = "35" is an error, not a string angle). A [regions] table replaces the default regions; `all = ["*"]` is added
 unless the file defines `all` itself. region_parts(scene, part_names) resolves the patterns.
 """
 from __future__ import annotations
@@ -212,13 +212,21 @@ class Scene:
         return replace(self, resolution=(int(width), int(height)))
 
 
+#: The largest float32: the GPU reads every scene number as one, so a larger one (finite to TOML) would be inf.
+GL_FLOAT_MAX = float(np.finfo(np.float32).max)
+
+
 def _non_finite(data, where: str) -> None:
-    """Refuse nan and inf anywhere in the parsed TOML, naming the key (TOML allows them; a scene does not)."""
+    """Refuse nan and inf anywhere in the parsed TOML, and a number beyond GL_FLOAT_MAX (inf on the GPU), naming the
+    key (TOML allows them; a scene does not)."""
     items = data.items() if isinstance(data, dict) else enumerate(data) if isinstance(data, list) else ()
     for key, value in items:
         at = f"{where}[{key}]" if isinstance(data, list) else f"{where}.{key}" if where else str(key)
         if isinstance(value, float) and not math.isfinite(value):
             raise ShadingError(f"{at} is {value}; every number in a scene must be finite")
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and abs(value) > GL_FLOAT_MAX:
+            raise ShadingError(f"{at} is {value:g}, beyond a GL float (at most {GL_FLOAT_MAX:.2g} either way), where "
+                               "it would be inf; every number in a scene must be finite as the GPU reads it")
         _non_finite(value, at)
 
 

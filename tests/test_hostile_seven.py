@@ -94,3 +94,20 @@ def test_a_resume_that_adds_a_size_keeps_the_folders_run(finished_run, tmp_path)
     assert cli(["report", out])[0] == 0
     assert {(r["width"], r["height"]) for r in json.loads((out / "results.json").read_text())["rows"]} == \
         {(48, 32), (64, 36)}
+
+
+# Meshes and scenes -----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("text, key", [("[[lights]]\nposition = [0.0, 0.0, 1e308]\n", "lights[0].position[2]"),
+                                       ("[[views]]\nazimuth = 1e39\n", "views[0].azimuth"),
+                                       ("[materials.sphere]\nks = [1e300, 0.0, 0.0]\n", "materials.sphere.ks[0]")])
+def test_a_scene_number_beyond_a_gl_float_is_refused(tmp_path, text, key):
+    # A light at z = 1e308 is finite as TOML reads it and inf as the GPU does: the render went on with a numpy
+    # warning that named no file ("overflow encountered in cast"), and a run judged pictures with no highlight.
+    scene = tmp_path / "scene.toml"
+    scene.write_text(text)
+    png = tmp_path / "a.png"
+    code, err = cli(["render", "--model", "builtin:sphere:8", "--mode", "vertex", "--size", "48x32", "--scene", scene,
+                     "--out", png])
+    line = one_error_line(err)
+    assert code == 2 and str(scene) in line and key in line and "3.4e+38" in line, err
+    assert not png.exists()
