@@ -32,8 +32,9 @@ A scene file (every key optional; the defaults are the values below):
     glass = ["*glass*"]
 
 Every number must be finite (nan and inf are an error naming the key, and so is one beyond a GL float, 3.4e38),
-and of the type shown (azimuth = "35" is an error, not a string angle). A [regions] table replaces the default regions; `all = ["*"]` is added
-unless the file defines `all` itself. region_parts(scene, part_names) resolves the patterns.
+and of the type shown (azimuth = "35" is an error, not a string angle). A [regions] table replaces the default
+regions; `all = ["*"]` is added unless the file defines `all` itself. region_parts(scene, part_names) resolves
+the patterns.
 """
 from __future__ import annotations
 
