@@ -111,3 +111,29 @@ def test_a_scene_number_beyond_a_gl_float_is_refused(tmp_path, text, key):
     line = one_error_line(err)
     assert code == 2 and str(scene) in line and key in line and "3.4e+38" in line, err
     assert not png.exists()
+
+
+# Bounds of what a run writes ---------------------------------------------------------------------------------------
+def test_a_precision_its_results_could_not_hold_is_refused_where_it_enters(tmp_path):
+    # `run --precision 1e16` ran every case, then refused its own results.json ("rows[1].precision_target is not a
+    # number > 0 ...: the file is damaged or was edited by hand"): numbers in results are at most 1e15.
+    from tests.test_hostile_five import SPHERE
+    out = tmp_path / "run"
+    code, err = cli(["run", *SPHERE, "--levels", "1", "--precision", "1e16", "--out", out])
+    assert code == 2 and "--precision takes at most" in err.splitlines()[-1], err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("timing", ["budget = 1e300", "precision = 1e16", "lead_in_below = 1e16",
+                                    "max_rounds = 100000000000000000000"])
+def test_a_suite_timing_its_results_could_not_hold_is_refused_where_it_enters(tmp_path, timing):
+    # [suite.timing] budget = 1e300 ran the tasks, whose results.json the suite's own reader then refused as
+    # damaged; at full size the merge failed with a traceback (IndexError in the slices' merge).
+    suite = tmp_path / "s.toml"
+    suite.write_text('[suite]\nname = "x"\nsizes = [[48, 32]]\nlevels = [1.0]\nsamples = ["1"]\nquick = true\n'
+                     f'[suite.timing]\n{timing}\n[[model]]\nsource = "builtin:sphere:8"\n')
+    out = tmp_path / "out"
+    code, err = cli(["suite", suite, "--out", out, "--quiet"])
+    key = timing.split()[0]
+    assert code == 2 and f"timing.{key} is" in one_error_line(err) and str(suite) in err, err
+    assert not out.exists()

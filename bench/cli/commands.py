@@ -130,8 +130,10 @@ def _timing_arguments(p) -> None:
     """run's options of the timing plan (bench/timing/interleaved.py)."""
     from meshes.limits import MAX_BUDGET_SECONDS
 
+    from ..results.schema import LARGEST
     from ..sweep import DEFAULT_PLAN, QUICK, TOTAL_PER_BUDGET
-    p.add_argument("--precision", type=positive(float, "--precision"), metavar="P",
+    # at most what a results file holds (its rows' precision_target): a larger one ran, then its results were refused
+    p.add_argument("--precision", type=positive(float, "--precision", maximum=int(LARGEST)), metavar="P",
                    help="first pass: time each case until the 95%% interval of its cost ratio is within +-P of it, "
                         f"or its budget is spent (default {DEFAULT_PLAN.precision:g})")
     p.add_argument("--budget", type=positive(float, "--budget", maximum=MAX_BUDGET_SECONDS), metavar="S",

@@ -244,8 +244,17 @@ def _targets(value, where: str) -> tuple[float, ...]:
 
 
 def _timing_maxima() -> dict:
+    """Each [suite.timing] field's largest value: the command line's bound, else what a results file holds (a
+    larger one ran the tasks, whose results the suite then refused)."""
+    from meshes.limits import MAX_BUDGET_SECONDS
+
+    from ..results.schema import LARGEST, MOST
     from ..values import MAX_BATCH, MAX_ROUNDS
-    return {"batch": MAX_BATCH, "min_rounds": MAX_ROUNDS, "warmup": MAX_BATCH}
+    endless = "as on the command line: past it a case's first pass would not end"
+    held = "the most a results file holds"
+    return {"batch": (MAX_BATCH, endless), "min_rounds": (MAX_ROUNDS, endless), "warmup": (MAX_BATCH, endless),
+            "budget": (MAX_BUDGET_SECONDS, "as --budget"), "precision": (int(LARGEST), held),
+            "lead_in_below": (int(LARGEST), held), "max_rounds": (MOST, held)}
 
 
 def _plan(timing, quick: bool, where: str):
@@ -263,9 +272,8 @@ def _plan(timing, quick: bool, where: str):
         if not number or (kinds[key] is int and not isinstance(value, int)):
             raise BenchError(f"{where} timing.{key} must be {'an integer' if kinds[key] is int else 'a number'}, "
                              f"got {value!r}")
-        if key in maxima and value > maxima[key]:
-            raise BenchError(f"{where} timing.{key} is {value:,}; at most {maxima[key]:,} (as on the "
-                             "command line: past it a case's first pass would not end)")
+        if key in maxima and value > maxima[key][0]:
+            raise BenchError(f"{where} timing.{key} is {value:,}; at most {maxima[key][0]:,} ({maxima[key][1]})")
         if key == "min_rounds" and value < MIN_ROUNDS:
             raise BenchError(f"{where} timing.min_rounds is {value}; at least {MIN_ROUNDS}, the fewest rounds whose "
                              f"median has a 95% interval (as --rounds): give min_rounds = {MIN_ROUNDS} or more")
