@@ -137,3 +137,14 @@ def test_a_suite_timing_its_results_could_not_hold_is_refused_where_it_enters(tm
     key = timing.split()[0]
     assert code == 2 and f"timing.{key} is" in one_error_line(err) and str(suite) in err, err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("command", [["render", "--mode", "vertex", "--size", "48x32", "--out", "{tmp}/a.png"],
+                                     ["lod"], ["predict", "--sizes", "48x32", "--out", "{tmp}/p"]])
+def test_an_empty_model_is_named_empty_not_read_as_the_working_folder(tmp_path, monkeypatch, command):
+    # `--model ""` (an unset variable in a script) was read as the working folder: its JSON files were parsed as
+    # parts, and the refusal named one of them ("base.json: missing field 'vertices'"), a file never given.
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "notes.json").write_text("{}")
+    code, err = cli([command[0], "--model", "", *(a.format(tmp=tmp_path) for a in command[1:])])
+    assert code == 2 and "--model is empty" in err.splitlines()[-1] and "notes.json" not in err, err

@@ -92,6 +92,9 @@ def absolute(text: str) -> Path:
 def model_source(text: str) -> str:
     """--model: a builtin or a fetched name as it is, any other text a path made absolute (absolute())."""
     from meshes.fetch import SOURCES
+    if not text.strip():  # Path("") is the working folder, whose JSON files would be read as parts
+        raise argparse.ArgumentTypeError("--model is empty; give a model path, a fetched name such as nissan-gtr, "
+                                         "or builtin:car")
     if text.startswith("builtin:") or text in SOURCES:
         return text
     return str(absolute(text))
