@@ -141,6 +141,8 @@ def check_output(path, inputs=(), *, own: Path | None = None) -> None:
     folder is the command's `own` (gate writes gate.json into the run it gates). The one check every command that
     writes a file makes before any work (bench.cli applies it)."""
     target = Path(path).expanduser().absolute().resolve()
+    if own is not None:  # as resolved as the folders it is compared with (gate --current LINK writes into LINK)
+        own = Path(own).expanduser().absolute().resolve()
     if target.exists() and not target.is_file() and not target.is_dir():
         # A device, FIFO or socket: the atomic writer would rename a new file over it (/dev/null replaced).
         raise BenchError(f"{path} is not a regular file (a device, FIFO or socket): writing would replace it; "

@@ -148,3 +148,26 @@ def test_an_empty_model_is_named_empty_not_read_as_the_working_folder(tmp_path, 
     (tmp_path / "notes.json").write_text("{}")
     code, err = cli([command[0], "--model", "", *(a.format(tmp=tmp_path) for a in command[1:])])
     assert code == 2 and "--model is empty" in err.splitlines()[-1] and "notes.json" not in err, err
+
+
+# Outputs through a link --------------------------------------------------------------------------------------------
+def test_the_gate_writes_its_own_files_into_a_run_given_through_a_link(tmp_path):
+    # `gate --current LINK` (LINK -> the run's folder) was refused: "LINK/gate.json is a file of the results in
+    # RUN (its gate.json); a run's folder holds only what its own commands write there", of the gate's own file.
+    run = results(tmp_path / "run", pair() + pair("25%"))
+    make_baseline(run, tmp_path / "base.json")
+    (tmp_path / "link").symlink_to(run)
+    code, err = cli(["gate", "--baseline", tmp_path / "base.json", "--current", tmp_path / "link", "--html"])
+    assert code == 0, err
+    assert (run / "gate.json").is_file() and (run / "compare.html").is_file()
+
+
+def test_run_force_replaces_a_run_given_through_a_link(tmp_path):
+    from tests.test_hostile_five import SPHERE
+    out = tmp_path / "run"
+    argv = ["run", *SPHERE, "--levels", "1"]
+    assert cli([*argv, "--out", out])[0] == 0
+    (tmp_path / "link").symlink_to(out)
+    code, err = cli([*argv, "--out", tmp_path / "link", "--force"])
+    assert code == 0, err
+    assert len([p for p in out.iterdir() if p.name.startswith("replaced-")]) == 1
