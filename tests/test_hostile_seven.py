@@ -171,3 +171,20 @@ def test_run_force_replaces_a_run_given_through_a_link(tmp_path):
     code, err = cli([*argv, "--out", tmp_path / "link", "--force"])
     assert code == 0, err
     assert len([p for p in out.iterdir() if p.name.startswith("replaced-")]) == 1
+
+
+# Documents the report reads beside the results -------------------------------------------------------------------
+def test_a_gate_verdict_the_gate_never_writes_is_left_out_of_the_report(tmp_path):
+    # gate.json's verdict was any text: a hand-edited "PASS but actually" was shown as "Gate: PASS but actually"
+    # at the top of the report and the summary. The gate writes "pass" or "fail".
+    from tests.test_hostile_five import SPHERE
+    out = tmp_path / "run"
+    assert cli(["run", *SPHERE, "--levels", "1", "--out", out])[0] == 0
+    make_baseline(out, tmp_path / "base.json")
+    assert cli(["gate", "--baseline", tmp_path / "base.json", "--current", out])[0] == 0
+    doc = json.loads((out / "gate.json").read_text())
+    doc["verdict"] = "PASS but actually"
+    (out / "gate.json").write_text(json.dumps(doc))
+    code, err = cli(["report", out])
+    assert code == 0 and "gate.json: not a gate file as `shadebench gate` writes it (verdict" in err, err
+    assert "PASS but actually" not in (out / "summary.md").read_text()
