@@ -92,6 +92,9 @@ def absolute(text: str) -> Path:
 def model_source(text: str) -> str:
     """--model: a builtin or a fetched name as it is, any other text a path made absolute (absolute())."""
     from meshes.fetch import SOURCES
+    if not text.strip():  # Path("") is the working folder, whose JSON files would be read as parts
+        raise argparse.ArgumentTypeError("--model is empty; give a model path, a fetched name such as nissan-gtr, "
+                                         "or builtin:car")
     if text.startswith("builtin:") or text in SOURCES:
         return text
     return str(absolute(text))
@@ -102,6 +105,9 @@ def output_file(flag: str):
     process can write in, checked before any work so that a long benchmark's result is not lost at the end."""
     def parse(text: str) -> Path:
         path = absolute(text)
+        if text.endswith(("/", os.sep)) and not path.is_dir():  # Path drops the slash: a file there was replaced
+            raise argparse.ArgumentTypeError(f"{text!r} ends with '/', the name of a folder, and {flag} is a file; "
+                                             f"give a file name, e.g. {path / 'out'}")
         if path.is_dir():
             raise argparse.ArgumentTypeError(f"{path} is a folder; give a file name in it, e.g. {path / 'out'}")
         _check_writable(path)
