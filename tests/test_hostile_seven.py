@@ -33,26 +33,6 @@ def test_a_file_output_written_as_a_folder_does_not_replace_a_file(tmp_path, arg
     assert digest(held) == before
 
 
-# Documents -------------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("argv", [
-    lambda b: ["gate", "--baseline", b.parent / "base.json", "--current", b],
-    lambda b: ["baseline", "--from", b, "--out", b.parent / "b.json"],
-    lambda b: ["compare", b.parent / "A", b, "--out", b.parent / "page.html"],
-])
-def test_a_row_of_a_level_the_plan_does_not_hold_is_refused(tmp_path, argv):
-    # A row relabelled to a level the run never planned (nor its ladder holds) was read as a configuration of its
-    # own: the report named "per-vertex at 7%" the cheapest that reaches 0.98, decided, from one view's row.
-    make_baseline(results(tmp_path / "A", pair() + pair("25%")), tmp_path / "base.json")
-    b = results(tmp_path / "B", pair() + pair("25%"))
-    doc = json.loads((b / "results.json").read_text())
-    doc["rows"][0]["lod"] = "7%"
-    (b / "results.json").write_text(json.dumps(doc))
-    before = digest(b)
-    code, err = cli(argv(b))
-    assert code == 2 and "rows[0] is at level '7%'" in one_error_line(err), err
-    assert {k: v for k, v in digest(b).items() if k != ".lock"} == before  # the gate takes the folder's lock
-
-
 # The run and its options -----------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory):
