@@ -1,5 +1,5 @@
-"""Hostile input round seven (a session's pass of about 300 cases from the command line; the tally is in the
-session's report): each finding reproduced from the command line. Every refusal is one line and exit 2, and what
+"""Hostile input round seven (a session's pass of 714 cases from the command line; the tally is in the
+session's closing note): each finding reproduced from the command line. Every refusal is one line and exit 2, and what
 was there is intact afterwards."""
 from __future__ import annotations
 
@@ -31,6 +31,27 @@ def test_a_file_output_written_as_a_folder_does_not_replace_a_file(tmp_path, arg
     code, err = cli(argv(held / "notes.txt", tmp_path))
     assert code == 2 and "ends with '/', the name of a folder" in err.splitlines()[-1], err  # argparse's
     assert digest(held) == before
+
+
+# Documents -------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("argv", [
+    lambda b: ["gate", "--baseline", b.parent / "base.json", "--current", b],
+    lambda b: ["baseline", "--from", b, "--out", b.parent / "b.json"],
+    lambda b: ["compare", b.parent / "A", b, "--out", b.parent / "page.html"],
+])
+def test_a_row_of_a_level_neither_the_plan_nor_the_ladder_holds_is_refused(tmp_path, argv):
+    # A row relabelled to a level the run never planned (nor its ladder holds) was read as a configuration of its
+    # own: the report named "per-vertex at 7%" the cheapest that reaches 0.98, decided, from one view's row. (A
+    # suite's merged results hold its searches' levels in the ladder, not the plan: tests/test_suite.py.)
+    make_baseline(results(tmp_path / "A", pair() + pair("25%")), tmp_path / "base.json")
+    b = results(tmp_path / "B", pair() + pair("25%"))
+    doc = json.loads((b / "results.json").read_text())
+    doc["rows"][0]["lod"] = "7%"
+    (b / "results.json").write_text(json.dumps(doc))
+    before = digest(b)
+    code, err = cli(argv(b))
+    assert code == 2 and "rows[0] is at level '7%'" in one_error_line(err), err
+    assert {k: v for k, v in digest(b).items() if k != ".lock"} == before  # the gate takes the folder's lock
 
 
 # The run and its options -----------------------------------------------------------------------------------------

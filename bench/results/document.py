@@ -744,11 +744,17 @@ def check_one_run(results: Results) -> None:
         return
     sizes = {(k[KEY.index('width')], k[KEY.index('height')]) for k in results.planned}
     samplings = {k[KEY.index('sampling')] for k in results.planned}
+    # a run's search plans its levels as it adds them; a suite's merge keeps its slices' searched levels in the ladder
+    levels = {k[KEY.index('lod')] for k in results.planned} | {lv.lod for lv in results.ladder}
     for i, r in enumerate(results.rows):
         if r.size not in sizes or r.sampling not in samplings:
             raise ResultsError(f"{results.name}: rows[{i}] is at {r.width}x{r.height} with sampling {r.sampling!r}, "
                                "which the document's plan does not hold; a results file holds one run: "
                                f"{schema.RERUN}")
+        if r.lod not in levels:  # it would be answered for as a configuration of its own
+            raise ResultsError(f"{results.name}: rows[{i}] is at level {r.lod!r}, which neither the document's plan "
+                               f"nor its ladder holds (they hold {', '.join(sorted(levels))}); a results file holds "
+                               f"one run: {schema.RERUN}")
 
 
 def read_results(folder, required=schema.REPORT_FIELDS) -> Results:
