@@ -353,9 +353,12 @@ def test_a_mutated_answer_json_gives_a_compare_page_or_one_line(answered, index)
     folder, valid, baseline = answered
     mutations = answer_mutations(valid)
     (folder / "answer.json").write_text(json.dumps(mutated_answer(valid, mutations[index % len(mutations)])))
+    page = folder.parent / "compare.html"
+    page.unlink(missing_ok=True)  # a page left by an earlier example would pass for this one's
     try:
-        code, err = cli(["compare", baseline, folder, "--out", folder.parent / "compare.html"])
+        code, err = cli(["compare", baseline, folder, "--out", page])
         _no_traceback(code, err, (0, 1, 2))
+        assert code == 2 or page.read_text().startswith("<!DOCTYPE html>"), (code, err)  # a page, or one line
     finally:
         (folder / "answer.json").write_text(json.dumps(valid))
 
