@@ -44,6 +44,12 @@ def g3(value) -> str:
     return f"{round(value, 2 - int(math.floor(math.log10(abs(value))))):,.0f}"
 
 
+def crossover_words(value) -> str:
+    """A crossover (estimate, low, high) in times the triangles: '1.78x [1.68, 1.83]'."""
+    estimate, low, high = value
+    return f"{g3(estimate)}x [{g3(low)}, {g3(high)}]"
+
+
 def count(value) -> str:
     """A count with thousands separators: 1,234,567."""
     return f"{int(value):,}" if finite(value) else "n/a"
@@ -296,8 +302,7 @@ def seed_sentence(q: SeedAnswer) -> str:
             f" (best {b.accuracy:.3f} at {b.lod})." if b is not None else ".")
     v = q.vertex
     if q.crossover is not None:
-        estimate, low, high = q.crossover
-        needs = f"per-vertex needs {g3(estimate)}x [{g3(low)}, {g3(high)}] the triangles to match {goal}"
+        needs = f"per-vertex needs {crossover_words(q.crossover)} the triangles to match {goal}"
     elif q.triangles_ratio > 1:
         needs = (f"per-vertex needs {g3(q.triangles_ratio)}x the triangles (level {v.lod}, {v.accuracy:.3f}) to "
                  f"match {goal}")
@@ -366,13 +371,11 @@ def prediction_words(p, q: SeedAnswer) -> str:
     beside the one measured: 'Predicted from the mesh before the sweep: 1.6x [1.2, 2.2]; measured 1.78x [1.68,
     1.83].'"""
     if p.crossover is not None:
-        estimate, low, high = p.crossover
-        predicted = f"{g3(estimate)}x [{g3(low)}, {g3(high)}]"
+        predicted = crossover_words(p.crossover)
     else:
         predicted = (p.words or "beyond the ladder").split(":")[0]
     if q.crossover is not None:
-        estimate, low, high = q.crossover
-        measured = f"{g3(estimate)}x [{g3(low)}, {g3(high)}]"
+        measured = crossover_words(q.crossover)
     elif q.matched:
         measured = f"{g3(q.triangles_ratio)}x (a level of the grid)"
     else:

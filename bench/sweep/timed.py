@@ -1,8 +1,8 @@
 """Configurations timed in rounds through GL: the first pass of those the answer depends on (bench.analysis.dependence),
 and the race's further rounds (bench.sweep.race). Every configuration of a size and view is drawn in the same
 rounds, so that every comparison of the answer is a per-round ratio of frames drawn moments apart
-(docs/METHOD.md, Rounds and the first pass). One renderer per size and sampling, one upload per sampling and level, the calibration draw
-per size, held while the size lasts."""
+(docs/METHOD.md, Rounds and the first pass). One renderer per size and sampling, one upload per sampling and
+level, the calibration draw per size, held while the size lasts."""
 from __future__ import annotations
 
 from collections import namedtuple
@@ -28,10 +28,10 @@ Case = namedtuple("Case", CASE)
 
 @dataclass(frozen=True)
 class TimingJob:
-    """The configurations of one size and view to time in the same rounds (docs/METHOD.md, Rounds and the first pass): members, (case, mode)
-    each in frame order (by case, vertex first), the calibration draw after them; the plan; the ratios whose
-    precision stops it (pairs of frame indices, None: the plan's budget or rounds); and the batch and lead-in
-    frames to keep (an earlier timing of the same frames, whose rounds these are pooled with; None: found by
+    """The configurations of one size and view to time in the same rounds (docs/METHOD.md, Rounds and the first
+    pass): members, (case, mode) each in frame order (by case, vertex first), the calibration draw after them; the
+    plan; the ratios whose precision stops it (pairs of frame indices, None: the plan's budget or rounds); and the
+    batch and lead-in frames to keep (an earlier timing of the same frames, whose rounds these are pooled with; None: found by
     the warm-up)."""
 
     members: tuple
