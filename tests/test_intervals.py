@@ -101,6 +101,19 @@ def test_hull_widens_to_the_estimate_and_never_narrows():
     assert decisions.hull(2.65, 2.6, 2.7) == (2.6, 2.7)
 
 
+@settings(max_examples=examples(200), deadline=None)
+@given(st.integers(1, 60), st.integers(1, 40), st.integers(0, 2 ** 32 - 1), st.booleans())
+def test_row_medians_are_numpys_medians_bit_for_bit(n, m, seed, with_nan):
+    # The bootstrap's medians sort each row (faster than np.median's partition for rows this short); the answer
+    # must not move by one bit, ties and repeated values included (values drawn from a few levels).
+    rng = np.random.default_rng(seed)
+    r = rng.choice(rng.standard_normal(max(1, n // 3)), size=(m, n))
+    if with_nan:
+        r[rng.integers(m), rng.integers(n)] = np.nan
+    expected = np.median(r, axis=1)
+    assert np.array_equal(decisions.row_medians(r), expected, equal_nan=True)
+
+
 # The case of the report that crashed: per-fragment, original, 1 sample, view 0 of a renamed nissan-gtr quick
 # run; its first 18 frames about 2.7 ms, the rest 1.6-1.9 ms (the machine got faster part way through).
 def step_case():

@@ -111,14 +111,22 @@ def generator(name: str) -> np.random.Generator:
 BOOTSTRAP_BLOCK = 1 << 23
 
 
+def row_medians(r: np.ndarray) -> np.ndarray:
+    """(m,) medians of the rows of `r` (m, n), as np.median(r, axis=1) gives them, bit for bit: the middle of each
+    sorted row (the mean of the two middles where n is even); sorting short rows is several times faster than
+    np.median's partition. A row holding nan is np.median's (nan)."""
+    if np.isnan(r).any():
+        return np.median(r, axis=1)
+    s = np.sort(r, axis=1)
+    return (s[:, (r.shape[1] - 1) // 2] + s[:, r.shape[1] // 2]) / 2
+
+
 def resampled_medians(x: np.ndarray, rng: np.random.Generator, draws: int = DRAWS) -> np.ndarray:
     """(draws,) medians of `x` (n,) resampled with replacement: the one bootstrap of a median. Draws of more than
     BOOTSTRAP_BLOCK values in all are made in blocks (the same generator, in turn)."""
     per_block = max(1, BOOTSTRAP_BLOCK // max(x.size, 1))
-    if draws <= per_block:
-        return np.median(x[rng.integers(0, x.size, size=(draws, x.size))], axis=1)
-    return np.concatenate([np.median(x[rng.integers(0, x.size, size=(min(per_block, draws - start), x.size))],
-                                     axis=1) for start in range(0, draws, per_block)])
+    return np.concatenate([row_medians(x[rng.integers(0, x.size, size=(min(per_block, draws - start), x.size))])
+                           for start in range(0, draws, per_block)])
 
 
 def percentile_interval(estimate: float, draws: np.ndarray, level: float = 0.95) -> tuple[float, float]:

@@ -41,7 +41,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .decisions import ALPHA, BOOTSTRAP_BLOCK
+from .decisions import ALPHA, resampled_medians
 
 __all__ = ["ALPHA", "AccuracyStep", "Decision", "RunPoint", "Segment", "SeriesSteps", "Step", "accuracy_steps",
            "between_run_variance", "critical_z", "decide_steps", "run_point"]
@@ -79,13 +79,7 @@ def run_point(run: int, samples, *, seed) -> RunPoint | None:
     x = np.log(x[np.isfinite(x) & (x > 0)])
     if not x.size:
         return None
-    rng = np.random.default_rng(seed)
-    per_block = max(1, BOOTSTRAP_BLOCK // x.size)  # a run of many rounds: its draws a block at a time
-    blocks = []
-    for start in range(0, DRAWS, per_block):
-        resampled = np.sort(x[rng.integers(0, x.size, size=(min(per_block, DRAWS - start), x.size))], axis=1)
-        blocks.append((resampled[:, (x.size - 1) // 2] + resampled[:, x.size // 2]) / 2)  # medians, as np.median
-    draws = np.concatenate(blocks)
+    draws = resampled_medians(x, np.random.default_rng(seed), DRAWS)
     return RunPoint(run, float(np.median(x)), max(float(np.std(draws)), MIN_SE), int(x.size))
 
 
