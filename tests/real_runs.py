@@ -1,7 +1,8 @@
 """Six real quick sweeps, made once a session on first use and shared by the slow tests of `compare` (runs 1, 2
 and 3: the same code twice, then a slower fragment shader) and `history` (all six: the slowdown in runs 3 and 4,
-gone from run 5). builtin:car at 25% and the original, one sampling, 640x360, each case timed twice as long as
-.ci/run's gate sweeps time theirs (BUDGET)."""
+gone from run 5). builtin:car at the original level (the one the slowdown is asserted at; the vertex rows are the
+cases that must not move), one sampling, 640x360, each case timed twice as long as .ci/run's gate sweeps time
+theirs (BUDGET)."""
 from __future__ import annotations
 
 from tests import hooks
@@ -11,7 +12,7 @@ from tests import hooks
 #: over the calibration draw was, per view, 1.13-1.20x with 5 more, 1.17-1.25x with 6 and 1.23-1.46x with 8 (four
 #: runs of 8; measured 2026-12-15); tests/test_compare prints the figures of its runs.
 SLOW = 8
-LEVELS = (0.25, 1.0)
+LEVELS = (1.0,)
 #: Seconds of timed frames a case: twice the gate sweeps' 3.5 s (docs/MEASUREMENTS.md, Gate budget and tolerance).
 #: A step between two segments of two runs each needs each run's median to +-3% or so; at 3.5 s a case on this
 #: shared machine one view of the original level (the front, slowed least: +13-22%) was once left undecided by
