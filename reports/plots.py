@@ -38,9 +38,8 @@ def svg_text(fig, layout: bool = True) -> str:
     buffer = io.StringIO()
     if layout:
         fig.tight_layout()
-    with plt.rc_context({"svg.fonttype": "none"}):
-        fig.savefig(buffer, format="svg", bbox_inches="tight",
-                    metadata={"Creator": None, "Date": None, "Format": None, "Type": None})
+    with plt.rc_context({"svg.fonttype": "none"}):  # the figure as laid out: a tight bbox would draw it twice
+        fig.savefig(buffer, format="svg", metadata={"Creator": None, "Date": None, "Format": None, "Type": None})
     plt.close(fig)
     text = buffer.getvalue()
     text = text[text.index("<svg"):]
@@ -109,7 +108,9 @@ def frame_time(configs: pd.DataFrame, cost_model) -> str | None:
                 pixels = float((c.width * c.height).iloc[0]) / 1e6
                 pix_term = fit.ms_per_mpix * pixels if _finite(fit.ms_per_mpix) else 0.0
                 ax.plot(x, fit.a_ms + fit.ms_per_mtri * x / 1e6 + pix_term, style, color=COLORS[mode], lw=0.8)
-    ax.set(xscale="log", yscale="log", xlabel="triangles", ylabel="frame time (ms, mean of views, 95% CI)",
+    log_axis(ax.xaxis, counts=True)
+    log_axis(ax.yaxis)
+    ax.set(xlabel="triangles", ylabel="frame time (ms, mean of views, 95% CI)",
            title="Frame time against triangles (lines: fitted cost model)")
     ax.legend(fontsize=7)
     return svg_text(fig)
@@ -127,7 +128,8 @@ def accuracy(configs: pd.DataFrame) -> str:
                 c = c.sort_values("triangles")
                 ax.plot(c.triangles, c[column], marker=marker, ls=style, color=COLORS[mode],
                         label=f"{LABELS[mode]}, {sampling}")
-        ax.set(xscale="log", xlabel="triangles", ylabel=label)
+        log_axis(ax.xaxis, counts=True)
+        ax.set(xlabel="triangles", ylabel=label)
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=7)
     return svg_text(fig)
@@ -246,6 +248,27 @@ def _plain_log_ticks(axis) -> None:
     axis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
 
 
+def _count(v: float) -> str:
+    """A count on an axis: 500, 40k, 1.5M."""
+    for scale, suffix in ((1e6, "M"), (1e3, "k")):
+        if v >= scale:
+            return f"{v / scale:g}{suffix}"
+    return f"{v:g}"
+
+
+def log_axis(axis, counts: bool = False) -> None:
+    """A log axis at matplotlib's ticks, labelled in plain text (40k triangles, 20 ms) where matplotlib would
+    typeset 4x10^4 with its TeX parser, several times a chart (most of a chart's time)."""
+    from matplotlib.ticker import LogFormatter
+
+    class Plain(LogFormatter):
+        def _num_to_string(self, x, vmin, vmax):  # LogFormatter's hook for the text of one label
+            return _count(x) if counts else f"{x:g}"
+    axis.axes.set(**{f"{axis.axis_name}scale": "log"})
+    axis.set_major_formatter(Plain())
+    axis.set_minor_formatter(Plain())  # labels some minor ticks where the axis spans few decades, as matplotlib's
+
+
 def _draw_targets(ax, targets, handles: list, shown: dict) -> None:
     """Each target's line and label, its pick ringed (solid) and its tie set ringed (dashed), each ring on its
     configuration's point (`shown`: (mode, lod, sampling) -> the frame time it is drawn at); rings of later
@@ -301,7 +324,8 @@ def causes(configs: pd.DataFrame) -> str | None:
         ax.plot(x, np.maximum(1 - f.reindex(v.lod).ssim_highlight_ref.values, 1e-4), "x", color=COLORS["fragment"],
                 label="per-fragment, total")
         ax.set_xticks(x, v.lod, rotation=45, fontsize=7)
-        ax.set(yscale="log", title=f"sampling {sampling}", xlabel="level")
+        log_axis(ax.yaxis)
+        ax.set(title=f"sampling {sampling}", xlabel="level")
         ax.grid(True, alpha=0.3, axis="y")
     axes[0][0].set_ylabel("1 - highlight SSIM (error)")
     handles, labels = axes[0][0].get_legend_handles_labels()
@@ -323,8 +347,9 @@ def cost_ratio(df: pd.DataFrame) -> str | None:
         line, = ax.plot(f.triangles, f.ratio, marker=marker, label=f"{sampling}: median over views")
         ax.fill_between(f.triangles, f.low, f.high, color=line.get_color(), alpha=0.15)
     ax.axhline(1.0, color="#555", lw=0.8)
-    ax.set(xscale="log", xlabel="triangles", ylabel="cost ratio (fragment / vertex)",
-           title="Cost ratio, measured pair by pair, interleaved (band: widest 95% CI of the views)")
+    log_axis(ax.xaxis, counts=True)
+    ax.set(xlabel="triangles", ylabel="cost ratio (fragment / vertex)",
+           title="Cost ratio, measured pair by pair, interleaved\n(band: widest 95% CI of the views)")
     ax.legend(fontsize=7)
     return svg_text(fig)
 
@@ -352,7 +377,9 @@ def pixels(df: pd.DataFrame) -> str | None:
     for mode, c in df.groupby("mode"):
         g = c.groupby(["width", "height"]).frame_ms.median().reset_index()
         ax.plot(g.width * g.height, g.frame_ms, "o-", color=COLORS[mode], label=LABELS[mode])
-    ax.set(xscale="log", yscale="log", xlabel="pixels", ylabel="frame time (ms, median)",
+    log_axis(ax.xaxis, counts=True)
+    log_axis(ax.yaxis)
+    ax.set(xlabel="pixels", ylabel="frame time (ms, median)",
            title="Frame time against pixels")
     ax.legend(fontsize=8)
     return svg_text(fig)

@@ -182,7 +182,9 @@ def frame_time_plot(items: list[SuiteEntry]) -> bytes | None:
             ax.errorbar(c.triangles, c.frame_ms, yerr=plots.error_bars(c.frame_ms, c.frame_ms_ci_low, c.frame_ms_ci_high),
                         color=MODEL_COLORS[i % len(MODEL_COLORS)], ls=MODE_STYLES[mode], capsize=2,
                         marker=SAMPLING_MARKERS[samplings.index(sampling) % len(SAMPLING_MARKERS)], ms=4)
-    ax.set(xscale="log", yscale="log", xlabel="triangles", ylabel="frame time (ms, mean of views, 95% CI)",
+    plots.log_axis(ax.xaxis, counts=True)
+    plots.log_axis(ax.yaxis)
+    ax.set(xlabel="triangles", ylabel="frame time (ms, mean of views, 95% CI)",
            title="Frame time against triangles, every model")
     _legend(ax, items, samplings)
     return png_bytes(fig)
@@ -217,7 +219,7 @@ def trade_plot(items: list[SuiteEntry]) -> bytes | None:
                                (right, "ssim_gap", "no level had both modes measured")):
         ax.grid(True, alpha=0.3)
         if drawn[column]:
-            ax.set_xscale("log")
+            plots.log_axis(ax.xaxis, counts=True)
         else:  # a log axis of no point is matplotlib's error: the panel says why it is empty
             ax.text(0.5, 0.5, absent, transform=ax.transAxes, ha="center", va="center", color="#555")
     _legend(right, items, samplings, modes=False)
