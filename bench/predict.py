@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -137,6 +138,12 @@ class ViewSetup:
     @property
     def mask_pixels(self) -> int:
         return 0 if self.mask is None else int(self.mask.sum())
+
+    @cached_property
+    def near(self) -> np.ndarray:
+        """The mask dilated SSIM_RADIUS times more (by the 4-neighbour cross), where a triangle must have a corner
+        to count; made once a view, for every level."""
+        return dilate(self.mask, SSIM_RADIUS, square=False)
 
 
 @dataclass(frozen=True)
@@ -355,7 +362,6 @@ def _pixels(setup: ViewSetup, points: np.ndarray) -> tuple[np.ndarray, np.ndarra
 def view_setup(finest: LevelMesh, scene: Scene, view: int, size, frame: tuple, model: Model) -> ViewSetup:
     """The camera and lights of `view` at `size` (frame: the original's (center, radius), as the sweep frames
     every level), and the finest level's highlight mask and depth buffer (the reference's), from its points."""
-    from scipy.ndimage import binary_dilation, minimum_filter
     center, radius = frame
     camera = camera_for(scene.views[view], center, radius, size[0] / size[1])
     lights = _lights(scene, camera, np.asarray(center, dtype=np.float64), model)
@@ -372,7 +378,7 @@ def view_setup(finest: LevelMesh, scene: Scene, view: int, size, frame: tuple, m
     w, h = size
     depth = np.full((h, w), np.inf)
     np.minimum.at(depth, (pix[inside, 0], pix[inside, 1]), -points[inside, 2])
-    depth = minimum_filter(depth, size=3)
+    depth = _with_neighbours(_with_neighbours(depth, 0, np.minimum), 1, np.minimum)  # 3x3 minimum
     spec = _specular_lum(points, n, _material_at(finest, tri, len(BARYCENTRIC)), lights, scene.attenuation)
     seen = inside & (-points[:, 2] <= depth[pix[:, 0], pix[:, 1]] + DEPTH_TOLERANCE * radius)
     peak = float(spec[seen].max()) if seen.any() else 0.0
@@ -382,8 +388,31 @@ def view_setup(finest: LevelMesh, scene: Scene, view: int, size, frame: tuple, m
     strong = np.zeros((h, w), dtype=bool)
     hot = seen & (spec >= HIGHLIGHT_FRACTION * peak)
     strong[pix[hot, 0], pix[hot, 1]] = True
-    mask = binary_dilation(strong, structure=np.ones((2 * SSIM_RADIUS + 1,) * 2, dtype=bool))
-    return _replace(setup, mask=mask, depth=depth)
+    return _replace(setup, mask=dilate(strong, SSIM_RADIUS, square=True), depth=depth)
+
+
+def _with_neighbours(a: np.ndarray, axis: int, op) -> np.ndarray:
+    """op (np.minimum, np.logical_or) of each pixel of a (h, w) and its two neighbours along axis; a pixel on the
+    border has one (scipy.ndimage's filters at size 3, and binary dilation with nothing outside the picture)."""
+    out = a.copy()
+    if axis == 0:
+        op(out[1:], a[:-1], out=out[1:])
+        op(out[:-1], a[1:], out=out[:-1])
+    else:
+        op(out[:, 1:], a[:, :-1], out=out[:, 1:])
+        op(out[:, :-1], a[:, 1:], out=out[:, :-1])
+    return out
+
+
+def dilate(mask: np.ndarray, steps: int, *, square: bool) -> np.ndarray:
+    """mask (h, w) bool dilated `steps` times by the 3x3 square (square: a (2 steps + 1)^2 square in all) or the
+    cross of the 4 neighbours, nothing outside the picture: scipy.ndimage.binary_dilation's, written with
+    shifts (without scipy's import)."""
+    out = mask
+    for _ in range(steps):
+        rows = _with_neighbours(out, 0, np.logical_or)
+        out = _with_neighbours(rows, 1, np.logical_or) if square else rows | _with_neighbours(out, 1, np.logical_or)
+    return out
 
 
 def _replace(setup: ViewSetup, **changes) -> ViewSetup:
@@ -394,11 +423,9 @@ def _replace(setup: ViewSetup, **changes) -> ViewSetup:
 def _near_mask(mesh: LevelMesh, setup: ViewSetup, tri: np.ndarray) -> np.ndarray:
     """(len(tri),) bool: which of triangles `tri` have a corner in the (twice dilated) highlight mask, the only
     ones that can count."""
-    from scipy.ndimage import binary_dilation
-    near = binary_dilation(setup.mask, iterations=SSIM_RADIUS)
     corners = mesh.positions[mesh.triangles[tri]].reshape(-1, 3)
     pix, inside = _pixels(setup, _to_view(setup.modelview, corners))
-    return (inside & near[pix[:, 0], pix[:, 1]]).reshape(-1, 3).any(axis=1)
+    return (inside & setup.near[pix[:, 0], pix[:, 1]]).reshape(-1, 3).any(axis=1)
 
 
 def _evaluated(mesh: LevelMesh, setup: ViewSetup, rng, limit: int) -> tuple[np.ndarray, float]:
