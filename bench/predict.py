@@ -196,10 +196,11 @@ def specular_words(model: Model, scene: Scene) -> str:
 
 
 def _mesh(model: Model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(positions (n, 3) float64, triangles (m, 3) int64, normals (n, 3) float64, part index (m,))."""
+    """(positions (n, 3) float32, triangles (m, 3) uint32, normals (n, 3) float32, part index (m,)): as stored,
+    made float64 where a view reads them (LevelMesh.corners), not whole."""
     positions, triangles, normals = model.merged()
     part = np.repeat(np.arange(len(model.parts)), [p.triangle_count for p in model.parts])
-    return positions.astype(np.float64), triangles.astype(np.int64), normals.astype(np.float64), part
+    return positions, triangles, normals, part
 
 
 def normal_turn(normals, triangles) -> np.ndarray:
@@ -324,6 +325,14 @@ class LevelMesh:
     materials: tuple
     hausdorff: float = 0.0
 
+    def corners(self, tri: np.ndarray) -> np.ndarray:
+        """(3 len(tri), 3) float64: the positions of triangles tri's corners, three a triangle."""
+        return self.positions[self.triangles[tri]].reshape(-1, 3).astype(np.float64)
+
+    def corner_normals(self, tri: np.ndarray) -> np.ndarray:
+        """(3 len(tri), 3) float64: the vertex normals at triangles tri's corners."""
+        return self.normals[self.triangles[tri]].reshape(-1, 3).astype(np.float64)
+
 
 def level_mesh(model: Model, scene: Scene, *, label: str = "original", fraction: float = 1.0,
                hausdorff: float = 0.0) -> LevelMesh:
@@ -368,9 +377,9 @@ def view_setup(finest: LevelMesh, scene: Scene, view: int, size, frame: tuple, m
     setup = ViewSetup(view, tuple(size), camera.view, camera.projection, lights, float(radius), None, None,
                       attenuation=bool(scene.attenuation))
     tri, _ = _choose(finest, 2 * MAX_TRIANGLES, np.random.default_rng(view))
-    corners = _to_view(camera.view, finest.positions[finest.triangles[tri]].reshape(-1, 3)).reshape(-1, 3, 3)
-    normals = _facing_normals(corners, _rows(finest.normals[finest.triangles[tri]].reshape(-1, 3),
-                                             camera.view[:3, :3]).reshape(-1, 3, 3), scene.two_sided)
+    corners = _to_view(camera.view, finest.corners(tri)).reshape(-1, 3, 3)
+    normals = _facing_normals(corners, _rows(finest.corner_normals(tri), camera.view[:3, :3]).reshape(-1, 3, 3),
+                              scene.two_sided)
     points = (BARYCENTRIC @ corners).reshape(-1, 3)
     n = (BARYCENTRIC @ normals).reshape(-1, 3)
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
@@ -423,8 +432,7 @@ def _replace(setup: ViewSetup, **changes) -> ViewSetup:
 def _near_mask(mesh: LevelMesh, setup: ViewSetup, tri: np.ndarray) -> np.ndarray:
     """(len(tri),) bool: which of triangles `tri` have a corner in the (twice dilated) highlight mask, the only
     ones that can count."""
-    corners = mesh.positions[mesh.triangles[tri]].reshape(-1, 3)
-    pix, inside = _pixels(setup, _to_view(setup.modelview, corners))
+    pix, inside = _pixels(setup, _to_view(setup.modelview, mesh.corners(tri)))
     return (inside & setup.near[pix[:, 0], pix[:, 1]]).reshape(-1, 3).any(axis=1)
 
 
@@ -490,9 +498,8 @@ def evaluate(mesh: LevelMesh, setup: ViewSetup, scene: Scene, rng, limit: int = 
     """Each (chosen) triangle's statistics in one view (see Triangles)."""
     tri, stands_for = _evaluated(mesh, setup, rng, limit)
     rot = setup.modelview[:3, :3]
-    corners = _to_view(setup.modelview, mesh.positions[mesh.triangles[tri]].reshape(-1, 3)).reshape(-1, 3, 3)
-    normals = _facing_normals(corners, _rows(mesh.normals[mesh.triangles[tri]].reshape(-1, 3), rot).reshape(-1, 3, 3),
-                              scene.two_sided)
+    corners = _to_view(setup.modelview, mesh.corners(tri)).reshape(-1, 3, 3)
+    normals = _facing_normals(corners, _rows(mesh.corner_normals(tri), rot).reshape(-1, 3, 3), scene.two_sided)
     k = len(BARYCENTRIC)
     q = _project(setup, corners.reshape(-1, 3))[0].reshape(-1, 3, 2)
     e1, e2 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]
@@ -662,7 +669,7 @@ def _original_index(fractions) -> int:
 def mesh_edges(mesh: LevelMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each edge of the index mesh once: (corners (e, 2) int, first triangle (e,), second triangle (e,) or -1 on
     a border). A border is the mesh's own edge, a part's, or a crease where the normals are split."""
-    tris = mesh.triangles
+    tris = mesh.triangles.astype(np.int64)
     pairs = np.sort(np.stack([tris, np.roll(tris, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
     owner = np.repeat(np.arange(len(tris)), 3)
     key = pairs[:, 0] * (int(pairs.max()) + 1) + pairs[:, 1]
@@ -681,7 +688,7 @@ def edge_statistic(mesh: LevelMesh, edges: tuple, setup: ViewSetup) -> float:
     borders and silhouettes (edges whose two triangles face apart) of `mesh`, each weighted by the squared
     luminance of per-vertex shading at its ends, per mask pixel."""
     corners, first, second = edges
-    p_view = _to_view(setup.modelview, mesh.positions)
+    p_view = _to_view(setup.modelview, mesh.positions.astype(np.float64))
     face = np.cross(p_view[mesh.triangles[:, 1]] - p_view[mesh.triangles[:, 0]],
                     p_view[mesh.triangles[:, 2]] - p_view[mesh.triangles[:, 0]])
     facing = np.einsum("ij,ij->i", face, -p_view[mesh.triangles].mean(axis=1)) > 0
@@ -697,7 +704,7 @@ def edge_statistic(mesh: LevelMesh, edges: tuple, setup: ViewSetup) -> float:
         return 0.0
     ends, length = ends[seen], np.minimum(length[seen], max(setup.size))
     tri = first[apart][seen]
-    normals = _rows(mesh.normals[ends].reshape(-1, 3), setup.modelview[:3, :3]).reshape(-1, 2, 3)
+    normals = _rows(mesh.normals[ends].reshape(-1, 3).astype(np.float64), setup.modelview[:3, :3]).reshape(-1, 2, 3)
     normals /= np.maximum(np.linalg.norm(normals, axis=2, keepdims=True), 1e-300)
     lum = np.stack([_shade_lum(p_view[ends[:, i]], normals[:, i], tuple(m[mesh.part[tri]] for m in mesh.materials),
                                setup.lights, setup.attenuation) for i in (0, 1)], axis=1)
