@@ -267,12 +267,14 @@ def _lights(scene: Scene, camera, center: np.ndarray, model: Model) -> Lights:
     return Lights(np.array(positions), np.array(colors), scene.ambient, scene.coefficients)
 
 
-def _shade_rgb(p, n, mat, lights: Lights, attenuation: bool = False, specular_only: bool = False) -> np.ndarray:
-    """The lab's shading (k, 3), unclamped, at points p (k, 3) with unit normals n facing the lit side: the
-    equation and guards of shading.reference.shade (and so of lighting.glsl), written for speed."""
+def _shade_rgb(p, n, mat, lights: Lights, attenuation: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """The lab's shading (k, 3), unclamped, and its specular part (k, 3), at points p (k, 3) with unit normals n
+    facing the lit side: the equation and guards of shading.reference.shade (and so of lighting.glsl), written
+    for speed; both from one pass over the lights."""
     ka, kd, ks, ns = mat
     ca, cd, cs = lights.coefficients
-    color = np.zeros_like(p) if specular_only else ca * np.asarray(lights.ambient) * ka
+    color = ca * np.asarray(lights.ambient) * ka
+    specular = np.zeros_like(p)
     distance = np.sqrt(np.einsum("ij,ij->i", p, p))
     v = -p / np.maximum(distance, 1e-300)[:, None]
     for position, radiance in zip(np.asarray(lights.positions, float), np.asarray(lights.colors, float)):
@@ -285,18 +287,19 @@ def _shade_rgb(p, n, mat, lights: Lights, attenuation: bool = False, specular_on
         h /= np.maximum(np.linalg.norm(h, axis=1), 1e-150)[:, None]
         nh = np.einsum("ij,ij->i", n, h)
         spec = np.where(ns <= 0, 1.0, np.power(np.maximum(nh, 1e-300), np.maximum(ns, 0)) * (nh > 0))
-        term = cs * ks * spec[:, None] if specular_only else cd * kd * ndotl[:, None] + cs * ks * spec[:, None]
-        color += np.where((ndotl > 0)[:, None], li * term, 0.0)
-    return color
+        shine = cs * ks * spec[:, None]
+        color += np.where((ndotl > 0)[:, None], li * (cd * kd * ndotl[:, None] + shine), 0.0)
+        specular += np.where((ndotl > 0)[:, None], li * shine, 0.0)
+    return color, specular
 
 
 def _shade_lum(p, n, mat, lights: Lights, attenuation: bool = False) -> np.ndarray:
     """Luminance of the lab's shading at points p (k, 3) with unit normals n, clamped per channel to [0, 1]."""
-    return np.clip(_shade_rgb(p, n, mat, lights, attenuation), 0.0, 1.0) @ LUMA
+    return np.clip(_shade_rgb(p, n, mat, lights, attenuation)[0], 0.0, 1.0) @ LUMA
 
 
 def _specular_lum(p, n, mat, lights: Lights, attenuation: bool = False) -> np.ndarray:
-    return _shade_rgb(p, n, mat, lights, attenuation, specular_only=True) @ LUMA
+    return _shade_rgb(p, n, mat, lights, attenuation)[1] @ LUMA
 
 
 def _facing_normals(corners, normals, two_sided: bool) -> np.ndarray:
@@ -505,8 +508,9 @@ def evaluate(mesh: LevelMesh, setup: ViewSetup, scene: Scene, rng, limit: int = 
     e1, e2 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]
     area_px = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
     mat_v, mat_p = _material_at(mesh, tri, 3), _material_at(mesh, tri, k)
-    rgb_v = _shade_rgb(corners.reshape(-1, 3), normals.reshape(-1, 3), mat_v, setup.lights,
-                       setup.attenuation).reshape(-1, 3, 3)
+    rgb_v, spec_v = _shade_rgb(corners.reshape(-1, 3), normals.reshape(-1, 3), mat_v, setup.lights,
+                               setup.attenuation)
+    rgb_v = rgb_v.reshape(-1, 3, 3)
     i_v = np.clip(BARYCENTRIC @ rgb_v, 0, 1) @ LUMA
     i_f = _fragment_at(corners, normals, BARYCENTRIC, mat_p, setup)
     plane = i_f @ _PLANE_FIT.T  # (m, 3): value, d/db1, d/db2 of the plane through the points
@@ -517,9 +521,7 @@ def evaluate(mesh: LevelMesh, setup: ViewSetup, scene: Scene, rng, limit: int = 
     pix, inside = _pixels(setup, points)
     seen = inside & (-points[:, 2] <= setup.depth[pix[:, 0], pix[:, 1]] + DEPTH_TOLERANCE * setup.radius)
     in_mask = (seen & setup.mask[pix[:, 0], pix[:, 1]]).reshape(-1, k)
-    spec = np.minimum(_specular_lum(corners.reshape(-1, 3), normals.reshape(-1, 3), mat_v, setup.lights,
-                                    setup.attenuation), 1.0)
-    spec = spec.reshape(-1, 3)
+    spec = np.minimum(spec_v @ LUMA, 1.0).reshape(-1, 3)
     edge = np.linalg.norm(q - np.roll(q, 1, axis=1), axis=2).max(axis=1)
     turn = normal_turn(normals.reshape(-1, 3), np.arange(3 * len(tri)).reshape(-1, 3))
     return Triangles(weight=np.where(ok, area_px * stands_for, 0.0), in_mask=in_mask, turn=turn,
@@ -689,9 +691,9 @@ def edge_statistic(mesh: LevelMesh, edges: tuple, setup: ViewSetup) -> float:
     luminance of per-vertex shading at its ends, per mask pixel."""
     corners, first, second = edges
     p_view = _to_view(setup.modelview, mesh.positions.astype(np.float64))
-    face = np.cross(p_view[mesh.triangles[:, 1]] - p_view[mesh.triangles[:, 0]],
-                    p_view[mesh.triangles[:, 2]] - p_view[mesh.triangles[:, 0]])
-    facing = np.einsum("ij,ij->i", face, -p_view[mesh.triangles].mean(axis=1)) > 0
+    at = p_view[mesh.triangles]  # (m, 3, 3), gathered once
+    face = np.cross(at[:, 1] - at[:, 0], at[:, 2] - at[:, 0])
+    facing = np.einsum("ij,ij->i", face, -at.mean(axis=1)) > 0
     apart = (second < 0) | (facing[first] != facing[np.maximum(second, 0)])
     ends = corners[apart]
     xy, front = _project(setup, p_view.reshape(-1, 3))
