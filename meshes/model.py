@@ -40,6 +40,13 @@ def _readonly(array: np.ndarray, dtype, shape_tail: tuple, what: str) -> np.ndar
     return out
 
 
+def extremes(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(a.min(axis=0), a.max(axis=0)) of a (n, k), taken column by column: numpy's reduction over the long axis of
+    an (n, 3) array is many times slower than over each strided column."""
+    lo = np.array([a[:, j].min() for j in range(a.shape[1])], dtype=a.dtype)
+    return lo, np.array([a[:, j].max() for j in range(a.shape[1])], dtype=a.dtype)
+
+
 def _short(value) -> str:
     """repr(value), cut at 40 characters (a 400-digit number is shown by its first digits and its length)."""
     text = repr(value)
@@ -128,7 +135,7 @@ class Part:
         tri = np.asarray(self.triangles)
         if tri.size and tri.dtype.kind not in "iu":
             raise MeshError(f"{what}: field 'triangles' must hold integers, got dtype {tri.dtype}")
-        if tri.size and tri.min() < 0:
+        if tri.size and tri.dtype.kind == "i" and tri.min() < 0:
             raise MeshError(f"{what}: field 'triangles' has a negative index {int(tri.min())}")
         triangles = _readonly(tri.reshape(-1, 3) if tri.size == 0 else tri, np.uint32, (3,), f"{what}: field 'triangles'")
         if len(normals) != len(positions):
@@ -194,8 +201,9 @@ class Model:
         origin.setflags(write=False)
         object.__setattr__(self, "origin", origin)
         object.__setattr__(self, "scale", float(self.scale))
-        lo = np.min([p.positions.min(axis=0) for p in parts if p.vertex_count], axis=0).astype(np.float64)
-        hi = np.max([p.positions.max(axis=0) for p in parts if p.vertex_count], axis=0).astype(np.float64)
+        boxes = [extremes(p.positions) for p in parts if p.vertex_count]
+        lo = np.min([b[0] for b in boxes], axis=0).astype(np.float64)
+        hi = np.max([b[1] for b in boxes], axis=0).astype(np.float64)
         bounds = np.stack([lo, hi])
         bounds.setflags(write=False)
         object.__setattr__(self, "bounds", bounds)
@@ -204,7 +212,7 @@ class Model:
             digest.update(p.name.encode())
             digest.update(repr(p.material.key).encode())
             for a in (p.positions, p.triangles, p.normals):
-                digest.update(a.tobytes())
+                digest.update(a)  # C-contiguous (_readonly): its bytes, without a copy
         object.__setattr__(self, "content_hash", digest.hexdigest())
 
     @property
@@ -324,7 +332,7 @@ def framing(model: Model, *, frame: str = "body", warn: bool = True) -> Framing:
     if frame == "all" or len(model.parts) == 1:
         return whole
     lo, hi = _bulk_box(model)
-    boxes = [(p.positions.min(axis=0), p.positions.max(axis=0)) for p in model.parts]
+    boxes = [extremes(p.positions) for p in model.parts]
     inside = [bool(np.all(b_hi >= lo) and np.all(b_lo <= hi)) for b_lo, b_hi in boxes]
     if all(inside) or not any(inside):
         return whole
