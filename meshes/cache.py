@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import hashlib
+import io
 import json
+import math
 import os
 import warnings
 import zipfile
@@ -33,7 +35,6 @@ def key(*parts) -> str:
 
 def save_arrays(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> None:
     """Store arrays and a JSON-able meta dict in one uncompressed .npz (fast to read back)."""
-    import io
     buffer = io.BytesIO()
     np.savez(buffer, __meta__=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **arrays)
     write_atomic(path, buffer.getvalue())
@@ -46,8 +47,7 @@ def load_arrays(path: Path) -> tuple[dict, dict[str, np.ndarray]] | None:
     if not path.is_file():
         return None
     try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
+        arrays = _read_npz(path)
         meta = json.loads(arrays.pop("__meta__").tobytes().decode())
         if not isinstance(meta, dict):
             raise ValueError("its meta is not a JSON object")
@@ -55,6 +55,25 @@ def load_arrays(path: Path) -> tuple[dict, dict[str, np.ndarray]] | None:
         broken(path, e)
         return None
     return meta, arrays
+
+
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    """Every array of an .npz, each member read whole (zipfile checks its CRC) and viewed where it lies: np.load
+    reads a member 256 KiB at a time, which is most of a large ladder's reading."""
+    with zipfile.ZipFile(path) as z:
+        return {name.removesuffix(".npy"): _npy(z.read(name)) for name in z.namelist()}
+
+
+def _npy(raw: bytes) -> np.ndarray:
+    """The array of one .npy file's bytes, read-only over them; no pickled objects (ValueError)."""
+    f = io.BytesIO(raw)
+    version = np.lib.format.read_magic(f)
+    if version not in ((1, 0), (2, 0)):
+        return np.lib.format.read_array(io.BytesIO(raw), allow_pickle=False)
+    header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+    shape, fortran, dtype = header(f)
+    flat = np.frombuffer(raw, dtype=dtype, count=math.prod(shape), offset=f.tell())
+    return flat.reshape(shape[::-1]).T if fortran else flat.reshape(shape)
 
 
 def broken(path: Path, error: BaseException) -> None:
