@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 
 from . import decisions
@@ -21,6 +21,9 @@ from .answer import (ACCURACY, BY_PROBE, NOT_TIMED, PROBE_SLOWER, Answer, Counts
 from bench.results.document import Results
 from bench.results.rows import CaseRow
 from bench.results.schema import CAUSES, KEY, region_column
+
+if TYPE_CHECKING:  # pandas is imported where a table is made: the parser imports this module for TARGETS
+    import pandas as pd
 
 __all__ = ["ACCURACY", "TARGETS", "Configuration", "answer", "configurations", "per_configuration", "table"]
 
@@ -37,6 +40,7 @@ def table(results: Results) -> pd.DataFrame:
     def flat(r: CaseRow):
         return {**r.as_columns(), **{region_column(m, name): getattr(metrics, m) for name, metrics in r.regions
                                      for m in REGION_SSIMS}}
+    import pandas as pd
     return pd.DataFrame([flat(r) for r in results.rows])
 
 
@@ -171,6 +175,7 @@ def configurations(results: Results) -> list[Configuration]:
 
 def configuration_table(configs: list[Configuration]) -> pd.DataFrame:
     """Configurations as a table (Configuration.as_columns), for display and plots."""
+    import pandas as pd
     return pd.DataFrame([c.as_columns() for c in configs])
 
 
