@@ -10,7 +10,16 @@ from shading import MODES
 from .cases import CaseSpec, case_frames, open_case, timed_frame
 from .config import (CHECK_FACTOR, DEFAULT_PLAN, QUICK, REFERENCE_FACTOR, SOFTWARE_RENDERERS, TOTAL_PER_BUDGET,
                      RunConfig)
-from .run import run_sweep, wall_line
 
 __all__ = ["CHECK_FACTOR", "DEFAULT_PLAN", "MODES", "QUICK", "REFERENCE_FACTOR", "SOFTWARE_RENDERERS", "TOTAL_PER_BUDGET", "RunConfig",
            "run_sweep", "timed_frame", "wall_line", "CaseSpec", "case_frames", "open_case"]
+
+
+def __getattr__(name: str):
+    """run_sweep and wall_line, imported from .run when first asked for: the runner imports the report's
+    modules (pandas, the plots), which the command line's parser, importing this package for QUICK, does not
+    need."""
+    if name in ("run_sweep", "wall_line"):
+        from . import run
+        return getattr(run, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
