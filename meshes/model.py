@@ -31,13 +31,25 @@ class MeshWarning(UserWarning):
 
 
 def _readonly(array: np.ndarray, dtype, shape_tail: tuple, what: str) -> np.ndarray:
-    """Return a C-contiguous read-only copy of `array` as `dtype`, checking its trailing shape."""
+    """Return a C-contiguous read-only copy of `array` as `dtype`, checking its trailing shape (the array itself
+    where it is one already, over bytes nothing can change: a cache entry's)."""
     a = np.asarray(array)
     if a.ndim != 1 + len(shape_tail) or a.shape[1:] != shape_tail:
         raise MeshError(f"{what}: expected shape (n, {', '.join(map(str, shape_tail))}), got {a.shape}")
+    if a.dtype == dtype and a.flags.c_contiguous and _over_bytes(a):
+        return a  # it cannot change: no copy
     out = np.array(a, dtype=dtype, order="C", copy=True)
     out.setflags(write=False)
     return out
+
+
+def _over_bytes(a: np.ndarray) -> bool:
+    """Whether a is a read-only view of a bytes object's memory (as meshes.cache reads an entry), which nothing
+    can write to."""
+    base = a
+    while isinstance(base, np.ndarray):
+        base = base.base
+    return isinstance(base, bytes) and not a.flags.writeable
 
 
 def extremes(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
