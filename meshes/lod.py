@@ -494,8 +494,9 @@ def _distinct(model: Model, levels: list[Level]) -> list[Level]:
     mesh: kept once, as the original, which the answer compares every level with), or one label and one
     triangle count below or above the original. Levels of different counts that share a label (both labelled by
     what they reached, to 2 digits) are labelled to more digits until they differ."""
-    def same(a: Level, b: Level) -> bool:
-        return a.model.content_hash == b.model.content_hash or (
+    def same(a: Level, b: Level) -> bool:  # one mesh has one triangle count: the hash is read only where they agree
+        one_mesh = a.model.triangle_count == b.model.triangle_count and a.model.content_hash == b.model.content_hash
+        return one_mesh or (
             1.0 not in (a.fraction, b.fraction) and (a.label, a.achieved_triangles) == (b.label, b.achieved_triangles))
     groups: dict = {}
     for level in levels:

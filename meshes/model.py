@@ -200,7 +200,6 @@ class Model:
     origin: np.ndarray = None  # type: ignore[assignment]
     scale: float = 1.0
     bounds: np.ndarray = field(init=False)
-    content_hash: str = field(init=False)
 
     def __post_init__(self):
         parts = tuple(self.parts)
@@ -219,13 +218,18 @@ class Model:
         bounds = np.stack([lo, hi])
         bounds.setflags(write=False)
         object.__setattr__(self, "bounds", bounds)
+
+    @cached_property
+    def content_hash(self) -> str:
+        """Hex sha256 of each part's name, material and arrays, computed when first asked for: a ladder's levels
+        are compared by it only where their triangle counts agree (meshes.lod)."""
         digest = hashlib.sha256()
-        for p in parts:
+        for p in self.parts:
             digest.update(p.name.encode())
             digest.update(repr(p.material.key).encode())
             for a in (p.positions, p.triangles, p.normals):
                 digest.update(a)  # C-contiguous (_readonly): its bytes, without a copy
-        object.__setattr__(self, "content_hash", digest.hexdigest())
+        return digest.hexdigest()
 
     @property
     def vertex_count(self) -> int:
