@@ -329,12 +329,13 @@ class LevelMesh:
     hausdorff: float = 0.0
 
     def corners(self, tri: np.ndarray) -> np.ndarray:
-        """(3 len(tri), 3) float64: the positions of triangles tri's corners, three a triangle."""
-        return self.positions[self.triangles[tri]].reshape(-1, 3).astype(np.float64)
+        """(3 len(tri), 3) float64: the positions of triangles tri's corners, three a triangle (np.take: several
+        times faster than fancy indexing rows of a large array)."""
+        return np.take(self.positions, np.take(self.triangles, tri, axis=0).ravel(), axis=0).astype(np.float64)
 
     def corner_normals(self, tri: np.ndarray) -> np.ndarray:
         """(3 len(tri), 3) float64: the vertex normals at triangles tri's corners."""
-        return self.normals[self.triangles[tri]].reshape(-1, 3).astype(np.float64)
+        return np.take(self.normals, np.take(self.triangles, tri, axis=0).ravel(), axis=0).astype(np.float64)
 
 
 def level_mesh(model: Model, scene: Scene, *, label: str = "original", fraction: float = 1.0,
@@ -358,8 +359,8 @@ def _choose(mesh: LevelMesh, limit: int, rng, keep=None) -> tuple[np.ndarray, fl
 
 def _material_at(mesh: LevelMesh, tri: np.ndarray, repeat: int) -> tuple:
     """Per point materials (ka, kd, ks (k, 3), ns (k,)) of triangles `tri`, each repeated `repeat` times."""
-    part = np.repeat(mesh.part[tri], repeat)
-    return tuple(m[part] for m in mesh.materials)
+    part = np.repeat(np.take(mesh.part, tri), repeat)
+    return tuple(np.take(m, part, axis=0) for m in mesh.materials)
 
 
 def _pixels(setup: ViewSetup, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -676,7 +677,7 @@ def mesh_edges(mesh: LevelMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     owner = np.repeat(np.arange(len(tris)), 3)
     key = pairs[:, 0] * (int(pairs.max()) + 1) + pairs[:, 1]
     order = np.argsort(key, kind="stable")
-    key, pairs, owner = key[order], pairs[order], owner[order]
+    key, pairs, owner = key[order], np.take(pairs, order, axis=0), owner[order]
     first = np.concatenate([[True], key[1:] != key[:-1]])
     starts = np.flatnonzero(first)
     second = np.full(len(starts), -1)
@@ -691,7 +692,7 @@ def edge_statistic(mesh: LevelMesh, edges: tuple, setup: ViewSetup) -> float:
     luminance of per-vertex shading at its ends, per mask pixel."""
     corners, first, second = edges
     p_view = _to_view(setup.modelview, mesh.positions.astype(np.float64))
-    at = p_view[mesh.triangles]  # (m, 3, 3), gathered once
+    at = np.take(p_view, mesh.triangles.ravel(), axis=0).reshape(-1, 3, 3)  # gathered once
     face = np.cross(at[:, 1] - at[:, 0], at[:, 2] - at[:, 0])
     facing = np.einsum("ij,ij->i", face, -at.mean(axis=1)) > 0
     apart = (second < 0) | (facing[first] != facing[np.maximum(second, 0)])
