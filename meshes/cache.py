@@ -6,6 +6,7 @@ import io
 import json
 import math
 import os
+import re
 import warnings
 import zipfile
 from pathlib import Path
@@ -57,6 +58,12 @@ def load_arrays(path: Path) -> tuple[dict, dict[str, np.ndarray]] | None:
     return meta, arrays
 
 
+#: The version 1.0 header np.save writes for an array of numbers: its dtype, order and shape, read here without
+#: np.lib.format's literal_eval (a fifth of the time of reading a cached ladder's 3,745 arrays).
+_PLAIN_NPY = re.compile(rb"\x93NUMPY\x01\x00..\{'descr': '([<>|][fiub]\d+)', 'fortran_order': (True|False), "
+                        rb"'shape': \(([\d, ]*)\), \} *\n", re.DOTALL)
+
+
 def _read_npz(path: Path) -> dict[str, np.ndarray]:
     """Every array of an .npz, each member read whole (zipfile checks its CRC) and viewed where it lies: np.load
     reads a member 256 KiB at a time, which is most of a large ladder's reading."""
@@ -65,15 +72,15 @@ def _read_npz(path: Path) -> dict[str, np.ndarray]:
 
 
 def _npy(raw: bytes) -> np.ndarray:
-    """The array of one .npy file's bytes, read-only over them; no pickled objects (ValueError)."""
-    f = io.BytesIO(raw)
-    version = np.lib.format.read_magic(f)
-    if version not in ((1, 0), (2, 0)):
+    """The array of one .npy file's bytes: a plain one (_PLAIN_NPY) read-only over them, any other through
+    np.lib.format (no pickled objects: ValueError)."""
+    plain = _PLAIN_NPY.match(raw)
+    if plain is None or plain.end() != 10 + int.from_bytes(raw[8:10], "little"):
         return np.lib.format.read_array(io.BytesIO(raw), allow_pickle=False)
-    header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
-    shape, fortran, dtype = header(f)
-    flat = np.frombuffer(raw, dtype=dtype, count=math.prod(shape), offset=f.tell())
-    return flat.reshape(shape[::-1]).T if fortran else flat.reshape(shape)
+    descr, fortran, dims = plain.groups()
+    shape = tuple(int(d) for d in dims.split(b",") if d.strip())
+    flat = np.frombuffer(raw, dtype=np.dtype(descr.decode()), count=math.prod(shape), offset=plain.end())
+    return flat.reshape(shape[::-1]).T if fortran == b"True" else flat.reshape(shape)
 
 
 def broken(path: Path, error: BaseException) -> None:
