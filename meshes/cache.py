@@ -59,14 +59,14 @@ def load_arrays(path: Path) -> tuple[dict, dict[str, np.ndarray]] | None:
 
 
 #: The version 1.0 header np.save writes for an array of numbers: its dtype, order and shape, read here without
-#: np.lib.format's literal_eval (a fifth of the time of reading a cached ladder's 3,745 arrays).
+#: np.lib.format's literal_eval, which costs more than reading a small part's arrays.
 _PLAIN_NPY = re.compile(rb"\x93NUMPY\x01\x00..\{'descr': '([<>|][fiub]\d+)', 'fortran_order': (True|False), "
                         rb"'shape': \(([\d, ]*)\), \} *\n", re.DOTALL)
 
 
 def _read_npz(path: Path) -> dict[str, np.ndarray]:
-    """Every array of an .npz, each member read whole (zipfile checks its CRC) and viewed where it lies: np.load
-    reads a member 256 KiB at a time, which is most of a large ladder's reading."""
+    """Every array of an .npz, each member read whole (zipfile checks its CRC) and viewed where it lies, not
+    copied again: np.load reads a member 256 KiB at a time, slow for a ladder's large members."""
     with zipfile.ZipFile(path) as z:
         return {name.removesuffix(".npy"): _npy(z.read(name)) for name in z.namelist()}
 

@@ -53,8 +53,8 @@ def _over_bytes(a: np.ndarray) -> bool:
 
 
 def extremes(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(a.min(axis=0), a.max(axis=0)) of a (n, k), taken column by column: numpy's reduction over the long axis of
-    an (n, 3) array is many times slower than over each strided column."""
+    """(a.min(axis=0), a.max(axis=0)) of a (n, k), taken column by column: numpy reduces each strided column much
+    faster than the long axis of an (n, 3) array."""
     lo = np.array([a[:, j].min() for j in range(a.shape[1])], dtype=a.dtype)
     return lo, np.array([a[:, j].max() for j in range(a.shape[1])], dtype=a.dtype)
 
