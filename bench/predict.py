@@ -363,7 +363,10 @@ def level_mesh(model: Model, scene: Scene, *, label: str = "original", fraction:
 def _choose(mesh: LevelMesh, limit: int, rng, keep=None) -> tuple[np.ndarray, float]:
     """Indices of the triangles evaluated (those where `keep`, then at most `limit` of them at random) and how
     many triangles each stands for."""
-    chosen = np.arange(len(mesh.triangles)) if keep is None else np.flatnonzero(keep)
+    count = len(mesh.triangles)
+    if keep is None and count > limit:  # rng.choice draws from a count as from arange(count): not made
+        return np.sort(rng.choice(count, size=limit, replace=False)), count / limit
+    chosen = np.arange(count) if keep is None else np.flatnonzero(keep)
     if len(chosen) <= limit:
         return chosen, 1.0
     return np.sort(rng.choice(chosen, size=limit, replace=False)), len(chosen) / limit

@@ -269,7 +269,10 @@ class Model:
         offsets = np.cumsum([0] + [p.vertex_count for p in self.parts])
         positions = np.concatenate([p.positions for p in self.parts])
         normals = np.concatenate([p.normals for p in self.parts])
-        triangles = np.concatenate([p.triangles + np.uint32(o) for p, o in zip(self.parts, offsets)])
+        ends = np.cumsum([0] + [p.triangle_count for p in self.parts])
+        triangles = np.empty((ends[-1], 3), dtype=np.uint32)
+        for p, o, start, stop in zip(self.parts, offsets, ends[:-1], ends[1:]):
+            np.add(p.triangles, np.uint32(o), out=triangles[start:stop])  # shifted in place: one pass
         return positions, triangles, normals
 
 
