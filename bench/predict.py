@@ -32,6 +32,7 @@ from functools import cached_property
 import numpy as np
 
 from meshes import Model, framing
+from meshes.model import mean3, norm3
 from shading.reference import Lights
 from shading.scene import Scene, camera_for
 
@@ -209,21 +210,9 @@ def normal_turn(normals, triangles) -> np.ndarray:
     normals : (n, 3) float, unit; triangles : (m, 3) int. Returns (m,) float64 in [0, pi].
     """
     n = np.asarray(normals, dtype=np.float64)[np.asarray(triangles)]
-    n = n / np.maximum(_norm3(n)[..., None], 1e-300)
+    n = n / np.maximum(norm3(n)[..., None], 1e-300)
     cos = np.stack([np.einsum("ij,ij->i", n[:, a], n[:, b]) for a, b in ((0, 1), (1, 2), (2, 0))], axis=1)
     return np.arccos(np.clip(cos.min(axis=1), -1.0, 1.0))
-
-
-def _norm3(v: np.ndarray) -> np.ndarray:
-    """np.linalg.norm(v, axis=-1) of 3-vectors v (..., 3), written out: numpy's reduction adds a short last axis
-    in turn, so this is the same sum in the same order (bit for bit), without the reduction's overhead."""
-    return np.sqrt((v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1]) + v[..., 2] * v[..., 2])
-
-
-def _mean3(corners: np.ndarray) -> np.ndarray:
-    """corners.mean(axis=1) of triangles' corners (m, 3, 3), written out: the same sum in the same order and the
-    same division, without the overhead of numpy's reduction over a short middle axis."""
-    return (corners[:, 0] + corners[:, 1] + corners[:, 2]) / 3
 
 
 def lobe_halfwidth(ns) -> np.ndarray:
@@ -296,7 +285,7 @@ def _shade_rgb(p, n, mat, lights: Lights, attenuation: bool = False) -> tuple[np
         li = radiance / np.maximum(d2, 1e-6)[:, None] if attenuation else radiance
         ndotl = np.einsum("ij,ij->i", n, l_dir)
         h = l_dir + v
-        h /= np.maximum(_norm3(h), 1e-150)[:, None]
+        h /= np.maximum(norm3(h), 1e-150)[:, None]
         nh = np.einsum("ij,ij->i", n, h)
         spec = np.where(ns <= 0, 1.0, np.power(np.maximum(nh, 1e-300), np.maximum(ns, 0)) * (nh > 0))
         shine = cs * ks * spec[:, None]
@@ -317,11 +306,11 @@ def _specular_lum(p, n, mat, lights: Lights, attenuation: bool = False) -> np.nd
 def _facing_normals(corners, normals, two_sided: bool) -> np.ndarray:
     """Unit vertex normals (m, 3, 3) of each triangle, flipped where the triangle faces away from the eye and the
     scene lights back faces (two-sided, as the shaders do by gl_FrontFacing)."""
-    n = normals / np.maximum(_norm3(normals)[..., None], 1e-300)
+    n = normals / np.maximum(norm3(normals)[..., None], 1e-300)
     if not two_sided:
         return n
     face = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    away = np.einsum("ij,ij->i", face, -_mean3(corners)) < 0
+    away = np.einsum("ij,ij->i", face, -mean3(corners)) < 0
     return np.where(away[:, None, None], -n, n)
 
 
@@ -401,7 +390,7 @@ def view_setup(finest: LevelMesh, scene: Scene, view: int, size, frame: tuple, m
                               scene.two_sided)
     points = (BARYCENTRIC @ corners).reshape(-1, 3)
     n = (BARYCENTRIC @ normals).reshape(-1, 3)
-    n /= np.maximum(_norm3(n)[..., None], 1e-300)
+    n /= np.maximum(norm3(n)[..., None], 1e-300)
     pix, inside = _pixels(setup, points)
     w, h = size
     depth = np.full((h, w), np.inf)
@@ -485,7 +474,7 @@ def _fragment_at(corners, normals, bary, mat, setup: ViewSetup) -> np.ndarray:
     """Per-fragment luminance (m, k) at barycentric points bary (k, 3) of each triangle."""
     p = (bary @ corners)
     n = (bary @ normals)
-    n /= np.maximum(_norm3(n)[..., None], 1e-300)
+    n /= np.maximum(norm3(n)[..., None], 1e-300)
     m, k = p.shape[:2]
     return _shade_lum(p.reshape(-1, 3), n.reshape(-1, 3), mat, setup.lights, setup.attenuation).reshape(m, k)
 
@@ -550,12 +539,12 @@ def evaluate(mesh: LevelMesh, setup: ViewSetup, scene: Scene, rng, limit: int = 
 def _lobe(corners, normals, ns, lights: Lights) -> np.ndarray:
     """(N.H)^Ns (m, 3) at each corner, the largest over the lights (0 where N.L <= 0)."""
     best = np.zeros(corners.shape[:2])
-    v = -corners / np.maximum(_norm3(corners)[..., None], 1e-300)
+    v = -corners / np.maximum(norm3(corners)[..., None], 1e-300)
     for position in np.asarray(lights.positions, dtype=np.float64):
         to_light = position - corners
-        l_dir = to_light / np.maximum(_norm3(to_light)[..., None], 1e-300)
+        l_dir = to_light / np.maximum(norm3(to_light)[..., None], 1e-300)
         h = l_dir + v
-        h /= np.maximum(_norm3(h)[..., None], 1e-300)
+        h /= np.maximum(norm3(h)[..., None], 1e-300)
         lit = np.einsum("mvj,mvj->mv", normals, l_dir) > 0
         nh = np.clip(np.einsum("mvj,mvj->mv", normals, h), 0, 1)
         best = np.maximum(best, np.where(lit, nh ** ns, 0.0))
@@ -709,7 +698,7 @@ def edge_statistic(mesh: LevelMesh, edges: tuple, setup: ViewSetup) -> float:
     p_view = _to_view(setup.modelview, mesh.positions.astype(np.float64))
     at = np.take(p_view, mesh.triangles.ravel(), axis=0).reshape(-1, 3, 3)  # gathered once
     face = np.cross(at[:, 1] - at[:, 0], at[:, 2] - at[:, 0])
-    facing = np.einsum("ij,ij->i", face, -_mean3(at)) > 0
+    facing = np.einsum("ij,ij->i", face, -mean3(at)) > 0
     apart = (second < 0) | (facing[first] != facing[np.maximum(second, 0)])
     ends = corners[apart]
     xy, front = _project(setup, p_view.reshape(-1, 3))
@@ -723,7 +712,7 @@ def edge_statistic(mesh: LevelMesh, edges: tuple, setup: ViewSetup) -> float:
     ends, length = ends[seen], np.minimum(length[seen], max(setup.size))
     tri = first[apart][seen]
     normals = _rows(mesh.normals[ends].reshape(-1, 3).astype(np.float64), setup.modelview[:3, :3]).reshape(-1, 2, 3)
-    normals /= np.maximum(_norm3(normals)[..., None], 1e-300)
+    normals /= np.maximum(norm3(normals)[..., None], 1e-300)
     lum = np.stack([_shade_lum(p_view[ends[:, i]], normals[:, i], tuple(m[mesh.part[tri]] for m in mesh.materials),
                                setup.lights, setup.attenuation) for i in (0, 1)], axis=1)
     return float((length * (lum ** 2).mean(axis=1)).sum() / max(setup.mask_pixels, 1))

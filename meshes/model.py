@@ -59,6 +59,18 @@ def extremes(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo, np.array([a[:, j].max() for j in range(a.shape[1])], dtype=a.dtype)
 
 
+def norm3(v: np.ndarray) -> np.ndarray:
+    """np.linalg.norm(v, axis=-1) of 3-vectors v (..., 3), written out: numpy's reduction adds a short last axis
+    in turn, so this is the same sum in the same order (bit for bit), without the reduction's overhead."""
+    return np.sqrt((v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1]) + v[..., 2] * v[..., 2])
+
+
+def mean3(corners: np.ndarray) -> np.ndarray:
+    """corners.mean(axis=1) of triangles' corners (m, 3, 3), written out: the same sum in the same order and the
+    same division, without the overhead of numpy's reduction over a short middle axis."""
+    return (corners[:, 0] + corners[:, 1] + corners[:, 2]) / 3
+
+
 def _short(value) -> str:
     """repr(value), cut at 40 characters (a 400-digit number is shown by its first digits and its length)."""
     text = repr(value)
@@ -321,9 +333,9 @@ def _bulk_box(model: Model) -> np.ndarray:
     """(2, 3) float64: per-axis FRAME_QUANTILE and 1 - FRAME_QUANTILE quantiles of the area-weighted surface
     (triangle centroids weighted by area; by count where the model has no area), widened by FRAME_MARGIN."""
     positions, triangles, _ = model.merged()
-    corners = positions.astype(np.float64)[triangles]
-    centroids = corners.mean(axis=1)
-    area = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+    corners = np.take(positions, triangles.ravel(), axis=0).astype(np.float64).reshape(-1, 3, 3)
+    centroids = mean3(corners)
+    area = norm3(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
     weights = area if area.sum() > 0 else np.ones(len(area))
     q = (tol.FRAME_QUANTILE, 1.0 - tol.FRAME_QUANTILE)
     box = np.array([_weighted_quantiles(centroids[:, k], weights, q) for k in range(3)]).T
