@@ -677,7 +677,8 @@ def mesh_edges(mesh: LevelMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each edge of the index mesh once: (corners (e, 2) int, first triangle (e,), second triangle (e,) or -1 on
     a border). A border is the mesh's own edge, a part's, or a crease where the normals are split."""
     tris = mesh.triangles.astype(np.int64)
-    pairs = np.sort(np.stack([tris, np.roll(tris, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    ends = tris.ravel(), np.roll(tris, -1, axis=1).ravel()
+    pairs = np.stack([np.minimum(*ends), np.maximum(*ends)], axis=1)  # each edge's two corners, in order
     owner = np.repeat(np.arange(len(tris)), 3)
     key = pairs[:, 0] * (int(pairs.max()) + 1) + pairs[:, 1]
     order = np.argsort(key, kind="stable")
