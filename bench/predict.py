@@ -27,10 +27,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from meshes import Model, framing
+from meshes.model import mean3, norm3
 from shading.reference import Lights
 from shading.scene import Scene, camera_for
 
@@ -138,6 +140,12 @@ class ViewSetup:
     def mask_pixels(self) -> int:
         return 0 if self.mask is None else int(self.mask.sum())
 
+    @cached_property
+    def near(self) -> np.ndarray:
+        """The mask dilated SSIM_RADIUS times more (by the 4-neighbour cross), where a triangle must have a corner
+        to count; made once a view, for every level."""
+        return dilate(self.mask, SSIM_RADIUS, square=False)
+
 
 @dataclass(frozen=True)
 class LevelPrediction:
@@ -189,10 +197,11 @@ def specular_words(model: Model, scene: Scene) -> str:
 
 
 def _mesh(model: Model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(positions (n, 3) float64, triangles (m, 3) int64, normals (n, 3) float64, part index (m,))."""
+    """(positions (n, 3) float32, triangles (m, 3) uint32, normals (n, 3) float32, part index (m,)): as stored,
+    made float64 where a view reads them (LevelMesh.corners), not whole."""
     positions, triangles, normals = model.merged()
     part = np.repeat(np.arange(len(model.parts)), [p.triangle_count for p in model.parts])
-    return positions.astype(np.float64), triangles.astype(np.int64), normals.astype(np.float64), part
+    return positions, triangles, normals, part
 
 
 def normal_turn(normals, triangles) -> np.ndarray:
@@ -201,7 +210,7 @@ def normal_turn(normals, triangles) -> np.ndarray:
     normals : (n, 3) float, unit; triangles : (m, 3) int. Returns (m,) float64 in [0, pi].
     """
     n = np.asarray(normals, dtype=np.float64)[np.asarray(triangles)]
-    n = n / np.maximum(np.linalg.norm(n, axis=2, keepdims=True), 1e-300)
+    n = n / np.maximum(norm3(n)[..., None], 1e-300)
     cos = np.stack([np.einsum("ij,ij->i", n[:, a], n[:, b]) for a, b in ((0, 1), (1, 2), (2, 0))], axis=1)
     return np.arccos(np.clip(cos.min(axis=1), -1.0, 1.0))
 
@@ -259,12 +268,14 @@ def _lights(scene: Scene, camera, center: np.ndarray, model: Model) -> Lights:
     return Lights(np.array(positions), np.array(colors), scene.ambient, scene.coefficients)
 
 
-def _shade_rgb(p, n, mat, lights: Lights, attenuation: bool = False, specular_only: bool = False) -> np.ndarray:
-    """The lab's shading (k, 3), unclamped, at points p (k, 3) with unit normals n facing the lit side: the
-    equation and guards of shading.reference.shade (and so of lighting.glsl), written for speed."""
+def _shade_rgb(p, n, mat, lights: Lights, attenuation: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """The lab's shading (k, 3), unclamped, and its specular part (k, 3), at points p (k, 3) with unit normals n
+    facing the lit side: the equation and guards of shading.reference.shade (and so of lighting.glsl), written
+    for speed; both from one pass over the lights."""
     ka, kd, ks, ns = mat
     ca, cd, cs = lights.coefficients
-    color = np.zeros_like(p) if specular_only else ca * np.asarray(lights.ambient) * ka
+    color = ca * np.asarray(lights.ambient) * ka
+    specular = np.zeros_like(p)
     distance = np.sqrt(np.einsum("ij,ij->i", p, p))
     v = -p / np.maximum(distance, 1e-300)[:, None]
     for position, radiance in zip(np.asarray(lights.positions, float), np.asarray(lights.colors, float)):
@@ -274,31 +285,32 @@ def _shade_rgb(p, n, mat, lights: Lights, attenuation: bool = False, specular_on
         li = radiance / np.maximum(d2, 1e-6)[:, None] if attenuation else radiance
         ndotl = np.einsum("ij,ij->i", n, l_dir)
         h = l_dir + v
-        h /= np.maximum(np.linalg.norm(h, axis=1), 1e-150)[:, None]
+        h /= np.maximum(norm3(h), 1e-150)[:, None]
         nh = np.einsum("ij,ij->i", n, h)
         spec = np.where(ns <= 0, 1.0, np.power(np.maximum(nh, 1e-300), np.maximum(ns, 0)) * (nh > 0))
-        term = cs * ks * spec[:, None] if specular_only else cd * kd * ndotl[:, None] + cs * ks * spec[:, None]
-        color += np.where((ndotl > 0)[:, None], li * term, 0.0)
-    return color
+        shine = cs * ks * spec[:, None]
+        color += np.where((ndotl > 0)[:, None], li * (cd * kd * ndotl[:, None] + shine), 0.0)
+        specular += np.where((ndotl > 0)[:, None], li * shine, 0.0)
+    return color, specular
 
 
 def _shade_lum(p, n, mat, lights: Lights, attenuation: bool = False) -> np.ndarray:
     """Luminance of the lab's shading at points p (k, 3) with unit normals n, clamped per channel to [0, 1]."""
-    return np.clip(_shade_rgb(p, n, mat, lights, attenuation), 0.0, 1.0) @ LUMA
+    return np.clip(_shade_rgb(p, n, mat, lights, attenuation)[0], 0.0, 1.0) @ LUMA
 
 
 def _specular_lum(p, n, mat, lights: Lights, attenuation: bool = False) -> np.ndarray:
-    return _shade_rgb(p, n, mat, lights, attenuation, specular_only=True) @ LUMA
+    return _shade_rgb(p, n, mat, lights, attenuation)[1] @ LUMA
 
 
 def _facing_normals(corners, normals, two_sided: bool) -> np.ndarray:
     """Unit vertex normals (m, 3, 3) of each triangle, flipped where the triangle faces away from the eye and the
     scene lights back faces (two-sided, as the shaders do by gl_FrontFacing)."""
-    n = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-300)
+    n = normals / np.maximum(norm3(normals)[..., None], 1e-300)
     if not two_sided:
         return n
     face = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    away = np.einsum("ij,ij->i", face, -corners.mean(axis=1)) < 0
+    away = np.einsum("ij,ij->i", face, -mean3(corners)) < 0
     return np.where(away[:, None, None], -n, n)
 
 
@@ -317,6 +329,15 @@ class LevelMesh:
     materials: tuple
     hausdorff: float = 0.0
 
+    def corners(self, tri: np.ndarray) -> np.ndarray:
+        """(3 len(tri), 3) float64: the positions of triangles tri's corners, three a triangle (np.take: faster
+        than fancy indexing at gathering rows of a large array)."""
+        return np.take(self.positions, np.take(self.triangles, tri, axis=0).ravel(), axis=0).astype(np.float64)
+
+    def corner_normals(self, tri: np.ndarray) -> np.ndarray:
+        """(3 len(tri), 3) float64: the vertex normals at triangles tri's corners."""
+        return np.take(self.normals, np.take(self.triangles, tri, axis=0).ravel(), axis=0).astype(np.float64)
+
 
 def level_mesh(model: Model, scene: Scene, *, label: str = "original", fraction: float = 1.0,
                hausdorff: float = 0.0) -> LevelMesh:
@@ -331,7 +352,10 @@ def level_mesh(model: Model, scene: Scene, *, label: str = "original", fraction:
 def _choose(mesh: LevelMesh, limit: int, rng, keep=None) -> tuple[np.ndarray, float]:
     """Indices of the triangles evaluated (those where `keep`, then at most `limit` of them at random) and how
     many triangles each stands for."""
-    chosen = np.arange(len(mesh.triangles)) if keep is None else np.flatnonzero(keep)
+    count = len(mesh.triangles)
+    if keep is None and count > limit:  # rng.choice draws from a count as from arange(count): not made
+        return np.sort(rng.choice(count, size=limit, replace=False)), count / limit
+    chosen = np.arange(count) if keep is None else np.flatnonzero(keep)
     if len(chosen) <= limit:
         return chosen, 1.0
     return np.sort(rng.choice(chosen, size=limit, replace=False)), len(chosen) / limit
@@ -339,8 +363,8 @@ def _choose(mesh: LevelMesh, limit: int, rng, keep=None) -> tuple[np.ndarray, fl
 
 def _material_at(mesh: LevelMesh, tri: np.ndarray, repeat: int) -> tuple:
     """Per point materials (ka, kd, ks (k, 3), ns (k,)) of triangles `tri`, each repeated `repeat` times."""
-    part = np.repeat(mesh.part[tri], repeat)
-    return tuple(m[part] for m in mesh.materials)
+    part = np.repeat(np.take(mesh.part, tri), repeat)
+    return tuple(np.take(m, part, axis=0) for m in mesh.materials)
 
 
 def _pixels(setup: ViewSetup, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -355,24 +379,23 @@ def _pixels(setup: ViewSetup, points: np.ndarray) -> tuple[np.ndarray, np.ndarra
 def view_setup(finest: LevelMesh, scene: Scene, view: int, size, frame: tuple, model: Model) -> ViewSetup:
     """The camera and lights of `view` at `size` (frame: the original's (center, radius), as the sweep frames
     every level), and the finest level's highlight mask and depth buffer (the reference's), from its points."""
-    from scipy.ndimage import binary_dilation, minimum_filter
     center, radius = frame
     camera = camera_for(scene.views[view], center, radius, size[0] / size[1])
     lights = _lights(scene, camera, np.asarray(center, dtype=np.float64), model)
     setup = ViewSetup(view, tuple(size), camera.view, camera.projection, lights, float(radius), None, None,
                       attenuation=bool(scene.attenuation))
     tri, _ = _choose(finest, 2 * MAX_TRIANGLES, np.random.default_rng(view))
-    corners = _to_view(camera.view, finest.positions[finest.triangles[tri]].reshape(-1, 3)).reshape(-1, 3, 3)
-    normals = _facing_normals(corners, _rows(finest.normals[finest.triangles[tri]].reshape(-1, 3),
-                                             camera.view[:3, :3]).reshape(-1, 3, 3), scene.two_sided)
+    corners = _to_view(camera.view, finest.corners(tri)).reshape(-1, 3, 3)
+    normals = _facing_normals(corners, _rows(finest.corner_normals(tri), camera.view[:3, :3]).reshape(-1, 3, 3),
+                              scene.two_sided)
     points = (BARYCENTRIC @ corners).reshape(-1, 3)
     n = (BARYCENTRIC @ normals).reshape(-1, 3)
-    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    n /= np.maximum(norm3(n)[..., None], 1e-300)
     pix, inside = _pixels(setup, points)
     w, h = size
     depth = np.full((h, w), np.inf)
     np.minimum.at(depth, (pix[inside, 0], pix[inside, 1]), -points[inside, 2])
-    depth = minimum_filter(depth, size=3)
+    depth = _with_neighbours(_with_neighbours(depth, 0, np.minimum), 1, np.minimum)  # 3x3 minimum
     spec = _specular_lum(points, n, _material_at(finest, tri, len(BARYCENTRIC)), lights, scene.attenuation)
     seen = inside & (-points[:, 2] <= depth[pix[:, 0], pix[:, 1]] + DEPTH_TOLERANCE * radius)
     peak = float(spec[seen].max()) if seen.any() else 0.0
@@ -382,8 +405,31 @@ def view_setup(finest: LevelMesh, scene: Scene, view: int, size, frame: tuple, m
     strong = np.zeros((h, w), dtype=bool)
     hot = seen & (spec >= HIGHLIGHT_FRACTION * peak)
     strong[pix[hot, 0], pix[hot, 1]] = True
-    mask = binary_dilation(strong, structure=np.ones((2 * SSIM_RADIUS + 1,) * 2, dtype=bool))
-    return _replace(setup, mask=mask, depth=depth)
+    return _replace(setup, mask=dilate(strong, SSIM_RADIUS, square=True), depth=depth)
+
+
+def _with_neighbours(a: np.ndarray, axis: int, op) -> np.ndarray:
+    """op (np.minimum, np.logical_or) of each pixel of a (h, w) and its two neighbours along axis; a pixel on the
+    border has one (scipy.ndimage's filters at size 3, and binary dilation with nothing outside the picture)."""
+    out = a.copy()
+    if axis == 0:
+        op(out[1:], a[:-1], out=out[1:])
+        op(out[:-1], a[1:], out=out[:-1])
+    else:
+        op(out[:, 1:], a[:, :-1], out=out[:, 1:])
+        op(out[:, :-1], a[:, 1:], out=out[:, :-1])
+    return out
+
+
+def dilate(mask: np.ndarray, steps: int, *, square: bool) -> np.ndarray:
+    """mask (h, w) bool dilated `steps` times by the 3x3 square (square: a (2 steps + 1)^2 square in all) or the
+    cross of the 4 neighbours, nothing outside the picture: scipy.ndimage.binary_dilation's, written with
+    shifts (without scipy's import)."""
+    out = mask
+    for _ in range(steps):
+        rows = _with_neighbours(out, 0, np.logical_or)
+        out = _with_neighbours(rows, 1, np.logical_or) if square else rows | _with_neighbours(out, 1, np.logical_or)
+    return out
 
 
 def _replace(setup: ViewSetup, **changes) -> ViewSetup:
@@ -394,11 +440,8 @@ def _replace(setup: ViewSetup, **changes) -> ViewSetup:
 def _near_mask(mesh: LevelMesh, setup: ViewSetup, tri: np.ndarray) -> np.ndarray:
     """(len(tri),) bool: which of triangles `tri` have a corner in the (twice dilated) highlight mask, the only
     ones that can count."""
-    from scipy.ndimage import binary_dilation
-    near = binary_dilation(setup.mask, iterations=SSIM_RADIUS)
-    corners = mesh.positions[mesh.triangles[tri]].reshape(-1, 3)
-    pix, inside = _pixels(setup, _to_view(setup.modelview, corners))
-    return (inside & near[pix[:, 0], pix[:, 1]]).reshape(-1, 3).any(axis=1)
+    pix, inside = _pixels(setup, _to_view(setup.modelview, mesh.corners(tri)))
+    return (inside & setup.near[pix[:, 0], pix[:, 1]]).reshape(-1, 3).any(axis=1)
 
 
 def _evaluated(mesh: LevelMesh, setup: ViewSetup, rng, limit: int) -> tuple[np.ndarray, float]:
@@ -431,7 +474,7 @@ def _fragment_at(corners, normals, bary, mat, setup: ViewSetup) -> np.ndarray:
     """Per-fragment luminance (m, k) at barycentric points bary (k, 3) of each triangle."""
     p = (bary @ corners)
     n = (bary @ normals)
-    n /= np.maximum(np.linalg.norm(n, axis=2, keepdims=True), 1e-300)
+    n /= np.maximum(norm3(n)[..., None], 1e-300)
     m, k = p.shape[:2]
     return _shade_lum(p.reshape(-1, 3), n.reshape(-1, 3), mat, setup.lights, setup.attenuation).reshape(m, k)
 
@@ -463,16 +506,16 @@ def evaluate(mesh: LevelMesh, setup: ViewSetup, scene: Scene, rng, limit: int = 
     """Each (chosen) triangle's statistics in one view (see Triangles)."""
     tri, stands_for = _evaluated(mesh, setup, rng, limit)
     rot = setup.modelview[:3, :3]
-    corners = _to_view(setup.modelview, mesh.positions[mesh.triangles[tri]].reshape(-1, 3)).reshape(-1, 3, 3)
-    normals = _facing_normals(corners, _rows(mesh.normals[mesh.triangles[tri]].reshape(-1, 3), rot).reshape(-1, 3, 3),
-                              scene.two_sided)
+    corners = _to_view(setup.modelview, mesh.corners(tri)).reshape(-1, 3, 3)
+    normals = _facing_normals(corners, _rows(mesh.corner_normals(tri), rot).reshape(-1, 3, 3), scene.two_sided)
     k = len(BARYCENTRIC)
     q = _project(setup, corners.reshape(-1, 3))[0].reshape(-1, 3, 2)
     e1, e2 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]
     area_px = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
     mat_v, mat_p = _material_at(mesh, tri, 3), _material_at(mesh, tri, k)
-    rgb_v = _shade_rgb(corners.reshape(-1, 3), normals.reshape(-1, 3), mat_v, setup.lights,
-                       setup.attenuation).reshape(-1, 3, 3)
+    rgb_v, spec_v = _shade_rgb(corners.reshape(-1, 3), normals.reshape(-1, 3), mat_v, setup.lights,
+                               setup.attenuation)
+    rgb_v = rgb_v.reshape(-1, 3, 3)
     i_v = np.clip(BARYCENTRIC @ rgb_v, 0, 1) @ LUMA
     i_f = _fragment_at(corners, normals, BARYCENTRIC, mat_p, setup)
     plane = i_f @ _PLANE_FIT.T  # (m, 3): value, d/db1, d/db2 of the plane through the points
@@ -483,9 +526,7 @@ def evaluate(mesh: LevelMesh, setup: ViewSetup, scene: Scene, rng, limit: int = 
     pix, inside = _pixels(setup, points)
     seen = inside & (-points[:, 2] <= setup.depth[pix[:, 0], pix[:, 1]] + DEPTH_TOLERANCE * setup.radius)
     in_mask = (seen & setup.mask[pix[:, 0], pix[:, 1]]).reshape(-1, k)
-    spec = np.minimum(_specular_lum(corners.reshape(-1, 3), normals.reshape(-1, 3), mat_v, setup.lights,
-                                    setup.attenuation), 1.0)
-    spec = spec.reshape(-1, 3)
+    spec = np.minimum(spec_v @ LUMA, 1.0).reshape(-1, 3)
     edge = np.linalg.norm(q - np.roll(q, 1, axis=1), axis=2).max(axis=1)
     turn = normal_turn(normals.reshape(-1, 3), np.arange(3 * len(tri)).reshape(-1, 3))
     return Triangles(weight=np.where(ok, area_px * stands_for, 0.0), in_mask=in_mask, turn=turn,
@@ -498,12 +539,12 @@ def evaluate(mesh: LevelMesh, setup: ViewSetup, scene: Scene, rng, limit: int = 
 def _lobe(corners, normals, ns, lights: Lights) -> np.ndarray:
     """(N.H)^Ns (m, 3) at each corner, the largest over the lights (0 where N.L <= 0)."""
     best = np.zeros(corners.shape[:2])
-    v = -corners / np.maximum(np.linalg.norm(corners, axis=2, keepdims=True), 1e-300)
+    v = -corners / np.maximum(norm3(corners)[..., None], 1e-300)
     for position in np.asarray(lights.positions, dtype=np.float64):
         to_light = position - corners
-        l_dir = to_light / np.maximum(np.linalg.norm(to_light, axis=2, keepdims=True), 1e-300)
+        l_dir = to_light / np.maximum(norm3(to_light)[..., None], 1e-300)
         h = l_dir + v
-        h /= np.maximum(np.linalg.norm(h, axis=2, keepdims=True), 1e-300)
+        h /= np.maximum(norm3(h)[..., None], 1e-300)
         lit = np.einsum("mvj,mvj->mv", normals, l_dir) > 0
         nh = np.clip(np.einsum("mvj,mvj->mv", normals, h), 0, 1)
         best = np.maximum(best, np.where(lit, nh ** ns, 0.0))
@@ -635,12 +676,13 @@ def _original_index(fractions) -> int:
 def mesh_edges(mesh: LevelMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each edge of the index mesh once: (corners (e, 2) int, first triangle (e,), second triangle (e,) or -1 on
     a border). A border is the mesh's own edge, a part's, or a crease where the normals are split."""
-    tris = mesh.triangles
-    pairs = np.sort(np.stack([tris, np.roll(tris, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    tris = mesh.triangles.astype(np.int64)
+    ends = tris.ravel(), np.roll(tris, -1, axis=1).ravel()
+    pairs = np.stack([np.minimum(*ends), np.maximum(*ends)], axis=1)  # each edge's two corners, in order
     owner = np.repeat(np.arange(len(tris)), 3)
     key = pairs[:, 0] * (int(pairs.max()) + 1) + pairs[:, 1]
     order = np.argsort(key, kind="stable")
-    key, pairs, owner = key[order], pairs[order], owner[order]
+    key, pairs, owner = key[order], np.take(pairs, order, axis=0), owner[order]
     first = np.concatenate([[True], key[1:] != key[:-1]])
     starts = np.flatnonzero(first)
     second = np.full(len(starts), -1)
@@ -654,10 +696,10 @@ def edge_statistic(mesh: LevelMesh, edges: tuple, setup: ViewSetup) -> float:
     borders and silhouettes (edges whose two triangles face apart) of `mesh`, each weighted by the squared
     luminance of per-vertex shading at its ends, per mask pixel."""
     corners, first, second = edges
-    p_view = _to_view(setup.modelview, mesh.positions)
-    face = np.cross(p_view[mesh.triangles[:, 1]] - p_view[mesh.triangles[:, 0]],
-                    p_view[mesh.triangles[:, 2]] - p_view[mesh.triangles[:, 0]])
-    facing = np.einsum("ij,ij->i", face, -p_view[mesh.triangles].mean(axis=1)) > 0
+    p_view = _to_view(setup.modelview, mesh.positions.astype(np.float64))
+    at = np.take(p_view, mesh.triangles.ravel(), axis=0).reshape(-1, 3, 3)  # gathered once
+    face = np.cross(at[:, 1] - at[:, 0], at[:, 2] - at[:, 0])
+    facing = np.einsum("ij,ij->i", face, -mean3(at)) > 0
     apart = (second < 0) | (facing[first] != facing[np.maximum(second, 0)])
     ends = corners[apart]
     xy, front = _project(setup, p_view.reshape(-1, 3))
@@ -670,8 +712,8 @@ def edge_statistic(mesh: LevelMesh, edges: tuple, setup: ViewSetup) -> float:
         return 0.0
     ends, length = ends[seen], np.minimum(length[seen], max(setup.size))
     tri = first[apart][seen]
-    normals = _rows(mesh.normals[ends].reshape(-1, 3), setup.modelview[:3, :3]).reshape(-1, 2, 3)
-    normals /= np.maximum(np.linalg.norm(normals, axis=2, keepdims=True), 1e-300)
+    normals = _rows(mesh.normals[ends].reshape(-1, 3).astype(np.float64), setup.modelview[:3, :3]).reshape(-1, 2, 3)
+    normals /= np.maximum(norm3(normals)[..., None], 1e-300)
     lum = np.stack([_shade_lum(p_view[ends[:, i]], normals[:, i], tuple(m[mesh.part[tri]] for m in mesh.materials),
                                setup.lights, setup.attenuation) for i in (0, 1)], axis=1)
     return float((length * (lum ** 2).mean(axis=1)).sum() / max(setup.mask_pixels, 1))

@@ -2,8 +2,11 @@
 from __future__ import annotations
 
 import hashlib
+import io
 import json
+import math
 import os
+import re
 import warnings
 import zipfile
 from pathlib import Path
@@ -33,7 +36,6 @@ def key(*parts) -> str:
 
 def save_arrays(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> None:
     """Store arrays and a JSON-able meta dict in one uncompressed .npz (fast to read back)."""
-    import io
     buffer = io.BytesIO()
     np.savez(buffer, __meta__=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **arrays)
     write_atomic(path, buffer.getvalue())
@@ -46,8 +48,7 @@ def load_arrays(path: Path) -> tuple[dict, dict[str, np.ndarray]] | None:
     if not path.is_file():
         return None
     try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
+        arrays = _read_npz(path)
         meta = json.loads(arrays.pop("__meta__").tobytes().decode())
         if not isinstance(meta, dict):
             raise ValueError("its meta is not a JSON object")
@@ -55,6 +56,31 @@ def load_arrays(path: Path) -> tuple[dict, dict[str, np.ndarray]] | None:
         broken(path, e)
         return None
     return meta, arrays
+
+
+#: The version 1.0 header np.save writes for an array of numbers: its dtype, order and shape, read here without
+#: np.lib.format's literal_eval, which costs more than reading a small part's arrays.
+_PLAIN_NPY = re.compile(rb"\x93NUMPY\x01\x00..\{'descr': '([<>|][fiub]\d+)', 'fortran_order': (True|False), "
+                        rb"'shape': \(([\d, ]*)\), \} *\n", re.DOTALL)
+
+
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    """Every array of an .npz, each member read whole (zipfile checks its CRC) and viewed where it lies, not
+    copied again: np.load reads a member 256 KiB at a time, slow for a ladder's large members."""
+    with zipfile.ZipFile(path) as z:
+        return {name.removesuffix(".npy"): _npy(z.read(name)) for name in z.namelist()}
+
+
+def _npy(raw: bytes) -> np.ndarray:
+    """The array of one .npy file's bytes: a plain one (_PLAIN_NPY) read-only over them, any other through
+    np.lib.format (no pickled objects: ValueError)."""
+    plain = _PLAIN_NPY.match(raw)
+    if plain is None or plain.end() != 10 + int.from_bytes(raw[8:10], "little"):
+        return np.lib.format.read_array(io.BytesIO(raw), allow_pickle=False)
+    descr, fortran, dims = plain.groups()
+    shape = tuple(int(d) for d in dims.split(b",") if d.strip())
+    flat = np.frombuffer(raw, dtype=np.dtype(descr.decode()), count=math.prod(shape), offset=plain.end())
+    return flat.reshape(shape[::-1]).T if fortran == b"True" else flat.reshape(shape)
 
 
 def broken(path: Path, error: BaseException) -> None:

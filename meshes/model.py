@@ -31,13 +31,44 @@ class MeshWarning(UserWarning):
 
 
 def _readonly(array: np.ndarray, dtype, shape_tail: tuple, what: str) -> np.ndarray:
-    """Return a C-contiguous read-only copy of `array` as `dtype`, checking its trailing shape."""
+    """Return a C-contiguous read-only copy of `array` as `dtype`, checking its trailing shape (the array itself
+    where it is one already, over bytes nothing can change: a cache entry's)."""
     a = np.asarray(array)
     if a.ndim != 1 + len(shape_tail) or a.shape[1:] != shape_tail:
         raise MeshError(f"{what}: expected shape (n, {', '.join(map(str, shape_tail))}), got {a.shape}")
+    if a.dtype == dtype and a.flags.c_contiguous and _over_bytes(a):
+        return a  # it cannot change: no copy
     out = np.array(a, dtype=dtype, order="C", copy=True)
     out.setflags(write=False)
     return out
+
+
+def _over_bytes(a: np.ndarray) -> bool:
+    """Whether a is a read-only view of a bytes object's memory (as meshes.cache reads an entry), which nothing
+    can write to."""
+    base = a
+    while isinstance(base, np.ndarray):
+        base = base.base
+    return isinstance(base, bytes) and not a.flags.writeable
+
+
+def extremes(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(a.min(axis=0), a.max(axis=0)) of a (n, k), taken column by column: numpy reduces each strided column much
+    faster than the long axis of an (n, 3) array."""
+    lo = np.array([a[:, j].min() for j in range(a.shape[1])], dtype=a.dtype)
+    return lo, np.array([a[:, j].max() for j in range(a.shape[1])], dtype=a.dtype)
+
+
+def norm3(v: np.ndarray) -> np.ndarray:
+    """np.linalg.norm(v, axis=-1) of 3-vectors v (..., 3), written out: numpy's reduction adds a short last axis
+    in turn, so this is the same sum in the same order (bit for bit), without the reduction's overhead."""
+    return np.sqrt((v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1]) + v[..., 2] * v[..., 2])
+
+
+def mean3(corners: np.ndarray) -> np.ndarray:
+    """corners.mean(axis=1) of triangles' corners (m, 3, 3), written out: the same sum in the same order and the
+    same division, without the overhead of numpy's reduction over a short middle axis."""
+    return (corners[:, 0] + corners[:, 1] + corners[:, 2]) / 3
 
 
 def _short(value) -> str:
@@ -128,7 +159,7 @@ class Part:
         tri = np.asarray(self.triangles)
         if tri.size and tri.dtype.kind not in "iu":
             raise MeshError(f"{what}: field 'triangles' must hold integers, got dtype {tri.dtype}")
-        if tri.size and tri.min() < 0:
+        if tri.size and tri.dtype.kind == "i" and tri.min() < 0:
             raise MeshError(f"{what}: field 'triangles' has a negative index {int(tri.min())}")
         triangles = _readonly(tri.reshape(-1, 3) if tri.size == 0 else tri, np.uint32, (3,), f"{what}: field 'triangles'")
         if len(normals) != len(positions):
@@ -181,7 +212,6 @@ class Model:
     origin: np.ndarray = None  # type: ignore[assignment]
     scale: float = 1.0
     bounds: np.ndarray = field(init=False)
-    content_hash: str = field(init=False)
 
     def __post_init__(self):
         parts = tuple(self.parts)
@@ -194,18 +224,24 @@ class Model:
         origin.setflags(write=False)
         object.__setattr__(self, "origin", origin)
         object.__setattr__(self, "scale", float(self.scale))
-        lo = np.min([p.positions.min(axis=0) for p in parts if p.vertex_count], axis=0).astype(np.float64)
-        hi = np.max([p.positions.max(axis=0) for p in parts if p.vertex_count], axis=0).astype(np.float64)
+        boxes = [extremes(p.positions) for p in parts if p.vertex_count]
+        lo = np.min([b[0] for b in boxes], axis=0).astype(np.float64)
+        hi = np.max([b[1] for b in boxes], axis=0).astype(np.float64)
         bounds = np.stack([lo, hi])
         bounds.setflags(write=False)
         object.__setattr__(self, "bounds", bounds)
+
+    @cached_property
+    def content_hash(self) -> str:
+        """Hex sha256 of each part's name, material and arrays, computed when first asked for: a ladder's levels
+        are compared by it only where their triangle counts agree (meshes.lod)."""
         digest = hashlib.sha256()
-        for p in parts:
+        for p in self.parts:
             digest.update(p.name.encode())
             digest.update(repr(p.material.key).encode())
             for a in (p.positions, p.triangles, p.normals):
-                digest.update(a.tobytes())
-        object.__setattr__(self, "content_hash", digest.hexdigest())
+                digest.update(a)  # C-contiguous (_readonly): its bytes, without a copy
+        return digest.hexdigest()
 
     @property
     def vertex_count(self) -> int:
@@ -245,7 +281,10 @@ class Model:
         offsets = np.cumsum([0] + [p.vertex_count for p in self.parts])
         positions = np.concatenate([p.positions for p in self.parts])
         normals = np.concatenate([p.normals for p in self.parts])
-        triangles = np.concatenate([p.triangles + np.uint32(o) for p, o in zip(self.parts, offsets)])
+        ends = np.cumsum([0] + [p.triangle_count for p in self.parts])
+        triangles = np.empty((ends[-1], 3), dtype=np.uint32)
+        for p, o, start, stop in zip(self.parts, offsets, ends[:-1], ends[1:]):
+            np.add(p.triangles, np.uint32(o), out=triangles[start:stop])  # shifted in place: one pass
         return positions, triangles, normals
 
 
@@ -294,9 +333,9 @@ def _bulk_box(model: Model) -> np.ndarray:
     """(2, 3) float64: per-axis FRAME_QUANTILE and 1 - FRAME_QUANTILE quantiles of the area-weighted surface
     (triangle centroids weighted by area; by count where the model has no area), widened by FRAME_MARGIN."""
     positions, triangles, _ = model.merged()
-    corners = positions.astype(np.float64)[triangles]
-    centroids = corners.mean(axis=1)
-    area = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+    corners = np.take(positions, triangles.ravel(), axis=0).astype(np.float64).reshape(-1, 3, 3)
+    centroids = mean3(corners)
+    area = norm3(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
     weights = area if area.sum() > 0 else np.ones(len(area))
     q = (tol.FRAME_QUANTILE, 1.0 - tol.FRAME_QUANTILE)
     box = np.array([_weighted_quantiles(centroids[:, k], weights, q) for k in range(3)]).T
@@ -324,7 +363,7 @@ def framing(model: Model, *, frame: str = "body", warn: bool = True) -> Framing:
     if frame == "all" or len(model.parts) == 1:
         return whole
     lo, hi = _bulk_box(model)
-    boxes = [(p.positions.min(axis=0), p.positions.max(axis=0)) for p in model.parts]
+    boxes = [extremes(p.positions) for p in model.parts]
     inside = [bool(np.all(b_hi >= lo) and np.all(b_lo <= hi)) for b_lo, b_hi in boxes]
     if all(inside) or not any(inside):
         return whole
