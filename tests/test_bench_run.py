@@ -95,8 +95,7 @@ def test_bad_run_input_is_one_line(capsys, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.alone  # it orders the fragment frame times of the levels
-def test_quick_run_with_ablation(tmp_path):
+def test_quick_run_with_ablation(tmp_path):  # its assertions read no frame time: it runs beside other tests
     # One sampling: the ablation draws one sample a pixel whatever the run's samplings (ssaa4 doubled this test).
     assert main(["run", "--quick", "--samples", "1", "--out", str(tmp_path), "--ablate", "--no-report",
                  "--rounds", "6", "--budget", "0.001"]) == 0
@@ -107,8 +106,9 @@ def test_quick_run_with_ablation(tmp_path):
     assert set(doc["cost_model"]) == {"vertex", "fragment"} and set(doc["cost_model"]["vertex"]) == {"1"}
     assert np.isfinite(doc["cost_model"]["fragment"]["1"]["ms_per_mtri"])
     table = pd.DataFrame(doc["rows"])
-    frag = table[(table["mode"] == "vertex") & (table.sampling == "1")].groupby("lod")["ssim_highlight_shading"].mean()
-    assert frag["original"] > frag["25%"] > frag["5%"]
+    vertex = table[(table["mode"] == "vertex") & (table.sampling == "1")]
+    shading = vertex.groupby("lod")["ssim_highlight_shading"].mean()  # accuracy, not time
+    assert shading["original"] > shading["25%"] > shading["5%"]
 
 
 TINY = ["--model", "builtin:sphere:8", "--levels", "1", "--sizes", "96x64", "--time-all", "--rounds", "6",
