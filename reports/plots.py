@@ -3,6 +3,7 @@ zoom, text kept as text); the suite report's are PNG bytes (png_bytes). The same
 from __future__ import annotations
 
 import io
+import math
 import re
 
 import numpy as np
@@ -256,17 +257,37 @@ def _count(v: float) -> str:
     return f"{v:g}"
 
 
+def _coefficients(decades: float) -> tuple:
+    """The leading digits a log axis labels: the decades alone past 1.6 of them, 1, 2 and 5 down to half a decade,
+    every digit below (a narrow panel of three decades labelled at 2 and 5 runs its labels into each other)."""
+    if decades > 1.6:
+        return (1,)
+    return (1, 2, 5) if decades > 0.5 else tuple(range(1, 10))
+
+
 def log_axis(axis, counts: bool = False) -> None:
     """A log axis at matplotlib's ticks, labelled in plain text (40k triangles, 20 ms) where matplotlib would
     typeset 4x10^4 with its TeX parser, several times a chart (most of a chart's time)."""
-    from matplotlib.ticker import LogFormatter
+    from matplotlib.ticker import Formatter
 
-    class Plain(LogFormatter):
-        def _num_to_string(self, x, vmin, vmax):  # LogFormatter's hook for the text of one label
+    class Plain(Formatter):
+        keep = (1,)
+
+        def set_locs(self, locs):
+            lo, hi = sorted(self.axis.get_view_interval())
+            self.keep = _coefficients(math.log10(hi / lo)) if lo > 0 else (1,)
+
+        def __call__(self, x, pos=None):
+            if not x > 0:
+                return ""
+            scale = 10.0 ** math.floor(math.log10(x) + 1e-9)
+            digit = round(x / scale)
+            if abs(x / scale - digit) > 1e-6 or digit not in self.keep:
+                return ""
             return _count(x) if counts else f"{x:g}"
     axis.axes.set(**{f"{axis.axis_name}scale": "log"})
     axis.set_major_formatter(Plain())
-    axis.set_minor_formatter(Plain())  # labels some minor ticks where the axis spans few decades, as matplotlib's
+    axis.set_minor_formatter(Plain())
 
 
 def _draw_targets(ax, targets, handles: list, shown: dict) -> None:

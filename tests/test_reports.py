@@ -239,3 +239,27 @@ def test_write_atomic_makes_the_folder_and_leaves_nothing_behind_when_writing_fa
     with pytest.raises(OSError, match="No space left"):
         files.write_atomic(target, b"second")
     assert target.read_bytes() == b"first" and os.listdir(target.parent) == ["answer.json"]  # no .tmp left
+
+
+@pytest.mark.parametrize("span, counts, shown", [
+    ((3e4, 6.5e5), True, ["50k", "100k", "200k", "500k"]),  # 1.3 decades: 1, 2 and 5 of each
+    ((5e3, 4e6), True, ["10k", "100k", "1M"]),  # 2.9 decades: the decades alone
+    ((6.0, 110.0), False, ["10", "20", "50", "100"]),  # frame times in ms
+    ((3.1, 5.8), False, ["4", "5"]),  # within a decade: every digit
+])
+def test_a_log_axis_is_labelled_in_plain_text_and_never_crowded(span, counts, shown):
+    # The charts' log axes (reports.plots.log_axis): plain labels, no TeX (matplotlib's 4x10^4 took most of a
+    # chart's time), and few enough that a third of the report's width holds them.
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from reports.plots import log_axis
+    fig, ax = plt.subplots(figsize=(3.2, 3.0))
+    ax.plot(span, (1, 2))
+    log_axis(ax.xaxis, counts=counts)
+    ax.set_xlim(*span)
+    fig.canvas.draw()
+    labels = [t.get_text() for t in ax.xaxis.get_majorticklabels() + ax.xaxis.get_minorticklabels()
+              if t.get_text() and span[0] <= t.get_position()[0] <= span[1]]
+    plt.close(fig)
+    assert sorted(labels, key=lambda s: float(s.rstrip("kM")) * {"k": 1e3, "M": 1e6}.get(s[-1], 1)) == shown
