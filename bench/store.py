@@ -83,7 +83,7 @@ class ResultsStore:
                              "added), use another --out, or --force to replace it")
         kept["ladder"] = (*header.ladder, *searched)
         kept["planned"] = (*header.planned, *(k for k in previous.planned if k not in planned and
-                                              k[KEY.index("lod")] in {lv.lod for lv in searched}))
+                                              k[KEY.index("lod")] in lods))
         self._set(**kept)
 
     def close(self) -> None:

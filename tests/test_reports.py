@@ -259,7 +259,7 @@ def test_a_log_axis_is_labelled_in_plain_text_and_never_crowded(span, counts, sh
     log_axis(ax.xaxis, counts=counts)
     ax.set_xlim(*span)
     fig.canvas.draw()
-    labels = [t.get_text() for t in ax.xaxis.get_majorticklabels() + ax.xaxis.get_minorticklabels()
-              if t.get_text() and span[0] <= t.get_position()[0] <= span[1]]
+    ticks = sorted(ax.xaxis.get_majorticklabels() + ax.xaxis.get_minorticklabels(), key=lambda t: t.get_position()[0])
+    labels = [t.get_text() for t in ticks if t.get_text() and span[0] <= t.get_position()[0] <= span[1]]
     plt.close(fig)
-    assert sorted(labels, key=lambda s: float(s.rstrip("kM")) * {"k": 1e3, "M": 1e6}.get(s[-1], 1)) == shown
+    assert labels == shown

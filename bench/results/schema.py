@@ -373,7 +373,8 @@ DOCUMENT_FIELDS = {
 
 #: DIR/gate.json as bench.gate writes it and the report reads it.
 GATE_DOCUMENT = obj({"verdict": one_of(("pass", "fail")), "baseline": TEXT, "renderer": text(null=True),
-                     "counts": mapping(count()), "notes": list_of(TEXT), "tolerances": obj({"time": number(), "ssim": number()}),
+                     "counts": mapping(count()), "notes": list_of(TEXT),
+                     "tolerances": obj({"time": number(), "ssim": number()}),
                      "checks": list_of(obj({k: TEXT for k in ("case", "metric", "change", "verdict")}
                                            | {k: number(null=True) for k in ("baseline", "current")}))},
                     ("verdict",))

@@ -31,8 +31,8 @@ class TimingJob:
     """The configurations of one size and view to time in the same rounds (docs/METHOD.md, Rounds and the first
     pass): members, (case, mode) each in frame order (by case, vertex first), the calibration draw after them; the
     plan; the ratios whose precision stops it (pairs of frame indices, None: the plan's budget or rounds); and the
-    batch and lead-in frames to keep (an earlier timing of the same frames, whose rounds these are pooled with; None: found by
-    the warm-up)."""
+    batch and lead-in frames to keep (an earlier timing of the same frames, whose rounds these are pooled with;
+    None: found by the warm-up)."""
 
     members: tuple
     plan: TimingPlan
