@@ -116,12 +116,12 @@ def highlights(specular, *, fraction: float = HIGHLIGHT_FRACTION, floor: float =
 
 
 def psnr(reference, test) -> float:
-    """PSNR in dB with data_range 1; inf for identical pictures."""
-    from skimage.metrics import peak_signal_noise_ratio
+    """PSNR in dB with data_range 1; inf for identical pictures. skimage's peak_signal_noise_ratio on float64
+    pictures, bit for bit (the same mean and log), without the second of scipy.stats it imports."""
     a, b = _check_pair(reference, test, "psnr")
     if np.array_equal(a, b):
         return float("inf")
-    return float(peak_signal_noise_ratio(a, b, data_range=1.0))
+    return float(10 * np.log10(1.0 / np.mean((a - b) ** 2, dtype=np.float64)))
 
 
 def flip(reference, test) -> float:

@@ -1,6 +1,7 @@
 """DIR/report.html (self-contained: pictures as base64 PNG, styles inline, no network) and DIR/summary.md."""
 from __future__ import annotations
 
+import functools
 import html as html_text
 import math
 import re
@@ -259,9 +260,11 @@ def build_report(folder) -> Path:
     return folder / "report.html"
 
 
+@functools.lru_cache(maxsize=1)
 def templates():
     """The Jinja environment of the pages (reports/templates): autoescaped, and strict, so that a field a
-    template names and the data lacks is an error (a test fails) instead of blank text."""
+    template names and the data lacks is an error (a test fails) instead of blank text. One a process, so that
+    each template is compiled once (it is read again where its file changed: Jinja's auto_reload)."""
     import jinja2
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=True,
                              undefined=jinja2.StrictUndefined)

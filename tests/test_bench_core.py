@@ -193,6 +193,16 @@ def test_constant_pictures():
     assert metrics.psnr(a, b) == pytest.approx(10 * np.log10(1 / 0.0625))
 
 
+def test_psnr_is_skimages_bit_for_bit():
+    # metrics.psnr computes skimage's peak_signal_noise_ratio (data_range 1) itself, to leave scipy.stats unimported.
+    from skimage.metrics import peak_signal_noise_ratio
+    for seed in range(5):
+        a, b = _picture(seed=seed), _picture(seed=seed + 100)
+        assert metrics.psnr(a, b) == peak_signal_noise_ratio(a, b, data_range=1.0)
+        near = np.clip(a + 1e-3 * (b - 0.5), 0, 1)
+        assert metrics.psnr(a, near) == peak_signal_noise_ratio(a, near, data_range=1.0)
+
+
 def test_empty_highlight_mask_is_nan_with_a_reason():
     a = _picture()
     result = metrics.masked_mean(metrics.ssim_map(a, a), np.zeros(a.shape[:2], bool))
