@@ -6,6 +6,7 @@ import pytest
 
 from bench import costmodel, metrics
 from bench.errors import BenchError
+from bench.timing import stats
 from bench.timing.stats import median_ci, ratio_of_medians, ratio_summary, summarize
 from bench.timing import TimingPlan, measure_interleaved, measure_pair, relative_halfwidth
 
@@ -158,6 +159,24 @@ def test_summary_statistics_exact():
     constant = summarize([3.0] * 20)
     assert constant["ci_low"] == constant["ci_high"] == 3.0
     assert np.isnan(summarize([])["median"])
+
+
+def test_the_sign_tests_rank_is_scipys_binomial_rank():
+    # median_ci's k in integers (sign_test_rank) against the binomial cdf it was taken from (scipy.stats.binom),
+    # at every n to 600 and at rows far longer, for the level the intervals use and two others; and the interval
+    # of 1, 2, ..., n by hand: n = 5, 2 / 2^5 > 0.05, no k reaches 95%, the range; n = 6, 2 / 2^6 <= 0.05 but
+    # 2 (1 + 6) / 2^6 > 0.05, k = 1; n = 9, 2 (1 + 9) / 2^9 <= 0.05 but 2 (1 + 9 + 36) / 2^9 > 0.05, k = 2.
+    from scipy.stats import binom
+    ns = np.arange(1, 601)
+    for level in (0.95, 0.9, 0.99):
+        j = np.arange(300)
+        inside = (2 * binom.cdf(j[None, :], ns[:, None], 0.5) <= 1 - level) & (j[None, :] < ns[:, None] // 2)
+        assert [stats.sign_test_rank(int(n), level) for n in ns] == list(np.maximum(inside.sum(axis=1), 1))
+        for n in (1000, 4097, 10_000):
+            expected = max(int(np.count_nonzero(2 * binom.cdf(np.arange(n // 2), n, 0.5) <= 1 - level)), 1)
+            assert stats.sign_test_rank(n, level) == expected
+    assert median_ci(np.arange(1.0, 6.0)) == (1.0, 5.0) and median_ci(np.arange(1.0, 7.0)) == (1.0, 6.0)
+    assert median_ci(np.arange(1.0, 10.0)) == (2.0, 8.0)
 
 
 def test_intervals_are_deterministic_and_narrow_with_more_samples():

@@ -1,6 +1,8 @@
 """Statistics over raw timing samples: small pure functions (median, percentiles, intervals)."""
 from __future__ import annotations
 
+import functools
+from fractions import Fraction
 
 import numpy as np
 
@@ -12,16 +14,28 @@ def median_ci(samples, level: float = 0.95) -> tuple[float, float]:
     whose coverage 1 - 2 P(Binomial(n, 1/2) < k) is at least `level` (the sign-test interval). Exact for any
     continuous distribution, needs no resampling; with fewer than 6 values no k reaches 95%, and the range
     (coverage 1 - 2^(1-n)) is returned. (nan, nan) for no samples."""
-    from scipy.stats import binom
     x = np.sort(np.asarray(samples, dtype=np.float64))
     n = x.size
     if n == 0:
         return float("nan"), float("nan")
-    # P(Binomial(n, 1/2) <= j) for j < n/2 (scipy's, exact in floating point for any n: 2^n overflows a float
-    # past 1023 samples); k is the number of j whose two tails stay within 1 - level.
-    tails = binom.cdf(np.arange(n // 2), n, 0.5)
-    k = max(int(np.count_nonzero(2 * tails <= 1 - level)), 1)
+    k = sign_test_rank(n, level)
     return float(x[k - 1]), float(x[n - k])
+
+
+@functools.lru_cache(maxsize=1024)
+def sign_test_rank(n: int, level: float = 0.95) -> int:
+    """median_ci's k for n samples: the number of j < n/2 whose two tails 2 P(Binomial(n, 1/2) <= j) stay within
+    1 - level (at least 1), in integers: 2 sum_{i<=j} C(n, i) <= (1 - level) 2^n, with 1 - level the float's exact
+    value. scipy.stats.binom.cdf gives the same k (tests/test_bench_core.py), at a second of import."""
+    allowed = Fraction(1.0 - level) * 2 ** n
+    k, term, tail = 0, 1, 0
+    for j in range(n // 2):
+        tail += term  # sum_{i<=j} C(n, i)
+        if 2 * tail > allowed:
+            break
+        k += 1
+        term = term * (n - j) // (j + 1)  # C(n, j + 1)
+    return max(k, 1)
 
 
 def summarize(samples) -> dict:
