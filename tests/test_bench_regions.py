@@ -36,7 +36,7 @@ def run(tmp_path_factory):
     scene.write_text('background = [0.0, 0.0, 0.0]\n[regions]\nlamp = ["*LAMP*"]\nbody = ["*body*"]\n'
                      'core = ["*core*"]\nghost = ["*nothing*"]\n')
     out = root / "out"
-    argv = ["run", "--model", str(model), "--scene", str(scene), "--levels", "1,4", "--sizes", "96x64",
+    argv = ["run", "--model", str(model), "--scene", str(scene), "--levels", "1,4", "--sizes", "96x64", "--no-search",
             "--samples", "1", "--rounds", "6", "--budget", "0.001", "--out", str(out)]
     err = io.StringIO()
     with contextlib.redirect_stderr(err):  # the CLI prints each warning as one line on stderr

@@ -94,6 +94,7 @@ def test_a_row_of_a_view_the_scene_does_not_have_is_refused(tmp_path):
 
 
 # A run's folder, interrupted or finished -----------------------------------------------------------------------
+@pytest.mark.slow  # 14 s alone: the search it resumes bisects between levels; a smaller sphere has none to search
 def test_a_run_interrupted_before_its_crossover_search_resumes(tmp_path, monkeypatch):
     # Interrupted after every accuracy case was saved and before the search: --resume died with
     # KeyError ((64, 36), '1') in bench/sweep/search.py (the finest level's pictures were drawn only with a case).
