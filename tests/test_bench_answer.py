@@ -29,7 +29,7 @@ def sphere_part(tmp_path, name, **material):
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("answer") / "out"
-    assert main(["run", "--model", "builtin:sphere:16", "--out", str(out), *SMALL]) == 0
+    assert main(["run", "--model", "builtin:sphere:16", "--out", str(out), *SMALL, "--no-search"]) == 0
     return out
 
 
@@ -154,7 +154,8 @@ def test_the_reference_must_stand_above_every_candidate(tmp_path, capsys):
 def test_dim_plastic_highlights_are_judged_and_no_specular_is_nan_with_a_reason(tmp_path):
     plastic = sphere_part(tmp_path, "plastic", Ks=[0.04, 0.04, 0.04], Ns=256)
     matte = sphere_part(tmp_path, "matte")  # no Ks: no specular term is compiled
-    small = ["--levels", "1,4", "--sizes", "96x64", "--rounds", "6", "--budget", "0.001", "--samples", "1"]
+    small = ["--levels", "1,4", "--sizes", "96x64", "--rounds", "6", "--budget", "0.001", "--samples", "1",
+             "--no-search"]
     plastic_run = ["run", "--model", str(plastic), "--out", str(tmp_path / "plastic"), *small, "--no-report"]
     assert main(plastic_run) == 0  # its rows are read, not its report
     rows = read_raw(tmp_path / "plastic")["rows"]
