@@ -75,6 +75,7 @@ BAD = [
     ("[suite]\nlevels = [0.25, 0.25]" + CAR, "0.25 given more than once"),
     ("[suite]\nlevels = [nan]" + CAR, "levels[0] is nan; every number in a suite must be finite"),
     ('[suite]\nquick = "yes"' + CAR, "[suite] quick must be true or false"),
+    ('[suite]\nsearch = 1' + CAR, "[suite] search must be true or false"),
     ('[suite]\nmethod = "magic"' + CAR, "[suite] method must be one of meshoptimizer"),
     ('[suite]\nframe = "some"' + CAR, "[suite] frame must be one of body, all"),
     ("[suite]\ntargets = [1.5]" + CAR, "[suite] targets must be highlight SSIMs in (0, 1]"),
@@ -106,6 +107,14 @@ def test_a_bad_suite_file_is_one_error_naming_the_file_and_the_key(tmp_path, tex
     with pytest.raises(BenchError) as error:
         load_suite(path)
     assert str(error.value).startswith(str(path)) and message in str(error.value), str(error.value)
+
+
+def test_a_suite_searches_as_run_does_unless_it_says_not_to(tmp_path):
+    # run searches by default and not with --quick or --no-search; a suite the same, `search = false` its flag.
+    assert load_suite(write(tmp_path, CAR)).search is True
+    assert load_suite(write(tmp_path, "[suite]\nquick = true" + CAR)).search is False
+    assert load_suite(write(tmp_path, "[suite]\nsearch = false" + CAR)).search is False
+    assert load_suite(write(tmp_path, "[suite]\nquick = true\nsearch = true" + CAR)).search is True
 
 
 def test_a_suite_takes_any_level_above_the_original(tmp_path):
@@ -225,7 +234,7 @@ def test_a_suite_times_what_each_models_answer_depends_on(tmp_path, capsys):
     their merged accuracy), then each slice's timing of its share of that plan; the rest is placed."""
     from bench.results.document import read_results
     text = TINY.replace("quick = true", "quick = false").replace("samples = [\"1\"]", "samples = [\"1\", \"msaa4\"]")
-    text = text.replace("levels = [0.25, 1.0]", "levels = [0.05, 0.25, 1.0]")
+    text = text.replace("levels = [0.25, 1.0]", "levels = [0.05, 0.25, 1.0]\nsearch = false")
     path = write(tmp_path, text.replace('[[model]]\nsource = "builtin:torus"\n', ""))
     out = tmp_path / "out"
     assert main([str(path), "--out", str(out)]) == 0
@@ -236,6 +245,7 @@ def test_a_suite_times_what_each_models_answer_depends_on(tmp_path, capsys):
     placed = {(r.mode, r.lod, r.sampling) for r in merged.rows if r.timing.timing_stop == "placed"}
     planned = {tuple(t.why) for t in merged.plan.timed} if merged.plan else set()
     assert timed and placed and planned == {("the suite's plan over the model's slices",)}
+    assert not merged.searches and {lv.lod for lv in merged.ladder} == {"5%", "25%", "original"}  # search = false
     assert {(t.mode, t.lod, t.sampling) for t in merged.plan.timed} == timed  # each slice timed its share
     for folder in (out / "car" / "tasks").iterdir():
         attempts = [json.loads(line) for line in next(folder.glob("attempts.jsonl")).read_text().splitlines()]

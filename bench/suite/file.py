@@ -12,6 +12,8 @@ relative paths are resolved against the suite file's folder):
     levels = [0.05, 0.25, 1.0]      # LOD levels: fractions, or labels "5%", "original", "x4";
                                     # default run's (meshes.lod.DEFAULT_LEVELS; quick: bench.sweep.QUICK)
     quick = false                   # the quick timing plan and defaults (as `run --quick`)
+    search = true                   # search the crossovers between the levels (false: as `run --no-search`);
+                                    # default: true, false where quick (a quick suite times every case)
     method = "meshoptimizer"        # decimation backend (as `run --method`)
     targets = [0.9, 0.95, 0.98, 0.99]   # highlight SSIMs to answer for (as `run --targets`)
     frame = "body"                  # what the views frame: "body" or "all" (as `run --frame`)
@@ -40,7 +42,8 @@ from pathlib import Path
 
 from ..errors import BenchError
 
-SUITE_KEYS = ("name", "sizes", "samples", "levels", "quick", "method", "targets", "frame", "scene", "timing")
+SUITE_KEYS = ("name", "sizes", "samples", "levels", "quick", "search", "method", "targets", "frame", "scene",
+              "timing")
 MODEL_KEYS = ("source", "name", "scene", "optional")
 #: A model's folder name; '@' is kept for DIR/<model>@<machine>/, and the suite's own files are not names.
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
@@ -73,6 +76,7 @@ class Suite:
     targets: tuple[float, ...]
     frame: str
     quick: bool
+    search: bool = True
 
     def sizes_of(self, model: SuiteModel) -> list[tuple[int, int]]:
         return list(self.sizes) if self.sizes else [tuple(model.scene.resolution)]
@@ -113,6 +117,7 @@ def _build(path: Path, table: dict, model_tables) -> Suite:
     from shading.sampling import DEFAULT_SAMPLINGS
     where = f"{path}: [suite]"
     quick = _bool(table.get("quick", False), f"{where} quick")
+    search = _bool(table.get("search", not quick), f"{where} search")
     sizes = _sizes(table["sizes"], where) if "sizes" in table else ((QUICK.size,) if quick else None)
     samplings = _samplings(table.get("samples", list(QUICK.samplings if quick else DEFAULT_SAMPLINGS)), where)
     levels = _levels(table.get("levels", list(QUICK.levels if quick else DEFAULT_LEVELS)), where)
@@ -124,7 +129,7 @@ def _build(path: Path, table: dict, model_tables) -> Suite:
     models, skipped = _models(model_tables, path, scene)
     return Suite(path=path, name=name, models=models, skipped=skipped, sizes=sizes, samplings=samplings,
                  levels=levels, plan=_plan(table.get("timing", {}), quick, where), method=method,
-                 targets=targets, frame=frame, quick=quick)
+                 targets=targets, frame=frame, quick=quick, search=search)
 
 
 def _read_toml(path: Path) -> dict:

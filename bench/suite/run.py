@@ -28,7 +28,7 @@ def _task(suite: Suite, s: Slice, run: str, cache: Path, timed: tuple | None = N
     config = RunConfig(model=m.source, scene=m.scene_path, out=s.folder, sizes=(tuple(s.size),), levels=suite.levels,
                        method=suite.method, samplings=(s.sampling,), targets=suite.targets, plan=suite.plan,
                        total_budget=QUICK.share(s.cases, s.cases * slices) if suite.quick else None,
-                       resume=True, framing=suite.frame, time_all=suite.quick, search=not suite.quick,
+                       resume=True, framing=suite.frame, time_all=suite.quick, search=suite.search,
                        phase="accuracy" if timed is None else "all", timed=None if suite.quick else timed)
     return {"run": run, "slice": s.name, "model": m.name, "folder": str(s.folder), "cache": str(cache),
             "config": config}
