@@ -36,6 +36,7 @@ sizes = [[160, 90]]
 samples = ["1"]
 levels = [0.25, 1.0]
 quick = true
+total_budget = 4.0
 [suite.timing]
 warmup = 1
 batch = 1
@@ -76,6 +77,8 @@ BAD = [
     ("[suite]\nlevels = [nan]" + CAR, "levels[0] is nan; every number in a suite must be finite"),
     ('[suite]\nquick = "yes"' + CAR, "[suite] quick must be true or false"),
     ('[suite]\nsearch = 1' + CAR, "[suite] search must be true or false"),
+    ("[suite]\ntotal_budget = 0" + CAR, "[suite] total_budget must be a number of seconds above 0, got 0"),
+    ('[suite]\ntotal_budget = "9"' + CAR, "[suite] total_budget must be a number of seconds above 0"),
     ('[suite]\nmethod = "magic"' + CAR, "[suite] method must be one of meshoptimizer"),
     ('[suite]\nframe = "some"' + CAR, "[suite] frame must be one of body, all"),
     ("[suite]\ntargets = [1.5]" + CAR, "[suite] targets must be highlight SSIMs in (0, 1]"),
@@ -115,6 +118,21 @@ def test_a_suite_searches_as_run_does_unless_it_says_not_to(tmp_path):
     assert load_suite(write(tmp_path, "[suite]\nquick = true" + CAR)).search is False
     assert load_suite(write(tmp_path, "[suite]\nsearch = false" + CAR)).search is False
     assert load_suite(write(tmp_path, "[suite]\nquick = true\nsearch = true" + CAR)).search is True
+
+
+def test_a_models_total_budget_is_shared_among_its_slices_by_their_cases(tmp_path):
+    # Two sizes x two samplings: four slices of a model, each a quarter of its total budget (quick's 22 s by
+    # default, bench.sweep.QUICK); a full suite without one leaves each slice run's own default (None).
+    from bench.suite.run import slice_budget
+    from bench.suite.slices import plan_slices
+    from bench.sweep import QUICK
+    base = '[suite]\nsizes = [[64, 36], [96, 54]]\nsamples = ["1", "ssaa4"]\n'
+    for extra, each in (("quick = true\n", QUICK.total_budget / 4), ("quick = true\ntotal_budget = 8.0\n", 2.0),
+                        ("total_budget = 8.0\n", 2.0), ("", None)):
+        suite = load_suite(write(tmp_path, base + extra + CAR))
+        slices = plan_slices(suite, tmp_path / "out")
+        assert len(slices) == 4
+        assert {slice_budget(suite, s.cases, sum(t.cases for t in slices)) for s in slices} == {each}
 
 
 def test_a_suite_takes_any_level_above_the_original(tmp_path):

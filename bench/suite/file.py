@@ -14,6 +14,8 @@ relative paths are resolved against the suite file's folder):
     quick = false                   # the quick timing plan and defaults (as `run --quick`)
     search = true                   # search the crossovers between the levels (false: as `run --no-search`);
                                     # default: true, false where quick (a quick suite times every case)
+    total_budget = 22.0             # seconds of timed frames a model may take, shared among its slices by their
+                                    # cases (as `run --total-budget`); default: quick's 22 s, else run's
     method = "meshoptimizer"        # decimation backend (as `run --method`)
     targets = [0.9, 0.95, 0.98, 0.99]   # highlight SSIMs to answer for (as `run --targets`)
     frame = "body"                  # what the views frame: "body" or "all" (as `run --frame`)
@@ -42,8 +44,8 @@ from pathlib import Path
 
 from ..errors import BenchError
 
-SUITE_KEYS = ("name", "sizes", "samples", "levels", "quick", "search", "method", "targets", "frame", "scene",
-              "timing")
+SUITE_KEYS = ("name", "sizes", "samples", "levels", "quick", "search", "total_budget", "method", "targets", "frame",
+              "scene", "timing")
 MODEL_KEYS = ("source", "name", "scene", "optional")
 #: A model's folder name; '@' is kept for DIR/<model>@<machine>/, and the suite's own files are not names.
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
@@ -77,6 +79,7 @@ class Suite:
     frame: str
     quick: bool
     search: bool = True
+    total_budget: float | None = None  # seconds of timed frames a model may take (None: quick's or run's default)
 
     def sizes_of(self, model: SuiteModel) -> list[tuple[int, int]]:
         return list(self.sizes) if self.sizes else [tuple(model.scene.resolution)]
@@ -118,6 +121,7 @@ def _build(path: Path, table: dict, model_tables) -> Suite:
     where = f"{path}: [suite]"
     quick = _bool(table.get("quick", False), f"{where} quick")
     search = _bool(table.get("search", not quick), f"{where} search")
+    total_budget = _seconds(table["total_budget"], f"{where} total_budget") if "total_budget" in table else None
     sizes = _sizes(table["sizes"], where) if "sizes" in table else ((QUICK.size,) if quick else None)
     samplings = _samplings(table.get("samples", list(QUICK.samplings if quick else DEFAULT_SAMPLINGS)), where)
     levels = _levels(table.get("levels", list(QUICK.levels if quick else DEFAULT_LEVELS)), where)
@@ -129,7 +133,7 @@ def _build(path: Path, table: dict, model_tables) -> Suite:
     models, skipped = _models(model_tables, path, scene)
     return Suite(path=path, name=name, models=models, skipped=skipped, sizes=sizes, samplings=samplings,
                  levels=levels, plan=_plan(table.get("timing", {}), quick, where), method=method,
-                 targets=targets, frame=frame, quick=quick, search=search)
+                 targets=targets, frame=frame, quick=quick, search=search, total_budget=total_budget)
 
 
 def _read_toml(path: Path) -> dict:
@@ -158,6 +162,13 @@ def _bool(value, where: str) -> bool:
     if not isinstance(value, bool):
         raise BenchError(f"{where} must be true or false, got {value!r}")
     return value
+
+
+def _seconds(value, where: str) -> float:
+    """A number of seconds above 0 (non-finite numbers are refused for the whole file first: _non_finite)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+        raise BenchError(f"{where} must be a number of seconds above 0, got {value!r}")
+    return float(value)
 
 
 def _string(value, where: str) -> str:

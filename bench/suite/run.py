@@ -22,16 +22,24 @@ def _task(suite: Suite, s: Slice, run: str, cache: Path, timed: tuple | None = N
     sets its out folder and row tags), and the run, slice, model, folder and cache it belongs to. Without `timed`
     the task is the slice's accuracy pass (phase "accuracy"); with it, the rest of the slice's run, timing those
     configurations (the suite's plan over the model's slices: _timing_plans)."""
-    from ..sweep import QUICK, RunConfig
+    from ..sweep import RunConfig
     m = s.model
     slices = len(suite.sizes_of(m)) * len(suite.samplings)
     config = RunConfig(model=m.source, scene=m.scene_path, out=s.folder, sizes=(tuple(s.size),), levels=suite.levels,
                        method=suite.method, samplings=(s.sampling,), targets=suite.targets, plan=suite.plan,
-                       total_budget=QUICK.share(s.cases, s.cases * slices) if suite.quick else None,
+                       total_budget=slice_budget(suite, s.cases, s.cases * slices),
                        resume=True, framing=suite.frame, time_all=suite.quick, search=suite.search,
                        phase="accuracy" if timed is None else "all", timed=None if suite.quick else timed)
     return {"run": run, "slice": s.name, "model": m.name, "folder": str(s.folder), "cache": str(cache),
             "config": config}
+
+
+def slice_budget(suite: Suite, cases: int, of: int) -> float | None:
+    """A slice's total budget: its cases' share of the model's (the suite's total_budget, else quick's), None
+    (the run's own default) in a full suite without one."""
+    from ..sweep import QUICK
+    total = suite.total_budget if suite.total_budget is not None else QUICK.total_budget if suite.quick else None
+    return None if total is None else total * cases / max(of, 1)
 
 
 def submit(client, suite: Suite, todo: list[Slice], run: str, cache: Path) -> tuple[dict, dict]:

@@ -39,10 +39,6 @@ class QuickPlan:
     time_all: bool = True
     search: bool = False
 
-    def share(self, cases: int, of: int) -> float:
-        """The total budget of `cases` of a quick run of `of` cases (a suite's slice of a model)."""
-        return self.total_budget * cases / max(of, 1)
-
 
 QUICK = QuickPlan()
 #: How much of a run a RunConfig asks for: everything, or the accuracy pass alone (bench.suite plans a model's
