@@ -96,9 +96,10 @@ def test_bad_run_input_is_one_line(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_quick_run_with_ablation(tmp_path):  # its assertions read no frame time: it runs beside other tests
-    # One sampling: the ablation draws one sample a pixel whatever the run's samplings (ssaa4 doubled this test).
-    assert main(["run", "--quick", "--samples", "1", "--out", str(tmp_path), "--ablate", "--no-report",
-                 "--rounds", "6", "--budget", "0.001"]) == 0
+    # One sampling: the ablation draws one sample a pixel whatever the run's samplings (ssaa4 doubled this test);
+    # 320x180, a quarter of quick's pixels (28 s -> 12 s): per-vertex's shading SSIM still falls 0.999, 0.991, 0.953.
+    assert main(["run", "--quick", "--samples", "1", "--sizes", "320x180", "--out", str(tmp_path), "--ablate",
+                 "--no-report", "--rounds", "6", "--budget", "0.001"]) == 0
     doc = read_raw(tmp_path)
     assert len(doc["rows"]) == 3 * 1 * 3 * 2  # levels x samplings x views x modes
     terms = {(a["term"], a["mode"]) for a in doc["ablation"]}
