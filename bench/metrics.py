@@ -117,7 +117,7 @@ def highlights(specular, *, fraction: float = HIGHLIGHT_FRACTION, floor: float =
 
 def psnr(reference, test) -> float:
     """PSNR in dB with data_range 1; inf for identical pictures. skimage's peak_signal_noise_ratio on float64
-    pictures, bit for bit (the same mean and log), without the second of scipy.stats it imports."""
+    pictures, bit for bit (the same mean and log), without the scipy.stats it imports (sign_test_rank's reason)."""
     a, b = _check_pair(reference, test, "psnr")
     if np.array_equal(a, b):
         return float("inf")

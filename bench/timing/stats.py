@@ -26,7 +26,8 @@ def median_ci(samples, level: float = 0.95) -> tuple[float, float]:
 def sign_test_rank(n: int, level: float = 0.95) -> int:
     """median_ci's k for n samples: the number of j < n/2 whose two tails 2 P(Binomial(n, 1/2) <= j) stay within
     1 - level (at least 1), in integers: 2 sum_{i<=j} C(n, i) <= (1 - level) 2^n, with 1 - level the float's exact
-    value. scipy.stats.binom.cdf gives the same k (tests/test_bench_core.py), at a second of import."""
+    value. scipy.stats.binom.cdf gives the same k (tests/test_bench_core.py), but importing scipy.stats was most of
+    a short process's start (docs/MEASUREMENTS.md, The test commands)."""
     allowed = Fraction(1.0 - level) * 2 ** n
     k, term, tail = 0, 1, 0
     for j in range(n // 2):
