@@ -78,8 +78,8 @@ class Suite:
     targets: tuple[float, ...]
     frame: str
     quick: bool
-    search: bool = True
-    total_budget: float | None = None  # seconds of timed frames a model may take (None: quick's or run's default)
+    search: bool
+    total_budget: float | None  # seconds of timed frames a model may take (None: quick's or run's default)
 
     def sizes_of(self, model: SuiteModel) -> list[tuple[int, int]]:
         return list(self.sizes) if self.sizes else [tuple(model.scene.resolution)]
